@@ -1,0 +1,210 @@
+"""Pinhole camera: intrinsics in pixels, an optional world-to-view matrix, clip range and thin-lens values.
+
+Conventions (guide/passes.md section 1): view space is right-handed, the camera looks down -Z, +X right,
++Y up. A view point (x, y, z), z < 0, projects to pixel ``u = cx + fx * x / -z``, ``v = cy - fy * y / -z``
+(pixel centres at +0.5, row 0 at the top). Matrices are 4x4 for column vectors (``p_view = M @ p_world``).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clfx.errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera for a ``width`` x ``height`` frame."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    world_to_view: np.ndarray | None = None
+    near: float | None = None
+    far: float | None = None
+    focal_length_mm: float | None = None
+    sensor_height_mm: float | None = None
+    f_stop: float | None = None
+
+    # -- constructors -----------------------------------------------------------------------------------
+    @classmethod
+    def from_fov(cls, width: int, height: int, fov_y_deg: float, **kw: Any) -> "Camera":
+        """Vertical field of view in degrees, square pixels, centred principal point."""
+        if not 0.0 < fov_y_deg < 180.0:
+            raise InputError(f"vertical field of view must be in (0, 180) degrees; got {fov_y_deg}")
+        f = 0.5 * height / math.tan(math.radians(fov_y_deg) / 2.0)
+        return cls(width, height, f, f, width / 2.0, height / 2.0, **kw)
+
+    @classmethod
+    def from_focal_length(cls, width: int, height: int, focal_mm: float, sensor_mm: float | tuple[float, float],
+                          fit: str = "auto", **kw: Any) -> "Camera":
+        """Focal length and sensor size in mm. ``sensor_mm`` is one size along ``fit`` or (width, height).
+
+        ``fit`` is Blender's sensor fit: ``auto`` fits the larger image side, ``horizontal`` the width,
+        ``vertical`` the height. With (width, height) and ``auto``, the side that matches the fit is used.
+        """
+        if focal_mm <= 0:
+            raise InputError(f"focal length must be positive; got {focal_mm}")
+        if isinstance(sensor_mm, (tuple, list)):
+            sw, sh = (float(v) for v in sensor_mm)
+        else:
+            sw = sh = float(sensor_mm)
+        if sw <= 0 or sh <= 0:
+            raise InputError(f"sensor size must be positive; got {sensor_mm}")
+        fit = fit.lower()
+        if fit == "auto":
+            fit = "horizontal" if width >= height else "vertical"
+        if fit == "horizontal":
+            f = focal_mm / sw * width
+            sensor_h = sw * height / width
+        elif fit == "vertical":
+            f = focal_mm / sh * height
+            sensor_h = sh
+        else:
+            raise InputError(f"sensor fit must be auto, horizontal or vertical; got {fit!r}")
+        kw.setdefault("focal_length_mm", focal_mm)
+        kw.setdefault("sensor_height_mm", sensor_h)
+        return cls(width, height, f, f, width / 2.0, height / 2.0, **kw)
+
+    @classmethod
+    def look_at(cls, width: int, height: int, fov_y_deg: float, eye, target, up=(0.0, 1.0, 0.0)) -> "Camera":
+        eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+        back = eye - target
+        back /= np.linalg.norm(back)
+        right = np.cross(up, back)
+        right /= np.linalg.norm(right)
+        true_up = np.cross(back, right)
+        c2w = np.eye(4)
+        c2w[:3, 0], c2w[:3, 1], c2w[:3, 2], c2w[:3, 3] = right, true_up, back, eye
+        return cls.from_fov(width, height, fov_y_deg, world_to_view=np.linalg.inv(c2w))
+
+    @classmethod
+    def from_json(cls, path: str | Path, width: int | None = None, height: int | None = None) -> "Camera":
+        """Read a camera sidecar (the format of shared/data/blender-small/camera.json and close spellings).
+
+        Intrinsics from ``intrinsics_px`` {fx, fy, cx, cy}, else ``fov_vertical_deg``/``_rad``, else
+        ``focal_length_mm`` with ``sensor_width_mm``/``sensor_height_mm`` and ``sensor_fit``. Extrinsics from
+        ``world_to_camera`` or ``camera_to_world`` (row-major lists, column-vector convention, Blender's camera
+        space). When ``resolution`` differs from the frame, intrinsics are scaled (same aspect only).
+        """
+        try:
+            data = json.loads(Path(path).read_text())
+        except OSError as exc:
+            raise InputError(f"cannot read camera file {path}: {exc}") from exc
+        except json.JSONDecodeError as exc:
+            raise InputError(f"camera file {path} is not valid JSON: {exc}") from exc
+        if not isinstance(data, dict):
+            raise InputError(f"camera file {path} must hold a JSON object")
+        res = data.get("resolution")
+        rw, rh = (int(res[0]), int(res[1])) if res else (width, height)
+        if rw is None or rh is None:
+            raise InputError(f"camera file {path} has no resolution and no frame size was given")
+        kw: dict[str, Any] = {}
+        m = data.get("world_to_camera")
+        if m is None and data.get("camera_to_world") is not None:
+            m = np.linalg.inv(_matrix(data["camera_to_world"], path, "camera_to_world"))
+        if m is not None:
+            kw["world_to_view"] = _matrix(m, path, "world_to_camera")
+        kw["near"] = data.get("clip_start", data.get("near"))
+        kw["far"] = data.get("clip_end", data.get("far"))
+        kw["f_stop"] = (data.get("dof") or {}).get("f_stop", data.get("f_stop"))
+        intr = data.get("intrinsics_px")
+        sensor_w = data.get("sensor_width_mm")
+        sensor_h = data.get("sensor_height_mm")
+        focal = data.get("focal_length_mm")
+        if intr:
+            cam = cls(rw, rh, float(intr["fx"]), float(intr["fy"]), float(intr["cx"]), float(intr["cy"]),
+                      focal_length_mm=focal, sensor_height_mm=(focal * rh / float(intr["fy"])) if focal else None,
+                      **kw)
+        elif "fov_vertical_deg" in data or "fov_vertical_rad" in data:
+            deg = data.get("fov_vertical_deg", math.degrees(float(data.get("fov_vertical_rad", 0))))
+            cam = cls.from_fov(rw, rh, float(deg), **kw)
+        elif focal and (sensor_w or sensor_h):
+            fit = str(data.get("sensor_fit", "auto"))
+            sensor = (float(sensor_w or sensor_h), float(sensor_h or sensor_w))
+            if fit.lower() == "auto":
+                fit = "horizontal" if rw >= rh else "vertical"
+            cam = cls.from_focal_length(rw, rh, float(focal), sensor, fit, **kw)
+        else:
+            raise InputError(
+                f"camera file {path} gives no intrinsics: need intrinsics_px, fov_vertical_deg, or "
+                f"focal_length_mm with a sensor size"
+            )
+        if width is not None and height is not None and (width, height) != (rw, rh):
+            cam = cam.scaled(width, height, str(path))
+        cam.validate()
+        return cam
+
+    # -- derived -------------------------------------------------------------------------------------------
+    @property
+    def fov_y_deg(self) -> float:
+        return math.degrees(2.0 * math.atan(0.5 * self.height / self.fy))
+
+    def scaled(self, width: int, height: int, source: str = "camera") -> "Camera":
+        sx, sy = width / self.width, height / self.height
+        if abs(sx - sy) > 1e-3 * max(sx, sy):
+            raise InputError(
+                f"{source}: camera is for {self.width}x{self.height} but the frame is {width}x{height} "
+                f"(a different aspect ratio)"
+            )
+        log.info("%s: scaling camera from %dx%d to %dx%d", source, self.width, self.height, width, height)
+        return replace(self, width=width, height=height, fx=self.fx * sx, fy=self.fy * sy, cx=self.cx * sx,
+                       cy=self.cy * sy)
+
+    def view_to_world(self) -> np.ndarray:
+        if self.world_to_view is None:
+            return np.eye(4)
+        return np.linalg.inv(self.world_to_view)
+
+    def validate(self) -> None:
+        if not (self.fx > 0 and self.fy > 0 and math.isfinite(self.fx) and math.isfinite(self.fy)):
+            raise InputError(f"camera focal lengths must be positive and finite; got fx={self.fx}, fy={self.fy}")
+        if self.world_to_view is not None:
+            m = np.asarray(self.world_to_view, dtype=np.float64)
+            if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+                raise InputError("world_to_view must be a finite 4x4 matrix")
+            r = m[:3, :3]
+            if not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) <= 0:
+                raise InputError(
+                    "world_to_view's rotation part is not a proper rotation (orthonormal, determinant +1); "
+                    "scale, shear or mirroring are not supported"
+                )
+            if not np.allclose(m[3], [0, 0, 0, 1], atol=1e-6):
+                raise InputError("world_to_view's last row must be (0, 0, 0, 1) for column vectors")
+
+    def normals_to_view(self, normals: np.ndarray) -> np.ndarray:
+        """Rotate world-space normals (H, W, 3) into view space; zero (sky) normals stay zero."""
+        if self.world_to_view is None:
+            raise InputError(
+                "world-space normals need the camera's world-to-camera matrix: give --camera cam.json with "
+                "world_to_camera (or camera_to_world), or --normals-space view if the normals already are"
+            )
+        r = np.asarray(self.world_to_view, dtype=np.float64)[:3, :3].astype(np.float32)
+        return np.einsum("ij,hwj->hwi", r, normals[..., :3].astype(np.float32))
+
+    def c2w_array(self) -> np.ndarray:
+        """camera_to_world as 16 float32, row-major (for the demo-scene kernel)."""
+        return np.ascontiguousarray(self.view_to_world().astype(np.float32).reshape(16))
+
+
+def _matrix(m: Any, path: Any, name: str) -> np.ndarray:
+    try:
+        a = np.asarray(m, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{path}: {name} is not a matrix of numbers") from exc
+    if a.shape == (16,):
+        a = a.reshape(4, 4)
+    if a.shape != (4, 4):
+        raise InputError(f"{path}: {name} must be 4x4; got shape {a.shape}")
+    return a

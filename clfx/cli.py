@@ -1,0 +1,349 @@
+"""The ``clfx`` command line: demo, process, graph, devices, info, settings.
+
+Exit codes: 0 ok; 1 failed (bad input, unreadable file, I/O); 2 usage (bad flag or setting);
+4 no usable OpenCL device; 5 device error (kernel build failure, out of memory, OpenCL error).
+Errors are one line on stderr (``-v`` adds the traceback); logs go to stderr, never stdout.
+"""
+from __future__ import annotations
+
+import enum
+import json
+import logging
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+import click
+
+from clfx import __version__
+from clfx.errors import EXIT_DEVICE_ERROR, EXIT_FAILED, ClfxError, InputError, SettingsError
+from clfx.settings import QUALITY_PRESETS, GraphicsSettings, describe, iter_fields, tomllib
+
+log = logging.getLogger("clfx")
+
+EXIT_CODES_HELP = (
+    "Exit codes: 0 ok, 1 failed (input or I/O), 2 usage, 4 no usable OpenCL device, "
+    "5 device error (kernel build, out of memory)."
+)
+
+
+# ---------------------------------------------------------------------------------------------------
+# settings flags, generated from GraphicsSettings' fields
+# ---------------------------------------------------------------------------------------------------
+def _flag_specs() -> list[tuple[str, str, Any]]:
+    """(dotted field, flag name, field) for every setting."""
+    specs = []
+    for dotted, f, _owner in iter_fields():
+        flag = f.metadata.get("flag")
+        if flag is None:
+            flag = f.name[: -len("_enabled")] if f.name.endswith("_enabled") else f.name
+            flag = flag.replace("_", "-")
+        specs.append((dotted, flag, f))
+    return specs
+
+
+def settings_options(fn):
+    """Add one option per setting (``--bloom/--no-bloom``, ``--ssao-radius``, ``--tonemap``...)."""
+    for dotted, flag, f in reversed(_flag_specs()):
+        param = "set__" + dotted.replace(".", "__")
+        doc = f.metadata.get("doc", "")
+        unit = f.metadata.get("unit")
+        help_text = f"{doc}{f' [{unit}]' if unit else ''} (setting {dotted})"
+        default = f.default
+        if isinstance(default, bool):
+            opt = click.option(f"--{flag}/--no-{flag}", param, default=None, help=help_text)
+        elif isinstance(default, enum.Enum):
+            choices = [m.value for m in type(default)]
+            opt = click.option(f"--{flag}", param, type=click.Choice(choices, case_sensitive=False), default=None,
+                               help=help_text)
+        elif f.metadata.get("kind") == "color":
+            opt = click.option(f"--{flag}", param, metavar="R,G,B,A", default=None, help=help_text)
+        elif isinstance(default, int) and not isinstance(default, bool):
+            opt = click.option(f"--{flag}", param, type=int, default=None, help=help_text)
+        else:
+            opt = click.option(f"--{flag}", param, type=float, default=None, help=help_text)
+        fn = opt(fn)
+    fn = click.option("--set", "set_values", multiple=True, metavar="KEY=VALUE",
+                      help="set any setting by its dotted name, e.g. color_grading.exposure=0.5")(fn)
+    fn = click.option("--preset", type=click.Choice(list(QUALITY_PRESETS), case_sensitive=False), default=None,
+                      help="quality preset applied after --config and before the other flags")(fn)
+    fn = click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
+                      help="settings file (TOML with a [graphics] table)")(fn)
+    return fn
+
+
+def build_settings(config_path: str | None, preset: str | None, set_values: tuple[str, ...],
+                   kwargs: dict[str, Any]) -> GraphicsSettings:
+    """Defaults < --config < --preset < per-setting flags and --set."""
+    s = GraphicsSettings.load(config_path) if config_path else GraphicsSettings()
+    if preset:
+        QUALITY_PRESETS[preset.lower()](s)
+    for key in list(kwargs):
+        if not key.startswith("set__"):
+            continue
+        value = kwargs.pop(key)
+        if value is None:
+            continue
+        dotted = key[len("set__"):].replace("__", ".")
+        if isinstance(value, str) and dotted.endswith("outline_color"):
+            try:
+                value = tuple(float(v) for v in value.split(","))
+            except ValueError:
+                raise SettingsError(f"--outline-color needs R,G,B,A numbers; got {value!r}") from None
+        s.set_path(dotted, value)
+    for item in set_values:
+        if "=" not in item:
+            raise SettingsError(f"--set needs KEY=VALUE; got {item!r}")
+        key, raw = item.split("=", 1)
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        s.set_path(key.strip(), value)
+    return s.validate()
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise SettingsError(f"--size must look like 1280x720; got {text!r}") from None
+    if w < 1 or h < 1 or w > 16384 or h > 16384:
+        raise SettingsError(f"--size must be between 1x1 and 16384x16384; got {text!r}")
+    return w, h
+
+
+def _runtime(device: str | None):
+    from clfx.runtime import Runtime
+
+    return Runtime.create(device)
+
+
+def _metadata(settings: GraphicsSettings, runtime) -> dict[str, str]:
+    return {
+        "Software": f"clfx {__version__}",
+        "clfx:device": runtime.info.short(),
+        "clfx:settings": json.dumps(settings.to_dict(), sort_keys=True),
+    }
+
+
+def _bits_option(fn):
+    return click.option("--bits", type=click.Choice(["8", "16", "half", "float"]), default=None,
+                        help="output bit depth (default: 8 for PNG/JPEG/TIFF, half for EXR)")(fn)
+
+
+def _device_option(fn):
+    return click.option("--device", "-d", default=None, envvar="CLFX_DEVICE",
+                        help="OpenCL device: P:D index, gpu/cpu, or a name/vendor/version substring "
+                             "(env CLFX_DEVICE); default: a GPU, else PoCL CPU")(fn)
+
+
+def _bits_value(bits: str | None):
+    return None if bits is None else (int(bits) if bits.isdigit() else bits)
+
+
+# ---------------------------------------------------------------------------------------------------
+# commands
+# ---------------------------------------------------------------------------------------------------
+@click.group(help="clfx: GPU post-processing of rendered frames (OpenCL). " + EXIT_CODES_HELP)
+@click.version_option(__version__, prog_name="clfx")
+@click.option("-v", "--verbose", count=True, help="more detail (-vv for debug); errors show tracebacks")
+@click.option("-q", "--quiet", is_flag=True, help="only warnings and errors")
+@click.pass_context
+def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
+    logging.basicConfig(level=level, format="clfx: %(message)s", stream=sys.stderr, force=True)
+    ctx.obj = {"verbose": verbose}
+
+
+@cli.command(help="Render the built-in demo scene and post-process it into an image.")
+@click.option("-o", "--output", default="demo.png", show_default=True, help="output image (.png .jpg .tif .exr)")
+@click.option("--size", default="1280x720", show_default=True, help="frame size WxH")
+@click.option("--frame", type=int, default=0, show_default=True, help="frame number (seeds noise and dither)")
+@click.option("--aov", "aovs", multiple=True, help="also write a G-buffer channel: scene_color, depth, normals, "
+              "selection_mask, object_id (written next to the output as NAME.exr)")
+@_bits_option
+@_device_option
+@settings_options
+def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], bits: str | None, device: str | None,
+         config_path, preset, set_values, **kwargs) -> None:
+    from clfx.io import check_output_path, write_image
+    from clfx.pipeline import FrameProcessor
+
+    settings = build_settings(config_path, preset, set_values, kwargs)
+    w, h = parse_size(size)
+    bitdepth = check_output_path(output, _bits_value(bits))
+    valid = {"scene_color", "depth", "normals", "selection_mask", "object_id"}
+    for a in aovs:
+        if a not in valid:
+            raise SettingsError(f"--aov {a!r} is not a demo G-buffer channel; choose from {', '.join(sorted(valid))}")
+    rt = _runtime(device)
+    proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0)
+    t0 = time.perf_counter()
+    res = proc.demo(w, h, frame=frame, capture=tuple(aovs))
+    write_image(output, res.image, bitdepth, _metadata(settings, rt))
+    for a in aovs:
+        write_image(Path(output).with_name(f"{a}.exr"), res.intermediates[a], "float")
+    times = ", ".join(f"{k} {v:.2f} ms" for k, v in res.pass_times_ms.items())
+    log.info("wrote %s (%dx%d) in %.2f s; device time: %s", output, w, h, time.perf_counter() - t0, times)
+
+
+@cli.command(help="Post-process G-buffer file(s) into a finished frame. Inputs may be tagged with a role: "
+             "color=beauty.exr depth=z.exr normals=n.exr mask=sel.png; untagged files are searched by channel name.")
+@click.argument("inputs", nargs=-1, required=True)
+@click.option("-o", "--output", required=True, help="output image (.png .jpg .tif .exr)")
+@click.option("--camera", "camera_path", type=click.Path(dir_okay=False), default=None,
+              help="camera JSON sidecar (intrinsics, world_to_camera)")
+@click.option("--fov", type=float, default=None, help="vertical field of view in degrees")
+@click.option("--focal-length", type=float, default=None, help="focal length in mm (with --sensor)")
+@click.option("--sensor", default=None, help="sensor size in mm: one number (along --sensor-fit) or WxH")
+@click.option("--sensor-fit", type=click.Choice(["auto", "horizontal", "vertical"]), default="auto",
+              show_default=True, help="which image side the sensor size spans (auto = the larger)")
+@click.option("--color", "color_ch", default=None, help="colour layer name, e.g. ViewLayer.Combined")
+@click.option("--depth", "depth_ch", default=None, help="depth channel name, e.g. ViewLayer.Depth.Z")
+@click.option("--normals", "normals_ch", default=None, help="normals layer name, e.g. ViewLayer.Normal")
+@click.option("--mask", "mask_ch", default=None, help="selection mask channel name")
+@click.option("--normals-space", type=click.Choice(["auto", "view", "world"]), default="auto", show_default=True,
+              help="space of the normal channel (auto: Blender *.Normal and Arnold N are world, others view)")
+@click.option("--nonfinite", type=click.Choice(["error", "repair"]), default="error", show_default=True,
+              help="NaN/Inf in colour: fail, or replace (NaN, -Inf -> 0; +Inf -> 65504)")
+@click.option("--frame", type=int, default=0, show_default=True, help="frame number (seeds noise and dither)")
+@_bits_option
+@_device_option
+@settings_options
+def process(inputs, output, camera_path, fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, normals_ch,
+            mask_ch, normals_space, nonfinite, frame, bits, device, config_path, preset, set_values, **kwargs) -> None:
+    from clfx.io import check_output_path, read_frame, write_image
+    from clfx.pipeline import FrameProcessor
+
+    settings = build_settings(config_path, preset, set_values, kwargs)
+    bitdepth = check_output_path(output, _bits_value(bits))
+    camera = _camera_from_flags(inputs, camera_path, fov, focal_length, sensor, sensor_fit)
+    frame_data = read_frame(list(inputs), color=color_ch, depth=depth_ch, normals=normals_ch, mask=mask_ch,
+                            normals_space=normals_space, camera=camera, nonfinite=nonfinite,
+                            require=required_roles(settings))
+    for role, src in frame_data.sources.items():
+        log.info("%s <- %s", role, src)
+    rt = _runtime(device)
+    proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0)
+    res = proc.process(frame_data.graph_inputs(), frame=frame)
+    write_image(output, res.image, bitdepth, _metadata(settings, rt))
+    log.info("wrote %s (%dx%d)", output, frame_data.width, frame_data.height)
+
+
+def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
+    """The G-buffer roles the enabled passes need (colour always)."""
+    roles = ["color"]
+    if settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled:
+        roles += ["depth", "normals"]
+    if settings.depth_of_field.enabled:
+        roles.append("depth")
+    if settings.outline_enabled:
+        roles.append("mask")
+    return tuple(dict.fromkeys(roles))
+
+
+def _camera_from_flags(inputs, camera_path, fov, focal_length, sensor, sensor_fit):
+    from clfx.camera import Camera
+    from clfx.io import parse_input_spec, read_image_file
+
+    if camera_path is None and fov is None and focal_length is None:
+        return None
+    first = read_image_file(parse_input_spec(inputs[0])[1])
+    w, h = first.width, first.height
+    if camera_path:
+        return Camera.from_json(camera_path, w, h)
+    if fov is not None:
+        return Camera.from_fov(w, h, fov)
+    if sensor is None:
+        raise SettingsError("--focal-length needs --sensor (mm, e.g. 36 or 36x24)")
+    try:
+        parts = [float(v) for v in sensor.lower().split("x")]
+    except ValueError:
+        raise SettingsError(f"--sensor must be a number or WxH in mm; got {sensor!r}") from None
+    return Camera.from_focal_length(w, h, focal_length, tuple(parts) if len(parts) == 2 else parts[0], sensor_fit)
+
+
+@cli.command(help="Print the compiled render graph (plan text, or Graphviz DOT) for the demo chain.")
+@click.option("--dot", is_flag=True, help="print Graphviz DOT instead of text")
+@click.option("--size", default="1920x1080", show_default=True, help="frame size WxH")
+@_device_option
+@settings_options
+def graph(dot: bool, size: str, device: str | None, config_path, preset, set_values, **kwargs) -> None:
+    from clfx.pipeline import FrameProcessor
+
+    settings = build_settings(config_path, preset, set_values, kwargs)
+    w, h = parse_size(size)
+    plan = FrameProcessor(_runtime(device), settings).plan(w, h, None)
+    click.echo(plan.to_dot() if dot else plan.plan_text())
+
+
+@cli.command(help="List OpenCL platforms and devices (index, version, memory, image support, max allocation).")
+def devices() -> None:
+    from clfx.runtime import format_device_list, list_devices
+
+    infos = list_devices()
+    click.echo(format_device_list(infos))
+    if not infos:
+        from clfx.errors import DeviceNotFoundError
+
+        raise DeviceNotFoundError("no OpenCL device found")
+
+
+@cli.command(help="Describe image files: parts, channels, data/display windows, camera attributes.")
+@click.argument("files", nargs=-1, required=True)
+def info(files) -> None:
+    from clfx.io import describe_file
+
+    failed = None
+    for f in files:
+        try:
+            click.echo(describe_file(f))
+        except InputError as exc:
+            failed = exc
+            click.echo(f"clfx: error: {exc}", err=True)
+    if failed:
+        raise failed
+
+
+@cli.command(name="settings", help="List every setting (name, default, unit, range, meaning) or dump TOML.")
+@click.option("--toml", "as_toml", is_flag=True, help="print the effective settings as TOML")
+@settings_options
+def settings_cmd(as_toml: bool, config_path, preset, set_values, **kwargs) -> None:
+    s = build_settings(config_path, preset, set_values, kwargs)
+    click.echo(s.to_toml() if as_toml else describe())
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the ``clfx`` console script."""
+    verbose = any(a in ("-v", "--verbose") or (a.startswith("-v") and set(a[1:]) == {"v"}) for a in (argv or sys.argv[1:]))
+    try:
+        cli.main(args=argv, prog_name="clfx", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        click.echo("clfx: aborted", err=True)
+        sys.exit(EXIT_FAILED)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except ClfxError as exc:
+        if verbose:
+            traceback.print_exc()
+        click.echo(f"clfx: error: {exc}", err=True)
+        sys.exit(exc.exit_code)
+    except Exception as exc:  # noqa: BLE001 - OpenCL and OS errors not already wrapped
+        import pyopencl as cl
+
+        if verbose:
+            traceback.print_exc()
+        code = EXIT_DEVICE_ERROR if isinstance(exc, (cl.Error, MemoryError)) else EXIT_FAILED
+        click.echo(f"clfx: error: {type(exc).__name__}: {exc}", err=True)
+        sys.exit(code)
+    sys.exit(0)
+
+
+if __name__ == "__main__":
+    main()

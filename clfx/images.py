@@ -1,0 +1,156 @@
+"""Images in OpenCL buffers: the descriptor, device images, upload/download and a transient pool.
+
+An image is a row-major buffer of ``width * height * channels`` elements of float32 or float16 (half
+storage is read and written in kernels with ``vload_half``/``vstore_half``; arithmetic is float32).
+Channel counts are 1, 2 or 4; three-channel data (normals, RGB) is padded to 4 on upload.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+
+from clfx.errors import DeviceError, InputError
+
+DTYPES = ("float32", "float16")
+CHANNELS = (1, 2, 4)
+
+
+@dataclass(frozen=True)
+class ImageDesc:
+    """Size and storage format of one image."""
+
+    width: int
+    height: int
+    channels: int = 4
+    dtype: str = "float32"
+
+    def __post_init__(self) -> None:
+        if self.width < 1 or self.height < 1:
+            raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
+        if self.channels not in CHANNELS:
+            raise ValueError(f"channels must be one of {CHANNELS}, got {self.channels}")
+        if self.dtype not in DTYPES:
+            raise ValueError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")
+
+    @property
+    def np_dtype(self) -> np.dtype:
+        return np.dtype(np.float16 if self.dtype == "float16" else np.float32)
+
+    @property
+    def itemsize(self) -> int:
+        return 2 if self.dtype == "float16" else 4
+
+    @property
+    def nbytes(self) -> int:
+        return self.width * self.height * self.channels * self.itemsize
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (self.height, self.width) if self.channels == 1 else (self.height, self.width, self.channels)
+
+    @property
+    def is_half(self) -> bool:
+        return self.dtype == "float16"
+
+    def build_defines(self, prefix: str) -> tuple[str, ...]:
+        """Preprocessor defines that tell a kernel how ``prefix`` is stored (``PREFIX_CH``, ``PREFIX_HALF``)."""
+        return (f"-D{prefix}_CH={self.channels}", f"-D{prefix}_HALF={int(self.is_half)}")
+
+    def __str__(self) -> str:
+        return f"{self.width}x{self.height}x{self.channels} {self.dtype}"
+
+
+def as_channels(array: np.ndarray, channels: int, fill_alpha: float = 1.0) -> np.ndarray:
+    """Bring an (H, W) or (H, W, C) array to ``channels`` (1, 2 or 4) channels.
+
+    3 -> 4 appends alpha ``fill_alpha``; 1 -> 4 repeats the value into RGB; extra channels are dropped.
+    """
+    a = np.asarray(array)
+    if a.ndim == 2:
+        a = a[..., None]
+    if a.ndim != 3:
+        raise InputError(f"image arrays are (H, W) or (H, W, C); got shape {array.shape}")
+    c = a.shape[2]
+    if c == channels:
+        out = a
+    elif c > channels:
+        out = a[..., :channels]
+    else:
+        h, w = a.shape[:2]
+        out = np.empty((h, w, channels), dtype=np.float32)
+        if c == 1:
+            out[..., : min(3, channels)] = a[..., :1]
+        else:
+            out[..., :c] = a
+            out[..., c:] = 0.0
+        if channels == 4 and c < 4:
+            out[..., 3] = fill_alpha
+    return out[..., 0] if channels == 1 else out
+
+
+class DeviceImage:
+    """An image held in an OpenCL buffer, with its descriptor."""
+
+    def __init__(self, runtime, desc: ImageDesc, buffer: cl.Buffer | None = None, name: str = "image") -> None:
+        self.runtime = runtime
+        self.desc = desc
+        self.name = name
+        self.buffer = buffer if buffer is not None else runtime.buffer(desc.nbytes, f"image {name} ({desc})")
+
+    def upload(self, array: np.ndarray, wait: bool = False) -> cl.Event:
+        host = np.ascontiguousarray(as_channels(array, self.desc.channels), dtype=self.desc.np_dtype)
+        if host.shape != self.desc.shape:
+            raise InputError(
+                f"{self.name}: array of shape {np.asarray(array).shape} does not fit image {self.desc}"
+            )
+        try:
+            return cl.enqueue_copy(self.runtime.queue, self.buffer, host, is_blocking=wait)
+        except cl.Error as exc:
+            raise DeviceError(f"upload of {self.name} failed: {exc}") from exc
+
+    def download(self, out: np.ndarray | None = None) -> np.ndarray:
+        if out is None:
+            out = np.empty(self.desc.shape, dtype=self.desc.np_dtype)
+        try:
+            cl.enqueue_copy(self.runtime.queue, out, self.buffer, is_blocking=True)
+        except cl.Error as exc:
+            raise DeviceError(f"download of {self.name} failed: {exc}") from exc
+        return out
+
+    @classmethod
+    def from_array(cls, runtime, array: np.ndarray, channels: int | None = None, dtype: str = "float32",
+                   name: str = "image") -> "DeviceImage":
+        a = np.asarray(array)
+        h, w = a.shape[:2]
+        c = channels or (1 if a.ndim == 2 else (4 if a.shape[2] == 3 else a.shape[2]))
+        img = cls(runtime, ImageDesc(w, h, c, dtype), name=name)
+        img.upload(a, wait=True)
+        return img
+
+
+class BufferPool:
+    """Physical buffers for a compiled graph, handed out by size and reused across compiles.
+
+    The graph's aliasing decides which resources share a buffer; the pool only recycles allocations
+    (best fit by size) so that recompiling for new settings does not reallocate device memory.
+    """
+
+    def __init__(self, runtime) -> None:
+        self.runtime = runtime
+        self._free: list[tuple[int, cl.Buffer]] = []
+
+    def acquire(self, nbytes: int, what: str) -> cl.Buffer:
+        fits = [(size, i) for i, (size, _) in enumerate(self._free) if size >= nbytes]
+        if fits:
+            _, i = min(fits)
+            return self._free.pop(i)[1]
+        return self.runtime.buffer(nbytes, what)
+
+    def release(self, buffer: cl.Buffer) -> None:
+        self._free.append((int(buffer.size), buffer))
+
+    @property
+    def free_bytes(self) -> int:
+        return sum(size for size, _ in self._free)

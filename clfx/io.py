@@ -1,0 +1,471 @@
+"""Reading G-buffers and writing finished frames through OpenImageIO.
+
+Reading (:func:`read_frame`): one or several files; every subimage (EXR part) is walked and channels are
+found by name (Blender's ``ViewLayer.Combined.R``, ``ViewLayer.Depth.Z``, ``ViewLayer.Normal.X``; plain
+``R G B A Z``; ``N.X``; ``normals.X``...). A file can be tagged with a role, ``depth=z.exr``, to take its
+channels for that role. Pixel data covers the *data window*; it is placed into the *display window*
+(outside the data window: colour 0, depth sky, normals 0, mask 0).
+
+Policies (documented in the README):
+
+* colour from 8/16-bit integer files (PNG, JPEG, TIFF) is sRGB-encoded and decoded to linear; float files
+  are scene-linear. Normals from integer files are decoded as ``2 v - 1``. Depth must be a float channel.
+* non-finite colour (NaN/Inf) is an error by default (``nonfinite="error"``); ``"repair"`` replaces NaN and
+  -Inf with 0 and +Inf with 65504 and logs how many pixels it changed. Non-finite depth or normals mean sky.
+* normals: ``normals_space="auto"`` treats Blender's ``*.Normal`` and Arnold's ``N`` as world space (rotated
+  into view space with the camera's world-to-camera matrix) and any other normal channel as view space.
+
+Writing (:func:`write_image`): PNG/TIFF 8/16-bit, JPEG 8-bit, TIFF/EXR half or float. The file is written
+under a temporary name in the target folder and renamed when complete, so a failed run never leaves a
+truncated file under the final name and never overwrites a good one with partial data.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from clfx.camera import Camera
+from clfx.errors import InputError
+
+log = logging.getLogger(__name__)
+
+ROLES = ("color", "depth", "normals", "mask")
+SKY_DEPTH = np.float32(np.inf)
+HALF_MAX = 65504.0
+
+
+def _oiio_error(obj=None) -> str:
+    """OpenImageIO's last error text; hostile EXR headers make geterror() raise UnicodeDecodeError."""
+    try:
+        msg = obj.geterror() if obj is not None else oiio.geterror()
+    except UnicodeDecodeError:
+        msg = "(error message with undecodable bytes from a malformed header)"
+    except Exception as exc:  # noqa: BLE001 - any failure to fetch the message must not hide the error
+        msg = f"(no message: {exc})"
+    return (msg or "").strip()
+
+
+# ---------------------------------------------------------------------------------------------------
+# files -> channels
+# ---------------------------------------------------------------------------------------------------
+@dataclass
+class Part:
+    """One subimage of a file: its name, channels (display-window arrays) and format."""
+
+    name: str
+    channels: dict[str, np.ndarray]
+    is_float: bool
+    covered: np.ndarray | None  # bool (H, W) where the data window covers the display window; None = all
+
+
+@dataclass
+class ImageFile:
+    path: str
+    width: int
+    height: int
+    parts: list[Part]
+    role: str | None = None
+
+    def find(self, names: list[str]) -> tuple[Part, list[np.ndarray]] | None:
+        """The first part holding every channel in ``names`` (case-insensitive)."""
+        for part in self.parts:
+            lower = {k.lower(): k for k in part.channels}
+            if all(n.lower() in lower for n in names):
+                return part, [part.channels[lower[n.lower()]] for n in names]
+        return None
+
+    def channel_names(self) -> list[str]:
+        return [n for p in self.parts for n in p.channels]
+
+
+def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
+    """Read every subimage of ``path`` as float32 channels placed in the display window."""
+    path = str(path)
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: no such file")
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+    try:
+        parts: list[Part] = []
+        width = height = None
+        sub = 0
+        while inp.seek_subimage(sub, 0):
+            spec = inp.spec()
+            if spec.deep:
+                raise InputError(f"{path}: subimage {sub} is a deep image; flatten it first (e.g. oiiotool --flatten)")
+            if width is None:
+                width, height = spec.full_width, spec.full_height
+                if width <= 0 or height <= 0:
+                    width, height = spec.width, spec.height
+            pixels = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
+            if pixels is None:
+                raise InputError(f"{path}: cannot read pixels of subimage {sub}: {_oiio_error(inp) or 'read failed'}")
+            pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+            placed, covered = _place(pixels, spec, width, height)
+            name = spec.getattribute("name") or (f"part{sub}" if sub else "")
+            chans = {n: placed[..., k] for k, n in enumerate(spec.channelnames)}
+            is_float = spec.format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+            if spec.channelformats:
+                is_float = all(f.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE) for f in spec.channelformats)
+            parts.append(Part(str(name), chans, is_float, covered))
+            sub += 1
+        if not parts:
+            raise InputError(f"{path}: no readable subimage: {_oiio_error(inp)}")
+    finally:
+        inp.close()
+    return ImageFile(path, int(width), int(height), parts, role)
+
+
+def _place(pixels: np.ndarray, spec, width: int, height: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Put the data window into the display window (which may be smaller, offset or larger)."""
+    x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+    if (x0, y0, spec.width, spec.height) == (0, 0, width, height):
+        return pixels, None
+    out = np.zeros((height, width, pixels.shape[2]), dtype=np.float32)
+    covered = np.zeros((height, width), dtype=bool)
+    dx0, dy0 = max(x0, 0), max(y0, 0)
+    dx1, dy1 = min(x0 + spec.width, width), min(y0 + spec.height, height)
+    if dx1 > dx0 and dy1 > dy0:
+        out[dy0:dy1, dx0:dx1] = pixels[dy0 - y0:dy1 - y0, dx0 - x0:dx1 - x0]
+        covered[dy0:dy1, dx0:dx1] = True
+    return out, covered
+
+
+# ---------------------------------------------------------------------------------------------------
+# channels -> roles
+# ---------------------------------------------------------------------------------------------------
+def _layer_names(f: ImageFile, pattern: str) -> list[str]:
+    """Layer prefixes (``ViewLayer.Combined``) of channels whose last component matches ``pattern``."""
+    seen = []
+    for n in f.channel_names():
+        if "." in n:
+            prefix, last = n.rsplit(".", 1)
+            if re.fullmatch(pattern, last, re.IGNORECASE) and prefix not in seen:
+                seen.append(prefix)
+    return seen
+
+
+def _color_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    if override:
+        return [[f"{override}.{c}" for c in "RGBA"], [f"{override}.{c}" for c in "RGB"]]
+    cands = [list("RGBA"), list("RGB")]
+    for layer in _layer_names(f, "R"):
+        if re.search(r"combined|beauty|rgba|color|colour", layer, re.IGNORECASE):
+            cands += [[f"{layer}.{c}" for c in "RGBA"], [f"{layer}.{c}" for c in "RGB"]]
+    if f.role == "color":
+        cands += [["Y"], ["Y", "A"]]
+    return cands
+
+
+def _depth_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    if override:
+        return [[override], [f"{override}.Z"], [f"{override}.V"]]
+    cands = [["Z"], ["depth.Z"], ["depth"], ["Depth"], ["Depth.Z"]]
+    cands += [[f"{layer}.Z"] for layer in _layer_names(f, "Z") if re.search(r"depth", layer, re.IGNORECASE)]
+    if f.role == "depth":
+        cands += [["R"], ["Y"], ["A"]] + [[n] for n in f.channel_names()[:1]]
+    return cands
+
+
+def _normal_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    if override:
+        return [[f"{override}.{c}" for c in "XYZ"], [f"{override}.{c}" for c in "xyz"],
+                [f"{override}.{c}" for c in "RGB"]]
+    cands = [["N.X", "N.Y", "N.Z"], ["N.x", "N.y", "N.z"], ["normals.X", "normals.Y", "normals.Z"],
+             ["normal.X", "normal.Y", "normal.Z"], ["Normal.X", "Normal.Y", "Normal.Z"]]
+    cands += [[f"{layer}.{c}" for c in "XYZ"] for layer in _layer_names(f, "X")
+              if re.search(r"normal", layer, re.IGNORECASE)]
+    if f.role == "normals":
+        cands += [list("RGB"), list("XYZ")]
+    return cands
+
+
+def _mask_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    if override:
+        return [[override], [f"{override}.R"], [f"{override}.Y"], [f"{override}.A"]]
+    cands = [["mask"], ["selection"], ["selection_mask"], ["mask.R"], ["mask.Y"]]
+    if f.role == "mask":
+        cands += [["R"], ["Y"], ["A"]] + [[n] for n in f.channel_names()[:1]]
+    return cands
+
+
+_CANDIDATES = {"color": _color_candidates, "depth": _depth_candidates, "normals": _normal_candidates,
+               "mask": _mask_candidates}
+
+
+@dataclass
+class Frame:
+    """One frame's G-buffer in clfx conventions (float32, display window, view-space normals)."""
+
+    width: int
+    height: int
+    color: np.ndarray  # (H, W, 4) scene-linear, premultiplied
+    depth: np.ndarray | None = None  # (H, W) linear view depth; sky = inf
+    normals: np.ndarray | None = None  # (H, W, 3) view space; sky = 0
+    mask: np.ndarray | None = None  # (H, W) 0/1
+    camera: Camera | None = None
+    sources: dict[str, str] = field(default_factory=dict)
+
+    def graph_inputs(self) -> dict[str, np.ndarray]:
+        out = {"scene_color": self.color}
+        if self.depth is not None:
+            out["depth"] = self.depth
+        if self.normals is not None:
+            out["normals"] = self.normals
+        if self.mask is not None:
+            out["selection_mask"] = self.mask
+        return out
+
+
+def parse_input_spec(spec: str) -> tuple[str | None, str]:
+    """``"depth=z.exr"`` -> ("depth", "z.exr"); a plain path has no role."""
+    m = re.match(r"^(color|colour|depth|normals|mask)=(.+)$", spec)
+    if m:
+        role = "color" if m.group(1) == "colour" else m.group(1)
+        return role, m.group(2)
+    return None, spec
+
+
+def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
+               normals: str | None = None, mask: str | None = None, normals_space: str = "auto",
+               camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",)) -> Frame:
+    """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
+
+    ``color``/``depth``/``normals``/``mask`` override the channel (or layer) name of a role;
+    ``require`` lists roles that must be found (a missing one is an :class:`InputError`).
+    """
+    if isinstance(paths, (str, Path)):
+        paths = [str(paths)]
+    if not paths:
+        raise InputError("no input files given")
+    if nonfinite not in ("error", "repair"):
+        raise InputError(f"nonfinite policy must be 'error' or 'repair', got {nonfinite!r}")
+    files = []
+    for spec in paths:
+        role, p = parse_input_spec(str(spec))
+        files.append(read_image_file(p, role))
+    w, h = files[0].width, files[0].height
+    for f in files[1:]:
+        if (f.width, f.height) != (w, h):
+            raise InputError(
+                f"input sizes differ: {files[0].path} is {w}x{h} but {f.path} is {f.width}x{f.height}"
+            )
+    overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask}
+    found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
+    for r in ROLES:
+        ordered = [f for f in files if f.role == r] + [f for f in files if f.role is None]
+        for f in ordered:
+            for names in _CANDIDATES[r](f, overrides[r]):
+                hit = f.find(names)
+                if hit:
+                    found[r] = (f, hit[0], names, hit[1])
+                    break
+            if r in found:
+                break
+        if r not in found and (r in require or overrides[r]):
+            avail = "; ".join(f"{f.path}: {', '.join(f.channel_names())}" for f in files)
+            what = f"channel {overrides[r]!r}" if overrides[r] else f"a {r} channel"
+            raise InputError(f"no {what} found for {r}; channels available: {avail}")
+
+    f, part, names, chans = found["color"]
+    rgba = np.ones((h, w, 4), dtype=np.float32)
+    if len(chans) <= 2:  # Y or Y, A
+        rgba[..., :3] = chans[0][..., None]
+        if len(chans) == 2:
+            rgba[..., 3] = chans[1]
+    else:
+        for k, c in enumerate(chans):
+            rgba[..., k] = c
+    if not part.is_float:
+        rgba[..., :3] = srgb_decode(rgba[..., :3])
+    if part.covered is not None:
+        rgba[~part.covered] = 0.0
+    rgba = _check_finite(rgba, f"{f.path} colour ({', '.join(names)})", nonfinite)
+    frame = Frame(w, h, rgba, camera=camera)
+    frame.sources["color"] = f"{f.path}: {', '.join(names)}"
+
+    if "depth" in found:
+        f, part, names, chans = found["depth"]
+        if not part.is_float:
+            raise InputError(f"{f.path}: depth channel {names[0]} is stored as integers; depth needs a float channel")
+        d = chans[0].astype(np.float32, copy=True)
+        d[~np.isfinite(d) | (d <= 0)] = SKY_DEPTH
+        if part.covered is not None:
+            d[~part.covered] = SKY_DEPTH
+        frame.depth = d
+        frame.sources["depth"] = f"{f.path}: {names[0]}"
+
+    if "normals" in found:
+        f, part, names, chans = found["normals"]
+        n = np.stack(chans[:3], axis=-1).astype(np.float32)
+        if not part.is_float:
+            n = 2.0 * n - 1.0
+        n[~np.all(np.isfinite(n), axis=-1)] = 0.0
+        if part.covered is not None:
+            n[~part.covered] = 0.0
+        space = normals_space
+        if space == "auto":
+            layer = names[0].rsplit(".", 1)[0]
+            # Blender's view-layer Normal pass and Arnold's N are world space; others are taken as view space
+            space = "world" if layer == "N" or layer.endswith(".Normal") else "view"
+        if space == "world" and camera is None and "normals" not in require:
+            log.warning("%s: world-space normals skipped: no camera with a world-to-camera matrix "
+                        "(give --camera cam.json); no enabled pass needs normals", f.path)
+            space = "skipped"
+        elif space == "world":
+            if camera is None:
+                raise InputError(
+                    f"{f.path}: normals {names[0][:-2]} are world-space and need the camera's world-to-camera "
+                    f"matrix: give --camera cam.json, or --normals-space view if they are already view-space"
+                )
+            n = camera.normals_to_view(n)
+        elif space not in ("view", "skipped"):
+            raise InputError(f"normals space must be auto, view or world; got {normals_space!r}")
+        if space != "skipped":
+            frame.normals = n
+            frame.sources["normals"] = f"{f.path}: {', '.join(names)} ({space} space)"
+
+    if "mask" in found:
+        f, part, names, chans = found["mask"]
+        m = np.where(np.isfinite(chans[0]) & (chans[0] > 0.5), 1.0, 0.0).astype(np.float32)
+        frame.mask = m
+        frame.sources["mask"] = f"{f.path}: {names[0]}"
+    for r, src in frame.sources.items():
+        log.debug("%s <- %s", r, src)
+    return frame
+
+
+def _check_finite(a: np.ndarray, what: str, policy: str) -> np.ndarray:
+    bad = ~np.isfinite(a)
+    count = int(np.count_nonzero(np.any(bad, axis=-1)))
+    if not count:
+        return a
+    if policy == "error":
+        raise InputError(
+            f"{what} has {count} pixel(s) with NaN or Inf; repair them with --nonfinite repair "
+            f"(NaN and -Inf become 0, +Inf becomes {HALF_MAX:g})"
+        )
+    log.warning("%s: repaired %d pixel(s) with NaN or Inf", what, count)
+    a = a.copy()
+    a[np.isnan(a)] = 0.0
+    a[np.isneginf(a)] = 0.0
+    a[np.isposinf(a)] = HALF_MAX
+    return a
+
+
+def srgb_decode(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float32)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+# ---------------------------------------------------------------------------------------------------
+# writing
+# ---------------------------------------------------------------------------------------------------
+_FORMATS = {".png": (8, 16), ".jpg": (8,), ".jpeg": (8,), ".tif": (8, 16, "half", "float"),
+            ".tiff": (8, 16, "half", "float"), ".exr": ("half", "float")}
+
+
+def default_bits(path: str | Path):
+    return _FORMATS.get(Path(path).suffix.lower(), (8,))[0]
+
+
+def check_output_path(path: str | Path, bits=None):
+    """Validate an output path and bit depth before any work; returns the bit depth to use."""
+    ext = Path(path).suffix.lower()
+    if ext not in _FORMATS:
+        raise InputError(f"{path}: unsupported output format {ext or '(no extension)'}; use {', '.join(_FORMATS)}")
+    bits = _FORMATS[ext][0] if bits is None else bits
+    if isinstance(bits, str) and bits.isdigit():
+        bits = int(bits)
+    if bits not in _FORMATS[ext]:
+        raise InputError(f"{path}: {ext} cannot be written with bit depth {bits}; choose {_FORMATS[ext]}")
+    parent = Path(path).resolve().parent
+    if not parent.is_dir():
+        raise InputError(f"{path}: output folder {parent} does not exist")
+    return bits
+
+
+def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[str, str] | None = None) -> Path:
+    """Write (H, W, C) float values atomically. 8/16-bit values are clamped to [0, 1] and rounded."""
+    path = Path(path)
+    bits = check_output_path(path, bits)
+    a = np.ascontiguousarray(rgba, dtype=np.float32)
+    if a.ndim == 2:
+        a = a[..., None]
+    if path.suffix.lower() in (".jpg", ".jpeg") and a.shape[2] == 4:
+        a = np.ascontiguousarray(a[..., :3])
+    h, w, c = a.shape
+    if bits == 8:
+        data, fmt = np.round(np.clip(a, 0.0, 1.0) * 255.0).astype(np.uint8), oiio.UINT8
+    elif bits == 16:
+        data, fmt = np.round(np.clip(a, 0.0, 1.0) * 65535.0).astype(np.uint16), oiio.UINT16
+    elif bits == "half":
+        data, fmt = a.astype(np.float16), oiio.HALF
+    else:
+        data, fmt = a, oiio.FLOAT
+    spec = oiio.ImageSpec(w, h, c, fmt)
+    spec.channelnames = ("R", "G", "B", "A")[:c] if c in (3, 4) else tuple(f"C{i}" for i in range(c))
+    if c == 4:
+        spec.alpha_channel = 3
+    for k, v in (metadata or {}).items():
+        spec.attribute(k, str(v))
+    tmp = path.with_name(f".{path.stem}.clfx-tmp-{os.getpid()}{path.suffix}")
+    try:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise InputError(f"{path}: no writer for this format: {_oiio_error()}")
+        try:
+            if not out.open(str(tmp), spec):
+                raise InputError(f"{path}: cannot open for writing: {_oiio_error(out)}")
+            if not out.write_image(data):
+                raise InputError(f"{path}: write failed: {_oiio_error(out)}")
+        finally:
+            out.close()
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+# ---------------------------------------------------------------------------------------------------
+# inspection
+# ---------------------------------------------------------------------------------------------------
+_CAMERA_ATTRS = ("worldtocamera", "worldtondc", "worldtoscreen", "camerafov", "cameraFov", "cameraTransform",
+                 "cameraNearClip", "cameraFarClip", "camera", "FramesPerSecond")
+
+
+def describe_file(path: str | Path) -> str:
+    """What ``clfx info`` prints: parts, channels, formats, windows and camera-like attributes."""
+    path = str(path)
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+    lines = [f"{path}: format {inp.format_name()}"]
+    try:
+        sub = 0
+        while inp.seek_subimage(sub, 0):
+            s = inp.spec()
+            name = s.getattribute("name") or "-"
+            lines.append(f"  part {sub}: {name}{'  (deep)' if s.deep else ''}")
+            fmts = [str(f) for f in s.channelformats] if s.channelformats else [str(s.format)] * s.nchannels
+            lines.append("    channels: " + ", ".join(f"{n} ({t})" for n, t in zip(s.channelnames, fmts)))
+            lines.append(f"    data window: {s.width}x{s.height} at ({s.x}, {s.y});  "
+                         f"display window: {s.full_width}x{s.full_height} at ({s.full_x}, {s.full_y})")
+            comp = s.getattribute("compression")
+            if comp:
+                lines.append(f"    compression: {comp}")
+            for attr in s.extra_attribs:
+                if attr.name.lower() in {a.lower() for a in _CAMERA_ATTRS} or attr.name.lower().startswith("camera"):
+                    lines.append(f"    {attr.name}: {attr.value}")
+            sub += 1
+    finally:
+        inp.close()
+    return "\n".join(lines)

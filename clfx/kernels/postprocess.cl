@@ -1,0 +1,102 @@
+/* postprocess.cl - PostProcessPass: final compositing, tonemapping, grading and display encoding.
+ *
+ * Kernels: postprocess_composite (one fused kernel, one work-item per output pixel).
+ * Inputs: scene_color (full res, 4 ch) and the optional ssgi, ssr (+reflectivity), ssao and bloom buffers,
+ * each at its own resolution and sampled bilinearly at the output pixel's centre. Presence and storage of
+ * each input are compile-time defines (HAS_X, X_CH, X_HALF); absent inputs are bound to a dummy buffer
+ * and never read. Output: display-encoded RGBA in [0, 1] (alpha passed through from scene_color).
+ * Order of operations (guide/passes.md section 4, PostProcessPass):
+ *   1 c = scene.rgb  2 += ssgi*I  3 mix to ssr by a*I*refl  4 *= ssao  5 += bloom*I  6 *= 2^exposure
+ *   7 tonemap  8 saturation, contrast, brightness, clamp  9 sRGB OETF or 1/gamma  10 triangular dither.
+ */
+#include "clfx_image.h"
+#include "clfx_color.h"
+
+#ifndef HAS_SSGI
+#define HAS_SSGI 0
+#define SSGI_CH 4
+#define SSGI_HALF 0
+#endif
+#ifndef HAS_SSR
+#define HAS_SSR 0
+#define SSR_CH 4
+#define SSR_HALF 0
+#endif
+#ifndef HAS_REFLECTIVITY
+#define HAS_REFLECTIVITY 0
+#define REFLECTIVITY_CH 1
+#define REFLECTIVITY_HALF 0
+#endif
+#ifndef HAS_SSAO
+#define HAS_SSAO 0
+#define SSAO_CH 1
+#define SSAO_HALF 0
+#endif
+#ifndef HAS_BLOOM
+#define HAS_BLOOM 0
+#define BLOOM_CH 4
+#define BLOOM_HALF 0
+#endif
+
+/* scene_color + optional inputs -> output */
+__kernel void postprocess_composite(
+    __global const uchar* restrict scene, int width, int height,
+    __global const uchar* restrict ssgi, int ssgi_w, int ssgi_h,
+    __global const uchar* restrict ssr, int ssr_w, int ssr_h,
+    __global const uchar* restrict refl, int refl_w, int refl_h,
+    __global const uchar* restrict ssao, int ssao_w, int ssao_h,
+    __global const uchar* restrict bloom, int bloom_w, int bloom_h,
+    __global uchar* restrict out,
+    float ssgi_intensity, float ssr_intensity, float bloom_intensity, float exposure_scale,
+    int tonemap, float white_point, int agx_look,
+    float saturation, float contrast, float brightness,
+    float inv_gamma, float dither_levels, uint frame, uint seed, int visualize_ssao)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= width || y >= height) return;
+    int i = y * width + x;
+    float4 src = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
+    float3 c = src.xyz;
+    float visibility = 1.0f;
+
+#if HAS_SSGI
+    c += clfx_resample(ssgi, ssgi_w, ssgi_h, x, y, width, height, SSGI_CH, SSGI_HALF).xyz * ssgi_intensity;
+#endif
+#if HAS_SSR
+    float4 r = clfx_resample(ssr, ssr_w, ssr_h, x, y, width, height, SSR_CH, SSR_HALF);
+    float reflectivity = 1.0f;
+#if HAS_REFLECTIVITY
+    reflectivity = clfx_resample(refl, refl_w, refl_h, x, y, width, height, REFLECTIVITY_CH, REFLECTIVITY_HALF).x;
+#endif
+    c = mix(c, r.xyz, clamp(r.w * ssr_intensity * reflectivity, 0.0f, 1.0f));
+#endif
+#if HAS_SSAO
+    visibility = clfx_resample(ssao, ssao_w, ssao_h, x, y, width, height, SSAO_CH, SSAO_HALF).x;
+    c *= visibility;
+#endif
+#if HAS_BLOOM
+    c += clfx_resample(bloom, bloom_w, bloom_h, x, y, width, height, BLOOM_CH, BLOOM_HALF).xyz * bloom_intensity;
+#endif
+
+    float3 t;
+    if (visualize_ssao) {
+        /* Debug view: the AO visibility itself as grey, no tonemap, grading or encoding. */
+        t = (float3)(clamp(visibility, 0.0f, 1.0f));
+        src.w = 1.0f;
+    } else {
+        c *= exposure_scale;
+        t = clfx_tonemap(c, tonemap, white_point, agx_look);
+        float l = clfx_luma(t);
+        t = mix((float3)(l), t, saturation);
+        t = (t - 0.5f) * contrast + 0.5f;
+        t = clamp(t + brightness, 0.0f, 1.0f);
+        t = inv_gamma > 0.0f ? pow(t, (float3)(inv_gamma)) : clfx_srgb_encode(t);
+    }
+    if (dither_levels > 0.0f) {
+        /* Triangular noise in [-0.5, 0.5] LSB of the output quantisation, from two uniform hashes. */
+        uint h = clfx_hash4((uint)x, (uint)y, frame, seed);
+        float n = 0.5f * (clfx_u01(h) + clfx_u01(clfx_hash_u32(h ^ 0x9e3779b9U)) - 1.0f);
+        t = clamp(t + n / dither_levels, 0.0f, 1.0f);
+    }
+    clfx_store(out, i, (float4)(t, src.w), OUT_CH, OUT_HALF);
+}

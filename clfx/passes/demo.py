@@ -1,0 +1,58 @@
+"""DemoScenePass: renders the built-in analytic scene into a G-buffer on the device."""
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from clfx.camera import Camera
+from clfx.graph import Pass, PassContext, Resource, Step
+
+#: resources the demo scene writes (the G-buffer names every pass reads)
+DEMO_OUTPUTS = ("scene_color", "depth", "normals", "selection_mask", "object_id")
+
+#: the selected object (the near blue sphere) has this id in ``object_id``
+DEMO_SELECTED_ID = 10
+
+
+def demo_camera(width: int, height: int) -> Camera:
+    """The demo scene's camera: 50 degree vertical FOV, eye at 1.5 m, looking slightly down the room."""
+    return Camera.look_at(width, height, 50.0, eye=(0.0, 1.5, 5.5), target=(0.0, 0.9, -4.0))
+
+
+class DemoScenePass(Pass):
+    """Writes ``scene_color`` (RGBA HDR), ``depth`` (linear view depth, sky 1e10), ``normals`` (view space),
+    ``selection_mask`` (the near sphere) and ``object_id`` for the frame size the graph is compiled for.
+
+    A room with a checker floor, red and green side walls and a back wall (concave corners), spheres and
+    boxes at near/mid/far depths and an emissive sphere of radiance (24, 14, 6). See demo_scene.cl.
+    """
+
+    def __init__(self, camera: Camera | None = None, dtype: str = "float32", name: str | None = None) -> None:
+        super().__init__(name)
+        self.camera = camera
+        self.writes = (
+            Resource("scene_color", 4, dtype),
+            Resource("depth", 1, "float32"),
+            Resource("normals", 4, dtype),
+            Resource("selection_mask", 1, dtype),
+            Resource("object_id", 1, "float32"),
+        )
+
+    def camera_for(self, width: int, height: int) -> Camera:
+        if self.camera is None:
+            return demo_camera(width, height)
+        return self.camera.scaled(width, height) if (self.camera.width, self.camera.height) != (width, height) else self.camera
+
+    def steps(self, ctx: PassContext) -> list[Step]:
+        cam = self.camera_for(ctx.width, ctx.height)
+        c2w = cl.Buffer(ctx.runtime.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                        hostbuf=cam.c2w_array())
+        self._c2w = c2w  # the kernel keeps a reference through its argument; hold it for the plan's life
+        opts = ()
+        for name, prefix in zip(DEMO_OUTPUTS, ("COLOR", "DEPTH", "NORMALS", "MASK", "ID")):
+            opts += ctx.desc(name).build_defines(prefix)
+        args = [ctx.buffer(n) for n in DEMO_OUTPUTS] + [
+            np.int32(ctx.width), np.int32(ctx.height), np.float32(cam.fx), np.float32(cam.fy),
+            np.float32(cam.cx), np.float32(cam.cy), c2w,
+        ]
+        return [Step("demo_scene_render", ctx.grid(), args, kernel_file="demo_scene.cl", options=opts)]

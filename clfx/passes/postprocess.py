@@ -1,0 +1,58 @@
+"""PostProcessPass: compositing of the lighting buffers, tonemapping, grading and display encoding."""
+from __future__ import annotations
+
+import numpy as np
+
+from clfx.graph import FRAME, Pass, PassContext, Read, Resource, Step
+from clfx.settings import GraphicsSettings
+
+#: optional inputs: resource name -> kernel define prefix
+OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY", "ssao": "SSAO", "bloom": "BLOOM"}
+
+
+class PostProcessPass(Pass):
+    """Final tonemapping and compositing (guide/passes.md section 4, steps 1-10), one fused kernel.
+
+    Reads ``scene_color`` (full resolution, RGBA) and, when the graph has them, ``ssgi``, ``ssr`` (+ a
+    1-channel ``reflectivity``), ``ssao`` (visibility) and ``bloom``; each is sampled bilinearly at the
+    output pixel centre, so half-resolution buffers are upsampled here (a depth-aware SSGI upsample comes
+    with SsgiPass). A missing input is neutral: no AO = visibility 1, no bloom/SSGI = black, no SSR = no mix.
+    Writes ``output``: display-encoded RGBA in [0, 1], alpha copied from scene_color.
+
+    ``dither_bits``: the bit depth the output will be quantised to; with ``color_grading.dither`` and 8 bits
+    a triangular dither of +-0.5 LSB (hashed from pixel, frame and ``noise_seed``) is added. With
+    ``ssao_visualization`` the output is the AO visibility as grey (no tonemap or encoding).
+    Tonemap input is clamped at 0 (negative, out-of-gamut colour is treated as black).
+    """
+
+    reads = (Read("scene_color", scale=1.0, channels=(4,)),) + tuple(
+        Read(n, optional=True, channels=(1,) if n in ("ssao", "reflectivity") else None) for n in OPTIONAL_INPUTS
+    )
+
+    def __init__(self, settings: GraphicsSettings, output: str = "output", dtype: str = "float32",
+                 dither_bits: int = 8, name: str | None = None) -> None:
+        super().__init__(name)
+        self.settings = settings
+        self.output = output
+        self.writes = (Resource(output, 4, dtype),)
+        self.dither_bits = dither_bits
+
+    def steps(self, ctx: PassContext) -> list[Step]:
+        s, g = self.settings, self.settings.color_grading
+        opts = ctx.desc("scene_color").build_defines("SCENE") + ctx.desc(self.output).build_defines("OUT")
+        args: list = [ctx.buffer("scene_color"), np.int32(ctx.width), np.int32(ctx.height)]
+        for name, prefix in OPTIONAL_INPUTS.items():
+            opts += ctx.defines(name, prefix)
+            args += [ctx.buffer(name), *ctx.size_args(name)]
+        dither = g.dither and self.dither_bits == 8
+        args += [
+            ctx.buffer(self.output),
+            np.float32(s.ssgi_intensity), np.float32(s.ssr_intensity), np.float32(s.bloom_intensity),
+            np.float32(2.0 ** g.exposure),
+            np.int32(g.tonemap_algorithm.kernel_id), np.float32(g.white_point), np.int32(g.agx_look.kernel_id),
+            np.float32(g.saturation), np.float32(g.contrast), np.float32(g.brightness),
+            np.float32(0.0 if g.gamma is None else 1.0 / g.gamma),
+            np.float32(255.0 if dither else 0.0), FRAME, np.uint32(s.noise_seed),
+            np.int32(1 if s.ssao_visualization else 0),
+        ]
+        return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]

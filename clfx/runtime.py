@@ -1,0 +1,296 @@
+"""OpenCL device choice, context, queue, capability checks and the per-context program cache.
+
+Device selectors (``--device`` / ``CLFX_DEVICE``):
+
+* ``"P:D"`` - platform index P, device index D, as ``clfx devices`` lists them;
+* ``"gpu"``, ``"cpu"``, ``"accelerator"`` - the first device of that type;
+* any other text - a case-insensitive substring of ``"<platform> <platform version> <device> <vendor>"``,
+  e.g. ``"nvidia"``, ``"pocl 3.1"``, ``"pocl 3.0-rc2"`` (the pip and Debian PoCL builds share one platform
+  name and differ only in their version).
+
+With no selector clfx takes the first GPU, else a PoCL CPU device, else any device.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyopencl as cl
+
+from clfx.errors import DeviceError, DeviceNotFoundError, KernelBuildError
+
+log = logging.getLogger(__name__)
+
+KERNEL_DIR = Path(__file__).resolve().parent / "kernels"
+ENV_DEVICE = "CLFX_DEVICE"
+
+_TYPE_NAMES = {
+    cl.device_type.GPU: "gpu",
+    cl.device_type.CPU: "cpu",
+    cl.device_type.ACCELERATOR: "accelerator",
+}
+
+
+@dataclass(frozen=True)
+class DeviceInfo:
+    """What clfx knows about one OpenCL device (``clfx devices`` prints these)."""
+
+    platform_index: int
+    device_index: int
+    platform_name: str
+    platform_version: str
+    name: str
+    vendor: str
+    type: str
+    version: str
+    driver_version: str
+    compute_units: int
+    global_mem_bytes: int
+    max_alloc_bytes: int
+    image_support: bool
+    extensions: tuple[str, ...]
+
+    @property
+    def selector(self) -> str:
+        return f"{self.platform_index}:{self.device_index}"
+
+    @property
+    def is_pocl(self) -> bool:
+        return "portable computing language" in self.platform_name.lower() or "pocl" in self.platform_version.lower()
+
+    @property
+    def search_text(self) -> str:
+        return f"{self.platform_name} {self.platform_version} {self.name} {self.vendor}".lower()
+
+    @property
+    def platform_label(self) -> str:
+        """Platform name and a short version (``PoCL 3.0-rc2`` rather than PoCL's long build string)."""
+        m = re.search(r"pocl\s+[0-9][\w.+-]*", self.platform_version, re.IGNORECASE)
+        ver = m.group(0) if m else self.platform_version.split(",")[0].strip()
+        return f"{self.platform_name.strip()}, {ver}"
+
+    def short(self) -> str:
+        return f"{self.selector} {self.name.strip()} ({self.platform_label})"
+
+    def describe(self) -> str:
+        mib = 1024 * 1024
+        fp16 = "yes" if "cl_khr_fp16" in self.extensions else "no"
+        return (
+            f"  [{self.selector}] {self.name.strip()}  type={self.type}  {self.version.strip()}  "
+            f"driver={self.driver_version.strip()}\n"
+            f"        compute units={self.compute_units}  memory={self.global_mem_bytes // mib} MiB  "
+            f"max allocation={self.max_alloc_bytes // mib} MiB  image support={'yes' if self.image_support else 'no'}  "
+            f"cl_khr_fp16={fp16}"
+        )
+
+
+def _platforms() -> list:
+    try:
+        return cl.get_platforms()
+    except cl.Error as exc:  # no ICD installed at all: PLATFORM_NOT_FOUND_KHR
+        log.debug("clGetPlatformIDs failed: %s", exc)
+        return []
+
+
+def _devices() -> list[tuple[DeviceInfo, cl.Device]]:
+    found = []
+    for pi, plat in enumerate(_platforms()):
+        try:
+            devs = plat.get_devices()
+        except cl.Error as exc:
+            log.debug("platform %s lists no devices: %s", plat.name, exc)
+            continue
+        for di, dev in enumerate(devs):
+            info = DeviceInfo(
+                platform_index=pi,
+                device_index=di,
+                platform_name=plat.name,
+                platform_version=plat.version,
+                name=dev.name,
+                vendor=dev.vendor,
+                type=_TYPE_NAMES.get(dev.type & ~cl.device_type.DEFAULT, "other"),
+                version=dev.version,
+                driver_version=dev.driver_version,
+                compute_units=int(dev.max_compute_units),
+                global_mem_bytes=int(dev.global_mem_size),
+                max_alloc_bytes=int(dev.max_mem_alloc_size),
+                image_support=bool(dev.image_support),
+                extensions=tuple(dev.extensions.split()),
+            )
+            found.append((info, dev))
+    return found
+
+
+def list_devices() -> list[DeviceInfo]:
+    """Every OpenCL device of every platform, in ``P:D`` order."""
+    return [info for info, _ in _devices()]
+
+
+def format_device_list(infos: list[DeviceInfo]) -> str:
+    if not infos:
+        return (
+            "no OpenCL platform found (no ICD loader vendors). Install a driver, or PoCL with "
+            "`pip install 'clfx[pocl]'`."
+        )
+    lines, last = [], None
+    for info in infos:
+        if info.platform_index != last:
+            lines.append(f"platform {info.platform_index}: {info.platform_name.strip()} ({info.platform_version.strip()})")
+            last = info.platform_index
+        lines.append(info.describe())
+    return "\n".join(lines)
+
+
+def _match(selector: str, devices: list[tuple[DeviceInfo, cl.Device]]) -> list[tuple[DeviceInfo, cl.Device]]:
+    sel = selector.strip().lower()
+    if ":" in sel and all(part.isdigit() for part in sel.split(":", 1)):
+        p, d = (int(x) for x in sel.split(":", 1))
+        return [x for x in devices if x[0].platform_index == p and x[0].device_index == d]
+    if sel in ("gpu", "cpu", "accelerator"):
+        return [x for x in devices if x[0].type == sel]
+    return [x for x in devices if sel in x[0].search_text]
+
+
+def _default(devices: list[tuple[DeviceInfo, cl.Device]]) -> tuple[DeviceInfo, cl.Device] | None:
+    for pred in (
+        lambda i: i.type == "gpu",
+        lambda i: i.type == "cpu" and i.is_pocl,
+        lambda i: True,
+    ):
+        for item in devices:
+            if pred(item[0]):
+                return item
+    return None
+
+
+def select_device(selector: str | None = None) -> tuple[DeviceInfo, cl.Device]:
+    """Resolve a selector (or ``$CLFX_DEVICE``, or the default rule) to one device.
+
+    Raises :class:`DeviceNotFoundError` listing every device seen when nothing matches.
+    """
+    if selector is None:
+        selector = os.environ.get(ENV_DEVICE) or None
+    devices = _devices()
+    if selector is None:
+        item = _default(devices)
+        how = "default"
+    else:
+        matches = _match(selector, devices)
+        item = matches[0] if matches else None
+        how = f"selector {selector!r}"
+    if item is None:
+        wanted = f"no OpenCL device matches {selector!r}" if selector else "no OpenCL device found"
+        raise DeviceNotFoundError(f"{wanted}; devices seen:\n{format_device_list([i for i, _ in devices])}")
+    log.info("device %s (by %s)", item[0].short(), how)
+    return item
+
+
+class Runtime:
+    """One device with its context, an in-order profiling queue and a program cache.
+
+    Build the graph's kernels through :meth:`kernel`; each call returns a new ``cl.Kernel`` object (one per
+    graph step) from a program that is built once per (file, options) in this context.
+    """
+
+    def __init__(self, device: cl.Device, info: DeviceInfo) -> None:
+        self.device = device
+        self.info = info
+        self.context = cl.Context([device])
+        self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
+        self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
+        self._base_options = ["-I", str(KERNEL_DIR)]
+        try:
+            if device.single_fp_config & cl.device_fp_config.CORRECTLY_ROUNDED_DIVIDE_SQRT:
+                self._base_options.append("-cl-fp32-correctly-rounded-divide-sqrt")
+        except cl.Error:
+            pass
+
+    @classmethod
+    def create(cls, selector: str | None = None) -> "Runtime":
+        info, dev = select_device(selector)
+        try:
+            return cls(dev, info)
+        except cl.Error as exc:
+            raise DeviceError(f"could not create an OpenCL context on {info.short()}: {exc}") from exc
+
+    def __repr__(self) -> str:
+        return f"Runtime({self.info.short()})"
+
+    # -- programs -------------------------------------------------------------------------------------
+    def program(self, path: str | Path, options: tuple[str, ...] = (), include_dirs: tuple[str, ...] = ()) -> cl.Program:
+        """Build (once per context) the ``.cl`` file at ``path``; a bare name is looked up in clfx/kernels."""
+        path = Path(path)
+        if not path.is_absolute() and not path.exists():
+            path = KERNEL_DIR / path
+        key = (str(path), tuple(options) + tuple(include_dirs))
+        prg = self._programs.get(key)
+        if prg is None:
+            try:
+                text = path.read_text()
+            except OSError as exc:
+                raise KernelBuildError(f"cannot read kernel source {path}: {exc}") from exc
+            prg = self.build_source(text, str(path), options, include_dirs)
+            self._programs[key] = prg
+        return prg
+
+    def build_source(self, text: str, filename: str, options: tuple[str, ...] = (), include_dirs: tuple[str, ...] = ()) -> cl.Program:
+        """Build OpenCL C text; compiler messages name ``filename`` (through a ``#line`` directive)."""
+        source = f'#line 1 "{filename}"\n{text}'
+        opts = list(self._base_options)
+        for inc in include_dirs:
+            opts += ["-I", str(inc)]
+        opts += list(options)
+        try:
+            return cl.Program(self.context, source).build(options=opts)
+        except cl.Error as exc:
+            raise KernelBuildError(
+                f"kernel build failed: {filename} on {self.info.short()} with options {' '.join(options) or '(none)'}\n"
+                f"{_build_log(exc)}"
+            ) from exc
+
+    def kernel(self, path: str | Path, name: str, options: tuple[str, ...] = ()) -> cl.Kernel:
+        prg = self.program(path, options)
+        try:
+            return cl.Kernel(prg, name)
+        except cl.Error as exc:
+            raise KernelBuildError(f"kernel {name!r} not found in {path}: {exc}") from exc
+
+    # -- memory ---------------------------------------------------------------------------------------
+    def check_allocation(self, nbytes: int, what: str) -> None:
+        """Fail early (before OpenCL does, with a vague code) when a buffer cannot fit on the device."""
+        if nbytes > self.info.max_alloc_bytes:
+            raise DeviceError(
+                f"{what} needs a {nbytes / 2**20:.1f} MiB buffer but {self.info.short()} allows at most "
+                f"{self.info.max_alloc_bytes / 2**20:.1f} MiB per allocation"
+            )
+
+    def check_total(self, nbytes: int, what: str) -> None:
+        if nbytes > self.info.global_mem_bytes:
+            raise DeviceError(
+                f"{what} needs {nbytes / 2**20:.1f} MiB of device memory but {self.info.short()} has "
+                f"{self.info.global_mem_bytes / 2**20:.1f} MiB"
+            )
+
+    def buffer(self, nbytes: int, what: str) -> cl.Buffer:
+        self.check_allocation(nbytes, what)
+        try:
+            return cl.Buffer(self.context, cl.mem_flags.READ_WRITE, size=max(int(nbytes), 4))
+        except (cl.Error, MemoryError) as exc:
+            raise DeviceError(f"could not allocate {nbytes / 2**20:.1f} MiB for {what}: {exc}") from exc
+
+    def finish(self) -> None:
+        self.queue.finish()
+
+
+def _build_log(exc: cl.Error) -> str:
+    text = str(exc)
+    # pyopencl puts "Build on <device>:\n\n<log>" into the message; keep it whole but trim blank tails.
+    return text.strip()
+
+
+def np_dtype(name: str) -> np.dtype:
+    return np.dtype(np.float16 if name == "float16" else np.float32)

@@ -1,0 +1,447 @@
+"""``GraphicsSettings``: every post-processing setting, validated, with presets and a TOML round trip.
+
+Field names mirror the seed's ``world.resources.graphics`` (``bloom_enabled``, ``ssao_radius``,
+``color_grading.tonemap_algorithm``, ``depth_of_field.focus_distance``...). Each field documents its
+meaning, unit, default and range in its metadata (``clfx.settings.describe()`` prints them all) and is
+checked on assignment: an unknown name, a wrong type or a value out of range raises
+:class:`~clfx.errors.SettingsError` at once.
+
+Passes that are not implemented yet read their fields without error; the graph culls them when disabled.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import enum
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+import tomli_w
+
+from clfx.errors import SettingsError
+
+
+class TonemapAlgorithm(enum.Enum):
+    """Tonemapping curve of PostProcessPass (see clfx/kernels/clfx_color.h for the formulas)."""
+
+    NONE = "None"
+    Reinhard = "Reinhard"
+    ReinhardExtended = "ReinhardExtended"
+    Aces = "Aces"
+    AcesFitted = "AcesFitted"
+    Uncharted2 = "Uncharted2"
+    AgX = "AgX"
+    Neutral = "Neutral"
+
+    @property
+    def kernel_id(self) -> int:
+        return list(TonemapAlgorithm).index(self)
+
+
+class AgxLook(enum.Enum):
+    """Optional AgX look (Sobotka): none, golden or punchy."""
+
+    NONE = "None"
+    Golden = "Golden"
+    Punchy = "Punchy"
+
+    @property
+    def kernel_id(self) -> int:
+        return list(AgxLook).index(self)
+
+
+class DofQuality(enum.Enum):
+    """Depth-of-field gather taps: Low 16, Medium 32, High 64."""
+
+    Low = "Low"
+    Medium = "Medium"
+    High = "High"
+
+    @property
+    def taps(self) -> int:
+        return {"Low": 16, "Medium": 32, "High": 64}[self.value]
+
+
+def _parse_enum(cls: type[enum.Enum], value: Any, name: str) -> enum.Enum:
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, str):
+        for m in cls:
+            if value.lower() in (m.value.lower(), m.name.lower()):
+                return m
+    if value is None and "NONE" in cls.__members__:
+        return cls.NONE
+    choices = ", ".join(m.value for m in cls)
+    raise SettingsError(f"{name} must be one of {choices}; got {value!r}")
+
+
+def _f(default: Any, doc: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
+       kind: str = "", flag: str | None = None) -> Any:
+    """A settings field with its documentation and range in the metadata."""
+    meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "kind": kind, "flag": flag}
+    if isinstance(default, (list, tuple)):
+        return field(default_factory=lambda d=tuple(default): d, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _kind_of(f: dataclasses.Field) -> str:
+    if f.metadata.get("kind"):
+        return f.metadata["kind"]
+    d = f.default
+    if isinstance(d, bool):
+        return "bool"
+    if isinstance(d, int):
+        return "int"
+    if isinstance(d, float):
+        return "float"
+    if isinstance(d, enum.Enum):
+        return "enum"
+    return "any"
+
+
+class _Validated:
+    """Checks every assignment against the field's kind and range."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        fields = {f.name: f for f in dataclasses.fields(self)}
+        if name not in fields:
+            close = difflib.get_close_matches(name, fields, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise SettingsError(f"{type(self).__name__} has no setting {name!r}{hint}")
+        object.__setattr__(self, name, self._coerce(fields[name], value))
+
+    def _coerce(self, f: dataclasses.Field, value: Any) -> Any:
+        kind, m, label = _kind_of(f), f.metadata, f"{type(self).__name__}.{f.name}"
+        if kind == "nested":
+            if not isinstance(value, type(f.default_factory())):
+                raise SettingsError(f"{label} must be a {type(f.default_factory()).__name__}")
+            return value
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise SettingsError(f"{label} must be true or false; got {value!r}")
+            return value
+        if kind == "enum":
+            return _parse_enum(type(f.default), value, label)
+        if kind == "color":
+            try:
+                vals = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                raise SettingsError(f"{label} must be 4 numbers (r, g, b, a); got {value!r}") from None
+            if len(vals) != 4 or not all(0.0 <= v <= 1.0 for v in vals):
+                raise SettingsError(f"{label} must be 4 numbers in [0, 1] (r, g, b, a); got {value!r}")
+            return vals
+        if kind == "optfloat" and value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SettingsError(f"{label} must be a number; got {value!r}")
+        if kind == "int":
+            if float(value) != int(value):
+                raise SettingsError(f"{label} must be a whole number; got {value!r}")
+            value = int(value)
+        else:
+            value = float(value)
+            if not math.isfinite(value):
+                raise SettingsError(f"{label} must be finite; got {value!r}")
+        lo, hi = m.get("lo"), m.get("hi")
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+            raise SettingsError(f"{label} = {value!r} is outside its range {rng}")
+        return value
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, _Validated):
+                out[f.name] = v.to_dict()
+            elif isinstance(v, enum.Enum):
+                out[f.name] = v.value
+            elif isinstance(v, tuple):
+                out[f.name] = list(v)
+            elif v is not None:
+                out[f.name] = v
+        return out
+
+    def update(self, values: dict[str, Any]) -> None:
+        """Set fields from a (nested) dict, as read from TOML; unknown keys are errors."""
+        if not isinstance(values, dict):
+            raise SettingsError(f"{type(self).__name__} settings must be a table; got {values!r}")
+        for key, val in values.items():
+            cur = getattr(self, key) if key in {f.name for f in dataclasses.fields(self)} else None
+            if isinstance(cur, _Validated):
+                cur.update(val)
+            else:
+                setattr(self, key, val)
+
+
+@dataclass
+class ColorGrading(_Validated):
+    """Tonemapping and grading of PostProcessPass, in the order of passes.md section 4 steps 6-10."""
+
+    tonemap_algorithm: TonemapAlgorithm = _f(TonemapAlgorithm.Aces, "tonemapping curve", flag="tonemap")
+    exposure: float = _f(0.0, "exposure applied before tonemapping (colour *= 2^exposure)", unit="EV",
+                         lo=-20, hi=20, flag="exposure")
+    saturation: float = _f(1.0, "saturation around Rec.709 luma after tonemapping (0 = grey)", lo=0, hi=4,
+                           flag="saturation")
+    contrast: float = _f(1.0, "contrast around 0.5 after tonemapping", lo=0, hi=4, flag="contrast")
+    brightness: float = _f(0.0, "offset added after contrast", lo=-1, hi=1, flag="brightness")
+    gamma: float | None = _f(None, "display encoding: unset = sRGB piecewise OETF; a number = pure power 1/gamma",
+                             lo=0.1, hi=10, kind="optfloat", flag="gamma")
+    white_point: float = _f(4.0, "scene value that maps to white in ReinhardExtended", lo=1e-3, hi=1e4,
+                            flag="white-point")
+    agx_look: AgxLook = _f(AgxLook.NONE, "AgX look (only with tonemap_algorithm = AgX)", flag="agx-look")
+    dither: bool = _f(True, "triangular +-0.5 LSB dither before 8-bit quantisation (8-bit outputs only)",
+                      flag="dither")
+
+
+@dataclass
+class DepthOfField(_Validated):
+    """Bokeh depth of field (DepthOfFieldPass). Presets: portrait, cinematic, macro_shot, landscape, tilt_shift."""
+
+    enabled: bool = _f(False, "enable depth of field", flag="dof")
+    focus_distance: float = _f(10.0, "distance in focus", unit="scene units", lo=1e-4, hi=1e7, flag="focus-distance")
+    focus_range: float = _f(5.0, "depth range around the focus that stays sharp", unit="scene units", lo=1e-4,
+                            hi=1e7, flag="focus-range")
+    max_blur_radius: float = _f(10.0, "largest circle of confusion radius", unit="px", lo=0, hi=64,
+                                flag="max-blur-radius")
+    bokeh_threshold: float = _f(1.0, "luminance above which taps are emphasised", lo=0, hi=1e6,
+                                flag="bokeh-threshold")
+    bokeh_intensity: float = _f(1.0, "bokeh emphasis: weight 1 + intensity*(luma - threshold)", lo=0, hi=10,
+                                flag="bokeh-intensity")
+    quality: DofQuality = _f(DofQuality.Medium, "gather taps: Low 16, Medium 32, High 64", flag="dof-quality")
+    visualize_coc: bool = _f(False, "debug: show the circle of confusion (near blue, far red)", flag="visualize-coc")
+    tilt_shift_enabled: bool = _f(False, "CoC from the distance to a screen-space band instead of depth",
+                                  flag="tilt-shift")
+    tilt_shift_angle: float = _f(0.0, "rotation of the sharp band", unit="rad", lo=-math.pi, hi=math.pi,
+                                 flag="tilt-shift-angle")
+    tilt_shift_center: float = _f(0.0, "band centre, -1 (top) .. 1 (bottom)", lo=-1, hi=1, flag="tilt-shift-center")
+    tilt_shift_blur_amount: float = _f(1.0, "blur strength away from the band (x max_blur_radius)", lo=0, hi=4,
+                                       flag="tilt-shift-blur-amount")
+    visualize_tilt_shift: bool = _f(False, "debug: show the tilt-shift band", flag="visualize-tilt-shift")
+    physical: bool = _f(False, "thin-lens CoC from f_stop, focal_length and sensor_height", flag="dof-physical")
+    f_stop: float = _f(2.8, "aperture f-number (physical mode)", lo=0.5, hi=128, flag="f-stop")
+    focal_length: float = _f(50.0, "lens focal length (physical mode)", unit="mm", lo=1, hi=2000,
+                             flag="dof-focal-length")
+    sensor_height: float = _f(24.0, "sensor height (physical mode)", unit="mm", lo=1, hi=200,
+                              flag="dof-sensor-height")
+
+    @classmethod
+    def portrait(cls) -> "DepthOfField":
+        return cls(enabled=True, focus_distance=2.5, focus_range=1.0, max_blur_radius=12.0, quality=DofQuality.High)
+
+    @classmethod
+    def cinematic(cls) -> "DepthOfField":
+        return cls(enabled=True, focus_distance=8.0, focus_range=3.0, max_blur_radius=16.0, bokeh_intensity=1.5)
+
+    @classmethod
+    def macro_shot(cls) -> "DepthOfField":
+        return cls(enabled=True, focus_distance=0.3, focus_range=0.1, max_blur_radius=20.0, quality=DofQuality.High)
+
+    @classmethod
+    def landscape(cls) -> "DepthOfField":
+        return cls(enabled=True, focus_distance=100.0, focus_range=200.0, max_blur_radius=4.0, quality=DofQuality.Low)
+
+    @classmethod
+    def tilt_shift(cls) -> "DepthOfField":
+        return cls(enabled=True, tilt_shift_enabled=True, tilt_shift_center=0.1, tilt_shift_blur_amount=1.0,
+                   max_blur_radius=12.0)
+
+    PRESETS = ("portrait", "cinematic", "macro_shot", "landscape", "tilt_shift")
+
+
+@dataclass
+class GraphicsSettings(_Validated):
+    """All post-processing settings (the seed's ``world.resources.graphics``). Defaults: guide/passes.md §3."""
+
+    # bloom
+    bloom_enabled: bool = _f(False, "enable HDR bloom")
+    bloom_intensity: float = _f(0.3, "bloom added in PostProcess (bloom * intensity)", lo=0, hi=10)
+    bloom_threshold: float = _f(1.0, "soft-threshold point on max(r, g, b)", unit="scene-linear", lo=0, hi=1e6)
+    bloom_knee: float = _f(0.5, "soft-threshold knee width", lo=0, hi=1e6)
+    bloom_mip_count: int = _f(6, "mip levels (clamped so the smallest mip is >= 2 px)", lo=1, hi=12)
+    bloom_filter_radius: float = _f(1.0, "upsample tent radius", unit="destination texels", lo=0, hi=16)
+    # ssao
+    ssao_enabled: bool = _f(False, "enable screen-space ambient occlusion")
+    ssao_radius: float = _f(0.5, "hemisphere radius", unit="world units", lo=1e-6, hi=1e6)
+    ssao_intensity: float = _f(1.0, "multiplier on the occlusion factor", lo=0, hi=10)
+    ssao_bias: float = _f(0.025, "depth offset against self-occlusion", unit="world units", lo=0, hi=1e6)
+    ssao_sample_count: int = _f(32, "hemisphere samples per pixel", lo=4, hi=64)
+    ssao_blur_radius: int = _f(4, "bilateral blur radius", unit="px", lo=0, hi=16)
+    ssao_half_resolution: bool = _f(False, "compute SSAO at half resolution and upsample depth-aware")
+    ssao_visualization: bool = _f(False, "debug: output the AO buffer as grey")
+    # ssgi
+    ssgi_enabled: bool = _f(False, "enable screen-space global illumination (half resolution)")
+    ssgi_radius: float = _f(2.0, "ray length", unit="world units", lo=1e-6, hi=1e6)
+    ssgi_intensity: float = _f(0.5, "indirect light added in PostProcess", lo=0, hi=10)
+    ssgi_max_steps: int = _f(16, "march steps per ray", lo=1, hi=256)
+    ssgi_ray_count: int = _f(8, "cosine-weighted rays per pixel", lo=1, hi=64)
+    ssgi_thickness: float = _f(0.3, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
+    # ssr
+    ssr_enabled: bool = _f(False, "enable screen-space reflections")
+    ssr_max_steps: int = _f(64, "march steps", lo=1, hi=4096)
+    ssr_thickness: float = _f(0.25, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
+    ssr_max_distance: float = _f(50.0, "longest reflection ray", unit="view units", lo=1e-6, hi=1e7)
+    ssr_stride: float = _f(1.0, "screen-space step", unit="px", lo=0.1, hi=64)
+    ssr_fade_start: float = _f(0.7, "edge fade start (fraction of the half-screen)", lo=0, hi=1)
+    ssr_fade_end: float = _f(1.0, "edge fade end (fraction of the half-screen)", lo=0, hi=1)
+    ssr_intensity: float = _f(1.0, "reflection mix strength", lo=0, hi=1)
+    # depth of field and grading
+    depth_of_field: DepthOfField = field(default_factory=DepthOfField, metadata={"kind": "nested", "doc": "depth of field"})
+    color_grading: ColorGrading = field(default_factory=ColorGrading, metadata={"kind": "nested", "doc": "tonemapping and grading"})
+    # outline
+    outline_enabled: bool = _f(False, "draw an outline around the selection mask")
+    outline_color: tuple[float, float, float, float] = _f((1.0, 0.45, 0.0, 1.0), "outline RGBA (display values)",
+                                                          kind="color")
+    outline_width: int = _f(2, "outline width", unit="px", lo=0, hi=64)
+    # conventions
+    background_depth: float = _f(1e9, "depth at or beyond which a pixel is sky", unit="scene units", lo=1e-6, hi=1e38)
+    noise_seed: int = _f(0, "seed of every noise source (with pixel and frame number)", lo=0, hi=2**32 - 1)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> "GraphicsSettings":
+        """Checks that span fields (each field is checked on assignment)."""
+        if self.ssr_fade_start > self.ssr_fade_end:
+            raise SettingsError(
+                f"ssr_fade_start ({self.ssr_fade_start}) must not exceed ssr_fade_end ({self.ssr_fade_end})"
+            )
+        return self
+
+    def copy(self) -> "GraphicsSettings":
+        return GraphicsSettings.from_dict(self.to_dict())
+
+    def cache_key(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    # -- presets -----------------------------------------------------------------------------------------
+    def set_quality_low(self) -> "GraphicsSettings":
+        return set_quality_low(self)
+
+    def set_quality_medium(self) -> "GraphicsSettings":
+        return set_quality_medium(self)
+
+    def set_quality_high(self) -> "GraphicsSettings":
+        return set_quality_high(self)
+
+    @classmethod
+    def preset(cls, name: str) -> "GraphicsSettings":
+        fn = QUALITY_PRESETS.get(name.lower())
+        if fn is None:
+            raise SettingsError(f"unknown quality preset {name!r}; choose one of {', '.join(QUALITY_PRESETS)}")
+        return fn(cls())
+
+    # -- TOML --------------------------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> "GraphicsSettings":
+        s = cls()
+        s.update(values)
+        return s.validate()
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps({"graphics": self.to_dict()})
+
+    @classmethod
+    def from_toml(cls, text: str, source: str = "<string>") -> "GraphicsSettings":
+        """Read ``[graphics]`` (with ``[graphics.color_grading]`` and ``[graphics.depth_of_field]``)."""
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SettingsError(f"{source}: invalid TOML: {exc}") from exc
+        table = doc.get("graphics", {})
+        try:
+            return cls.from_dict(table)
+        except SettingsError as exc:
+            raise SettingsError(f"{source}: {exc}") from exc
+
+    @classmethod
+    def load(cls, path: str | Path) -> "GraphicsSettings":
+        try:
+            text = Path(path).read_text()
+        except OSError as exc:
+            raise SettingsError(f"cannot read settings file {path}: {exc}") from exc
+        return cls.from_toml(text, str(path))
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(self.to_toml())
+
+    def set_path(self, dotted: str, value: Any) -> None:
+        """Set ``"bloom_intensity"`` or ``"color_grading.exposure"`` (used by ``--set key=value``)."""
+        obj: Any = self
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            sub = getattr(obj, part, None) if part in {f.name for f in dataclasses.fields(obj)} else None
+            if not isinstance(sub, _Validated):
+                raise SettingsError(f"{dotted!r}: {part!r} is not a settings group")
+            obj = sub
+        setattr(obj, parts[-1], value)
+
+
+def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
+    """The seed's low preset (SSAO and bloom off), and the other expensive passes off too."""
+    s.ssao_enabled = False
+    s.bloom_enabled = False
+    s.ssgi_enabled = False
+    s.ssr_enabled = False
+    s.depth_of_field.quality = DofQuality.Low
+    return s
+
+
+def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
+    """SSAO (16 samples, half resolution) and bloom (5 mips) on; SSGI/SSR left as they are."""
+    s.ssao_enabled = True
+    s.ssao_sample_count = 16
+    s.ssao_half_resolution = True
+    s.bloom_enabled = True
+    s.bloom_mip_count = 5
+    s.depth_of_field.quality = DofQuality.Medium
+    return s
+
+
+def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
+    """The seed's high preset (SSAO and bloom on) at full sample counts; SSGI/SSR left as they are."""
+    s.ssao_enabled = True
+    s.ssao_sample_count = 32
+    s.ssao_half_resolution = False
+    s.bloom_enabled = True
+    s.bloom_mip_count = 6
+    s.depth_of_field.quality = DofQuality.High
+    return s
+
+
+QUALITY_PRESETS = {"low": set_quality_low, "medium": set_quality_medium, "high": set_quality_high}
+
+
+def iter_fields(obj: _Validated | None = None, prefix: str = ""):
+    """(dotted name, field, owner) for every leaf setting, for docs and CLI flags."""
+    obj = obj or GraphicsSettings()
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, _Validated):
+            yield from iter_fields(v, f"{prefix}{f.name}.")
+        else:
+            yield f"{prefix}{f.name}", f, obj
+
+
+def describe() -> str:
+    """A table of every setting: name, default, unit, range and meaning."""
+    rows = []
+    for name, f, owner in iter_fields():
+        d = getattr(owner, f.name)
+        d = d.value if isinstance(d, enum.Enum) else d
+        m = f.metadata
+        rng = ""
+        if m.get("lo") is not None or m.get("hi") is not None:
+            rng = f"[{m.get('lo', '')}, {m.get('hi', '')}]"
+        elif isinstance(f.default, enum.Enum):
+            rng = "|".join(x.value for x in type(f.default))
+        rows.append(f"{name:40s} {str(d):24s} {m.get('unit', ''):18s} {rng:22s} {m.get('doc', '')}")
+    return "\n".join(rows)
