@@ -70,7 +70,11 @@ inline float3 clfx_tm_uncharted2(float3 c)
 
 /* AgX: inset matrix, log2 encoding over [-12.47393, 4.026069] EV, 6th-order polynomial fit of the
  * default contrast sigmoid, optional look (ASC CDL in the encoded domain), outset matrix and the 2.2
- * power that AgX's reference uses to return to display-linear. */
+ * power that AgX's reference uses to return to display-linear. Luminance is monotonic up to the top of the
+ * encoding (~16.3); far above it a secondary (yellow) can sag by <= 3e-4, and a pure primary's own channel
+ * can dip by ~1e-3 as the colour goes to white.
+ * Not measured against Blender's AgX view (its LUT is not available here); the polynomial is a fit of the
+ * default sigmoid, so expect differences of a few 8-bit steps in saturated highlights. */
 inline float3 clfx_tm_agx(float3 c, int look)
 {
     const float min_ev = -12.47393f, max_ev = 4.026069f;

@@ -1,0 +1,56 @@
+"""Device fixtures: tests run on PoCL's CPU device by default, on every listed device with CLFX_TEST_DEVICES.
+
+``CLFX_TEST_DEVICES=all`` runs each device test on every OpenCL device; a comma-separated list of selectors
+(``0:0,nvidia``) picks some. Projects that embed clfx can use the same variable in their CI.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from clfx.runtime import Runtime, _devices, _match
+
+SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+
+
+def _test_devices():
+    devices = _devices()
+    env = os.environ.get("CLFX_TEST_DEVICES", "").strip()
+    if env.lower() == "all":
+        return devices
+    if env:
+        chosen = []
+        for sel in env.split(","):
+            m = _match(sel, devices)
+            if not m:
+                raise pytest.UsageError(f"CLFX_TEST_DEVICES: no device matches {sel!r}")
+            chosen.extend(x for x in m[:1] if x not in chosen)
+        return chosen
+    pocl = [x for x in devices if x[0].is_pocl and x[0].type == "cpu"]
+    return pocl[:1] or [x for x in devices if x[0].type == "cpu"][:1]
+
+
+_DEVICES = _test_devices()
+
+
+@pytest.fixture(scope="session", params=_DEVICES or [None],
+                ids=[f"{i.selector}-{i.name.strip().split()[0]}" for i, _ in _DEVICES] or ["no-device"])
+def runtime(request):
+    if request.param is None:
+        pytest.skip("no OpenCL CPU device (install clfx[pocl]) and CLFX_TEST_DEVICES is unset")
+    info, dev = request.param
+    return Runtime(dev, info)
+
+
+@pytest.fixture
+def shared_data():
+    return SHARED_DATA
+
+
+def shared_file(*parts: str) -> Path:
+    p = SHARED_DATA.joinpath(*parts)
+    if not p.exists():
+        pytest.skip(f"shared test file {p} is missing")
+    return p

@@ -1,0 +1,1 @@
+"""Independent NumPy references, written from ../shared/guide/passes.md (they do not import clfx)."""

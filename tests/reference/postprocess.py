@@ -1,0 +1,40 @@
+"""PostProcessPass reference: passes.md section 4 steps 1-10, in float64."""
+from __future__ import annotations
+
+import numpy as np
+
+from tests.reference import color, image
+
+
+def postprocess(scene, *, ssgi=None, ssr=None, reflectivity=None, ssao=None, bloom=None, ssgi_intensity=0.5,
+                ssr_intensity=1.0, bloom_intensity=0.3, exposure=0.0, tonemap="Aces", white_point=4.0,
+                agx_look="None", saturation=1.0, contrast=1.0, brightness=0.0, gamma=None, dither_levels=0,
+                frame=0, seed=0, visualize_ssao=False):
+    h, w = scene.shape[:2]
+    up = lambda a: image.bilinear_resample(a, w, h)  # noqa: E731
+    c = np.asarray(scene[..., :3], dtype=np.float64)
+    vis = np.ones((h, w, 1))
+    if ssgi is not None:
+        c = c + up(ssgi)[..., :3] * ssgi_intensity
+    if ssr is not None:
+        r = up(ssr)
+        refl = up(reflectivity)[..., :1] if reflectivity is not None else 1.0
+        a = np.clip(r[..., 3:4] * ssr_intensity * refl, 0.0, 1.0)
+        c = c + (r[..., :3] - c) * a
+    if ssao is not None:
+        vis = up(ssao)[..., :1]
+        c = c * vis
+    if bloom is not None:
+        c = c + up(bloom)[..., :3] * bloom_intensity
+    alpha = np.asarray(scene[..., 3], dtype=np.float64)
+    if visualize_ssao:
+        t = np.repeat(np.clip(vis, 0, 1), 3, axis=-1)
+        alpha = np.ones((h, w))
+    else:
+        c = c * 2.0**exposure
+        t = color.tonemap(c, tonemap, white_point, agx_look)
+        t = color.grade(t, saturation, contrast, brightness)
+        t = color.srgb_encode(t) if gamma is None else t ** (1.0 / gamma)
+    if dither_levels:
+        t = np.clip(t + image.dither_noise(w, h, frame, seed)[..., None] / dither_levels, 0.0, 1.0)
+    return np.concatenate([t, alpha[..., None]], axis=-1)

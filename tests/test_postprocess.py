@@ -1,0 +1,123 @@
+"""PostProcessPass compositing (steps 1-5), dither and debug views vs tests/reference/postprocess.py."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clfx.graph import RenderGraph
+from clfx.passes import PostProcessPass
+from clfx.settings import GraphicsSettings
+from tests.helpers import ramp_image, run_passes
+from tests.reference import image as ref_image
+from tests.reference.postprocess import postprocess
+
+
+def _lighting_inputs(w=37, h=23, seed=1):
+    rng = np.random.default_rng(seed)
+    hw, hh = (w + 1) // 2, (h + 1) // 2
+    return {
+        "scene_color": ramp_image(w, h, hi=6.0, seed=seed),
+        "ssgi": rng.uniform(0, 2, (hh, hw, 4)).astype(np.float32),
+        "ssr": rng.uniform(0, 3, (h, w, 4)).astype(np.float32) * np.array([1, 1, 1, 0.33], np.float32),
+        "reflectivity": rng.uniform(0, 1, (h, w)).astype(np.float32),
+        "ssao": rng.uniform(0.2, 1, (h, w)).astype(np.float32),
+        "bloom": rng.uniform(0, 4, (hh, hw, 4)).astype(np.float32),
+    }
+
+
+def _settings():
+    s = GraphicsSettings()
+    s.ssgi_intensity, s.ssr_intensity, s.bloom_intensity = 0.7, 0.8, 0.4
+    s.color_grading.exposure = -0.5
+    s.color_grading.dither = False
+    return s
+
+
+def test_full_composite_matches_reference(runtime):
+    inp = _lighting_inputs()
+    s = _settings()
+    out, plan = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], inp)
+    want = postprocess(inp["scene_color"], ssgi=inp["ssgi"], ssr=inp["ssr"], reflectivity=inp["reflectivity"],
+                       ssao=inp["ssao"], bloom=inp["bloom"], ssgi_intensity=0.7, ssr_intensity=0.8,
+                       bloom_intensity=0.4, exposure=-0.5)
+    # bilinear taps in float32 and sRGB's pow: 1e-5 absolute on display values
+    np.testing.assert_allclose(out["output"], want, atol=1e-5)
+    assert "bloom@0" in plan.plan_text()
+
+
+@pytest.mark.parametrize("absent", ["ssgi", "ssr", "ssao", "bloom"])
+def test_absent_inputs_are_neutral(runtime, absent):
+    inp = _lighting_inputs()
+    del inp[absent]
+    if absent == "ssr":
+        del inp["reflectivity"]
+    s = _settings()
+    out, plan = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], inp)
+    kw = {k: v for k, v in inp.items() if k != "scene_color"}
+    want = postprocess(inp["scene_color"], ssgi_intensity=0.7, ssr_intensity=0.8, bloom_intensity=0.4,
+                       exposure=-0.5, **kw)
+    np.testing.assert_allclose(out["output"], want, atol=1e-5)
+    assert f"{absent}(absent: neutral)" in plan.plan_text()
+
+
+def test_zero_intensities_equal_no_inputs_bit_for_bit(runtime):
+    inp = _lighting_inputs()
+    s = _settings()
+    s.ssgi_intensity = s.bloom_intensity = s.ssr_intensity = 0.0
+    inp["ssao"][:] = 1.0
+    with_inputs, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], inp)
+    without, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": inp["scene_color"]})
+    np.testing.assert_array_equal(with_inputs["output"], without["output"])
+
+
+def test_dither_is_deterministic_bounded_and_matches_hash(runtime):
+    img = np.full((29, 31, 4), 0.18, dtype=np.float32)
+    s = GraphicsSettings()
+    s.noise_seed = 7
+    s.color_grading.tonemap_algorithm = "None"
+    s.color_grading.gamma = 1.0
+    a, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=8)], {"scene_color": img}, frame=12)
+    b, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=8)], {"scene_color": img}, frame=12)
+    c, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=8)], {"scene_color": img}, frame=13)
+    np.testing.assert_array_equal(a["output"], b["output"])
+    assert not np.array_equal(a["output"], c["output"])
+    noise = (a["output"][..., 0].astype(np.float64) - 0.18) * 255.0
+    assert np.abs(noise).max() <= 0.5 + 1e-4
+    np.testing.assert_allclose(noise, ref_image.dither_noise(31, 29, 12, 7), atol=2e-4)
+    # no dither for 16-bit or float outputs, or when the setting is off
+    d, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=16)], {"scene_color": img}, frame=12)
+    np.testing.assert_allclose(d["output"][..., :3], 0.18, atol=1e-7)
+
+
+def test_ssao_visualization_outputs_ao(runtime):
+    inp = _lighting_inputs()
+    s = _settings()
+    s.ssao_visualization = True
+    out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)],
+                        {"scene_color": inp["scene_color"], "ssao": inp["ssao"]})
+    np.testing.assert_allclose(out["output"][..., 0], inp["ssao"], atol=1e-6)
+    np.testing.assert_array_equal(out["output"][..., 3], 1.0)
+
+
+def test_half_storage_scene_color_within_half_precision(runtime):
+    img = ramp_image(37, 23, hi=6.0)
+    s = _settings()
+    full, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": img})
+    half, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": img},
+                         dtypes={"scene_color": "float16"})
+    want = postprocess(img.astype(np.float16).astype(np.float32), exposure=-0.5, bloom_intensity=0.4)
+    np.testing.assert_allclose(half["output"], want, atol=1e-5)
+    # half storage moves the input by <= 2^-11 relative: the display value by well under one 8-bit step
+    assert np.abs(half["output"] - full["output"]).max() < 1.0 / 255
+
+
+def test_scene_color_size_mismatch_is_an_error(runtime):
+    from clfx.errors import GraphError
+    from clfx.images import ImageDesc
+
+    g = RenderGraph()
+    g.add_input("scene_color", size=(10, 10))
+    g.add_pass(PostProcessPass(GraphicsSettings()))
+    g.add_output("output")
+    with pytest.raises(GraphError, match=r"PostProcessPass reads 'scene_color' at 10x10 but needs 20x10"):
+        g.compile(runtime, 20, 10, inputs={"scene_color": ImageDesc(10, 10)})

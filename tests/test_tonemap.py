@@ -1,0 +1,111 @@
+"""Tonemappers and colour grading of PostProcessPass vs the NumPy reference (tests/reference/color.py)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clfx.passes import PostProcessPass
+from clfx.settings import GraphicsSettings, TonemapAlgorithm
+from tests.helpers import ramp_image, run_passes
+from tests.reference import color
+from tests.reference.postprocess import postprocess
+
+ALGOS = [a.value for a in TonemapAlgorithm]
+# float32 kernel math vs float64 reference: rational curves agree to ~1e-6; AgX's log2/pow chain to ~2e-5.
+TOL = {"AgX": 5e-5}
+
+
+def _settings(algo: str, **grading) -> GraphicsSettings:
+    s = GraphicsSettings()
+    g = s.color_grading
+    g.tonemap_algorithm = algo
+    g.gamma = 1.0  # pure power 1/1: the output is the tonemapped value itself
+    g.dither = False
+    for k, v in grading.items():
+        setattr(g, k, v)
+    return s
+
+
+def _run(runtime, img, s):
+    out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": img})
+    return out["output"].astype(np.float64)
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_tonemapper_matches_formula(runtime, algo):
+    img = ramp_image(61, 13)
+    got = _run(runtime, img, _settings(algo))
+    want = np.clip(color.tonemap(img[..., :3], algo), 0.0, 1.0)  # step 8 clamps (ReinhardExtended, Hable > 1)
+    np.testing.assert_allclose(got[..., :3], want, atol=TOL.get(algo, 2e-6), rtol=0)
+    np.testing.assert_array_equal(got[..., 3], img[..., 3])  # alpha passes through
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_tonemapper_is_monotonic_and_bounded(runtime, algo):
+    img = ramp_image(257, 7, hi=1000.0)
+    got = _run(runtime, img, _settings(algo))
+    assert got.min() >= 0.0 and got[..., :3].max() <= 1.0
+    for row in range(7):  # grey ramp and the six saturated ramps
+        luma = got[row, :, :3] @ color.LUMA
+        # AgX clips each inset channel at 2^4.026 (~16.3); far above that (x100) a yellow's luminance can sag
+        # by up to 3e-4 (measured in the reference), a tenth of an 8-bit step. Every other curve is strict.
+        drop = np.max(np.maximum.accumulate(luma) - luma)
+        assert drop <= (5e-4 if algo == "AgX" else 1e-6), f"{algo}: luminance decreases on row {row} by {drop}"
+        if algo == "AgX" and row > 0:
+            # AgX drives bright primaries to white: once the primary clips at the top of the log encoding the
+            # others still rise, and the outset matrix lowers the primary's channel slightly (~1e-3).
+            continue
+        for ch in range(3):
+            d = np.diff(got[row, :, ch])
+            assert np.all(d >= -1e-6), f"{algo} decreases on row {row} channel {ch}: min step {d.min()}"
+    assert got[0, -1, 0] > got[0, 1, 0]  # and it is not flat
+
+
+def test_agx_looks_match_reference(runtime):
+    img = ramp_image(31, 9)
+    for look in ("Golden", "Punchy"):
+        got = _run(runtime, img, _settings("AgX", agx_look=look))
+        np.testing.assert_allclose(got[..., :3], color.tonemap(img[..., :3], "AgX", look=look), atol=5e-5)
+
+
+def test_reinhard_extended_maps_white_point_to_one(runtime):
+    img = np.full((2, 3, 4), 4.0, dtype=np.float32)
+    got = _run(runtime, img, _settings("ReinhardExtended", white_point=4.0))
+    np.testing.assert_allclose(got[..., :3], 1.0, atol=1e-6)
+
+
+def test_neutral_identity_region(runtime):
+    """Khronos PBR Neutral is c - 0.04 where min(c) >= 0.08 and the peak stays below 0.76 after the offset."""
+    rng = np.random.default_rng(3)
+    rgb = rng.uniform(0.08, 0.79, size=(9, 11, 3)).astype(np.float32)
+    img = np.concatenate([rgb, np.ones((9, 11, 1), np.float32)], axis=-1)
+    got = _run(runtime, img, _settings("Neutral"))
+    np.testing.assert_allclose(got[..., :3], rgb - 0.04, atol=1e-6)
+
+
+def test_none_clamps(runtime):
+    img = np.array([[[-1.0, 0.25, 3.0, 1.0], [0.5, 1.0, 1e6, 0.5]]], dtype=np.float32)
+    got = _run(runtime, img, _settings("None"))
+    np.testing.assert_allclose(got[..., :3], [[[0.0, 0.25, 1.0], [0.5, 1.0, 1.0]]], atol=0)
+
+
+def test_grading_order_and_srgb(runtime):
+    img = ramp_image(41, 11, hi=8.0)
+    kw = dict(exposure=0.7, saturation=1.6, contrast=1.3, brightness=-0.05)
+    s = _settings("Aces", **kw)
+    s.color_grading.gamma = None  # sRGB OETF
+    got = _run(runtime, img, s)
+    want = postprocess(img, tonemap="Aces", bloom=None, **kw)
+    np.testing.assert_allclose(got, want, atol=3e-6)
+    # the order is part of the spec: saturation before tonemapping gives a different image
+    wrong = color.srgb_encode(color.grade(color.tonemap(
+        color.grade(img[..., :3] * 2**0.7, 1.6, 1.0, 0.0) * 1.0, "Aces"), 1.0, 1.3, -0.05))
+    assert np.abs(wrong - got[..., :3]).max() > 1e-2
+
+
+def test_gamma_power_encoding(runtime):
+    img = ramp_image(33, 8, hi=4.0)
+    s = _settings("Reinhard")
+    s.color_grading.gamma = 2.2
+    got = _run(runtime, img, s)
+    np.testing.assert_allclose(got[..., :3], color.reinhard(np.maximum(img[..., :3], 0)) ** (1 / 2.2), atol=3e-6)
