@@ -145,29 +145,51 @@ class _Version:
 
 
 class PassContext:
-    """What a pass sees while it builds its steps: sizes, formats and buffers of its reads and writes."""
+    """What a pass sees while it builds its steps: sizes, formats and buffers of its reads and writes.
 
-    def __init__(self, graph: "CompiledGraph", pass_index: int, bindings: dict[str, _Version | None]) -> None:
+    ``buffer(name)``/``desc(name)`` give the version the pass *reads* when it reads ``name``, else the one
+    it writes; ``output(name)`` always gives the version it writes (for read-modify-write passes).
+    """
+
+    def __init__(self, graph: "CompiledGraph", pass_index: int, reads: dict[str, _Version | None],
+                 writes: dict[str, _Version]) -> None:
         self._graph = graph
         self.pass_index = pass_index
-        self._bindings = bindings
+        self._reads = reads
+        self._writes = writes
         self.runtime = graph.runtime
         self.width = graph.width
         self.height = graph.height
 
+    def _lookup(self, name: str) -> _Version | None:
+        if name in self._reads:
+            return self._reads[name]
+        if name in self._writes:
+            return self._writes[name]
+        raise GraphError(f"pass {self._graph.passes[self.pass_index].name} did not declare {name!r}")
+
     def has(self, name: str) -> bool:
-        return self._bindings.get(name) is not None
+        return self._lookup(name) is not None
 
     def desc(self, name: str) -> ImageDesc | None:
-        v = self._bindings.get(name)
+        v = self._lookup(name)
         return None if v is None else v.desc
 
     def buffer(self, name: str) -> cl.Buffer:
-        """The buffer bound to ``name``; a 16-byte dummy for an absent optional read."""
-        v = self._bindings.get(name)
+        """The buffer of ``name`` (the read version); a 16-byte dummy for an absent optional read."""
+        v = self._lookup(name)
         if v is None:
             return self._graph._dummy
         return self._graph._buffers[v.physical]
+
+    def output(self, name: str) -> cl.Buffer:
+        """The buffer of the version of ``name`` this pass writes."""
+        if name not in self._writes:
+            raise GraphError(f"pass {self._graph.passes[self.pass_index].name} does not write {name!r}")
+        return self._graph._buffers[self._writes[name].physical]
+
+    def output_desc(self, name: str) -> ImageDesc:
+        return self._writes[name].desc
 
     def defines(self, name: str, prefix: str) -> tuple[str, ...]:
         """``-DHAS_PREFIX=0/1 -DPREFIX_CH=.. -DPREFIX_HALF=..`` for resource ``name``."""
@@ -356,19 +378,22 @@ class CompiledGraph:
                     if v.producer is not None:
                         v.producer = rank[v.producer]
                     versions[v.key] = v
+        self._write_bindings: list[dict[str, _Version]] = []
         for q in order:
             bound = dict(reads[q])
             for v in bound.values():
                 if v is not None:
                     v.readers.append(rank[q])
+            written: dict[str, _Version] = {}
             for w in active[q].writes:
-                bound[w.name] = next(v for v in versions.values() if v.name == w.name and v.producer == rank[q])
+                written[w.name] = next(v for v in versions.values() if v.name == w.name and v.producer == rank[q])
             for r in active[q].internals:
                 iv = _Version(r.name, 1, r.desc(self.width, self.height), rank[q], "transient")
                 iv.readers.append(rank[q])
                 versions[f"{active[q].name}:{iv.key}"] = iv
-                bound[r.name] = iv
+                written[r.name] = iv
             self._bindings.append(bound)
+            self._write_bindings.append(written)
         for name, v in final.items():
             v.kind = "output" if v.kind != "input" else "input"
         for k in keep:
@@ -446,7 +471,7 @@ class CompiledGraph:
         self._steps: list[tuple[int, Step, cl.Kernel, list[int]]] = []
         local = self.runtime_local_size()
         for k, p in enumerate(self.passes):
-            ctx = PassContext(self, k, self._bindings[k])
+            ctx = PassContext(self, k, self._bindings[k], self._write_bindings[k])
             for step in p.steps(ctx):
                 if step.source is not None:
                     prg = self.runtime.build_source(step.source, step.source_name or f"<{p.name}>",
@@ -587,18 +612,18 @@ class CompiledGraph:
         mib = 2.0**20
         lines = [f"render graph: {self.width}x{self.height} on {self.runtime.info.short()}"]
         for k, p in enumerate(self.passes):
-            b = self._bindings[k]
+            b, wb = self._bindings[k], self._write_bindings[k]
             rd = []
             for r in p.reads:
                 v = b.get(r.name)
                 rd.append(f"{r.name}(absent: neutral)" if v is None else v.key)
-            wr = [f"{b[w.name].key} [{b[w.name].desc}] -> buf{b[w.name].physical}" for w in p.writes]
+            wr = [f"{wb[w.name].key} [{wb[w.name].desc}] -> buf{wb[w.name].physical}" for w in p.writes]
             nk = sum(1 for s in self._steps if s[0] == k)
             lines.append(f"  {k + 1}. {p.name} ({nk} kernel{'s' if nk != 1 else ''})")
             lines.append(f"       reads:  {', '.join(rd) or '-'}")
             lines.append(f"       writes: {', '.join(wr) or '-'}")
             for r in p.internals:
-                v = b[r.name]
+                v = wb[r.name]
                 lines.append(f"       internal: {r.name} [{v.desc}] -> buf{v.physical}")
         for name, why in self.culled:
             lines.append(f"  culled: {name} ({why})")
@@ -626,7 +651,7 @@ class CompiledGraph:
                 if v is not None:
                     out.append(f'  "{self._key_of(v)}" -> "{pid}";')
             for w in p.writes:
-                out.append(f'  "{pid}" -> "{self._key_of(b[w.name])}";')
+                out.append(f'  "{pid}" -> "{self._key_of(self._write_bindings[k][w.name])}";')
         for name, why in self.culled:
             out.append(f'  "culled:{name}" [shape=box, style=dashed, label="{name}\\n(culled: {why})"];')
         out.append("}")

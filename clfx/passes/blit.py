@@ -26,8 +26,8 @@ class BlitPass(Pass):
         s, d = ctx.desc(self.src), ctx.desc(self.dst)
         opts = s.build_defines("SRC") + d.build_defines("DST")
         if (s.width, s.height) == (d.width, d.height):
-            args = [ctx.buffer(self.src), ctx.buffer(self.dst), np.int32(d.width), np.int32(d.height)]
+            args = [ctx.buffer(self.src), ctx.output(self.dst), np.int32(d.width), np.int32(d.height)]
             return [Step("blit_copy", (d.width, d.height), args, kernel_file="blit.cl", options=opts)]
         args = [ctx.buffer(self.src), np.int32(s.width), np.int32(s.height),
-                ctx.buffer(self.dst), np.int32(d.width), np.int32(d.height)]
+                ctx.output(self.dst), np.int32(d.width), np.int32(d.height)]
         return [Step("blit_resample", (d.width, d.height), args, kernel_file="blit.cl", options=opts)]

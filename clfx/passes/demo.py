@@ -51,7 +51,7 @@ class DemoScenePass(Pass):
         opts = ()
         for name, prefix in zip(DEMO_OUTPUTS, ("COLOR", "DEPTH", "NORMALS", "MASK", "ID")):
             opts += ctx.desc(name).build_defines(prefix)
-        args = [ctx.buffer(n) for n in DEMO_OUTPUTS] + [
+        args = [ctx.output(n) for n in DEMO_OUTPUTS] + [
             np.int32(ctx.width), np.int32(ctx.height), np.float32(cam.fx), np.float32(cam.fy),
             np.float32(cam.cx), np.float32(cam.cy), c2w,
         ]

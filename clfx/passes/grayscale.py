@@ -25,5 +25,5 @@ class ComputeGrayscalePass(Pass):
         if (s.width, s.height) != (d.width, d.height):
             raise GraphError(f"pass {self.name} needs {self.src!r} at the frame size; it is {s.width}x{s.height}")
         opts = s.build_defines("SRC") + d.build_defines("DST")
-        args = [ctx.buffer(self.src), ctx.buffer(self.dst), np.int32(d.width), np.int32(d.height)]
+        args = [ctx.buffer(self.src), ctx.output(self.dst), np.int32(d.width), np.int32(d.height)]
         return [Step("grayscale_luma", (d.width, d.height), args, kernel_file="grayscale.cl", options=opts)]

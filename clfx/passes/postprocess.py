@@ -46,7 +46,7 @@ class PostProcessPass(Pass):
             args += [ctx.buffer(name), *ctx.size_args(name)]
         dither = g.dither and self.dither_bits == 8
         args += [
-            ctx.buffer(self.output),
+            ctx.output(self.output),
             np.float32(s.ssgi_intensity), np.float32(s.ssr_intensity), np.float32(s.bloom_intensity),
             np.float32(2.0 ** g.exposure),
             np.int32(g.tonemap_algorithm.kernel_id), np.float32(g.white_point), np.int32(g.agx_look.kernel_id),
