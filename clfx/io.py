@@ -8,8 +8,9 @@ channels for that role. Pixel data covers the *data window*; it is placed into t
 
 Policies (documented in the README):
 
-* colour from 8/16-bit integer files (PNG, JPEG, TIFF) is sRGB-encoded and decoded to linear; float files
-  are scene-linear. Normals from integer files are decoded as ``2 v - 1``. Depth must be a float channel.
+* colour from 8/16-bit integer files (PNG, JPEG, TIFF) is sRGB-encoded, unassociated colour: it is decoded
+  to linear and premultiplied by its alpha; float files are scene-linear and premultiplied as they are.
+  Outputs are written with the values the graph produced (no un-premultiply step). Normals from integer files are decoded as ``2 v - 1``. Depth must be a float channel.
 * non-finite colour (NaN/Inf) is an error by default (``nonfinite="error"``); ``"repair"`` replaces NaN and
   -Inf with 0 and +Inf with 65504 and logs how many pixels it changed. Non-finite depth or normals mean sky.
 * normals: ``normals_space="auto"`` treats Blender's ``*.Normal`` and Arnold's ``N`` as world space (rotated
@@ -89,7 +90,9 @@ def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
     path = str(path)
     if not os.path.isfile(path):
         raise InputError(f"{path}: no such file")
-    inp = oiio.ImageInput.open(path)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)  # raw values; clfx premultiplies integer colour itself
+    inp = oiio.ImageInput.open(path, config)
     if inp is None:
         raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
     try:
@@ -284,7 +287,8 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         for k, c in enumerate(chans):
             rgba[..., k] = c
     if not part.is_float:
-        rgba[..., :3] = srgb_decode(rgba[..., :3])
+        # 8/16-bit files hold sRGB-encoded, unassociated colour: decode, then premultiply by alpha
+        rgba[..., :3] = srgb_decode(rgba[..., :3]) * rgba[..., 3:4]
     if part.covered is not None:
         rgba[~part.covered] = 0.0
     rgba = _check_finite(rgba, f"{f.path} colour ({', '.join(names)})", nonfinite)
@@ -414,6 +418,7 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     spec.channelnames = ("R", "G", "B", "A")[:c] if c in (3, 4) else tuple(f"C{i}" for i in range(c))
     if c == 4:
         spec.alpha_channel = 3
+    spec.attribute("oiio:UnassociatedAlpha", 1)  # write the values as given; no un-premultiply by OIIO
     for k, v in (metadata or {}).items():
         spec.attribute(k, str(v))
     tmp = path.with_name(f".{path.stem}.clfx-tmp-{os.getpid()}{path.suffix}")
