@@ -132,7 +132,9 @@ def test_data_window_placed_in_display_window(tmp_path):
 def test_real_data_window_file():
     f = read_frame(str(shared_file("exr-real", "rgbaz.exr")))
     assert (f.width, f.height) == (40, 40) and f.depth is not None
-    assert np.all(f.color[0, :, 3] == 0) or np.all(f.color[:, 0, 3] == 0)  # border outside the 38x38 data
+    # the 38x38 data window sits at (0, 0) of the 40x40 display window: the last 2 rows/columns are empty
+    assert np.all(f.color[38:, :, 3] == 0) and np.all(f.color[:, 38:, 3] == 0)
+    assert np.all(np.isinf(f.depth[38:, :])) and np.isfinite(f.depth[:38, :38]).all()
 
 
 def test_missing_channel_and_size_mismatch(tmp_path):
