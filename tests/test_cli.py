@@ -1,0 +1,95 @@
+"""The clfx command line, run as a real process: outputs, exit codes and messages."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clfx.io import read_image_file, write_image
+from tests.conftest import _DEVICES, shared_file
+
+pytestmark = pytest.mark.skipif(not _DEVICES, reason="no OpenCL test device")
+
+
+def clfx(*args, cwd=None):
+    env = dict(os.environ)
+    env["CLFX_DEVICE"] = _DEVICES[0][0].selector
+    return subprocess.run([sys.executable, "-m", "clfx.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, env=env, timeout=300)
+
+
+def test_demo_writes_a_nontrivial_png(tmp_path):
+    out = tmp_path / "demo.png"
+    r = clfx("demo", "-o", out, "--size", "160x90", "--tonemap", "AgX", "--exposure", "0.5")
+    assert r.returncode == 0, r.stderr
+    img = read_image_file(out).parts[0]
+    rgb = np.stack([img.channels[c] for c in "RGB"], axis=-1)
+    assert rgb.shape == (90, 160, 3)
+    assert rgb.std() > 0.1 and len(np.unique((rgb * 255).round())) > 100  # a real picture, not a flat fill
+    assert rgb[..., 0][:, :20].mean() > rgb[..., 1][:, :20].mean()  # the red wall is on the left
+    assert "device" in r.stderr and r.stdout == ""
+
+
+def test_process_written_files(tmp_path):
+    rng = np.random.default_rng(1)
+    write_image(tmp_path / "beauty.exr", rng.uniform(0, 4, (12, 20, 4)).astype(np.float32), "float")
+    r = clfx("process", tmp_path / "beauty.exr", "-o", tmp_path / "out.png", "--tonemap", "Reinhard")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out.png").exists()
+    r = clfx("process", tmp_path / "beauty.exr", "-o", tmp_path / "out.exr", "--bits", "float", "--no-dither")
+    assert r.returncode == 0, r.stderr
+
+
+def test_process_blender_file_with_camera(tmp_path):
+    exr = shared_file("blender-small", "gbuffer_64x48.exr")
+    cam = shared_file("blender-small", "camera.json")
+    r = clfx("process", exr, "--camera", cam, "-o", tmp_path / "b.png")
+    assert r.returncode == 0, r.stderr
+    assert "world space" in r.stderr
+
+
+@pytest.mark.parametrize("args,code,message", [
+    (["demo", "--device", "no-such-gpu", "-o", "x.png"], 4, "no OpenCL device matches 'no-such-gpu'"),
+    (["demo", "--ssao-radius", "-1", "-o", "x.png"], 2, "ssao_radius = -1.0 is outside its range"),
+    (["demo", "--set", "bloom_intensty=1", "-o", "x.png"], 2, "did you mean 'bloom_intensity'"),
+    (["demo", "--size", "big", "-o", "x.png"], 2, "--size must look like 1280x720"),
+    (["demo", "-o", "x.bmp"], 1, "unsupported output format .bmp"),
+    (["process", "missing.exr", "-o", "x.png"], 1, "missing.exr: no such file"),
+    (["demo", "--nope"], 2, "No such option"),
+])
+def test_errors_have_exit_codes_and_one_line(tmp_path, args, code, message):
+    r = clfx(*args, cwd=tmp_path)
+    assert r.returncode == code, r.stderr
+    assert message in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_nonfinite_input_fails_without_output(tmp_path):
+    bad = shared_file("exr-damaged", "bad.exr")
+    r = clfx("process", bad, "-o", tmp_path / "x.png")
+    assert r.returncode == 1 and "NaN or Inf" in r.stderr and not (tmp_path / "x.png").exists()
+    r = clfx("process", bad, "--nonfinite", "repair", "-o", tmp_path / "x.png")
+    assert r.returncode == 0 and (tmp_path / "x.png").exists()
+
+
+def test_graph_devices_info_settings(tmp_path):
+    r = clfx("graph", "--size", "64x32")
+    assert r.returncode == 0 and "PostProcessPass" in r.stdout and "transient memory" in r.stdout
+    r = clfx("graph", "--dot", "--size", "64x32")
+    assert r.returncode == 0 and r.stdout.startswith("digraph clfx {")
+    r = clfx("devices")
+    assert r.returncode == 0 and "max allocation=" in r.stdout
+    r = clfx("info", shared_file("blender-small", "gbuffer_64x48.exr"))
+    assert r.returncode == 0 and "ViewLayer.Depth.Z" in r.stdout and "display window: 64x48" in r.stdout
+    r = clfx("info", shared_file("exr-damaged", "bomb.exr"))
+    assert r.returncode == 1 and "probably a corrupt or malicious header" in r.stderr
+    r = clfx("settings", "--toml", "--bloom", "--exposure", "1.5")
+    assert r.returncode == 0 and "bloom_enabled = true" in r.stdout and "exposure = 1.5" in r.stdout
+    cfg = tmp_path / "clfx.toml"
+    cfg.write_text(r.stdout)
+    r = clfx("settings", "--toml", "--config", cfg)
+    assert "exposure = 1.5" in r.stdout
