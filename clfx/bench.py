@@ -1,0 +1,239 @@
+"""Benchmarks (guide/bench.md): per-pass device time as ratios to a same-run copy kernel, and CPU peers.
+
+Every number is measured in one run on one device: device time from OpenCL profiling events (median, p90
+over ``runs`` after a warm-up), wall time per frame including Python enqueue, compulsory bytes and GB/s,
+``pass / copy`` of the same bytes (1.0 = at the memory-bandwidth limit), and on a CPU device
+``peer / clfx`` for a vectorised NumPy version of the same operation (> 1 = clfx faster), which is also
+checked against the clfx output. Run ``python tools/bench.py --help``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+import uuid
+
+import numpy as np
+import pyopencl as cl
+
+from clfx import __version__
+from clfx.graph import RenderGraph
+from clfx.passes import BlitPass, ComputeGrayscalePass, DemoScenePass, PostProcessPass
+from clfx.runtime import Runtime
+from clfx.settings import GraphicsSettings
+
+SIZES = {"720p": (1280, 720), "1080p": (1920, 1080), "4k": (3840, 2160)}
+
+
+def _stats(values: list[float]) -> tuple[float, float]:
+    v = sorted(values)
+    return statistics.median(v), v[min(len(v) - 1, int(round(0.9 * (len(v) - 1))))]
+
+
+def _time_plan(plan, runs: int, inputs=None) -> dict:
+    plan.execute(inputs)  # warm-up (kernel builds were done at compile)
+    dev, wall = [], []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        plan.execute(download=False)
+        wall.append((time.perf_counter() - t0) * 1e3)
+        dev.append(sum(plan.pass_times_ms().values()))
+    med, p90 = _stats(dev)
+    return {"device_ms_median": med, "device_ms_p90": p90, "wall_ms_median": statistics.median(wall)}
+
+
+def _copy_ms(rt: Runtime, nbytes: int, runs: int) -> float:
+    """Median device time of a float4 copy that reads and writes nbytes/2 each (nbytes moved in total)."""
+    n = max(1, nbytes // 32)
+    src, dst = rt.buffer(n * 16, "copy src"), rt.buffer(n * 16, "copy dst")
+    k = rt.kernel("copy.cl", "copy_float4")
+    k.set_args(src, dst, np.int32(n))
+    gsize = (-(-n // 256) * 256,)
+    cl.enqueue_nd_range_kernel(rt.queue, k, gsize, (256,)).wait()
+    times = []
+    for _ in range(runs):
+        ev = cl.enqueue_nd_range_kernel(rt.queue, k, gsize, (256,))
+        ev.wait()
+        times.append((ev.profile.end - ev.profile.start) * 1e-6)
+    return statistics.median(times)
+
+
+def _np_postprocess(c: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """What a NumPy user writes: Aces (Narkowicz) + sRGB OETF, float32, in place where possible."""
+    x = np.multiply(c[..., :3], 0.6, out=out[..., :3])
+    num = x * (2.51 * x + 0.03)
+    den = x * (2.43 * x + 0.59) + 0.14
+    t = np.clip(num / den, 0.0, 1.0)
+    enc = np.where(t <= 0.0031308, 12.92 * t, 1.055 * np.power(t, 1 / 2.4) - 0.055)
+    out[..., :3] = enc
+    out[..., 3] = c[..., 3]
+    return out
+
+
+def _np_grayscale(c: np.ndarray, out: np.ndarray) -> np.ndarray:
+    l = np.dot(c[..., :3], np.array([0.2126, 0.7152, 0.0722], np.float32))
+    out[..., 0] = l
+    out[..., 1] = l
+    out[..., 2] = l
+    out[..., 3] = c[..., 3]
+    return out
+
+
+def _peer(fn, args, runs: int) -> float:
+    fn(*args)
+    times = []
+    for _ in range(max(3, runs // 4)):
+        t0 = time.perf_counter()
+        fn(*args)
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def bench_size(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
+    rows = []
+    px = w * h
+    settings = GraphicsSettings()
+    settings.color_grading.dither = False
+    settings.color_grading.gamma = None
+
+    # the demo scene, also the input of the other rows
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    g.add_output("scene_color")
+    plan = g.compile(rt, w, h)
+    r = _time_plan(plan, runs)
+    color = plan.execute()["scene_color"]
+    rows.append({"pass": "DemoScenePass", "bytes": px * (16 + 4 + 16 + 4 + 4), **r})
+
+    cases = [
+        ("PostProcessPass", lambda: PostProcessPass(settings, dither_bits=0), px * 32, _np_postprocess, "scene_color"),
+        ("BlitPass copy f32", lambda: BlitPass("scene_color", "output"), px * 32, None, "scene_color"),
+        ("BlitPass half-res f16", lambda: BlitPass("scene_color", "output", scale=0.5, dtype="float16"),
+         px * 16 + px // 4 * 8, None, "scene_color"),
+        ("ComputeGrayscalePass", lambda: ComputeGrayscalePass("scene_color", "output"), px * 32, _np_grayscale,
+         "scene_color"),
+    ]
+    for label, make, nbytes, peer, src in cases:
+        g = RenderGraph()
+        g.add_input(src)
+        g.add_pass(make())
+        g.add_output("output")
+        plan = g.compile(rt, w, h)
+        r = _time_plan(plan, runs, {src: color})
+        out = plan.execute()["output"]
+        row = {"pass": label, "bytes": nbytes, **r}
+        if peer is not None and rt.info.type == "cpu":
+            buf = np.empty((h, w, 4), np.float32)
+            row["numpy_ms"] = _peer(peer, (color, buf), runs)
+            row["numpy_over_clfx"] = row["numpy_ms"] / r["wall_ms_median"]
+            row["numpy_max_abs_diff"] = float(np.abs(peer(color, buf) - out).max())
+        rows.append(row)
+    if rt.info.type == "cpu":
+        try:
+            import cv2
+
+            row = next(x for x in rows if x["pass"] == "BlitPass half-res f16")
+            row["cv2_resize_ms"] = _peer(lambda c: cv2.resize(c, ((w + 1) // 2, (h + 1) // 2),
+                                                             interpolation=cv2.INTER_LINEAR), (color,), runs)
+            row["cv2_over_clfx"] = row["cv2_resize_ms"] / row["wall_ms_median"]
+        except ImportError:
+            pass
+    for row in rows:
+        copy = _copy_ms(rt, row["bytes"], runs)
+        row.update(size=name, width=w, height=h, copy_ms=copy, over_copy=row["device_ms_median"] / copy,
+                   gbps=row["bytes"] / (row["device_ms_median"] * 1e6))
+    return rows
+
+
+def bench_overheads(rt: Runtime) -> dict:
+    """Cold build (fresh program text, so no cache hits), warm build (same text, new context), launch cost."""
+    nonce = f"-DCLFX_BENCH_NONCE={uuid.uuid4().int % 10**9}"
+    t0 = time.perf_counter()
+    rt.program("postprocess.cl", ("-DSCENE_CH=4", "-DSCENE_HALF=0", "-DOUT_CH=4", "-DOUT_HALF=0", nonce))
+    cold = time.perf_counter() - t0
+    rt2 = Runtime(rt.device, rt.info)
+    t0 = time.perf_counter()
+    rt2.program("postprocess.cl", ("-DSCENE_CH=4", "-DSCENE_HALF=0", "-DOUT_CH=4", "-DOUT_HALF=0", nonce))
+    warm = time.perf_counter() - t0
+    k = rt.kernel("copy.cl", "copy_float4")
+    b = rt.buffer(64, "launch")
+    k.set_args(b, b, np.int32(0))
+    cl.enqueue_nd_range_kernel(rt.queue, k, (1,), None).wait()
+    n = 200
+    t0 = time.perf_counter()
+    for _ in range(n):
+        cl.enqueue_nd_range_kernel(rt.queue, k, (1,), None)
+    rt.queue.finish()
+    launch = (time.perf_counter() - t0) / n * 1e6
+    return {"cold_build_s": cold, "warm_build_s": warm, "launch_overhead_us": launch}
+
+
+def bench_memory(rt: Runtime, w: int, h: int) -> dict:
+    from clfx.passes.configure import configure_render_graph
+
+    g = RenderGraph()
+    configure_render_graph(g, GraphicsSettings(), source="demo")
+    g.add_pass(ComputeGrayscalePass("output", "grey"))
+    g.add_output("grey")
+    plan = g.compile(rt, w, h)
+    return {"transient_bytes_aliased": plan.transient_bytes, "transient_bytes_unaliased": plan.transient_bytes_unaliased}
+
+
+def environment(rt: Runtime) -> dict:
+    import importlib.metadata as md
+
+    pkgs = {}
+    for p in ("numpy", "pyopencl", "OpenImageIO", "pocl-binary-distribution", "opencv-python-headless"):
+        try:
+            pkgs[p] = md.version(p)
+        except md.PackageNotFoundError:
+            pass
+    return {"clfx": __version__, "platform": rt.info.platform_name.strip(),
+            "platform_version": rt.info.platform_version.strip(), "device": rt.info.name.strip(),
+            "device_version": rt.info.version.strip(), "driver": rt.info.driver_version.strip(),
+            "compute_units": rt.info.compute_units, "cpu": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(), "python": sys.version.split()[0], "packages": pkgs}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--device", default=None, help="OpenCL device selector (see clfx devices)")
+    ap.add_argument("--sizes", default="720p,1080p,4k", help="comma list of 720p,1080p,4k or WxH")
+    ap.add_argument("--runs", type=int, default=20, help="timed runs per row (median and p90)")
+    ap.add_argument("--smoke", action="store_true", help="tiny size and 3 runs: checks the tool works (CI)")
+    ap.add_argument("--json", default=None, help="also write the numbers as JSON to this file")
+    a = ap.parse_args(argv)
+    rt = Runtime.create(a.device)
+    sizes = [("smoke", (64, 36))] if a.smoke else [
+        (s, SIZES[s] if s in SIZES else tuple(int(v) for v in s.split("x"))) for s in a.sizes.split(",")]
+    runs = 3 if a.smoke else max(a.runs, 20)
+    rows = []
+    for name, (w, h) in sizes:
+        rows += bench_size(rt, name, w, h, runs)
+    over = bench_overheads(rt)
+    mem = bench_memory(rt, *sizes[-1][1])
+    env = environment(rt)
+    print(f"clfx bench on {rt.info.short()}  ({runs} runs per row; device ms from profiling events)")
+    hdr = f"{'size':7s} {'pass':24s} {'dev ms':>9s} {'p90':>9s} {'wall ms':>9s} {'GB/s':>8s} {'copy ms':>9s} {'/copy':>6s} {'numpy/clfx':>10s}"
+    print(hdr)
+    for r in rows:
+        peer = r.get("numpy_over_clfx", r.get("cv2_over_clfx"))
+        print(f"{r['size']:7s} {r['pass']:24s} {r['device_ms_median']:9.3f} {r['device_ms_p90']:9.3f} "
+              f"{r['wall_ms_median']:9.3f} {r['gbps']:8.1f} {r['copy_ms']:9.3f} {r['over_copy']:6.2f} "
+              f"{'' if peer is None else f'{peer:10.2f}'}")
+    print(f"cold build (postprocess.cl) {over['cold_build_s']:.3f} s; warm {over['warm_build_s']:.3f} s; "
+          f"launch overhead {over['launch_overhead_us']:.1f} us/kernel")
+    print(f"transient memory (default chain + grey, {sizes[-1][1][0]}x{sizes[-1][1][1]}): "
+          f"{mem['transient_bytes_aliased'] / 2**20:.2f} MiB aliased, {mem['transient_bytes_unaliased'] / 2**20:.2f} MiB without")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"environment": env, "rows": rows, "overheads": over, "memory": mem, "runs": runs}, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
