@@ -227,3 +227,18 @@ def test_inputs_must_match_compiled_size(runtime):
         plan.execute({"input": _img(5, 4, 1.0)})
     with pytest.raises(InputError, match="missing graph inputs: input"):
         plan.execute({})
+
+
+def test_readme_custom_pass_example_runs(runtime, monkeypatch):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "custom_pass.py"
+    spec = importlib.util.spec_from_file_location("custom_pass_example", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    monkeypatch.setattr(mod.Runtime, "create", staticmethod(lambda *a: runtime))
+    inv = mod.main()
+    g = mod.configure_render_graph(RenderGraph(), GraphicsSettings(), source="demo")
+    plain = g.compile(runtime, 320, 180).execute()["output"]
+    np.testing.assert_allclose(inv[..., :3], 1.0 - plain[..., :3], atol=1e-7)
