@@ -29,7 +29,15 @@ import tomli_w
 from clfx.errors import SettingsError
 
 
-class TonemapAlgorithm(enum.Enum):
+class _KernelEnum(enum.Enum):
+    """An enum whose members are passed to kernels as their position (see the CLFX_* ids in the headers)."""
+
+    @property
+    def kernel_id(self) -> int:
+        return list(type(self)).index(self)
+
+
+class TonemapAlgorithm(_KernelEnum):
     """Tonemapping curve of PostProcessPass (see clfx/kernels/clfx_color.h for the formulas)."""
 
     NONE = "None"
@@ -41,21 +49,13 @@ class TonemapAlgorithm(enum.Enum):
     AgX = "AgX"
     Neutral = "Neutral"
 
-    @property
-    def kernel_id(self) -> int:
-        return list(TonemapAlgorithm).index(self)
 
-
-class AgxLook(enum.Enum):
+class AgxLook(_KernelEnum):
     """Optional AgX look (Sobotka): none, golden or punchy."""
 
     NONE = "None"
     Golden = "Golden"
     Punchy = "Punchy"
-
-    @property
-    def kernel_id(self) -> int:
-        return list(AgxLook).index(self)
 
 
 class DofQuality(enum.Enum):
