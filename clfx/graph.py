@@ -394,8 +394,9 @@ class CompiledGraph:
                 written[r.name] = iv
             self._bindings.append(bound)
             self._write_bindings.append(written)
-        for name, v in final.items():
-            v.kind = "output" if v.kind != "input" else "input"
+        for v in final.values():
+            if v.kind != "input":
+                v.kind = "output"
         for k in keep:
             v = versions.get(k) or (self._latest(versions, k))
             if v is None:
@@ -403,7 +404,7 @@ class CompiledGraph:
             if v.kind == "transient":
                 v.kind = "kept"
         self.versions = versions
-        self.outputs = {name: v for name, v in final.items()}
+        self.outputs = dict(final)
         self.input_versions = {v.name: v for v in versions.values() if v.kind == "input"}
 
     @staticmethod
