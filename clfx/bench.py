@@ -149,6 +149,108 @@ def bench_size(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
     return rows
 
 
+def _np_references():
+    """tests/reference/screen_space.py, the NumPy version of the same algorithms (a repo checkout only)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if root not in sys.path:
+        sys.path.insert(0, root)
+    try:
+        from tests.reference import screen_space
+    except ImportError:
+        return None
+    return screen_space
+
+
+def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_peers: bool) -> list[dict]:
+    """SSAO, SSGI, SSR and their blurs on the demo G-buffer, at default settings (SSAO at full resolution).
+
+    Device ms per pass from one plan; bytes are the pass's buffers (reads + writes) once. On a CPU device,
+    with ``numpy_peers``, the NumPy reference of the same algorithm (one timed run: they take seconds) and
+    ``cv2.bilateralFilter`` with the same kernel size and as many threads as the device has compute units.
+    """
+    from clfx.passes.demo import demo_camera
+    from clfx.passes.screen_space import (SsaoBlurPass, SsaoPass, SsgiBlurPass, SsgiPass, SsrBlurPass, SsrPass,
+                                          ssao_kernel)
+
+    settings = GraphicsSettings(ssao_enabled=True, ssgi_enabled=True, ssr_enabled=True)
+    cam = demo_camera(w, h)
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    for n in ("scene_color", "depth", "normals"):
+        g.add_output(n)
+    gb = g.compile(rt, w, h).execute()
+    g = RenderGraph()
+    for n, ch in (("scene_color", 4), ("depth", 1), ("normals", 4)):
+        g.add_input(n, channels=ch)
+    passes = [SsaoPass(settings, cam), SsaoBlurPass(settings, cam), SsgiPass(settings, cam), SsgiBlurPass(settings),
+              SsrPass(settings, cam), SsrBlurPass(settings)]
+    for p in passes:
+        g.add_pass(p)
+    outs = ("ssao_raw", "ssao", "ssgi_raw", "ssgi", "ssr_raw", "ssr")
+    for o in outs:
+        g.add_output(o)
+    plan = g.compile(rt, w, h)
+    plan.execute(gb)
+    per_pass: dict[str, list[float]] = {p.name: [] for p in passes}
+    for _ in range(runs):
+        plan.execute(download=False)
+        for k, v in plan.pass_times_ms().items():
+            per_pass[k].append(v)
+    res = plan.execute()
+    px = w * h
+    nbytes = {"SsaoPass": px * (4 + 16 + 2), "SsaoBlurPass": px * (2 + 4 + 16 + 2),
+              "SsgiPass": px * (16 + 4 + 16) + px // 4 * 16, "SsgiBlurPass": px // 4 * 32 + px * 20,
+              "SsrPass": px * (16 + 4 + 16 + 16), "SsrBlurPass": px * (16 + 4 + 16 + 16)}
+    rows = []
+    for p in passes:
+        med, p90 = _stats(per_pass[p.name])
+        rows.append({"pass": p.name, "bytes": nbytes[p.name], "device_ms_median": med, "device_ms_p90": p90,
+                     "wall_ms_median": None})
+    if rt.info.type == "cpu" and numpy_peers:
+        ref = _np_references()
+        k = (cam.fx, cam.fy, cam.cx, cam.cy)
+        d, n, c = gb["depth"], gb["normals"], gb["scene_color"]
+        s = settings
+        peers = {}
+        if ref is not None:
+            peers = {
+                "SsaoPass": lambda: ref.ssao(d, n, k, ssao_kernel(s.ssao_sample_count), s.ssao_radius, s.ssao_bias,
+                                             s.ssao_intensity, s.background_depth, s.noise_seed),
+                "SsaoBlurPass": lambda: ref.bilateral(res["ssao_raw"].astype(np.float32), d, n, s.ssao_blur_radius),
+                "SsgiPass": lambda: ref.ssgi(c, d, n, k, s.ssgi_radius, s.ssgi_thickness, s.ssgi_ray_count,
+                                             s.ssgi_max_steps, s.background_depth, s.noise_seed),
+                "SsrPass": lambda: ref.ssr(c, d, n, k, s.ssr_max_steps, s.ssr_stride, s.ssr_max_distance,
+                                           s.ssr_thickness, s.ssr_fade_start, s.ssr_fade_end, s.background_depth),
+            }
+        for row in rows:
+            fn = peers.get(row["pass"])
+            if fn is not None:
+                t0 = time.perf_counter()
+                fn()
+                row["numpy_ms"] = (time.perf_counter() - t0) * 1e3
+                row["numpy_over_clfx"] = row["numpy_ms"] / row["device_ms_median"]
+        try:
+            import cv2
+
+            cv2.setNumThreads(rt.info.compute_units)
+            blur_src = {"SsaoBlurPass": (res["ssao_raw"].astype(np.float32), s.ssao_blur_radius),
+                        "SsgiBlurPass": (np.ascontiguousarray(res["ssgi_raw"][..., :3]), 2),
+                        "SsrBlurPass": (np.ascontiguousarray(res["ssr_raw"][..., :3]), 3)}
+            for row in rows:
+                if row["pass"] in blur_src:
+                    img, r = blur_src[row["pass"]]
+                    row["cv2_bilateral_ms"] = _peer(lambda: cv2.bilateralFilter(img, 2 * r + 1, 0.1, max(r / 2, 0.5)),
+                                                    (), runs)
+                    row["cv2_over_clfx"] = row["cv2_bilateral_ms"] / row["device_ms_median"]
+        except ImportError:
+            pass
+    for row in rows:
+        copy = _copy_ms(rt, row["bytes"], runs)
+        row.update(size=name, width=w, height=h, copy_ms=copy, over_copy=row["device_ms_median"] / copy,
+                   gbps=row["bytes"] / (row["device_ms_median"] * 1e6))
+    return rows
+
+
 def bench_overheads(rt: Runtime) -> dict:
     """Cold build (fresh program text, so no cache hits), warm build (same text, new context), launch cost."""
     nonce = f"-DCLFX_BENCH_NONCE={uuid.uuid4().int % 10**9}"
@@ -206,6 +308,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=20, help="timed runs per row (median and p90)")
     ap.add_argument("--smoke", action="store_true", help="tiny size and 3 runs: checks the tool works (CI)")
     ap.add_argument("--json", default=None, help="also write the numbers as JSON to this file")
+    ap.add_argument("--numpy-max-pixels", type=int, default=1280 * 720,
+                    help="run the (slow) NumPy screen-space peers only up to this many pixels")
     a = ap.parse_args(argv)
     rt = Runtime.create(a.device)
     sizes = [("smoke", (64, 36))] if a.smoke else [
@@ -214,17 +318,20 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for name, (w, h) in sizes:
         rows += bench_size(rt, name, w, h, runs)
+        rows += bench_screen_space(rt, name, w, h, runs, w * h <= a.numpy_max_pixels)
     over = bench_overheads(rt)
     mem = bench_memory(rt, *sizes[-1][1])
     env = environment(rt)
     print(f"clfx bench on {rt.info.short()}  ({runs} runs per row; device ms from profiling events)")
-    hdr = f"{'size':7s} {'pass':24s} {'dev ms':>9s} {'p90':>9s} {'wall ms':>9s} {'GB/s':>8s} {'copy ms':>9s} {'/copy':>6s} {'numpy/clfx':>10s}"
+    hdr = (f"{'size':7s} {'pass':24s} {'dev ms':>9s} {'p90':>9s} {'wall ms':>9s} {'GB/s':>8s} {'copy ms':>9s} "
+           f"{'/copy':>7s} {'numpy/clfx':>10s} {'cv2/clfx':>9s}")
     print(hdr)
+    fmt = lambda v, spec: "" if v is None else format(v, spec)  # noqa: E731
     for r in rows:
-        peer = r.get("numpy_over_clfx", r.get("cv2_over_clfx"))
         print(f"{r['size']:7s} {r['pass']:24s} {r['device_ms_median']:9.3f} {r['device_ms_p90']:9.3f} "
-              f"{r['wall_ms_median']:9.3f} {r['gbps']:8.1f} {r['copy_ms']:9.3f} {r['over_copy']:6.2f} "
-              f"{'' if peer is None else f'{peer:10.2f}'}")
+              f"{fmt(r['wall_ms_median'], '9.3f'):>9s} {r['gbps']:8.1f} {r['copy_ms']:9.3f} {r['over_copy']:7.2f} "
+              f"{fmt(r.get('numpy_over_clfx'), '10.2f'):>10s} {fmt(r.get('cv2_over_clfx'), '9.2f'):>9s}")
+    print("numpy/clfx and cv2/clfx > 1: clfx is faster (same device threads); screen-space rows compare device time")
     print(f"cold build (postprocess.cl) {over['cold_build_s']:.3f} s; warm {over['warm_build_s']:.3f} s; "
           f"launch overhead {over['launch_overhead_us']:.1f} us/kernel")
     print(f"transient memory (default chain + grey, {sizes[-1][1][0]}x{sizes[-1][1][1]}): "

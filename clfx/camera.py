@@ -90,11 +90,31 @@ class Camera:
         return cls.from_fov(width, height, fov_y_deg, world_to_view=np.linalg.inv(c2w))
 
     @classmethod
+    def from_projection(cls, width: int, height: int, projection, **kw: Any) -> "Camera":
+        """From an OpenGL-style 4x4 perspective clip matrix (column vectors, view space looking down -Z).
+
+        ``x_ndc = (P00 x + P02 z) / -z`` maps to pixels with ``u = (x_ndc + 1) W / 2`` and ``v = (1 - y_ndc) H / 2``,
+        so ``fx = P00 W / 2``, ``cx = (1 - P02) W / 2``, ``fy = P11 H / 2``, ``cy = (1 + P12) H / 2``; near and far come
+        from P22 and P23. Skewed, orthographic or otherwise non-pinhole matrices are refused.
+        """
+        P = _matrix(projection, "projection", "projection")
+        if not (abs(P[0, 1]) < 1e-9 and abs(P[1, 0]) < 1e-9 and np.allclose(P[3], (0, 0, -1, 0), atol=1e-9)
+                and P[0, 0] > 0 and P[1, 1] > 0 and abs(P[0, 3]) < 1e-9 and abs(P[1, 3]) < 1e-9):
+            raise InputError("projection matrix is not a pinhole perspective (expected OpenGL layout, no skew, "
+                             f"last row (0, 0, -1, 0)); got {P.tolist()}")
+        if abs(P[2, 2] - 1) > 1e-12 and abs(P[2, 2] + 1) > 1e-12 and P[2, 3] != 0:
+            kw.setdefault("near", float(P[2, 3] / (P[2, 2] - 1)))
+            kw.setdefault("far", float(P[2, 3] / (P[2, 2] + 1)))
+        return cls(width, height, P[0, 0] * width / 2, P[1, 1] * height / 2, (1 - P[0, 2]) * width / 2,
+                   (1 + P[1, 2]) * height / 2, **kw)
+
+    @classmethod
     def from_json(cls, path: str | Path, width: int | None = None, height: int | None = None) -> "Camera":
         """Read a camera sidecar (the format of shared/data/blender-small/camera.json and close spellings).
 
         Intrinsics from ``intrinsics_px`` {fx, fy, cx, cy}, else ``fov_vertical_deg``/``_rad``, else
-        ``focal_length_mm`` with ``sensor_width_mm``/``sensor_height_mm`` and ``sensor_fit``. Extrinsics from
+        ``focal_length_mm`` with ``sensor_width_mm``/``sensor_height_mm`` and ``sensor_fit``, else
+        ``projection_opengl``/``projection`` (an OpenGL clip matrix, :meth:`from_projection`). Extrinsics from
         ``world_to_camera`` or ``camera_to_world`` (row-major lists, column-vector convention, Blender's camera
         space). When ``resolution`` differs from the frame, intrinsics are scaled (same aspect only).
         """
@@ -136,10 +156,13 @@ class Camera:
             if fit.lower() == "auto":
                 fit = "horizontal" if rw >= rh else "vertical"
             cam = cls.from_focal_length(rw, rh, float(focal), sensor, fit, **kw)
+        elif data.get("projection_opengl", data.get("projection")) is not None:
+            cam = cls.from_projection(rw, rh, data.get("projection_opengl", data.get("projection")),
+                                      **{k: v for k, v in kw.items() if v is not None})
         else:
             raise InputError(
-                f"camera file {path} gives no intrinsics: need intrinsics_px, fov_vertical_deg, or "
-                f"focal_length_mm with a sensor size"
+                f"camera file {path} gives no intrinsics: need intrinsics_px, fov_vertical_deg, "
+                f"focal_length_mm with a sensor size, or projection_opengl"
             )
         if width is not None and height is not None and (width, height) != (rw, rh):
             cam = cam.scaled(width, height, str(path))

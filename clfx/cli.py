@@ -162,25 +162,33 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 @click.option("-o", "--output", default="demo.png", show_default=True, help="output image (.png .jpg .tif .exr)")
 @click.option("--size", default="1280x720", show_default=True, help="frame size WxH")
 @click.option("--frame", type=int, default=0, show_default=True, help="frame number (seeds noise and dither)")
-@click.option("--aov", "aovs", multiple=True, help="also write a G-buffer channel: scene_color, depth, normals, "
-              "selection_mask, object_id (written next to the output as NAME.exr)")
+@click.option("--aov", "aovs", multiple=True, help="also write a G-buffer channel (scene_color, depth, normals, "
+              "selection_mask, object_id, reflectivity, albedo) or an intermediate of an enabled pass (ssao_raw, "
+              "ssao, ssgi_raw, ssgi, ssr_raw, ssr), next to the output as NAME.exr; repeatable")
+@click.option("--floor-reflectivity", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True,
+              help="how strongly the demo floor mixes in SSR reflections (0 = matte)")
 @_bits_option
 @_device_option
 @settings_options
-def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], bits: str | None, device: str | None,
-         config_path, preset, set_values, **kwargs) -> None:
+def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, bits: str | None,
+         device: str | None, config_path, preset, set_values, **kwargs) -> None:
     from clfx.io import check_output_path, write_image
     from clfx.pipeline import FrameProcessor
 
     settings = build_settings(config_path, preset, set_values, kwargs)
     w, h = parse_size(size)
     bitdepth = check_output_path(output, _bits_value(bits))
-    valid = {"scene_color", "depth", "normals", "selection_mask", "object_id"}
+    valid = ["scene_color", "depth", "normals", "selection_mask", "object_id", "reflectivity", "albedo"]
+    for flag, names in (("ssao_enabled", ("ssao_raw", "ssao")), ("ssgi_enabled", ("ssgi_raw", "ssgi")),
+                        ("ssr_enabled", ("ssr_raw", "ssr"))):
+        if getattr(settings, flag):
+            valid += names
     for a in aovs:
         if a not in valid:
-            raise SettingsError(f"--aov {a!r} is not a demo G-buffer channel; choose from {', '.join(sorted(valid))}")
+            raise SettingsError(f"--aov {a!r} is not a G-buffer channel or an intermediate of an enabled pass; "
+                                f"choose from {', '.join(valid)}")
     rt = _runtime(device)
-    proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0)
+    proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0, floor_reflectivity=floor_reflectivity)
     t0 = time.perf_counter()
     res = proc.demo(w, h, frame=frame, capture=tuple(aovs))
     write_image(output, res.image, bitdepth, _metadata(settings, rt))
@@ -205,6 +213,9 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], bits: str | 
 @click.option("--depth", "depth_ch", default=None, help="depth channel name, e.g. ViewLayer.Depth.Z")
 @click.option("--normals", "normals_ch", default=None, help="normals layer name, e.g. ViewLayer.Normal")
 @click.option("--mask", "mask_ch", default=None, help="selection mask channel name")
+@click.option("--reflectivity", "refl_ch", default=None,
+              help="per-pixel SSR strength channel (a roughness channel is used as 1 - roughness)")
+@click.option("--albedo", "albedo_ch", default=None, help="albedo layer that multiplies SSGI light, e.g. ViewLayer.DiffCol")
 @click.option("--normals-space", type=click.Choice(["auto", "view", "world"]), default="auto", show_default=True,
               help="space of the normal channel (auto: Blender *.Normal and Arnold N are world, others view)")
 @click.option("--nonfinite", type=click.Choice(["error", "repair"]), default="error", show_default=True,
@@ -214,7 +225,8 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], bits: str | 
 @_device_option
 @settings_options
 def process(inputs, output, camera_path, fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, normals_ch,
-            mask_ch, normals_space, nonfinite, frame, bits, device, config_path, preset, set_values, **kwargs) -> None:
+            mask_ch, refl_ch, albedo_ch, normals_space, nonfinite, frame, bits, device, config_path, preset, set_values,
+            **kwargs) -> None:
     from clfx.io import check_output_path, read_frame, write_image
     from clfx.pipeline import FrameProcessor
 
@@ -222,13 +234,13 @@ def process(inputs, output, camera_path, fov, focal_length, sensor, sensor_fit, 
     bitdepth = check_output_path(output, _bits_value(bits))
     camera = _camera_from_flags(inputs, camera_path, fov, focal_length, sensor, sensor_fit)
     frame_data = read_frame(list(inputs), color=color_ch, depth=depth_ch, normals=normals_ch, mask=mask_ch,
-                            normals_space=normals_space, camera=camera, nonfinite=nonfinite,
+                            reflectivity=refl_ch, albedo=albedo_ch, normals_space=normals_space, camera=camera, nonfinite=nonfinite,
                             require=required_roles(settings))
     for role, src in frame_data.sources.items():
         log.info("%s <- %s", role, src)
     rt = _runtime(device)
     proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0)
-    res = proc.process(frame_data.graph_inputs(), frame=frame)
+    res = proc.process(frame_data.graph_inputs(), frame=frame, camera=camera)
     write_image(output, res.image, bitdepth, _metadata(settings, rt))
     log.info("wrote %s (%dx%d)", output, frame_data.width, frame_data.height)
 
@@ -237,7 +249,7 @@ def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     """The G-buffer roles the enabled passes need (colour always)."""
     roles = ["color"]
     if settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled:
-        roles += ["depth", "normals"]
+        roles += ["depth"] if settings.reconstruct_normals else ["depth", "normals"]
     if settings.depth_of_field.enabled:
         roles.append("depth")
     if settings.outline_enabled:

@@ -13,6 +13,9 @@ Policies (documented in the README):
   Outputs are written with the values the graph produced (no un-premultiply step). Normals from integer files are decoded as ``2 v - 1``. Depth must be a float channel.
 * non-finite colour (NaN/Inf) is an error by default (``nonfinite="error"``); ``"repair"`` replaces NaN and
   -Inf with 0 and +Inf with 65504 and logs how many pixels it changed. Non-finite depth or normals mean sky.
+* reflectivity (SSR mix, 1 channel, clamped to [0, 1]): a ``reflectivity``/``refl`` channel as it is, or a
+  ``roughness`` channel as ``1 - roughness``. albedo (multiplies SSGI light): Blender's ``*.DiffCol``, or
+  ``albedo``/``diffuse_albedo``/``basecolor`` RGB layers.
 * normals: ``normals_space="auto"`` treats Blender's ``*.Normal`` and Arnold's ``N`` as world space (rotated
   into view space with the camera's world-to-camera matrix) and any other normal channel as view space.
 
@@ -36,7 +39,7 @@ from clfx.errors import InputError
 
 log = logging.getLogger(__name__)
 
-ROLES = ("color", "depth", "normals", "mask")
+ROLES = ("color", "depth", "normals", "mask", "reflectivity", "albedo")
 SKY_DEPTH = np.float32(np.inf)
 HALF_MAX = 65504.0
 
@@ -199,8 +202,28 @@ def _mask_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
     return cands
 
 
+def _reflectivity_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    if override:
+        return [[override], [f"{override}.R"], [f"{override}.Y"], [f"{override}.V"]]
+    cands = [[n] for n in ("reflectivity", "Reflectivity", "refl", "roughness", "Roughness")]
+    cands += [[n] for n in f.channel_names() if re.search(r"\.(reflectivity|roughness)(\.[RVY])?$", n, re.IGNORECASE)]
+    if f.role == "reflectivity":
+        cands += [["R"], ["Y"], ["A"]] + [[n] for n in f.channel_names()[:1]]
+    return cands
+
+
+def _albedo_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    if override:
+        return [[f"{override}.{c}" for c in "RGB"]]
+    cands = [[f"{layer}.{c}" for c in "RGB"] for layer in _layer_names(f, "R")
+             if re.search(r"(^|\.)(diffcol|albedo|diffuse_albedo|basecolor|base_color)$", layer, re.IGNORECASE)]
+    if f.role == "albedo":
+        cands += [list("RGB")]
+    return cands
+
+
 _CANDIDATES = {"color": _color_candidates, "depth": _depth_candidates, "normals": _normal_candidates,
-               "mask": _mask_candidates}
+               "mask": _mask_candidates, "reflectivity": _reflectivity_candidates, "albedo": _albedo_candidates}
 
 
 @dataclass
@@ -213,6 +236,8 @@ class Frame:
     depth: np.ndarray | None = None  # (H, W) linear view depth; sky = inf
     normals: np.ndarray | None = None  # (H, W, 3) view space; sky = 0
     mask: np.ndarray | None = None  # (H, W) 0/1
+    reflectivity: np.ndarray | None = None  # (H, W) in [0, 1]
+    albedo: np.ndarray | None = None  # (H, W, 3)
     camera: Camera | None = None
     sources: dict[str, str] = field(default_factory=dict)
 
@@ -224,12 +249,16 @@ class Frame:
             out["normals"] = self.normals
         if self.mask is not None:
             out["selection_mask"] = self.mask
+        if self.reflectivity is not None:
+            out["reflectivity"] = self.reflectivity
+        if self.albedo is not None:
+            out["albedo"] = self.albedo
         return out
 
 
 def parse_input_spec(spec: str) -> tuple[str | None, str]:
     """``"depth=z.exr"`` -> ("depth", "z.exr"); a plain path has no role."""
-    m = re.match(r"^(color|colour|depth|normals|mask)=(.+)$", spec)
+    m = re.match(r"^(color|colour|depth|normals|mask|reflectivity|albedo)=(.+)$", spec)
     if m:
         role = "color" if m.group(1) == "colour" else m.group(1)
         return role, m.group(2)
@@ -237,11 +266,13 @@ def parse_input_spec(spec: str) -> tuple[str | None, str]:
 
 
 def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
-               normals: str | None = None, mask: str | None = None, normals_space: str = "auto",
+               normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
+               albedo: str | None = None, normals_space: str = "auto",
                camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",)) -> Frame:
     """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
 
-    ``color``/``depth``/``normals``/``mask`` override the channel (or layer) name of a role;
+    ``color``/``depth``/``normals``/``mask``/``reflectivity``/``albedo`` override the channel (or layer) name
+    of a role;
     ``require`` lists roles that must be found (a missing one is an :class:`InputError`).
     """
     if isinstance(paths, (str, Path)):
@@ -260,7 +291,8 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
             raise InputError(
                 f"input sizes differ: {files[0].path} is {w}x{h} but {f.path} is {f.width}x{f.height}"
             )
-    overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask}
+    overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask, "reflectivity": reflectivity,
+                 "albedo": albedo}
     found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
     for r in ROLES:
         ordered = [f for f in files if f.role == r] + [f for f in files if f.role is None]
@@ -341,6 +373,21 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         m = np.where(np.isfinite(chans[0]) & (chans[0] > 0.5), 1.0, 0.0).astype(np.float32)
         frame.mask = m
         frame.sources["mask"] = f"{f.path}: {names[0]}"
+
+    if "reflectivity" in found:
+        f, part, names, chans = found["reflectivity"]
+        v = np.nan_to_num(chans[0].astype(np.float32), nan=0.0, posinf=1.0, neginf=0.0)
+        rough = bool(re.search(r"roughness", names[0], re.IGNORECASE))
+        frame.reflectivity = np.clip(1.0 - v if rough else v, 0.0, 1.0).astype(np.float32)
+        frame.sources["reflectivity"] = f"{f.path}: {names[0]}{' (1 - roughness)' if rough else ''}"
+
+    if "albedo" in found:
+        f, part, names, chans = found["albedo"]
+        a = np.stack(chans[:3], axis=-1).astype(np.float32)
+        if not part.is_float:
+            a = srgb_decode(a)
+        frame.albedo = np.clip(np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=0.0), 0.0, None)
+        frame.sources["albedo"] = f"{f.path}: {', '.join(names)}"
     for r, src in frame.sources.items():
         log.debug("%s <- %s", r, src)
     return frame

@@ -32,8 +32,10 @@ class Result:
 class FrameProcessor:
     """Run the default chain (``configure_render_graph``) on frames or on the built-in demo scene."""
 
-    def __init__(self, runtime, settings: GraphicsSettings | None = None, dither_bits: int = 8) -> None:
+    def __init__(self, runtime, settings: GraphicsSettings | None = None, dither_bits: int = 8,
+                 floor_reflectivity: float = 0.5) -> None:
         self.runtime = runtime
+        self.floor_reflectivity = floor_reflectivity  # the demo scene's floor
         self.settings = settings or GraphicsSettings()
         self.dither_bits = dither_bits
         self._plans: dict[tuple, CompiledGraph] = {}
@@ -43,7 +45,7 @@ class FrameProcessor:
              keep: tuple[str, ...] = ()) -> CompiledGraph:
         """The compiled graph for this layout (``inputs=None`` means the demo scene)."""
         self.settings.validate()
-        key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits,
+        key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity,
                None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy))
         plan = self._plans.get(key)
         if plan is None:
@@ -53,21 +55,25 @@ class FrameProcessor:
             graph = RenderGraph()
             if inputs is None:
                 configure_render_graph(graph, self.settings, source="demo", camera=camera,
-                                       dither_bits=self.dither_bits)
+                                       dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity)
             else:
-                configure_render_graph(graph, self.settings, source="inputs", inputs=inputs,
+                configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
                                        dither_bits=self.dither_bits)
             plan = graph.compile(self.runtime, width, height, keep=keep, pool=self._pool)
             log.debug("compiled plan:\n%s", plan.plan_text())
             self._plans[key] = plan
         return plan
 
-    def process(self, inputs: dict[str, np.ndarray], frame: int = 0, capture: tuple[str, ...] = ()) -> Result:
-        """Process one frame given as graph inputs (``scene_color`` required; ``depth``, ``normals``...)."""
+    def process(self, inputs: dict[str, np.ndarray], frame: int = 0, capture: tuple[str, ...] = (),
+                camera: Camera | None = None) -> Result:
+        """Process one frame given as graph inputs (``scene_color`` required; ``depth``, ``normals``...).
+
+        ``camera`` is needed by SSAO, SSGI and SSR (and world-space normals are converted before this).
+        """
         if "scene_color" not in inputs:
             raise ValueError("inputs must contain 'scene_color'")
         h, w = np.asarray(inputs["scene_color"]).shape[:2]
-        plan = self.plan(w, h, tuple(sorted(inputs)))
+        plan = self.plan(w, h, tuple(sorted(inputs)), camera)
         out = plan.execute(inputs, frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms())
 

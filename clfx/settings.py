@@ -293,6 +293,8 @@ class GraphicsSettings(_Validated):
     ssr_fade_start: float = _f(0.7, "edge fade start (fraction of the half-screen)", lo=0, hi=1)
     ssr_fade_end: float = _f(1.0, "edge fade end (fraction of the half-screen)", lo=0, hi=1)
     ssr_intensity: float = _f(1.0, "reflection mix strength", lo=0, hi=1)
+    reconstruct_normals: bool = _f(False, "SSAO/SSGI/SSR: reconstruct view-space normals from depth when the "
+                                   "input has none (exact on planes, one-pixel errors at silhouettes)")
     # depth of field and grading
     depth_of_field: DepthOfField = field(default_factory=DepthOfField, metadata={"kind": "nested", "doc": "depth of field"})
     color_grading: ColorGrading = field(default_factory=ColorGrading, metadata={"kind": "nested", "doc": "tonemapping and grading"})
@@ -385,20 +387,30 @@ class GraphicsSettings(_Validated):
         setattr(obj, parts[-1], value)
 
 
+def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int, ssr_steps: int,
+                         stride: float) -> None:
+    s.ssao_sample_count = ao
+    s.ssgi_ray_count, s.ssgi_max_steps = rays, gi_steps
+    s.ssr_max_steps, s.ssr_stride = ssr_steps, stride
+
+
 def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
-    """The seed's low preset (SSAO and bloom off), and the other expensive passes off too."""
+    """The seed's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
+    counts drop (8 AO samples, 4 GI rays x 8 steps, 24 SSR steps of 3 px) for passes enabled afterwards."""
     s.ssao_enabled = False
     s.bloom_enabled = False
     s.ssgi_enabled = False
     s.ssr_enabled = False
+    _screen_space_counts(s, 8, 4, 8, 24, 3.0)
     s.depth_of_field.quality = DofQuality.Low
     return s
 
 
 def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
-    """SSAO (16 samples, half resolution) and bloom (5 mips) on; SSGI/SSR left as they are."""
+    """SSAO (16 samples, half resolution) and bloom (5 mips) on; SSGI/SSR left on or off as they are, at
+    4 rays x 12 steps and 32 steps of 2 px."""
     s.ssao_enabled = True
-    s.ssao_sample_count = 16
+    _screen_space_counts(s, 16, 4, 12, 32, 2.0)
     s.ssao_half_resolution = True
     s.bloom_enabled = True
     s.bloom_mip_count = 5
@@ -407,9 +419,10 @@ def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
 
 
 def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
-    """The seed's high preset (SSAO and bloom on) at full sample counts; SSGI/SSR left as they are."""
+    """The seed's high preset (SSAO and bloom on) at full sample counts; SSGI/SSR left on or off as they
+    are, at the defaults (8 rays x 16 steps; 64 steps of 1 px)."""
     s.ssao_enabled = True
-    s.ssao_sample_count = 32
+    _screen_space_counts(s, 32, 8, 16, 64, 1.0)
     s.ssao_half_resolution = False
     s.bloom_enabled = True
     s.bloom_mip_count = 6

@@ -42,3 +42,29 @@ def ramp_image(w: int, h: int, lo=0.0, hi=16.0, seed=0) -> np.ndarray:
             img[y, :, :3] = rng.uniform(lo, hi, size=(w, 3)) * rng.uniform(0, 1, size=(w, 1)) ** 2
     img[..., 3] = rng.uniform(0.2, 1.0, size=(h, w))
     return img
+
+
+def plane_gbuffer(w: int, h: int, cam, planes, combine: str = "min", sky_depth=np.inf):
+    """Depth and view-space normals of planes ``(n, c)`` (n . p + c = 0, view space) for a pinhole ``cam``.
+
+    ``combine="min"`` shows the nearest plane along each pixel ray (a concave arrangement looks like a
+    corner), ``"max"`` the farthest (a convex ridge). Rays that hit no plane in front are sky.
+    """
+    fx, fy, cx, cy = cam
+    y, x = np.mgrid[0:h, 0:w]
+    dirs = np.stack([(x + 0.5 - cx) / fx, -(y + 0.5 - cy) / fy, -np.ones((h, w))], axis=-1)
+    best = np.full((h, w), np.inf if combine == "min" else -np.inf)
+    normals = np.zeros((h, w, 4))
+    for n, c in planes:
+        n = np.asarray(n, np.float64) / np.linalg.norm(n)
+        den = dirs @ n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -c / den  # the ray parameter is the linear view depth (dirs have z = -1)
+        ok = np.isfinite(t) & (t > 0)
+        better = ok & ((t < best) if combine == "min" else (t > best))
+        best = np.where(better, t, best)
+        facing = np.where((den < 0)[..., None], n, -n)  # towards the camera
+        normals[..., :3] = np.where(better[..., None], facing, normals[..., :3])
+    depth = np.where(np.isfinite(best), best, sky_depth)
+    normals[~np.isfinite(best)] = 0.0
+    return depth.astype(np.float32), normals.astype(np.float32)

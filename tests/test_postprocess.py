@@ -121,3 +121,49 @@ def test_scene_color_size_mismatch_is_an_error(runtime):
     g.add_output("output")
     with pytest.raises(GraphError, match=r"PostProcessPass reads 'scene_color' at 10x10 but needs 20x10"):
         g.compile(runtime, 20, 10, inputs={"scene_color": ImageDesc(10, 10)})
+
+
+def test_depth_aware_upsample_albedo_and_sky(runtime):
+    """With depth: half-res ssao/ssgi are upsampled depth-aware, ssgi is multiplied by albedo, and sky pixels
+    get no SSGI, SSR or AO (reference: tests/reference/screen_space.depth_aware_upsample)."""
+    w, h = 37, 23
+    inp = _lighting_inputs(w, h, seed=3)
+    rng = np.random.default_rng(3)
+    depth = np.where(np.arange(w)[None, :] < 17, 2.0, 9.0) + rng.uniform(0, 0.05, (h, w))
+    depth[:4] = np.inf  # sky rows
+    depth[4:6, :5] = 1e10  # Blender's sky value, over background_depth
+    inp["depth"] = depth.astype(np.float32)
+    inp["ssao"] = rng.uniform(0.2, 1, ((h + 1) // 2, (w + 1) // 2)).astype(np.float32)
+    inp["albedo"] = rng.uniform(0, 1, (h, w, 4)).astype(np.float32)
+    s = _settings()
+    out, plan = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], inp)
+    kw = {k: v for k, v in inp.items() if k != "scene_color"}
+    want = postprocess(inp["scene_color"], ssgi_intensity=0.7, ssr_intensity=0.8, bloom_intensity=0.4,
+                       exposure=-0.5, **kw)
+    np.testing.assert_allclose(out["output"], want, atol=1e-5)
+    # sky pixels equal a run without any screen-space input
+    plain = {k: inp[k] for k in ("scene_color", "bloom")}
+    base, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], plain)
+    np.testing.assert_allclose(out["output"][:4], base["output"][:4], atol=1e-6)
+    assert "depth@0" in plan.plan_text()
+
+
+def test_depth_aware_upsample_keeps_ao_edges(runtime):
+    """Half-res AO of 0.25 on a near surface and 1 on a far one: full-res pixels next to the depth edge take
+    their own side's value, where a plain bilinear upsample would blend the two."""
+    w, h = 36, 20
+    depth = np.where(np.arange(w)[None, :] < 17, 2.0, 9.0).repeat(h, 0).astype(np.float32)
+    low_x = (np.arange(w // 2) + 0.5) * 2  # full-res x each low-res pixel stands for
+    ao = np.where(low_x[None, :] < 17, 0.25, 1.0).repeat(h // 2, 0).astype(np.float32)
+    scene = np.full((h, w, 4), 0.5, np.float32)
+    s = GraphicsSettings()
+    s.color_grading.tonemap_algorithm = "None"
+    s.color_grading.gamma = 1.0
+    s.color_grading.dither = False
+    out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": scene, "depth": depth,
+                                                                       "ssao": ao})
+    got = out["output"][..., 0] / 0.5
+    np.testing.assert_allclose(got[:, :17], 0.25, atol=1e-5)
+    np.testing.assert_allclose(got[:, 17:], 1.0, atol=1e-5)
+    blurred, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": scene, "ssao": ao})
+    assert np.abs(blurred["output"][:, 16, 0] / 0.5 - 0.25).max() > 0.1  # without depth: the edge blends

@@ -71,6 +71,11 @@ def test_quality_presets():
     s = GraphicsSettings().set_quality_high()
     assert s.ssao_enabled and s.bloom_enabled and s.ssao_sample_count == 32
     assert GraphicsSettings.preset("HIGH").depth_of_field.quality is DofQuality.High
+    # screen-space sample and step counts scale with the preset
+    counts = [(p.ssao_sample_count, p.ssgi_ray_count, p.ssgi_max_steps, p.ssr_max_steps)
+              for p in (GraphicsSettings.preset(q) for q in ("low", "medium", "high"))]
+    assert counts[0] < counts[1] < counts[2] and all(a < b for a, b in zip(counts[0], counts[2]))
+    assert counts[2] == (32, 8, 16, 64)
     with pytest.raises(SettingsError, match="unknown quality preset"):
         GraphicsSettings.preset("ultra")
     for name in DepthOfField.PRESETS:

@@ -3,7 +3,9 @@
  * Kernels: demo_scene_render (one ray per pixel through the pixel centre).
  * Outputs: scene_color (RGBA, HDR, premultiplied, alpha 1), depth (linear view depth, sky = 1e10),
  * normals (view-space unit normals in xyz, w = 0; sky = 0), selection_mask (1 on the selected sphere),
- * object_id (integer ids as floats, 0 = sky). Storage per output: COLOR_*, DEPTH_*, NORMALS_*, MASK_*, ID_*.
+ * object_id (integer ids as floats, 0 = sky), reflectivity (floor: floor_reflectivity, spheres 0.15, else 0)
+ * and albedo (RGB, 1 on emitters, 0 for sky).
+ * Storage per output: COLOR_*, DEPTH_*, NORMALS_*, MASK_*, ID_*, REFL_*, ALBEDO_*.
  * Scene (world space, +Y up, metres): a checker floor y = 0, a red left wall x = -4, a green right wall
  * x = 4, a white back wall z = -12 (all 3.5 m high, so there are concave corners and sky above), spheres
  * and boxes at near / mid / far depths and an emissive sphere of radiance (24, 14, 6).
@@ -113,8 +115,10 @@ inline float3 albedo_of(int id, float3 p)
 /* nothing -> scene_color, depth, normals, selection_mask, object_id */
 __kernel void demo_scene_render(__global uchar* restrict color, __global uchar* restrict depth,
                                 __global uchar* restrict normals, __global uchar* restrict mask,
-                                __global uchar* restrict ids, int width, int height,
-                                float fx, float fy, float cx, float cy, __constant float* c2w)
+                                __global uchar* restrict ids, __global uchar* restrict refl,
+                                __global uchar* restrict albedo, int width, int height,
+                                float fx, float fy, float cx, float cy, __constant float* c2w,
+                                float floor_reflectivity)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= width || y >= height) return;
@@ -126,12 +130,14 @@ __kernel void demo_scene_render(__global uchar* restrict color, __global uchar* 
     float3 dw = (float3)(dot(r0, dv), dot(r1, dv), dot(r2, dv));
     Hit h = trace(eye, dw, SKY_DEPTH);
 
-    float3 rgb;
+    float3 rgb, alb = (float3)(0.0f);
     float4 nview = (float4)(0.0f);
+    float reflectivity = 0.0f;
     if (h.id == 0) {
         rgb = sky_radiance(normalize(dw));
     } else if (h.id == ID_SPHERE0 + 3) {
         rgb = (float3)(24.0f, 14.0f, 6.0f);
+        alb = (float3)(1.0f);
         /* Camera-to-world is a rotation, so its transpose takes world normals to view space. */
         nview = (float4)(r0.x * h.n.x + r1.x * h.n.y + r2.x * h.n.z, r0.y * h.n.x + r1.y * h.n.y + r2.y * h.n.z,
                          r0.z * h.n.x + r1.z * h.n.y + r2.z * h.n.z, 0.0f);
@@ -139,6 +145,8 @@ __kernel void demo_scene_render(__global uchar* restrict color, __global uchar* 
         float3 p = eye + h.t * dw;
         float3 n = h.n;
         float3 a = albedo_of(h.id, p);
+        alb = a;
+        reflectivity = h.id == ID_FLOOR ? floor_reflectivity : (h.id >= ID_SPHERE0 && h.id < ID_BOX0 ? 0.15f : 0.0f);
         const float3 sun_dir = normalize((float3)(0.45f, 0.8f, 0.4f));
         const float3 sun_rgb = (float3)(3.2f, 3.0f, 2.7f);
         float ndl = fmax(dot(n, sun_dir), 0.0f);
@@ -164,4 +172,6 @@ __kernel void demo_scene_render(__global uchar* restrict color, __global uchar* 
     clfx_store(normals, i, nview, NORMALS_CH, NORMALS_HALF);
     clfx_store(mask, i, (float4)(h.id == SELECTED_ID ? 1.0f : 0.0f), MASK_CH, MASK_HALF);
     clfx_store(ids, i, (float4)((float)h.id), ID_CH, ID_HALF);
+    clfx_store(refl, i, (float4)(reflectivity), REFL_CH, REFL_HALF);
+    clfx_store(albedo, i, (float4)(alb, 1.0f), ALBEDO_CH, ALBEDO_HALF);
 }

@@ -1,8 +1,10 @@
 /* postprocess.cl - PostProcessPass: final compositing, tonemapping, grading and display encoding.
  *
  * Kernels: postprocess_composite (one fused kernel, one work-item per output pixel).
- * Inputs: scene_color (full res, 4 ch) and the optional ssgi, ssr (+reflectivity), ssao and bloom buffers,
- * each at its own resolution and sampled bilinearly at the output pixel's centre. Presence and storage of
+ * Inputs: scene_color (full res, 4 ch) and the optional ssgi (+albedo), ssr (+reflectivity), ssao and bloom
+ * buffers, each at its own resolution. With a depth input, low-res ssgi and ssao are upsampled depth-aware
+ * (clfx_upsample_depth_aware) and sky pixels get no ssgi, ssr or ssao; otherwise every buffer is sampled
+ * bilinearly at the output pixel's centre. Presence and storage of
  * each input are compile-time defines (HAS_X, X_CH, X_HALF); absent inputs are bound to a dummy buffer
  * and never read. Output: display-encoded RGBA in [0, 1] (alpha passed through from scene_color).
  * Order of operations (guide/passes.md section 4, PostProcessPass):
@@ -11,6 +13,7 @@
  */
 #include "clfx_image.h"
 #include "clfx_color.h"
+#include "clfx_view.h"
 
 #ifndef HAS_SSGI
 #define HAS_SSGI 0
@@ -32,6 +35,14 @@
 #define SSAO_CH 1
 #define SSAO_HALF 0
 #endif
+#ifndef HAS_ALBEDO
+#define HAS_ALBEDO 0
+#define ALBEDO_CH 4
+#define ALBEDO_HALF 0
+#endif
+#ifndef HAS_DEPTH
+#define HAS_DEPTH 0
+#endif
 #ifndef HAS_BLOOM
 #define HAS_BLOOM 0
 #define BLOOM_CH 4
@@ -46,6 +57,8 @@ __kernel void postprocess_composite(
     __global const uchar* restrict refl, int refl_w, int refl_h,
     __global const uchar* restrict ssao, int ssao_w, int ssao_h,
     __global const uchar* restrict bloom, int bloom_w, int bloom_h,
+    __global const uchar* restrict albedo, int albedo_w, int albedo_h,
+    __global const float* restrict depth, int depth_w, int depth_h, float background,
     __global uchar* restrict out,
     float ssgi_intensity, float ssr_intensity, float bloom_intensity, float exposure_scale,
     int tonemap, float white_point, int agx_look,
@@ -58,20 +71,37 @@ __kernel void postprocess_composite(
     float4 src = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
     float3 c = src.xyz;
     float visibility = 1.0f;
+    int lit = 1;  /* screen-space lighting applies (not sky) */
+#if HAS_DEPTH
+    float d = depth[i];
+    lit = !clfx_is_sky(d, background);
+#define CLFX_LOWRES(buf, w, h, CH, HALF) \
+    clfx_upsample_depth_aware(buf, w, h, x, y, width, height, depth, d, background, CH, HALF)
+#else
+#define CLFX_LOWRES(buf, w, h, CH, HALF) clfx_resample(buf, w, h, x, y, width, height, CH, HALF)
+#endif
 
 #if HAS_SSGI
-    c += clfx_resample(ssgi, ssgi_w, ssgi_h, x, y, width, height, SSGI_CH, SSGI_HALF).xyz * ssgi_intensity;
+    if (lit) {
+        float3 gi = CLFX_LOWRES(ssgi, ssgi_w, ssgi_h, SSGI_CH, SSGI_HALF).xyz * ssgi_intensity;
+#if HAS_ALBEDO
+        gi *= clfx_resample(albedo, albedo_w, albedo_h, x, y, width, height, ALBEDO_CH, ALBEDO_HALF).xyz;
+#endif
+        c += gi;
+    }
 #endif
 #if HAS_SSR
+    if (lit) {
     float4 r = clfx_resample(ssr, ssr_w, ssr_h, x, y, width, height, SSR_CH, SSR_HALF);
     float reflectivity = 1.0f;
 #if HAS_REFLECTIVITY
     reflectivity = clfx_resample(refl, refl_w, refl_h, x, y, width, height, REFLECTIVITY_CH, REFLECTIVITY_HALF).x;
 #endif
     c = mix(c, r.xyz, clamp(r.w * ssr_intensity * reflectivity, 0.0f, 1.0f));
+    }
 #endif
 #if HAS_SSAO
-    visibility = clfx_resample(ssao, ssao_w, ssao_h, x, y, width, height, SSAO_CH, SSAO_HALF).x;
+    if (lit) visibility = CLFX_LOWRES(ssao, ssao_w, ssao_h, SSAO_CH, SSAO_HALF).x;
     c *= visibility;
 #endif
 #if HAS_BLOOM

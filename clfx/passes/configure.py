@@ -4,9 +4,12 @@ from __future__ import annotations
 import logging
 
 from clfx.camera import Camera
+from clfx.errors import InputError
 from clfx.graph import RenderGraph
-from clfx.passes.demo import DemoScenePass
+from clfx.passes.demo import DemoScenePass, demo_camera
 from clfx.passes.postprocess import PostProcessPass
+from clfx.passes.screen_space import (NormalsFromDepthPass, SsaoBlurPass, SsaoPass, SsgiBlurPass, SsgiPass,
+                                      SsrBlurPass, SsrPass)
 from clfx.settings import GraphicsSettings
 
 log = logging.getLogger(__name__)
@@ -17,9 +20,6 @@ INPUT_CHANNELS = {"scene_color": 4, "depth": 1, "normals": 4, "selection_mask": 
 
 #: settings switches whose passes later releases implement; enabling one now logs a warning
 _PENDING = {
-    "ssao_enabled": "SsaoPass",
-    "ssgi_enabled": "SsgiPass",
-    "ssr_enabled": "SsrPass",
     "bloom_enabled": "BloomPass",
     "outline_enabled": "OutlinePass",
 }
@@ -28,21 +28,33 @@ _PENDING = {
 def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, source: str = "inputs",
                            inputs: tuple[str, ...] = ("scene_color", "depth", "normals"),
                            camera: Camera | None = None, output: str = "output", output_dtype: str = "float32",
-                           dither_bits: int = 8) -> RenderGraph:
+                           dither_bits: int = 8, floor_reflectivity: float = 0.5) -> RenderGraph:
     """Build the default chain into ``graph``: G-buffer source, screen-space lighting, DoF, bloom, PostProcess.
 
     ``source="inputs"`` declares ``inputs`` as graph inputs (uploaded from files or arrays);
     ``source="demo"`` renders the built-in scene on the device instead. Disabled passes are culled and the
     passes that read their outputs fall back to neutral values.
+
+    SSAO, SSGI and SSR need ``depth``, ``normals`` (or ``settings.reconstruct_normals``, which adds a
+    NormalsFromDepthPass when the inputs have no normals) and ``camera``; a missing one is an InputError
+    that says how to supply it. ``floor_reflectivity`` is the demo floor's (SSR mixes by it).
     """
     settings.validate()
+    screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
-        graph.add_pass(DemoScenePass(camera))
+        graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))
     elif source == "inputs":
         for name in inputs:
             graph.add_input(name, channels=INPUT_CHANNELS.get(name, 4))
+        if screen_space:
+            _check_screen_space_inputs(settings, inputs, camera)
+            if "normals" not in inputs:
+                graph.add_pass(NormalsFromDepthPass(settings, camera))
     else:
         raise ValueError(f"source must be 'inputs' or 'demo', got {source!r}")
+    cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
+    for p in (SsaoPass, SsaoBlurPass, SsgiPass, SsgiBlurPass, SsrPass, SsrBlurPass):
+        graph.add_pass(p(settings, cam))
     for flag, pass_name in _PENDING.items():
         if getattr(settings, flag):
             log.warning("%s is set, but %s is not implemented in this version of clfx; it is skipped", flag, pass_name)
@@ -51,3 +63,18 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype, dither_bits=dither_bits))
     graph.add_output(output)
     return graph
+
+
+def _check_screen_space_inputs(settings: GraphicsSettings, inputs: tuple[str, ...], camera: Camera | None) -> None:
+    enabled = [n for n, on in (("SSAO", settings.ssao_enabled), ("SSGI", settings.ssgi_enabled),
+                               ("SSR", settings.ssr_enabled)) if on]
+    who = "/".join(enabled)
+    if "depth" not in inputs:
+        raise InputError(f"{who} needs a depth channel (linear view depth); give one (e.g. depth=z.exr or "
+                         f"--depth NAME) or disable {who}")
+    if "normals" not in inputs and not settings.reconstruct_normals:
+        raise InputError(f"{who} needs view- or world-space normals; give a normals channel (e.g. --normals NAME), "
+                         f"or --reconstruct-normals to derive them from depth")
+    if camera is None:
+        raise InputError(f"{who} needs the camera to place pixels in view space: give --camera cam.json, "
+                         f"--fov DEGREES, or --focal-length MM with --sensor MM")

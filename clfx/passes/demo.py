@@ -8,7 +8,7 @@ from clfx.camera import Camera
 from clfx.graph import Pass, PassContext, Resource, Step
 
 #: resources the demo scene writes (the G-buffer names every pass reads)
-DEMO_OUTPUTS = ("scene_color", "depth", "normals", "selection_mask", "object_id")
+DEMO_OUTPUTS = ("scene_color", "depth", "normals", "selection_mask", "object_id", "reflectivity", "albedo")
 
 #: the selected object (the near blue sphere) has this id in ``object_id``
 DEMO_SELECTED_ID = 10
@@ -21,21 +21,29 @@ def demo_camera(width: int, height: int) -> Camera:
 
 class DemoScenePass(Pass):
     """Writes ``scene_color`` (RGBA HDR), ``depth`` (linear view depth, sky 1e10), ``normals`` (view space),
-    ``selection_mask`` (the near sphere) and ``object_id`` for the frame size the graph is compiled for.
+    ``selection_mask`` (the near sphere), ``object_id``, ``reflectivity`` (the floor's is
+    ``floor_reflectivity``, spheres 0.15, the rest 0; SsrPass output is mixed in by it) and ``albedo``
+    (what SSGI light is multiplied by) for the frame size the graph is compiled for.
 
     A room with a checker floor, red and green side walls and a back wall (concave corners), spheres and
     boxes at near/mid/far depths and an emissive sphere of radiance (24, 14, 6). See demo_scene.cl.
     """
 
-    def __init__(self, camera: Camera | None = None, dtype: str = "float32", name: str | None = None) -> None:
+    def __init__(self, camera: Camera | None = None, dtype: str = "float32", name: str | None = None,
+                 floor_reflectivity: float = 0.5) -> None:
         super().__init__(name)
         self.camera = camera
+        if not 0.0 <= floor_reflectivity <= 1.0:
+            raise ValueError(f"floor_reflectivity must be in [0, 1]; got {floor_reflectivity}")
+        self.floor_reflectivity = floor_reflectivity
         self.writes = (
             Resource("scene_color", 4, dtype),
             Resource("depth", 1, "float32"),
             Resource("normals", 4, dtype),
             Resource("selection_mask", 1, dtype),
             Resource("object_id", 1, "float32"),
+            Resource("reflectivity", 1, dtype),
+            Resource("albedo", 4, dtype),
         )
 
     def camera_for(self, width: int, height: int) -> Camera:
@@ -49,10 +57,10 @@ class DemoScenePass(Pass):
                         hostbuf=cam.c2w_array())
         self._c2w = c2w  # the kernel keeps a reference through its argument; hold it for the plan's life
         opts = ()
-        for name, prefix in zip(DEMO_OUTPUTS, ("COLOR", "DEPTH", "NORMALS", "MASK", "ID")):
+        for name, prefix in zip(DEMO_OUTPUTS, ("COLOR", "DEPTH", "NORMALS", "MASK", "ID", "REFL", "ALBEDO")):
             opts += ctx.desc(name).build_defines(prefix)
         args = [ctx.output(n) for n in DEMO_OUTPUTS] + [
             np.int32(ctx.width), np.int32(ctx.height), np.float32(cam.fx), np.float32(cam.fy),
-            np.float32(cam.cx), np.float32(cam.cy), c2w,
+            np.float32(cam.cx), np.float32(cam.cy), c2w, np.float32(self.floor_reflectivity),
         ]
         return [Step("demo_scene_render", ctx.grid(), args, kernel_file="demo_scene.cl", options=opts)]

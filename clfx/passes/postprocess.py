@@ -7,16 +7,19 @@ from clfx.graph import FRAME, Pass, PassContext, Read, Resource, Step
 from clfx.settings import GraphicsSettings
 
 #: optional inputs: resource name -> kernel define prefix
-OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY", "ssao": "SSAO", "bloom": "BLOOM"}
+OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY", "ssao": "SSAO", "bloom": "BLOOM",
+                   "albedo": "ALBEDO"}
 
 
 class PostProcessPass(Pass):
     """Final tonemapping and compositing (guide/passes.md section 4, steps 1-10), one fused kernel.
 
-    Reads ``scene_color`` (full resolution, RGBA) and, when the graph has them, ``ssgi``, ``ssr`` (+ a
-    1-channel ``reflectivity``), ``ssao`` (visibility) and ``bloom``; each is sampled bilinearly at the
-    output pixel centre, so half-resolution buffers are upsampled here (a depth-aware SSGI upsample comes
-    with SsgiPass). A missing input is neutral: no AO = visibility 1, no bloom/SSGI = black, no SSR = no mix.
+    Reads ``scene_color`` (full resolution, RGBA) and, when the graph has them, ``ssgi`` (times an optional
+    ``albedo``), ``ssr`` (+ a 1-channel ``reflectivity``), ``ssao`` (visibility) and ``bloom``. When the graph
+    has ``depth`` (full-res float32), half-resolution ``ssgi`` and ``ssao`` are upsampled depth-aware (joint
+    bilateral over the four bilinear taps, weight exp(-|dz| / (0.05 z))) and sky pixels get no SSGI, SSR or
+    AO; other buffers (and all of them without depth) are sampled bilinearly at the output pixel centre.
+    A missing input is neutral: no AO = visibility 1, no bloom/SSGI = black, no SSR = no mix.
     Writes ``output``: display-encoded RGBA in [0, 1], alpha copied from scene_color.
 
     ``dither_bits``: the bit depth the output will be quantised to; with ``color_grading.dither`` and 8 bits
@@ -27,7 +30,7 @@ class PostProcessPass(Pass):
 
     reads = (Read("scene_color", scale=1.0, channels=(4,)),) + tuple(
         Read(n, optional=True, channels=(1,) if n in ("ssao", "reflectivity") else None) for n in OPTIONAL_INPUTS
-    )
+    ) + (Read("depth", optional=True, channels=(1,)),)
 
     def __init__(self, settings: GraphicsSettings, output: str = "output", dtype: str = "float32",
                  dither_bits: int = 8, name: str | None = None) -> None:
@@ -44,6 +47,12 @@ class PostProcessPass(Pass):
         for name, prefix in OPTIONAL_INPUTS.items():
             opts += ctx.defines(name, prefix)
             args += [ctx.buffer(name), *ctx.size_args(name)]
+        depth = ctx.desc("depth")
+        if depth is not None and (depth.dtype != "float32" or (depth.width, depth.height) != (ctx.width, ctx.height)):
+            depth = None  # only a full-res float32 depth guides the upsample
+        opts += (f"-DHAS_DEPTH={0 if depth is None else 1}",)
+        args += [ctx.buffer("depth") if depth is not None else ctx.buffer("scene_color"),
+                 *ctx.size_args("depth"), np.float32(s.background_depth)]
         dither = g.dither and self.dither_bits == 8
         args += [
             ctx.output(self.output),

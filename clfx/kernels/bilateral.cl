@@ -1,0 +1,101 @@
+/* bilateral.cl - the depth- and normal-guided blur of SsaoBlurPass, SsgiBlurPass and SsrBlurPass.
+ *
+ * Kernels: bilateral_blur (one work-item per pixel of src/dst, which share a size: full or low res).
+ * Inputs: src (SRC_CH/SRC_HALF), depth (full res, float32), normals (full res, NORMALS_CH/NORMALS_HALF).
+ * A low-res pixel's guide is the full-res pixel it stands for (clfx_guide_index in clfx_view.h).
+ * Weight of tap q around centre c, over a (2r+1)^2 square:
+ *   spatial exp(-|q - c|^2 / (2 sigma^2))
+ *   x depth: exp(-|z_q - z_c| / (depth_k z_c))            (depth_hard = 0; SSAO, SSGI)
+ *            1 if |z_q - z_c| <= depth_k z_c, else 0      (depth_hard = 1; SSR)
+ *   x normal: max(dot(n_q, n_c), 0)^NORMAL_POW
+ * Taps outside the frame or on sky get no weight. BLUR_MODE selects what is averaged:
+ *   0 - scalar (SSAO visibility); sky centres keep their value (1)
+ *   1 - RGB (SSGI light), alpha copied; sky centres -> 0
+ *   2 - SSR (rgb, confidence): rgb is averaged with weight x confidence (unhit taps do not darken the
+ *       colour), confidence with the plain weight; sky centres -> 0
+ */
+#include "clfx_view.h"
+
+#ifndef BLUR_MODE
+#define BLUR_MODE 0
+#endif
+#ifndef SAME_SIZE      /* 1 when src is full resolution: guide index = pixel index */
+#define SAME_SIZE 0
+#endif
+#ifndef NORMAL_POW     /* a power of two (8, 16): evaluated by repeated squaring */
+#define NORMAL_POW 8
+#endif
+
+inline float bilateral_normal_weight(float c)
+{
+    float v = fmax(c, 0.0f);
+    for (int p = 1; p < NORMAL_POW; p *= 2) v *= v;
+    return v;
+}
+
+#if SAME_SIZE
+#define GUIDE(qx, qy) ((qy) * w + (qx))
+#else
+#define GUIDE(qx, qy) clfx_guide_index(qx, qy, w, h, fw, fh)
+#endif
+
+/* src + depth, normals -> dst */
+__kernel void bilateral_blur(__global const uchar* restrict src, int w, int h,
+                             __global const float* restrict depth, __global const uchar* restrict normals,
+                             int fw, int fh, __global uchar* restrict dst, int radius, float inv_two_sigma2,
+                             float depth_k, int depth_hard, float background)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    int ci = y * w + x;
+    int gc = GUIDE(x, y);
+    float zc = depth[gc];
+    float3 nc = clfx_decode_normal(clfx_load(normals, gc, NORMALS_CH, NORMALS_HALF));
+    float4 centre = clfx_load(src, ci, SRC_CH, SRC_HALF);
+    if (clfx_is_sky(zc, background) || dot(nc, nc) == 0.0f) {
+#if BLUR_MODE == 0
+        clfx_store(dst, ci, centre, SRC_CH, SRC_HALF);
+#else
+        clfx_store(dst, ci, (float4)(0.0f, 0.0f, 0.0f, BLUR_MODE == 1 ? centre.w : 0.0f), SRC_CH, SRC_HALF);
+#endif
+        return;
+    }
+    float4 acc = (float4)(0.0f);
+    float wsum = 0.0f, csum = 0.0f;
+    float dk = depth_k * zc, inv_dk = 1.0f / dk;
+    for (int dy = -radius; dy <= radius; ++dy) {
+        int qy = y + dy;
+        if (qy < 0 || qy >= h) continue;
+        for (int dx = -radius; dx <= radius; ++dx) {
+            int qx = x + dx;
+            if (qx < 0 || qx >= w) continue;
+            int gq = GUIDE(qx, qy);
+            float zq = depth[gq];
+            if (clfx_is_sky(zq, background)) continue;
+            float dz = fabs(zq - zc);
+            if (depth_hard && dz > dk) continue;
+            float3 nq = clfx_decode_normal(clfx_load(normals, gq, NORMALS_CH, NORMALS_HALF));
+            float wn = bilateral_normal_weight(dot(nq, nc));
+            if (wn <= 0.0f) continue;
+            float wgt = exp(-(float)(dx * dx + dy * dy) * inv_two_sigma2 - (depth_hard ? 0.0f : dz * inv_dk)) * wn;
+            float4 v = clfx_load(src, qy * w + qx, SRC_CH, SRC_HALF);
+#if BLUR_MODE == 2
+            acc.xyz += wgt * v.w * v.xyz;
+            csum += wgt * v.w;
+            acc.w += wgt * v.w;
+#else
+            acc += wgt * v;
+#endif
+            wsum += wgt;
+        }
+    }
+    float4 r;
+#if BLUR_MODE == 0
+    r = wsum > 0.0f ? acc / wsum : centre;
+#elif BLUR_MODE == 1
+    r = wsum > 0.0f ? (float4)(acc.xyz / wsum, centre.w) : centre;
+#else
+    r = wsum > 0.0f ? (float4)(csum > 0.0f ? acc.xyz / csum : (float3)(0.0f), acc.w / wsum) : centre;
+#endif
+    clfx_store(dst, ci, r, SRC_CH, SRC_HALF);
+}

@@ -1,0 +1,100 @@
+/* ssr.cl - SsrPass: screen-space reflections by marching the reflected ray through the depth buffer.
+ *
+ * Kernels: ssr_compute (one work-item per full-res pixel).
+ * Inputs: scene_color (SCENE_CH/SCENE_HALF), depth (float32), normals (NORMALS_CH/NORMALS_HALF).
+ * Output: ssr_raw (4 ch) = (hit colour, confidence); no hit or sky -> 0.
+ * The view ray to the pixel centre is reflected about the normal. The 3D segment of length
+ * min(max_distance, what stays in front of the camera) is projected and clipped to the frame, then marched
+ * in screen space every `stride` px for at most max_steps steps, with the ray depth interpolated
+ * perspective-correctly (1/z linear in screen space). A hit is the first step whose ray depth is behind
+ * the stored depth (by more than 0.1 %) by less than thickness; 6 bisection steps refine it. The ray's own
+ * pixel never counts as a hit (its stored depth is that of the pixel centre, not of the ray). Hits on
+ * surfaces facing away from the ray (dot(n_hit, r) >= 0) are rejected. Only pixels inside the frame are
+ * read (the segment is clipped before marching).
+ * Confidence = edge fade x length fade: edge e = max(|2u/W - 1|, |2v/H - 1|) at the hit,
+ * 1 - smoothstep(fade_start, fade_end, e); length 1 - smoothstep(max_distance / 2, max_distance, dist).
+ */
+#include "clfx_view.h"
+
+inline float ssr_ray_depth(float inv0, float inv1, float t)
+{
+    return 1.0f / mix(inv0, inv1, t);
+}
+
+/* 1 when the ray at screen parameter t is behind a (non-sky) stored surface other than its own pixel */
+inline int ssr_behind(__global const float* depth, float2 p0, float2 dp, float inv0, float inv1, float t,
+                      int fw, int fh, float background, int origin, float* rd, float* sd, int* idx)
+{
+    float2 p = p0 + dp * t;
+    *idx = clfx_pixel_index(p, fw, fh);
+    *sd = depth[*idx];
+    *rd = ssr_ray_depth(inv0, inv1, t);
+    return *idx != origin && !clfx_is_sky(*sd, background) && *rd > *sd * 1.001f;
+}
+
+/* scene_color, depth, normals -> ssr_raw */
+__kernel void ssr_compute(__global const uchar* restrict scene, __global const float* restrict depth,
+                          __global const uchar* restrict normals, int fw, int fh, __global uchar* restrict out,
+                          float4 cam, int max_steps, float stride, float max_distance, float thickness,
+                          float fade_start, float fade_end, float background)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= fw || y >= fh) return;
+    int i = y * fw + x;
+    float d = depth[i];
+    float3 n = clfx_decode_normal(clfx_load(normals, i, NORMALS_CH, NORMALS_HALF));
+    float4 result = (float4)(0.0f);
+    float3 p = clfx_view_pos((float)x + 0.5f, (float)y + 0.5f, d, cam);
+    float3 v = normalize(p);
+    if (clfx_is_sky(d, background) || dot(n, n) == 0.0f || dot(n, v) >= 0.0f) {
+        clfx_store(out, i, result, OUT_CH, OUT_HALF);
+        return;
+    }
+    float3 r = v - 2.0f * dot(v, n) * n;
+    float len = max_distance;
+    if (r.z > 0.0f) len = fmin(len, 0.99f * -p.z / r.z);  /* stay in front of the camera */
+    float3 e = p + r * len;
+    float2 p0 = (float2)((float)x + 0.5f, (float)y + 0.5f);
+    float2 dp = clfx_project(e, cam) - p0;
+    /* clip t in [0, 1] so p0 + dp t stays inside [0, W) x [0, H) */
+    float tmax = 1.0f;
+    const float hiw = (float)fw - 1e-3f, hih = (float)fh - 1e-3f;
+    if (dp.x > 0.0f) tmax = fmin(tmax, (hiw - p0.x) / dp.x);
+    if (dp.x < 0.0f) tmax = fmin(tmax, (0.0f - p0.x) / dp.x);
+    if (dp.y > 0.0f) tmax = fmin(tmax, (hih - p0.y) / dp.y);
+    if (dp.y < 0.0f) tmax = fmin(tmax, (0.0f - p0.y) / dp.y);
+    float plen = length(dp);
+    if (plen * tmax < stride * 0.5f) {
+        clfx_store(out, i, result, OUT_CH, OUT_HALF);
+        return;
+    }
+    float dt = stride / plen;
+    float inv0 = 1.0f / d, inv1 = 1.0f / -e.z;
+    int steps = min(max_steps, (int)ceil(tmax / dt));
+    float rd, sd;
+    int idx;
+    for (int s = 1; s <= steps; ++s) {
+        float t = fmin((float)s * dt, tmax);
+        if (!ssr_behind(depth, p0, dp, inv0, inv1, t, fw, fh, background, i, &rd, &sd, &idx)) continue;
+        if (rd - sd >= thickness) continue;  /* passed behind a thick object: keep marching */
+        float lo = fmax(t - dt, 0.0f), hi = t;
+        for (int k = 0; k < 6; ++k) {
+            float mid = 0.5f * (lo + hi);
+            float rm, sm;
+            int im;
+            if (ssr_behind(depth, p0, dp, inv0, inv1, mid, fw, fh, background, i, &rm, &sm, &im)) hi = mid;
+            else lo = mid;
+        }
+        ssr_behind(depth, p0, dp, inv0, inv1, hi, fw, fh, background, i, &rd, &sd, &idx);
+        float3 nh = clfx_decode_normal(clfx_load(normals, idx, NORMALS_CH, NORMALS_HALF));
+        if (dot(nh, r) >= 0.0f) break;  /* back face or sky normal: no reflection */
+        float2 hp = p0 + dp * hi;
+        float ex = fmax(fabs(2.0f * hp.x / (float)fw - 1.0f), fabs(2.0f * hp.y / (float)fh - 1.0f));
+        float edge = fade_end > fade_start ? 1.0f - smoothstep(fade_start, fade_end, ex) : (ex < fade_start ? 1.0f : 0.0f);
+        float dist = length(clfx_view_pos(hp.x, hp.y, rd, cam) - p);
+        float fade = 1.0f - smoothstep(0.5f * max_distance, max_distance, dist);
+        result = (float4)(clfx_load(scene, idx, SCENE_CH, SCENE_HALF).xyz, edge * fade);
+        break;
+    }
+    clfx_store(out, i, result, OUT_CH, OUT_HALF);
+}

@@ -1,0 +1,375 @@
+"""NumPy references of the screen-space passes, written from guide/passes.md section 4 (float64).
+
+Vectorised over pixels (loops over samples, rays and march steps only), so tools/bench.py can also time
+them as the CPU peer of the same algorithm. Arrays: depth (H, W) linear view depth, normals (H, W, 3|4)
+view space, colour (H, W, 4); cam = (fx, fy, cx, cy) in full-resolution pixels.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tests.reference.image import hash4, lowbias32, u01
+
+
+def is_sky(d, background):
+    d = np.asarray(d, np.float64)
+    with np.errstate(invalid="ignore"):
+        return ~(np.isfinite(d) & (d > 0) & (d < background))
+
+
+def view_pos(px, py, d, cam):
+    fx, fy, cx, cy = cam
+    return np.stack([(px - cx) / fx * d, -(py - cy) / fy * d, -d], axis=-1)
+
+
+def project(p, cam):
+    fx, fy, cx, cy = cam
+    inv = 1.0 / -p[..., 2]
+    return cx + fx * p[..., 0] * inv, cy - fy * p[..., 1] * inv
+
+
+def unit_normals(n):
+    n = np.asarray(n, np.float64)[..., :3]
+    l2 = np.sum(n * n, axis=-1, keepdims=True)
+    ok = np.isfinite(l2) & (l2 > 1e-12)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ok, n / np.sqrt(np.where(ok, l2, 1.0)), 0.0)
+
+
+def smoothstep(e0, e1, x):
+    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def guide_pixels(ow, oh, w, h):
+    """Centres of an (ow, oh) image in full-res pixels and the full-res pixel each stands for."""
+    y, x = np.mgrid[0:oh, 0:ow]
+    px, py = (x + 0.5) * w / ow, (y + 0.5) * h / oh
+    gx = np.clip(np.floor(px).astype(int), 0, w - 1)
+    gy = np.clip(np.floor(py).astype(int), 0, h - 1)
+    return x, y, px, py, gx, gy
+
+
+def basis(n, r):
+    """Orthonormal (t, b) around n with t from r projected onto n's plane (fallback axis if degenerate)."""
+    v = r - n * np.sum(r * n, axis=-1, keepdims=True)
+    bad = np.sum(v * v, axis=-1) < 1e-6
+    if np.any(bad):
+        a = np.where((np.abs(n[..., 2]) < 0.999)[..., None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+        va = a - n * np.sum(a * n, axis=-1, keepdims=True)
+        v = np.where(bad[..., None], va, v)
+    l = np.linalg.norm(v, axis=-1, keepdims=True)
+    t = v / np.where(l > 0, l, 1.0)
+    return t, np.cross(n, t)
+
+
+def _lookup(img, px, py):
+    """img at the pixel holding (px, py), clamped."""
+    h, w = img.shape[:2]
+    gx = np.clip(np.floor(px).astype(int), 0, w - 1)
+    gy = np.clip(np.floor(py).astype(int), 0, h - 1)
+    return img[gy, gx]
+
+
+def _inside(px, py, w, h):
+    return (px >= 0) & (py >= 0) & (px < w) & (py < h)
+
+
+def ssao(depth, normals, cam, kernel, radius, bias, intensity, background=1e9, seed=0, out_size=None):
+    """Visibility per passes.md: hemisphere samples S = P + TBN k radius, occluded when the stored depth
+    at S's pixel is in front of S by more than bias, weighted by smoothstep(0, 1, radius / |dz|)."""
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    ow, oh = out_size or (w, h)
+    x, y, px, py, gx, gy = guide_pixels(ow, oh, w, h)
+    d = depth[gy, gx]
+    n = unit_normals(normals)[gy, gx]
+    valid = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0)
+    d = np.where(valid, d, 1.0)
+    p = view_pos(px, py, d, cam)
+    ang = 2 * np.pi * u01(hash4(x & 3, y & 3, 0, seed))
+    t, b = basis(n, np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=-1))
+    occ = np.zeros_like(d)
+    kernel = np.asarray(kernel, np.float64)
+    for kv in kernel[:, :3]:
+        s = p + (t * kv[0] + b * kv[1] + n * kv[2]) * radius
+        ok = s[..., 2] < -1e-6
+        sx, sy = project(np.where(ok[..., None], s, [0.0, 0.0, -1.0]), cam)
+        ok &= _inside(sx, sy, w, h)
+        sd = _lookup(depth, sx, sy)
+        ok &= ~is_sky(sd, background)
+        with np.errstate(invalid="ignore"):
+            ok &= sd < -s[..., 2] - bias
+        dz = np.abs(d - np.where(ok, sd, 0.0))
+        with np.errstate(divide="ignore"):
+            wgt = np.where(dz > 0, smoothstep(0.0, 1.0, radius / np.where(dz > 0, dz, 1.0)), 1.0)
+        occ += np.where(ok, wgt, 0.0)
+    vis = np.clip(1.0 - intensity * occ / len(kernel), 0.0, 1.0)
+    return np.where(valid, vis, 1.0)
+
+
+def bilateral(src, depth, normals, radius, depth_k=0.05, depth_hard=False, normal_pow=8, mode=0,
+              background=1e9):
+    """The guided blur: spatial Gaussian (sigma = max(radius/2, 0.5)) x depth term x max(dot, 0)^pow.
+
+    mode 0: scalar, sky keeps its value; 1: RGB, alpha kept, sky -> 0; 2: (rgb, conf), rgb weighted by conf.
+    src (h, w[, 4]) may be lower resolution than the guides (each pixel stands for the full-res pixel under
+    its centre).
+    """
+    src = np.asarray(src, np.float64)
+    scalar = src.ndim == 2
+    if scalar:
+        src = src[..., None]
+    oh, ow = src.shape[:2]
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    _, _, _, _, gx, gy = guide_pixels(ow, oh, w, h)
+    z = depth[gy, gx]
+    n = unit_normals(normals)[gy, gx]
+    sky = is_sky(z, background) | (np.sum(n * n, axis=-1) == 0)
+    sigma = max(0.5 * radius, 0.5)
+    acc = np.zeros_like(src)
+    wsum = np.zeros((oh, ow))
+    csum = np.zeros((oh, ow))
+    zc = np.where(sky, 1.0, z)
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            qy, qx = np.mgrid[0:oh, 0:ow]
+            qy, qx = qy + dy, qx + dx
+            inside = (qx >= 0) & (qy >= 0) & (qx < ow) & (qy < oh)
+            qyc, qxc = np.clip(qy, 0, oh - 1), np.clip(qx, 0, ow - 1)
+            zq = z[qyc, qxc]
+            ok = inside & ~is_sky(zq, background)
+            dz = np.abs(np.where(ok, zq, 0.0) - zc)
+            if depth_hard:
+                wd = (dz <= depth_k * zc).astype(np.float64)
+            else:
+                wd = np.exp(-dz / (depth_k * zc))
+            wn = np.maximum(np.sum(n[qyc, qxc] * n, axis=-1), 0.0) ** normal_pow
+            wgt = np.where(ok, np.exp(-(dx * dx + dy * dy) / (2 * sigma * sigma)) * wd * wn, 0.0)
+            v = src[qyc, qxc]
+            if mode == 2:
+                acc[..., :3] += (wgt * v[..., 3])[..., None] * v[..., :3]
+                csum += wgt * v[..., 3]
+                acc[..., 3] += wgt * v[..., 3]
+            else:
+                acc += wgt[..., None] * v
+            wsum += wgt
+    ws = np.where(wsum > 0, wsum, 1.0)[..., None]
+    if mode == 0:
+        out = acc / ws
+        out = np.where(sky[..., None], src, out)
+    elif mode == 1:
+        out = acc / ws
+        out[..., 3] = src[..., 3]
+        out = np.where(sky[..., None], np.concatenate([np.zeros_like(src[..., :3]), src[..., 3:]], -1), out)
+    else:
+        out = np.empty_like(src)
+        cs = np.where(csum > 0, csum, 1.0)
+        out[..., :3] = np.where((csum > 0)[..., None], acc[..., :3] / cs[..., None], 0.0)
+        out[..., 3] = acc[..., 3] / ws[..., 0]
+        out = np.where(sky[..., None], 0.0, out)
+    return out[..., 0] if scalar else out
+
+
+def ssgi(color, depth, normals, cam, radius, thickness, ray_count, max_steps, background=1e9, seed=0,
+         out_size=None):
+    """Average incoming light over cosine-weighted rays (stratified as in ssgi.cl), front-facing hits only."""
+    color = np.asarray(color, np.float64)
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    ow, oh = out_size or ((w + 1) // 2, (h + 1) // 2)
+    x, y, px, py, gx, gy = guide_pixels(ow, oh, w, h)
+    nfull = unit_normals(normals)
+    d = depth[gy, gx]
+    n = nfull[gy, gx]
+    valid = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0)
+    p = view_pos(px, py, np.where(valid, d, 1.0), cam)
+    t, b = basis(n, np.broadcast_to([1.0, 0.0, 0.0], n.shape))
+    hh = hash4(x, y, 0, seed)
+    h1, h2 = u01(hh), u01(lowbias32(hh ^ np.uint64(0x68E31DA4)))
+    step = radius / max_steps
+    light = np.zeros((oh, ow, 3))
+    for k in range(ray_count):
+        u1 = (k + h1) / ray_count
+        u2 = h2 + k * 0.618034
+        u2 -= np.floor(u2)
+        r, phi = np.sqrt(u1), 2 * np.pi * u2
+        dr = (t * (r * np.cos(phi))[..., None] + b * (r * np.sin(phi))[..., None]
+              + n * np.sqrt(np.maximum(1 - u1, 0))[..., None])
+        active = valid.copy()
+        for s in range(1, max_steps + 1):
+            q = p + dr * (step * s)
+            active &= q[..., 2] < -1e-6
+            qx, qy = project(np.where(active[..., None], q, [0.0, 0.0, -1.0]), cam)
+            active &= _inside(qx, qy, w, h)
+            sd = _lookup(depth, qx, qy)
+            rd = -q[..., 2]
+            with np.errstate(invalid="ignore"):
+                hit = active & ~is_sky(sd, background) & (rd > sd * 1.001) & (rd - sd < thickness)
+            nh = _lookup(nfull, qx, qy)
+            front = hit & (np.sum(nh * dr, axis=-1) < 0)
+            light += np.where(front[..., None], _lookup(color, qx, qy)[..., :3], 0.0)
+            active &= ~hit
+    out = np.zeros((oh, ow, 4))
+    out[..., :3] = np.where(valid[..., None], light / ray_count, 0.0)
+    out[..., 3] = valid
+    return out
+
+
+def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, fade_start, fade_end,
+        background=1e9):
+    """(hit colour, confidence) per ssr.cl's rules: screen-space march of the reflected ray, bisection,
+    back faces rejected, edge and length fades."""
+    color = np.asarray(color, np.float64)
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    y, x = np.mgrid[0:h, 0:w]
+    px, py = x + 0.5, y + 0.5
+    n = unit_normals(normals)
+    d = depth
+    p = view_pos(px, py, np.where(is_sky(d, background), 1.0, d), cam)
+    v = p / np.linalg.norm(p, axis=-1, keepdims=True)
+    ndv = np.sum(n * v, axis=-1)
+    valid = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0) & (ndv < 0)
+    r = v - 2 * ndv[..., None] * n
+    length = np.full((h, w), float(max_distance))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        length = np.where(r[..., 2] > 0, np.minimum(length, 0.99 * -p[..., 2] / r[..., 2]), length)
+    e = p + r * length[..., None]
+    ex, ey = project(e, cam)
+    dpx, dpy = ex - px, ey - py
+    tmax = np.ones((h, w))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tmax = np.where(dpx > 0, np.minimum(tmax, (w - 1e-3 - px) / dpx), tmax)
+        tmax = np.where(dpx < 0, np.minimum(tmax, -px / dpx), tmax)
+        tmax = np.where(dpy > 0, np.minimum(tmax, (h - 1e-3 - py) / dpy), tmax)
+        tmax = np.where(dpy < 0, np.minimum(tmax, -py / dpy), tmax)
+    plen = np.hypot(dpx, dpy)
+    valid &= plen * tmax >= stride * 0.5
+    plen = np.where(valid, plen, 1.0)
+    dt = stride / plen
+    inv0 = 1.0 / np.where(valid, d, 1.0)
+    inv1 = 1.0 / np.where(valid, -e[..., 2], 1.0)
+    steps = np.minimum(max_steps, np.ceil(tmax / dt)).astype(int)
+
+    def behind(tt):
+        sx, sy = px + dpx * tt, py + dpy * tt
+        sd = _lookup(depth, sx, sy)
+        rd = 1.0 / (inv0 + (inv1 - inv0) * tt)
+        own = (np.clip(np.floor(sx), 0, w - 1) == x) & (np.clip(np.floor(sy), 0, h - 1) == y)
+        with np.errstate(invalid="ignore"):
+            return ~own & ~is_sky(sd, background) & (rd > sd * 1.001), rd, sd, sx, sy
+
+    active = valid.copy()
+    found = np.zeros((h, w), bool)
+    t_hit = np.zeros((h, w))
+    for s in range(1, int(steps.max(initial=0)) + 1):
+        active &= s <= steps
+        if not active.any():
+            break
+        t = np.minimum(s * dt, tmax)
+        bh, rd, sd, _, _ = behind(t)
+        hit = active & bh & (rd - sd < thickness)
+        lo, hi = np.maximum(t - dt, 0.0), t.copy()
+        for _ in range(6):
+            mid = 0.5 * (lo + hi)
+            bm = behind(mid)[0]
+            hi = np.where(bm, mid, hi)
+            lo = np.where(bm, lo, mid)
+        t_hit = np.where(hit, hi, t_hit)
+        found |= hit
+        active &= ~hit
+    _, rd, sd, sx, sy = behind(t_hit)
+    nh = _lookup(n, sx, sy)
+    found &= np.sum(nh * r, axis=-1) < 0
+    edge_x = np.maximum(np.abs(2 * sx / w - 1), np.abs(2 * sy / h - 1))
+    if fade_end > fade_start:
+        edge = 1 - smoothstep(fade_start, fade_end, edge_x)
+    else:
+        edge = (edge_x < fade_start).astype(np.float64)
+    dist = np.linalg.norm(view_pos(sx, sy, rd, cam) - p, axis=-1)
+    fade = 1 - smoothstep(0.5 * max_distance, max_distance, dist)
+    out = np.zeros((h, w, 4))
+    out[..., :3] = np.where(found[..., None], _lookup(color, sx, sy)[..., :3], 0.0)
+    out[..., 3] = np.where(found, edge * fade, 0.0)
+    return out
+
+
+def depth_aware_upsample(src, depth, background=1e9):
+    """Joint bilateral upsample to depth's size: the 4 bilinear taps x exp(-|d_tap - d| / (0.05 d)), d_tap the
+    full-res depth the low-res pixel stands for, sky taps 0; plain bilinear where all weights vanish."""
+    from tests.reference.image import bilinear_resample
+
+    src = np.asarray(src, np.float64)
+    if src.ndim == 2:
+        src = src[..., None]
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    sh, sw = src.shape[:2]
+    if (sh, sw) == (h, w):
+        return src
+    _, _, _, _, gx, gy = guide_pixels(sw, sh, w, h)
+    dlow = depth[gy, gx]
+    y, x = np.mgrid[0:h, 0:w]
+    sx = (x + 0.5) * sw / w - 0.5
+    sy = (y + 0.5) * sh / h - 0.5
+    x0, y0 = np.floor(sx).astype(int), np.floor(sy).astype(int)
+    fx, fy = sx - x0, sy - y0
+    acc = np.zeros((h, w, src.shape[2]))
+    wsum = np.zeros((h, w))
+    for j in (0, 1):
+        for i in (0, 1):
+            tx, ty = np.clip(x0 + i, 0, sw - 1), np.clip(y0 + j, 0, sh - 1)
+            dt = dlow[ty, tx]
+            wb = (fx if i else 1 - fx) * (fy if j else 1 - fy)
+            with np.errstate(invalid="ignore", over="ignore"):
+                wd = np.where(is_sky(dt, background), 0.0, np.exp(-np.abs(np.where(is_sky(dt, background), 0, dt) - depth)
+                                                                   / (0.05 * depth)))
+            wgt = np.nan_to_num(wb * wd)
+            acc += wgt[..., None] * src[ty, tx]
+            wsum += wgt
+    plain = bilinear_resample(src, w, h)
+    return np.where((wsum < 1e-6)[..., None], plain, acc / np.where(wsum < 1e-6, 1.0, wsum)[..., None])
+
+
+def normals_from_depth(depth, cam, background=1e9):
+    """Per axis, the neighbour with the closer depth gives the tangent; n = cross(dx, dy) facing the camera."""
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    y, x = np.mgrid[0:h, 0:w]
+    sky = is_sky(depth, background)
+    dc = np.where(sky, 1.0, depth)
+    p = view_pos(x + 0.5, y + 0.5, dc, cam)
+
+    def tangent(ox, oy):
+        best = np.full((h, w), np.inf)
+        tan = np.zeros((h, w, 3))
+        found = np.zeros((h, w), bool)
+        for sgn in (-1, 1):
+            qx, qy = x + sgn * ox, y + sgn * oy
+            inside = (qx >= 0) & (qy >= 0) & (qx < w) & (qy < h)
+            qxc, qyc = np.clip(qx, 0, w - 1), np.clip(qy, 0, h - 1)
+            dq = depth[qyc, qxc]
+            ok = inside & ~is_sky(dq, background)
+            with np.errstate(invalid="ignore"):
+                diff = np.where(ok, np.abs(dq - dc), np.inf)
+            better = ok & (diff < best)
+            q = view_pos(qxc + 0.5, qyc + 0.5, np.where(ok, dq, 1.0), cam)
+            tan = np.where(better[..., None], (q - p) if sgn > 0 else (p - q), tan)
+            best = np.where(better, diff, best)
+            found |= ok
+        return found, tan
+
+    fx_, tx = tangent(1, 0)
+    fy_, ty = tangent(0, 1)
+    c = -p / np.linalg.norm(p, axis=-1, keepdims=True)
+    cr = np.cross(tx, ty)
+    l2 = np.sum(cr * cr, axis=-1, keepdims=True)
+    both = (fx_ & fy_)[..., None]
+    nn = np.where(both & (l2 > 0), cr / np.sqrt(np.where(l2 > 0, l2, 1.0)), c)
+    flip = np.sum(nn * p, axis=-1) > 0
+    nn = np.where((both[..., 0] & flip)[..., None], -nn, nn)
+    out = np.zeros((h, w, 4))
+    out[..., :3] = np.where(sky[..., None], 0.0, nn)
+    return out

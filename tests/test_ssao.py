@@ -1,0 +1,171 @@
+"""SsaoPass and SsaoBlurPass vs tests/reference/screen_space.py, plus the invariants of passes.md."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clfx.camera import Camera
+from clfx.graph import RenderGraph
+from clfx.passes.demo import DemoScenePass, demo_camera
+from clfx.passes.screen_space import SsaoBlurPass, SsaoPass, ssao_kernel
+from clfx.settings import GraphicsSettings
+from tests.helpers import plane_gbuffer, run_passes
+from tests.reference import screen_space as ref
+
+
+def demo_gbuffer(runtime, w, h):
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    for n in ("scene_color", "depth", "normals", "albedo"):
+        g.add_output(n)
+    out = g.compile(runtime, w, h).execute()
+    return out, demo_camera(w, h)
+
+
+def cam4(c: Camera):
+    return (c.fx, c.fy, c.cx, c.cy)
+
+
+def _settings(**kw):
+    s = GraphicsSettings()
+    s.ssao_enabled = True
+    for k, v in kw.items():
+        setattr(s, k, v)
+    return s
+
+
+def _ssao(runtime, depth, normals, cam, s, blur=False):
+    passes = [SsaoPass(s, cam)] + ([SsaoBlurPass(s, cam)] if blur else [])
+    outs = ("ssao_raw", "ssao") if blur else ("ssao_raw",)
+    out, plan = run_passes(runtime, passes, {"depth": depth, "normals": normals}, outputs=outs)
+    return out, plan
+
+
+def _ref_ssao(depth, normals, cam, s, out_size=None):
+    return ref.ssao(depth, normals, cam4(cam), ssao_kernel(s.ssao_sample_count), s.ssao_radius, s.ssao_bias,
+                    s.ssao_intensity, s.background_depth, s.noise_seed, out_size)
+
+
+def _assert_close_with_flips(got, want, n_samples, what):
+    """float32 vs float64: a sample whose test sits on a boundary may flip. Tolerance: 2e-3 (float16 storage)
+    on 99 % of pixels, and no pixel off by more than one full sample weight (+ storage)."""
+    diff = np.abs(np.asarray(got, np.float64) - want)
+    assert np.mean(diff > 2e-3) <= 0.01, f"{what}: {np.mean(diff > 2e-3):.2%} of pixels differ"
+    assert diff.max() <= 1.0 / n_samples + 2e-3, f"{what}: max diff {diff.max()}"
+
+
+@pytest.mark.parametrize("size", [(37, 23), (61, 37)])
+@pytest.mark.parametrize("half", [False, True])
+def test_ssao_matches_reference_on_demo_gbuffer(runtime, size, half):
+    w, h = size
+    gb, cam = demo_gbuffer(runtime, w, h)
+    s = _settings(ssao_radius=0.8, ssao_sample_count=16, ssao_half_resolution=half, noise_seed=3)
+    out, _ = _ssao(runtime, gb["depth"], gb["normals"], cam, s)
+    osize = ((w + 1) // 2, (h + 1) // 2) if half else None
+    want = _ref_ssao(gb["depth"], gb["normals"], cam, s, osize)
+    assert out["ssao_raw"].shape == want.shape
+    _assert_close_with_flips(out["ssao_raw"], want, 16, "ssao_raw")
+    assert want.min() < 0.9  # the scene has occlusion to find (the test is not trivially all ones)
+
+
+def test_ssao_blur_matches_reference(runtime):
+    w, h = 45, 29
+    gb, cam = demo_gbuffer(runtime, w, h)
+    s = _settings(ssao_radius=0.8, ssao_sample_count=16, ssao_blur_radius=3)
+    out, _ = _ssao(runtime, gb["depth"], gb["normals"], cam, s, blur=True)
+    raw = out["ssao_raw"].astype(np.float64)
+    want = ref.bilateral(raw, gb["depth"], gb["normals"], 3, normal_pow=8, mode=0)
+    np.testing.assert_allclose(out["ssao"], want, atol=2e-3)  # float16 storage of the result
+
+
+def test_flat_plane_facing_camera_has_no_occlusion(runtime):
+    cam = Camera.from_fov(41, 27, 60.0)
+    depth, normals = plane_gbuffer(41, 27, cam4(cam), [((0, 0, 1), 4.0)])  # z = -4
+    s = _settings(ssao_radius=1.0, ssao_intensity=2.0)
+    out, _ = _ssao(runtime, depth, normals, cam, s, blur=True)
+    np.testing.assert_allclose(out["ssao_raw"], 1.0, atol=1e-3)
+    np.testing.assert_allclose(out["ssao"], 1.0, atol=1e-3)
+
+
+def _corner(w, h, combine):
+    """Two planes at +-45 degrees to the view axis meeting in the vertical line x = 0, z = -6: the nearer of
+    the two along each ray ("min") is a concave 90-degree corner (a valley), the farther ("max") a convex
+    ridge pointing at the camera."""
+    cam = Camera.from_fov(w, h, 20.0)
+    a = (np.sqrt(0.5), 0.0, np.sqrt(0.5))
+    b = (-np.sqrt(0.5), 0.0, np.sqrt(0.5))
+    planes = [(a, 6 * np.sqrt(0.5)), (b, 6 * np.sqrt(0.5))]
+    depth, normals = plane_gbuffer(w, h, cam4(cam), planes, combine=combine)
+    return depth, normals, cam
+
+
+def test_concave_corner_is_occluded_and_convex_edge_is_not(runtime):
+    w, h = 47, 31
+    s = _settings(ssao_radius=1.0, ssao_sample_count=32)
+    depth, normals, cam = _corner(w, h, "min")
+    concave, _ = _ssao(runtime, depth, normals, cam, s)
+    depth2, normals2, cam2 = _corner(w, h, "max")
+    convex, _ = _ssao(runtime, depth2, normals2, cam2, s)
+    ao, cv = concave["ssao_raw"].astype(np.float64), convex["ssao_raw"].astype(np.float64)
+    line = w // 2  # the column whose centre lies on the corner line
+    assert ao[:, line].mean() < 0.75, ao[:, line].mean()
+    assert ao[:, line - 2:line + 3].mean() < ao[:, :8].mean() - 0.05  # occlusion falls off away from it
+    # convex: nothing occludes. A 45-degree plane changes depth by more than ssao_bias per pixel, so a
+    # sample may see its own surface one pixel over (the point-sampled depth of passes.md): allow 1-2 of 32.
+    assert cv.min() >= 0.9 and cv[:, line - 2:line + 3].mean() >= 0.97, (cv.min(), cv[:, line - 2:line + 3].mean())
+    # both agree with the reference
+    _assert_close_with_flips(concave["ssao_raw"], _ref_ssao(depth, normals, cam, s), 32, "corner")
+
+
+def test_sky_pixels_are_one_and_ao_stays_in_unit_range(runtime):
+    w, h = 37, 23
+    rng = np.random.default_rng(4)
+    depth = rng.uniform(1.0, 3.0, (h, w)).astype(np.float32)
+    depth[:5] = np.inf
+    depth[5:8, :4] = 1e10
+    normals = rng.normal(size=(h, w, 4)).astype(np.float32)
+    normals[..., 2] = np.abs(normals[..., 2]) + 0.2
+    normals[..., 3] = 0
+    cam = Camera.from_fov(w, h, 60.0)
+    s = _settings(ssao_radius=2.0, ssao_intensity=10.0)
+    out, _ = _ssao(runtime, depth, normals, cam, s, blur=True)
+    for name in ("ssao_raw", "ssao"):
+        a = out[name]
+        assert a.min() >= 0.0 and a.max() <= 1.0
+        np.testing.assert_array_equal(a[:5], 1.0)
+        np.testing.assert_array_equal(a[5:8, :4], 1.0)
+    assert out["ssao_raw"][8:].min() == 0.0  # intensity 10 saturates somewhere: the clamp is exercised
+
+
+def test_blur_does_not_mix_across_a_depth_step(runtime):
+    w, h = 33, 21
+    depth = np.full((h, w), 10.0, np.float32)
+    depth[:, : w // 2] = 2.0
+    normals = np.zeros((h, w, 4), np.float32)
+    normals[..., 2] = 1.0
+    raw = np.where(depth < 5, 0.2, 1.0).astype(np.float32)
+    s = _settings(ssao_blur_radius=6)
+    out, _ = run_passes(runtime, [SsaoBlurPass(s, None)], {"ssao_raw": raw, "depth": depth, "normals": normals},
+                        outputs=("ssao",), dtypes={"ssao_raw": "float16"})
+    # exp(-8 / (0.05 * 2)) ~ 1e-35: no halo on either side of the edge
+    np.testing.assert_allclose(out["ssao"][:, : w // 2], 0.2, atol=1e-3)
+    np.testing.assert_allclose(out["ssao"][:, w // 2:], 1.0, atol=1e-3)
+
+
+def test_ssao_is_deterministic(runtime):
+    gb, cam = demo_gbuffer(runtime, 40, 24)
+    s = _settings()
+    a, _ = _ssao(runtime, gb["depth"], gb["normals"], cam, s, blur=True)
+    b, _ = _ssao(runtime, gb["depth"], gb["normals"], cam, s, blur=True)
+    np.testing.assert_array_equal(a["ssao"], b["ssao"])
+    np.testing.assert_array_equal(a["ssao_raw"], b["ssao_raw"])
+
+
+def test_kernel_vectors_follow_the_spec():
+    k = ssao_kernel(32)
+    assert k.shape == (32, 4) and k.dtype == np.float32
+    assert np.all(k[:, 2] >= 0)
+    lengths = np.linalg.norm(k[:, :3], axis=1)
+    scale = 0.1 + 0.9 * (np.arange(32) / 32) ** 2
+    assert np.all(lengths <= scale + 1e-6)
+    np.testing.assert_array_equal(k, ssao_kernel(32))  # fixed seed

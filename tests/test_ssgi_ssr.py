@@ -1,0 +1,211 @@
+"""SsgiPass, SsrPass, their blurs and NormalsFromDepthPass vs tests/reference/screen_space.py, plus invariants."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clfx.camera import Camera
+from clfx.passes.screen_space import NormalsFromDepthPass, SsgiBlurPass, SsgiPass, SsrBlurPass, SsrPass
+from clfx.settings import GraphicsSettings
+from tests.helpers import plane_gbuffer, run_passes
+from tests.reference import screen_space as ref
+from tests.test_ssao import cam4, demo_gbuffer
+
+
+def _settings(**kw):
+    s = GraphicsSettings()
+    s.ssgi_enabled = s.ssr_enabled = True
+    for k, v in kw.items():
+        setattr(s, k, v)
+    return s
+
+
+def _frac_off(got, want, tol):
+    return float(np.mean(np.any(np.abs(np.asarray(got, np.float64) - want) > tol, axis=-1)))
+
+
+# ---------------------------------------------------------------------------------------------------- SSGI
+@pytest.mark.parametrize("size", [(37, 23), (61, 37)])
+def test_ssgi_matches_reference(runtime, size):
+    w, h = size
+    gb, cam = demo_gbuffer(runtime, w, h)
+    s = _settings(ssgi_radius=3.0, ssgi_ray_count=6, ssgi_max_steps=12, ssgi_thickness=0.5, noise_seed=9)
+    out, _ = run_passes(runtime, [SsgiPass(s, cam)], {k: gb[k] for k in ("scene_color", "depth", "normals")},
+                        outputs=("ssgi_raw",))
+    want = ref.ssgi(gb["scene_color"], gb["depth"], gb["normals"], cam4(cam), 3.0, 0.5, 6, 12, s.background_depth, s.noise_seed)
+    got = out["ssgi_raw"]
+    assert got.shape == want.shape == ((h + 1) // 2, (w + 1) // 2, 4)
+    # a ray whose hit test sits on a float32/float64 boundary can flip: allow 3 % of pixels, the rest 1e-4
+    assert _frac_off(got, want, 1e-4 * (1 + np.abs(want))) <= 0.03
+    assert want[..., :3].max() > 0.05  # light was gathered (not a trivially black comparison)
+
+
+def test_ssgi_blur_matches_reference(runtime):
+    w, h = 45, 29
+    gb, cam = demo_gbuffer(runtime, w, h)
+    rng = np.random.default_rng(2)
+    raw = rng.uniform(0, 2, ((h + 1) // 2, (w + 1) // 2, 4)).astype(np.float32)
+    s = _settings()
+    out, _ = run_passes(runtime, [SsgiBlurPass(s)], {"depth": gb["depth"], "normals": gb["normals"], "ssgi_raw": raw},
+                        outputs=("ssgi",))
+    want = ref.bilateral(raw, gb["depth"], gb["normals"], 2, normal_pow=8, mode=1)
+    np.testing.assert_allclose(out["ssgi"], want, rtol=1e-5, atol=1e-5)
+
+
+def test_ssgi_of_a_black_scene_is_black(runtime):
+    gb, cam = demo_gbuffer(runtime, 37, 23)
+    black = np.zeros_like(gb["scene_color"])
+    black[..., 3] = 1
+    s = _settings()
+    out, _ = run_passes(runtime, [SsgiPass(s, cam), SsgiBlurPass(s)],
+                        {"scene_color": black, "depth": gb["depth"], "normals": gb["normals"]},
+                        outputs=("ssgi_raw", "ssgi"))
+    np.testing.assert_array_equal(out["ssgi_raw"][..., :3], 0.0)
+    np.testing.assert_array_equal(out["ssgi"][..., :3], 0.0)
+
+
+# ----------------------------------------------------------------------------------------------------- SSR
+def _mirror_room(w=64, h=48):
+    """Camera at the origin looking down -Z; a mirror floor y = -1 and a wall z = -8 whose colour encodes
+    the pixel it is seen at: rgb = ((x + 0.5) / W, (y + 0.5) / H, 1)."""
+    cam = Camera.from_fov(w, h, 60.0)
+    depth, normals = plane_gbuffer(w, h, cam4(cam), [((0, 1, 0), 1.0), ((0, 0, 1), 8.0)])
+    y, x = np.mgrid[0:h, 0:w]
+    color = np.zeros((h, w, 4), np.float32)
+    wall = normals[..., 2] > 0.5
+    color[..., 0] = np.where(wall, (x + 0.5) / w, 0.1)
+    color[..., 1] = np.where(wall, (y + 0.5) / h, 0.1)
+    color[..., 2] = np.where(wall, 1.0, 0.0)
+    color[..., 3] = 1.0
+    return color, depth, normals, cam
+
+
+def test_ssr_on_a_mirror_floor_hits_the_analytic_pixel(runtime):
+    color, depth, normals, cam = _mirror_room()
+    h, w = depth.shape
+    # the wall is perpendicular to the view axis: near it a 1 px step moves the ray far in depth, so the
+    # hit window (thickness) must be wider than that step
+    s = _settings(ssr_max_steps=256, ssr_thickness=3.0, ssr_fade_start=0.9, ssr_fade_end=1.0)
+    out, _ = run_passes(runtime, [SsrPass(s, cam)], {"scene_color": color, "depth": depth, "normals": normals},
+                        outputs=("ssr_raw",))
+    ssr = out["ssr_raw"]
+    fx, fy, cx, cy = cam4(cam)
+    checked = 0
+    for y in range(h):
+        for x in range(w):
+            if normals[y, x, 1] < 0.5:
+                continue  # floor pixels only
+            dx, dy = (x + 0.5 - cx) / fx, -(y + 0.5 - cy) / fy  # ray (dx, dy, -1); depth = t
+            t = -1.0 / dy
+            p = np.array([dx * t, -1.0, -t])
+            r = np.array([dx, -dy, -1.0])  # mirrored about the floor
+            s_wall = (8.0 - t)  # z reaches -8
+            hit = p + r * s_wall
+            u, v = cx + fx * hit[0] / -hit[2], cy - fy * hit[1] / -hit[2]
+            if not (2 <= u < w - 2 and 2 <= v < h - 2) or hit[1] < -1.0:
+                continue
+            assert ssr[y, x, 2] == pytest.approx(1.0), (x, y)  # hit the wall
+            hx, hy = ssr[y, x, 0] * w - 0.5, ssr[y, x, 1] * h - 0.5  # the wall pixel it hit
+            assert abs(hx - np.floor(u)) <= 1 and abs(hy - np.floor(v)) <= 1, ((x, y), (hx, hy), (u, v))
+            assert ssr[y, x, 3] > 0
+            checked += 1
+    assert checked > 100
+
+
+def test_ssr_matches_reference(runtime):
+    color, depth, normals, cam = _mirror_room(45, 33)
+    gb, dcam = demo_gbuffer(runtime, 53, 31)
+    s = _settings(ssr_max_steps=48, ssr_thickness=0.4, ssr_stride=1.5, ssr_max_distance=20.0)
+    for c, d, n, k in ((color, depth, normals, cam), (gb["scene_color"], gb["depth"], gb["normals"], dcam)):
+        out, _ = run_passes(runtime, [SsrPass(s, k)], {"scene_color": c, "depth": d, "normals": n},
+                            outputs=("ssr_raw",))
+        want = ref.ssr(c, d, n, cam4(k), 48, 1.5, 20.0, 0.4, s.ssr_fade_start, s.ssr_fade_end)
+        assert _frac_off(out["ssr_raw"], want, 1e-3) <= 0.02
+        assert want[..., 3].max() > 0.1
+
+
+def test_ssr_reads_only_inside_the_frame(runtime):
+    """Reflections that leave the frame find nothing: the wall above the frame is not in the buffers,
+    and every reported hit is a pixel inside the frame."""
+    w, h = 48, 32
+    cam = Camera.from_fov(w, h, 40.0)
+    cam = Camera(w, h, cam.fx, cam.fy, cam.cx, -4.0)  # principal point above the frame: only floor is seen
+    depth, normals = plane_gbuffer(w, h, cam4(cam), [((0, 1, 0), 1.0)])
+    color = np.ones((h, w, 4), np.float32)
+    s = _settings(ssr_max_steps=512, ssr_max_distance=1e4, ssr_thickness=3.0)
+    out, _ = run_passes(runtime, [SsrPass(s, cam)], {"scene_color": color, "depth": depth, "normals": normals},
+                        outputs=("ssr_raw",))
+    np.testing.assert_array_equal(out["ssr_raw"], 0.0)
+    # a mirror room: every hit is a pixel of this frame
+    color2, depth2, normals2, cam2 = _mirror_room(40, 30)
+    out2, _ = run_passes(runtime, [SsrPass(s, cam2)], {"scene_color": color2, "depth": depth2, "normals": normals2},
+                         outputs=("ssr_raw",))
+    hit = out2["ssr_raw"][..., 3] > 0
+    hx = out2["ssr_raw"][..., 0][hit] * 40 - 0.5
+    hy = out2["ssr_raw"][..., 1][hit] * 30 - 0.5
+    assert hit.sum() > 50 and hx.min() >= 0 and hx.max() <= 39 and hy.min() >= 0 and hy.max() <= 29
+
+
+def test_ssr_sky_and_back_faces_give_nothing(runtime):
+    color, depth, normals, cam = _mirror_room(40, 30)
+    depth[:4] = np.inf
+    normals[:4] = 0
+    normals_flipped = normals.copy()
+    wall = normals[..., 2] > 0.5
+    normals_flipped[wall] *= -1  # the wall faces away: every floor ray would hit its back
+    s = _settings(ssr_max_steps=256)
+    out, _ = run_passes(runtime, [SsrPass(s, cam), SsrBlurPass(s)],
+                        {"scene_color": color, "depth": depth, "normals": normals_flipped}, outputs=("ssr_raw", "ssr"))
+    assert not np.any(out["ssr_raw"][~wall][..., 3] > 0)
+    np.testing.assert_array_equal(out["ssr"][:4], 0.0)
+
+
+def test_ssr_blur_matches_reference_and_respects_depth_steps(runtime):
+    gb, cam = demo_gbuffer(runtime, 45, 29)
+    rng = np.random.default_rng(5)
+    raw = rng.uniform(0, 2, (29, 45, 4)).astype(np.float32)
+    raw[..., 3] = rng.uniform(0, 1, (29, 45)) * (rng.uniform(size=(29, 45)) > 0.3)
+    s = _settings()
+    out, _ = run_passes(runtime, [SsrBlurPass(s)], {"ssr_raw": raw, "depth": gb["depth"], "normals": gb["normals"]},
+                        outputs=("ssr",))
+    want = ref.bilateral(raw, gb["depth"], gb["normals"], 3, depth_k=0.05, depth_hard=True, normal_pow=16, mode=2)
+    np.testing.assert_allclose(out["ssr"], want, rtol=1e-5, atol=1e-5)
+    # a depth step: the near half's reflections never pick up the far half's colour
+    h, w = 21, 33
+    depth = np.full((h, w), 10.0, np.float32)
+    depth[:, : w // 2] = 2.0
+    normals = np.zeros((h, w, 4), np.float32)
+    normals[..., 2] = 1
+    raw = np.zeros((h, w, 4), np.float32)
+    raw[:, : w // 2] = (1, 0, 0, 1)
+    raw[:, w // 2:] = (0, 0, 1, 1)
+    out, _ = run_passes(runtime, [SsrBlurPass(s)], {"ssr_raw": raw, "depth": depth, "normals": normals},
+                        outputs=("ssr",))
+    np.testing.assert_array_equal(out["ssr"], raw)
+
+
+def test_ssgi_and_ssr_are_deterministic(runtime):
+    gb, cam = demo_gbuffer(runtime, 40, 24)
+    s = _settings()
+    passes = lambda: [SsgiPass(s, cam), SsgiBlurPass(s), SsrPass(s, cam), SsrBlurPass(s)]  # noqa: E731
+    inp = {k: gb[k] for k in ("scene_color", "depth", "normals")}
+    a, _ = run_passes(runtime, passes(), inp, outputs=("ssgi", "ssr"))
+    b, _ = run_passes(runtime, passes(), inp, outputs=("ssgi", "ssr"))
+    for k in ("ssgi", "ssr"):
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+# ------------------------------------------------------------------------------------------- normals
+def test_normals_from_depth_match_reference_and_are_exact_on_planes(runtime):
+    gb, cam = demo_gbuffer(runtime, 53, 31)
+    s = GraphicsSettings()
+    out, _ = run_passes(runtime, [NormalsFromDepthPass(s, cam)], {"depth": gb["depth"]}, outputs=("normals",))
+    want = ref.normals_from_depth(gb["depth"], cam4(cam))
+    np.testing.assert_allclose(out["normals"], want, atol=2e-3)
+    # on the demo's planes (floor, walls) away from edges the reconstruction is the true normal
+    good = np.sum(out["normals"][..., :3] * gb["normals"][..., :3], axis=-1)
+    valid = np.isfinite(gb["depth"]) & (gb["depth"] < 1e9)
+    assert np.median(good[valid]) > 0.999
+    assert np.mean(good[valid] > 0.99) > 0.8
+    # sky stays zero
+    np.testing.assert_array_equal(out["normals"][~valid], 0.0)
