@@ -93,6 +93,15 @@ def _peer(fn, args, runs: int) -> float:
     return statistics.median(times)
 
 
+def _with_copy_ratios(rt: Runtime, rows: list[dict], name: str, w: int, h: int, runs: int) -> list[dict]:
+    """Add the size, the same-run copy time of each row's bytes, ``/copy`` and GB/s."""
+    for row in rows:
+        copy = _copy_ms(rt, row["bytes"], runs)
+        row.update(size=name, width=w, height=h, copy_ms=copy, over_copy=row["device_ms_median"] / copy,
+                   gbps=row["bytes"] / (row["device_ms_median"] * 1e6))
+    return rows
+
+
 def bench_size(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
     rows = []
     px = w * h
@@ -142,11 +151,7 @@ def bench_size(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
             row["cv2_over_clfx"] = row["cv2_resize_ms"] / row["wall_ms_median"]
         except ImportError:
             pass
-    for row in rows:
-        copy = _copy_ms(rt, row["bytes"], runs)
-        row.update(size=name, width=w, height=h, copy_ms=copy, over_copy=row["device_ms_median"] / copy,
-                   gbps=row["bytes"] / (row["device_ms_median"] * 1e6))
-    return rows
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
 
 
 def _np_references():
@@ -244,11 +249,7 @@ def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_
                     row["cv2_over_clfx"] = row["cv2_bilateral_ms"] / row["device_ms_median"]
         except ImportError:
             pass
-    for row in rows:
-        copy = _copy_ms(rt, row["bytes"], runs)
-        row.update(size=name, width=w, height=h, copy_ms=copy, over_copy=row["device_ms_median"] / copy,
-                   gbps=row["bytes"] / (row["device_ms_median"] * 1e6))
-    return rows
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
 
 
 def bench_overheads(rt: Runtime) -> dict:

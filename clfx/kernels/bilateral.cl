@@ -49,10 +49,11 @@ __kernel void bilateral_blur(__global const uchar* restrict src, int w, int h,
     if (x >= w || y >= h) return;
     int ci = y * w + x;
     int gc = GUIDE(x, y);
-    float zc = depth[gc];
-    float3 nc = clfx_decode_normal(clfx_load(normals, gc, NORMALS_CH, NORMALS_HALF));
+    float zc;
+    float3 nc;
+    int surface = clfx_surface(depth, normals, gc, background, &zc, &nc);
     float4 centre = clfx_load(src, ci, SRC_CH, SRC_HALF);
-    if (clfx_is_sky(zc, background) || dot(nc, nc) == 0.0f) {
+    if (!surface) {
 #if BLUR_MODE == 0
         clfx_store(dst, ci, centre, SRC_CH, SRC_HALF);
 #else

@@ -112,4 +112,16 @@ inline float4 clfx_upsample_depth_aware(__global const uchar* buf, int sw, int s
     return acc / wsum;
 }
 
+#ifdef NORMALS_CH
+/* The G-buffer surface at full-res pixel index i: depth and unit normal; 0 where it is sky. Needs the
+ * including kernel's NORMALS_CH / NORMALS_HALF. */
+inline int clfx_surface(__global const float* depth, __global const uchar* normals, int i, float background,
+                        float* d, float3* n)
+{
+    *d = depth[i];
+    *n = clfx_decode_normal(clfx_load(normals, i, NORMALS_CH, NORMALS_HALF));
+    return !clfx_is_sky(*d, background) && dot(*n, *n) > 0.0f;
+}
+#endif
+
 #endif

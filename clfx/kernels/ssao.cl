@@ -22,11 +22,11 @@ __kernel void ssao_compute(__global const float* restrict depth, __global const 
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
     float2 pos = clfx_full_pos(x, y, ow, oh, fw, fh);
-    int gi = clfx_pixel_index(pos, fw, fh);
-    float d = depth[gi];
-    float3 n = clfx_decode_normal(clfx_load(normals, gi, NORMALS_CH, NORMALS_HALF));
+    float d;
+    float3 n;
+    int surface = clfx_surface(depth, normals, clfx_pixel_index(pos, fw, fh), background, &d, &n);
     float visibility = 1.0f;
-    if (!clfx_is_sky(d, background) && dot(n, n) > 0.0f) {
+    if (surface) {
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         float angle = 6.2831853f * clfx_u01(clfx_hash4((uint)(x & 3), (uint)(y & 3), 0u, seed));
         float3 t, b;

@@ -24,12 +24,12 @@ __kernel void ssgi_compute(__global const uchar* restrict scene, __global const 
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
     float2 pos = clfx_full_pos(x, y, ow, oh, fw, fh);
-    int gi = clfx_pixel_index(pos, fw, fh);
-    float d = depth[gi];
-    float3 n = clfx_decode_normal(clfx_load(normals, gi, NORMALS_CH, NORMALS_HALF));
+    float d;
+    float3 n;
+    int surface = clfx_surface(depth, normals, clfx_pixel_index(pos, fw, fh), background, &d, &n);
     float3 light = (float3)(0.0f);
     float alpha = 0.0f;
-    if (!clfx_is_sky(d, background) && dot(n, n) > 0.0f) {
+    if (surface) {
         alpha = 1.0f;
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         float3 t, b;

@@ -41,12 +41,13 @@ __kernel void ssr_compute(__global const uchar* restrict scene, __global const f
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= fw || y >= fh) return;
     int i = y * fw + x;
-    float d = depth[i];
-    float3 n = clfx_decode_normal(clfx_load(normals, i, NORMALS_CH, NORMALS_HALF));
+    float d;
+    float3 n;
+    int surface = clfx_surface(depth, normals, i, background, &d, &n);
     float4 result = (float4)(0.0f);
     float3 p = clfx_view_pos((float)x + 0.5f, (float)y + 0.5f, d, cam);
     float3 v = normalize(p);
-    if (clfx_is_sky(d, background) || dot(n, n) == 0.0f || dot(n, v) >= 0.0f) {
+    if (!surface || dot(n, v) >= 0.0f) {
         clfx_store(out, i, result, OUT_CH, OUT_HALF);
         return;
     }
