@@ -166,6 +166,83 @@ def _np_references():
     return screen_space
 
 
+def _demo_gbuffer(rt: Runtime, w: int, h: int) -> dict[str, np.ndarray]:
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    for n in ("scene_color", "depth", "normals"):
+        g.add_output(n)
+    return g.compile(rt, w, h).execute()
+
+
+def _pass_rows(rt: Runtime, w: int, h: int, inputs: dict, passes: list, outputs: tuple[str, ...],
+               nbytes: dict[str, int], runs: int) -> tuple[list[dict], dict]:
+    """One plan of ``passes`` on ``inputs``; per-pass device time (median, p90 over ``runs``) and the outputs."""
+    g = RenderGraph()
+    for n, a in inputs.items():
+        g.add_input(n, channels=1 if a.ndim == 2 else a.shape[2])
+    for p in passes:
+        g.add_pass(p)
+    for o in outputs:
+        g.add_output(o)
+    plan = g.compile(rt, w, h)
+    plan.execute(inputs)
+    per_pass: dict[str, list[float]] = {p.name: [] for p in passes}
+    for _ in range(runs):
+        plan.execute(download=False)
+        for k, v in plan.pass_times_ms().items():
+            per_pass[k].append(v)
+    res = plan.execute()
+    rows = []
+    for p in passes:
+        med, p90 = _stats(per_pass[p.name])
+        rows.append({"pass": p.name, "bytes": nbytes[p.name], "device_ms_median": med, "device_ms_p90": p90,
+                     "wall_ms_median": None})
+    return rows, res
+
+
+def bench_bloom_dof(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
+    """BloomPass (6 mips) and DepthOfFieldPass (Medium, 10 px) on the demo G-buffer; on a CPU device with
+    OpenCV, cost proxies with the same thread count: an INTER_AREA halving chain plus linear upsample-and-add
+    for bloom, a 21x21 GaussianBlur for DoF."""
+    from clfx.passes.bloom import BloomPass, bloom_levels
+    from clfx.passes.dof import DepthOfFieldPass
+    from clfx.settings import DepthOfField
+
+    s = GraphicsSettings(bloom_enabled=True)
+    s.depth_of_field = DepthOfField(enabled=True, focus_distance=4.0, focus_range=1.0, max_blur_radius=10.0)
+    gb = _demo_gbuffer(rt, w, h)
+    inputs = {"scene_color": gb["scene_color"], "depth": gb["depth"]}
+    px = w * h
+    levels = bloom_levels(w, h, s.bloom_mip_count)
+    mip_bytes = sum(a * b for a, b in levels) * 16
+    nbytes = {"BloomPass": px * 16 + 3 * mip_bytes, "DepthOfFieldPass": px * (4 + 4 + 4 + 16 + 16)}
+    rows, _ = _pass_rows(rt, w, h, inputs, [DepthOfFieldPass(s), BloomPass(s)], ("scene_color", "bloom"), nbytes,
+                         runs)
+    if rt.info.type == "cpu":
+        try:
+            import cv2
+
+            cv2.setNumThreads(rt.info.compute_units)
+            color = np.ascontiguousarray(gb["scene_color"])
+
+            def bloom_proxy():
+                chain = [cv2.resize(color, levels[0], interpolation=cv2.INTER_AREA)]
+                for lv in levels[1:]:
+                    chain.append(cv2.resize(chain[-1], lv, interpolation=cv2.INTER_AREA))
+                up = chain[-1]
+                for k in range(len(chain) - 2, -1, -1):
+                    up = chain[k] + cv2.resize(up, levels[k], interpolation=cv2.INTER_LINEAR)
+                return up
+
+            proxies = {"BloomPass": bloom_proxy, "DepthOfFieldPass": lambda: cv2.GaussianBlur(color, (21, 21), 5.0)}
+            for row in rows:
+                row["cv2_proxy_ms"] = _peer(proxies[row["pass"]], (), runs)
+                row["cv2_over_clfx"] = row["cv2_proxy_ms"] / row["device_ms_median"]
+        except ImportError:
+            pass
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
+
+
 def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_peers: bool) -> list[dict]:
     """SSAO, SSGI, SSR and their blurs on the demo G-buffer, at default settings (SSAO at full resolution).
 
@@ -179,38 +256,15 @@ def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_
 
     settings = GraphicsSettings(ssao_enabled=True, ssgi_enabled=True, ssr_enabled=True)
     cam = demo_camera(w, h)
-    g = RenderGraph()
-    g.add_pass(DemoScenePass())
-    for n in ("scene_color", "depth", "normals"):
-        g.add_output(n)
-    gb = g.compile(rt, w, h).execute()
-    g = RenderGraph()
-    for n, ch in (("scene_color", 4), ("depth", 1), ("normals", 4)):
-        g.add_input(n, channels=ch)
+    gb = _demo_gbuffer(rt, w, h)
     passes = [SsaoPass(settings, cam), SsaoBlurPass(settings, cam), SsgiPass(settings, cam), SsgiBlurPass(settings),
               SsrPass(settings, cam), SsrBlurPass(settings)]
-    for p in passes:
-        g.add_pass(p)
-    outs = ("ssao_raw", "ssao", "ssgi_raw", "ssgi", "ssr_raw", "ssr")
-    for o in outs:
-        g.add_output(o)
-    plan = g.compile(rt, w, h)
-    plan.execute(gb)
-    per_pass: dict[str, list[float]] = {p.name: [] for p in passes}
-    for _ in range(runs):
-        plan.execute(download=False)
-        for k, v in plan.pass_times_ms().items():
-            per_pass[k].append(v)
-    res = plan.execute()
     px = w * h
     nbytes = {"SsaoPass": px * (4 + 16 + 2), "SsaoBlurPass": px * (2 + 4 + 16 + 2),
               "SsgiPass": px * (16 + 4 + 16) + px // 4 * 16, "SsgiBlurPass": px // 4 * 32 + px * 20,
               "SsrPass": px * (16 + 4 + 16 + 16), "SsrBlurPass": px * (16 + 4 + 16 + 16)}
-    rows = []
-    for p in passes:
-        med, p90 = _stats(per_pass[p.name])
-        rows.append({"pass": p.name, "bytes": nbytes[p.name], "device_ms_median": med, "device_ms_p90": p90,
-                     "wall_ms_median": None})
+    rows, res = _pass_rows(rt, w, h, gb, passes, ("ssao_raw", "ssao", "ssgi_raw", "ssgi", "ssr_raw", "ssr"),
+                           nbytes, runs)
     if rt.info.type == "cpu" and numpy_peers:
         ref = _np_references()
         k = (cam.fx, cam.fy, cam.cx, cam.cy)
@@ -320,6 +374,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, (w, h) in sizes:
         rows += bench_size(rt, name, w, h, runs)
         rows += bench_screen_space(rt, name, w, h, runs, w * h <= a.numpy_max_pixels)
+        rows += bench_bloom_dof(rt, name, w, h, runs)
     over = bench_overheads(rt)
     mem = bench_memory(rt, *sizes[-1][1])
     env = environment(rt)

@@ -164,7 +164,8 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 @click.option("--frame", type=int, default=0, show_default=True, help="frame number (seeds noise and dither)")
 @click.option("--aov", "aovs", multiple=True, help="also write a G-buffer channel (scene_color, depth, normals, "
               "selection_mask, object_id, reflectivity, albedo) or an intermediate of an enabled pass (ssao_raw, "
-              "ssao, ssgi_raw, ssgi, ssr_raw, ssr), next to the output as NAME.exr; repeatable")
+              "ssao, ssgi_raw, ssgi, ssr_raw, ssr, coc, bloom, bloom_mip0..N, bloom_up1..), next to the output as "
+              "NAME.exr; repeatable")
 @click.option("--floor-reflectivity", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True,
               help="how strongly the demo floor mixes in SSR reflections (0 = matte)")
 @_bits_option
@@ -183,6 +184,13 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
                         ("ssr_enabled", ("ssr_raw", "ssr"))):
         if getattr(settings, flag):
             valid += names
+    if settings.depth_of_field.enabled:
+        valid.append("coc")
+    if settings.bloom_enabled:
+        from clfx.passes.bloom import bloom_levels
+
+        n = len(bloom_levels(w, h, settings.bloom_mip_count))
+        valid += ["bloom"] + [f"bloom_mip{k}" for k in range(n)] + [f"bloom_up{k}" for k in range(1, n - 1)]
     for a in aovs:
         if a not in valid:
             raise SettingsError(f"--aov {a!r} is not a G-buffer channel or an intermediate of an enabled pass; "
@@ -250,7 +258,7 @@ def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     roles = ["color"]
     if settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled:
         roles += ["depth"] if settings.reconstruct_normals else ["depth", "normals"]
-    if settings.depth_of_field.enabled:
+    if settings.depth_of_field.enabled and not settings.depth_of_field.tilt_shift_enabled:
         roles.append("depth")
     if settings.outline_enabled:
         roles.append("mask")

@@ -117,6 +117,13 @@ class Pass:
     def steps(self, ctx: "PassContext") -> list[Step]:
         raise NotImplementedError
 
+    def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
+        """The pass's internal transients for a ``width`` x ``height`` frame (default: :attr:`internals`).
+
+        Override when how many there are depends on the frame size (e.g. a mip chain).
+        """
+        return tuple(self.internals)
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
 
@@ -307,8 +314,9 @@ class CompiledGraph:
         unknown = set(input_descs) - set(graph.inputs)
         if unknown:
             raise GraphError(f"input descriptors given for undeclared inputs: {', '.join(sorted(unknown))}")
+        self._internals = {id(p): p.internal_resources(self.width, self.height) for p in active}
         for pos, p in enumerate(active):
-            names = [w.name for w in p.writes] + [r.name for r in p.internals]
+            names = [w.name for w in p.writes] + [r.name for r in self._internals[id(p)]]
             if len(set(names)) != len(names):
                 raise GraphError(f"pass {p.name} declares the same resource twice in its writes")
             for w in p.writes:
@@ -387,7 +395,7 @@ class CompiledGraph:
             written: dict[str, _Version] = {}
             for w in active[q].writes:
                 written[w.name] = next(v for v in versions.values() if v.name == w.name and v.producer == rank[q])
-            for r in active[q].internals:
+            for r in self._internals[id(active[q])]:
                 iv = _Version(r.name, 1, r.desc(self.width, self.height), rank[q], "transient")
                 iv.readers.append(rank[q])
                 versions[f"{active[q].name}:{iv.key}"] = iv
@@ -623,7 +631,7 @@ class CompiledGraph:
             lines.append(f"  {k + 1}. {p.name} ({nk} kernel{'s' if nk != 1 else ''})")
             lines.append(f"       reads:  {', '.join(rd) or '-'}")
             lines.append(f"       writes: {', '.join(wr) or '-'}")
-            for r in p.internals:
+            for r in self._internals[id(p)]:
                 v = wb[r.name]
                 lines.append(f"       internal: {r.name} [{v.desc}] -> buf{v.physical}")
         for name, why in self.culled:

@@ -6,7 +6,9 @@ import logging
 from clfx.camera import Camera
 from clfx.errors import InputError
 from clfx.graph import RenderGraph
+from clfx.passes.bloom import BloomPass
 from clfx.passes.demo import DemoScenePass, demo_camera
+from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.postprocess import PostProcessPass
 from clfx.passes.screen_space import (NormalsFromDepthPass, SsaoBlurPass, SsaoPass, SsgiBlurPass, SsgiPass,
                                       SsrBlurPass, SsrPass)
@@ -20,7 +22,6 @@ INPUT_CHANNELS = {"scene_color": 4, "depth": 1, "normals": 4, "selection_mask": 
 
 #: settings switches whose passes later releases implement; enabling one now logs a warning
 _PENDING = {
-    "bloom_enabled": "BloomPass",
     "outline_enabled": "OutlinePass",
 }
 
@@ -58,8 +59,13 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     for flag, pass_name in _PENDING.items():
         if getattr(settings, flag):
             log.warning("%s is set, but %s is not implemented in this version of clfx; it is skipped", flag, pass_name)
-    if settings.depth_of_field.enabled:
-        log.warning("depth_of_field.enabled is set, but DepthOfFieldPass is not implemented in this version; skipped")
+    dof = settings.depth_of_field
+    if source == "inputs" and dof.enabled and not dof.tilt_shift_enabled and "depth" not in inputs:
+        raise InputError("depth of field needs a depth channel (linear view depth); give one (e.g. depth=z.exr or "
+                         "--depth NAME), use --tilt-shift (screen-space, no depth), or disable --dof")
+    # DoF blurs the lit scene colour; bloom reads the DoF result (passes.md section 2)
+    graph.add_pass(DepthOfFieldPass(settings, camera))
+    graph.add_pass(BloomPass(settings))
     graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype, dither_bits=dither_bits))
     graph.add_output(output)
     return graph

@@ -1,0 +1,97 @@
+"""DepthOfFieldPass: signed circle of confusion and a scatter-as-gather bokeh blur (dof.cl)."""
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from clfx.camera import Camera
+from clfx.errors import GraphError
+from clfx.graph import Pass, PassContext, Read, Resource, Step
+from clfx.settings import GraphicsSettings
+
+#: millimetres per scene unit for the physical (thin-lens) mode: scene units are metres
+MM_PER_UNIT = 1000.0
+
+
+GOLDEN_ANGLE = 2.39996323
+
+
+def golden_disc(n: int) -> np.ndarray:
+    """``n`` unit-disc taps: angle ``i * golden angle``, radius ``sqrt((i + 0.5) / n)`` (float2)."""
+    i = np.arange(n, dtype=np.float64)
+    r = np.sqrt((i + 0.5) / n)
+    return np.stack([r * np.cos(i * GOLDEN_ANGLE), r * np.sin(i * GOLDEN_ANGLE)], axis=-1).astype(np.float32)
+
+
+def lens(settings: GraphicsSettings, camera: Camera | None) -> tuple[float, float, float]:
+    """(f-stop, focal length mm, sensor height mm) for the physical mode: the camera's values where it has
+    them (they describe the real shot), else the ``depth_of_field`` settings."""
+    d = settings.depth_of_field
+    f_stop = camera.f_stop if camera is not None and camera.f_stop else d.f_stop
+    focal = camera.focal_length_mm if camera is not None and camera.focal_length_mm else d.focal_length
+    sensor = camera.sensor_height_mm if camera is not None and camera.sensor_height_mm else d.sensor_height
+    return float(f_stop), float(focal), float(sensor)
+
+
+class DepthOfFieldPass(Pass):
+    """scene_color, depth -> ``coc`` (signed px, kept as a resource for debugging) and a new scene_color.
+
+    CoC from depth (``focus_distance``, ``focus_range``, ``max_blur_radius``), from a thin lens
+    (``physical``: f-stop, focal length and sensor height, in mm, with scene units in metres; the camera's
+    own values win when it has them), or from a screen-space band (``tilt_shift_*``, needs no depth).
+    The gather takes ``quality`` taps (16/32/64); see dof.cl for the weights. ``visualize_coc`` and
+    ``visualize_tilt_shift`` replace the image by the debug views. Alpha is passed through.
+    """
+
+    def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, dtype: str = "float32",
+                 name: str | None = None) -> None:
+        super().__init__(name)
+        self.settings = settings
+        self.camera = camera
+        self.dtype = dtype
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.settings.depth_of_field.enabled)
+
+    @property
+    def reads(self) -> tuple[Read, ...]:
+        d = self.settings.depth_of_field
+        return (Read("scene_color", channels=(4,)), Read("depth", optional=d.tilt_shift_enabled, channels=(1,)))
+
+    @property
+    def writes(self) -> tuple[Resource, ...]:
+        return (Resource("coc", 1, "float32"), Resource("scene_color", 4, self.dtype))
+
+    def steps(self, ctx: PassContext) -> list[Step]:
+        s, d = self.settings, self.settings.depth_of_field
+        scene = ctx.desc("scene_color")
+        if (scene.width, scene.height) != (ctx.width, ctx.height):
+            raise GraphError(f"{self.name}: scene_color must be full resolution")
+        mode = 2 if d.tilt_shift_enabled else (1 if d.physical else 0)
+        depth = ctx.desc("depth")
+        if mode != 2 and (depth.dtype != "float32" or (depth.width, depth.height) != (ctx.width, ctx.height)):
+            raise GraphError(f"{self.name}: depth must be a full-resolution float32 image; got {depth}")
+        f_stop, focal_mm, sensor_mm = lens(s, self.camera)
+        focal = focal_mm / MM_PER_UNIT
+        if mode == 1 and d.focus_distance <= focal:
+            raise GraphError(f"{self.name}: focus distance {d.focus_distance} m must exceed the focal length "
+                             f"{focal_mm} mm in physical mode")
+        coc_args = [ctx.buffer("depth") if depth is not None else ctx.output("coc"), np.int32(ctx.width),
+                    np.int32(ctx.height), ctx.output("coc"), np.int32(mode), np.float32(d.focus_distance),
+                    np.float32(d.focus_range), np.float32(d.max_blur_radius),
+                    np.float32((focal / f_stop) * focal), np.float32(focal),
+                    np.float32(ctx.height / (sensor_mm / MM_PER_UNIT)), np.float32(d.tilt_shift_angle),
+                    np.float32(d.tilt_shift_center), np.float32(d.tilt_shift_blur_amount),
+                    np.float32(s.background_depth)]
+        visualize = 1 if d.visualize_coc else (2 if d.visualize_tilt_shift else 0)
+        out = ctx.output_desc("scene_color")
+        disc = golden_disc(d.quality.taps)
+        self._disc = cl.Buffer(ctx.runtime.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=disc)
+        gather_args = [ctx.buffer("scene_color"), ctx.output("coc"), np.int32(ctx.width), np.int32(ctx.height),
+                       ctx.output("scene_color"), self._disc, np.int32(len(disc)), np.float32(d.max_blur_radius),
+                       np.float32(d.bokeh_threshold), np.float32(d.bokeh_intensity), np.int32(visualize),
+                       np.uint32(s.noise_seed)]
+        opts = scene.build_defines("SCENE") + out.build_defines("OUT")
+        return [Step("dof_coc", ctx.grid(), coc_args, kernel_file="dof.cl", options=opts),
+                Step("dof_gather", ctx.grid(), gather_args, kernel_file="dof.cl", options=opts)]

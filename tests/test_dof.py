@@ -1,0 +1,166 @@
+"""DepthOfFieldPass vs tests/reference/bloom_dof.py: CoC in every mode, the gather, and the invariants."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clfx.camera import Camera
+from clfx.passes.dof import DepthOfFieldPass
+from clfx.settings import DepthOfField, DofQuality, GraphicsSettings
+from tests.helpers import ramp_image, run_passes
+from tests.reference import bloom_dof as ref
+
+
+def _settings(**kw):
+    s = GraphicsSettings()
+    s.depth_of_field = DepthOfField(enabled=True, **kw)
+    return s
+
+
+def _layers(w=37, h=23, seed=0):
+    """Random colour over a depth field of three layers (near 2, focus 10, far 40) plus sky."""
+    rng = np.random.default_rng(seed)
+    img = ramp_image(w, h, hi=4.0, seed=seed)
+    depth = np.full((h, w), 10.0, np.float32)
+    depth[:, : w // 3] = 2.0
+    depth[:, 2 * w // 3:] = 40.0
+    depth[:3] = np.inf
+    depth += rng.uniform(0, 0.5, (h, w)).astype(np.float32)
+    return img, depth
+
+
+def _dof(runtime, img, depth, s, camera=None):
+    inputs = {"scene_color": img} if depth is None else {"scene_color": img, "depth": depth}
+    out, plan = run_passes(runtime, [DepthOfFieldPass(s, camera)], inputs, outputs=("scene_color", "coc"))
+    return out, plan
+
+
+def test_coc_depth_mode_matches_formula(runtime):
+    img, depth = _layers()
+    s = _settings(focus_distance=10.0, focus_range=4.0, max_blur_radius=7.0)
+    out, _ = _dof(runtime, img, depth, s)
+    np.testing.assert_allclose(out["coc"], ref.coc_depth(depth, 10.0, 4.0, 7.0), atol=1e-5)
+    assert out["coc"].min() < 0 < out["coc"].max()  # near negative, far positive
+
+
+def test_coc_physical_mode_matches_thin_lens_and_prefers_the_camera(runtime):
+    img, depth = _layers()
+    s = _settings(physical=True, focus_distance=5.0, f_stop=2.0, focal_length=85.0, sensor_height=24.0,
+                  max_blur_radius=30.0)
+    out, _ = _dof(runtime, img, depth, s)
+    want = ref.coc_physical(depth, 5.0, 2.0, 85.0, 24.0, 23, 30.0)
+    np.testing.assert_allclose(out["coc"], want, rtol=1e-5, atol=1e-5)
+    cam = Camera(37, 23, 30, 30, 18.5, 11.5, focal_length_mm=50.0, sensor_height_mm=36.0, f_stop=8.0)
+    out2, _ = _dof(runtime, img, depth, s, camera=cam)
+    np.testing.assert_allclose(out2["coc"], ref.coc_physical(depth, 5.0, 8.0, 50.0, 36.0, 23, 30.0), rtol=1e-5,
+                               atol=1e-5)
+
+
+def test_coc_tilt_shift_needs_no_depth(runtime):
+    img, _ = _layers()
+    s = _settings(tilt_shift_enabled=True, tilt_shift_angle=0.3, tilt_shift_center=0.2, tilt_shift_blur_amount=1.5,
+                  max_blur_radius=6.0)
+    out, _ = _dof(runtime, img, None, s)
+    np.testing.assert_allclose(out["coc"], ref.coc_tilt_shift(37, 23, 0.3, 0.2, 1.5, 6.0), atol=1e-5)
+
+
+@pytest.mark.parametrize("quality", list(DofQuality))
+def test_gather_matches_reference(runtime, quality):
+    img, depth = _layers(41, 29, seed=2)
+    s = _settings(focus_distance=10.0, focus_range=3.0, max_blur_radius=6.0, bokeh_threshold=1.5,
+                  bokeh_intensity=2.0, quality=quality)
+    s.noise_seed = 5
+    out, _ = _dof(runtime, img, depth, s)
+    want = ref.dof_gather(img, out["coc"], quality.taps, 6.0, 1.5, 2.0, seed=5)
+    diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
+    # taps land on the nearest pixel: a float32 offset exactly on a pixel edge may round the other way
+    assert np.mean(diff > 1e-4) < 0.01, np.mean(diff > 1e-4)
+    np.testing.assert_array_equal(out["scene_color"][..., 3], img[..., 3])  # alpha passes through
+
+
+def test_frame_at_the_focus_distance_is_unchanged(runtime):
+    img = ramp_image(37, 23, hi=8.0)
+    depth = np.full((23, 37), 10.0, np.float32)
+    out, _ = _dof(runtime, img, depth, _settings(focus_distance=10.0, max_blur_radius=12.0))
+    np.testing.assert_array_equal(out["scene_color"], img)
+
+
+def test_constant_colour_stays_constant_under_any_blur(runtime):
+    _, depth = _layers(45, 31, seed=3)
+    img = np.empty((31, 45, 4), np.float32)
+    img[...] = (0.3, 2.5, 0.7, 1.0)
+    out, _ = _dof(runtime, img, depth, _settings(focus_distance=3.0, focus_range=0.5, max_blur_radius=9.0,
+                                                  bokeh_intensity=3.0, bokeh_threshold=0.1))
+    np.testing.assert_allclose(out["scene_color"], img, rtol=2e-6)
+
+
+def _edge_scene(w=48, h=24, near_blurred=False):
+    """Left half: a foreground at z = 2, right half a background at z = 50; colours A and B."""
+    img = np.zeros((h, w, 4), np.float32)
+    img[:, : w // 2] = (1.0, 0.2, 0.1, 1.0)
+    img[:, w // 2:] = (0.1, 0.3, 1.0, 1.0)
+    depth = np.full((h, w), 50.0, np.float32)
+    depth[:, : w // 2] = 2.0
+    return img, depth
+
+
+def test_sharp_foreground_keeps_its_edge_over_a_blurred_background(runtime):
+    img, depth = _edge_scene()
+    s = _settings(focus_distance=2.0, focus_range=1.0, max_blur_radius=10.0, quality=DofQuality.High)
+    out, _ = _dof(runtime, img, depth, s)
+    res = out["scene_color"]
+    # the foreground is in focus: exactly unchanged, no background colour creeps in
+    np.testing.assert_array_equal(res[:, :24], img[:, :24])
+    # the background is blurred, but only with itself: no foreground colour bleeds into it (1e-6)
+    np.testing.assert_allclose(res[:, 24:], img[:, 24:], atol=1e-6)
+
+
+def test_blurred_foreground_spreads_over_a_sharp_background(runtime):
+    img, depth = _edge_scene()
+    s = _settings(focus_distance=50.0, focus_range=2.0, max_blur_radius=8.0, quality=DofQuality.High)
+    out, _ = _dof(runtime, img, depth, s)
+    res = out["scene_color"]
+    assert out["coc"][0, 0] == pytest.approx(-8.0)
+    red = res[:, 24:, 0]
+    # background pixels within the foreground's CoC pick up its colour, falling off with distance
+    assert red[:, 0].mean() > 0.3 and red[:, 3].mean() > red[:, 7].mean() > 0.1
+    np.testing.assert_allclose(res[:, 24 + 10:], img[:, 24 + 10:], atol=1e-6)  # beyond the CoC: untouched
+
+
+def test_bokeh_of_a_bright_pixel_is_a_disc_of_the_coc_radius(runtime):
+    n, r = 41, 8.0
+    img = np.zeros((n, n, 4), np.float32)
+    img[..., 3] = 1
+    img[n // 2, n // 2, :3] = 100.0
+    depth = np.full((n, n), 30.0, np.float32)
+    s = _settings(focus_distance=5.0, focus_range=2.0, max_blur_radius=r, quality=DofQuality.High)
+    out, _ = _dof(runtime, img, depth, s)
+    lit = out["scene_color"][..., 0] > 1e-6
+    y, x = np.nonzero(lit)
+    d = np.hypot(x - n // 2, y - n // 2)
+    assert r - 1.0 <= d.max() <= r + 1.0  # it reaches the CoC radius and nothing lies beyond it
+    for qx, qy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):  # in every quadrant (the outer taps are sparse)
+        q = (np.sign(x - n // 2) == qx) & (np.sign(y - n // 2) == qy)
+        assert d[q].max() >= r - 2.5
+    # lit pixels spread like a uniform disc (mean distance 2r/3), not a ring (~r) or a blob (~0)
+    assert abs(d.mean() - 2 * r / 3) < 1.0, d.mean()
+    disc = np.hypot(*np.mgrid[-20:21, -20:21]) <= r - 0.5
+    assert lit[disc].mean() > 0.15  # a (noisy) filled disc, not a ring or a spiral
+
+
+def test_visualize_coc_is_blue_near_and_red_far(runtime):
+    img, depth = _layers()
+    s = _settings(focus_distance=10.0, focus_range=2.0, max_blur_radius=5.0, visualize_coc=True)
+    out, _ = _dof(runtime, img, depth, s)
+    res = out["scene_color"]
+    assert res[10, 2, 2] > 0.9 and res[10, 2, 0] == 0  # near: blue
+    assert res[10, 34, 0] > 0.9 and res[10, 34, 2] == 0  # far: red
+    assert np.all(res[10, 14:22, :3] == 0)  # in focus: black
+
+
+def test_dof_is_deterministic(runtime):
+    img, depth = _layers()
+    s = _settings(focus_distance=10.0, max_blur_radius=6.0)
+    a, _ = _dof(runtime, img, depth, s)
+    b, _ = _dof(runtime, img, depth, s)
+    np.testing.assert_array_equal(a["scene_color"], b["scene_color"])
