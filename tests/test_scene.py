@@ -51,3 +51,28 @@ def test_demo_chain_is_deterministic_and_in_range(runtime):
     b = proc.demo(96, 54, frame=3).image
     np.testing.assert_array_equal(a, b)
     assert a.min() >= 0 and a.max() <= 1 and a[..., :3].std() > 0.1
+
+
+def test_objects_have_their_documented_albedo_and_place(runtime):
+    """Per object id, the albedo the scene documents, and each box's depth range; NVIDIA's OpenCL once read
+    the scene's __constant float3 tables with another stride (wrong colours and boxes) while PoCL was right."""
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    for n in ("albedo", "object_id", "depth", "reflectivity"):
+        g.add_output(n)
+    out = g.compile(runtime, 320, 180).execute()
+    ids, alb = out["object_id"], out["albedo"][..., :3]
+    table = {2: (0.75, 0.12, 0.08), 3: (0.12, 0.6, 0.18), 4: (0.75, 0.73, 0.7), 10: (0.15, 0.3, 0.85),
+             11: (0.8, 0.78, 0.72), 12: (0.85, 0.7, 0.2), 13: (1.0, 1.0, 1.0), 20: (0.85, 0.45, 0.15),
+             21: (0.5, 0.5, 0.55)}
+    for oid, rgb in table.items():
+        m = ids == oid
+        assert m.sum() > 20, oid
+        np.testing.assert_allclose(alb[m], np.broadcast_to(rgb, (m.sum(), 3)), atol=1e-6, err_msg=str(oid))
+    np.testing.assert_allclose(out["reflectivity"][ids == 1], 0.5)
+    np.testing.assert_allclose(out["reflectivity"][ids == 10], 0.15)
+    # the orange box spans z in [-7.1, -5.9] in world space: its view depths sit in a narrow band
+    cam = demo_camera(320, 180)
+    eye_z = cam.view_to_world()[2, 3]
+    box = out["depth"][ids == 20]
+    assert box.min() > (eye_z + 5.9) * 0.95 and box.max() < (eye_z + 7.1) * 1.1

@@ -12,6 +12,10 @@
 #ifndef CLFX_IMAGE_H
 #define CLFX_IMAGE_H
 
+/* No a*b+c contraction into fma: the same source gives the same roundings on every device (where the
+ * built-in functions agree). */
+#pragma OPENCL FP_CONTRACT OFF
+
 inline float4 clfx_load(__global const uchar* buf, int i, const int ch, const int is_half)
 {
     if (is_half) {

@@ -34,12 +34,15 @@ __constant float4 spheres[N_SPHERES] = {      /* centre xyz, radius */
     (float4)(-2.2f, 0.6f, -8.5f, 0.6f),          /* far */
     (float4)(2.3f, 1.7f, -7.5f, 0.45f),          /* emissive */
 };
-__constant float3 sphere_albedo[N_SPHERES] = {
-    (float3)(0.15f, 0.3f, 0.85f), (float3)(0.8f, 0.78f, 0.72f), (float3)(0.85f, 0.7f, 0.2f), (float3)(0.0f, 0.0f, 0.0f),
+/* float4, not float3: NVIDIA's OpenCL read __constant float3 arrays with another stride than PoCL (the far
+ * sphere and the boxes came out in the wrong colours), so every constant table here is float4 (w unused). */
+__constant float4 sphere_albedo[N_SPHERES] = {
+    (float4)(0.15f, 0.3f, 0.85f, 0.0f), (float4)(0.8f, 0.78f, 0.72f, 0.0f), (float4)(0.85f, 0.7f, 0.2f, 0.0f),
+    (float4)(0.0f, 0.0f, 0.0f, 0.0f),
 };
-__constant float3 box_min[N_BOXES] = { (float3)(-0.4f, 0.0f, -7.1f), (float3)(3.0f, 0.0f, -1.5f) };
-__constant float3 box_max[N_BOXES] = { (float3)(0.8f, 1.2f, -5.9f), (float3)(4.0f, 1.0f, -0.5f) };
-__constant float3 box_albedo[N_BOXES] = { (float3)(0.85f, 0.45f, 0.15f), (float3)(0.5f, 0.5f, 0.55f) };
+__constant float4 box_min[N_BOXES] = { (float4)(-0.4f, 0.0f, -7.1f, 0.0f), (float4)(3.0f, 0.0f, -1.5f, 0.0f) };
+__constant float4 box_max[N_BOXES] = { (float4)(0.8f, 1.2f, -5.9f, 0.0f), (float4)(4.0f, 1.0f, -0.5f, 0.0f) };
+__constant float4 box_albedo[N_BOXES] = { (float4)(0.85f, 0.45f, 0.15f, 0.0f), (float4)(0.5f, 0.5f, 0.55f, 0.0f) };
 
 inline void hit_plane(float3 o, float3 d, int axis, float pos, float3 lo, float3 hi, float3 n, int id, Hit* h)
 {
@@ -89,7 +92,7 @@ inline Hit trace(float3 o, float3 d, float tmax)
     hit_plane(o, d, 0, 4.0f, (float3)(4.0f, 0.0f, -12.0f), (float3)(4.0f, 3.5f, 6.0f), (float3)(-1, 0, 0), ID_RIGHT, &h);
     hit_plane(o, d, 2, -12.0f, (float3)(-4.0f, 0.0f, -12.0f), (float3)(4.0f, 3.5f, -12.0f), (float3)(0, 0, 1), ID_BACK, &h);
     for (int k = 0; k < N_SPHERES; ++k) hit_sphere(o, d, spheres[k], ID_SPHERE0 + k, &h);
-    for (int k = 0; k < N_BOXES; ++k) hit_box(o, d, box_min[k], box_max[k], ID_BOX0 + k, &h);
+    for (int k = 0; k < N_BOXES; ++k) hit_box(o, d, box_min[k].xyz, box_max[k].xyz, ID_BOX0 + k, &h);
     return h;
 }
 
@@ -108,8 +111,8 @@ inline float3 albedo_of(int id, float3 p)
     if (id == ID_LEFT) return (float3)(0.75f, 0.12f, 0.08f);
     if (id == ID_RIGHT) return (float3)(0.12f, 0.6f, 0.18f);
     if (id == ID_BACK) return (float3)(0.75f, 0.73f, 0.7f);
-    if (id >= ID_BOX0) return box_albedo[id - ID_BOX0];
-    return sphere_albedo[id - ID_SPHERE0];
+    if (id >= ID_BOX0) return box_albedo[id - ID_BOX0].xyz;
+    return sphere_albedo[id - ID_SPHERE0].xyz;
 }
 
 /* nothing -> scene_color, depth, normals, selection_mask, object_id */
