@@ -19,7 +19,7 @@ import click
 
 from clfx import __version__
 from clfx.errors import EXIT_DEVICE_ERROR, EXIT_FAILED, ClfxError, InputError, SettingsError
-from clfx.settings import QUALITY_PRESETS, GraphicsSettings, describe, iter_fields, tomllib
+from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, describe, iter_fields, tomllib
 
 log = logging.getLogger("clfx")
 
@@ -47,6 +47,8 @@ def _flag_specs() -> list[tuple[str, str, Any]]:
 def settings_options(fn):
     """Add one option per setting (``--bloom/--no-bloom``, ``--ssao-radius``, ``--tonemap``...)."""
     for dotted, flag, f in reversed(_flag_specs()):
+        if f.metadata.get("kind") == "custom":
+            continue  # --effect / --effect-param below
         param = "set__" + dotted.replace(".", "__")
         doc = f.metadata.get("doc", "")
         unit = f.metadata.get("unit")
@@ -60,11 +62,19 @@ def settings_options(fn):
                                help=help_text)
         elif f.metadata.get("kind") == "color":
             opt = click.option(f"--{flag}", param, metavar="R,G,B,A", default=None, help=help_text)
+        elif f.metadata.get("kind") == "ids":
+            opt = click.option(f"--{flag}", param, metavar="ID,ID,...", default=None, help=help_text)
         elif isinstance(default, int) and not isinstance(default, bool):
             opt = click.option(f"--{flag}", param, type=int, default=None, help=help_text)
         else:
             opt = click.option(f"--{flag}", param, type=float, default=None, help=help_text)
         fn = opt(fn)
+    fn = click.option("--effect", "effect_paths", multiple=True, metavar="FILE.cl",
+                      help="a custom effect kernel (see README: Effects); repeatable, applied in order")(fn)
+    fn = click.option("--effect-param", "effect_params", multiple=True, metavar="[EFFECT.]NAME=VALUE",
+                      help="a custom effect's parameter (EFFECT. is needed when there are several effects)")(fn)
+    fn = click.option("--look", "looks", multiple=True, type=click.Choice(list(Effects.LOOKS)),
+                      help="an effects look (preset of built-in effects); repeatable")(fn)
     fn = click.option("--set", "set_values", multiple=True, metavar="KEY=VALUE",
                       help="set any setting by its dotted name, e.g. color_grading.exposure=0.5")(fn)
     fn = click.option("--preset", type=click.Choice(list(QUALITY_PRESETS), case_sensitive=False), default=None,
@@ -76,10 +86,14 @@ def settings_options(fn):
 
 def build_settings(config_path: str | None, preset: str | None, set_values: tuple[str, ...],
                    kwargs: dict[str, Any]) -> GraphicsSettings:
-    """Defaults < --config < --preset < per-setting flags and --set."""
+    """Defaults < --config < --preset < --look < per-setting flags and --set; then --effect/--effect-param."""
     s = GraphicsSettings.load(config_path) if config_path else GraphicsSettings()
     if preset:
         QUALITY_PRESETS[preset.lower()](s)
+    for look in kwargs.pop("looks", ()) or ():
+        s.effects.look(look)
+    effect_paths = kwargs.pop("effect_paths", ()) or ()
+    effect_params = kwargs.pop("effect_params", ()) or ()
     for key in list(kwargs):
         if not key.startswith("set__"):
             continue
@@ -102,7 +116,39 @@ def build_settings(config_path: str | None, preset: str | None, set_values: tupl
         except tomllib.TOMLDecodeError:
             value = raw
         s.set_path(key.strip(), value)
+    _apply_custom_effects(s, effect_paths, effect_params)
     return s.validate()
+
+
+def _apply_custom_effects(s: GraphicsSettings, paths: tuple[str, ...], params: tuple[str, ...]) -> None:
+    """Append --effect files to effects.custom and set --effect-param values; every value is checked now."""
+    from clfx.passes.effects import CustomEffect
+
+    specs = [dict(spec) for spec in s.effects.custom] + [{"path": p, "params": {}} for p in paths]
+    effects = [CustomEffect.from_spec(spec) for spec in specs]
+    for item in params:
+        if "=" not in item:
+            raise SettingsError(f"--effect-param needs [EFFECT.]NAME=VALUE; got {item!r}")
+        key, raw = item.split("=", 1)
+        target, name = (key.split(".", 1) if "." in key else (None, key))
+        if target is None:
+            if len(effects) != 1:
+                raise SettingsError(f"--effect-param {item!r}: with {len(effects)} custom effects, write "
+                                    f"EFFECT.NAME=VALUE (effects: {', '.join(e.name for e in effects) or 'none'})")
+            k = 0
+        else:
+            matches = [k for k, e in enumerate(effects) if e.name == target]
+            if not matches:
+                raise SettingsError(f"--effect-param {item!r}: no custom effect named {target!r} "
+                                    f"(effects: {', '.join(e.name for e in effects) or 'none'})")
+            k = matches[0]
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        effects[k].set(name.strip(), value)
+        specs[k]["params"][name.strip()] = list(effects[k].values[name.strip()])
+    s.effects.custom = tuple(specs)
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -224,6 +270,7 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
 @click.option("--reflectivity", "refl_ch", default=None,
               help="per-pixel SSR strength channel (a roughness channel is used as 1 - roughness)")
 @click.option("--albedo", "albedo_ch", default=None, help="albedo layer that multiplies SSGI light, e.g. ViewLayer.DiffCol")
+@click.option("--ids", "ids_ch", default=None, help="object-id channel for --outline --select, e.g. ViewLayer.IndexOB")
 @click.option("--normals-space", type=click.Choice(["auto", "view", "world"]), default="auto", show_default=True,
               help="space of the normal channel (auto: Blender *.Normal and Arnold N are world, others view)")
 @click.option("--nonfinite", type=click.Choice(["error", "repair"]), default="error", show_default=True,
@@ -233,7 +280,7 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
 @_device_option
 @settings_options
 def process(inputs, output, camera_path, fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, normals_ch,
-            mask_ch, refl_ch, albedo_ch, normals_space, nonfinite, frame, bits, device, config_path, preset, set_values,
+            mask_ch, refl_ch, albedo_ch, ids_ch, normals_space, nonfinite, frame, bits, device, config_path, preset, set_values,
             **kwargs) -> None:
     from clfx.io import check_output_path, read_frame, write_image
     from clfx.pipeline import FrameProcessor
@@ -242,7 +289,7 @@ def process(inputs, output, camera_path, fov, focal_length, sensor, sensor_fit, 
     bitdepth = check_output_path(output, _bits_value(bits))
     camera = _camera_from_flags(inputs, camera_path, fov, focal_length, sensor, sensor_fit)
     frame_data = read_frame(list(inputs), color=color_ch, depth=depth_ch, normals=normals_ch, mask=mask_ch,
-                            reflectivity=refl_ch, albedo=albedo_ch, normals_space=normals_space, camera=camera, nonfinite=nonfinite,
+                            reflectivity=refl_ch, albedo=albedo_ch, ids=ids_ch, normals_space=normals_space, camera=camera, nonfinite=nonfinite,
                             require=required_roles(settings))
     for role, src in frame_data.sources.items():
         log.info("%s <- %s", role, src)
@@ -261,7 +308,7 @@ def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     if settings.depth_of_field.enabled and not settings.depth_of_field.tilt_shift_enabled:
         roles.append("depth")
     if settings.outline_enabled:
-        roles.append("mask")
+        roles.append("ids" if settings.outline_select else "mask")
     return tuple(dict.fromkeys(roles))
 
 

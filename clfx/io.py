@@ -39,7 +39,7 @@ from clfx.errors import InputError
 
 log = logging.getLogger(__name__)
 
-ROLES = ("color", "depth", "normals", "mask", "reflectivity", "albedo")
+ROLES = ("color", "depth", "normals", "mask", "reflectivity", "albedo", "ids")
 SKY_DEPTH = np.float32(np.inf)
 HALF_MAX = 65504.0
 
@@ -222,7 +222,17 @@ def _albedo_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
     return cands
 
 
-_CANDIDATES = {"color": _color_candidates, "depth": _depth_candidates, "normals": _normal_candidates,
+def _ids_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    if override:
+        return [[override], [f"{override}.X"], [f"{override}.R"], [f"{override}.V"]]
+    cands = [[n] for n in ("object_id", "ObjectID", "id", "IndexOB", "objectId")]
+    cands += [[n] for n in f.channel_names() if re.search(r"\.(IndexOB|IndexMA|object_?id)(\.[XRV])?$", n, re.IGNORECASE)]
+    if f.role == "ids":
+        cands += [["R"], ["Y"], ["A"]] + [[n] for n in f.channel_names()[:1]]
+    return cands
+
+
+_CANDIDATES = {"ids": _ids_candidates, "color": _color_candidates, "depth": _depth_candidates, "normals": _normal_candidates,
                "mask": _mask_candidates, "reflectivity": _reflectivity_candidates, "albedo": _albedo_candidates}
 
 
@@ -238,6 +248,7 @@ class Frame:
     mask: np.ndarray | None = None  # (H, W) 0/1
     reflectivity: np.ndarray | None = None  # (H, W) in [0, 1]
     albedo: np.ndarray | None = None  # (H, W, 3)
+    ids: np.ndarray | None = None  # (H, W) object ids as floats
     camera: Camera | None = None
     sources: dict[str, str] = field(default_factory=dict)
 
@@ -253,12 +264,14 @@ class Frame:
             out["reflectivity"] = self.reflectivity
         if self.albedo is not None:
             out["albedo"] = self.albedo
+        if self.ids is not None:
+            out["object_id"] = self.ids
         return out
 
 
 def parse_input_spec(spec: str) -> tuple[str | None, str]:
     """``"depth=z.exr"`` -> ("depth", "z.exr"); a plain path has no role."""
-    m = re.match(r"^(color|colour|depth|normals|mask|reflectivity|albedo)=(.+)$", spec)
+    m = re.match(r"^(color|colour|depth|normals|mask|reflectivity|albedo|ids)=(.+)$", spec)
     if m:
         role = "color" if m.group(1) == "colour" else m.group(1)
         return role, m.group(2)
@@ -267,7 +280,7 @@ def parse_input_spec(spec: str) -> tuple[str | None, str]:
 
 def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
                normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
-               albedo: str | None = None, normals_space: str = "auto",
+               albedo: str | None = None, ids: str | None = None, normals_space: str = "auto",
                camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",)) -> Frame:
     """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
 
@@ -292,7 +305,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                 f"input sizes differ: {files[0].path} is {w}x{h} but {f.path} is {f.width}x{f.height}"
             )
     overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask, "reflectivity": reflectivity,
-                 "albedo": albedo}
+                 "albedo": albedo, "ids": ids}
     found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
     for r in ROLES:
         ordered = [f for f in files if f.role == r] + [f for f in files if f.role is None]
@@ -388,6 +401,11 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
             a = srgb_decode(a)
         frame.albedo = np.clip(np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=0.0), 0.0, None)
         frame.sources["albedo"] = f"{f.path}: {', '.join(names)}"
+
+    if "ids" in found:
+        f, part, names, chans = found["ids"]
+        frame.ids = np.nan_to_num(chans[0].astype(np.float32), nan=-1.0)
+        frame.sources["ids"] = f"{f.path}: {names[0]}"
     for r, src in frame.sources.items():
         log.debug("%s <- %s", r, src)
     return frame

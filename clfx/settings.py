@@ -138,6 +138,20 @@ class _Validated:
             if len(vals) != 4 or not all(0.0 <= v <= 1.0 for v in vals):
                 raise SettingsError(f"{label} must be 4 numbers in [0, 1] (r, g, b, a); got {value!r}")
             return vals
+        if kind == "custom":
+            return _custom_effects(value, label)
+        if kind == "ids":
+            if isinstance(value, str):
+                value = [v for v in value.replace(",", " ").split()]
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                value = [value]
+            try:
+                ids = tuple(int(v) for v in value)
+            except (TypeError, ValueError):
+                raise SettingsError(f"{label} must be a list of whole-number ids, e.g. 12,40; got {value!r}") from None
+            if any(float(v) != int(v) for v in value if not isinstance(v, str)) or any(i < 0 for i in ids):
+                raise SettingsError(f"{label} must be non-negative whole numbers; got {value!r}")
+            return ids
         if kind == "optfloat" and value is None:
             return None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -180,6 +194,28 @@ class _Validated:
                 cur.update(val)
             else:
                 setattr(self, key, val)
+
+
+def _custom_effects(value: Any, label: str) -> tuple:
+    """A list of {path (or source + name), params} tables, checked for shape (the kernel checks the rest)."""
+    if isinstance(value, dict):
+        value = [value]
+    if not isinstance(value, (list, tuple)):
+        raise SettingsError(f"{label} must be a list of tables like {{path = 'fx.cl', params = {{...}}}}")
+    out = []
+    for i, item in enumerate(value):
+        if not isinstance(item, dict):
+            raise SettingsError(f"{label}[{i}] must be a table with a path; got {item!r}")
+        unknown = set(item) - {"path", "source", "name", "params"}
+        if unknown:
+            raise SettingsError(f"{label}[{i}] has unknown keys {sorted(unknown)}; use path, source, name, params")
+        if not (isinstance(item.get("path"), str) or isinstance(item.get("source"), str)):
+            raise SettingsError(f"{label}[{i}] needs a path (an OpenCL C file) or a source string")
+        params = item.get("params", {})
+        if not isinstance(params, dict):
+            raise SettingsError(f"{label}[{i}].params must be a table of name = value")
+        out.append(dict(item, params=dict(params)))
+    return tuple(out)
 
 
 @dataclass
@@ -257,6 +293,100 @@ class DepthOfField(_Validated):
     PRESETS = ("portrait", "cinematic", "macro_shot", "landscape", "tilt_shift")
 
 
+class ColorGradeMode(_KernelEnum):
+    """EffectsPass colour looks (matrices and maps in clfx/kernels/effects.cl)."""
+    NONE = "None"
+    Cyberpunk = "Cyberpunk"
+    Sunset = "Sunset"
+    Grayscale = "Grayscale"
+    Sepia = "Sepia"
+    Matrix = "Matrix"
+    HotMetal = "HotMetal"
+
+
+class MirrorMode(_KernelEnum):
+    """EffectsPass mirror: the left half onto the right (Horizontal), the top onto the bottom (Vertical), or both."""
+    NONE = "None"
+    Horizontal = "Horizontal"
+    Vertical = "Vertical"
+    Both = "Both"
+
+
+class EffectsPlacement(enum.Enum):
+    """Where EffectsPass runs: on the display image after PostProcess, or on HDR scene colour before it."""
+    Display = "display"
+    Hdr = "hdr"
+
+
+@dataclass
+class Effects(_Validated):
+    """EffectsPass: built-in effects, each off at 0 (the pass is culled when all are off), applied in the fixed
+    order of clfx/kernels/effects.cl, plus custom effect kernels (``custom``)."""
+
+    placement: EffectsPlacement = _f(EffectsPlacement.Display, "display (after PostProcess) or hdr (before it)",
+                                     flag="effects-placement")
+    fps: float = _f(24.0, "frames per second: time = frame / fps for animated effects", lo=1e-3, hi=1e4,
+                    flag="effects-fps")
+    screen_shake: float = _f(0.0, "whole-frame shake per frame", unit="px", lo=0, hi=200)
+    mirror_mode: MirrorMode = _f(MirrorMode.NONE, "mirror one half of the frame onto the other")
+    kaleidoscope_segments: int = _f(0, "kaleidoscope mirror segments (0 = off)", lo=0, hi=64)
+    pixelate: int = _f(0, "pixel block size (0 or 1 = off)", unit="px", lo=0, hi=512)
+    wave_distortion: float = _f(0.0, "horizontal sine wave amplitude", unit="px", lo=0, hi=200)
+    heat_distortion: float = _f(0.0, "heat-haze shimmer amplitude", unit="px", lo=0, hi=50)
+    vhs_distortion: float = _f(0.0, "VHS line jitter and colour bleed", lo=0, hi=1)
+    glitch_intensity: float = _f(0.0, "block glitch: share and size of shifted bands", lo=0, hi=1)
+    chromatic_aberration: float = _f(0.0, "red/blue split at the frame corner", unit="px", lo=0, hi=100)
+    radial_blur: float = _f(0.0, "zoom blur towards the centre", lo=0, hi=1)
+    sharpen: float = _f(0.0, "unsharp-mask amount (4-neighbour Laplacian)", lo=0, hi=10)
+    hue_rotation: float = _f(0.0, "hue rotation about the grey axis", unit="rad", lo=-math.pi, hi=math.pi)
+    saturation: float = _f(0.0, "saturation change: colour = mix(luma, colour, 1 + saturation)", lo=-1, hi=4,
+                           flag="effect-saturation")
+    color_grade_mode: ColorGradeMode = _f(ColorGradeMode.NONE, "colour look")
+    color_grade_strength: float = _f(1.0, "mix of the colour look", lo=0, hi=1)
+    invert: float = _f(0.0, "mix towards the inverted image (1 - colour)", lo=0, hi=1)
+    color_posterize: int = _f(0, "posterize levels per channel (0 = off)", lo=0, hi=256)
+    crt_scanlines: float = _f(0.0, "darkening of every other row", lo=0, hi=1)
+    vignette_intensity: float = _f(0.0, "vignette darkening at the corners", lo=0, hi=1)
+    vignette_radius: float = _f(0.75, "vignette start, as a share of the half-diagonal", lo=0, hi=2)
+    vignette_smoothness: float = _f(0.5, "vignette falloff width", lo=1e-3, hi=2)
+    film_grain: float = _f(0.0, "film grain amplitude (seeded per frame)", lo=0, hi=1)
+    letterbox: float = _f(0.0, "share of the height covered by black bars", lo=0, hi=0.9)
+    custom: tuple = _f((), "custom effects: [{path = 'x.cl', params = {name = value}}], applied in order",
+                       kind="custom")
+
+    LOOKS = ("retro", "vhs", "cinematic_bars", "dream", "noir", "glitch")
+
+    @property
+    def any_builtin(self) -> bool:
+        """True when any built-in effect is on."""
+        return any(getattr(self, n) not in (0, 0.0, MirrorMode.NONE, ColorGradeMode.NONE) for n in BUILTIN_EFFECTS
+                   if n not in ("pixelate", "color_posterize")) or self.pixelate > 1 or self.color_posterize > 1
+
+    def look(self, name: str) -> "Effects":
+        """Apply a named look (``Effects.LOOKS``) on top of the current values; returns self."""
+        looks = {
+            "retro": dict(crt_scanlines=0.35, film_grain=0.08, vignette_intensity=0.5, color_grade_mode="Sepia",
+                          color_grade_strength=0.35),
+            "vhs": dict(vhs_distortion=0.6, chromatic_aberration=2.0, film_grain=0.06, crt_scanlines=0.2),
+            "cinematic_bars": dict(letterbox=0.24, vignette_intensity=0.3, saturation=-0.1),
+            "dream": dict(radial_blur=0.15, saturation=0.3, vignette_intensity=0.25, hue_rotation=0.15),
+            "noir": dict(color_grade_mode="Grayscale", vignette_intensity=0.6, film_grain=0.1, sharpen=0.4),
+            "glitch": dict(glitch_intensity=0.4, chromatic_aberration=4.0, crt_scanlines=0.25),
+        }
+        if name not in looks:
+            raise SettingsError(f"unknown effects look {name!r}; choose from {', '.join(looks)}")
+        for k, v in looks[name].items():
+            setattr(self, k, v)
+        return self
+
+
+#: the built-in effect parameters that switch an effect on, in the kernel's order
+BUILTIN_EFFECTS = ("screen_shake", "mirror_mode", "kaleidoscope_segments", "pixelate", "wave_distortion",
+                   "heat_distortion", "vhs_distortion", "glitch_intensity", "chromatic_aberration", "radial_blur",
+                   "sharpen", "hue_rotation", "saturation", "color_grade_mode", "invert", "color_posterize",
+                   "crt_scanlines", "vignette_intensity", "film_grain", "letterbox")
+
+
 @dataclass
 class GraphicsSettings(_Validated):
     """All post-processing settings (the seed's ``world.resources.graphics``). Defaults: guide/passes.md §3."""
@@ -297,12 +427,15 @@ class GraphicsSettings(_Validated):
                                    "input has none (exact on planes, one-pixel errors at silhouettes)")
     # depth of field and grading
     depth_of_field: DepthOfField = field(default_factory=DepthOfField, metadata={"kind": "nested", "doc": "depth of field"})
+    effects: Effects = field(default_factory=Effects, metadata={"kind": "nested", "doc": "EffectsPass"})
     color_grading: ColorGrading = field(default_factory=ColorGrading, metadata={"kind": "nested", "doc": "tonemapping and grading"})
     # outline
     outline_enabled: bool = _f(False, "draw an outline around the selection mask")
     outline_color: tuple[float, float, float, float] = _f((1.0, 0.45, 0.0, 1.0), "outline RGBA (display values)",
                                                           kind="color")
     outline_width: int = _f(2, "outline width", unit="px", lo=0, hi=64)
+    outline_select: tuple = _f((), "object ids to outline (from an object-id channel) instead of the selection mask",
+                               kind="ids", flag="select")
     # conventions
     background_depth: float = _f(1e9, "depth at or beyond which a pixel is sky", unit="scene units", lo=1e-6, hi=1e38)
     noise_seed: int = _f(0, "seed of every noise source (with pixel and frame number)", lo=0, hi=2**32 - 1)

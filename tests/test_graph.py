@@ -229,16 +229,35 @@ def test_inputs_must_match_compiled_size(runtime):
         plan.execute({})
 
 
-def test_readme_custom_pass_example_runs(runtime, monkeypatch):
+def _example(name: str, runtime, monkeypatch):
+    """Import examples/NAME.py with Runtime.create returning the test's runtime."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "examples" / "custom_pass.py"
-    spec = importlib.util.spec_from_file_location("custom_pass_example", path)
+    path = Path(__file__).resolve().parent.parent / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_example", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     monkeypatch.setattr(mod.Runtime, "create", staticmethod(lambda *a: runtime))
+    return mod
+
+
+def test_readme_custom_pass_example_runs(runtime, monkeypatch):
+    mod = _example("custom_pass", runtime, monkeypatch)
     inv = mod.main()
     g = mod.configure_render_graph(RenderGraph(), GraphicsSettings(), source="demo")
     plain = g.compile(runtime, 320, 180).execute()["output"]
     np.testing.assert_allclose(inv[..., :3], 1.0 - plain[..., :3], atol=1e-7)
+
+
+def test_readme_hdr_pass_example_runs_before_postprocess(runtime, monkeypatch):
+    from clfx.settings import GraphicsSettings as GS
+
+    mod = _example("custom_hdr_pass", runtime, monkeypatch)
+    tinted = mod.main(tint=(0.5, 0.5, 0.5))
+    # a 0.5 tint in HDR equals one stop less exposure in PostProcess
+    s = GS()
+    s.color_grading.exposure = -1.0
+    g = mod.configure_render_graph(RenderGraph(), s, source="demo")
+    want = g.compile(runtime, 320, 180).execute()["output"]
+    np.testing.assert_allclose(tinted, want, atol=1.5 / 255)  # the dither differs by at most one step

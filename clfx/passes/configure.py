@@ -9,22 +9,18 @@ from clfx.graph import RenderGraph
 from clfx.passes.bloom import BloomPass
 from clfx.passes.demo import DemoScenePass, demo_camera
 from clfx.passes.dof import DepthOfFieldPass
+from clfx.passes.effects import CustomEffect, CustomEffectPass, EffectsPass
+from clfx.passes.outline import OutlinePass
 from clfx.passes.postprocess import PostProcessPass
 from clfx.passes.screen_space import (NormalsFromDepthPass, SsaoBlurPass, SsaoPass, SsgiBlurPass, SsgiPass,
                                       SsrBlurPass, SsrPass)
-from clfx.settings import GraphicsSettings
+from clfx.settings import EffectsPlacement, GraphicsSettings
 
 log = logging.getLogger(__name__)
 
 #: graph inputs a frame can provide, with their channel counts
 INPUT_CHANNELS = {"scene_color": 4, "depth": 1, "normals": 4, "selection_mask": 1, "object_id": 1,
                   "reflectivity": 1, "albedo": 4}
-
-#: settings switches whose passes later releases implement; enabling one now logs a warning
-_PENDING = {
-    "outline_enabled": "OutlinePass",
-}
-
 
 def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, source: str = "inputs",
                            inputs: tuple[str, ...] = ("scene_color", "depth", "normals"),
@@ -56,9 +52,6 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
     for p in (SsaoPass, SsaoBlurPass, SsgiPass, SsgiBlurPass, SsrPass, SsrBlurPass):
         graph.add_pass(p(settings, cam))
-    for flag, pass_name in _PENDING.items():
-        if getattr(settings, flag):
-            log.warning("%s is set, but %s is not implemented in this version of clfx; it is skipped", flag, pass_name)
     dof = settings.depth_of_field
     if source == "inputs" and dof.enabled and not dof.tilt_shift_enabled and "depth" not in inputs:
         raise InputError("depth of field needs a depth channel (linear view depth); give one (e.g. depth=z.exr or "
@@ -66,9 +59,29 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     # DoF blurs the lit scene colour; bloom reads the DoF result (passes.md section 2)
     graph.add_pass(DepthOfFieldPass(settings, camera))
     graph.add_pass(BloomPass(settings))
+    hdr = settings.effects.placement is EffectsPlacement.Hdr
+    customs = [CustomEffect.from_spec(spec) for spec in settings.effects.custom]
+    if hdr:
+        _add_effects(graph, settings, customs, "scene_color", "float32")
     graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype, dither_bits=dither_bits))
+    if not hdr:
+        _add_effects(graph, settings, customs, output, output_dtype)
+    if source == "inputs" and settings.outline_enabled:
+        need = "object_id" if settings.outline_select else "selection_mask"
+        if need not in inputs:
+            raise InputError(f"the outline needs a {'object-id' if settings.outline_select else 'selection mask'} "
+                             f"channel; give one ({'--ids NAME' if settings.outline_select else '--mask NAME'} or "
+                             f"{'ids' if settings.outline_select else 'mask'}=file.exr) or disable --outline")
+    graph.add_pass(OutlinePass(settings, image=output, dtype=output_dtype))
     graph.add_output(output)
     return graph
+
+
+def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, image: str, dtype: str) -> None:
+    """EffectsPass (culled when every built-in is off), then each custom effect in order."""
+    graph.add_pass(EffectsPass(settings, image=image, dtype=dtype))
+    for k, fx in enumerate(customs):
+        graph.add_pass(CustomEffectPass(fx, settings, image=image, dtype=dtype, name=f"CustomEffect{k}:{fx.name}"))
 
 
 def _check_screen_space_inputs(settings: GraphicsSettings, inputs: tuple[str, ...], camera: Camera | None) -> None:
