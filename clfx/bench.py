@@ -243,6 +243,28 @@ def bench_bloom_dof(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[d
     return _with_copy_ratios(rt, rows, name, w, h, runs)
 
 
+def bench_display_passes(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
+    """EffectsPass with the "retro" look plus chromatic aberration (sepia, scanlines, grain, vignette, 3 taps)
+    and OutlinePass (2 px) on a display image of the demo scene; no CPU peer."""
+    from clfx.passes.effects import EffectsPass
+    from clfx.passes.outline import OutlinePass
+
+    s = GraphicsSettings(outline_enabled=True)
+    s.effects.look("retro")
+    s.effects.chromatic_aberration = 2.0
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    g.add_pass(PostProcessPass(GraphicsSettings(), dither_bits=0))
+    g.add_output("output")
+    g.add_output("selection_mask")
+    res = g.compile(rt, w, h).execute()
+    px = w * h
+    rows, _ = _pass_rows(rt, w, h, {"output": res["output"], "selection_mask": res["selection_mask"]},
+                         [EffectsPass(s, image="output"), OutlinePass(s)], ("output",),
+                         {"EffectsPass": px * 32, "OutlinePass": px * 36}, runs)
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
+
+
 def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_peers: bool) -> list[dict]:
     """SSAO, SSGI, SSR and their blurs on the demo G-buffer, at default settings (SSAO at full resolution).
 
@@ -375,6 +397,7 @@ def main(argv: list[str] | None = None) -> int:
         rows += bench_size(rt, name, w, h, runs)
         rows += bench_screen_space(rt, name, w, h, runs, w * h <= a.numpy_max_pixels)
         rows += bench_bloom_dof(rt, name, w, h, runs)
+        rows += bench_display_passes(rt, name, w, h, runs)
     over = bench_overheads(rt)
     mem = bench_memory(rt, *sizes[-1][1])
     env = environment(rt)
