@@ -109,6 +109,82 @@ class Camera:
                    (1 + P[1, 2]) * height / 2, **kw)
 
     @classmethod
+    def from_header(cls, attrs: dict[str, Any], width: int, height: int, source: str = "header") -> "Camera | None":
+        """A camera from image header attributes (keys compared without case), or None when there is none.
+
+        * OpenEXR ``worldToCamera`` (+ ``worldToNDC``): row-vector matrices (translation in elements 12-14) into a
+          **left-handed** camera space looking down +z (RenderMan); converted to our right-handed -z view space
+          by flipping z. Intrinsics from ``worldToNDC`` (NDC (0,0) top-left, (1,1) bottom-right of the display
+          window), else from ``CameraFov`` / ``cameraFov`` (horizontal degrees, Arnold and V-Ray).
+        * V-Ray ``cameraTransform``: camera-to-world, row-vector, right-handed -z camera (inverted here).
+        * clip range from ``cameraNearClip``/``cameraFarClip`` or ``clipNear``/``clipFar``.
+
+        Matrices are validated (finite, proper rotation; worldToNDC must not equal worldToCamera, which some
+        writers emit by mistake); a bad one is an InputError naming the attribute.
+        """
+        a = {str(k).lower(): v for k, v in attrs.items()}
+
+        def mat(key: str) -> np.ndarray | None:
+            v = a.get(key.lower())
+            if v is None:
+                return None
+            m = _matrix(np.asarray(v, dtype=np.float64).reshape(-1), source, key)
+            if not np.all(np.isfinite(m)):
+                raise InputError(f"{source}: {key} is not finite")
+            return m.T  # row-vector storage -> column-vector matrix
+
+        flip = np.diag([1.0, 1.0, -1.0, 1.0])
+        w2v = None
+        w2c = mat("worldToCamera")
+        if w2c is not None:
+            w2v = flip @ w2c
+        elif (c2w := mat("cameraTransform")) is not None:
+            try:
+                w2v = np.linalg.inv(c2w)
+            except np.linalg.LinAlgError:
+                raise InputError(f"{source}: cameraTransform is singular") from None
+        if w2v is None:
+            return None
+        if abs(w2v[3, 3]) > 1e-12:
+            w2v = w2v / w2v[3, 3]
+        kw: dict[str, Any] = {"world_to_view": w2v}
+        near = a.get("cameranearclip", a.get("clipnear"))
+        far = a.get("camerafarclip", a.get("clipfar"))
+        if near is not None:
+            kw["near"] = float(near)
+        if far is not None:
+            kw["far"] = float(far)
+        ndc = mat("worldToNDC")
+        if ndc is not None and w2c is not None:
+            if np.allclose(ndc, w2c, atol=1e-9):
+                raise InputError(f"{source}: worldToNDC equals worldToCamera (a writer bug); give the camera with "
+                                 f"--camera or --fov")
+            cam = cls._from_ndc(ndc @ np.linalg.inv(w2c), width, height, source, kw)
+        else:
+            fov = a.get("camerafov")
+            if fov is None:
+                raise InputError(f"{source}: the header has a camera matrix but no worldToNDC or CameraFov; give "
+                                 f"the field of view with --fov or --camera")
+            f = 0.5 * width / math.tan(math.radians(float(fov)) / 2.0)
+            cam = cls(width, height, f, f, width / 2.0, height / 2.0, **kw)
+        cam.validate()
+        return cam
+
+    @classmethod
+    def _from_ndc(cls, c: np.ndarray, width: int, height: int, source: str, kw: dict) -> "Camera":
+        """Intrinsics from a left-handed camera-space -> NDC matrix (column vectors)."""
+        if abs(c[3, 2]) < 1e-12:
+            raise InputError(f"{source}: worldToNDC is not a perspective projection")
+        c = c / c[3, 2]
+        if not (abs(c[3, 0]) < 1e-6 and abs(c[3, 1]) < 1e-6 and abs(c[0, 1]) < 1e-6 and abs(c[1, 0]) < 1e-6):
+            raise InputError(f"{source}: worldToNDC is skewed or not a pinhole projection")
+        fx, cx = c[0, 0] * width, c[0, 2] * width
+        fy, cy = -c[1, 1] * height, c[1, 2] * height
+        if fx < 0 and fy < 0:
+            raise InputError(f"{source}: worldToNDC maps the view upside down")
+        return cls(width, height, float(fx), float(fy), float(cx), float(cy), **kw)
+
+    @classmethod
     def from_json(cls, path: str | Path, width: int | None = None, height: int | None = None) -> "Camera":
         """Read a camera sidecar (the format of shared/data/blender-small/camera.json and close spellings).
 

@@ -19,6 +19,7 @@ import click
 
 from clfx import __version__
 from clfx.errors import EXIT_DEVICE_ERROR, EXIT_FAILED, ClfxError, InputError, SettingsError
+from clfx.presets import PRESETS as RENDERER_PRESETS
 from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, describe, iter_fields, tomllib
 
 log = logging.getLogger("clfx")
@@ -77,17 +78,21 @@ def settings_options(fn):
                       help="an effects look (preset of built-in effects); repeatable")(fn)
     fn = click.option("--set", "set_values", multiple=True, metavar="KEY=VALUE",
                       help="set any setting by its dotted name, e.g. color_grading.exposure=0.5")(fn)
-    fn = click.option("--preset", type=click.Choice(list(QUALITY_PRESETS), case_sensitive=False), default=None,
-                      help="quality preset applied after --config and before the other flags")(fn)
+    fn = click.option("--quality", "quality", type=click.Choice(list(QUALITY_PRESETS), case_sensitive=False),
+                      default=None, help="quality preset applied after the config layers and before the other flags")(fn)
     fn = click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
                       help="settings file (TOML with a [graphics] table)")(fn)
     return fn
 
 
 def build_settings(config_path: str | None, preset: str | None, set_values: tuple[str, ...],
-                   kwargs: dict[str, Any]) -> GraphicsSettings:
-    """Defaults < --config < --preset < --look < per-setting flags and --set; then --effect/--effect-param."""
-    s = GraphicsSettings.load(config_path) if config_path else GraphicsSettings()
+                   kwargs: dict[str, Any], config=None) -> GraphicsSettings:
+    """Config layers (clfx.config: user, ./clfx.toml, CLFX_*, --config) < --quality < --look < per-setting flags
+    and --set; then --effect/--effect-param."""
+    from clfx.config import load_config
+
+    s = (config or load_config(config_path)).settings
+    preset = kwargs.pop("quality", None) or preset
     if preset:
         QUALITY_PRESETS[preset.lower()](s)
     for look in kwargs.pop("looks", ()) or ():
@@ -186,6 +191,12 @@ def _device_option(fn):
                              "(env CLFX_DEVICE); default: a GPU, else PoCL CPU")(fn)
 
 
+def _quality_alias(fn):
+    """``--preset low|medium|high`` kept on demo/graph/settings as the old name of ``--quality``."""
+    return click.option("--preset", "preset", type=click.Choice(list(QUALITY_PRESETS), case_sensitive=False),
+                        default=None, hidden=True)(fn)
+
+
 def _bits_value(bits: str | None):
     return None if bits is None else (int(bits) if bits.isdigit() else bits)
 
@@ -217,6 +228,7 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 @_bits_option
 @_device_option
 @settings_options
+@_quality_alias
 def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, bits: str | None,
          device: str | None, config_path, preset, set_values, **kwargs) -> None:
     from clfx.io import check_output_path, write_image
@@ -252,12 +264,23 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
     log.info("wrote %s (%dx%d) in %.2f s; device time: %s", output, w, h, time.perf_counter() - t0, times)
 
 
-@cli.command(help="Post-process G-buffer file(s) into a finished frame. Inputs may be tagged with a role: "
-             "color=beauty.exr depth=z.exr normals=n.exr mask=sel.png; untagged files are searched by channel name.")
+@cli.command(help="Post-process G-buffer frames or sequences into finished frames. Inputs may be tagged with a "
+             "role (color=beauty.exr depth=z.exr normals=n.exr mask=sel.png ids=id.exr); untagged files are searched "
+             "by channel name. Paths may hold a frame token (%04d, ####, @@@@) with --frames. Exit codes: 0 ok, "
+             "1 a frame failed, 2 usage, 3 some frames skipped (missing input), 4 no device, 5 device error.")
 @click.argument("inputs", nargs=-1, required=True)
-@click.option("-o", "--output", required=True, help="output image (.png .jpg .tif .exr)")
-@click.option("--camera", "camera_path", type=click.Path(dir_okay=False), default=None,
-              help="camera JSON sidecar (intrinsics, world_to_camera)")
+@click.option("-o", "--output", required=True, help="output image or pattern (.png .jpg .tif .exr), e.g. out.%04d.png")
+@click.option("--frames", "frames_spec", default=None, help="frame range: 1001-1100, 1-100x2, 3,4,10-20")
+@click.option("--hash-style", type=click.Choice(["nuke", "blender", "oiio"]), default=None,
+              help="what # means: nuke/blender one digit per # (#### = 4 digits; default), oiio 4 digits per #")
+@click.option("--skip-missing", is_flag=True, default=None, help="skip frames whose input is missing (exit 3)")
+@click.option("--skip-existing", is_flag=True, default=None, help="leave frames whose output exists (resume a run)")
+@click.option("--keep-going", is_flag=True, default=None, help="after a failed frame, go on with the others")
+@click.option("--preset", "renderer", type=click.Choice(list(RENDERER_PRESETS) + list(QUALITY_PRESETS)), default=None,
+              help="renderer conventions: " + "; ".join(f"{k}: {v.description}" for k, v in RENDERER_PRESETS.items())
+              + " (low/medium/high: the quality presets, as --quality)")
+@click.option("--camera", "camera_path", default=None,
+              help="camera JSON sidecar, one for the shot or a pattern per frame (cam_%04d.json)")
 @click.option("--fov", type=float, default=None, help="vertical field of view in degrees")
 @click.option("--focal-length", type=float, default=None, help="focal length in mm (with --sensor)")
 @click.option("--sensor", default=None, help="sensor size in mm: one number (along --sensor-fit) or WxH")
@@ -265,39 +288,172 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
               show_default=True, help="which image side the sensor size spans (auto = the larger)")
 @click.option("--color", "color_ch", default=None, help="colour layer name, e.g. ViewLayer.Combined")
 @click.option("--depth", "depth_ch", default=None, help="depth channel name, e.g. ViewLayer.Depth.Z")
+@click.option("--depth-meaning", type=click.Choice(["axial", "distance", "inverse"]), default=None,
+              help="what depth holds: axial z (default), distance from the camera, or 1/Z (Nuke)")
 @click.option("--normals", "normals_ch", default=None, help="normals layer name, e.g. ViewLayer.Normal")
 @click.option("--mask", "mask_ch", default=None, help="selection mask channel name")
 @click.option("--reflectivity", "refl_ch", default=None,
               help="per-pixel SSR strength channel (a roughness channel is used as 1 - roughness)")
 @click.option("--albedo", "albedo_ch", default=None, help="albedo layer that multiplies SSGI light, e.g. ViewLayer.DiffCol")
 @click.option("--ids", "ids_ch", default=None, help="object-id channel for --outline --select, e.g. ViewLayer.IndexOB")
-@click.option("--normals-space", type=click.Choice(["auto", "view", "world"]), default="auto", show_default=True,
+@click.option("--normals-space", type=click.Choice(["auto", "view", "world"]), default=None,
               help="space of the normal channel (auto: Blender *.Normal and Arnold N are world, others view)")
-@click.option("--nonfinite", type=click.Choice(["error", "repair"]), default="error", show_default=True,
-              help="NaN/Inf in colour: fail, or replace (NaN, -Inf -> 0; +Inf -> 65504)")
-@click.option("--frame", type=int, default=0, show_default=True, help="frame number (seeds noise and dither)")
+@click.option("--nonfinite", type=click.Choice(["error", "repair"]), default=None,
+              help="NaN/Inf in colour: fail (default), or replace (NaN, -Inf -> 0; +Inf -> 65504)")
+@click.option("--frame", type=int, default=0, show_default=True, help="frame number of a single-frame run")
+@click.option("--aov", "aovs", multiple=True, help="write intermediates: ssao,bloom,coc,ssr,... (comma list, repeatable)")
+@click.option("--aov-files", type=click.Choice(["layers", "separate"]), default=None,
+              help="layers: one OUT.aovs.exr with a layer each (default); separate: OUT.NAME.exr each")
+@click.option("--contact-sheet", default=None, help="write a labelled grid of the first frame's inputs, AOVs and output")
+@click.option("--linear", is_flag=True, default=None, help="scene-linear output (EXR): skip tonemap and display encode")
+@click.option("--json", "json_lines", is_flag=True, help="one JSON line per frame on stdout (logs stay on stderr)")
+@click.option("--devices", default=None, help="several OpenCL devices: all, or a comma list of selectors (0:0,1:0); "
+              "a selector twice gives it two contexts")
+@click.option("--io-threads", type=click.IntRange(1, 64), default=None, help="decode/encode threads (default 2)")
 @_bits_option
 @_device_option
 @settings_options
-def process(inputs, output, camera_path, fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, normals_ch,
-            mask_ch, refl_ch, albedo_ch, ids_ch, normals_space, nonfinite, frame, bits, device, config_path, preset, set_values,
-            **kwargs) -> None:
-    from clfx.io import check_output_path, read_frame, write_image
-    from clfx.pipeline import FrameProcessor
+def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing, keep_going, renderer, camera_path,
+            fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, depth_meaning, normals_ch, mask_ch, refl_ch,
+            albedo_ch, ids_ch, normals_space, nonfinite, frame, aovs, aov_files, contact_sheet, linear, json_lines,
+            devices, io_threads, bits, device, config_path, set_values, **kwargs) -> None:
+    from clfx.batch import BatchRunner, Job, check_job, stderr_is_tty
+    from clfx.config import load_config
+    from clfx.io import check_output_path
+    from clfx.presets import get_preset
+    from clfx.sequence import parse_frames
 
-    settings = build_settings(config_path, preset, set_values, kwargs)
-    bitdepth = check_output_path(output, _bits_value(bits))
-    camera = _camera_from_flags(inputs, camera_path, fov, focal_length, sensor, sensor_fit)
-    frame_data = read_frame(list(inputs), color=color_ch, depth=depth_ch, normals=normals_ch, mask=mask_ch,
-                            reflectivity=refl_ch, albedo=albedo_ch, ids=ids_ch, normals_space=normals_space, camera=camera, nonfinite=nonfinite,
-                            require=required_roles(settings))
-    for role, src in frame_data.sources.items():
-        log.info("%s <- %s", role, src)
-    rt = _runtime(device)
-    proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0)
-    res = proc.process(frame_data.graph_inputs(), frame=frame, camera=camera)
-    write_image(output, res.image, bitdepth, _metadata(settings, rt))
-    log.info("wrote %s (%dx%d)", output, frame_data.width, frame_data.height)
+    cfg = load_config(config_path)
+    io = cfg.io
+    pick = lambda flag, key: flag if flag is not None else io.get(key)  # noqa: E731 - CLI over config layers
+    renderer = pick(renderer, "preset")
+    quality = None
+    if renderer in QUALITY_PRESETS:
+        quality, renderer = renderer, None
+        log.warning("--preset %s is a quality preset; use --quality %s (--preset now names the renderer)", quality,
+                    quality)
+    settings = build_settings(config_path, quality, set_values, kwargs, config=cfg)
+    preset = get_preset(renderer)
+    bits = _bits_value(pick(bits, "bits"))
+    linear = bool(pick(linear, "linear"))
+    if linear and Path(output).suffix.lower() != ".exr":
+        raise SettingsError("--linear writes scene-linear values: the output must be .exr")
+    bitdepth = check_output_path(output, bits if bits is not None else ("half" if linear else None))
+    frames = parse_frames(frames_spec) if frames_spec else None
+    aov_list = tuple(a.strip() for item in (aovs or io.get("aov") or ()) for a in str(item).split(",") if a.strip())
+    dev_spec = pick(devices, "devices")
+    if dev_spec:
+        dev_list = _device_list(dev_spec)
+    else:
+        dev_list = (device,)
+    cam_path = pick(camera_path, "camera")
+    fov = pick(fov, "fov")
+    job = Job(
+        inputs=list(inputs), output=output, frames=frames, settings=settings, bits=bitdepth,
+        read_options=dict(color=color_ch or preset.color, depth=depth_ch or preset.depth,
+                          normals=normals_ch or preset.normals, mask=mask_ch or preset.mask, reflectivity=refl_ch,
+                          albedo=albedo_ch, ids=ids_ch or preset.ids,
+                          normals_space=pick(normals_space, "normals_space") or preset.normals_space,
+                          nonfinite=pick(nonfinite, "nonfinite") or "error",
+                          depth_meaning=pick(depth_meaning, "depth_meaning") or preset.depth_meaning,
+                          camera_from_header=preset.camera_from_header, require=required_roles(settings)),
+        aovs=aov_list, aov_mode=pick(aov_files, "aov_files") or "layers", contact_sheet=contact_sheet,
+        skip_missing=bool(pick(skip_missing, "skip_missing")), skip_existing=bool(pick(skip_existing, "skip_existing")),
+        keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
+        io_threads=int(pick(io_threads, "io_threads") or 2), hash_style=pick(hash_style, "hash_style") or "nuke",
+        single_frame_number=frame,
+        metadata={"Software": f"clfx {__version__}", "clfx:settings": json.dumps(settings.to_dict(), sort_keys=True),
+                  "clfx:kernels": _kernel_hash()},
+    )
+    check_job(job)
+    if contact_sheet:
+        check_output_path(contact_sheet)
+    _camera_for_job(job, cam_path, fov, focal_length, sensor, sensor_fit)
+    n = len(frames) if frames is not None else 1
+    bar = None
+    if stderr_is_tty() and not json_lines and n > 1 and log.getEffectiveLevel() <= logging.INFO:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, unit="frame", file=sys.stderr, dynamic_ncols=True)
+
+    def on_result(r) -> None:
+        if json_lines:
+            click.echo(r.to_json())
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"frame {r.frame} {r.status}")
+        if r.status == "failed":
+            if n > 1:  # a single frame's error is the run's one-line error below
+                log.error("frame %d failed: %s", r.frame, r.error)
+        elif r.status == "skipped":
+            log.warning("frame %d skipped: %s", r.frame, r.error)
+        elif bar is None:
+            log.info("frame %d %s -> %s%s", r.frame, r.status, r.output,
+                     f" ({r.device}, {r.process_ms:.1f} ms)" if r.status == "ok" else "")
+
+    report = BatchRunner(job, on_result).run()
+    if bar is not None:
+        bar.close()
+    log.info("%d frames: %d written, %d already there, %d skipped, %d failed in %.2f s (%.2f fps)", len(report.results),
+             report.count("ok"), report.count("exists"), report.count("skipped"), report.count("failed"),
+             report.seconds, report.fps)
+    if report.exit_code:
+        first = next((r for r in report.results if r.status == "failed"), None)
+        if first is not None and n == 1:
+            raise ClfxError(first.error)
+        sys.exit(report.exit_code)
+
+
+def _device_list(spec) -> tuple[str, ...]:
+    from clfx.runtime import list_devices
+
+    if isinstance(spec, (list, tuple)):
+        spec = ",".join(str(s) for s in spec)
+    if str(spec).strip().lower() == "all":
+        infos = list_devices()
+        if not infos:
+            from clfx.errors import DeviceNotFoundError
+
+            raise DeviceNotFoundError("no OpenCL device found")
+        return tuple(i.selector for i in infos)
+    return tuple(s.strip() for s in str(spec).split(",") if s.strip())
+
+
+def _kernel_hash() -> str:
+    """A short hash of every shipped kernel source (recorded in the output metadata)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    kdir = Path(__file__).parent / "kernels"
+    for p in sorted(kdir.glob("*")):
+        if p.suffix in (".cl", ".h"):
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _camera_for_job(job, camera_path, fov, focal_length, sensor, sensor_fit) -> None:
+    from clfx.camera import Camera
+    from clfx.sequence import has_frame_token
+
+    if camera_path:
+        if has_frame_token(camera_path):
+            job.camera_pattern = camera_path
+        else:
+            job.camera_builder = lambda w, h: Camera.from_json(camera_path, w, h)
+        return
+    if fov is not None:
+        job.camera_builder = lambda w, h: Camera.from_fov(w, h, fov)
+        return
+    if focal_length is not None:
+        if sensor is None:
+            raise SettingsError("--focal-length needs --sensor (mm, e.g. 36 or 36x24)")
+        try:
+            parts = [float(v) for v in sensor.lower().split("x")]
+        except ValueError:
+            raise SettingsError(f"--sensor must be a number or WxH in mm; got {sensor!r}") from None
+        size = tuple(parts) if len(parts) == 2 else parts[0]
+        job.camera_builder = lambda w, h: Camera.from_focal_length(w, h, focal_length, size, sensor_fit)
 
 
 def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
@@ -312,32 +468,12 @@ def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     return tuple(dict.fromkeys(roles))
 
 
-def _camera_from_flags(inputs, camera_path, fov, focal_length, sensor, sensor_fit):
-    from clfx.camera import Camera
-    from clfx.io import parse_input_spec, read_image_file
-
-    if camera_path is None and fov is None and focal_length is None:
-        return None
-    first = read_image_file(parse_input_spec(inputs[0])[1])
-    w, h = first.width, first.height
-    if camera_path:
-        return Camera.from_json(camera_path, w, h)
-    if fov is not None:
-        return Camera.from_fov(w, h, fov)
-    if sensor is None:
-        raise SettingsError("--focal-length needs --sensor (mm, e.g. 36 or 36x24)")
-    try:
-        parts = [float(v) for v in sensor.lower().split("x")]
-    except ValueError:
-        raise SettingsError(f"--sensor must be a number or WxH in mm; got {sensor!r}") from None
-    return Camera.from_focal_length(w, h, focal_length, tuple(parts) if len(parts) == 2 else parts[0], sensor_fit)
-
-
 @cli.command(help="Print the compiled render graph (plan text, or Graphviz DOT) for the demo chain.")
 @click.option("--dot", is_flag=True, help="print Graphviz DOT instead of text")
 @click.option("--size", default="1920x1080", show_default=True, help="frame size WxH")
 @_device_option
 @settings_options
+@_quality_alias
 def graph(dot: bool, size: str, device: str | None, config_path, preset, set_values, **kwargs) -> None:
     from clfx.pipeline import FrameProcessor
 
@@ -378,9 +514,29 @@ def info(files) -> None:
 @cli.command(name="settings", help="List every setting (name, default, unit, range, meaning) or dump TOML.")
 @click.option("--toml", "as_toml", is_flag=True, help="print the effective settings as TOML")
 @settings_options
+@_quality_alias
 def settings_cmd(as_toml: bool, config_path, preset, set_values, **kwargs) -> None:
     s = build_settings(config_path, preset, set_values, kwargs)
     click.echo(s.to_toml() if as_toml else describe())
+
+
+@cli.command(name="config", help="Show the effective configuration: defaults < user config < ./clfx.toml < "
+             "CLFX_* environment < --config < flags.")
+@click.option("--dump", is_flag=True, help="print the effective [graphics] and [io] tables as TOML")
+@click.option("--sources", is_flag=True, help="list the layers that were applied, lowest first")
+@settings_options
+@_quality_alias
+def config_cmd(dump: bool, sources: bool, config_path, preset, set_values, **kwargs) -> None:
+    from clfx.config import load_config, user_config_path
+
+    cfg = load_config(config_path)
+    cfg.settings = build_settings(config_path, preset, set_values, kwargs, config=cfg)
+    if sources or not dump:
+        click.echo(f"user config: {user_config_path()}")
+        for src in cfg.sources:
+            click.echo(f"  applied: {src}")
+    if dump:
+        click.echo(cfg.to_toml())
 
 
 def main(argv: list[str] | None = None) -> None:

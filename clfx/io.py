@@ -75,6 +75,7 @@ class ImageFile:
     height: int
     parts: list[Part]
     role: str | None = None
+    attrs: dict = field(default_factory=dict)  # camera-related header attributes (first part that has them)
 
     def find(self, names: list[str]) -> tuple[Part, list[np.ndarray]] | None:
         """The first part holding every channel in ``names`` (case-insensitive)."""
@@ -100,6 +101,7 @@ def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
         raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
     try:
         parts: list[Part] = []
+        attrs: dict = {}
         width = height = None
         sub = 0
         while inp.seek_subimage(sub, 0):
@@ -121,12 +123,33 @@ def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
             if spec.channelformats:
                 is_float = all(f.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE) for f in spec.channelformats)
             parts.append(Part(str(name), chans, is_float, covered))
+            for pv in spec.extra_attribs:
+                if pv.name.lower() in _HEADER_CAMERA_ATTRS and pv.name not in attrs:
+                    attrs[pv.name] = pv.value
             sub += 1
         if not parts:
             raise InputError(f"{path}: no readable subimage: {_oiio_error(inp)}")
     finally:
         inp.close()
-    return ImageFile(path, int(width), int(height), parts, role)
+    return ImageFile(path, int(width), int(height), parts, role, attrs)
+
+
+#: header attributes that describe the camera (compared without case)
+_HEADER_CAMERA_ATTRS = {"worldtocamera", "worldtondc", "worldtoscreen", "cameratransform", "camerafov",
+                 "cameranearclip", "camerafarclip", "clipnear", "clipfar"}
+
+
+def image_size(path: str | Path) -> tuple[int, int]:
+    """The display window size of an image, from its header only."""
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+    try:
+        spec = inp.spec()
+        w, h = spec.full_width, spec.full_height
+        return (int(w), int(h)) if w > 0 and h > 0 else (int(spec.width), int(spec.height))
+    finally:
+        inp.close()
 
 
 def _place(pixels: np.ndarray, spec, width: int, height: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -281,12 +304,16 @@ def parse_input_spec(spec: str) -> tuple[str | None, str]:
 def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
                normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
                albedo: str | None = None, ids: str | None = None, normals_space: str = "auto",
-               camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",)) -> Frame:
+               camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",),
+               depth_meaning: str = "axial", camera_from_header: bool = False) -> Frame:
     """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
 
     ``color``/``depth``/``normals``/``mask``/``reflectivity``/``albedo`` override the channel (or layer) name
     of a role;
     ``require`` lists roles that must be found (a missing one is an :class:`InputError`).
+    ``depth_meaning`` (axial, distance, inverse; :func:`clfx.presets.convert_depth`) says what the depth
+    channel holds; with ``camera_from_header`` and no ``camera``, the camera comes from the first file whose
+    header has one (:meth:`Camera.from_header`).
     """
     if isinstance(paths, (str, Path)):
         paths = [str(paths)]
@@ -304,6 +331,13 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
             raise InputError(
                 f"input sizes differ: {files[0].path} is {w}x{h} but {f.path} is {f.width}x{f.height}"
             )
+    if camera is None and camera_from_header:
+        for f in files:
+            if f.attrs:
+                camera = Camera.from_header(f.attrs, w, h, f"{f.path} header")
+                if camera is not None:
+                    log.info("camera from the header of %s", f.path)
+                    break
     overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask, "reflectivity": reflectivity,
                  "albedo": albedo, "ids": ids}
     found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
@@ -344,12 +378,14 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         f, part, names, chans = found["depth"]
         if not part.is_float:
             raise InputError(f"{f.path}: depth channel {names[0]} is stored as integers; depth needs a float channel")
-        d = chans[0].astype(np.float32, copy=True)
+        from clfx.presets import convert_depth
+
+        d = convert_depth(chans[0].astype(np.float32, copy=True), depth_meaning, camera, f"{f.path} {names[0]}")
         d[~np.isfinite(d) | (d <= 0)] = SKY_DEPTH
         if part.covered is not None:
             d[~part.covered] = SKY_DEPTH
         frame.depth = d
-        frame.sources["depth"] = f"{f.path}: {names[0]}"
+        frame.sources["depth"] = f"{f.path}: {names[0]}" + ("" if depth_meaning == "axial" else f" ({depth_meaning})")
 
     if "normals" in found:
         f, part, names, chans = found["normals"]
@@ -461,8 +497,12 @@ def check_output_path(path: str | Path, bits=None):
     return bits
 
 
-def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[str, str] | None = None) -> Path:
-    """Write (H, W, C) float values atomically. 8/16-bit values are clamped to [0, 1] and rounded."""
+def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[str, str] | None = None,
+                channel_names: tuple[str, ...] | None = None) -> Path:
+    """Write (H, W, C) float values atomically. 8/16-bit values are clamped to [0, 1] and rounded.
+
+    ``channel_names`` names the channels (e.g. EXR layers ``ssao.Y``, ``bloom.R``); default R, G, B(, A).
+    """
     path = Path(path)
     bits = check_output_path(path, bits)
     a = np.ascontiguousarray(rgba, dtype=np.float32)
@@ -480,9 +520,14 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     else:
         data, fmt = a, oiio.FLOAT
     spec = oiio.ImageSpec(w, h, c, fmt)
-    spec.channelnames = ("R", "G", "B", "A")[:c] if c in (3, 4) else tuple(f"C{i}" for i in range(c))
-    if c == 4:
-        spec.alpha_channel = 3
+    if channel_names is not None:
+        if len(channel_names) != c:
+            raise ValueError(f"{len(channel_names)} channel names for {c} channels")
+        spec.channelnames = tuple(channel_names)
+    else:
+        spec.channelnames = ("R", "G", "B", "A")[:c] if c in (3, 4) else tuple(f"C{i}" for i in range(c))
+        if c == 4:
+            spec.alpha_channel = 3
     spec.attribute("oiio:UnassociatedAlpha", 1)  # write the values as given; no un-premultiply by OIIO
     for k, v in (metadata or {}).items():
         spec.attribute(k, str(v))
@@ -510,6 +555,41 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
 # ---------------------------------------------------------------------------------------------------
 _CAMERA_ATTRS = ("worldtocamera", "worldtondc", "worldtoscreen", "camerafov", "cameraFov", "cameraTransform",
                  "cameraNearClip", "cameraFarClip", "camera", "FramesPerSecond")
+
+
+def write_layers(path: str | Path, layers: dict[str, np.ndarray], bits="half",
+                 metadata: dict[str, str] | None = None) -> Path:
+    """Write named images as the layers of one EXR (``ssao.Y``, ``bloom.R/G/B/A``...), atomically. Layers
+    smaller than the largest (half-resolution buffers) are resampled bilinearly to its size."""
+    if Path(path).suffix.lower() != ".exr":
+        raise InputError(f"{path}: layered AOVs need an .exr file")
+    h = max(a.shape[0] for a in layers.values())
+    w = max(a.shape[1] for a in layers.values())
+    chans, names = [], []
+    for name, a in layers.items():
+        a = np.asarray(a, np.float32)
+        if a.ndim == 2:
+            a = a[..., None]
+        if a.shape[:2] != (h, w):
+            a = _resize_bilinear(a, w, h)
+        suffixes = ("Y",) if a.shape[2] == 1 else ("R", "G", "B", "A")[: a.shape[2]] if a.shape[2] in (3, 4) else \
+            tuple(str(i) for i in range(a.shape[2]))
+        for k, sfx in enumerate(suffixes):
+            chans.append(a[..., k])
+            names.append(f"{name}.{sfx}")
+    return write_image(path, np.stack(chans, axis=-1), bits, metadata, channel_names=tuple(names))
+
+
+def _resize_bilinear(a: np.ndarray, w: int, h: int) -> np.ndarray:
+    sh, sw = a.shape[:2]
+    xs = np.clip((np.arange(w) + 0.5) * sw / w - 0.5, 0, sw - 1)
+    ys = np.clip((np.arange(h) + 0.5) * sh / h - 0.5, 0, sh - 1)
+    x0, y0 = np.floor(xs).astype(int), np.floor(ys).astype(int)
+    x1, y1 = np.minimum(x0 + 1, sw - 1), np.minimum(y0 + 1, sh - 1)
+    fx, fy = (xs - x0)[None, :, None], (ys - y0)[:, None, None]
+    top = a[y0][:, x0] * (1 - fx) + a[y0][:, x1] * fx
+    bot = a[y1][:, x0] * (1 - fx) + a[y1][:, x1] * fx
+    return (top * (1 - fy) + bot * fy).astype(np.float32)
 
 
 def describe_file(path: str | Path) -> str:

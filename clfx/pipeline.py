@@ -33,8 +33,9 @@ class FrameProcessor:
     """Run the default chain (``configure_render_graph``) on frames or on the built-in demo scene."""
 
     def __init__(self, runtime, settings: GraphicsSettings | None = None, dither_bits: int = 8,
-                 floor_reflectivity: float = 0.5) -> None:
+                 floor_reflectivity: float = 0.5, linear_output: bool = False) -> None:
         self.runtime = runtime
+        self.linear_output = linear_output  # scene-linear output (no display encode), for EXR
         self.floor_reflectivity = floor_reflectivity  # the demo scene's floor
         self.settings = settings or GraphicsSettings()
         self.dither_bits = dither_bits
@@ -45,7 +46,7 @@ class FrameProcessor:
              keep: tuple[str, ...] = ()) -> CompiledGraph:
         """The compiled graph for this layout (``inputs=None`` means the demo scene)."""
         self.settings.validate()
-        key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity,
+        key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity, self.linear_output,
                None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy))
         plan = self._plans.get(key)
         if plan is None:
@@ -55,10 +56,11 @@ class FrameProcessor:
             graph = RenderGraph()
             if inputs is None:
                 configure_render_graph(graph, self.settings, source="demo", camera=camera,
-                                       dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity)
+                                       dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity,
+                                       linear_output=self.linear_output)
             else:
                 configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
-                                       dither_bits=self.dither_bits)
+                                       dither_bits=self.dither_bits, linear_output=self.linear_output)
             plan = graph.compile(self.runtime, width, height, keep=keep, pool=self._pool)
             log.debug("compiled plan:\n%s", plan.plan_text())
             self._plans[key] = plan

@@ -10,6 +10,7 @@
  * Order of operations (guide/passes.md section 4, PostProcessPass):
  *   1 c = scene.rgb  2 += ssgi*I  3 mix to ssr by a*I*refl  4 *= ssao  5 += bloom*I  6 *= 2^exposure
  *   7 tonemap  8 saturation, contrast, brightness, clamp  9 sRGB OETF or 1/gamma  10 triangular dither.
+ * With linear_output, steps 7-10 are skipped: the output is scene-linear (steps 1-6 only).
  */
 #include "clfx_image.h"
 #include "clfx_color.h"
@@ -63,7 +64,7 @@ __kernel void postprocess_composite(
     float ssgi_intensity, float ssr_intensity, float bloom_intensity, float exposure_scale,
     int tonemap, float white_point, int agx_look,
     float saturation, float contrast, float brightness,
-    float inv_gamma, float dither_levels, uint frame, uint seed, int visualize_ssao)
+    float inv_gamma, float dither_levels, uint frame, uint seed, int visualize_ssao, int linear_output)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= width || y >= height) return;
@@ -113,6 +114,9 @@ __kernel void postprocess_composite(
         /* Debug view: the AO visibility itself as grey, no tonemap, grading or encoding. */
         t = (float3)(clamp(visibility, 0.0f, 1.0f));
         src.w = 1.0f;
+    } else if (linear_output) {
+        /* Scene-linear output (EXR for compositing): lighting and exposure, no tonemap, grading or encoding. */
+        t = c * exposure_scale;
     } else {
         c *= exposure_scale;
         t = clfx_tonemap(c, tonemap, white_point, agx_look);

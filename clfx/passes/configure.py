@@ -25,7 +25,7 @@ INPUT_CHANNELS = {"scene_color": 4, "depth": 1, "normals": 4, "selection_mask": 
 def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, source: str = "inputs",
                            inputs: tuple[str, ...] = ("scene_color", "depth", "normals"),
                            camera: Camera | None = None, output: str = "output", output_dtype: str = "float32",
-                           dither_bits: int = 8, floor_reflectivity: float = 0.5) -> RenderGraph:
+                           dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False) -> RenderGraph:
     """Build the default chain into ``graph``: G-buffer source, screen-space lighting, DoF, bloom, PostProcess.
 
     ``source="inputs"`` declares ``inputs`` as graph inputs (uploaded from files or arrays);
@@ -63,7 +63,8 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     customs = [CustomEffect.from_spec(spec) for spec in settings.effects.custom]
     if hdr:
         _add_effects(graph, settings, customs, "scene_color", "float32")
-    graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype, dither_bits=dither_bits))
+    graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype, dither_bits=dither_bits,
+                                   linear=linear_output))
     if not hdr:
         _add_effects(graph, settings, customs, output, output_dtype)
     if source == "inputs" and settings.outline_enabled:

@@ -25,7 +25,9 @@ class PostProcessPass(Pass):
     ``dither_bits``: the bit depth the output will be quantised to; with ``color_grading.dither`` and 8 bits
     a triangular dither of +-0.5 LSB (hashed from pixel, frame and ``noise_seed``) is added. With
     ``ssao_visualization`` the output is the AO visibility as grey (no tonemap or encoding).
-    Tonemap input is clamped at 0 (negative, out-of-gamut colour is treated as black).
+    Tonemap input is clamped at 0 (negative, out-of-gamut colour is treated as black). ``linear=True`` writes
+    scene-linear values instead (steps 1-6: lighting and exposure; no tonemap, grading, encoding or dither),
+    for EXR outputs that go on to compositing.
     """
 
     reads = (Read("scene_color", scale=1.0, channels=(4,)),) + tuple(
@@ -33,8 +35,9 @@ class PostProcessPass(Pass):
     ) + (Read("depth", optional=True, channels=(1,)),)
 
     def __init__(self, settings: GraphicsSettings, output: str = "output", dtype: str = "float32",
-                 dither_bits: int = 8, name: str | None = None) -> None:
+                 dither_bits: int = 8, name: str | None = None, linear: bool = False) -> None:
         super().__init__(name)
+        self.linear = linear
         self.settings = settings
         self.output = output
         self.writes = (Resource(output, 4, dtype),)
@@ -53,7 +56,7 @@ class PostProcessPass(Pass):
         opts += (f"-DHAS_DEPTH={0 if depth is None else 1}",)
         args += [ctx.buffer("depth") if depth is not None else ctx.buffer("scene_color"),
                  *ctx.size_args("depth"), np.float32(s.background_depth)]
-        dither = g.dither and self.dither_bits == 8
+        dither = g.dither and self.dither_bits == 8 and not self.linear
         args += [
             ctx.output(self.output),
             np.float32(s.ssgi_intensity), np.float32(s.ssr_intensity), np.float32(s.bloom_intensity),
@@ -62,6 +65,6 @@ class PostProcessPass(Pass):
             np.float32(g.saturation), np.float32(g.contrast), np.float32(g.brightness),
             np.float32(0.0 if g.gamma is None else 1.0 / g.gamma),
             np.float32(255.0 if dither else 0.0), FRAME, np.uint32(s.noise_seed),
-            np.int32(1 if s.ssao_visualization else 0),
+            np.int32(1 if s.ssao_visualization else 0), np.int32(1 if self.linear else 0),
         ]
         return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]

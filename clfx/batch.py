@@ -1,0 +1,356 @@
+"""The production frame processor behind ``clfx process``: sequences, overlapped I/O, several devices.
+
+One run processes a list of frames. Per frame: **decode** (OpenImageIO, on a pool of host threads; it
+releases the GIL), **process** (one worker thread per OpenCL device, each with its own context, queue and
+compiled plan), **encode** (host threads, written under a temporary name and renamed when complete). While a
+device works on frame N, frame N+1 is decoded and frame N-1 encoded. At most ``2 * devices + io_threads``
+frames are in flight, so memory stays bounded whatever the sequence length.
+
+Frames are independent and every noise source is a hash of (pixel, frame, seed), so the result of a frame
+does not depend on which device processed it or in which order.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import queue
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from clfx.camera import Camera
+from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError
+from clfx.sequence import Pattern, has_frame_token
+from clfx.settings import GraphicsSettings
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class FrameResult:
+    """What happened to one frame (one JSON line with ``--json``)."""
+
+    frame: int
+    status: str  # ok | exists (skip-existing) | skipped (missing input, skip-missing) | failed
+    output: str
+    device: str = ""
+    error: str = ""
+    timings_ms: dict[str, float] = field(default_factory=dict)  # per pass (device time)
+    decode_ms: float = 0.0
+    process_ms: float = 0.0
+    encode_ms: float = 0.0
+    aovs: list[str] = field(default_factory=list)
+
+    def to_json(self) -> str:
+        d = {"frame": self.frame, "status": self.status, "output": self.output}
+        if self.device:
+            d["device"] = self.device
+        if self.error:
+            d["error"] = self.error
+        if self.status == "ok":
+            d.update(decode_ms=round(self.decode_ms, 3), process_ms=round(self.process_ms, 3),
+                     encode_ms=round(self.encode_ms, 3),
+                     timings_ms={k: round(v, 4) for k, v in self.timings_ms.items()})
+            if self.aovs:
+                d["aovs"] = self.aovs
+        return json.dumps(d, sort_keys=True)
+
+
+@dataclass
+class Report:
+    results: list[FrameResult]
+    seconds: float
+
+    def count(self, status: str) -> int:
+        return sum(1 for r in self.results if r.status == status)
+
+    @property
+    def exit_code(self) -> int:
+        """0 all done (or already there); 1 a frame failed; 3 some frames were skipped (missing input)."""
+        if self.count("failed"):
+            return EXIT_FAILED
+        if self.count("skipped"):
+            return EXIT_SKIPPED
+        return 0
+
+    @property
+    def fps(self) -> float:
+        done = self.count("ok")
+        return done / self.seconds if self.seconds > 0 else 0.0
+
+
+@dataclass
+class Job:
+    """Everything ``clfx process`` needs, resolved from flags and config."""
+
+    inputs: list[str]  # role-tagged specs; paths may hold a frame token
+    output: str  # path or pattern
+    frames: list[int] | None  # None: a single frame (no tokens)
+    settings: GraphicsSettings
+    bits: Any = None
+    read_options: dict[str, Any] = field(default_factory=dict)  # read_frame keywords (channel names, spaces...)
+    camera: Camera | None = None  # one camera for the shot
+    camera_pattern: str | None = None  # a JSON sidecar per frame (cam_%04d.json)
+    camera_builder: Callable[[int, int], Camera] | None = None  # e.g. --fov, built at the frame size
+    aovs: tuple[str, ...] = ()
+    aov_mode: str = "layers"  # layers: one <out>.aovs.exr; separate: <out>.<aov>.exr each
+    contact_sheet: str | None = None
+    skip_missing: bool = False
+    skip_existing: bool = False
+    keep_going: bool = False
+    linear_output: bool = False
+    devices: tuple[str | None, ...] = (None,)
+    io_threads: int = 2
+    hash_style: str = "nuke"
+    single_frame_number: int = 0
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    def pattern(self, text: str) -> Pattern | None:
+        return Pattern(text, self.hash_style) if has_frame_token(text) else None
+
+
+def _split_spec(spec: str) -> tuple[str | None, str]:
+    from clfx.io import parse_input_spec
+
+    return parse_input_spec(spec)
+
+
+def frame_inputs(job: Job, frame: int) -> list[str]:
+    """The input specs of one frame (frame tokens replaced)."""
+    out = []
+    for spec in job.inputs:
+        role, path = _split_spec(spec)
+        pat = job.pattern(path)
+        p = pat.path(frame) if pat else path
+        out.append(f"{role}={p}" if role else p)
+    return out
+
+
+def frame_output(job: Job, frame: int) -> str:
+    pat = job.pattern(job.output)
+    return pat.path(frame) if pat else job.output
+
+
+def aov_paths(job: Job, output: str) -> dict[str, str]:
+    """Where the AOVs of a frame go: {"*": layered exr} or {aov: file}."""
+    base = Path(output)
+    stem = base.with_suffix("")
+    if job.aov_mode == "layers":
+        return {"*": f"{stem}.aovs.exr"}
+    return {a: f"{stem}.{a}.exr" for a in job.aovs}
+
+
+class _Device:
+    """One worker: a runtime, its FrameProcessor and a thread that processes decoded frames."""
+
+    def __init__(self, job: Job, selector: str | None, index: int) -> None:
+        from clfx.pipeline import FrameProcessor
+        from clfx.runtime import Runtime
+
+        self.runtime = Runtime.create(selector)
+        self.name = f"{index}:{self.runtime.info.short()}"
+        bits = job.bits
+        self.proc = FrameProcessor(self.runtime, job.settings, dither_bits=8 if bits == 8 else 0,
+                                   linear_output=job.linear_output)
+
+
+class BatchRunner:
+    """Runs a :class:`Job`; ``on_result`` is called (from the main thread) as each frame finishes."""
+
+    def __init__(self, job: Job, on_result: Callable[[FrameResult], None] | None = None) -> None:
+        self.job = job
+        self.on_result = on_result or (lambda r: None)
+        self._stop = threading.Event()
+        self._sources_logged = threading.Event()
+
+    # -- per-frame stages ---------------------------------------------------------------------------
+    def _camera(self, frame: int, w: int, h: int) -> Camera | None:
+        job = self.job
+        if job.camera_pattern:
+            pat = job.pattern(job.camera_pattern)
+            path = pat.path(frame) if pat else job.camera_pattern
+            return Camera.from_json(path, w, h)
+        if job.camera is not None:
+            return job.camera.scaled(w, h) if (job.camera.width, job.camera.height) != (w, h) else job.camera
+        if job.camera_builder is not None:
+            return job.camera_builder(w, h)
+        return None
+
+    def _decode(self, frame: int):
+        from clfx.io import image_size, read_frame
+
+        specs = frame_inputs(self.job, frame)
+        for spec in specs:
+            path = _split_spec(spec)[1]
+            if not os.path.isfile(path):
+                raise FileNotFoundError(path)
+        t0 = time.perf_counter()
+        cam = None
+        if self.job.camera_pattern or self.job.camera_builder or self.job.camera is not None:
+            cam = self._camera(frame, *image_size(_split_spec(specs[0])[1]))
+        data = read_frame(specs, camera=cam, **self.job.read_options)
+        level = logging.DEBUG if self._sources_logged.is_set() else logging.INFO
+        self._sources_logged.set()
+        for role, src in data.sources.items():
+            log.log(level, "frame %d: %s <- %s", frame, role, src)
+        if cam is None and data.camera is not None:
+            cam = data.camera
+        return data, cam, (time.perf_counter() - t0) * 1e3
+
+    def _encode(self, res: FrameResult, image: np.ndarray, intermediates: dict[str, np.ndarray]) -> None:
+        from clfx.io import write_image, write_layers
+
+        t0 = time.perf_counter()
+        meta = dict(self.job.metadata, **{"clfx:frame": str(res.frame), "clfx:device": res.device})
+        if self.job.aovs:
+            paths = aov_paths(self.job, res.output)
+            if "*" in paths:
+                write_layers(paths["*"], {a: intermediates[a] for a in self.job.aovs}, "half", meta)
+                res.aovs = [paths["*"]]
+            else:
+                for a, p in paths.items():
+                    write_image(p, intermediates[a], "half", meta)
+                res.aovs = list(paths.values())
+        # the beauty last: once it exists under its final name the frame is complete (skip-existing)
+        write_image(res.output, image, self.job.bits, meta)
+        res.encode_ms = (time.perf_counter() - t0) * 1e3
+
+    # -- the run --------------------------------------------------------------------------------------
+    def run(self) -> Report:
+        job = self.job
+        frames = job.frames if job.frames is not None else [job.single_frame_number]
+        t_start = time.perf_counter()
+        devices = [_Device(job, sel, k) for k, sel in enumerate(job.devices)]
+        results: list[FrameResult] = []
+        finished: queue.Queue = queue.Queue()
+        ready: queue.Queue = queue.Queue()
+        slots = threading.BoundedSemaphore(2 * len(devices) + job.io_threads)
+        io = ThreadPoolExecutor(max(1, job.io_threads), thread_name_prefix="clfx-io")
+        sheet_done = threading.Event()
+        if job.contact_sheet is None:
+            sheet_done.set()
+
+        def finish(res: FrameResult) -> None:
+            slots.release()
+            finished.put(res)
+
+        def decode(frame: int, out: str) -> None:
+            try:
+                data, cam, ms = self._decode(frame)
+            except FileNotFoundError as exc:
+                status = "skipped" if job.skip_missing else "failed"
+                finish(FrameResult(frame, status, out, error=f"{exc.args[0]}: no such file (missing input)"))
+                return
+            except (ClfxError, OSError, ValueError) as exc:
+                finish(FrameResult(frame, "failed", out, error=str(exc)))
+                return
+            ready.put((frame, out, data, cam, ms))
+
+        def encode(res: FrameResult, image, inter, sheet_inputs) -> None:
+            try:
+                self._encode(res, image, inter)
+                if sheet_inputs is not None:
+                    self._write_sheet(sheet_inputs, inter, image)
+            except (ClfxError, OSError, ValueError) as exc:
+                res.status, res.error = "failed", str(exc)
+            finish(res)
+
+        def worker(dev: _Device) -> None:
+            while True:
+                item = ready.get()
+                if item is None:
+                    return
+                frame, out, data, cam, decode_ms = item
+                res = FrameResult(frame, "ok", out, device=dev.name, decode_ms=decode_ms)
+                try:
+                    t0 = time.perf_counter()
+                    r = dev.proc.process(data.graph_inputs(), frame=frame, camera=cam, capture=tuple(job.aovs))
+                    res.process_ms = (time.perf_counter() - t0) * 1e3
+                    res.timings_ms = r.pass_times_ms
+                except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
+                    res.status, res.error = "failed", f"{type(exc).__name__}: {exc}" if not isinstance(
+                        exc, ClfxError) else str(exc)
+                    finish(res)
+                    continue
+                sheet_inputs = None
+                if not sheet_done.is_set():
+                    sheet_done.set()
+                    sheet_inputs = data
+                io.submit(encode, res, r.image, r.intermediates, sheet_inputs)
+
+        threads = [threading.Thread(target=worker, args=(d,), name=f"clfx-dev{k}", daemon=True)
+                   for k, d in enumerate(devices)]
+        for t in threads:
+            t.start()
+        submitted = 0
+        try:
+            for frame in frames:
+                out = frame_output(job, frame)
+                if job.skip_existing and os.path.isfile(out):
+                    results.append(FrameResult(frame, "exists", out))
+                    self.on_result(results[-1])
+                    continue
+                while not slots.acquire(timeout=0.05):
+                    self._drain(finished, results)
+                if self._stop.is_set():
+                    slots.release()
+                    break
+                io.submit(decode, frame, out)
+                submitted += 1
+                self._drain(finished, results)
+            while sum(1 for r in results if r.status != "exists") < submitted:
+                self._drain(finished, results, block=True)
+        finally:
+            for _ in threads:
+                ready.put(None)
+            for t in threads:
+                t.join(timeout=60)
+            io.shutdown(wait=True)
+        return Report(sorted(results, key=lambda r: frames.index(r.frame)), time.perf_counter() - t_start)
+
+    def _drain(self, finished: queue.Queue, results: list[FrameResult], block: bool = False) -> None:
+        while True:
+            try:
+                res = finished.get(timeout=0.1) if block else finished.get_nowait()
+            except queue.Empty:
+                return
+            results.append(res)
+            if res.status == "failed" and not self.job.keep_going:
+                self._stop.set()
+            self.on_result(res)
+            block = False
+
+    def _write_sheet(self, data, intermediates: dict[str, np.ndarray], image: np.ndarray) -> None:
+        from clfx.sheet import contact_sheet_tiles, write_contact_sheet
+
+        tiles = contact_sheet_tiles(data.graph_inputs(), intermediates, image)
+        write_contact_sheet(self.job.contact_sheet, tiles)
+        log.info("wrote contact sheet %s", self.job.contact_sheet)
+
+
+def stderr_is_tty() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def check_job(job: Job) -> None:
+    """Usage errors before any work: tokens in inputs/output agree with --frames."""
+    tokens_in = [has_frame_token(_split_spec(s)[1]) for s in job.inputs]
+    if job.frames is None:
+        if any(tokens_in) or has_frame_token(job.output):
+            raise InputError("the inputs or output hold a frame token (%04d, ####): give --frames, e.g. 1001-1100")
+        return
+    if not has_frame_token(job.output) and len(job.frames) > 1:
+        raise InputError(f"{len(job.frames)} frames but the output {job.output!r} has no frame token: every frame "
+                         f"would overwrite it; use e.g. out.%04d.png")
+    if not any(tokens_in) and len(job.frames) > 1:
+        raise InputError("several frames but no input holds a frame token (%04d, ####)")

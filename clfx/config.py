@@ -1,0 +1,122 @@
+"""Configuration layers: defaults < user config < ./clfx.toml < environment (CLFX_*) < --config < flags.
+
+A config file is TOML with a ``[graphics]`` table (every GraphicsSettings field, nested tables for
+``color_grading``, ``depth_of_field`` and ``effects``) and an ``[io]`` table of frame-processor options
+(the ``clfx process`` option names with underscores: ``preset``, ``hash_style``, ``skip_missing``,
+``bits``, ``devices``...). The user config is ``$XDG_CONFIG_HOME/clfx/clfx.toml`` (default
+``~/.config/clfx/clfx.toml``); ``CLFX_CONFIG_HOME`` overrides its folder.
+
+Environment: ``CLFX_<SETTING>`` sets a setting (``CLFX_SSAO_ENABLED=true``, ``CLFX_BLOOM_INTENSITY=0.5``;
+nested with a double underscore: ``CLFX_COLOR_GRADING__EXPOSURE=1``), ``CLFX_IO_<OPTION>`` an I/O option
+(``CLFX_IO_HASH_STYLE=oiio``); values are TOML scalars. ``CLFX_DEVICE`` picks the device as before.
+"""
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from clfx.errors import SettingsError
+from clfx.settings import GraphicsSettings, iter_fields, tomllib
+
+log = logging.getLogger(__name__)
+
+#: I/O options a config may hold, with their defaults (None: unset, the command's default applies)
+IO_OPTIONS: dict[str, Any] = {
+    "preset": None, "hash_style": "nuke", "skip_missing": False, "skip_existing": False, "keep_going": False,
+    "bits": None, "nonfinite": "error", "normals_space": None, "depth_meaning": None, "devices": None,
+    "io_threads": 2, "aov": [], "aov_files": "layers", "linear": False, "camera": None, "fov": None,
+}
+_NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME"}
+
+
+def user_config_path() -> Path:
+    base = os.environ.get("CLFX_CONFIG_HOME")
+    if base:
+        return Path(base) / "clfx.toml"
+    xdg = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    return Path(xdg) / "clfx" / "clfx.toml"
+
+
+def _read(path: Path) -> dict:
+    try:
+        doc = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise SettingsError(f"cannot read config {path}: {exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(f"config {path} is not valid TOML: {exc}") from exc
+    unknown = set(doc) - {"graphics", "io"}
+    if unknown:
+        raise SettingsError(f"config {path}: unknown tables {sorted(unknown)}; use [graphics] and [io]")
+    io = doc.get("io", {})
+    bad = set(io) - set(IO_OPTIONS)
+    if bad:
+        raise SettingsError(f"config {path}: unknown [io] options {sorted(bad)}; known: {', '.join(IO_OPTIONS)}")
+    return doc
+
+
+def _env_value(raw: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+@dataclass
+class Config:
+    """The merged configuration and where each layer came from."""
+
+    settings: GraphicsSettings
+    io: dict[str, Any]
+    sources: list[str] = field(default_factory=list)
+
+    def to_toml(self) -> str:
+        io = {k: v for k, v in self.io.items() if v is not None}
+        return tomli_w.dumps({"graphics": self.settings.to_dict(), "io": io})
+
+
+def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[str, str] | None = None) -> Config:
+    """Merge the layers (see the module docstring); ``explicit`` is --config, applied above the environment."""
+    env = os.environ if env is None else env
+    settings = GraphicsSettings()
+    io = dict(IO_OPTIONS)
+    sources = ["defaults"]
+    files = [user_config_path(), (cwd or Path.cwd()) / "clfx.toml"]
+    for path in files:
+        if path.is_file():
+            _apply(settings, io, _read(path), str(path))
+            sources.append(str(path))
+    names = {dotted.upper().replace(".", "__"): dotted for dotted, _f, _o in iter_fields()}
+    for key, raw in sorted(env.items()):
+        if not key.startswith("CLFX_") or key in _NOT_SETTINGS:
+            continue
+        name = key[len("CLFX_"):]
+        if name.startswith("IO_"):
+            opt = name[3:].lower()
+            if opt not in IO_OPTIONS:
+                raise SettingsError(f"environment {key}: unknown I/O option {opt!r}; known: {', '.join(IO_OPTIONS)}")
+            io[opt] = _env_value(raw)
+        elif name in names:
+            settings.set_path(names[name], _env_value(raw))
+        else:
+            log.warning("environment %s is not a clfx setting (settings: CLFX_SSAO_ENABLED, "
+                        "CLFX_COLOR_GRADING__EXPOSURE...; I/O options: CLFX_IO_...); ignored", key)
+            continue
+        sources.append(f"env {key}")
+    if explicit:
+        _apply(settings, io, _read(Path(explicit)), explicit)
+        sources.append(explicit)
+    settings.validate()
+    return Config(settings, io, sources)
+
+
+def _apply(settings: GraphicsSettings, io: dict, doc: dict, where: str) -> None:
+    try:
+        settings.update(doc.get("graphics", {}))
+    except SettingsError as exc:
+        raise SettingsError(f"{where}: {exc}") from None
+    io.update(doc.get("io", {}))
