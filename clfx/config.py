@@ -31,7 +31,7 @@ IO_OPTIONS: dict[str, Any] = {
     "bits": None, "nonfinite": "error", "normals_space": None, "depth_meaning": None, "devices": None,
     "io_threads": 2, "aov": [], "aov_files": "layers", "linear": False, "camera": None, "fov": None,
 }
-_NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME"}
+_NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS"}  # not settings
 
 
 def user_config_path() -> Path:

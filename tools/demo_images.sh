@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Before/after images of the demo scene for each effect (docs/screen_space/*.png): SSAO, SSGI, SSR,
 # bloom, depth of field (near/mid/far, CoC view, tilt-shift) and all together.
-# Usage: tools/demo_images.sh [OUTDIR] [WxH]   (any extra clfx flags can go in CLFX_FLAGS, e.g. "-d gpu")
+# Usage: tools/demo_images.sh [OUTDIR] [WxH]   (extra clfx flags in CLFX_FLAGS, e.g. "-d gpu"; CLFX names the command, default clfx)
 set -euo pipefail
 out=${1:-docs/screen_space}
 size=${2:-640x360}
 mkdir -p "$out"
-run() { name=$1; shift; clfx -q demo --size "$size" -o "$out/$name.png" ${CLFX_FLAGS:-} "$@"; echo "$out/$name.png"; }
+run() { name=$1; shift; ${CLFX:-clfx} -q demo --size "$size" -o "$out/$name.png" ${CLFX_FLAGS:-} "$@"; echo "$out/$name.png"; }
 run base
 run ssao --ssao
 run ssao_buffer --ssao --ssao-visualization

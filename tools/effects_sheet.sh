@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A contact sheet of the demo scene with each built-in effect, the two example custom effects and the outline:
 # docs/effects/sheet.png (tiles kept in docs/effects/tiles/). Usage: tools/effects_sheet.sh [OUTDIR] [WxH]
-# Extra clfx flags (e.g. "-d gpu") can go in CLFX_FLAGS.
+# Extra clfx flags (e.g. "-d gpu") can go in CLFX_FLAGS; CLFX names the command (default: clfx).
 set -euo pipefail
 out=${1:-docs/effects}
 size=${2:-320x180}
@@ -9,7 +9,7 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 tiles="$out/tiles"
 mkdir -p "$tiles"
 names=()
-run() { name=$1; shift; clfx -q demo --size "$size" -o "$tiles/$name.png" ${CLFX_FLAGS:-} "$@"; names+=("$tiles/$name.png"); }
+run() { name=$1; shift; ${CLFX:-clfx} -q demo --size "$size" -o "$tiles/$name.png" ${CLFX_FLAGS:-} "$@"; names+=("$tiles/$name.png"); }
 run none
 run screen_shake --screen-shake 6 --frame 3
 run mirror --mirror-mode Horizontal
