@@ -147,6 +147,7 @@ class Camera:
             return None
         if abs(w2v[3, 3]) > 1e-12:
             w2v = w2v / w2v[3, 3]
+        check_world_to_view(w2v, f"{source}: {'worldToCamera' if w2c is not None else 'cameraTransform'}")
         kw: dict[str, Any] = {"world_to_view": w2v}
         near = a.get("cameranearclip", a.get("clipnear"))
         far = a.get("camerafarclip", a.get("clipfar"))
@@ -270,17 +271,7 @@ class Camera:
         if not (self.fx > 0 and self.fy > 0 and math.isfinite(self.fx) and math.isfinite(self.fy)):
             raise InputError(f"camera focal lengths must be positive and finite; got fx={self.fx}, fy={self.fy}")
         if self.world_to_view is not None:
-            m = np.asarray(self.world_to_view, dtype=np.float64)
-            if m.shape != (4, 4) or not np.all(np.isfinite(m)):
-                raise InputError("world_to_view must be a finite 4x4 matrix")
-            r = m[:3, :3]
-            if not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) <= 0:
-                raise InputError(
-                    "world_to_view's rotation part is not a proper rotation (orthonormal, determinant +1); "
-                    "scale, shear or mirroring are not supported"
-                )
-            if not np.allclose(m[3], [0, 0, 0, 1], atol=1e-6):
-                raise InputError("world_to_view's last row must be (0, 0, 0, 1) for column vectors")
+            check_world_to_view(self.world_to_view, "world_to_view")
 
     def normals_to_view(self, normals: np.ndarray) -> np.ndarray:
         """Rotate world-space normals (H, W, 3) into view space; zero (sky) normals stay zero."""
@@ -295,6 +286,19 @@ class Camera:
     def c2w_array(self) -> np.ndarray:
         """camera_to_world as 16 float32, row-major (for the demo-scene kernel)."""
         return np.ascontiguousarray(self.view_to_world().astype(np.float32).reshape(16))
+
+
+def check_world_to_view(m: Any, what: str) -> None:
+    """A finite 4x4 rigid transform for column vectors (proper rotation, last row 0 0 0 1), or InputError."""
+    m = np.asarray(m, dtype=np.float64)
+    if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+        raise InputError(f"{what} must be a finite 4x4 matrix")
+    r = m[:3, :3]
+    if not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) <= 0:
+        raise InputError(f"{what}: the rotation part is not a proper rotation (orthonormal, determinant +1); "
+                         f"scale, shear or mirroring are not supported")
+    if not np.allclose(m[3], [0, 0, 0, 1], atol=1e-6):
+        raise InputError(f"{what}: the last row must be (0, 0, 0, 1) for column vectors")
 
 
 def _matrix(m: Any, path: Any, name: str) -> np.ndarray:
