@@ -36,6 +36,7 @@ class Camera:
     focal_length_mm: float | None = None
     sensor_height_mm: float | None = None
     f_stop: float | None = None
+    focus_distance: float | None = None
 
     # -- constructors -----------------------------------------------------------------------------------
     @classmethod
@@ -187,13 +188,19 @@ class Camera:
 
     @classmethod
     def from_json(cls, path: str | Path, width: int | None = None, height: int | None = None) -> "Camera":
-        """Read a camera sidecar (the format of shared/data/blender-small/camera.json and close spellings).
+        """Read a camera sidecar: the schema in the README ("Camera sidecar"), which is the format of
+        shared/data/blender-small/camera.json and tools/export_camera_blender.py, plus the spellings other tools
+        write (keys compare without case and underscores: ``worldToCamera``, ``w2c``, ``transform_matrix``,
+        ``fl_x``, ``camera_angle_x``, ``lens``...).
 
-        Intrinsics from ``intrinsics_px`` {fx, fy, cx, cy}, else ``fov_vertical_deg``/``_rad``, else
-        ``focal_length_mm`` with ``sensor_width_mm``/``sensor_height_mm`` and ``sensor_fit``, else
-        ``projection_opengl``/``projection`` (an OpenGL clip matrix, :meth:`from_projection`). Extrinsics from
-        ``world_to_camera`` or ``camera_to_world`` (row-major lists, column-vector convention, Blender's camera
-        space). When ``resolution`` differs from the frame, intrinsics are scaled (same aspect only).
+        Intrinsics, first found: ``intrinsics_px`` {fx, fy, cx, cy} (or top-level fx/fl_x...); vertical FOV
+        (``fov_vertical_deg``, ``fovy``; ``_rad``/``yfov`` in radians); horizontal FOV (``fov_horizontal_deg``,
+        ``camera_angle_x`` in radians); ``focal_length_mm`` + ``sensor_width_mm``/``sensor_height_mm`` +
+        ``sensor_fit``; ``projection_opengl``. ``shift_x``/``shift_y`` (Blender, in units of the larger image
+        side) or ``principal_point`` [cx, cy] px move the principal point. Extrinsics: ``world_to_camera`` or
+        ``camera_to_world`` (4x4, row by row, column vectors), in the ``convention`` given: ``opengl``/``blender``
+        (camera looks down -Z, +Y up; the default) or ``opencv`` (+Z forward, +Y down). Optional: clip range,
+        ``f_stop`` and ``focus_distance`` (also inside a ``dof`` table) for physical depth of field.
         """
         try:
             data = json.loads(Path(path).read_text())
@@ -203,44 +210,87 @@ class Camera:
             raise InputError(f"camera file {path} is not valid JSON: {exc}") from exc
         if not isinstance(data, dict):
             raise InputError(f"camera file {path} must hold a JSON object")
-        res = data.get("resolution")
+        flat = {_key(k): v for k, v in data.items()}
+        for sub in ("dof", "intrinsics_px", "intrinsics"):
+            if isinstance(flat.get(_key(sub)), dict):
+                flat.update({_key(k): v for k, v in flat[_key(sub)].items() if _key(k) not in flat or sub != "dof"})
+
+        def get(*names, default=None):
+            for n in names:
+                if _key(n) in flat and flat[_key(n)] is not None:
+                    return flat[_key(n)]
+            return default
+
+        res = get("resolution", "image_size")
+        if res is None and get("width", "w") is not None:
+            res = (get("width", "w"), get("height", "h"))
         rw, rh = (int(res[0]), int(res[1])) if res else (width, height)
         if rw is None or rh is None:
             raise InputError(f"camera file {path} has no resolution and no frame size was given")
+        convention = str(get("convention", "camera_convention", default="opengl")).lower()
+        if convention not in ("opengl", "blender", "opencv"):
+            raise InputError(f"camera file {path}: convention must be opengl, blender or opencv; got {convention!r}")
         kw: dict[str, Any] = {}
-        m = data.get("world_to_camera")
-        if m is None and data.get("camera_to_world") is not None:
-            m = np.linalg.inv(_matrix(data["camera_to_world"], path, "camera_to_world"))
+        m = get("world_to_camera", "world_to_view", "w2c", "view_matrix")
         if m is not None:
-            kw["world_to_view"] = _matrix(m, path, "world_to_camera")
-        kw["near"] = data.get("clip_start", data.get("near"))
-        kw["far"] = data.get("clip_end", data.get("far"))
-        kw["f_stop"] = (data.get("dof") or {}).get("f_stop", data.get("f_stop"))
-        intr = data.get("intrinsics_px")
-        sensor_w = data.get("sensor_width_mm")
-        sensor_h = data.get("sensor_height_mm")
-        focal = data.get("focal_length_mm")
-        if intr:
-            cam = cls(rw, rh, float(intr["fx"]), float(intr["fy"]), float(intr["cx"]), float(intr["cy"]),
-                      focal_length_mm=focal, sensor_height_mm=(focal * rh / float(intr["fy"])) if focal else None,
-                      **kw)
-        elif "fov_vertical_deg" in data or "fov_vertical_rad" in data:
-            deg = data.get("fov_vertical_deg", math.degrees(float(data.get("fov_vertical_rad", 0))))
-            cam = cls.from_fov(rw, rh, float(deg), **kw)
+            m = _matrix(m, path, "world_to_camera")
+        elif (c2w := get("camera_to_world", "c2w", "transform_matrix", "matrix_world")) is not None:
+            try:
+                m = np.linalg.inv(_matrix(c2w, path, "camera_to_world"))
+            except np.linalg.LinAlgError:
+                raise InputError(f"camera file {path}: camera_to_world is singular") from None
+        if m is not None:
+            if convention == "opencv":
+                m = np.diag([1.0, -1.0, -1.0, 1.0]) @ m
+            check_world_to_view(m, f"camera file {path}: world_to_camera")
+            kw["world_to_view"] = m
+        kw["near"] = get("clip_start", "near", "znear", "clip_near")
+        kw["far"] = get("clip_end", "far", "zfar", "clip_far")
+        kw["f_stop"] = get("f_stop", "fstop", "aperture_fstop")
+        kw["focus_distance"] = get("focus_distance", "focusdistance")
+        focal = get("focal_length_mm", "focal_length", "lens")
+        sensor_w = get("sensor_width_mm", "sensor_width")
+        sensor_h = get("sensor_height_mm", "sensor_height")
+        fx = get("fx", "fl_x")
+        hfov_deg = get("fov_horizontal_deg", "fovx", "horizontal_fov")
+        hfov_rad = get("fov_horizontal_rad", "camera_angle_x")
+        vfov_deg = get("fov_vertical_deg", "fovy", "vertical_fov", "fov")
+        vfov_rad = get("fov_vertical_rad", "yfov", "camera_angle_y")
+        if fx is not None:
+            fy = get("fy", "fl_y", default=fx)
+            cam = cls(rw, rh, float(fx), float(fy), float(get("cx", default=rw / 2)), float(get("cy", default=rh / 2)),
+                      focal_length_mm=focal, sensor_height_mm=(float(focal) * rh / float(fy)) if focal else None, **kw)
+        elif vfov_deg is not None or vfov_rad is not None:
+            deg = float(vfov_deg) if vfov_deg is not None else math.degrees(float(vfov_rad))
+            cam = cls.from_fov(rw, rh, deg, **kw)
+        elif hfov_deg is not None or hfov_rad is not None:
+            rad = math.radians(float(hfov_deg)) if hfov_deg is not None else float(hfov_rad)
+            if not 0 < rad < math.pi:
+                raise InputError(f"camera file {path}: horizontal field of view must be in (0, 180) degrees")
+            f = 0.5 * rw / math.tan(rad / 2)
+            cam = cls(rw, rh, f, f, rw / 2, rh / 2, **kw)
         elif focal and (sensor_w or sensor_h):
-            fit = str(data.get("sensor_fit", "auto"))
+            fit = str(get("sensor_fit", default="auto"))
             sensor = (float(sensor_w or sensor_h), float(sensor_h or sensor_w))
             if fit.lower() == "auto":
                 fit = "horizontal" if rw >= rh else "vertical"
             cam = cls.from_focal_length(rw, rh, float(focal), sensor, fit, **kw)
-        elif data.get("projection_opengl", data.get("projection")) is not None:
-            cam = cls.from_projection(rw, rh, data.get("projection_opengl", data.get("projection")),
+        elif get("projection_opengl", "projection") is not None:
+            cam = cls.from_projection(rw, rh, get("projection_opengl", "projection"),
                                       **{k: v for k, v in kw.items() if v is not None})
         else:
             raise InputError(
                 f"camera file {path} gives no intrinsics: need intrinsics_px, fov_vertical_deg, "
-                f"focal_length_mm with a sensor size, or projection_opengl"
+                f"fov_horizontal_deg, focal_length_mm with a sensor size, or projection_opengl"
             )
+        if fx is None:
+            pp = get("principal_point")
+            if pp is not None:
+                cam = replace(cam, cx=float(pp[0]), cy=float(pp[1]))
+            else:
+                side = max(rw, rh)
+                sx, sy = float(get("shift_x", default=0.0)), float(get("shift_y", default=0.0))
+                cam = replace(cam, cx=cam.cx - sx * side, cy=cam.cy + sy * side)
         if width is not None and height is not None and (width, height) != (rw, rh):
             cam = cam.scaled(width, height, str(path))
         cam.validate()
@@ -286,6 +336,10 @@ class Camera:
     def c2w_array(self) -> np.ndarray:
         """camera_to_world as 16 float32, row-major (for the demo-scene kernel)."""
         return np.ascontiguousarray(self.view_to_world().astype(np.float32).reshape(16))
+
+
+def _key(k: Any) -> str:
+    return str(k).lower().replace("_", "")
 
 
 def check_world_to_view(m: Any, what: str) -> None:

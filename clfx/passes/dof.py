@@ -38,7 +38,7 @@ class DepthOfFieldPass(Pass):
 
     CoC from depth (``focus_distance``, ``focus_range``, ``max_blur_radius``), from a thin lens
     (``physical``: f-stop, focal length and sensor height, in mm, with scene units in metres; the camera's
-    own values win when it has them), or from a screen-space band (``tilt_shift_*``, needs no depth).
+    own values, and its focus distance, win when it has them), or from a screen-space band (``tilt_shift_*``, needs no depth).
     The gather takes ``quality`` taps (16/32/64); see dof.cl for the weights. ``visualize_coc`` and
     ``visualize_tilt_shift`` replace the image by the debug views. Alpha is passed through.
     """
@@ -74,11 +74,14 @@ class DepthOfFieldPass(Pass):
             raise GraphError(f"{self.name}: depth must be a full-resolution float32 image; got {depth}")
         f_stop, focal_mm, sensor_mm = lens(s, self.camera)
         focal = focal_mm / MM_PER_UNIT
-        if mode == 1 and d.focus_distance <= focal:
-            raise GraphError(f"{self.name}: focus distance {d.focus_distance} m must exceed the focal length "
+        focus = d.focus_distance
+        if mode == 1 and self.camera is not None and getattr(self.camera, "focus_distance", None):
+            focus = float(self.camera.focus_distance)  # the shot's own focus (camera sidecar)
+        if mode == 1 and focus <= focal:
+            raise GraphError(f"{self.name}: focus distance {focus} m must exceed the focal length "
                              f"{focal_mm} mm in physical mode")
         coc_args = [ctx.buffer("depth") if depth is not None else ctx.output("coc"), np.int32(ctx.width),
-                    np.int32(ctx.height), ctx.output("coc"), np.int32(mode), np.float32(d.focus_distance),
+                    np.int32(ctx.height), ctx.output("coc"), np.int32(mode), np.float32(focus),
                     np.float32(d.focus_range), np.float32(d.max_blur_radius),
                     np.float32((focal / f_stop) * focal), np.float32(focal),
                     np.float32(ctx.height / (sensor_mm / MM_PER_UNIT)), np.float32(d.tilt_shift_angle),
