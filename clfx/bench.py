@@ -328,6 +328,60 @@ def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_
     return _with_copy_ratios(rt, rows, name, w, h, runs)
 
 
+def bench_pipeline(device: str | None, w: int, h: int, frames: int = 24, io_threads: int = 2,
+                   out_ext: str = ".png") -> dict:
+    """Frames per second of ``clfx process`` on a sequence (EXR in: RGBA + Z + normals; 8-bit PNG out) with the
+    default chain (PostProcess: compute cheaper than I/O), against decode+encode alone on the same threads and
+    against a serial decode -> process -> encode loop. The goal: pipeline >= 0.9 x I/O-only."""
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+
+    from clfx.batch import BatchRunner, Job
+    from clfx.io import read_frame, write_image
+    from clfx.pipeline import FrameProcessor
+
+    rt = Runtime.create(device)
+    gb = _demo_gbuffer(rt, w, h)
+    settings = GraphicsSettings()
+    with tempfile.TemporaryDirectory(prefix="clfx-bench-") as tmp:
+        src = os.path.join(tmp, "in.%04d.exr")
+        px = np.concatenate([gb["scene_color"], np.where(gb["depth"] >= 1e9, 1e10, gb["depth"])[..., None],
+                             gb["normals"][..., :3]], axis=-1)
+        names = ("R", "G", "B", "A", "Z", "normals.X", "normals.Y", "normals.Z")
+        for f in range(1, frames + 1):
+            write_image(src % f, px, "float", channel_names=names)
+        frame_list = list(range(1, frames + 1))
+
+        def io_only(f: int) -> None:
+            fr = read_frame([src % f])
+            write_image(os.path.join(tmp, f"io.{f:04d}{out_ext}"), np.clip(fr.color, 0, 1), 8)
+
+        with ThreadPoolExecutor(io_threads) as ex:
+            list(ex.map(io_only, frame_list[:2]))  # warm-up
+            t0 = time.perf_counter()
+            list(ex.map(io_only, frame_list))
+            io_s = time.perf_counter() - t0
+
+        proc = FrameProcessor(rt, settings)
+        proc.process(read_frame([src % 1]).graph_inputs())  # compile once
+        t0 = time.perf_counter()
+        for f in frame_list:
+            r = proc.process(read_frame([src % f]).graph_inputs(), frame=f)
+            write_image(os.path.join(tmp, f"serial.{f:04d}{out_ext}"), r.image, 8)
+        serial_s = time.perf_counter() - t0
+
+        job = Job(inputs=[src], output=os.path.join(tmp, f"out.%04d{out_ext}"), frames=frame_list,
+                  settings=settings, bits=8, devices=(device,), io_threads=io_threads)
+        BatchRunner(Job(inputs=[src], output=os.path.join(tmp, f"warm.%04d{out_ext}"), frames=frame_list[:2],
+                        settings=settings, bits=8, devices=(device,), io_threads=io_threads)).run()
+        report = BatchRunner(job).run()
+        if report.count("ok") != frames:
+            raise RuntimeError(f"pipeline bench: {report.count('failed')} frames failed")
+    return {"frames": frames, "size": f"{w}x{h}", "io_threads": io_threads, "io_only_fps": frames / io_s,
+            "serial_fps": frames / serial_s, "pipeline_fps": report.fps,
+            "pipeline_over_io": report.fps / (frames / io_s), "device": rt.info.short()}
+
+
 def bench_overheads(rt: Runtime) -> dict:
     """Cold build (fresh program text, so no cache hits), warm build (same text, new context), launch cost."""
     nonce = f"-DCLFX_BENCH_NONCE={uuid.uuid4().int % 10**9}"
@@ -385,6 +439,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=20, help="timed runs per row (median and p90)")
     ap.add_argument("--smoke", action="store_true", help="tiny size and 3 runs: checks the tool works (CI)")
     ap.add_argument("--json", default=None, help="also write the numbers as JSON to this file")
+    ap.add_argument("--pipeline", default=None, metavar="WxH",
+                    help="also time clfx process on a 24-frame sequence of this size (pipeline vs I/O-only fps)")
     ap.add_argument("--numpy-max-pixels", type=int, default=1280 * 720,
                     help="run the (slow) NumPy screen-space peers only up to this many pixels")
     a = ap.parse_args(argv)
@@ -415,9 +471,17 @@ def main(argv: list[str] | None = None) -> int:
           f"launch overhead {over['launch_overhead_us']:.1f} us/kernel")
     print(f"transient memory (default chain + grey, {sizes[-1][1][0]}x{sizes[-1][1][1]}): "
           f"{mem['transient_bytes_aliased'] / 2**20:.2f} MiB aliased, {mem['transient_bytes_unaliased'] / 2**20:.2f} MiB without")
+    pipe = None
+    if a.pipeline or a.smoke:
+        pw, ph = (64, 36) if a.smoke and not a.pipeline else (int(v) for v in a.pipeline.lower().split("x"))
+        pipe = bench_pipeline(a.device, pw, ph, frames=6 if a.smoke else 24)
+        print(f"pipeline ({pipe['frames']} frames {pipe['size']}, EXR -> 8-bit PNG, {pipe['io_threads']} I/O threads): "
+              f"{pipe['pipeline_fps']:.1f} fps; decode+encode only {pipe['io_only_fps']:.1f} fps; serial "
+              f"{pipe['serial_fps']:.1f} fps; pipeline / I/O-only = {pipe['pipeline_over_io']:.2f}")
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump({"environment": env, "rows": rows, "overheads": over, "memory": mem, "runs": runs}, fh, indent=2)
+            json.dump({"environment": env, "rows": rows, "overheads": over, "memory": mem, "runs": runs,
+                       "pipeline": pipe}, fh, indent=2)
     return 0
 
 
