@@ -66,7 +66,8 @@ class FrameResult:
 @dataclass
 class Report:
     results: list[FrameResult]
-    seconds: float
+    seconds: float  # from the first frame's decode to the last frame's write
+    setup_seconds: float = 0.0  # opening the devices (contexts, queues)
 
     def count(self, status: str) -> int:
         return sum(1 for r in self.results if r.status == status)
@@ -228,6 +229,8 @@ class BatchRunner:
         frames = job.frames if job.frames is not None else [job.single_frame_number]
         t_start = time.perf_counter()
         devices = [_Device(job, sel, k) for k, sel in enumerate(job.devices)]
+        setup = time.perf_counter() - t_start
+        t_start = time.perf_counter()
         results: list[FrameResult] = []
         finished: queue.Queue = queue.Queue()
         ready: queue.Queue = queue.Queue()
@@ -248,8 +251,9 @@ class BatchRunner:
                 status = "skipped" if job.skip_missing else "failed"
                 finish(FrameResult(frame, status, out, error=f"{exc.args[0]}: no such file (missing input)"))
                 return
-            except (ClfxError, OSError, ValueError) as exc:
-                finish(FrameResult(frame, "failed", out, error=str(exc)))
+            except Exception as exc:  # noqa: BLE001 - every frame must report, or the run would wait forever
+                finish(FrameResult(frame, "failed", out, error=str(exc) if isinstance(exc, ClfxError)
+                                   else f"{type(exc).__name__}: {exc}"))
                 return
             ready.put((frame, out, data, cam, ms))
 
@@ -258,8 +262,8 @@ class BatchRunner:
                 self._encode(res, image, inter)
                 if sheet_inputs is not None:
                     self._write_sheet(sheet_inputs, inter, image)
-            except (ClfxError, OSError, ValueError) as exc:
-                res.status, res.error = "failed", str(exc)
+            except Exception as exc:  # noqa: BLE001 - as in decode
+                res.status, res.error = "failed", str(exc) if isinstance(exc, ClfxError) else f"{type(exc).__name__}: {exc}"
             finish(res)
 
         def worker(dev: _Device) -> None:
@@ -297,8 +301,8 @@ class BatchRunner:
                     results.append(FrameResult(frame, "exists", out))
                     self.on_result(results[-1])
                     continue
-                while not slots.acquire(timeout=0.05):
-                    self._drain(finished, results)
+                while not slots.acquire(blocking=False):
+                    self._drain(finished, results, block=True)  # a result frees its slot before it is queued
                 if self._stop.is_set():
                     slots.release()
                     break
@@ -313,12 +317,13 @@ class BatchRunner:
             for t in threads:
                 t.join(timeout=60)
             io.shutdown(wait=True)
-        return Report(sorted(results, key=lambda r: frames.index(r.frame)), time.perf_counter() - t_start)
+        order = {f: k for k, f in enumerate(frames)}
+        return Report(sorted(results, key=lambda r: order[r.frame]), time.perf_counter() - t_start, setup)
 
     def _drain(self, finished: queue.Queue, results: list[FrameResult], block: bool = False) -> None:
         while True:
             try:
-                res = finished.get(timeout=0.1) if block else finished.get_nowait()
+                res = finished.get() if block else finished.get_nowait()
             except queue.Empty:
                 return
             results.append(res)
