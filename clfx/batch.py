@@ -26,7 +26,7 @@ from typing import Any, Callable
 import numpy as np
 
 from clfx.camera import Camera
-from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError
+from clfx.errors import EXIT_DEVICE_ERROR, EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError
 from clfx.sequence import Pattern, has_frame_token
 from clfx.settings import GraphicsSettings
 
@@ -47,6 +47,23 @@ class FrameResult:
     process_ms: float = 0.0
     encode_ms: float = 0.0
     aovs: list[str] = field(default_factory=list)
+    exc: BaseException | None = field(default=None, repr=False)  # what failed the frame (not in the JSON)
+
+    def fail(self, exc: BaseException) -> "FrameResult":
+        self.status, self.exc = "failed", exc
+        self.error = str(exc) if isinstance(exc, ClfxError) else f"{type(exc).__name__}: {exc}"
+        return self
+
+    @property
+    def exit_code(self) -> int:
+        """The exit code this frame's failure maps to (clfx's error classes; OpenCL errors are device errors)."""
+        import pyopencl as cl
+
+        if isinstance(self.exc, ClfxError):
+            return self.exc.exit_code
+        if isinstance(self.exc, (cl.Error, MemoryError)):
+            return EXIT_DEVICE_ERROR
+        return EXIT_FAILED
 
     def to_json(self) -> str:
         d = {"frame": self.frame, "status": self.status, "output": self.output}
@@ -74,9 +91,11 @@ class Report:
 
     @property
     def exit_code(self) -> int:
-        """0 all done (or already there); 1 a frame failed; 3 some frames were skipped (missing input)."""
-        if self.count("failed"):
-            return EXIT_FAILED
+        """0 all done (or already there); 1 a frame failed (5 when it was a device error, 2 a usage error);
+        3 some frames were skipped (missing input)."""
+        failed = [r for r in self.results if r.status == "failed"]
+        if failed:
+            return failed[0].exit_code
         if self.count("skipped"):
             return EXIT_SKIPPED
         return 0
@@ -248,12 +267,14 @@ class BatchRunner:
             try:
                 data, cam, ms = self._decode(frame)
             except FileNotFoundError as exc:
-                status = "skipped" if job.skip_missing else "failed"
-                finish(FrameResult(frame, status, out, error=f"{exc.args[0]}: no such file (missing input)"))
+                missing = InputError(f"{exc.args[0]}: no such file (missing input)")
+                res = FrameResult(frame, "failed", out).fail(missing)
+                if job.skip_missing:
+                    res.status = "skipped"
+                finish(res)
                 return
             except Exception as exc:  # noqa: BLE001 - every frame must report, or the run would wait forever
-                finish(FrameResult(frame, "failed", out, error=str(exc) if isinstance(exc, ClfxError)
-                                   else f"{type(exc).__name__}: {exc}"))
+                finish(FrameResult(frame, "failed", out).fail(exc))
                 return
             ready.put((frame, out, data, cam, ms))
 
@@ -263,7 +284,7 @@ class BatchRunner:
                 if sheet_inputs is not None:
                     self._write_sheet(sheet_inputs, inter, image)
             except Exception as exc:  # noqa: BLE001 - as in decode
-                res.status, res.error = "failed", str(exc) if isinstance(exc, ClfxError) else f"{type(exc).__name__}: {exc}"
+                res.fail(exc)
             finish(res)
 
         def worker(dev: _Device) -> None:
@@ -279,9 +300,7 @@ class BatchRunner:
                     res.process_ms = (time.perf_counter() - t0) * 1e3
                     res.timings_ms = r.pass_times_ms
                 except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
-                    res.status, res.error = "failed", f"{type(exc).__name__}: {exc}" if not isinstance(
-                        exc, ClfxError) else str(exc)
-                    finish(res)
+                    finish(res.fail(exc))
                     continue
                 sheet_inputs = None
                 if not sheet_done.is_set():

@@ -399,8 +399,8 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
              report.seconds, report.fps)
     if report.exit_code:
         first = next((r for r in report.results if r.status == "failed"), None)
-        if first is not None and n == 1:
-            raise ClfxError(first.error)
+        if first is not None and n == 1 and first.exc is not None:
+            raise first.exc  # one frame: its own error, message and exit code
         sys.exit(report.exit_code)
 
 

@@ -302,3 +302,14 @@ def test_config_precedence_cli_env_local_user(tmp_path):
     (work / "clfx.toml").write_text("[io]\nhash_styel = 'oiio'\n")
     r = clfx("config", "--dump", cwd=work, env=env)
     assert r.returncode == 2 and "unknown [io] options" in r.stderr
+
+
+def test_a_frames_own_error_class_gives_the_exit_code(sequence):
+    bad = sequence / "bad_fx.cl"
+    bad.write_text("// clfx-effect: bad\nfloat4 bad(const clfx_fx* fx, float4 c) { return c +* 1; }\n")
+    r = clfx("process", sequence / "in/shot.0001.exr", "-o", sequence / "out/e.png", "--effect", bad)
+    assert r.returncode == 5 and "bad_fx.cl:2:" in r.stderr  # kernel build failure: a device error, exit 5
+    r = clfx("process", sequence / "in/shot.%04d.exr", "-o", sequence / "out/e.%04d.png", "--frames", "1-2",
+             "--effect", bad, "--json")
+    assert r.returncode == 5
+    assert all(json.loads(x)["status"] == "failed" for x in r.stdout.splitlines())
