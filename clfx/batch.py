@@ -3,8 +3,10 @@
 One run processes a list of frames. Per frame: **decode** (OpenImageIO, on a pool of host threads; it
 releases the GIL), **process** (one worker thread per OpenCL device, each with its own context, queue and
 compiled plan), **encode** (host threads, written under a temporary name and renamed when complete). While a
-device works on frame N, frame N+1 is decoded and frame N-1 encoded. At most ``2 * devices + io_threads``
-frames are in flight, so memory stays bounded whatever the sequence length.
+device works on frame N, frame N+1 is decoded and frame N-1 encoded. On a GPU each device gets two contexts
+(``streams``), so one frame's upload and download overlap the other's compute (double buffering); a CPU
+device gets one (its cores are the host's). At most ``2 * contexts + io_threads`` frames are in flight, so
+memory stays bounded whatever the sequence length.
 
 Frames are independent and every noise source is a hash of (pixel, frame, seed), so the result of a frame
 does not depend on which device processed it or in which order.
@@ -127,6 +129,7 @@ class Job:
     keep_going: bool = False
     linear_output: bool = False
     devices: tuple[str | None, ...] = (None,)
+    streams: int | None = None  # contexts per device: None = 2 on GPUs (uploads overlap compute), 1 on CPUs
     io_threads: int = 2
     hash_style: str = "nuke"
     single_frame_number: int = 0
@@ -247,7 +250,13 @@ class BatchRunner:
         job = self.job
         frames = job.frames if job.frames is not None else [job.single_frame_number]
         t_start = time.perf_counter()
-        devices = [_Device(job, sel, k) for k, sel in enumerate(job.devices)]
+        devices = []
+        for sel in job.devices:
+            first = _Device(job, sel, len(devices))
+            devices.append(first)
+            streams = job.streams or (2 if first.runtime.info.type == "gpu" else 1)
+            for _ in range(streams - 1):  # a second context: its upload and download overlap the first's compute
+                devices.append(_Device(job, sel, len(devices)))
         setup = time.perf_counter() - t_start
         t_start = time.perf_counter()
         results: list[FrameResult] = []

@@ -329,7 +329,7 @@ def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_
 
 
 def bench_pipeline(device: str | None, w: int, h: int, frames: int = 24, io_threads: int = 2,
-                   out_ext: str = ".png") -> dict:
+                   out_ext: str = ".png", streams: int | None = None) -> dict:
     """Frames per second of ``clfx process`` on a sequence (EXR in: RGBA + Z + normals; 8-bit PNG out) with the
     default chain (PostProcess: compute cheaper than I/O), against decode+encode alone on the same threads and
     against a serial decode -> process -> encode loop. The goal: pipeline >= 0.9 x I/O-only."""
@@ -371,7 +371,7 @@ def bench_pipeline(device: str | None, w: int, h: int, frames: int = 24, io_thre
         serial_s = time.perf_counter() - t0
 
         job = Job(inputs=[src], output=os.path.join(tmp, f"out.%04d{out_ext}"), frames=frame_list,
-                  settings=settings, bits=8, devices=(device,), io_threads=io_threads)
+                  settings=settings, bits=8, devices=(device,), io_threads=io_threads, streams=streams)
         BatchRunner(Job(inputs=[src], output=os.path.join(tmp, f"warm.%04d{out_ext}"), frames=frame_list[:2],
                         settings=settings, bits=8, devices=(device,), io_threads=io_threads)).run()
         report = BatchRunner(job).run()

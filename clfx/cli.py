@@ -310,13 +310,15 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
 @click.option("--devices", default=None, help="several OpenCL devices: all, or a comma list of selectors (0:0,1:0); "
               "a selector twice gives it two contexts")
 @click.option("--io-threads", type=click.IntRange(1, 64), default=None, help="decode/encode threads (default 2)")
+@click.option("--streams", type=click.IntRange(1, 8), default=None,
+              help="contexts per device (default: 2 on GPUs, so uploads overlap compute; 1 on CPUs)")
 @_bits_option
 @_device_option
 @settings_options
 def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing, keep_going, renderer, camera_path,
             fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, depth_meaning, normals_ch, mask_ch, refl_ch,
             albedo_ch, ids_ch, normals_space, nonfinite, frame, aovs, aov_files, contact_sheet, linear, json_lines,
-            devices, io_threads, bits, device, config_path, set_values, **kwargs) -> None:
+            devices, io_threads, streams, bits, device, config_path, set_values, **kwargs) -> None:
     from clfx.batch import BatchRunner, Job, check_job, stderr_is_tty
     from clfx.config import load_config
     from clfx.io import check_output_path
@@ -360,7 +362,7 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         aovs=aov_list, aov_mode=pick(aov_files, "aov_files") or "layers", contact_sheet=contact_sheet,
         skip_missing=bool(pick(skip_missing, "skip_missing")), skip_existing=bool(pick(skip_existing, "skip_existing")),
         keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
-        io_threads=int(pick(io_threads, "io_threads") or 2), hash_style=pick(hash_style, "hash_style") or "nuke",
+        io_threads=int(pick(io_threads, "io_threads") or 2), streams=streams, hash_style=pick(hash_style, "hash_style") or "nuke",
         single_frame_number=frame,
         metadata={"Software": f"clfx {__version__}", "clfx:settings": json.dumps(settings.to_dict(), sort_keys=True),
                   "clfx:kernels": _kernel_hash()},
