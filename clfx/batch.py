@@ -178,7 +178,7 @@ class _Device:
         from clfx.runtime import Runtime
 
         self.runtime = Runtime.create(selector)
-        self.name = f"{index}:{self.runtime.info.short()}"
+        self.name = f"{self.runtime.info.short()} #{index}"  # #k: the context, when a device has several
         bits = job.bits
         self.proc = FrameProcessor(self.runtime, job.settings, dither_bits=8 if bits == 8 else 0,
                                    linear_output=job.linear_output)
