@@ -192,6 +192,7 @@ class BatchRunner:
         self.on_result = on_result or (lambda r: None)
         self._stop = threading.Event()
         self._sources_logged = threading.Event()
+        self._log_lock = threading.Lock()
 
     # -- per-frame stages ---------------------------------------------------------------------------
     def _camera(self, frame: int, w: int, h: int) -> Camera | None:
@@ -219,8 +220,9 @@ class BatchRunner:
         if self.job.camera_pattern or self.job.camera_builder or self.job.camera is not None:
             cam = self._camera(frame, *image_size(_split_spec(specs[0])[1]))
         data = read_frame(specs, camera=cam, **self.job.read_options)
-        level = logging.DEBUG if self._sources_logged.is_set() else logging.INFO
-        self._sources_logged.set()
+        with self._log_lock:  # decodes run in parallel: only the first frame logs its sources at INFO
+            level = logging.DEBUG if self._sources_logged.is_set() else logging.INFO
+            self._sources_logged.set()
         for role, src in data.sources.items():
             log.log(level, "frame %d: %s <- %s", frame, role, src)
         if cam is None and data.camera is not None:

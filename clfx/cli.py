@@ -9,6 +9,7 @@ from __future__ import annotations
 import enum
 import json
 import logging
+import os
 import sys
 import time
 import traceback
@@ -376,7 +377,13 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
     if stderr_is_tty() and not json_lines and n > 1 and log.getEffectiveLevel() <= logging.INFO:
         from tqdm import tqdm
 
-        bar = tqdm(total=n, unit="frame", file=sys.stderr, dynamic_ncols=True)
+        try:
+            size = os.get_terminal_size(sys.stderr.fileno())
+        except OSError:
+            size = os.terminal_size((0, 0))
+        # a terminal that reports no size (a pty without one, some CI log viewers) would hide the bar
+        bar = tqdm(total=n, unit="frame", file=sys.stderr, ncols=size.columns if size.columns >= 40 else 100,
+                   nrows=size.lines if size.lines >= 2 else 24)
 
     def on_result(r) -> None:
         if json_lines:

@@ -313,3 +313,27 @@ def test_a_frames_own_error_class_gives_the_exit_code(sequence):
              "--effect", bad, "--json")
     assert r.returncode == 5
     assert all(json.loads(x)["status"] == "failed" for x in r.stdout.splitlines())
+
+
+def test_progress_bar_on_a_terminal(sequence):
+    """With stderr on a terminal (a pty here) the run shows tqdm's bar: frames done, rate, ETA."""
+    import pty
+
+    master, slave = pty.openpty()
+    p = subprocess.Popen([sys.executable, "-m", "clfx.cli", "process", str(sequence / "in/shot.%04d.exr"), "-o",
+                          str(sequence / "out/p.%04d.png"), "--frames", "1-5"], stdout=subprocess.PIPE, stderr=slave)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    p.wait()
+    os.close(master)
+    text = b"".join(chunks).decode(errors="replace")
+    assert p.returncode == 0, text
+    assert "5/5" in text and "frame/s" in text and "\r" in text

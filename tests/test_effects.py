@@ -270,3 +270,22 @@ def test_hdr_placement_runs_before_postprocess(runtime):
     s.effects.placement = "display"
     text = FrameProcessor(runtime, s).plan(48, 27, None).plan_text()
     assert text.index("PostProcessPass") < text.index("EffectsPass")
+
+
+def test_dither_comes_after_display_effects(runtime):
+    """With effects on the display image, PostProcess does not dither and DitherPass adds the same noise last."""
+    from clfx.pipeline import FrameProcessor
+    from tests.reference import image as ref_image
+
+    s = GraphicsSettings()
+    s.effects.vignette_intensity = 0.7
+    s.noise_seed = 4
+    dithered = FrameProcessor(runtime, s, dither_bits=8)
+    plain = FrameProcessor(runtime, s, dither_bits=0)
+    text = dithered.plan(37, 23, None).plan_text()
+    assert text.index("EffectsPass") < text.index("DitherPass")
+    a = dithered.demo(37, 23, frame=6).image.astype(np.float64)
+    b = plain.demo(37, 23, frame=6).image.astype(np.float64)
+    noise = ref_image.dither_noise(37, 23, 6, 4)
+    inside = (b[..., :3] > 1 / 255) & (b[..., :3] < 1 - 1 / 255)  # away from the clamp
+    np.testing.assert_allclose(((a - b)[..., :3] * 255)[inside], np.repeat(noise[..., None], 3, -1)[inside], atol=2e-4)

@@ -91,4 +91,13 @@ inline float clfx_u01(uint h)
     return (float)(h >> 8) * (1.0f / 16777216.0f);
 }
 
+/* Triangular noise in [-0.5, 0.5] LSB of a quantisation to `levels` steps (two uniform hashes of pixel, frame
+ * and seed), added to t and clamped to [0, 1]. */
+inline float3 clfx_dither(float3 t, int x, int y, uint frame, uint seed, float levels)
+{
+    uint h = clfx_hash4((uint)x, (uint)y, frame, seed);
+    float n = 0.5f * (clfx_u01(h) + clfx_u01(clfx_hash_u32(h ^ 0x9e3779b9U)) - 1.0f);
+    return clamp(t + n / levels, 0.0f, 1.0f);
+}
+
 #endif

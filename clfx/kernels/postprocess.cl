@@ -126,11 +126,6 @@ __kernel void postprocess_composite(
         t = clamp(t + brightness, 0.0f, 1.0f);
         t = inv_gamma > 0.0f ? pow(t, (float3)(inv_gamma)) : clfx_srgb_encode(t);
     }
-    if (dither_levels > 0.0f) {
-        /* Triangular noise in [-0.5, 0.5] LSB of the output quantisation, from two uniform hashes. */
-        uint h = clfx_hash4((uint)x, (uint)y, frame, seed);
-        float n = 0.5f * (clfx_u01(h) + clfx_u01(clfx_hash_u32(h ^ 0x9e3779b9U)) - 1.0f);
-        t = clamp(t + n / dither_levels, 0.0f, 1.0f);
-    }
+    if (dither_levels > 0.0f) t = clfx_dither(t, x, y, frame, seed, dither_levels);
     clfx_store(out, i, (float4)(t, src.w), OUT_CH, OUT_HALF);
 }

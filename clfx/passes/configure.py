@@ -11,7 +11,7 @@ from clfx.passes.demo import DemoScenePass, demo_camera
 from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.effects import CustomEffect, CustomEffectPass, EffectsPass
 from clfx.passes.outline import OutlinePass
-from clfx.passes.postprocess import PostProcessPass
+from clfx.passes.postprocess import DitherPass, PostProcessPass
 from clfx.passes.screen_space import (NormalsFromDepthPass, SsaoBlurPass, SsaoPass, SsgiBlurPass, SsgiPass,
                                       SsrBlurPass, SsrPass)
 from clfx.settings import EffectsPlacement, GraphicsSettings
@@ -63,8 +63,11 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     customs = [CustomEffect.from_spec(spec) for spec in settings.effects.custom]
     if hdr:
         _add_effects(graph, settings, customs, "scene_color", "float32")
-    graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype, dither_bits=dither_bits,
-                                   linear=linear_output))
+    # effects or an outline on the display image: dither after them, as the very last pass
+    late_dither = dither_bits == 8 and not linear_output and (
+        settings.outline_enabled or (not hdr and (settings.effects.any_builtin or bool(customs))))
+    graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype,
+                                   dither_bits=0 if late_dither else dither_bits, linear=linear_output))
     if not hdr:
         _add_effects(graph, settings, customs, output, output_dtype)
     if source == "inputs" and settings.outline_enabled:
@@ -74,6 +77,8 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
                              f"channel; give one ({'--ids NAME' if settings.outline_select else '--mask NAME'} or "
                              f"{'ids' if settings.outline_select else 'mask'}=file.exr) or disable --outline")
     graph.add_pass(OutlinePass(settings, image=output, dtype=output_dtype))
+    if late_dither:
+        graph.add_pass(DitherPass(settings, image=output, dtype=output_dtype))
     graph.add_output(output)
     return graph
 

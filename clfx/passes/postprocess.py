@@ -68,3 +68,28 @@ class PostProcessPass(Pass):
             np.int32(1 if s.ssao_visualization else 0), np.int32(1 if self.linear else 0),
         ]
         return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]
+
+
+class DitherPass(Pass):
+    """The 8-bit output dither as a pass of its own: configure_render_graph puts it last when effects or the
+    outline draw on the display image after PostProcess (which then does not dither), so quantisation noise
+    is the very last thing added. Same noise as PostProcess's: hashed from pixel, frame and ``noise_seed``."""
+
+    def __init__(self, settings: GraphicsSettings, image: str = "output", dtype: str = "float32",
+                 name: str | None = None) -> None:
+        super().__init__(name)
+        self.settings = settings
+        self.image = image
+        self.reads = (Read(image, channels=(4,)),)
+        self.writes = (Resource(image, 4, dtype),)
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.settings.color_grading.dither)
+
+    def steps(self, ctx: PassContext) -> list[Step]:
+        src, dst = ctx.desc(self.image), ctx.output_desc(self.image)
+        opts = src.build_defines("IMG") + dst.build_defines("OUT")
+        args = [ctx.buffer(self.image), ctx.output(self.image), np.int32(src.width), np.int32(src.height),
+                np.float32(255.0), FRAME, np.uint32(self.settings.noise_seed)]
+        return [Step("dither_apply", (src.width, src.height), args, kernel_file="dither.cl", options=opts)]
