@@ -1,6 +1,7 @@
 /* bilateral.cl - the depth- and normal-guided blur of SsaoBlurPass, SsgiBlurPass and SsrBlurPass.
  *
- * Kernels: bilateral_blur (one work-item per pixel of src/dst, which share a size: full or low res).
+ * Kernels: bilateral_pack_guide (depth + normals -> one float4 guide per pixel of src), then bilateral_blur
+ * (one work-item per pixel of src/dst, which share a size: full or low res).
  * Inputs: src (SRC_CH/SRC_HALF), depth (full res, float32), normals (full res, NORMALS_CH/NORMALS_HALF).
  * A low-res pixel's guide is the full-res pixel it stands for (clfx_guide_index in clfx_view.h).
  * Weight of tap q around centre c, over a (2r+1)^2 square:
@@ -39,21 +40,32 @@ inline float bilateral_normal_weight(float c)
 #define GUIDE(qx, qy) clfx_guide_index(qx, qy, w, h, fw, fh)
 #endif
 
-/* src + depth, normals -> dst */
-__kernel void bilateral_blur(__global const uchar* restrict src, int w, int h,
-                             __global const float* restrict depth, __global const uchar* restrict normals,
-                             int fw, int fh, __global uchar* restrict dst, int radius, float inv_two_sigma2,
-                             float depth_k, int depth_hard, float background)
+/* depth, normals -> guide: per pixel of the blur's image, the guide it stands for as (unit normal, depth),
+ * or w = -1 for sky, so the blur reads one float4 per tap instead of a depth and a normal to decode. */
+__kernel void bilateral_pack_guide(__global const float* restrict depth, __global const uchar* restrict normals,
+                                   int fw, int fh, __global float4* restrict guide, int w, int h, float background)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    float z;
+    float3 n;
+    int surface = clfx_surface(depth, normals, GUIDE(x, y), background, &z, &n);
+    guide[y * w + x] = surface ? (float4)(n, z) : (float4)(0.0f, 0.0f, 0.0f, -1.0f);
+}
+
+/* src + guide -> dst */
+__kernel void bilateral_blur(__global const uchar* restrict src, int w, int h, __global const float4* restrict guide,
+                             __global uchar* restrict dst, int radius, float inv_two_sigma2, float depth_k,
+                             int depth_hard)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
     int ci = y * w + x;
-    int gc = GUIDE(x, y);
-    float zc;
-    float3 nc;
-    int surface = clfx_surface(depth, normals, gc, background, &zc, &nc);
+    float4 gc = guide[ci];
+    float zc = gc.w;
+    float3 nc = gc.xyz;
     float4 centre = clfx_load(src, ci, SRC_CH, SRC_HALF);
-    if (!surface) {
+    if (zc < 0.0f) {
 #if BLUR_MODE == 0
         clfx_store(dst, ci, centre, SRC_CH, SRC_HALF);
 #else
@@ -70,13 +82,11 @@ __kernel void bilateral_blur(__global const uchar* restrict src, int w, int h,
         for (int dx = -radius; dx <= radius; ++dx) {
             int qx = x + dx;
             if (qx < 0 || qx >= w) continue;
-            int gq = GUIDE(qx, qy);
-            float zq = depth[gq];
-            if (clfx_is_sky(zq, background)) continue;
-            float dz = fabs(zq - zc);
+            float4 gq = guide[qy * w + qx];
+            if (gq.w < 0.0f) continue;
+            float dz = fabs(gq.w - zc);
             if (depth_hard && dz > dk) continue;
-            float3 nq = clfx_decode_normal(clfx_load(normals, gq, NORMALS_CH, NORMALS_HALF));
-            float wn = bilateral_normal_weight(dot(nq, nc));
+            float wn = bilateral_normal_weight(dot(gq.xyz, nc));
             if (wn <= 0.0f) continue;
             float wgt = exp(-(float)(dx * dx + dy * dy) * inv_two_sigma2 - (depth_hard ? 0.0f : dz * inv_dk)) * wn;
             float4 v = clfx_load(src, qy * w + qx, SRC_CH, SRC_HALF);

@@ -12,9 +12,8 @@
 #ifndef CLFX_IMAGE_H
 #define CLFX_IMAGE_H
 
-/* No a*b+c contraction into fma: the same source gives the same roundings on every device (where the
- * built-in functions agree). */
-#pragma OPENCL FP_CONTRACT OFF
+/* Contraction of a*b+c into fma stays allowed (the OpenCL default): `#pragma OPENCL FP_CONTRACT OFF` made
+ * SsrPass 2.5x slower on PoCL and did not change how closely NVIDIA and PoCL agree. */
 
 inline float4 clfx_load(__global const uchar* buf, int i, const int ch, const int is_half)
 {

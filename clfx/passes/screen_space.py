@@ -140,6 +140,9 @@ class _BilateralBlurPass(_ScreenSpacePass):
     def writes(self) -> tuple[Resource, ...]:
         return (Resource(self.dst, self.channels, self.dtype, self.scale()),)
 
+    def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
+        return (Resource(f"{self.dst}_guide", 4, "float32", self.scale()),)
+
     def steps(self, ctx: PassContext) -> list[Step]:
         guides, opts = self._guides(ctx)
         src = ctx.desc(self.src)
@@ -148,13 +151,17 @@ class _BilateralBlurPass(_ScreenSpacePass):
             raise GraphError(f"{self.name}: {self.src} is {src} but {self.dst} is {dst}; they must match")
         r = self.radius()
         sigma = max(0.5 * r, 0.5)
-        args = [ctx.buffer(self.src), np.int32(src.width), np.int32(src.height), *guides, ctx.output(self.dst),
-                np.int32(r), np.float32(1.0 / (2.0 * sigma * sigma)), np.float32(self.depth_k),
-                np.int32(1 if self.depth_hard else 0), np.float32(self.settings.background_depth)]
+        guide = ctx.output(f"{self.dst}_guide")
         same = (src.width, src.height) == (ctx.width, ctx.height)
         opts += src.build_defines("SRC") + (f"-DBLUR_MODE={self.mode}", f"-DSAME_SIZE={int(same)}",
                                             f"-DNORMAL_POW={self.normal_pow}")
-        return [Step("bilateral_blur", (src.width, src.height), args, kernel_file="bilateral.cl", options=opts)]
+        size = (src.width, src.height)
+        pack = [*guides, guide, np.int32(src.width), np.int32(src.height), np.float32(self.settings.background_depth)]
+        blur = [ctx.buffer(self.src), np.int32(src.width), np.int32(src.height), guide, ctx.output(self.dst),
+                np.int32(r), np.float32(1.0 / (2.0 * sigma * sigma)), np.float32(self.depth_k),
+                np.int32(1 if self.depth_hard else 0)]
+        return [Step("bilateral_pack_guide", size, pack, kernel_file="bilateral.cl", options=opts),
+                Step("bilateral_blur", size, blur, kernel_file="bilateral.cl", options=opts)]
 
 
 class SsaoBlurPass(_BilateralBlurPass):
