@@ -173,12 +173,17 @@ def _runtime(device: str | None):
     return Runtime.create(device)
 
 
-def _metadata(settings: GraphicsSettings, runtime) -> dict[str, str]:
-    return {
+def _metadata(settings: GraphicsSettings, runtime=None) -> dict[str, str]:
+    """Output metadata: clfx version, settings, a hash of the kernel sources, and the device when known
+    (``clfx process`` adds the device and frame per frame)."""
+    meta = {
         "Software": f"clfx {__version__}",
-        "clfx:device": runtime.info.short(),
         "clfx:settings": json.dumps(settings.to_dict(), sort_keys=True),
+        "clfx:kernels": _kernel_hash(),
     }
+    if runtime is not None:
+        meta["clfx:device"] = runtime.info.short()
+    return meta
 
 
 def _bits_option(fn):
@@ -365,8 +370,7 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
         io_threads=int(pick(io_threads, "io_threads") or 2), streams=streams, hash_style=pick(hash_style, "hash_style") or "nuke",
         single_frame_number=frame,
-        metadata={"Software": f"clfx {__version__}", "clfx:settings": json.dumps(settings.to_dict(), sort_keys=True),
-                  "clfx:kernels": _kernel_hash()},
+        metadata=_metadata(settings),
     )
     check_job(job)
     if contact_sheet:

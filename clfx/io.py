@@ -572,8 +572,8 @@ def write_layers(path: str | Path, layers: dict[str, np.ndarray], bits="half",
             a = a[..., None]
         if a.shape[:2] != (h, w):
             a = _resize_bilinear(a, w, h)
-        suffixes = ("Y",) if a.shape[2] == 1 else ("R", "G", "B", "A")[: a.shape[2]] if a.shape[2] in (3, 4) else \
-            tuple(str(i) for i in range(a.shape[2]))
+        c = a.shape[2]
+        suffixes = {1: ("Y",), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}.get(c, tuple(str(i) for i in range(c)))
         for k, sfx in enumerate(suffixes):
             chans.append(a[..., k])
             names.append(f"{name}.{sfx}")

@@ -71,7 +71,7 @@ def parse_frames(spec: str | int | None) -> list[int]:
         return []
     try:
         fs = fileseq.FrameSet(str(spec).replace(" ", ""))
-    except (fileseq.ParseException, ValueError) as exc:
+    except (fileseq.ParseException, ValueError):
         raise SettingsError(f"--frames {spec!r} is not a frame range (e.g. 1001-1100, 1-100x2, 3,4,10-20)") \
             from None
     frames = [int(f) for f in fs]

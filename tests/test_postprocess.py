@@ -45,6 +45,16 @@ def test_full_composite_matches_reference(runtime):
     assert "bloom@0" in plan.plan_text()
 
 
+def _run_and_check_against_reference(runtime, s, inp):
+    """PostProcess with _settings() on ``inp`` vs the reference given the same inputs (1e-5 on display values)."""
+    out, plan = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], inp)
+    kw = {k: v for k, v in inp.items() if k != "scene_color"}
+    want = postprocess(inp["scene_color"], ssgi_intensity=0.7, ssr_intensity=0.8, bloom_intensity=0.4,
+                       exposure=-0.5, **kw)
+    np.testing.assert_allclose(out["output"], want, atol=1e-5)
+    return out, plan
+
+
 @pytest.mark.parametrize("absent", ["ssgi", "ssr", "ssao", "bloom"])
 def test_absent_inputs_are_neutral(runtime, absent):
     inp = _lighting_inputs()
@@ -52,11 +62,7 @@ def test_absent_inputs_are_neutral(runtime, absent):
     if absent == "ssr":
         del inp["reflectivity"]
     s = _settings()
-    out, plan = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], inp)
-    kw = {k: v for k, v in inp.items() if k != "scene_color"}
-    want = postprocess(inp["scene_color"], ssgi_intensity=0.7, ssr_intensity=0.8, bloom_intensity=0.4,
-                       exposure=-0.5, **kw)
-    np.testing.assert_allclose(out["output"], want, atol=1e-5)
+    out, plan = _run_and_check_against_reference(runtime, s, inp)
     assert f"{absent}(absent: neutral)" in plan.plan_text()
 
 
@@ -136,11 +142,7 @@ def test_depth_aware_upsample_albedo_and_sky(runtime):
     inp["ssao"] = rng.uniform(0.2, 1, ((h + 1) // 2, (w + 1) // 2)).astype(np.float32)
     inp["albedo"] = rng.uniform(0, 1, (h, w, 4)).astype(np.float32)
     s = _settings()
-    out, plan = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], inp)
-    kw = {k: v for k, v in inp.items() if k != "scene_color"}
-    want = postprocess(inp["scene_color"], ssgi_intensity=0.7, ssr_intensity=0.8, bloom_intensity=0.4,
-                       exposure=-0.5, **kw)
-    np.testing.assert_allclose(out["output"], want, atol=1e-5)
+    out, plan = _run_and_check_against_reference(runtime, s, inp)
     # sky pixels equal a run without any screen-space input
     plain = {k: inp[k] for k in ("scene_color", "bloom")}
     base, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], plain)

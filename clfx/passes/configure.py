@@ -1,8 +1,6 @@
 """``configure_render_graph``: the default chain of passes built from ``GraphicsSettings``."""
 from __future__ import annotations
 
-import logging
-
 from clfx.camera import Camera
 from clfx.errors import InputError
 from clfx.graph import RenderGraph
@@ -15,8 +13,6 @@ from clfx.passes.postprocess import DitherPass, PostProcessPass
 from clfx.passes.screen_space import (NormalsFromDepthPass, SsaoBlurPass, SsaoPass, SsgiBlurPass, SsgiPass,
                                       SsrBlurPass, SsrPass)
 from clfx.settings import EffectsPlacement, GraphicsSettings
-
-log = logging.getLogger(__name__)
 
 #: graph inputs a frame can provide, with their channel counts
 INPUT_CHANNELS = {"scene_color": 4, "depth": 1, "normals": 4, "selection_mask": 1, "object_id": 1,
@@ -62,14 +58,14 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     hdr = settings.effects.placement is EffectsPlacement.Hdr
     customs = [CustomEffect.from_spec(spec) for spec in settings.effects.custom]
     if hdr:
-        _add_effects(graph, settings, customs, "scene_color", "float32")
+        _add_effects(graph, settings, customs, "scene_color", "float32", display=False)
     # effects or an outline on the display image: dither after them, as the very last pass
     late_dither = dither_bits == 8 and not linear_output and (
         settings.outline_enabled or (not hdr and (settings.effects.any_builtin or bool(customs))))
     graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype,
                                    dither_bits=0 if late_dither else dither_bits, linear=linear_output))
     if not hdr:
-        _add_effects(graph, settings, customs, output, output_dtype)
+        _add_effects(graph, settings, customs, output, output_dtype, display=True)
     if source == "inputs" and settings.outline_enabled:
         need = "object_id" if settings.outline_select else "selection_mask"
         if need not in inputs:
@@ -83,11 +79,13 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     return graph
 
 
-def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, image: str, dtype: str) -> None:
+def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, image: str, dtype: str,
+                 display: bool) -> None:
     """EffectsPass (culled when every built-in is off), then each custom effect in order."""
-    graph.add_pass(EffectsPass(settings, image=image, dtype=dtype))
+    graph.add_pass(EffectsPass(settings, image=image, dtype=dtype, display=display))
     for k, fx in enumerate(customs):
-        graph.add_pass(CustomEffectPass(fx, settings, image=image, dtype=dtype, name=f"CustomEffect{k}:{fx.name}"))
+        graph.add_pass(CustomEffectPass(fx, settings, image=image, dtype=dtype, name=f"CustomEffect{k}:{fx.name}",
+                                        display=display))
 
 
 def _check_screen_space_inputs(settings: GraphicsSettings, inputs: tuple[str, ...], camera: Camera | None) -> None:

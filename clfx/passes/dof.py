@@ -7,6 +7,7 @@ import pyopencl as cl
 from clfx.camera import Camera
 from clfx.errors import GraphError
 from clfx.graph import Pass, PassContext, Read, Resource, Step
+from clfx.passes.screen_space import check_depth
 from clfx.settings import GraphicsSettings
 
 #: millimetres per scene unit for the physical (thin-lens) mode: scene units are metres
@@ -70,8 +71,8 @@ class DepthOfFieldPass(Pass):
             raise GraphError(f"{self.name}: scene_color must be full resolution")
         mode = 2 if d.tilt_shift_enabled else (1 if d.physical else 0)
         depth = ctx.desc("depth")
-        if mode != 2 and (depth.dtype != "float32" or (depth.width, depth.height) != (ctx.width, ctx.height)):
-            raise GraphError(f"{self.name}: depth must be a full-resolution float32 image; got {depth}")
+        if mode != 2:
+            check_depth(ctx, self.name)
         f_stop, focal_mm, sensor_mm = lens(s, self.camera)
         focal = focal_mm / MM_PER_UNIT
         focus = d.focus_distance

@@ -55,7 +55,34 @@ def effects_target(settings: GraphicsSettings) -> str:
     return "scene_color" if settings.effects.placement is EffectsPlacement.Hdr else "output"
 
 
-class EffectsPass(Pass):
+class _ImageEffectPass(Pass):
+    """An effect that rewrites ``image`` (a new version of it) and clamps to [0, 1] when it is a display image.
+
+    ``display`` defaults to "``image`` is not ``scene_color``" (the HDR image); configure_render_graph says it
+    explicitly. Every such kernel starts with (src, dst, w, h) and ends its common part with (fps, frame, seed).
+    """
+
+    def __init__(self, settings: GraphicsSettings, image: str | None, dtype: str, name: str | None,
+                 display: bool | None) -> None:
+        super().__init__(name)
+        self.settings = settings
+        self.image = image or effects_target(settings)
+        self.display = self.image != "scene_color" if display is None else display
+        self.reads = (Read(self.image, channels=(4,)),)
+        self.writes = (Resource(self.image, 4, dtype),)
+
+    def _common(self, ctx: PassContext) -> tuple[tuple[int, int], tuple[str, ...], list]:
+        """The launch size, build options (storage, DISPLAY) and the leading src, dst, w, h arguments."""
+        src, dst = ctx.desc(self.image), ctx.output_desc(self.image)
+        opts = src.build_defines("SRC") + dst.build_defines("DST") + (f"-DDISPLAY={int(self.display)}",)
+        args = [ctx.buffer(self.image), ctx.output(self.image), np.int32(src.width), np.int32(src.height)]
+        return (src.width, src.height), opts, args
+
+    def _time_args(self) -> list:
+        return [np.float32(self.settings.effects.fps), FRAME, np.uint32(self.settings.noise_seed)]
+
+
+class EffectsPass(_ImageEffectPass):
     """The built-in effects on ``image`` (default: by ``effects.placement``), writing a new version of it.
 
     An exact identity with every effect off, and culled then. On a display image every result is clamped
@@ -63,25 +90,17 @@ class EffectsPass(Pass):
     """
 
     def __init__(self, settings: GraphicsSettings, image: str | None = None, dtype: str = "float32",
-                 name: str | None = None) -> None:
-        super().__init__(name)
-        self.settings = settings
-        self.image = image or effects_target(settings)
-        self.reads = (Read(self.image, channels=(4,)),)
-        self.writes = (Resource(self.image, 4, dtype),)
+                 name: str | None = None, display: bool | None = None) -> None:
+        super().__init__(settings, image, dtype, name, display)
 
     @property
     def enabled(self) -> bool:
         return self.settings.effects.any_builtin
 
     def steps(self, ctx: PassContext) -> list[Step]:
-        src, dst = ctx.desc(self.image), ctx.output_desc(self.image)
-        display = int(self.settings.effects.placement is EffectsPlacement.Display and self.image == "output")
-        opts = src.build_defines("SRC") + dst.build_defines("DST") + (f"-DDISPLAY={display}",)
-        args = [ctx.buffer(self.image), ctx.output(self.image), np.int32(src.width), np.int32(src.height),
-                effects_struct(self.settings), np.float32(self.settings.effects.fps), FRAME,
-                np.uint32(self.settings.noise_seed)]
-        return [Step("effects_apply", (src.width, src.height), args, kernel_file="effects.cl", options=opts)]
+        size, opts, args = self._common(ctx)
+        args += [effects_struct(self.settings), *self._time_args()]
+        return [Step("effects_apply", size, args, kernel_file="effects.cl", options=opts)]
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -222,24 +241,16 @@ class CustomEffect:
                 f"    clfx_store(dst, y * w + x, r, DST_CH, DST_HALF);\n}}\n")
 
 
-class CustomEffectPass(Pass):
+class CustomEffectPass(_ImageEffectPass):
     """One custom effect on ``image`` (a new version of it); results are clamped to [0, 1] on the display image."""
 
     def __init__(self, effect: CustomEffect, settings: GraphicsSettings, image: str | None = None,
-                 dtype: str = "float32", name: str | None = None) -> None:
-        super().__init__(name or f"CustomEffect:{effect.name}")
+                 dtype: str = "float32", name: str | None = None, display: bool | None = None) -> None:
+        super().__init__(settings, image, dtype, name or f"CustomEffect:{effect.name}", display)
         self.effect = effect
-        self.settings = settings
-        self.image = image or effects_target(settings)
-        self.reads = (Read(self.image, channels=(4,)),)
-        self.writes = (Resource(self.image, 4, dtype),)
 
     def steps(self, ctx: PassContext) -> list[Step]:
-        src, dst = ctx.desc(self.image), ctx.output_desc(self.image)
-        display = int(self.image == "output")
-        opts = src.build_defines("SRC") + dst.build_defines("DST") + (f"-DDISPLAY={display}",)
-        args = [ctx.buffer(self.image), ctx.output(self.image), np.int32(src.width), np.int32(src.height),
-                np.float32(self.settings.effects.fps), FRAME, np.uint32(self.settings.noise_seed)]
-        args += [p.kernel_arg(self.effect.values[p.name]) for p in self.effect.params]
-        return [Step("clfx_custom_effect", (src.width, src.height), args, source=self.effect.kernel_source(),
+        size, opts, args = self._common(ctx)
+        args += self._time_args() + [p.kernel_arg(self.effect.values[p.name]) for p in self.effect.params]
+        return [Step("clfx_custom_effect", size, args, source=self.effect.kernel_source(),
                      source_name=self.effect.filename, options=opts)]

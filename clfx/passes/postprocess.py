@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from clfx.graph import FRAME, Pass, PassContext, Read, Resource, Step
+from clfx.passes.screen_space import is_full_res_depth
 from clfx.settings import GraphicsSettings
 
 #: optional inputs: resource name -> kernel define prefix
@@ -50,11 +51,9 @@ class PostProcessPass(Pass):
         for name, prefix in OPTIONAL_INPUTS.items():
             opts += ctx.defines(name, prefix)
             args += [ctx.buffer(name), *ctx.size_args(name)]
-        depth = ctx.desc("depth")
-        if depth is not None and (depth.dtype != "float32" or (depth.width, depth.height) != (ctx.width, ctx.height)):
-            depth = None  # only a full-res float32 depth guides the upsample
-        opts += (f"-DHAS_DEPTH={0 if depth is None else 1}",)
-        args += [ctx.buffer("depth") if depth is not None else ctx.buffer("scene_color"),
+        depth = is_full_res_depth(ctx)  # only a full-res float32 depth guides the upsample
+        opts += (f"-DHAS_DEPTH={int(depth)}",)
+        args += [ctx.buffer("depth") if depth else ctx.buffer("scene_color"),
                  *ctx.size_args("depth"), np.float32(s.background_depth)]
         dither = g.dither and self.dither_bits == 8 and not self.linear
         args += [

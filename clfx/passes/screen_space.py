@@ -57,10 +57,19 @@ def camera_arg(camera, ctx: PassContext, who: str) -> np.ndarray:
     return cltypes.make_float4(camera.fx, camera.fy, camera.cx, camera.cy)
 
 
-def _check_guides(ctx: PassContext, who: str) -> None:
+def is_full_res_depth(ctx: PassContext) -> bool:
+    """The kernels read ``depth`` as a float32 array at the frame size (clfx_view.h)."""
     d = ctx.desc("depth")
-    if d.dtype != "float32" or (d.width, d.height) != (ctx.width, ctx.height):
-        raise GraphError(f"{who}: depth must be a full-resolution float32 image; got {d}")
+    return d is not None and d.dtype == "float32" and (d.width, d.height) == (ctx.width, ctx.height)
+
+
+def check_depth(ctx: PassContext, who: str) -> None:
+    if not is_full_res_depth(ctx):
+        raise GraphError(f"{who}: depth must be a full-resolution float32 image; got {ctx.desc('depth')}")
+
+
+def _check_guides(ctx: PassContext, who: str) -> None:
+    check_depth(ctx, who)
     n = ctx.desc("normals")
     if n is not None and (n.width, n.height) != (ctx.width, ctx.height):
         raise GraphError(f"{who}: normals must be full resolution; got {n}")
@@ -267,9 +276,7 @@ class NormalsFromDepthPass(Pass):
         self.camera = camera
 
     def steps(self, ctx: PassContext) -> list[Step]:
-        d = ctx.desc("depth")
-        if d.dtype != "float32":
-            raise GraphError(f"{self.name}: depth must be float32; got {d}")
+        check_depth(ctx, self.name)
         out = ctx.output_desc("normals")
         args = [ctx.buffer("depth"), np.int32(ctx.width), np.int32(ctx.height), ctx.output("normals"),
                 camera_arg(self.camera, ctx, self.name), np.float32(self.settings.background_depth)]
