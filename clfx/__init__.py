@@ -1,6 +1,6 @@
 """clfx: GPU post-processing of rendered frames with hand-written OpenCL C kernels.
 
-Importing clfx creates no OpenCL context; :func:`clfx.runtime.Runtime.create` does.
+Importing clfx imports no OpenCL and creates no context; :meth:`clfx.device.Runtime.create` does.
 """
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from clfx.errors import (
     InputError,
     KernelBuildError,
     SettingsError,
+    UsageError,
 )
 from clfx.settings import (
     ColorGrading,
@@ -40,6 +41,7 @@ __all__ = [
     "KernelBuildError",
     "SettingsError",
     "TonemapAlgorithm",
+    "UsageError",
     "set_quality_high",
     "set_quality_low",
     "set_quality_medium",

@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 from clfx.camera import Camera
-from clfx.errors import EXIT_DEVICE_ERROR, EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError
+from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for
 from clfx.sequence import Pattern, has_frame_token
 from clfx.settings import GraphicsSettings
 
@@ -58,14 +58,8 @@ class FrameResult:
 
     @property
     def exit_code(self) -> int:
-        """The exit code this frame's failure maps to (clfx's error classes; OpenCL errors are device errors)."""
-        import pyopencl as cl
-
-        if isinstance(self.exc, ClfxError):
-            return self.exc.exit_code
-        if isinstance(self.exc, (cl.Error, MemoryError)):
-            return EXIT_DEVICE_ERROR
-        return EXIT_FAILED
+        """The exit code this frame's failure maps to (:func:`clfx.errors.exit_code_for`)."""
+        return EXIT_FAILED if self.exc is None else exit_code_for(self.exc)
 
     def to_json(self) -> str:
         d = {"frame": self.frame, "status": self.status, "output": self.output}
@@ -175,13 +169,11 @@ class _Device:
 
     def __init__(self, job: Job, selector: str | None, index: int) -> None:
         from clfx.pipeline import FrameProcessor
-        from clfx.runtime import Runtime
 
-        self.runtime = Runtime.create(selector)
+        self.proc = FrameProcessor.create(selector, job.settings, dither_bits=8 if job.bits == 8 else 0,
+                                          linear_output=job.linear_output)
+        self.runtime = self.proc.runtime
         self.name = f"{self.runtime.info.short()} #{index}"  # #k: the context, when a device has several
-        bits = job.bits
-        self.proc = FrameProcessor(self.runtime, job.settings, dither_bits=8 if bits == 8 else 0,
-                                   linear_output=job.linear_output)
 
 
 class BatchRunner:

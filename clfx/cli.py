@@ -19,7 +19,7 @@ from typing import Any
 import click
 
 from clfx import __version__
-from clfx.errors import EXIT_DEVICE_ERROR, EXIT_FAILED, ClfxError, InputError, SettingsError
+from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, exit_code_for
 from clfx.presets import PRESETS as RENDERER_PRESETS
 from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, describe, iter_fields, tomllib
 
@@ -167,10 +167,20 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _runtime(device: str | None):
-    from clfx.runtime import Runtime
+def _device():
+    """clfx.device, or a DeviceNotFoundError (exit 4) saying how to get OpenCL when pyopencl is missing."""
+    try:
+        import clfx.device as device
+    except ImportError as exc:
+        from clfx.errors import DeviceNotFoundError
 
-    return Runtime.create(device)
+        raise DeviceNotFoundError(f"OpenCL is not available ({exc}); install pyopencl and a driver, or PoCL's "
+                                  f"CPU driver with `pip install 'clfx[pocl]'`") from None
+    return device
+
+
+def _runtime(device: str | None):
+    return _device().Runtime.create(device)
 
 
 def _metadata(settings: GraphicsSettings, runtime=None) -> dict[str, str]:
@@ -238,28 +248,18 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, bits: str | None,
          device: str | None, config_path, preset, set_values, **kwargs) -> None:
     from clfx.io import check_output_path, write_image
-    from clfx.pipeline import FrameProcessor
 
     settings = build_settings(config_path, preset, set_values, kwargs)
     w, h = parse_size(size)
     bitdepth = check_output_path(output, _bits_value(bits))
-    valid = ["scene_color", "depth", "normals", "selection_mask", "object_id", "reflectivity", "albedo"]
-    for flag, names in (("ssao_enabled", ("ssao_raw", "ssao")), ("ssgi_enabled", ("ssgi_raw", "ssgi")),
-                        ("ssr_enabled", ("ssr_raw", "ssr"))):
-        if getattr(settings, flag):
-            valid += names
-    if settings.depth_of_field.enabled:
-        valid.append("coc")
-    if settings.bloom_enabled:
-        from clfx.passes.bloom import bloom_levels
-
-        n = len(bloom_levels(w, h, settings.bloom_mip_count))
-        valid += ["bloom"] + [f"bloom_mip{k}" for k in range(n)] + [f"bloom_up{k}" for k in range(1, n - 1)]
+    valid = _demo_aovs(settings, w, h)
     for a in aovs:
         if a not in valid:
             raise SettingsError(f"--aov {a!r} is not a G-buffer channel or an intermediate of an enabled pass; "
                                 f"choose from {', '.join(valid)}")
     rt = _runtime(device)
+    from clfx.pipeline import FrameProcessor
+
     proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0, floor_reflectivity=floor_reflectivity)
     t0 = time.perf_counter()
     res = proc.demo(w, h, frame=frame, capture=tuple(aovs))
@@ -268,6 +268,15 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
         write_image(Path(output).with_name(f"{a}.exr"), res.intermediates[a], "float")
     times = ", ".join(f"{k} {v:.2f} ms" for k, v in res.pass_times_ms.items())
     log.info("wrote %s (%dx%d) in %.2f s; device time: %s", output, w, h, time.perf_counter() - t0, times)
+
+
+def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
+    """What ``--aov`` may name on the demo chain: every resource of its plan except the display output."""
+    from clfx.graph import RenderGraph
+    from clfx.passes.configure import configure_render_graph
+
+    plan = configure_render_graph(RenderGraph(), settings, source="demo").plan(w, h)
+    return [n for n in plan.resource_names() if n != "output"]
 
 
 @cli.command(help="Post-process G-buffer frames or sequences into finished frames. Inputs may be tagged with a "
@@ -404,6 +413,7 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
             log.info("frame %d %s -> %s%s", r.frame, r.status, r.output,
                      f" ({r.device}, {r.process_ms:.1f} ms)" if r.status == "ok" else "")
 
+    _device()  # a clear error (exit 4) before any work when OpenCL is missing
     report = BatchRunner(job, on_result).run()
     if bar is not None:
         bar.close()
@@ -418,7 +428,7 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
 
 
 def _device_list(spec) -> tuple[str, ...]:
-    from clfx.runtime import list_devices
+    list_devices = _device().list_devices
 
     if isinstance(spec, (list, tuple)):
         spec = ",".join(str(s) for s in spec)
@@ -470,38 +480,39 @@ def _camera_for_job(job, camera_path, fov, focal_length, sensor, sensor_fit) -> 
 
 
 def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
-    """The G-buffer roles the enabled passes need (colour always)."""
-    roles = ["color"]
-    if settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled:
-        roles += ["depth"] if settings.reconstruct_normals else ["depth", "normals"]
-    if settings.depth_of_field.enabled and not settings.depth_of_field.tilt_shift_enabled:
-        roles.append("depth")
-    if settings.outline_enabled:
-        roles.append("ids" if settings.outline_select else "mask")
-    return tuple(dict.fromkeys(roles))
+    """The G-buffer roles the configured chain cannot run without (from its passes' Read declarations)."""
+    from clfx.gbuffer import role_of
+    from clfx.passes.configure import required_inputs
+
+    return tuple(role_of(name) for name in required_inputs(settings))
 
 
-@cli.command(help="Print the compiled render graph (plan text, or Graphviz DOT) for the demo chain.")
+@cli.command(help="Print the planned render graph (plan text, or Graphviz DOT) for the demo chain. Planning "
+             "needs no OpenCL; with --device the plan is also bound to that device (memory checked, kernels built).")
 @click.option("--dot", is_flag=True, help="print Graphviz DOT instead of text")
 @click.option("--size", default="1920x1080", show_default=True, help="frame size WxH")
-@_device_option
+@click.option("--device", "-d", default=None, help="also bind the plan to this OpenCL device (see clfx devices)")
 @settings_options
 @_quality_alias
 def graph(dot: bool, size: str, device: str | None, config_path, preset, set_values, **kwargs) -> None:
-    from clfx.pipeline import FrameProcessor
+    from clfx.graph import RenderGraph
+    from clfx.passes.configure import configure_render_graph
 
     settings = build_settings(config_path, preset, set_values, kwargs)
     w, h = parse_size(size)
-    plan = FrameProcessor(_runtime(device), settings).plan(w, h, None)
-    click.echo(plan.to_dot() if dot else plan.plan_text())
+    plan = configure_render_graph(RenderGraph(), settings, source="demo").plan(w, h)
+    if device is not None:
+        compiled = _runtime(device).load(plan)
+        click.echo(compiled.to_dot() if dot else compiled.plan_text())
+    else:
+        click.echo(plan.to_dot() if dot else plan.plan_text())
 
 
 @cli.command(help="List OpenCL platforms and devices (index, version, memory, image support, max allocation).")
 def devices() -> None:
-    from clfx.runtime import format_device_list, list_devices
-
-    infos = list_devices()
-    click.echo(format_device_list(infos))
+    dev = _device()
+    infos = dev.list_devices()
+    click.echo(dev.format_device_list(infos))
     if not infos:
         from clfx.errors import DeviceNotFoundError
 
@@ -570,14 +581,11 @@ def main(argv: list[str] | None = None) -> None:
             traceback.print_exc()
         click.echo(f"clfx: error: {exc}", err=True)
         sys.exit(exc.exit_code)
-    except Exception as exc:  # noqa: BLE001 - OpenCL and OS errors not already wrapped
-        import pyopencl as cl
-
+    except Exception as exc:  # noqa: BLE001 - OS and library errors not already wrapped
         if verbose:
             traceback.print_exc()
-        code = EXIT_DEVICE_ERROR if isinstance(exc, (cl.Error, MemoryError)) else EXIT_FAILED
         click.echo(f"clfx: error: {type(exc).__name__}: {exc}", err=True)
-        sys.exit(code)
+        sys.exit(exit_code_for(exc))
     sys.exit(0)
 
 

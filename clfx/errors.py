@@ -1,7 +1,12 @@
-"""Exception types of clfx and the process exit code each one maps to.
+"""Exception types of clfx and the one mapping from an exception to the process exit code.
 
 Exit codes (documented in the README and `clfx --help`):
 0 ok; 1 failed (bad input, I/O); 2 usage; 3 some frames skipped; 4 no usable device; 5 device error.
+
+Every error clfx raises on purpose is a :class:`ClfxError` whose class carries its exit code. OpenCL's own
+exceptions never leave :mod:`clfx.device`: it turns them into :class:`DeviceError` or
+:class:`KernelBuildError` in one place. :func:`exit_code_for` is the only classifier the CLI and the batch
+runner use.
 """
 from __future__ import annotations
 
@@ -19,10 +24,14 @@ class ClfxError(Exception):
     exit_code = EXIT_FAILED
 
 
-class SettingsError(ClfxError, ValueError):
-    """A setting has an unknown name, a wrong type or a value outside its range."""
+class UsageError(ClfxError, ValueError):
+    """The caller asked for something that cannot be: a bad argument, option or combination (exit 2)."""
 
     exit_code = EXIT_USAGE
+
+
+class SettingsError(UsageError):
+    """A setting has an unknown name, a wrong type or a value outside its range."""
 
 
 class InputError(ClfxError):
@@ -30,7 +39,8 @@ class InputError(ClfxError):
 
 
 class GraphError(ClfxError):
-    """The render graph is invalid: missing producer, cycle, size or format mismatch."""
+    """The render graph is invalid: missing producer, cycle, size or format mismatch, a kernel argument
+    that does not fit the kernel's signature."""
 
 
 class DeviceNotFoundError(ClfxError):
@@ -47,3 +57,12 @@ class DeviceError(ClfxError):
 
 class KernelBuildError(DeviceError):
     """An OpenCL C kernel failed to build; the message names the file and holds the build log."""
+
+
+def exit_code_for(exc: BaseException) -> int:
+    """The exit code of ``exc``: its class's for clfx errors, 5 for host memory exhaustion, else 1."""
+    if isinstance(exc, ClfxError):
+        return exc.exit_code
+    if isinstance(exc, MemoryError):
+        return EXIT_DEVICE_ERROR
+    return EXIT_FAILED

@@ -1,4 +1,4 @@
-"""Images in OpenCL buffers: the descriptor, device images, upload/download and a transient pool.
+"""Image descriptors (size, channels, storage) and channel conversion; no device code.
 
 An image is a row-major buffer of ``width * height * channels`` elements of float32 or float16 (half
 storage is read and written in kernels with ``vload_half``/``vstore_half``; arithmetic is float32).
@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pyopencl as cl
 
-from clfx.errors import DeviceError, InputError
+from clfx.errors import InputError, UsageError
 
 DTYPES = ("float32", "float16")
 CHANNELS = (1, 2, 4)
@@ -28,11 +27,11 @@ class ImageDesc:
 
     def __post_init__(self) -> None:
         if self.width < 1 or self.height < 1:
-            raise ValueError(f"image size must be positive, got {self.width}x{self.height}")
+            raise UsageError(f"image size must be positive, got {self.width}x{self.height}")
         if self.channels not in CHANNELS:
-            raise ValueError(f"channels must be one of {CHANNELS}, got {self.channels}")
+            raise UsageError(f"channels must be one of {CHANNELS}, got {self.channels}")
         if self.dtype not in DTYPES:
-            raise ValueError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")
+            raise UsageError(f"dtype must be one of {DTYPES}, got {self.dtype!r}")
 
     @property
     def np_dtype(self) -> np.dtype:
@@ -88,69 +87,3 @@ def as_channels(array: np.ndarray, channels: int, fill_alpha: float = 1.0) -> np
         if channels == 4 and c < 4:
             out[..., 3] = fill_alpha
     return out[..., 0] if channels == 1 else out
-
-
-class DeviceImage:
-    """An image held in an OpenCL buffer, with its descriptor."""
-
-    def __init__(self, runtime, desc: ImageDesc, buffer: cl.Buffer | None = None, name: str = "image") -> None:
-        self.runtime = runtime
-        self.desc = desc
-        self.name = name
-        self.buffer = buffer if buffer is not None else runtime.buffer(desc.nbytes, f"image {name} ({desc})")
-
-    def upload(self, array: np.ndarray, wait: bool = False) -> cl.Event:
-        host = np.ascontiguousarray(as_channels(array, self.desc.channels), dtype=self.desc.np_dtype)
-        if host.shape != self.desc.shape:
-            raise InputError(
-                f"{self.name}: array of shape {np.asarray(array).shape} does not fit image {self.desc}"
-            )
-        try:
-            return cl.enqueue_copy(self.runtime.queue, self.buffer, host, is_blocking=wait)
-        except cl.Error as exc:
-            raise DeviceError(f"upload of {self.name} failed: {exc}") from exc
-
-    def download(self, out: np.ndarray | None = None) -> np.ndarray:
-        if out is None:
-            out = np.empty(self.desc.shape, dtype=self.desc.np_dtype)
-        try:
-            cl.enqueue_copy(self.runtime.queue, out, self.buffer, is_blocking=True)
-        except cl.Error as exc:
-            raise DeviceError(f"download of {self.name} failed: {exc}") from exc
-        return out
-
-    @classmethod
-    def from_array(cls, runtime, array: np.ndarray, channels: int | None = None, dtype: str = "float32",
-                   name: str = "image") -> "DeviceImage":
-        a = np.asarray(array)
-        h, w = a.shape[:2]
-        c = channels or (1 if a.ndim == 2 else (4 if a.shape[2] == 3 else a.shape[2]))
-        img = cls(runtime, ImageDesc(w, h, c, dtype), name=name)
-        img.upload(a, wait=True)
-        return img
-
-
-class BufferPool:
-    """Physical buffers for a compiled graph, handed out by size and reused across compiles.
-
-    The graph's aliasing decides which resources share a buffer; the pool only recycles allocations
-    (best fit by size) so that recompiling for new settings does not reallocate device memory.
-    """
-
-    def __init__(self, runtime) -> None:
-        self.runtime = runtime
-        self._free: list[tuple[int, cl.Buffer]] = []
-
-    def acquire(self, nbytes: int, what: str) -> cl.Buffer:
-        fits = [(size, i) for i, (size, _) in enumerate(self._free) if size >= nbytes]
-        if fits:
-            _, i = min(fits)
-            return self._free.pop(i)[1]
-        return self.runtime.buffer(nbytes, what)
-
-    def release(self, buffer: cl.Buffer) -> None:
-        self._free.append((int(buffer.size), buffer))
-
-    @property
-    def free_bytes(self) -> int:
-        return sum(size for size, _ in self._free)

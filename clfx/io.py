@@ -35,11 +35,13 @@ import numpy as np
 import OpenImageIO as oiio
 
 from clfx.camera import Camera
-from clfx.errors import InputError
+from clfx.errors import InputError, UsageError
+from clfx.gbuffer import BY_ROLE, ROLE_ALIASES
 
 log = logging.getLogger(__name__)
 
-ROLES = ("color", "depth", "normals", "mask", "reflectivity", "albedo", "ids")
+#: the G-buffer roles, in the order they are looked up (clfx.gbuffer)
+ROLES = tuple(BY_ROLE)
 SKY_DEPTH = np.float32(np.inf)
 HALF_MAX = 65504.0
 
@@ -276,28 +278,16 @@ class Frame:
     sources: dict[str, str] = field(default_factory=dict)
 
     def graph_inputs(self) -> dict[str, np.ndarray]:
-        out = {"scene_color": self.color}
-        if self.depth is not None:
-            out["depth"] = self.depth
-        if self.normals is not None:
-            out["normals"] = self.normals
-        if self.mask is not None:
-            out["selection_mask"] = self.mask
-        if self.reflectivity is not None:
-            out["reflectivity"] = self.reflectivity
-        if self.albedo is not None:
-            out["albedo"] = self.albedo
-        if self.ids is not None:
-            out["object_id"] = self.ids
-        return out
+        """The frame's channels under their graph input names (``mask`` -> ``selection_mask``...)."""
+        return {r.resource: getattr(self, r.role) for r in BY_ROLE.values() if getattr(self, r.role) is not None}
 
 
 def parse_input_spec(spec: str) -> tuple[str | None, str]:
     """``"depth=z.exr"`` -> ("depth", "z.exr"); a plain path has no role."""
-    m = re.match(r"^(color|colour|depth|normals|mask|reflectivity|albedo|ids)=(.+)$", spec)
+    tags = "|".join(list(BY_ROLE) + list(ROLE_ALIASES))
+    m = re.match(rf"^({tags})=(.+)$", spec)
     if m:
-        role = "color" if m.group(1) == "colour" else m.group(1)
-        return role, m.group(2)
+        return ROLE_ALIASES.get(m.group(1), m.group(1)), m.group(2)
     return None, spec
 
 
@@ -522,7 +512,7 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     spec = oiio.ImageSpec(w, h, c, fmt)
     if channel_names is not None:
         if len(channel_names) != c:
-            raise ValueError(f"{len(channel_names)} channel names for {c} channels")
+            raise UsageError(f"{len(channel_names)} channel names for {c} channels")
         spec.channelnames = tuple(channel_names)
     else:
         spec.channelnames = ("R", "G", "B", "A")[:c] if c in (3, 4) else tuple(f"C{i}" for i in range(c))

@@ -1,7 +1,11 @@
-"""``FrameProcessor``: the default chain for a runtime and settings, compiled once per frame layout.
+"""``FrameProcessor``: the default chain for a runtime and settings, planned per frame layout and bound once.
 
-This is what the CLI and most Python users call. A plan is compiled per (settings, frame size, input
-formats, device) and cached; processing a frame then only uploads, enqueues and downloads.
+This is what the CLI and most Python users call. A plan is made (in pure Python) per (settings, frame
+size, input formats, camera) and bound to the device; processing a frame then only uploads, enqueues and
+downloads. When only numbers change (a radius, an intensity, the exposure, the camera), the new plan has
+the same buffer layout and is *re-bound* in place: arguments are set again, no buffer is reallocated and no
+program rebuilt. A structural change (a pass on or off, another size) binds a new plan, with buffers
+recycled through the pool.
 """
 from __future__ import annotations
 
@@ -11,10 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from clfx.camera import Camera
-from clfx.graph import CompiledGraph, RenderGraph
-from clfx.images import BufferPool
+from clfx.device import BufferPool, CompiledGraph, Runtime
+from clfx.errors import InputError
+from clfx.graph import RenderGraph
 from clfx.passes.configure import configure_render_graph
-from clfx.passes.demo import demo_camera
+from clfx.passes.demo_scene import demo_camera
+from clfx.plan import Plan
 from clfx.settings import GraphicsSettings
 
 log = logging.getLogger(__name__)
@@ -30,41 +36,65 @@ class Result:
 
 
 class FrameProcessor:
-    """Run the default chain (``configure_render_graph``) on frames or on the built-in demo scene."""
+    """Run the default chain (``configure_render_graph``) on frames or on the built-in demo scene.
 
-    def __init__(self, runtime, settings: GraphicsSettings | None = None, dither_bits: int = 8,
+    :attr:`rebinds` and :attr:`loads` count how often a settings change was taken in place and how often a
+    new plan had to be bound.
+    """
+
+    def __init__(self, runtime: Runtime, settings: GraphicsSettings | None = None, dither_bits: int = 8,
                  floor_reflectivity: float = 0.5, linear_output: bool = False) -> None:
         self.runtime = runtime
         self.linear_output = linear_output  # scene-linear output (no display encode), for EXR
         self.floor_reflectivity = floor_reflectivity  # the demo scene's floor
         self.settings = settings or GraphicsSettings()
         self.dither_bits = dither_bits
-        self._plans: dict[tuple, CompiledGraph] = {}
+        self._key: tuple | None = None
+        self._compiled: CompiledGraph | None = None
         self._pool = BufferPool(runtime)
+        self.rebinds = 0
+        self.loads = 0
+
+    @classmethod
+    def create(cls, selector: str | None = None, settings: GraphicsSettings | None = None,
+               **kwargs) -> "FrameProcessor":
+        """A processor on the device ``selector`` names (see :func:`clfx.device.select_device`)."""
+        return cls(Runtime.create(selector), settings, **kwargs)
+
+    def make_plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
+                  keep: tuple[str, ...] = ()) -> Plan:
+        """The device-independent plan of the chain for this layout (``inputs=None``: the demo scene)."""
+        graph = RenderGraph()
+        if inputs is None:
+            configure_render_graph(graph, self.settings, source="demo", camera=camera,
+                                   dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity,
+                                   linear_output=self.linear_output)
+        else:
+            configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
+                                   dither_bits=self.dither_bits, linear_output=self.linear_output)
+        return graph.plan(width, height, keep=keep)
 
     def plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
              keep: tuple[str, ...] = ()) -> CompiledGraph:
-        """The compiled graph for this layout (``inputs=None`` means the demo scene)."""
+        """The compiled graph for this layout and the current settings (re-bound in place when it can be)."""
         self.settings.validate()
-        key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity, self.linear_output,
-               None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy))
-        plan = self._plans.get(key)
-        if plan is None:
-            for old in self._plans.values():
-                old.release()
-            self._plans.clear()
-            graph = RenderGraph()
-            if inputs is None:
-                configure_render_graph(graph, self.settings, source="demo", camera=camera,
-                                       dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity,
-                                       linear_output=self.linear_output)
-            else:
-                configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
-                                       dither_bits=self.dither_bits, linear_output=self.linear_output)
-            plan = graph.compile(self.runtime, width, height, keep=keep, pool=self._pool)
-            log.debug("compiled plan:\n%s", plan.plan_text())
-            self._plans[key] = plan
-        return plan
+        key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity,
+               self.linear_output, None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy))
+        if key == self._key and self._compiled is not None:
+            return self._compiled
+        plan = self.make_plan(width, height, inputs, camera, keep)
+        if self._compiled is not None and self._compiled.plan.layout_key() == plan.layout_key():
+            self._compiled.rebind(plan)
+            self.rebinds += 1
+        else:
+            if self._compiled is not None:
+                self._compiled.release()
+                self._compiled = None
+            self._compiled = self.runtime.load(plan, pool=self._pool)
+            self.loads += 1
+            log.debug("compiled plan:\n%s", self._compiled.plan_text())
+        self._key = key
+        return self._compiled
 
     def process(self, inputs: dict[str, np.ndarray], frame: int = 0, capture: tuple[str, ...] = (),
                 camera: Camera | None = None) -> Result:
@@ -73,7 +103,7 @@ class FrameProcessor:
         ``camera`` is needed by SSAO, SSGI and SSR (and world-space normals are converted before this).
         """
         if "scene_color" not in inputs:
-            raise ValueError("inputs must contain 'scene_color'")
+            raise InputError("inputs must contain 'scene_color'")
         h, w = np.asarray(inputs["scene_color"]).shape[:2]
         plan = self.plan(w, h, tuple(sorted(inputs)), camera)
         out = plan.execute(inputs, frame=frame, capture=capture)

@@ -2,16 +2,16 @@
 
 It reads ``scene_color`` and writes ``scene_color`` again, so the graph gives it a new version with its own
 buffer; PostProcessPass, added after it, reads the tinted version. The storage of its input (half or float)
-reaches the kernel as -DSRC_CH/-DSRC_HALF from ``ctx.desc(...).build_defines``.
+reaches the kernel as -DSRC_CH/-DSRC_HALF from ``ctx.desc(...).build_defines``. Changing ``tint`` on a
+compiled graph needs no rebuild: plan again and ``rebind`` (see ``main``).
 """
 from __future__ import annotations
 
 import numpy as np
-import pyopencl.cltypes as cltypes
 
-from clfx.graph import Pass, Read, RenderGraph, Resource, Step
+from clfx.device import Runtime
+from clfx.graph import F4, I32, Buf, Out, Pass, Read, RenderGraph, Resource, Step
 from clfx.passes import configure_render_graph
-from clfx.runtime import Runtime
 from clfx.settings import GraphicsSettings
 
 TINT = """
@@ -38,18 +38,23 @@ class TintPass(Pass):
         self.tint = tint
 
     def steps(self, ctx):
-        args = [ctx.buffer("scene_color"), ctx.output("scene_color"), np.int32(ctx.width), np.int32(ctx.height),
-                cltypes.make_float4(*self.tint, 1.0)]
+        args = {"src": Buf("scene_color"), "dst": Out("scene_color"), "w": I32(ctx.width), "h": I32(ctx.height),
+                "tint": F4(*self.tint, 1.0)}
         opts = ctx.desc("scene_color").build_defines("SRC")
         return [Step("tint_hdr", ctx.grid(), args, source=TINT, source_name="tint_hdr.cl", options=opts)]
 
 
-def main(tint=(1.0, 0.9, 0.8)) -> np.ndarray:
+def main(tint=(1.0, 0.9, 0.8), retint=None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     graph = configure_render_graph(RenderGraph(), GraphicsSettings(), source="demo")
-    graph.add_pass(TintPass(tint), before="PostProcessPass")
-    plan = graph.compile(Runtime.create(), 320, 180)
-    print(plan.plan_text())
-    return plan.execute()["output"]
+    tint_pass = graph.add_pass(TintPass(tint), before="PostProcessPass")
+    compiled = graph.compile(Runtime.create(), 320, 180)   # plan (pure Python), then bind to the device
+    print(compiled.plan_text())
+    image = compiled.execute()["output"]
+    if retint is None:
+        return image
+    tint_pass.tint = retint                     # a new number: re-plan and re-bind, no rebuild
+    compiled.rebind(graph.plan(320, 180))
+    return image, compiled.execute()["output"]
 
 
 if __name__ == "__main__":

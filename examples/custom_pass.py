@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from clfx.graph import Pass, Read, RenderGraph, Resource, Step
+from clfx.device import Runtime
+from clfx.graph import I32, Buf, Out, Pass, Read, RenderGraph, Resource, Step
 from clfx.passes import configure_render_graph
-from clfx.runtime import Runtime
 from clfx.settings import GraphicsSettings
 
 INVERT = """
@@ -26,7 +26,7 @@ class InvertPass(Pass):
     writes = (Resource("inverted", channels=4, dtype="float32"),)
 
     def steps(self, ctx):
-        args = [ctx.buffer("output"), ctx.output("inverted"), np.int32(ctx.width), np.int32(ctx.height)]
+        args = {"src": Buf("output"), "dst": Out("inverted"), "w": I32(ctx.width), "h": I32(ctx.height)}
         return [Step("invert_rgb", ctx.grid(), args, source=INVERT, source_name="invert_rgb.cl")]
 
 

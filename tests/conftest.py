@@ -2,6 +2,9 @@
 
 ``CLFX_TEST_DEVICES=all`` runs each device test on every OpenCL device; a comma-separated list of selectors
 (``0:0,nvidia``) picks some. Projects that embed clfx can use the same variable in their CI.
+
+Planning tests take no ``runtime`` fixture and need no OpenCL: with ``pyopencl`` unimportable this file still
+loads (device tests then skip), which tests/test_layers.py checks.
 """
 from __future__ import annotations
 
@@ -10,12 +13,17 @@ from pathlib import Path
 
 import pytest
 
-from clfx.runtime import Runtime, _devices, _match
+try:
+    from clfx.device.runtime import Runtime, _devices, _match
+except ImportError:  # no pyopencl: only the planning tests can run
+    Runtime = None
 
 SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 
 
 def _test_devices():
+    if Runtime is None:
+        return []
     devices = _devices()
     env = os.environ.get("CLFX_TEST_DEVICES", "").strip()
     if env.lower() == "all":

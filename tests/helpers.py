@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from clfx.graph import RenderGraph
+from clfx.graph import I32, Buf, Out, Pass, Read, RenderGraph, Resource, Step
 from clfx.images import ImageDesc
 
 
@@ -68,3 +68,63 @@ def plane_gbuffer(w: int, h: int, cam, planes, combine: str = "min", sky_depth=n
     depth = np.where(np.isfinite(best), best, sky_depth)
     normals[~np.isfinite(best)] = 0.0
     return depth.astype(np.float32), normals.astype(np.float32)
+
+
+# A user-defined pass with its kernel as source text: out = a + b (the README's custom-pass example).
+ADD_SOURCE = """
+#include "clfx_image.h"
+__kernel void add_images(__global const uchar* a, __global const uchar* b, __global uchar* out, int w, int h)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    int i = y * w + x;
+    clfx_store(out, i, clfx_load(a, i, 4, 0) + clfx_load(b, i, 4, 0), 4, 0);
+}
+"""
+
+
+class AddPass(Pass):
+    def __init__(self, a: str, b: str, out: str, name: str | None = None, enabled: bool = True) -> None:
+        super().__init__(name or f"Add:{out}")
+        self.a, self.b, self.out = a, b, out
+        self.reads = (Read(a), Read(b))
+        self.writes = (Resource(out, 4, "float32"),)
+        self._enabled = enabled
+
+    @property
+    def enabled(self) -> bool:
+        return self._enabled
+
+    def steps(self, ctx):
+        args = {"a": Buf(self.a), "b": Buf(self.b), "out": Out(self.out), "w": I32(ctx.width), "h": I32(ctx.height)}
+        return [Step("add_images", ctx.grid(), args, source=ADD_SOURCE, source_name="add_images.cl")]
+
+
+def random_dag(seed: int) -> tuple[RenderGraph, set[str]]:
+    """A random DAG of AddPasses over one input, with one or two outputs (and some read-modify-writes)."""
+    rng = np.random.default_rng(seed)
+    g = RenderGraph()
+    g.add_input("in0")
+    names = ["in0"]
+    for k in range(int(rng.integers(3, 14))):
+        a, b = rng.choice(names, 2)
+        out = f"r{k}" if rng.random() < 0.8 or k == 0 else str(rng.choice(names[1:] or ["r0"]))
+        g.add_pass(AddPass(str(a), str(b), out, name=f"P{k}"))
+        if out not in names:
+            names.append(out)
+    outs = set(rng.choice(names[1:], size=min(2, len(names) - 1), replace=False))
+    for o in outs:
+        g.add_output(str(o))
+    return g, {str(o) for o in outs}
+
+
+def chain_graph(n: int) -> RenderGraph:
+    """x -> t0 -> t1 ... -> t{n-1} (the output), each t_k = t_{k-1} + x: every transient dies after the next pass."""
+    g = RenderGraph()
+    g.add_input("x")
+    prev = "x"
+    for k in range(n):
+        g.add_pass(AddPass(prev, "x", f"t{k}"))
+        prev = f"t{k}"
+    g.add_output(prev)
+    return g

@@ -18,7 +18,7 @@ from clfx.camera import Camera
 from clfx.errors import InputError, SettingsError
 from clfx.graph import RenderGraph
 from clfx.io import write_image
-from clfx.passes.demo import DemoScenePass, demo_camera
+from clfx.passes.demo_scene import DemoScenePass, demo_camera
 from clfx.presets import convert_depth
 from clfx.sequence import Pattern, has_frame_token, parse_frames
 from clfx.settings import tomllib
@@ -29,7 +29,7 @@ W, H = 48, 27
 
 @pytest.fixture(scope="module")
 def gbuffer():
-    from clfx.runtime import Runtime
+    from clfx.device import Runtime
 
     g = RenderGraph()
     g.add_pass(DemoScenePass())

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from clfx.errors import DeviceError, DeviceNotFoundError, KernelBuildError
-from clfx.images import DeviceImage, ImageDesc
-from clfx.runtime import format_device_list, list_devices, select_device
+from clfx.device.memory import DeviceImage
+from clfx.images import ImageDesc
+from clfx.device.runtime import format_device_list, list_devices, select_device
 
 
 def test_selectors():

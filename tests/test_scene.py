@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from clfx.passes.demo import DEMO_SELECTED_ID, DemoScenePass, demo_camera
+from clfx.passes.demo_scene import DEMO_SELECTED_ID, DemoScenePass, demo_camera
 from clfx.pipeline import FrameProcessor
 from clfx.graph import RenderGraph
 from clfx.settings import GraphicsSettings

@@ -6,8 +6,9 @@ import pytest
 
 from clfx.camera import Camera
 from clfx.graph import RenderGraph
-from clfx.passes.demo import DemoScenePass, demo_camera
-from clfx.passes.screen_space import SsaoBlurPass, SsaoPass, ssao_kernel
+from clfx.passes.demo_scene import DemoScenePass, demo_camera
+from clfx.passes.bilateral import SsaoBlurPass
+from clfx.passes.ssao import SsaoPass, ssao_kernel
 from clfx.settings import GraphicsSettings
 from tests.helpers import plane_gbuffer, run_passes
 from tests.reference import screen_space as ref

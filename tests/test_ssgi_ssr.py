@@ -5,7 +5,10 @@ import numpy as np
 import pytest
 
 from clfx.camera import Camera
-from clfx.passes.screen_space import NormalsFromDepthPass, SsgiBlurPass, SsgiPass, SsrBlurPass, SsrPass
+from clfx.passes.bilateral import SsgiBlurPass, SsrBlurPass
+from clfx.passes.normals import NormalsFromDepthPass
+from clfx.passes.ssgi import SsgiPass
+from clfx.passes.ssr import SsrPass
 from clfx.settings import GraphicsSettings
 from tests.helpers import plane_gbuffer, run_passes
 from tests.reference import screen_space as ref

@@ -1,8 +1,490 @@
-#!/usr/bin/env python3
-"""Benchmark harness (guide/bench.md); the implementation lives in clfx/bench.py so `clfx`-installed
-environments can run it too. Usage: python tools/bench.py [--device SEL] [--sizes 720p,1080p,4k] [--json F]"""
+"""Benchmarks (guide/bench.md): per-pass device time as ratios to a same-run copy kernel, and CPU peers.
+
+Every number is measured in one run on one device: device time from OpenCL profiling events (median, p90
+over ``runs`` after a warm-up), wall time per frame including Python enqueue, compulsory bytes and GB/s,
+``pass / copy`` of the same bytes (1.0 = at the memory-bandwidth limit), and on a CPU device
+``peer / clfx`` for a vectorised NumPy version of the same operation (> 1 = clfx faster), which is also
+checked against the clfx output. Run from the repository root: ``python -m tools.bench --help`` (the
+NumPy peers of the screen-space passes are the test references in ``tests/reference/``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
 import sys
+import time
+import uuid
 
-from clfx.bench import main
+import numpy as np
+import pyopencl as cl
 
-sys.exit(main())
+if __package__ in (None, ""):
+    sys.exit("tools/bench.py: run it from the repository root as: python -m tools.bench [options]")
+
+from clfx import __version__  # noqa: E402 - after the guard above
+from clfx.device import Runtime  # noqa: E402
+from clfx.graph import RenderGraph  # noqa: E402
+from clfx.passes import BlitPass, ComputeGrayscalePass, DemoScenePass, PostProcessPass  # noqa: E402
+from clfx.settings import GraphicsSettings  # noqa: E402
+
+SIZES = {"720p": (1280, 720), "1080p": (1920, 1080), "4k": (3840, 2160)}
+
+
+def _stats(values: list[float]) -> tuple[float, float]:
+    v = sorted(values)
+    return statistics.median(v), v[min(len(v) - 1, int(round(0.9 * (len(v) - 1))))]
+
+
+def _time_plan(plan, runs: int, inputs=None) -> dict:
+    plan.execute(inputs)  # warm-up (kernel builds were done at compile)
+    dev, wall = [], []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        plan.execute(download=False)
+        wall.append((time.perf_counter() - t0) * 1e3)
+        dev.append(sum(plan.pass_times_ms().values()))
+    med, p90 = _stats(dev)
+    return {"device_ms_median": med, "device_ms_p90": p90, "wall_ms_median": statistics.median(wall)}
+
+
+def _copy_ms(rt: Runtime, nbytes: int, runs: int) -> float:
+    """Median device time of a float4 copy that reads and writes nbytes/2 each (nbytes moved in total)."""
+    n = max(1, nbytes // 32)
+    src, dst = rt.buffer(n * 16, "copy src"), rt.buffer(n * 16, "copy dst")
+    k = rt.kernel("copy.cl", "copy_float4")
+    k.set_args(src, dst, np.int32(n))
+    gsize = (-(-n // 256) * 256,)
+    cl.enqueue_nd_range_kernel(rt.queue, k, gsize, (256,)).wait()
+    times = []
+    for _ in range(runs):
+        ev = cl.enqueue_nd_range_kernel(rt.queue, k, gsize, (256,))
+        ev.wait()
+        times.append((ev.profile.end - ev.profile.start) * 1e-6)
+    return statistics.median(times)
+
+
+def _np_postprocess(c: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """What a NumPy user writes: Aces (Narkowicz) + sRGB OETF, float32, in place where possible."""
+    x = np.multiply(c[..., :3], 0.6, out=out[..., :3])
+    num = x * (2.51 * x + 0.03)
+    den = x * (2.43 * x + 0.59) + 0.14
+    t = np.clip(num / den, 0.0, 1.0)
+    enc = np.where(t <= 0.0031308, 12.92 * t, 1.055 * np.power(t, 1 / 2.4) - 0.055)
+    out[..., :3] = enc
+    out[..., 3] = c[..., 3]
+    return out
+
+
+def _np_grayscale(c: np.ndarray, out: np.ndarray) -> np.ndarray:
+    l = np.dot(c[..., :3], np.array([0.2126, 0.7152, 0.0722], np.float32))
+    out[..., 0] = l
+    out[..., 1] = l
+    out[..., 2] = l
+    out[..., 3] = c[..., 3]
+    return out
+
+
+def _peer(fn, args, runs: int) -> float:
+    fn(*args)
+    times = []
+    for _ in range(max(3, runs // 4)):
+        t0 = time.perf_counter()
+        fn(*args)
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def _with_copy_ratios(rt: Runtime, rows: list[dict], name: str, w: int, h: int, runs: int) -> list[dict]:
+    """Add the size, the same-run copy time of each row's bytes, ``/copy`` and GB/s."""
+    for row in rows:
+        copy = _copy_ms(rt, row["bytes"], runs)
+        row.update(size=name, width=w, height=h, copy_ms=copy, over_copy=row["device_ms_median"] / copy,
+                   gbps=row["bytes"] / (row["device_ms_median"] * 1e6))
+    return rows
+
+
+def bench_size(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
+    rows = []
+    px = w * h
+    settings = GraphicsSettings()
+    settings.color_grading.dither = False
+    settings.color_grading.gamma = None
+
+    # the demo scene, also the input of the other rows
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    g.add_output("scene_color")
+    plan = g.compile(rt, w, h)
+    r = _time_plan(plan, runs)
+    color = plan.execute()["scene_color"]
+    rows.append({"pass": "DemoScenePass", "bytes": px * (16 + 4 + 16 + 4 + 4), **r})
+
+    cases = [
+        ("PostProcessPass", lambda: PostProcessPass(settings, dither_bits=0), px * 32, _np_postprocess, "scene_color"),
+        ("BlitPass copy f32", lambda: BlitPass("scene_color", "output"), px * 32, None, "scene_color"),
+        ("BlitPass half-res f16", lambda: BlitPass("scene_color", "output", scale=0.5, dtype="float16"),
+         px * 16 + px // 4 * 8, None, "scene_color"),
+        ("ComputeGrayscalePass", lambda: ComputeGrayscalePass("scene_color", "output"), px * 32, _np_grayscale,
+         "scene_color"),
+    ]
+    for label, make, nbytes, peer, src in cases:
+        g = RenderGraph()
+        g.add_input(src)
+        g.add_pass(make())
+        g.add_output("output")
+        plan = g.compile(rt, w, h)
+        r = _time_plan(plan, runs, {src: color})
+        out = plan.execute()["output"]
+        row = {"pass": label, "bytes": nbytes, **r}
+        if peer is not None and rt.info.type == "cpu":
+            buf = np.empty((h, w, 4), np.float32)
+            row["numpy_ms"] = _peer(peer, (color, buf), runs)
+            row["numpy_over_clfx"] = row["numpy_ms"] / r["wall_ms_median"]
+            row["numpy_max_abs_diff"] = float(np.abs(peer(color, buf) - out).max())
+        rows.append(row)
+    if rt.info.type == "cpu":
+        try:
+            import cv2
+
+            row = next(x for x in rows if x["pass"] == "BlitPass half-res f16")
+            row["cv2_resize_ms"] = _peer(lambda c: cv2.resize(c, ((w + 1) // 2, (h + 1) // 2),
+                                                             interpolation=cv2.INTER_LINEAR), (color,), runs)
+            row["cv2_over_clfx"] = row["cv2_resize_ms"] / row["wall_ms_median"]
+        except ImportError:
+            pass
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
+
+
+def _np_references():
+    """tests/reference/screen_space.py, the NumPy version of the same algorithms."""
+    from tests.reference import screen_space
+
+    return screen_space
+
+
+def _demo_gbuffer(rt: Runtime, w: int, h: int) -> dict[str, np.ndarray]:
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    for n in ("scene_color", "depth", "normals"):
+        g.add_output(n)
+    return g.compile(rt, w, h).execute()
+
+
+def _pass_rows(rt: Runtime, w: int, h: int, inputs: dict, passes: list, outputs: tuple[str, ...],
+               nbytes: dict[str, int], runs: int) -> tuple[list[dict], dict]:
+    """One plan of ``passes`` on ``inputs``; per-pass device time (median, p90 over ``runs``) and the outputs."""
+    g = RenderGraph()
+    for n, a in inputs.items():
+        g.add_input(n, channels=1 if a.ndim == 2 else a.shape[2])
+    for p in passes:
+        g.add_pass(p)
+    for o in outputs:
+        g.add_output(o)
+    plan = g.compile(rt, w, h)
+    plan.execute(inputs)
+    per_pass: dict[str, list[float]] = {p.name: [] for p in passes}
+    for _ in range(runs):
+        plan.execute(download=False)
+        for k, v in plan.pass_times_ms().items():
+            per_pass[k].append(v)
+    res = plan.execute()
+    rows = []
+    for p in passes:
+        med, p90 = _stats(per_pass[p.name])
+        rows.append({"pass": p.name, "bytes": nbytes[p.name], "device_ms_median": med, "device_ms_p90": p90,
+                     "wall_ms_median": None})
+    return rows, res
+
+
+def bench_bloom_dof(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
+    """BloomPass (6 mips) and DepthOfFieldPass (Medium, 10 px) on the demo G-buffer; on a CPU device with
+    OpenCV, cost proxies with the same thread count: an INTER_AREA halving chain plus linear upsample-and-add
+    for bloom, a 21x21 GaussianBlur for DoF."""
+    from clfx.passes.bloom import BloomPass, bloom_levels
+    from clfx.passes.dof import DepthOfFieldPass
+    from clfx.settings import DepthOfField
+
+    s = GraphicsSettings(bloom_enabled=True)
+    s.depth_of_field = DepthOfField(enabled=True, focus_distance=4.0, focus_range=1.0, max_blur_radius=10.0)
+    gb = _demo_gbuffer(rt, w, h)
+    inputs = {"scene_color": gb["scene_color"], "depth": gb["depth"]}
+    px = w * h
+    levels = bloom_levels(w, h, s.bloom_mip_count)
+    mip_bytes = sum(a * b for a, b in levels) * 16
+    nbytes = {"BloomPass": px * 16 + 3 * mip_bytes, "DepthOfFieldPass": px * (4 + 4 + 4 + 16 + 16)}
+    rows, _ = _pass_rows(rt, w, h, inputs, [DepthOfFieldPass(s), BloomPass(s)], ("scene_color", "bloom"), nbytes,
+                         runs)
+    if rt.info.type == "cpu":
+        try:
+            import cv2
+
+            cv2.setNumThreads(rt.info.compute_units)
+            color = np.ascontiguousarray(gb["scene_color"])
+
+            def bloom_proxy():
+                chain = [cv2.resize(color, levels[0], interpolation=cv2.INTER_AREA)]
+                for lv in levels[1:]:
+                    chain.append(cv2.resize(chain[-1], lv, interpolation=cv2.INTER_AREA))
+                up = chain[-1]
+                for k in range(len(chain) - 2, -1, -1):
+                    up = chain[k] + cv2.resize(up, levels[k], interpolation=cv2.INTER_LINEAR)
+                return up
+
+            proxies = {"BloomPass": bloom_proxy, "DepthOfFieldPass": lambda: cv2.GaussianBlur(color, (21, 21), 5.0)}
+            for row in rows:
+                row["cv2_proxy_ms"] = _peer(proxies[row["pass"]], (), runs)
+                row["cv2_over_clfx"] = row["cv2_proxy_ms"] / row["device_ms_median"]
+        except ImportError:
+            pass
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
+
+
+def bench_display_passes(rt: Runtime, name: str, w: int, h: int, runs: int) -> list[dict]:
+    """EffectsPass with the "retro" look plus chromatic aberration (sepia, scanlines, grain, vignette, 3 taps)
+    and OutlinePass (2 px) on a display image of the demo scene; no CPU peer."""
+    from clfx.passes.effects import EffectsPass
+    from clfx.passes.outline import OutlinePass
+
+    s = GraphicsSettings(outline_enabled=True)
+    s.effects.look("retro")
+    s.effects.chromatic_aberration = 2.0
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    g.add_pass(PostProcessPass(GraphicsSettings(), dither_bits=0))
+    g.add_output("output")
+    g.add_output("selection_mask")
+    res = g.compile(rt, w, h).execute()
+    px = w * h
+    rows, _ = _pass_rows(rt, w, h, {"output": res["output"], "selection_mask": res["selection_mask"]},
+                         [EffectsPass(s, image="output"), OutlinePass(s)], ("output",),
+                         {"EffectsPass": px * 32, "OutlinePass": px * 36}, runs)
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
+
+
+def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_peers: bool) -> list[dict]:
+    """SSAO, SSGI, SSR and their blurs on the demo G-buffer, at default settings (SSAO at full resolution).
+
+    Device ms per pass from one plan; bytes are the pass's buffers (reads + writes) once. On a CPU device,
+    with ``numpy_peers``, the NumPy reference of the same algorithm (one timed run: they take seconds) and
+    ``cv2.bilateralFilter`` with the same kernel size and as many threads as the device has compute units.
+    """
+    from clfx.passes.bilateral import SsaoBlurPass, SsgiBlurPass, SsrBlurPass
+    from clfx.passes.demo_scene import demo_camera
+    from clfx.passes.ssao import SsaoPass, ssao_kernel
+    from clfx.passes.ssgi import SsgiPass
+    from clfx.passes.ssr import SsrPass
+
+    settings = GraphicsSettings(ssao_enabled=True, ssgi_enabled=True, ssr_enabled=True)
+    cam = demo_camera(w, h)
+    gb = _demo_gbuffer(rt, w, h)
+    passes = [SsaoPass(settings, cam), SsaoBlurPass(settings, cam), SsgiPass(settings, cam), SsgiBlurPass(settings),
+              SsrPass(settings, cam), SsrBlurPass(settings)]
+    px = w * h
+    nbytes = {"SsaoPass": px * (4 + 16 + 2), "SsaoBlurPass": px * (2 + 4 + 16 + 2),
+              "SsgiPass": px * (16 + 4 + 16) + px // 4 * 16, "SsgiBlurPass": px // 4 * 32 + px * 20,
+              "SsrPass": px * (16 + 4 + 16 + 16), "SsrBlurPass": px * (16 + 4 + 16 + 16)}
+    rows, res = _pass_rows(rt, w, h, gb, passes, ("ssao_raw", "ssao", "ssgi_raw", "ssgi", "ssr_raw", "ssr"),
+                           nbytes, runs)
+    if rt.info.type == "cpu" and numpy_peers:
+        ref = _np_references()
+        k = (cam.fx, cam.fy, cam.cx, cam.cy)
+        d, n, c = gb["depth"], gb["normals"], gb["scene_color"]
+        s = settings
+        peers = {}
+        if ref is not None:
+            peers = {
+                "SsaoPass": lambda: ref.ssao(d, n, k, ssao_kernel(s.ssao_sample_count), s.ssao_radius, s.ssao_bias,
+                                             s.ssao_intensity, s.background_depth, s.noise_seed),
+                "SsaoBlurPass": lambda: ref.bilateral(res["ssao_raw"].astype(np.float32), d, n, s.ssao_blur_radius),
+                "SsgiPass": lambda: ref.ssgi(c, d, n, k, s.ssgi_radius, s.ssgi_thickness, s.ssgi_ray_count,
+                                             s.ssgi_max_steps, s.background_depth, s.noise_seed),
+                "SsrPass": lambda: ref.ssr(c, d, n, k, s.ssr_max_steps, s.ssr_stride, s.ssr_max_distance,
+                                           s.ssr_thickness, s.ssr_fade_start, s.ssr_fade_end, s.background_depth),
+            }
+        for row in rows:
+            fn = peers.get(row["pass"])
+            if fn is not None:
+                t0 = time.perf_counter()
+                fn()
+                row["numpy_ms"] = (time.perf_counter() - t0) * 1e3
+                row["numpy_over_clfx"] = row["numpy_ms"] / row["device_ms_median"]
+        try:
+            import cv2
+
+            cv2.setNumThreads(rt.info.compute_units)
+            blur_src = {"SsaoBlurPass": (res["ssao_raw"].astype(np.float32), s.ssao_blur_radius),
+                        "SsgiBlurPass": (np.ascontiguousarray(res["ssgi_raw"][..., :3]), 2),
+                        "SsrBlurPass": (np.ascontiguousarray(res["ssr_raw"][..., :3]), 3)}
+            for row in rows:
+                if row["pass"] in blur_src:
+                    img, r = blur_src[row["pass"]]
+                    row["cv2_bilateral_ms"] = _peer(lambda: cv2.bilateralFilter(img, 2 * r + 1, 0.1, max(r / 2, 0.5)),
+                                                    (), runs)
+                    row["cv2_over_clfx"] = row["cv2_bilateral_ms"] / row["device_ms_median"]
+        except ImportError:
+            pass
+    return _with_copy_ratios(rt, rows, name, w, h, runs)
+
+
+def bench_pipeline(device: str | None, w: int, h: int, frames: int = 24, io_threads: int = 2,
+                   out_ext: str = ".png", streams: int | None = None) -> dict:
+    """Frames per second of ``clfx process`` on a sequence (EXR in: RGBA + Z + normals; 8-bit PNG out) with the
+    default chain (PostProcess: compute cheaper than I/O), against decode+encode alone on the same threads and
+    against a serial decode -> process -> encode loop. The goal: pipeline >= 0.9 x I/O-only."""
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+
+    from clfx.batch import BatchRunner, Job
+    from clfx.io import read_frame, write_image
+    from clfx.pipeline import FrameProcessor
+
+    rt = Runtime.create(device)
+    gb = _demo_gbuffer(rt, w, h)
+    settings = GraphicsSettings()
+    with tempfile.TemporaryDirectory(prefix="clfx-bench-") as tmp:
+        src = os.path.join(tmp, "in.%04d.exr")
+        px = np.concatenate([gb["scene_color"], np.where(gb["depth"] >= 1e9, 1e10, gb["depth"])[..., None],
+                             gb["normals"][..., :3]], axis=-1)
+        names = ("R", "G", "B", "A", "Z", "normals.X", "normals.Y", "normals.Z")
+        for f in range(1, frames + 1):
+            write_image(src % f, px, "float", channel_names=names)
+        frame_list = list(range(1, frames + 1))
+
+        def io_only(f: int) -> None:
+            fr = read_frame([src % f])
+            write_image(os.path.join(tmp, f"io.{f:04d}{out_ext}"), np.clip(fr.color, 0, 1), 8)
+
+        with ThreadPoolExecutor(io_threads) as ex:
+            list(ex.map(io_only, frame_list[:2]))  # warm-up
+            t0 = time.perf_counter()
+            list(ex.map(io_only, frame_list))
+            io_s = time.perf_counter() - t0
+
+        proc = FrameProcessor(rt, settings)
+        proc.process(read_frame([src % 1]).graph_inputs())  # compile once
+        t0 = time.perf_counter()
+        for f in frame_list:
+            r = proc.process(read_frame([src % f]).graph_inputs(), frame=f)
+            write_image(os.path.join(tmp, f"serial.{f:04d}{out_ext}"), r.image, 8)
+        serial_s = time.perf_counter() - t0
+
+        job = Job(inputs=[src], output=os.path.join(tmp, f"out.%04d{out_ext}"), frames=frame_list,
+                  settings=settings, bits=8, devices=(device,), io_threads=io_threads, streams=streams)
+        BatchRunner(Job(inputs=[src], output=os.path.join(tmp, f"warm.%04d{out_ext}"), frames=frame_list[:2],
+                        settings=settings, bits=8, devices=(device,), io_threads=io_threads)).run()
+        report = BatchRunner(job).run()
+        if report.count("ok") != frames:
+            raise RuntimeError(f"pipeline bench: {report.count('failed')} frames failed")
+    return {"frames": frames, "size": f"{w}x{h}", "io_threads": io_threads, "io_only_fps": frames / io_s,
+            "serial_fps": frames / serial_s, "pipeline_fps": report.fps,
+            "pipeline_over_io": report.fps / (frames / io_s), "device": rt.info.short()}
+
+
+def bench_overheads(rt: Runtime) -> dict:
+    """Cold build (fresh program text, so no cache hits), warm build (same text, new context), launch cost."""
+    nonce = f"-DCLFX_BENCH_NONCE={uuid.uuid4().int % 10**9}"
+    t0 = time.perf_counter()
+    rt.program("postprocess.cl", ("-DSCENE_CH=4", "-DSCENE_HALF=0", "-DOUT_CH=4", "-DOUT_HALF=0", nonce))
+    cold = time.perf_counter() - t0
+    rt2 = Runtime(rt.device, rt.info)
+    t0 = time.perf_counter()
+    rt2.program("postprocess.cl", ("-DSCENE_CH=4", "-DSCENE_HALF=0", "-DOUT_CH=4", "-DOUT_HALF=0", nonce))
+    warm = time.perf_counter() - t0
+    k = rt.kernel("copy.cl", "copy_float4")
+    b = rt.buffer(64, "launch")
+    k.set_args(b, b, np.int32(0))
+    cl.enqueue_nd_range_kernel(rt.queue, k, (1,), None).wait()
+    n = 200
+    t0 = time.perf_counter()
+    for _ in range(n):
+        cl.enqueue_nd_range_kernel(rt.queue, k, (1,), None)
+    rt.queue.finish()
+    launch = (time.perf_counter() - t0) / n * 1e6
+    return {"cold_build_s": cold, "warm_build_s": warm, "launch_overhead_us": launch}
+
+
+def bench_memory(rt: Runtime, w: int, h: int) -> dict:
+    from clfx.passes.configure import configure_render_graph
+
+    g = RenderGraph()
+    configure_render_graph(g, GraphicsSettings(), source="demo")
+    g.add_pass(ComputeGrayscalePass("output", "grey"))
+    g.add_output("grey")
+    plan = g.compile(rt, w, h)
+    return {"transient_bytes_aliased": plan.transient_bytes, "transient_bytes_unaliased": plan.transient_bytes_unaliased}
+
+
+def environment(rt: Runtime) -> dict:
+    import importlib.metadata as md
+
+    pkgs = {}
+    for p in ("numpy", "pyopencl", "OpenImageIO", "pocl-binary-distribution", "opencv-python-headless"):
+        try:
+            pkgs[p] = md.version(p)
+        except md.PackageNotFoundError:
+            pass
+    return {"clfx": __version__, "platform": rt.info.platform_name.strip(),
+            "platform_version": rt.info.platform_version.strip(), "device": rt.info.name.strip(),
+            "device_version": rt.info.version.strip(), "driver": rt.info.driver_version.strip(),
+            "compute_units": rt.info.compute_units, "cpu": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(), "python": sys.version.split()[0], "packages": pkgs}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--device", default=None, help="OpenCL device selector (see clfx devices)")
+    ap.add_argument("--sizes", default="720p,1080p,4k", help="comma list of 720p,1080p,4k or WxH")
+    ap.add_argument("--runs", type=int, default=20, help="timed runs per row (median and p90)")
+    ap.add_argument("--smoke", action="store_true", help="tiny size and 3 runs: checks the tool works (CI)")
+    ap.add_argument("--json", default=None, help="also write the numbers as JSON to this file")
+    ap.add_argument("--pipeline", default=None, metavar="WxH",
+                    help="also time clfx process on a 24-frame sequence of this size (pipeline vs I/O-only fps)")
+    ap.add_argument("--numpy-max-pixels", type=int, default=1280 * 720,
+                    help="run the (slow) NumPy screen-space peers only up to this many pixels")
+    a = ap.parse_args(argv)
+    rt = Runtime.create(a.device)
+    sizes = [("smoke", (64, 36))] if a.smoke else [
+        (s, SIZES[s] if s in SIZES else tuple(int(v) for v in s.split("x"))) for s in a.sizes.split(",")]
+    runs = 3 if a.smoke else max(a.runs, 20)
+    rows = []
+    for name, (w, h) in sizes:
+        rows += bench_size(rt, name, w, h, runs)
+        rows += bench_screen_space(rt, name, w, h, runs, w * h <= a.numpy_max_pixels)
+        rows += bench_bloom_dof(rt, name, w, h, runs)
+        rows += bench_display_passes(rt, name, w, h, runs)
+    over = bench_overheads(rt)
+    mem = bench_memory(rt, *sizes[-1][1])
+    env = environment(rt)
+    print(f"clfx bench on {rt.info.short()}  ({runs} runs per row; device ms from profiling events)")
+    hdr = (f"{'size':7s} {'pass':24s} {'dev ms':>9s} {'p90':>9s} {'wall ms':>9s} {'GB/s':>8s} {'copy ms':>9s} "
+           f"{'/copy':>7s} {'numpy/clfx':>10s} {'cv2/clfx':>9s}")
+    print(hdr)
+    fmt = lambda v, spec: "" if v is None else format(v, spec)  # noqa: E731
+    for r in rows:
+        print(f"{r['size']:7s} {r['pass']:24s} {r['device_ms_median']:9.3f} {r['device_ms_p90']:9.3f} "
+              f"{fmt(r['wall_ms_median'], '9.3f'):>9s} {r['gbps']:8.1f} {r['copy_ms']:9.3f} {r['over_copy']:7.2f} "
+              f"{fmt(r.get('numpy_over_clfx'), '10.2f'):>10s} {fmt(r.get('cv2_over_clfx'), '9.2f'):>9s}")
+    print("numpy/clfx and cv2/clfx > 1: clfx is faster (same device threads); screen-space rows compare device time")
+    print(f"cold build (postprocess.cl) {over['cold_build_s']:.3f} s; warm {over['warm_build_s']:.3f} s; "
+          f"launch overhead {over['launch_overhead_us']:.1f} us/kernel")
+    print(f"transient memory (default chain + grey, {sizes[-1][1][0]}x{sizes[-1][1][1]}): "
+          f"{mem['transient_bytes_aliased'] / 2**20:.2f} MiB aliased, {mem['transient_bytes_unaliased'] / 2**20:.2f} MiB without")
+    pipe = None
+    if a.pipeline or a.smoke:
+        pw, ph = (64, 36) if a.smoke and not a.pipeline else (int(v) for v in a.pipeline.lower().split("x"))
+        pipe = bench_pipeline(a.device, pw, ph, frames=6 if a.smoke else 24)
+        print(f"pipeline ({pipe['frames']} frames {pipe['size']}, EXR -> 8-bit PNG, {pipe['io_threads']} I/O threads): "
+              f"{pipe['pipeline_fps']:.1f} fps; decode+encode only {pipe['io_only_fps']:.1f} fps; serial "
+              f"{pipe['serial_fps']:.1f} fps; pipeline / I/O-only = {pipe['pipeline_over_io']:.2f}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"environment": env, "rows": rows, "overheads": over, "memory": mem, "runs": runs,
+                       "pipeline": pipe}, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -17,7 +17,7 @@ import sys
 import numpy as np
 
 from clfx.pipeline import FrameProcessor
-from clfx.runtime import Runtime
+from clfx.device import Runtime
 from clfx.settings import GraphicsSettings
 
 GBUFFER = ("scene_color", "depth", "normals", "reflectivity", "albedo")
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
         ap.add_argument(f"--{flag}", action="store_true")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.split("x"))
-    from clfx.passes.demo import demo_camera
+    from clfx.passes.demo_scene import demo_camera
 
     s = GraphicsSettings(ssao_enabled=a.ssao, ssgi_enabled=a.ssgi, ssr_enabled=a.ssr, bloom_enabled=a.bloom)
     s.depth_of_field.enabled = a.dof

@@ -22,8 +22,8 @@ import numpy as np
 from clfx.camera import Camera
 from clfx.graph import RenderGraph
 from clfx.io import write_image
-from clfx.passes.demo import DemoScenePass
-from clfx.runtime import Runtime
+from clfx.passes.demo_scene import DemoScenePass
+from clfx.device import Runtime
 
 
 def main(argv=None) -> int:

@@ -1,10 +1,24 @@
-"""Built-in graph passes, one module per effect family, and the default chain builder."""
+"""Built-in graph passes, one module per kernel stem (``ssao.py`` for ``kernels/ssao.cl``), and the default
+chain builder (``configure.py``)."""
 from __future__ import annotations
 
+from clfx.passes.bilateral import SsaoBlurPass, SsgiBlurPass, SsrBlurPass
 from clfx.passes.blit import BlitPass
-from clfx.passes.configure import configure_render_graph
-from clfx.passes.demo import DemoScenePass
+from clfx.passes.bloom import BloomPass
+from clfx.passes.configure import configure_render_graph, required_inputs
+from clfx.passes.demo_scene import DemoScenePass
+from clfx.passes.dither import DitherPass
+from clfx.passes.dof import DepthOfFieldPass
+from clfx.passes.effects import CustomEffectPass, EffectsPass
 from clfx.passes.grayscale import ComputeGrayscalePass
+from clfx.passes.normals import NormalsFromDepthPass
+from clfx.passes.outline import OutlinePass
 from clfx.passes.postprocess import PostProcessPass
+from clfx.passes.ssao import SsaoPass
+from clfx.passes.ssgi import SsgiPass
+from clfx.passes.ssr import SsrPass
 
-__all__ = ["BlitPass", "ComputeGrayscalePass", "DemoScenePass", "PostProcessPass", "configure_render_graph"]
+__all__ = ["BlitPass", "BloomPass", "ComputeGrayscalePass", "CustomEffectPass", "DemoScenePass", "DepthOfFieldPass",
+           "DitherPass", "EffectsPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
+           "SsaoPass", "SsgiBlurPass", "SsgiPass", "SsrBlurPass", "SsrPass", "configure_render_graph",
+           "required_inputs"]

@@ -1,9 +1,8 @@
 """BlitPass: copy one image, with optional bilinear resample and format change."""
 from __future__ import annotations
 
-import numpy as np
-
-from clfx.graph import Pass, PassContext, Read, Resource, Step
+from clfx.graph import I32, Buf, Out, Pass, Read, Resource, Step
+from clfx.plan import PassContext
 
 
 class BlitPass(Pass):
@@ -26,8 +25,8 @@ class BlitPass(Pass):
         s, d = ctx.desc(self.src), ctx.desc(self.dst)
         opts = s.build_defines("SRC") + d.build_defines("DST")
         if (s.width, s.height) == (d.width, d.height):
-            args = [ctx.buffer(self.src), ctx.output(self.dst), np.int32(d.width), np.int32(d.height)]
+            args = {"src": Buf(self.src), "dst": Out(self.dst), "width": I32(d.width), "height": I32(d.height)}
             return [Step("blit_copy", (d.width, d.height), args, kernel_file="blit.cl", options=opts)]
-        args = [ctx.buffer(self.src), np.int32(s.width), np.int32(s.height),
-                ctx.output(self.dst), np.int32(d.width), np.int32(d.height)]
+        args = {"src": Buf(self.src), "sw": I32(s.width), "sh": I32(s.height), "dst": Out(self.dst),
+                "dw": I32(d.width), "dh": I32(d.height)}
         return [Step("blit_resample", (d.width, d.height), args, kernel_file="blit.cl", options=opts)]

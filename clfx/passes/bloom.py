@@ -1,9 +1,8 @@
 """BloomPass: HDR bloom through a mip chain (Jimenez, Call of Duty: Advanced Warfare, 2014)."""
 from __future__ import annotations
 
-import numpy as np
-
-from clfx.graph import Pass, PassContext, Read, Resource, Step
+from clfx.graph import F32, I32, Buf, Out, Pass, Read, Resource, Step
+from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 
 
@@ -60,35 +59,32 @@ class BloomPass(Pass):
         levels = bloom_levels(ctx.width, ctx.height, s.bloom_mip_count)
         n = len(levels)
         half = f"-DDST_HALF={int(self.dtype == 'float16')}"
-        th, kn = np.float32(s.bloom_threshold), np.float32(s.bloom_knee)
         scene = ctx.desc("scene_color")
-        scene_opts = (f"-DSRC_HALF={int(scene.dtype == 'float16')}",)
+        mip_half = (f"-DSRC_HALF={int(self.dtype == 'float16')}",)
 
-        def down(src, sw, sh, k, opts):
+        def down(src, sw: int, sh: int, k: int, opts: tuple[str, ...]) -> Step:
             w, h = levels[k]
-            args = [src, np.int32(sw), np.int32(sh), ctx.output(f"bloom_mip{k}"), np.int32(w), np.int32(h), th, kn]
+            args = {"src": src, "sw": I32(sw), "sh": I32(sh), "dst": Out(f"bloom_mip{k}"), "dw": I32(w),
+                    "dh": I32(h), "threshold": F32(s.bloom_threshold), "knee": F32(s.bloom_knee)}
             return Step("bloom_downsample", (w, h), args, kernel_file="bloom.cl", options=opts + (half,))
 
-        steps = [down(ctx.buffer("scene_color"), scene.width, scene.height, 0,
-                      scene_opts + ("-DPREFILTER=1", "-DKARIS=1"))]
-        src_half = (f"-DSRC_HALF={int(self.dtype == 'float16')}",)
-        for k in range(1, n):
-            steps.append(down(ctx.output(f"bloom_mip{k - 1}"), *levels[k - 1], k, src_half))
-        r = np.float32(s.bloom_filter_radius)
-
-        def up(low_name, k, dst, scale):
+        def up(low_name: str | None, k: int, dst: Out, scale: float) -> Step:
             w, h = levels[k]
             if low_name is None:
-                low, lw, lh, opts = ctx.output(f"bloom_mip{k}"), 1, 1, ("-DHAS_LOW=0",)
+                low, (lw, lh), opts = Out(f"bloom_mip{k}"), (1, 1), ("-DHAS_LOW=0",)
             else:
-                low, (lw, lh), opts = ctx.output(low_name), levels[k + 1], ("-DHAS_LOW=1",)
-            args = [low, np.int32(lw), np.int32(lh), ctx.output(f"bloom_mip{k}"), dst, np.int32(w), np.int32(h), r,
-                    np.float32(scale)]
-            return Step("bloom_upsample", (w, h), args, kernel_file="bloom.cl", options=opts + src_half + (half,))
+                low, (lw, lh), opts = Out(low_name), levels[k + 1], ("-DHAS_LOW=1",)
+            args = {"low": low, "lw": I32(lw), "lh": I32(lh), "high": Out(f"bloom_mip{k}"), "dst": dst, "dw": I32(w),
+                    "dh": I32(h), "radius": F32(s.bloom_filter_radius), "scale": F32(scale)}
+            return Step("bloom_upsample", (w, h), args, kernel_file="bloom.cl", options=opts + mip_half + (half,))
 
+        steps = [down(Buf("scene_color"), scene.width, scene.height, 0,
+                      (f"-DSRC_HALF={int(scene.dtype == 'float16')}", "-DPREFILTER=1", "-DKARIS=1"))]
+        for k in range(1, n):
+            steps.append(down(Out(f"bloom_mip{k - 1}"), *levels[k - 1], k, mip_half))
         for k in range(n - 2, 0, -1):
             low = f"bloom_mip{k + 1}" if k + 1 == n - 1 else f"bloom_up{k + 1}"
-            steps.append(up(low, k, ctx.output(f"bloom_up{k}"), 1.0))
+            steps.append(up(low, k, Out(f"bloom_up{k}"), 1.0))
         low0 = None if n == 1 else ("bloom_mip1" if n == 2 else "bloom_up1")
-        steps.append(up(low0, 0, ctx.output("bloom"), 1.0 / n))
+        steps.append(up(low0, 0, Out("bloom"), 1.0 / n))
         return steps

@@ -2,21 +2,27 @@
 from __future__ import annotations
 
 from clfx.camera import Camera
-from clfx.errors import InputError
+from clfx.errors import InputError, UsageError
+from clfx.gbuffer import BY_RESOURCE, RESOURCES, input_channels
 from clfx.graph import RenderGraph
+from clfx.passes.bilateral import SsaoBlurPass, SsgiBlurPass, SsrBlurPass
 from clfx.passes.bloom import BloomPass
-from clfx.passes.demo import DemoScenePass, demo_camera
+from clfx.passes.demo_scene import DemoScenePass, demo_camera
+from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.effects import CustomEffect, CustomEffectPass, EffectsPass
+from clfx.passes.normals import NormalsFromDepthPass
 from clfx.passes.outline import OutlinePass
-from clfx.passes.postprocess import DitherPass, PostProcessPass
-from clfx.passes.screen_space import (NormalsFromDepthPass, SsaoBlurPass, SsaoPass, SsgiBlurPass, SsgiPass,
-                                      SsrBlurPass, SsrPass)
+from clfx.passes.postprocess import PostProcessPass
+from clfx.passes.ssao import SsaoPass
+from clfx.passes.ssgi import SsgiPass
+from clfx.passes.ssr import SsrPass
+from clfx.plan import missing_inputs
 from clfx.settings import EffectsPlacement, GraphicsSettings
 
-#: graph inputs a frame can provide, with their channel counts
-INPUT_CHANNELS = {"scene_color": 4, "depth": 1, "normals": 4, "selection_mask": 1, "object_id": 1,
-                  "reflectivity": 1, "albedo": 4}
+#: a stand-in camera for deriving the needed inputs (what a chain reads does not depend on the camera)
+_ANY_CAMERA = Camera.from_fov(16, 16, 50.0)
+
 
 def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, source: str = "inputs",
                            inputs: tuple[str, ...] = ("scene_color", "depth", "normals"),
@@ -28,30 +34,33 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     ``source="demo"`` renders the built-in scene on the device instead. Disabled passes are culled and the
     passes that read their outputs fall back to neutral values.
 
-    SSAO, SSGI and SSR need ``depth``, ``normals`` (or ``settings.reconstruct_normals``, which adds a
-    NormalsFromDepthPass when the inputs have no normals) and ``camera``; a missing one is an InputError
-    that says how to supply it. ``floor_reflectivity`` is the demo floor's (SSR mixes by it).
+    What the chain needs comes from its passes' declarations: a G-buffer input that an enabled pass reads
+    (not optionally) and that ``inputs`` lacks is an InputError naming the passes and saying how to supply
+    it, and so is a missing ``camera`` for the passes that place pixels in view space (SSAO, SSGI, SSR).
+    With ``settings.reconstruct_normals`` a NormalsFromDepthPass supplies absent normals.
+    ``floor_reflectivity`` is the demo floor's (SSR mixes by it).
     """
+    return _build(graph, settings, source, inputs, camera, output, output_dtype, dither_bits, floor_reflectivity,
+                  linear_output, check=True)
+
+
+def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: tuple[str, ...],
+           camera: Camera | None, output: str, output_dtype: str, dither_bits: int, floor_reflectivity: float,
+           linear_output: bool, check: bool) -> RenderGraph:
     settings.validate()
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
         graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))
     elif source == "inputs":
         for name in inputs:
-            graph.add_input(name, channels=INPUT_CHANNELS.get(name, 4))
-        if screen_space:
-            _check_screen_space_inputs(settings, inputs, camera)
-            if "normals" not in inputs:
-                graph.add_pass(NormalsFromDepthPass(settings, camera))
+            graph.add_input(name, channels=input_channels(name))
+        if screen_space and "normals" not in inputs and settings.reconstruct_normals:
+            graph.add_pass(NormalsFromDepthPass(settings, camera))
     else:
-        raise ValueError(f"source must be 'inputs' or 'demo', got {source!r}")
+        raise UsageError(f"source must be 'inputs' or 'demo', got {source!r}")
     cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
     for p in (SsaoPass, SsaoBlurPass, SsgiPass, SsgiBlurPass, SsrPass, SsrBlurPass):
         graph.add_pass(p(settings, cam))
-    dof = settings.depth_of_field
-    if source == "inputs" and dof.enabled and not dof.tilt_shift_enabled and "depth" not in inputs:
-        raise InputError("depth of field needs a depth channel (linear view depth); give one (e.g. depth=z.exr or "
-                         "--depth NAME), use --tilt-shift (screen-space, no depth), or disable --dof")
     # DoF blurs the lit scene colour; bloom reads the DoF result (passes.md section 2)
     graph.add_pass(DepthOfFieldPass(settings, camera))
     graph.add_pass(BloomPass(settings))
@@ -66,17 +75,45 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
                                    dither_bits=0 if late_dither else dither_bits, linear=linear_output))
     if not hdr:
         _add_effects(graph, settings, customs, output, output_dtype, display=True)
-    if source == "inputs" and settings.outline_enabled:
-        need = "object_id" if settings.outline_select else "selection_mask"
-        if need not in inputs:
-            raise InputError(f"the outline needs a {'object-id' if settings.outline_select else 'selection mask'} "
-                             f"channel; give one ({'--ids NAME' if settings.outline_select else '--mask NAME'} or "
-                             f"{'ids' if settings.outline_select else 'mask'}=file.exr) or disable --outline")
     graph.add_pass(OutlinePass(settings, image=output, dtype=output_dtype))
     if late_dither:
         graph.add_pass(DitherPass(settings, image=output, dtype=output_dtype))
     graph.add_output(output)
+    if source == "inputs" and check:
+        check_inputs(graph, camera)
     return graph
+
+
+def check_inputs(graph: RenderGraph, camera: Camera | None) -> None:
+    """The configured chain's needs, from its declarations: the camera first, then each missing G-buffer
+    input, as an InputError that names the passes (by label) and says how to supply it."""
+    need_camera = [p for p in graph.passes if p.enabled and p.needs_camera]
+    if need_camera and camera is None:
+        who = "/".join(dict.fromkeys(p.label or p.name for p in need_camera))
+        raise InputError(f"{who} needs the camera to place pixels in view space: give --camera cam.json, "
+                         f"--fov DEGREES, or --focal-length MM with --sensor MM")
+    for name, readers in missing_inputs(graph).items():
+        who = "/".join(dict.fromkeys(p.label or p.name for p in readers))
+        alts = list(dict.fromkeys(a for p in readers for a in p.if_missing))
+        role = BY_RESOURCE.get(name)
+        what, give = (role.what, role.give) if role else (f"the graph input {name!r}", "add it as an input")
+        alt = ""
+        if alts:
+            alt = ", " + ", ".join(alts[:-1]) + (", or " if len(alts) > 1 else "or ") + alts[-1]
+        raise InputError(f"{who} needs {what}; give one ({give}){alt}")
+
+
+def required_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
+    """The G-buffer graph inputs the chain configured from ``settings`` cannot run without, derived from
+    its passes' ``Read`` declarations (a pass's optional reads are not required)."""
+    have: list[str] = ["scene_color"]
+    while True:
+        graph = _build(RenderGraph(), settings, "inputs", tuple(have), _ANY_CAMERA, "output", "float32", 8, 0.5,
+                       False, check=False)
+        missing = [n for n in missing_inputs(graph) if n in RESOURCES and n not in have]
+        if not missing:
+            return tuple(n for n in RESOURCES if n in have)
+        have += missing
 
 
 def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, image: str, dtype: str,
@@ -86,18 +123,3 @@ def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, 
     for k, fx in enumerate(customs):
         graph.add_pass(CustomEffectPass(fx, settings, image=image, dtype=dtype, name=f"CustomEffect{k}:{fx.name}",
                                         display=display))
-
-
-def _check_screen_space_inputs(settings: GraphicsSettings, inputs: tuple[str, ...], camera: Camera | None) -> None:
-    enabled = [n for n, on in (("SSAO", settings.ssao_enabled), ("SSGI", settings.ssgi_enabled),
-                               ("SSR", settings.ssr_enabled)) if on]
-    who = "/".join(enabled)
-    if "depth" not in inputs:
-        raise InputError(f"{who} needs a depth channel (linear view depth); give one (e.g. depth=z.exr or "
-                         f"--depth NAME) or disable {who}")
-    if "normals" not in inputs and not settings.reconstruct_normals:
-        raise InputError(f"{who} needs view- or world-space normals; give a normals channel (e.g. --normals NAME), "
-                         f"or --reconstruct-normals to derive them from depth")
-    if camera is None:
-        raise InputError(f"{who} needs the camera to place pixels in view space: give --camera cam.json, "
-                         f"--fov DEGREES, or --focal-length MM with --sensor MM")

@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import numpy as np
-import pyopencl as cl
 
 from clfx.camera import Camera
 from clfx.errors import GraphError
-from clfx.graph import Pass, PassContext, Read, Resource, Step
-from clfx.passes.screen_space import check_depth
+from clfx.graph import F32, I32, U32, Buf, Const, Out, Pass, Read, Resource, Step
+from clfx.passes.view import DEPTH
+from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 
 #: millimetres per scene unit for the physical (thin-lens) mode: scene units are metres
@@ -44,6 +44,9 @@ class DepthOfFieldPass(Pass):
     ``visualize_tilt_shift`` replace the image by the debug views. Alpha is passed through.
     """
 
+    label = "depth of field"
+    if_missing = ("use --tilt-shift (screen-space, no depth)", "disable --dof")
+
     def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, dtype: str = "float32",
                  name: str | None = None) -> None:
         super().__init__(name)
@@ -57,8 +60,9 @@ class DepthOfFieldPass(Pass):
 
     @property
     def reads(self) -> tuple[Read, ...]:
-        d = self.settings.depth_of_field
-        return (Read("scene_color", channels=(4,)), Read("depth", optional=d.tilt_shift_enabled, channels=(1,)))
+        # tilt-shift needs no depth (the band is in screen space); otherwise a full-res float32 one
+        depth = Read("depth", optional=True, channels=(1,)) if self.settings.depth_of_field.tilt_shift_enabled else DEPTH
+        return (Read("scene_color", scale=1.0, channels=(4,)), depth)
 
     @property
     def writes(self) -> tuple[Resource, ...]:
@@ -67,12 +71,7 @@ class DepthOfFieldPass(Pass):
     def steps(self, ctx: PassContext) -> list[Step]:
         s, d = self.settings, self.settings.depth_of_field
         scene = ctx.desc("scene_color")
-        if (scene.width, scene.height) != (ctx.width, ctx.height):
-            raise GraphError(f"{self.name}: scene_color must be full resolution")
         mode = 2 if d.tilt_shift_enabled else (1 if d.physical else 0)
-        depth = ctx.desc("depth")
-        if mode != 2:
-            check_depth(ctx, self.name)
         f_stop, focal_mm, sensor_mm = lens(s, self.camera)
         focal = focal_mm / MM_PER_UNIT
         focus = d.focus_distance
@@ -81,21 +80,19 @@ class DepthOfFieldPass(Pass):
         if mode == 1 and focus <= focal:
             raise GraphError(f"{self.name}: focus distance {focus} m must exceed the focal length "
                              f"{focal_mm} mm in physical mode")
-        coc_args = [ctx.buffer("depth") if depth is not None else ctx.output("coc"), np.int32(ctx.width),
-                    np.int32(ctx.height), ctx.output("coc"), np.int32(mode), np.float32(focus),
-                    np.float32(d.focus_range), np.float32(d.max_blur_radius),
-                    np.float32((focal / f_stop) * focal), np.float32(focal),
-                    np.float32(ctx.height / (sensor_mm / MM_PER_UNIT)), np.float32(d.tilt_shift_angle),
-                    np.float32(d.tilt_shift_center), np.float32(d.tilt_shift_blur_amount),
-                    np.float32(s.background_depth)]
+        coc = {"depth": Buf("depth") if ctx.has("depth") else Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
+               "coc": Out("coc"), "mode": I32(mode), "focus": F32(focus), "range": F32(d.focus_range),
+               "max_r": F32(d.max_blur_radius), "aperture_focal": F32(np.float32((focal / f_stop) * focal)),
+               "focal": F32(focal), "px_per_unit": F32(ctx.height / (sensor_mm / MM_PER_UNIT)),
+               "tilt_angle": F32(d.tilt_shift_angle), "tilt_center": F32(d.tilt_shift_center),
+               "tilt_amount": F32(d.tilt_shift_blur_amount), "background": F32(s.background_depth)}
         visualize = 1 if d.visualize_coc else (2 if d.visualize_tilt_shift else 0)
         out = ctx.output_desc("scene_color")
         disc = golden_disc(d.quality.taps)
-        self._disc = cl.Buffer(ctx.runtime.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=disc)
-        gather_args = [ctx.buffer("scene_color"), ctx.output("coc"), np.int32(ctx.width), np.int32(ctx.height),
-                       ctx.output("scene_color"), self._disc, np.int32(len(disc)), np.float32(d.max_blur_radius),
-                       np.float32(d.bokeh_threshold), np.float32(d.bokeh_intensity), np.int32(visualize),
-                       np.uint32(s.noise_seed)]
+        gather = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
+                  "out": Out("scene_color"), "disc": Const(disc, "bokeh disc"), "n_taps": I32(len(disc)),
+                  "max_r": F32(d.max_blur_radius), "bokeh_threshold": F32(d.bokeh_threshold),
+                  "bokeh_intensity": F32(d.bokeh_intensity), "visualize": I32(visualize), "seed": U32(s.noise_seed)}
         opts = scene.build_defines("SCENE") + out.build_defines("OUT")
-        return [Step("dof_coc", ctx.grid(), coc_args, kernel_file="dof.cl", options=opts),
-                Step("dof_gather", ctx.grid(), gather_args, kernel_file="dof.cl", options=opts)]
+        return [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts),
+                Step("dof_gather", ctx.grid(), gather, kernel_file="dof.cl", options=opts)]

@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyopencl.cltypes as cltypes
 
 from clfx.errors import SettingsError
-from clfx.graph import FRAME, Pass, PassContext, Read, Resource, Step
+from clfx.graph import F2, F4, F32, FRAME, I32, U32, Buf, Out, Pass, Read, Resource, Step, Struct
+from clfx.plan import PassContext
 from clfx.settings import EffectsPlacement, GraphicsSettings
 
 _EFFECTS_DTYPE = np.dtype([(n, np.float32) for n in (
@@ -71,15 +71,15 @@ class _ImageEffectPass(Pass):
         self.reads = (Read(self.image, channels=(4,)),)
         self.writes = (Resource(self.image, 4, dtype),)
 
-    def _common(self, ctx: PassContext) -> tuple[tuple[int, int], tuple[str, ...], list]:
+    def _common(self, ctx: PassContext) -> tuple[tuple[int, int], tuple[str, ...], dict]:
         """The launch size, build options (storage, DISPLAY) and the leading src, dst, w, h arguments."""
         src, dst = ctx.desc(self.image), ctx.output_desc(self.image)
         opts = src.build_defines("SRC") + dst.build_defines("DST") + (f"-DDISPLAY={int(self.display)}",)
-        args = [ctx.buffer(self.image), ctx.output(self.image), np.int32(src.width), np.int32(src.height)]
+        args = {"src": Buf(self.image), "dst": Out(self.image), "w": I32(src.width), "h": I32(src.height)}
         return (src.width, src.height), opts, args
 
-    def _time_args(self) -> list:
-        return [np.float32(self.settings.effects.fps), FRAME, np.uint32(self.settings.noise_seed)]
+    def _time_args(self) -> dict:
+        return {"fps": F32(self.settings.effects.fps), "frame": FRAME, "seed": U32(self.settings.noise_seed)}
 
 
 class EffectsPass(_ImageEffectPass):
@@ -99,7 +99,7 @@ class EffectsPass(_ImageEffectPass):
 
     def steps(self, ctx: PassContext) -> list[Step]:
         size, opts, args = self._common(ctx)
-        args += [effects_struct(self.settings), *self._time_args()]
+        args.update({"e": Struct("clfx_effects", effects_struct(self.settings)), **self._time_args()})
         return [Step("effects_apply", size, args, kernel_file="effects.cl", options=opts)]
 
 
@@ -145,10 +145,10 @@ class EffectParam:
 
     def kernel_arg(self, vals: tuple[float, ...]):
         if self.type == "int":
-            return np.int32(vals[0])
+            return I32(int(vals[0]))
         if self.type == "float":
-            return np.float32(vals[0])
-        return cltypes.make_float2(*vals) if self.type == "float2" else cltypes.make_float4(*vals)
+            return F32(vals[0])
+        return F2(*vals) if self.type == "float2" else F4(*vals)
 
 
 def parse_params(source: str, where: str) -> tuple[str | None, list[EffectParam]]:
@@ -251,6 +251,7 @@ class CustomEffectPass(_ImageEffectPass):
 
     def steps(self, ctx: PassContext) -> list[Step]:
         size, opts, args = self._common(ctx)
-        args += self._time_args() + [p.kernel_arg(self.effect.values[p.name]) for p in self.effect.params]
+        args.update(self._time_args())
+        args.update({p.name: p.kernel_arg(self.effect.values[p.name]) for p in self.effect.params})
         return [Step("clfx_custom_effect", size, args, source=self.effect.kernel_source(),
                      source_name=self.effect.filename, options=opts)]

@@ -1,10 +1,9 @@
 """ComputeGrayscalePass: Rec.709 luminance into R, G and B, alpha kept."""
 from __future__ import annotations
 
-import numpy as np
-
 from clfx.errors import GraphError
-from clfx.graph import Pass, PassContext, Read, Resource, Step
+from clfx.graph import I32, Buf, Out, Pass, Read, Resource, Step
+from clfx.plan import PassContext
 
 
 class ComputeGrayscalePass(Pass):
@@ -25,5 +24,5 @@ class ComputeGrayscalePass(Pass):
         if (s.width, s.height) != (d.width, d.height):
             raise GraphError(f"pass {self.name} needs {self.src!r} at the frame size; it is {s.width}x{s.height}")
         opts = s.build_defines("SRC") + d.build_defines("DST")
-        args = [ctx.buffer(self.src), ctx.output(self.dst), np.int32(d.width), np.int32(d.height)]
+        args = {"src": Buf(self.src), "dst": Out(self.dst), "width": I32(d.width), "height": I32(d.height)}
         return [Step("grayscale_luma", (d.width, d.height), args, kernel_file="grayscale.cl", options=opts)]

@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
-import pyopencl as cl
-import pyopencl.cltypes as cltypes
 
-from clfx.graph import Pass, PassContext, Read, Resource, Step
+from clfx.graph import F4, I32, Buf, Const, Out, Pass, Read, Resource, Step
+from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 
 
@@ -21,6 +20,9 @@ class OutlinePass(Pass):
         self.image = image
         self.writes = (Resource(image, 4, dtype),)
 
+    label = "the outline"
+    if_missing = ("disable --outline",)
+
     @property
     def enabled(self) -> bool:
         return bool(self.settings.outline_enabled)
@@ -35,12 +37,11 @@ class OutlinePass(Pass):
 
     def steps(self, ctx: PassContext) -> list[Step]:
         s = self.settings
-        ids = np.asarray(s.outline_select or (0,), np.float32)
-        self._ids = cl.Buffer(ctx.runtime.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=ids)
         img, sel, out = ctx.desc(self.image), ctx.desc(self.source), ctx.output_desc(self.image)
         opts = img.build_defines("IMG") + sel.build_defines("MASK") + out.build_defines("OUT") + (
             f"-DFROM_IDS={int(bool(s.outline_select))}",)
-        args = [ctx.buffer(self.image), ctx.buffer(self.source), self._ids, np.int32(len(s.outline_select)),
-                np.int32(img.width), np.int32(img.height), ctx.output(self.image), np.int32(s.outline_width),
-                cltypes.make_float4(*s.outline_color)]
+        args = {"img": Buf(self.image), "sel": Buf(self.source),
+                "ids": Const(np.asarray(s.outline_select or (0,), np.float32), "outline ids"),
+                "n_ids": I32(len(s.outline_select)), "w": I32(img.width), "h": I32(img.height),
+                "out": Out(self.image), "width": I32(s.outline_width), "colour": F4(*s.outline_color)}
         return [Step("outline_draw", (img.width, img.height), args, kernel_file="outline.cl", options=opts)]

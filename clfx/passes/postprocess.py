@@ -1,10 +1,8 @@
 """PostProcessPass: compositing of the lighting buffers, tonemapping, grading and display encoding."""
 from __future__ import annotations
 
-import numpy as np
-
-from clfx.graph import FRAME, Pass, PassContext, Read, Resource, Step
-from clfx.passes.screen_space import is_full_res_depth
+from clfx.graph import F32, FRAME, I32, U32, Buf, Out, Pass, Read, Resource, Step
+from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 
 #: optional inputs: resource name -> kernel define prefix
@@ -47,48 +45,31 @@ class PostProcessPass(Pass):
     def steps(self, ctx: PassContext) -> list[Step]:
         s, g = self.settings, self.settings.color_grading
         opts = ctx.desc("scene_color").build_defines("SCENE") + ctx.desc(self.output).build_defines("OUT")
-        args: list = [ctx.buffer("scene_color"), np.int32(ctx.width), np.int32(ctx.height)]
+        args: dict = {"scene": Buf("scene_color"), "width": I32(ctx.width), "height": I32(ctx.height)}
         for name, prefix in OPTIONAL_INPUTS.items():
+            param = "refl" if name == "reflectivity" else name
             opts += ctx.defines(name, prefix)
-            args += [ctx.buffer(name), *ctx.size_args(name)]
-        depth = is_full_res_depth(ctx)  # only a full-res float32 depth guides the upsample
+            w, h = ctx.size_args(name)
+            args.update({param: Buf(name), f"{param}_w": w, f"{param}_h": h})
+        depth = _is_full_res_depth(ctx)  # only a full-res float32 depth guides the upsample
         opts += (f"-DHAS_DEPTH={int(depth)}",)
-        args += [ctx.buffer("depth") if depth else ctx.buffer("scene_color"),
-                 *ctx.size_args("depth"), np.float32(s.background_depth)]
+        dw, dh = ctx.size_args("depth")
+        args.update({"depth": Buf("depth") if depth else Buf("scene_color"), "depth_w": dw, "depth_h": dh,
+                     "background": F32(s.background_depth)})
         dither = g.dither and self.dither_bits == 8 and not self.linear
-        args += [
-            ctx.output(self.output),
-            np.float32(s.ssgi_intensity), np.float32(s.ssr_intensity), np.float32(s.bloom_intensity),
-            np.float32(2.0 ** g.exposure),
-            np.int32(g.tonemap_algorithm.kernel_id), np.float32(g.white_point), np.int32(g.agx_look.kernel_id),
-            np.float32(g.saturation), np.float32(g.contrast), np.float32(g.brightness),
-            np.float32(0.0 if g.gamma is None else 1.0 / g.gamma),
-            np.float32(255.0 if dither else 0.0), FRAME, np.uint32(s.noise_seed),
-            np.int32(1 if s.ssao_visualization else 0), np.int32(1 if self.linear else 0),
-        ]
+        args.update({
+            "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
+            "bloom_intensity": F32(s.bloom_intensity), "exposure_scale": F32(2.0 ** g.exposure),
+            "tonemap": I32(g.tonemap_algorithm.kernel_id), "white_point": F32(g.white_point),
+            "agx_look": I32(g.agx_look.kernel_id), "saturation": F32(g.saturation), "contrast": F32(g.contrast),
+            "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
+            "dither_levels": F32(255.0 if dither else 0.0), "frame": FRAME, "seed": U32(s.noise_seed),
+            "visualize_ssao": I32(1 if s.ssao_visualization else 0), "linear_output": I32(1 if self.linear else 0),
+        })
         return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]
 
 
-class DitherPass(Pass):
-    """The 8-bit output dither as a pass of its own: configure_render_graph puts it last when effects or the
-    outline draw on the display image after PostProcess (which then does not dither), so quantisation noise
-    is the very last thing added. Same noise as PostProcess's: hashed from pixel, frame and ``noise_seed``."""
-
-    def __init__(self, settings: GraphicsSettings, image: str = "output", dtype: str = "float32",
-                 name: str | None = None) -> None:
-        super().__init__(name)
-        self.settings = settings
-        self.image = image
-        self.reads = (Read(image, channels=(4,)),)
-        self.writes = (Resource(image, 4, dtype),)
-
-    @property
-    def enabled(self) -> bool:
-        return bool(self.settings.color_grading.dither)
-
-    def steps(self, ctx: PassContext) -> list[Step]:
-        src, dst = ctx.desc(self.image), ctx.output_desc(self.image)
-        opts = src.build_defines("IMG") + dst.build_defines("OUT")
-        args = [ctx.buffer(self.image), ctx.output(self.image), np.int32(src.width), np.int32(src.height),
-                np.float32(255.0), FRAME, np.uint32(self.settings.noise_seed)]
-        return [Step("dither_apply", (src.width, src.height), args, kernel_file="dither.cl", options=opts)]
+def _is_full_res_depth(ctx: PassContext) -> bool:
+    """The composite reads ``depth`` as a guide only when it is a float32 image at the frame size."""
+    d = ctx.desc("depth")
+    return d is not None and d.dtype == "float32" and (d.width, d.height) == (ctx.width, ctx.height)

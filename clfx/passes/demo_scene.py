@@ -1,14 +1,15 @@
 """DemoScenePass: renders the built-in analytic scene into a G-buffer on the device."""
 from __future__ import annotations
 
-import numpy as np
-import pyopencl as cl
-
 from clfx.camera import Camera
-from clfx.graph import Pass, PassContext, Resource, Step
+from clfx.errors import SettingsError
+from clfx.gbuffer import RESOURCES
+from clfx.graph import F32, I32, Const, Out, Pass, Resource, Step
+from clfx.plan import PassContext
 
-#: resources the demo scene writes (the G-buffer names every pass reads)
+#: resources the demo scene writes: the whole G-buffer, in the order of demo_scene_render's parameters
 DEMO_OUTPUTS = ("scene_color", "depth", "normals", "selection_mask", "object_id", "reflectivity", "albedo")
+assert set(DEMO_OUTPUTS) == set(RESOURCES)
 
 #: the selected object (the near blue sphere) has this id in ``object_id``
 DEMO_SELECTED_ID = 10
@@ -34,7 +35,7 @@ class DemoScenePass(Pass):
         super().__init__(name)
         self.camera = camera
         if not 0.0 <= floor_reflectivity <= 1.0:
-            raise ValueError(f"floor_reflectivity must be in [0, 1]; got {floor_reflectivity}")
+            raise SettingsError(f"floor_reflectivity must be in [0, 1]; got {floor_reflectivity}")
         self.floor_reflectivity = floor_reflectivity
         self.writes = (
             Resource("scene_color", 4, dtype),
@@ -53,14 +54,13 @@ class DemoScenePass(Pass):
 
     def steps(self, ctx: PassContext) -> list[Step]:
         cam = self.camera_for(ctx.width, ctx.height)
-        c2w = cl.Buffer(ctx.runtime.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                        hostbuf=cam.c2w_array())
-        self._c2w = c2w  # the kernel keeps a reference through its argument; hold it for the plan's life
+        prefixes = ("COLOR", "DEPTH", "NORMALS", "MASK", "ID", "REFL", "ALBEDO")
+        params = ("color", "depth", "normals", "mask", "ids", "refl", "albedo")
         opts = ()
-        for name, prefix in zip(DEMO_OUTPUTS, ("COLOR", "DEPTH", "NORMALS", "MASK", "ID", "REFL", "ALBEDO")):
+        for name, prefix in zip(DEMO_OUTPUTS, prefixes):
             opts += ctx.desc(name).build_defines(prefix)
-        args = [ctx.output(n) for n in DEMO_OUTPUTS] + [
-            np.int32(ctx.width), np.int32(ctx.height), np.float32(cam.fx), np.float32(cam.fy),
-            np.float32(cam.cx), np.float32(cam.cy), c2w, np.float32(self.floor_reflectivity),
-        ]
+        args = {param: Out(name) for param, name in zip(params, DEMO_OUTPUTS)}
+        args.update({"width": I32(ctx.width), "height": I32(ctx.height), "fx": F32(cam.fx), "fy": F32(cam.fy),
+                     "cx": F32(cam.cx), "cy": F32(cam.cy), "c2w": Const(cam.c2w_array(), "camera to world"),
+                     "floor_reflectivity": F32(self.floor_reflectivity)})
         return [Step("demo_scene_render", ctx.grid(), args, kernel_file="demo_scene.cl", options=opts)]

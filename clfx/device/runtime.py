@@ -1,4 +1,4 @@
-"""OpenCL device choice, context, queue, capability checks and the per-context program cache.
+"""OpenCL device choice, context, queue, allocation checks and the program cache (by source hash).
 
 Device selectors (``--device`` / ``CLFX_DEVICE``):
 
@@ -12,20 +12,21 @@ With no selector clfx takes the first GPU, else a PoCL CPU device, else any devi
 """
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pyopencl as cl
 
-from clfx.errors import DeviceError, DeviceNotFoundError, KernelBuildError
+from clfx.device.errors import build_error, device_errors
+from clfx.errors import DeviceError, DeviceNotFoundError
+from clfx.plan import KERNEL_DIR, Program
 
 log = logging.getLogger(__name__)
 
-KERNEL_DIR = Path(__file__).resolve().parent / "kernels"
 ENV_DEVICE = "CLFX_DEVICE"
 
 _TYPE_NAMES = {
@@ -192,17 +193,23 @@ def select_device(selector: str | None = None) -> tuple[DeviceInfo, cl.Device]:
 class Runtime:
     """One device with its context, an in-order profiling queue and a program cache.
 
-    Build the graph's kernels through :meth:`kernel`; each call returns a new ``cl.Kernel`` object (one per
-    graph step) from a program that is built once per (file, options) in this context.
+    Programs are built once per context for each (source text, file name, options, include folders), keyed
+    by a hash of all four, so custom effects and pass sources given as text are cached like shipped files;
+    :attr:`build_count` counts real builds (a re-bind after a numeric setting change makes none).
+    :meth:`load` binds a :class:`clfx.plan.Plan` to this device (:class:`clfx.device.executor.CompiledGraph`).
     """
 
     def __init__(self, device: cl.Device, info: DeviceInfo) -> None:
         self.device = device
         self.info = info
-        self.context = cl.Context([device])
-        self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
-        self._programs: dict[tuple[str, tuple[str, ...]], cl.Program] = {}
-        self._base_options = ["-I", str(KERNEL_DIR)]
+        with device_errors(f"creating a context on {info.short()}"):
+            self.context = cl.Context([device])
+            self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
+        self._programs: dict[str, cl.Program] = {}
+        self._signatures: dict[tuple[str, str], list] = {}
+        self.build_count = 0
+        # -cl-kernel-arg-info: the executor checks every bound argument against the kernel's parameters
+        self._base_options = ["-I", str(KERNEL_DIR), "-cl-kernel-arg-info"]
         try:
             if device.single_fp_config & cl.device_fp_config.CORRECTLY_ROUNDED_DIVIDE_SQRT:
                 self._base_options.append("-cl-fp32-correctly-rounded-divide-sqrt")
@@ -212,52 +219,91 @@ class Runtime:
     @classmethod
     def create(cls, selector: str | None = None) -> "Runtime":
         info, dev = select_device(selector)
-        try:
-            return cls(dev, info)
-        except cl.Error as exc:
-            raise DeviceError(f"could not create an OpenCL context on {info.short()}: {exc}") from exc
+        return cls(dev, info)
 
     def __repr__(self) -> str:
         return f"Runtime({self.info.short()})"
 
     # -- programs -------------------------------------------------------------------------------------
+    def build(self, program: Program) -> tuple[str, cl.Program]:
+        """The built program (and its cache key) for a planned :class:`Program`; built once per context."""
+        text = program.text()
+        h = hashlib.sha256()
+        for part in (program.filename, text, *program.options, "\0", *program.include_dirs):
+            h.update(part.encode())
+            h.update(b"\0")
+        key = h.hexdigest()
+        prg = self._programs.get(key)
+        if prg is None:
+            prg = self._build_text(text, program.filename, program.options, program.include_dirs)
+            self._programs[key] = prg
+        return key, prg
+
     def program(self, path: str | Path, options: tuple[str, ...] = (), include_dirs: tuple[str, ...] = ()) -> cl.Program:
         """Build (once per context) the ``.cl`` file at ``path``; a bare name is looked up in clfx/kernels."""
         path = Path(path)
         if not path.is_absolute() and not path.exists():
             path = KERNEL_DIR / path
-        key = (str(path), tuple(options) + tuple(include_dirs))
-        prg = self._programs.get(key)
-        if prg is None:
-            try:
-                text = path.read_text()
-            except OSError as exc:
-                raise KernelBuildError(f"cannot read kernel source {path}: {exc}") from exc
-            prg = self.build_source(text, str(path), options, include_dirs)
-            self._programs[key] = prg
-        return prg
+        return self.build(Program(str(path), None, str(path), tuple(options), tuple(map(str, include_dirs))))[1]
 
-    def build_source(self, text: str, filename: str, options: tuple[str, ...] = (), include_dirs: tuple[str, ...] = ()) -> cl.Program:
-        """Build OpenCL C text; compiler messages name ``filename`` (through a ``#line`` directive)."""
+    def build_source(self, text: str, filename: str, options: tuple[str, ...] = (),
+                     include_dirs: tuple[str, ...] = ()) -> cl.Program:
+        """Build (once per context) OpenCL C text; compiler messages name ``filename``."""
+        return self.build(Program(None, text, filename, tuple(options), tuple(map(str, include_dirs))))[1]
+
+    def _build_text(self, text: str, filename: str, options: tuple[str, ...], include_dirs: tuple[str, ...]) -> cl.Program:
         source = f'#line 1 "{filename}"\n{text}'
         opts = list(self._base_options)
         for inc in include_dirs:
             opts += ["-I", str(inc)]
         opts += list(options)
         try:
-            return cl.Program(self.context, source).build(options=opts)
+            prg = cl.Program(self.context, source).build(options=opts)
         except cl.Error as exc:
-            raise KernelBuildError(
-                f"kernel build failed: {filename} on {self.info.short()} with options {' '.join(options) or '(none)'}\n"
-                f"{_build_log(exc)}"
-            ) from exc
+            raise build_error(exc, filename, self.info.short(), options) from exc
+        self.build_count += 1
+        return prg
 
     def kernel(self, path: str | Path, name: str, options: tuple[str, ...] = ()) -> cl.Kernel:
         prg = self.program(path, options)
         try:
             return cl.Kernel(prg, name)
         except cl.Error as exc:
+            from clfx.errors import KernelBuildError
+
             raise KernelBuildError(f"kernel {name!r} not found in {path}: {exc}") from exc
+
+    def signature(self, key: str, kernel: cl.Kernel, name: str) -> list[tuple[str, str, str]] | None:
+        """(name, address space, type) of each parameter of ``kernel`` (from the driver's argument info,
+        cached per program and kernel); None where the driver gives no argument info."""
+        sig = self._signatures.get((key, name))
+        if sig is None and (key, name) not in self._signatures:
+            spaces = {cl.kernel_arg_address_qualifier.GLOBAL: "global",
+                      cl.kernel_arg_address_qualifier.CONSTANT: "constant",
+                      cl.kernel_arg_address_qualifier.LOCAL: "local",
+                      cl.kernel_arg_address_qualifier.PRIVATE: "private"}
+            try:
+                sig = []
+                for i in range(int(kernel.num_args)):
+                    sig.append((kernel.get_arg_info(i, cl.kernel_arg_info.NAME),
+                                spaces.get(kernel.get_arg_info(i, cl.kernel_arg_info.ADDRESS_QUALIFIER), "?"),
+                                kernel.get_arg_info(i, cl.kernel_arg_info.TYPE_NAME)))
+            except cl.Error:
+                sig = None
+            self._signatures[(key, name)] = sig
+        return sig
+
+    # -- plans ----------------------------------------------------------------------------------------
+    def load(self, plan, pool=None):
+        """Bind a :class:`clfx.plan.Plan` to this device: buffers (from ``pool``), programs, arguments."""
+        from clfx.device.executor import CompiledGraph
+
+        return CompiledGraph(self, plan, pool)
+
+    def local_size(self) -> tuple[int, int]:
+        """The work-group shape of 2-D steps that do not choose one."""
+        limit = int(self.device.max_work_group_size)
+        return (16, 8) if limit >= 128 else (limit, 1)
 
     # -- memory ---------------------------------------------------------------------------------------
     def check_allocation(self, nbytes: int, what: str) -> None:
@@ -283,14 +329,5 @@ class Runtime:
             raise DeviceError(f"could not allocate {nbytes / 2**20:.1f} MiB for {what}: {exc}") from exc
 
     def finish(self) -> None:
-        self.queue.finish()
-
-
-def _build_log(exc: cl.Error) -> str:
-    text = str(exc)
-    # pyopencl puts "Build on <device>:\n\n<log>" into the message; keep it whole but trim blank tails.
-    return text.strip()
-
-
-def np_dtype(name: str) -> np.dtype:
-    return np.dtype(np.float16 if name == "float16" else np.float32)
+        with device_errors("waiting for the device"):
+            self.queue.finish()

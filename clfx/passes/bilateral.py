@@ -1,0 +1,99 @@
+"""The depth- and normal-guided blurs of the screen-space passes (bilateral.cl): SsaoBlurPass,
+SsgiBlurPass and SsrBlurPass, each a guide pack and a blur of its pass's raw buffer."""
+from __future__ import annotations
+
+from clfx.errors import GraphError
+from clfx.graph import F32, I32, Buf, Out, Read, Resource, Step
+from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass
+from clfx.plan import PassContext
+
+
+class BilateralBlurPass(ScreenSpacePass):
+    """Depth- and normal-guided blur of ``src`` into ``dst`` (same size); see bilateral.cl for the weights."""
+
+    src = dst = ""
+    mode = 0  # bilateral.cl BLUR_MODE
+    depth_k = 0.05
+    depth_hard = False
+    normal_pow = 8  # a power of two
+    channels, dtype = 4, "float32"
+
+    def radius(self) -> int:
+        raise NotImplementedError
+
+    def scale(self) -> float:
+        return 1.0
+
+    @property
+    def reads(self) -> tuple[Read, ...]:
+        return (Read(self.src), DEPTH, NORMALS)
+
+    @property
+    def writes(self) -> tuple[Resource, ...]:
+        return (Resource(self.dst, self.channels, self.dtype, self.scale()),)
+
+    def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
+        return (Resource(f"{self.dst}_guide", 4, "float32", self.scale()),)
+
+    def steps(self, ctx: PassContext) -> list[Step]:
+        guides, opts = self.guides(ctx)
+        src = ctx.desc(self.src)
+        dst = ctx.output_desc(self.dst)
+        if (src.width, src.height, src.channels, src.dtype) != (dst.width, dst.height, dst.channels, dst.dtype):
+            raise GraphError(f"{self.name}: {self.src} is {src} but {self.dst} is {dst}; they must match")
+        r = self.radius()
+        sigma = max(0.5 * r, 0.5)
+        guide = Out(f"{self.dst}_guide")
+        same = (src.width, src.height) == (ctx.width, ctx.height)
+        opts += src.build_defines("SRC") + (f"-DBLUR_MODE={self.mode}", f"-DSAME_SIZE={int(same)}",
+                                            f"-DNORMAL_POW={self.normal_pow}")
+        size = (src.width, src.height)
+        pack = {**guides, "guide": guide, "w": I32(src.width), "h": I32(src.height),
+                "background": F32(self.settings.background_depth)}
+        blur = {"src": Buf(self.src), "w": I32(src.width), "h": I32(src.height), "guide": guide,
+                "dst": Out(self.dst), "radius": I32(r), "inv_two_sigma2": F32(1.0 / (2.0 * sigma * sigma)),
+                "depth_k": F32(self.depth_k), "depth_hard": I32(1 if self.depth_hard else 0)}
+        return [Step("bilateral_pack_guide", size, pack, kernel_file="bilateral.cl", options=opts),
+                Step("bilateral_blur", size, blur, kernel_file="bilateral.cl", options=opts)]
+
+
+class SsaoBlurPass(BilateralBlurPass):
+    """Bilateral blur of ``ssao_raw`` -> ``ssao``: radius ``ssao_blur_radius`` px (sigma = radius / 2),
+    depth weight exp(-|dz| / (0.05 z)), normal weight max(dot, 0)^8; sky pixels keep 1."""
+
+    switch = "ssao_enabled"
+    label = "SSAO"
+    src, dst, mode, channels, dtype = "ssao_raw", "ssao", 0, 1, "float16"
+
+    def radius(self) -> int:
+        return self.settings.ssao_blur_radius
+
+    def scale(self) -> float:
+        return 0.5 if self.settings.ssao_half_resolution else 1.0
+
+
+class SsgiBlurPass(BilateralBlurPass):
+    """5x5 bilateral blur of ``ssgi_raw`` -> ``ssgi`` at half resolution (sigma 1, depth exp(-|dz|/(0.05 z)),
+    normal power 8); sky pixels 0."""
+
+    switch = "ssgi_enabled"
+    label = "SSGI"
+    src, dst, mode = "ssgi_raw", "ssgi", 1
+
+    def radius(self) -> int:
+        return 2
+
+    def scale(self) -> float:
+        return 0.5
+
+
+class SsrBlurPass(BilateralBlurPass):
+    """7x7 bilateral blur of ``ssr_raw`` -> ``ssr`` (sigma 1.5, taps within 5 % relative depth, normal power
+    16, colour weighted by confidence); sky pixels 0."""
+
+    switch = "ssr_enabled"
+    label = "SSR"
+    src, dst, mode, depth_hard, normal_pow = "ssr_raw", "ssr", 2, True, 16
+
+    def radius(self) -> int:
+        return 3

@@ -1,0 +1,58 @@
+"""README code blocks: the Python API block runs (on the Blender test frame, on the test device), and the
+custom-pass blocks are the code of examples/custom_pass.py (which tests/test_graph.py runs)."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from tests.conftest import shared_file
+
+ROOT = Path(__file__).resolve().parent.parent
+README = (ROOT / "README.md").read_text()
+
+
+def _python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", README, re.S)
+
+
+def _code(line: str) -> str:
+    return line.split("  #")[0].strip()
+
+
+def test_every_python_block_compiles():
+    blocks = _python_blocks()
+    assert len(blocks) >= 3
+    for k, block in enumerate(blocks):
+        compile(block, f"README.md python block {k}", "exec")
+
+
+def test_custom_pass_blocks_are_the_tested_example():
+    example = {_code(line) for line in (ROOT / "examples" / "custom_pass.py").read_text().splitlines()}
+    shown = [b for b in _python_blocks() if "InvertPass" in b]
+    assert len(shown) == 2
+    for block in shown:
+        for line in block.splitlines():
+            if _code(line):
+                assert _code(line) in example, f"README line not in examples/custom_pass.py: {line!r}"
+
+
+def test_python_api_block_runs(runtime, tmp_path, monkeypatch):
+    from clfx.device import Runtime
+
+    block = next(b for b in _python_blocks() if "FrameProcessor(" in b)
+    exr = shared_file("blender-small", "gbuffer_64x48.exr")
+    cam = shared_file("blender-small", "camera.json")
+    monkeypatch.setattr(Runtime, "create", staticmethod(lambda *a: runtime))
+    code = (block.replace('"cam.json"', repr(str(cam))).replace('"beauty.exr"', repr(str(exr)))
+            .replace('"out.png"', repr(str(tmp_path / "out.png"))).replace('"out2.png"', repr(str(tmp_path / "out2.png"))))
+    scope: dict = {}
+    exec(compile(code, "README.md Python API", "exec"), scope)
+    proc = scope["proc"]
+    assert (proc.loads, proc.rebinds) == (1, 1)  # the second frame re-bound the plan
+    import OpenImageIO as oiio
+
+    a = oiio.ImageBuf(str(tmp_path / "out.png")).get_pixels(oiio.FLOAT)
+    b = oiio.ImageBuf(str(tmp_path / "out2.png")).get_pixels(oiio.FLOAT)
+    assert a.shape == (48, 64, 4) and not np.array_equal(a, b)
