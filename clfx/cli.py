@@ -270,6 +270,53 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
     log.info("wrote %s (%dx%d) in %.2f s; device time: %s", output, w, h, time.perf_counter() - t0, times)
 
 
+@cli.command(help="Ray trace a reference of the demo scene: ao (Cycles' AO pass), dof (thin lens, from the "
+             "--dof-* lens settings), reflections (mirror radiance; alpha = a screen-space march could find it) or gi "
+             "(one-bounce diffuse indirect light E; indirect = albedo * E). EXR outputs hold the values; PNG/TIFF "
+             "hold them clamped (dof: tonemapped and encoded by the PostProcess settings).")
+@click.argument("mode", type=click.Choice(["ao", "dof", "reflections", "gi"]))
+@click.option("-o", "--output", required=True, help="output image (.exr keeps the values; .png .tif .jpg)")
+@click.option("--size", default="640x360", show_default=True, help="frame size WxH")
+@click.option("--spp", type=click.IntRange(1, 1 << 20), default=None,
+              help="samples per pixel (default: ao/dof/gi 512, reflections 1)")
+@click.option("--ao-distance", type=click.FloatRange(min=0.0, min_open=True), default=1.0, show_default=True,
+              help="AO ray length [m] (Cycles: AO distance)")
+@click.option("--seed", type=int, default=0, show_default=True, help="sampling seed (same seed, same image)")
+@_bits_option
+@_device_option
+@settings_options
+def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: float, seed: int, bits: str | None,
+              device: str | None, config_path, set_values, **kwargs) -> None:
+    from clfx.graph import RenderGraph
+    from clfx.io import check_output_path, write_image
+    from clfx.passes.postprocess import PostProcessPass
+    from clfx.passes.reference import ReferencePass
+
+    settings = build_settings(config_path, None, set_values, kwargs)
+    w, h = parse_size(size)
+    is_exr = Path(output).suffix.lower() == ".exr"
+    bitdepth = check_output_path(output, _bits_value(bits) if bits else ("float" if is_exr else None))
+    graph = RenderGraph()
+    ref = graph.add_pass(ReferencePass(mode, settings, spp=spp, ao_distance=ao_distance, seed=seed))
+    name = ref.output
+    if mode == "dof" and not is_exr:
+        graph.add_pass(PostProcessPass(settings, dither_bits=8 if bitdepth == 8 else 0))
+        name = "output"
+    graph.add_output(name)
+    rt = _runtime(device)
+    t0 = time.perf_counter()
+    compiled = graph.compile(rt, w, h)
+    image = compiled.execute()[name]
+    if not is_exr and name == "reference":
+        import numpy as np
+
+        image = np.clip(image, 0.0, 1.0)
+        image[..., 3] = 1.0
+    meta = dict(_metadata(settings, rt), **{"clfx:reference": mode, "clfx:spp": str(ref.spp), "clfx:seed": str(seed)})
+    write_image(output, image, bitdepth, meta)
+    log.info("wrote %s reference %s (%dx%d, %d spp) in %.2f s", mode, output, w, h, ref.spp, time.perf_counter() - t0)
+
+
 def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
     """What ``--aov`` may name on the demo chain: every resource of its plan except the display output."""
     from clfx.graph import RenderGraph

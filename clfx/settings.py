@@ -58,6 +58,14 @@ class AgxLook(_KernelEnum):
     Punchy = "Punchy"
 
 
+class SsaoMethod(_KernelEnum):
+    """How SsaoPass estimates ambient occlusion: GTAO (Jimenez et al. 2016, horizon search with the cosine-
+    weighted analytic integral; the default) or the seed's normal-oriented hemisphere samples."""
+
+    Gtao = "gtao"
+    Hemisphere = "hemisphere"
+
+
 class DofQuality(enum.Enum):
     """Depth-of-field gather taps: Low 16, Medium 32, High 64."""
 
@@ -400,10 +408,18 @@ class GraphicsSettings(_Validated):
     bloom_filter_radius: float = _f(1.0, "upsample tent radius", unit="destination texels", lo=0, hi=16)
     # ssao
     ssao_enabled: bool = _f(False, "enable screen-space ambient occlusion")
-    ssao_radius: float = _f(0.5, "hemisphere radius", unit="world units", lo=1e-6, hi=1e6)
+    ssao_method: SsaoMethod = _f(SsaoMethod.Gtao, "AO estimator: gtao (horizon-based, ground-truth AO) or hemisphere")
+    ssao_radius: float = _f(0.5, "AO distance: occluders within it darken (gtao), hemisphere radius (hemisphere)",
+                            unit="world units", lo=1e-6, hi=1e6)
     ssao_intensity: float = _f(1.0, "multiplier on the occlusion factor", lo=0, hi=10)
     ssao_bias: float = _f(0.025, "depth offset against self-occlusion", unit="world units", lo=0, hi=1e6)
-    ssao_sample_count: int = _f(32, "hemisphere samples per pixel", lo=4, hi=64)
+    ssao_sample_count: int = _f(32, "hemisphere samples per pixel (hemisphere)", lo=4, hi=64)
+    ssao_slices: int = _f(4, "GTAO slices (directions) per pixel (gtao)", lo=1, hi=16)
+    ssao_steps: int = _f(8, "GTAO horizon samples per slice side (gtao)", lo=1, hi=64)
+    ssao_thickness: float = _f(10.0, "assumed thickness of what the depth buffer shows (gtao): occluders farther "
+                               "in front of the point than this count less", unit="world units", lo=1e-4, hi=1e6)
+    ssao_falloff: float = _f(0.0, "share of the radius over which an occluder's weight fades to 0 (gtao)", lo=0,
+                             hi=1)
     ssao_blur_radius: int = _f(4, "bilateral blur radius", unit="px", lo=0, hi=16)
     ssao_half_resolution: bool = _f(False, "compute SSAO at half resolution and upsample depth-aware")
     ssao_visualization: bool = _f(False, "debug: output the AO buffer as grey")
@@ -521,29 +537,31 @@ class GraphicsSettings(_Validated):
 
 
 def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int, ssr_steps: int,
-                         stride: float) -> None:
+                         stride: float, slices: int = 4, steps: int = 8) -> None:
     s.ssao_sample_count = ao
+    s.ssao_slices, s.ssao_steps = slices, steps
     s.ssgi_ray_count, s.ssgi_max_steps = rays, gi_steps
     s.ssr_max_steps, s.ssr_stride = ssr_steps, stride
 
 
 def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
     """The seed's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
-    counts drop (8 AO samples, 4 GI rays x 8 steps, 24 SSR steps of 3 px) for passes enabled afterwards."""
+    counts drop (GTAO 2 slices x 4 steps, 8 hemisphere samples, 4 GI rays x 8 steps, 24 SSR steps of 3 px) for
+    passes enabled afterwards."""
     s.ssao_enabled = False
     s.bloom_enabled = False
     s.ssgi_enabled = False
     s.ssr_enabled = False
-    _screen_space_counts(s, 8, 4, 8, 24, 3.0)
+    _screen_space_counts(s, 8, 4, 8, 24, 3.0, 2, 4)
     s.depth_of_field.quality = DofQuality.Low
     return s
 
 
 def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
-    """SSAO (16 samples, half resolution) and bloom (5 mips) on; SSGI/SSR left on or off as they are, at
-    4 rays x 12 steps and 32 steps of 2 px."""
+    """SSAO (GTAO 3 slices x 6 steps or 16 hemisphere samples, half resolution) and bloom (5 mips) on;
+    SSGI/SSR left on or off as they are, at 4 rays x 12 steps and 32 steps of 2 px."""
     s.ssao_enabled = True
-    _screen_space_counts(s, 16, 4, 12, 32, 2.0)
+    _screen_space_counts(s, 16, 4, 12, 32, 2.0, 3, 6)
     s.ssao_half_resolution = True
     s.bloom_enabled = True
     s.bloom_mip_count = 5
@@ -552,8 +570,8 @@ def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
 
 
 def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
-    """The seed's high preset (SSAO and bloom on) at full sample counts; SSGI/SSR left on or off as they
-    are, at the defaults (8 rays x 16 steps; 64 steps of 1 px)."""
+    """The seed's high preset (SSAO and bloom on) at full sample counts (GTAO 4 slices x 8 steps, 32 hemisphere
+    samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 16 steps; 64 steps of 1 px)."""
     s.ssao_enabled = True
     _screen_space_counts(s, 32, 8, 16, 64, 1.0)
     s.ssao_half_resolution = False

@@ -1,4 +1,5 @@
-"""SsaoPass and SsaoBlurPass vs tests/reference/screen_space.py, plus the invariants of passes.md."""
+"""SsaoPass (both methods) and SsaoBlurPass vs tests/reference/screen_space.py, plus the invariants of passes.md.
+The hemisphere tests pin ssao_method = hemisphere; the GTAO tests are at the end."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,7 +10,7 @@ from clfx.graph import RenderGraph
 from clfx.passes.demo_scene import DemoScenePass, demo_camera
 from clfx.passes.bilateral import SsaoBlurPass
 from clfx.passes.ssao import SsaoPass, ssao_kernel
-from clfx.settings import GraphicsSettings
+from clfx.settings import GraphicsSettings, SsaoMethod
 from tests.helpers import plane_gbuffer, run_passes
 from tests.reference import screen_space as ref
 
@@ -30,6 +31,7 @@ def cam4(c: Camera):
 def _settings(**kw):
     s = GraphicsSettings()
     s.ssao_enabled = True
+    s.ssao_method = SsaoMethod.Hemisphere
     for k, v in kw.items():
         setattr(s, k, v)
     return s
@@ -170,3 +172,65 @@ def test_kernel_vectors_follow_the_spec():
     scale = 0.1 + 0.9 * (np.arange(32) / 32) ** 2
     assert np.all(lengths <= scale + 1e-6)
     np.testing.assert_array_equal(k, ssao_kernel(32))  # fixed seed
+
+
+# ---------------------------------------------------------------------------------------------------
+# GTAO
+# ---------------------------------------------------------------------------------------------------
+def _gtao_settings(**kw):
+    s = GraphicsSettings(ssao_enabled=True, ssao_method=SsaoMethod.Gtao)
+    for k, v in kw.items():
+        setattr(s, k, v)
+    return s
+
+
+def _ref_gtao(depth, normals, cam, s, out_size=None):
+    return ref.gtao(depth, normals, cam4(cam), s.ssao_radius, s.ssao_falloff, s.ssao_thickness, s.ssao_slices,
+                    s.ssao_steps, s.ssao_intensity, s.background_depth, s.noise_seed, out_size)
+
+
+@pytest.mark.parametrize("kw", [{}, {"ssao_falloff": 0.3, "ssao_thickness": 0.5, "ssao_radius": 1.2},
+                                {"ssao_slices": 2, "ssao_steps": 3, "ssao_intensity": 1.5},
+                                {"ssao_half_resolution": True}])
+def test_gtao_matches_reference_on_demo_gbuffer(runtime, kw):
+    gb, cam = demo_gbuffer(runtime, 61, 37)
+    s = _gtao_settings(**kw)
+    out, _ = _ssao(runtime, gb["depth"], gb["normals"], cam, s)
+    got = out["ssao_raw"]
+    want = _ref_gtao(gb["depth"], gb["normals"], cam, s, (got.shape[1], got.shape[0]))
+    # float32 acos/cos vs float64, and a sample whose weight sits on the radius may flip: 99 % of pixels
+    # within 3e-3 (float16 storage), none by more than one slice's share of the horizon
+    diff = np.abs(got.astype(np.float64) - want)
+    assert np.mean(diff > 3e-3) <= 0.01, f"{np.mean(diff > 3e-3):.2%} of pixels differ"
+    assert diff.max() <= 1.0 / s.ssao_slices + 3e-3
+
+
+def test_gtao_of_an_open_plane_is_one_and_of_a_crease_is_darker(runtime):
+    w, h = 48, 32
+    cam = (40.0, 40.0, w / 2, h / 2)
+    plane = [((0.0, 1.0, 0.2), 1.0)]  # a floor seen at an angle
+    depth, normals = plane_gbuffer(w, h, cam, plane)
+    s = _gtao_settings(ssao_radius=0.5)
+    c = Camera(w, h, *cam)
+    vis = _ssao(runtime, depth, normals, c, s)[0]["ssao_raw"].astype(np.float64)
+    floor = np.isfinite(depth) & (depth < 1e9)
+    assert floor.mean() > 0.3
+    # an open surface: the slices' integral over its own open value is 1; samples at pixel centres sit a
+    # little off their slice, which at this grazing view lifts horizons by a few per cent (ssao.cl)
+    assert vis[floor].max() == 1.0 and vis[floor].mean() > 0.95 and np.percentile(vis[floor], 5) > 0.85
+    crease = [((0.0, 1.0, 0.0), 1.0), ((1.0, 0.0, 0.0), 0.3)]  # floor y = -1 meeting a wall x = -0.3
+    depth, normals = plane_gbuffer(w, h, cam, crease)
+    vis = _ssao(runtime, depth, normals, c, s)[0]["ssao_raw"].astype(np.float64)
+    assert vis[np.isfinite(depth)].min() < 0.75  # the corner is occluded
+
+
+def test_gtao_is_visible_on_the_demo(runtime):
+    from clfx.pipeline import FrameProcessor
+
+    off = FrameProcessor(runtime, GraphicsSettings()).demo(320, 180).image
+    change = {}
+    for method in SsaoMethod:
+        s = GraphicsSettings(ssao_enabled=True, ssao_method=method)
+        change[method] = np.abs(FrameProcessor(runtime, s).demo(320, 180).image - off)[..., :3].mean()
+    # the hemisphere barely shows at its defaults (a mean of 0.002 of the display range); GTAO does
+    assert change[SsaoMethod.Gtao] > 0.006 and change[SsaoMethod.Gtao] > 3 * change[SsaoMethod.Hemisphere]

@@ -1,6 +1,31 @@
-/* ssao.cl - SsaoPass: normal-oriented hemisphere ambient occlusion (guide/passes.md section 4).
+/* ssao.cl - SsaoPass: ambient occlusion from depth and normals, two methods (ssao_method).
  *
- * Kernels: ssao_compute (one work-item per ssao_raw pixel; full or half resolution).
+ * Kernels (one work-item per ssao_raw pixel; full or half resolution):
+ *   ssao_gtao     ground-truth AO (Jimenez, Wu, Pesce, Jarabo: "Practical Real-Time Strategies for Accurate
+ *                 Indirect Occlusion", SIGGRAPH 2016 course; the structure follows Intel's XeGTAO), the default.
+ *   ssao_compute  the seed's normal-oriented hemisphere (guide/passes.md section 4).
+ *
+ * ssao_gtao. For `slices` screen directions phi_s = pi (s + r) / slices (r hashed per 4x4 tile) the slice plane
+ * through the view vector V is searched on both sides for its horizon: `steps` depth samples at screen
+ * distances ((j + u) / steps)^2 * R_px + 1 px (R_px = radius * fx / depth, u hashed per tile), each giving
+ * the cosine of its elevation cos h = dot(normalize(S - P), V). Samples sit at pixel centres, slightly off
+ * the slice plane, which on a surface seen at a grazing angle lifts the horizon a little (a few per cent of
+ * visibility; XeGTAO rounds the same way). A sample counts with weight
+ * w = clamp((radius - dist) / (falloff * radius), 0, 1) (falloff 0: a hard cut at radius, the AO distance
+ * of a path tracer's AO pass), dist measured with the view-z part of S - P stretched by
+ * (1 + radius / thickness) so that occluders far in front of P (a silhouette over distant background: the
+ * depth buffer does not know how thick they are) fade out sooner - XeGTAO's thin-occluder heuristic with a
+ * thickness in world units. The horizon is max over samples of mix(cos of the tangent plane, cos h, w).
+ * With the normal projected into the slice (length |n_p|, angle n to V) and the horizons h0 <= 0 <= h1
+ * clamped to n -+ pi/2, the slice's cosine-weighted visibility is the analytic integral
+ *   a = |n_p| * sum_i (cos n + 2 h_i sin n - cos(2 h_i - n)) / 4,
+ * and its value with no occluder (h_i = n -+ pi/2) is u = |n_p| (cos n + n sin n). Over the slices the
+ * estimate is sum(a) / sum(u): the continuous average of u over all slice angles is exactly 1, but a few
+ * slices (screen-uniform, not uniform about V) miss it by up to ~6 % at grazing angles, and the ratio makes
+ * an open surface exactly 1. visibility = clamp(1 - intensity * (1 - sum(a) / sum(u)), 0, 1). Samples
+ * outside the frame or on sky leave the horizon where it is. Sky pixels write 1.
+ *
+ * ssao_compute.
  * Inputs: depth (full res, 1 ch float32, linear view depth), normals (full res, 4 ch, view space),
  * kernel (n float4 hemisphere vectors, z >= 0, lengths in (0, 1], generated on the host from a fixed seed).
  * Output: ssao_raw (1 ch) = visibility = clamp(1 - intensity * occlusion, 0, 1); sky pixels write 1.
@@ -12,6 +37,77 @@
  * pass removes. The rotation does not depend on the frame number, so a still camera gives still AO.
  */
 #include "clfx_view.h"
+
+#define GTAO_PI 3.14159265f
+#define GTAO_HALF_PI 1.57079633f
+
+/* depth, normals -> ssao_raw (GTAO) */
+__kernel void ssao_gtao(__global const float* restrict depth, __global const uchar* restrict normals,
+                        int fw, int fh, __global uchar* restrict out, int ow, int oh, float4 cam, float radius,
+                        float falloff, float thickness, int slices, int steps, float intensity, float background,
+                        uint seed)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= ow || y >= oh) return;
+    float2 pos = clfx_full_pos(x, y, ow, oh, fw, fh);
+    float d;
+    float3 n;
+    int surface = clfx_surface(depth, normals, clfx_pixel_index(pos, fw, fh), background, &d, &n);
+    float visibility = 1.0f;
+    float r_px = radius * cam.x / d;
+    if (surface && r_px >= 1.0f) {
+        float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
+        float3 v = normalize(-p);
+        uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), 1u, seed);
+        float rot = clfx_u01(hsh), jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U));
+        float z_stretch = 1.0f + radius / thickness;
+        float fade = falloff * radius;
+        float sum = 0.0f, open = 0.0f;
+        for (int s = 0; s < slices; ++s) {
+            float phi = GTAO_PI * ((float)s + rot) / (float)slices;
+            float3 dir = (float3)(cos(phi), sin(phi), 0.0f);  /* view space; on screen (cos, -sin) */
+            float2 omega = (float2)(dir.x, -dir.y);
+            float3 ortho = dir - v * dot(dir, v);
+            float3 axis = normalize(cross(ortho, v));
+            float3 np = n - axis * dot(n, axis);
+            float np_len = length(np);
+            if (np_len < 1e-6f) continue;
+            float cos_n = clamp(dot(np, v) / np_len, -1.0f, 1.0f);
+            float ang_n = (dot(ortho, np) < 0.0f ? -1.0f : 1.0f) * acos(cos_n);
+            float hcos[2];
+            for (int side = 0; side < 2; ++side) {
+                float low = cos(ang_n + (side == 0 ? GTAO_HALF_PI : -GTAO_HALF_PI));
+                float best = low;
+                float2 o = side == 0 ? omega : -omega;
+                for (int j = 0; j < steps; ++j) {
+                    float t = ((float)j + jitter) / (float)steps;
+                    float2 sp = pos + o * (t * t * r_px + 1.0f);
+                    if (!clfx_pixel_inside(sp, fw, fh)) break;
+                    float2 pc = floor(sp) + 0.5f;
+                    float sd = depth[clfx_pixel_index(pc, fw, fh)];
+                    if (clfx_is_sky(sd, background)) continue;
+                    float3 delta = clfx_view_pos(pc.x, pc.y, sd, cam) - p;
+                    float dist = length(delta);
+                    if (dist < 1e-6f) continue;
+                    float dist_w = length((float3)(delta.xy, delta.z * z_stretch));
+                    float w = fade > 0.0f ? clamp((radius - dist_w) / fade, 0.0f, 1.0f) : (dist_w <= radius ? 1.0f : 0.0f);
+                    best = fmax(best, mix(low, dot(delta, v) / dist, w));
+                }
+                hcos[side] = best;
+            }
+            float h0 = -acos(clamp(hcos[1], -1.0f, 1.0f)), h1 = acos(clamp(hcos[0], -1.0f, 1.0f));
+            h0 = ang_n + fmax(h0 - ang_n, -GTAO_HALF_PI);
+            h1 = ang_n + fmin(h1 - ang_n, GTAO_HALF_PI);
+            float sin_n = sin(ang_n);
+            float arc0 = (cos_n + 2.0f * h0 * sin_n - cos(2.0f * h0 - ang_n)) * 0.25f;
+            float arc1 = (cos_n + 2.0f * h1 * sin_n - cos(2.0f * h1 - ang_n)) * 0.25f;
+            sum += np_len * (arc0 + arc1);
+            open += np_len * (cos_n + ang_n * sin_n);  /* the same integral with no occluder */
+        }
+        if (open > 0.0f) visibility = clamp(1.0f - intensity * (1.0f - sum / open), 0.0f, 1.0f);
+    }
+    clfx_store(out, y * ow + x, (float4)(visibility), OUT_CH, OUT_HALF);
+}
 
 /* depth, normals, kernel -> ssao_raw */
 __kernel void ssao_compute(__global const float* restrict depth, __global const uchar* restrict normals,

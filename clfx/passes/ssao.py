@@ -1,4 +1,5 @@
-"""SsaoPass: normal-oriented hemisphere ambient occlusion (ssao.cl); its blur is in bilateral.py."""
+"""SsaoPass: ambient occlusion (ssao.cl) by GTAO or the seed's normal-oriented hemisphere; its blur (the
+edge-aware denoise of both) is in bilateral.py."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,6 +7,7 @@ import numpy as np
 from clfx.graph import F32, I32, U32, Buf, Cam, Const, Out, Resource, Step
 from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass
 from clfx.plan import PassContext
+from clfx.settings import SsaoMethod
 
 #: seed of the SSAO hemisphere kernel (fixed, so every run and device uses the same vectors)
 SSAO_KERNEL_SEED = 0x55A0
@@ -29,10 +31,12 @@ def ssao_kernel(n: int, seed: int = SSAO_KERNEL_SEED) -> np.ndarray:
 
 
 class SsaoPass(ScreenSpacePass):
-    """Normal-oriented hemisphere SSAO: depth, normals -> ``ssao_raw`` (visibility, 1 channel float16).
+    """SSAO: depth, normals -> ``ssao_raw`` (visibility, 1 channel float16); sky pixels are 1.
 
-    ``ssao_sample_count`` kernel vectors (:func:`ssao_kernel`), radius ``ssao_radius``, ``ssao_bias``,
-    ``ssao_intensity``; sky pixels are 1. With ``ssao_half_resolution`` the buffer is half size, each pixel
+    ``ssao_method`` gtao (default): ``ssao_slices`` x ``ssao_steps`` horizon samples within the AO distance
+    ``ssao_radius`` (``ssao_falloff``, ``ssao_thickness``; see ssao.cl). hemisphere: ``ssao_sample_count``
+    kernel vectors (:func:`ssao_kernel`) of radius ``ssao_radius`` with ``ssao_bias``. Both scale the
+    occlusion by ``ssao_intensity``. With ``ssao_half_resolution`` the buffer is half size, each pixel
     standing for the full-res pixel under its centre; PostProcess upsamples it depth-aware.
     """
 
@@ -48,8 +52,16 @@ class SsaoPass(ScreenSpacePass):
     def steps(self, ctx: PassContext) -> list[Step]:
         s = self.settings
         guides, opts = self.guides(ctx)
-        kv = ssao_kernel(s.ssao_sample_count)
         out = ctx.output_desc("ssao_raw")
+        if s.ssao_method is SsaoMethod.Gtao:
+            args = {**guides, "out": Out("ssao_raw"), "ow": I32(out.width), "oh": I32(out.height),
+                    "cam": Cam(self.camera, self.name), "radius": F32(s.ssao_radius), "falloff": F32(s.ssao_falloff),
+                    "thickness": F32(s.ssao_thickness), "slices": I32(s.ssao_slices), "steps": I32(s.ssao_steps),
+                    "intensity": F32(s.ssao_intensity), "background": F32(s.background_depth),
+                    "seed": U32(s.noise_seed)}
+            return [Step("ssao_gtao", (out.width, out.height), args, kernel_file="ssao.cl",
+                         options=opts + out.build_defines("OUT"))]
+        kv = ssao_kernel(s.ssao_sample_count)
         args = {**guides, "kernel_vectors": Const(kv, "ssao hemisphere"), "n_samples": I32(len(kv)),
                 "out": Out("ssao_raw"), "ow": I32(out.width), "oh": I32(out.height),
                 "cam": Cam(self.camera, self.name), "radius": F32(s.ssao_radius), "bias": F32(s.ssao_bias),

@@ -108,6 +108,79 @@ def ssao(depth, normals, cam, kernel, radius, bias, intensity, background=1e9, s
     return np.where(valid, vis, 1.0)
 
 
+def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensity, background=1e9, seed=0,
+         out_size=None):
+    """GTAO visibility (Jimenez et al. 2016, structured as XeGTAO; the rule in ssao.cl's header): per slice
+    direction the two horizons from depth samples (weight by the falloff of the view-z-stretched distance),
+    clamped to the normal's hemisphere, and the analytic cosine-weighted integral of the projected normal,
+    divided by the same integral with no occluder."""
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    ow, oh = out_size or (w, h)
+    x, y, px, py, gx, gy = guide_pixels(ow, oh, w, h)
+    d = depth[gy, gx]
+    n = unit_normals(normals)[gy, gx]
+    r_px = radius * cam[0] / np.where(is_sky(d, background), 1.0, d)
+    valid = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0) & (r_px >= 1.0)
+    d = np.where(valid, d, 1.0)
+    p = view_pos(px, py, d, cam)
+    v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
+    hsh = hash4(x & 3, y & 3, 1, seed)
+    rot, jitter = u01(hsh), u01(lowbias32(hsh ^ np.uint32(0x68E31DA4)))
+    stretch = 1.0 + radius / thickness
+    fade = falloff * radius
+    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
+    total, unoccluded = np.zeros_like(d), np.zeros_like(d)
+    for s in range(slices):
+        phi = np.pi * (s + rot) / slices
+        dirv = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=-1)
+        omega = np.stack([np.cos(phi), -np.sin(phi)], axis=-1)
+        ortho = dirv - v * dot(dirv, v)[..., None]
+        axis = np.cross(ortho, v)
+        axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-30)
+        npr = n - axis * dot(n, axis)[..., None]
+        np_len = np.linalg.norm(npr, axis=-1)
+        cos_n = np.clip(dot(npr, v) / np.maximum(np_len, 1e-30), -1.0, 1.0)
+        ang_n = np.where(dot(ortho, npr) < 0, -1.0, 1.0) * np.arccos(cos_n)
+        hcos = []
+        for side in (0, 1):
+            low = np.cos(ang_n + (np.pi / 2 if side == 0 else -np.pi / 2))
+            best = low.copy()
+            o = omega if side == 0 else -omega
+            alive = np.ones_like(d, bool)
+            for j in range(steps):
+                tt = (j + jitter) / steps
+                off = tt * tt * r_px + 1.0
+                sx, sy = px + o[..., 0] * off, py + o[..., 1] * off
+                alive &= _inside(sx, sy, w, h)  # the march stops at the frame's edge
+                cx, cy = np.floor(sx) + 0.5, np.floor(sy) + 0.5
+                sd = _lookup(depth, cx, cy)
+                ok = alive & ~is_sky(sd, background)
+                delta = view_pos(cx, cy, np.where(ok, sd, 1.0), cam) - p
+                dist = np.linalg.norm(delta, axis=-1)
+                ok &= dist >= 1e-6
+                dist_w = np.linalg.norm(delta * [1.0, 1.0, stretch], axis=-1)
+                if fade > 0:
+                    wgt = np.clip((radius - dist_w) / fade, 0.0, 1.0)
+                else:
+                    wgt = (dist_w <= radius).astype(np.float64)
+                shc = low + (dot(delta, v) / np.maximum(dist, 1e-30) - low) * wgt
+                best = np.where(ok, np.maximum(best, shc), best)
+            hcos.append(best)
+        h0 = -np.arccos(np.clip(hcos[1], -1, 1))
+        h1 = np.arccos(np.clip(hcos[0], -1, 1))
+        h0 = ang_n + np.maximum(h0 - ang_n, -np.pi / 2)
+        h1 = ang_n + np.minimum(h1 - ang_n, np.pi / 2)
+        sin_n = np.sin(ang_n)
+        arc = (2 * cos_n + 2 * (h0 + h1) * sin_n - np.cos(2 * h0 - ang_n) - np.cos(2 * h1 - ang_n)) / 4
+        keep = np_len >= 1e-6
+        total += np.where(keep, np_len * arc, 0.0)
+        unoccluded += np.where(keep, np_len * (cos_n + ang_n * sin_n), 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vis = np.clip(1.0 - intensity * (1.0 - total / unoccluded), 0.0, 1.0)
+    return np.where(valid & (unoccluded > 0), vis, 1.0)
+
+
 def bilateral(src, depth, normals, radius, depth_k=0.05, depth_hard=False, normal_pow=8, mode=0,
               background=1e9):
     """The guided blur: spatial Gaussian (sigma = max(radius/2, 0.5)) x depth term x max(dot, 0)^pow.

@@ -1,0 +1,258 @@
+#!/usr/bin/env python3
+"""Image quality against ground truth: every light-transport pass scored against the ray-traced reference.
+
+On the demo scene (``--size``, default 640x360) with the default settings, AO distance = ``ssao_radius`` = 1 m:
+
+* **AO**: SSAO visibility (``ssao``) vs the reference AO (Cycles' AO pass semantics): Pearson r and MAE over
+  non-sky pixels; baseline: no AO (visibility 1).
+* **SSGI**: indirect light ``ssgi_intensity * ssgi * albedo`` vs ``albedo * E`` of the one-bounce reference,
+  MAE over surface pixels (RGB, scene-linear); baseline: no SSGI (0).
+* **SSR**: over reflective pixels, coverage (share of reference-visible reflections with confidence > 0.5),
+  false hits (confidence > 0.5 where the reference reflection is off screen or sky) and the colour MAE where
+  both have one; baseline: no SSR (coverage 0).
+* **DoF**: PSNR of the display image (PostProcess tonemap and sRGB on both, no dither) of DepthOfFieldPass
+  in physical mode vs the thin-lens reference, at f/1.8 and f/0.5 (50 mm, 24 mm sensor, focus 5 m);
+  baseline: no DoF.
+
+On ``blender-small`` (``--blender DIR``): SSAO on the Cycles G-buffer against its Cycles AO pass (1 m).
+``--convergence`` prints the reference's own error against a 8x denser render. ``--images DIR`` writes
+side-by-side pictures (reference | clfx) with ``--tag`` in their names. Run from the repository root:
+``python -m tools.quality [--json q.json] [--images docs/quality --tag after]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from clfx.camera import Camera
+from clfx.device import Runtime
+from clfx.graph import RenderGraph
+from clfx.passes.demo_scene import DemoScenePass, demo_camera
+from clfx.passes.postprocess import PostProcessPass
+from clfx.passes.reference import ReferencePass
+from clfx.pipeline import FrameProcessor
+from clfx.settings import GraphicsSettings
+
+AO_DISTANCE = 1.0
+
+
+def _run(rt: Runtime, passes, outputs, w: int, h: int) -> dict[str, np.ndarray]:
+    g = RenderGraph()
+    for p in passes:
+        g.add_pass(p)
+    for o in outputs:
+        g.add_output(o)
+    return g.compile(rt, w, h).execute()
+
+
+def _up(a: np.ndarray, w: int, h: int) -> np.ndarray:
+    """Nearest upsample of a half-resolution buffer to (h, w) (the scores take the pass's own samples)."""
+    if a.shape[:2] == (h, w):
+        return a
+    ys = np.minimum((np.arange(h) + 0.5) * a.shape[0] / h, a.shape[0] - 1).astype(int)
+    xs = np.minimum((np.arange(w) + 0.5) * a.shape[1] / w, a.shape[1] - 1).astype(int)
+    return a[ys][:, xs]
+
+
+def pearson(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = a - a.mean(), b - b.mean()
+    den = np.sqrt((a * a).sum() * (b * b).sum())
+    return float((a * b).sum() / den) if den > 0 else 0.0
+
+
+def halo_region(depth: np.ndarray, radius_px: int = 8, gap: float = 1.0) -> np.ndarray:
+    """Background pixels within ``radius_px`` of a silhouette at least ``gap`` (m) nearer: where SSAO halos
+    show. A min filter over a square window, separable."""
+    d = np.where(np.isfinite(depth) & (depth < 1e9), depth, 1e9).astype(np.float64)
+    near = d.copy()
+    for axis in (0, 1):
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (radius_px, radius_px)
+        e = np.pad(near, pad, mode="edge")
+        near = np.min(np.stack([np.take(e, np.arange(k, k + d.shape[axis]), axis=axis)
+                                for k in range(2 * radius_px + 1)]), axis=0)
+    return (d < 1e9) & (near < d - gap)
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a - b) ** 2))
+    return float("inf") if mse == 0 else 10.0 * np.log10(1.0 / mse)
+
+
+def settings_for_scoring() -> GraphicsSettings:
+    s = GraphicsSettings(ssao_enabled=True, ssgi_enabled=True, ssr_enabled=True, ssao_radius=AO_DISTANCE)
+    s.color_grading.dither = False
+    return s
+
+
+def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str) -> dict:
+    s = settings_for_scoring()
+    proc = FrameProcessor(rt, s, dither_bits=0)
+    res = proc.demo(w, h, capture=("ssao", "ssgi", "ssr", "albedo", "reflectivity", "object_id", "depth"))
+    cap = res.intermediates
+    surface = cap["object_id"] > 0
+    out: dict = {}
+
+    ao_ref = _run(rt, [ReferencePass("ao", ao_distance=AO_DISTANCE)], ["reference"], w, h)["reference"][..., 0]
+    ao = _up(cap["ssao"].astype(np.float32), w, h)
+    m = surface
+    halo = halo_region(cap["depth"]) & m
+    out["ao"] = {"r": pearson(ao[m], ao_ref[m]), "mae": float(np.abs(ao[m] - ao_ref[m]).mean()),
+                 "baseline_mae": float(np.abs(1.0 - ao_ref[m]).mean()), "method": s.ssao_method.value,
+                 "halo_bias": float((ao_ref[halo] - ao[halo]).mean()), "halo_pixels": int(halo.sum())}
+
+    gi_ref = _run(rt, [ReferencePass("gi")], ["reference"], w, h)["reference"][..., :3]
+    alb = cap["albedo"][..., :3]
+    gi = s.ssgi_intensity * _up(cap["ssgi"], w, h)[..., :3] * alb
+    want = gi_ref * alb
+    m = surface & (cap["object_id"] != 13)  # not the emitter
+    out["ssgi"] = {"mae": float(np.abs(gi[m] - want[m]).mean()), "baseline_mae": float(np.abs(want[m]).mean())}
+
+    refl = _run(rt, [ReferencePass("reflections")], ["reference"], w, h)["reference"]
+    ssr = cap["ssr"]
+    m = cap["reflectivity"] > 0
+    vis = m & (refl[..., 3] > 0.5)
+    found = ssr[..., 3] > 0.5
+    both = vis & found
+    out["ssr"] = {"coverage": float((found & vis).sum() / max(vis.sum(), 1)),
+                  "false_hits": float((found & m & ~vis).sum() / max((m & ~vis).sum(), 1)),
+                  "colour_mae": float(np.abs(ssr[..., :3][both] - refl[..., :3][both]).mean()) if both.any() else None,
+                  "reference_visible_share": float(vis.sum() / max(m.sum(), 1))}
+
+    out["dof"] = {}
+    for f_stop in (1.8, 0.5):
+        d = GraphicsSettings()
+        d.color_grading.dither = False
+        d.depth_of_field.enabled = True
+        d.depth_of_field.physical = True
+        d.depth_of_field.f_stop = f_stop
+        d.depth_of_field.focus_distance = 5.0
+        d.depth_of_field.max_blur_radius = 64.0
+        clfx = FrameProcessor(rt, d, dither_bits=0).demo(w, h).image[..., :3]
+        ref = _run(rt, [ReferencePass("dof", d), PostProcessPass(d, dither_bits=0)], ["output"], w, h)["output"][..., :3]
+        d.depth_of_field.enabled = False
+        sharp = FrameProcessor(rt, d, dither_bits=0).demo(w, h).image[..., :3]
+        out["dof"][f"f/{f_stop:g}"] = {"psnr": psnr(clfx, ref), "baseline_psnr": psnr(sharp, ref)}
+        if images is not None:
+            _side_by_side(images / f"dof_f{f_stop:g}_{tag}.png", ref, clfx, "thin-lens reference", f"clfx {tag}")
+
+    if images is not None:
+        grey = lambda a: np.repeat(a[..., None], 3, -1)  # noqa: E731
+        _side_by_side(images / f"ao_{tag}.png", grey(ao_ref), grey(ao), "reference AO (1 m)", f"clfx SSAO {tag}")
+        tone = lambda a: np.clip(a / (1 + a), 0, 1) ** (1 / 2.2)  # noqa: E731 - a fixed display for light buffers
+        _side_by_side(images / f"ssgi_{tag}.png", tone(want), tone(gi), "reference indirect", f"clfx SSGI {tag}")
+        _side_by_side(images / f"ssr_{tag}.png", tone(refl[..., :3] * m[..., None]),
+                      tone(ssr[..., :3] * (m & found)[..., None]), "reference mirror", f"clfx SSR {tag}")
+    return out
+
+
+def score_blender(rt: Runtime, folder: Path) -> dict:
+    import OpenImageIO as oiio
+
+    from clfx.io import read_frame
+
+    exr, cam_path = folder / "gbuffer_64x48.exr", folder / "camera.json"
+    cam = Camera.from_json(str(cam_path), 64, 48)
+    frame = read_frame([str(exr)], camera=cam, require=("color", "depth", "normals"))
+    inp = oiio.ImageInput.open(str(exr))
+    ao_ref = None
+    k = 0
+    while inp.seek_subimage(k, 0):
+        names = list(inp.spec().channelnames)
+        if any("Ambient Occlusion" in n for n in names):
+            px = inp.read_image(format="float")
+            ao_ref = px[..., names.index(next(n for n in names if n.endswith("Ambient Occlusion.R")))]
+        k += 1
+    inp.close()
+    s = settings_for_scoring()
+    s.ssgi_enabled = s.ssr_enabled = False
+    res = FrameProcessor(rt, s, dither_bits=0).process(frame.graph_inputs(), camera=cam, capture=("ssao",))
+    ao = _up(res.intermediates["ssao"].astype(np.float32), 64, 48)
+    m = np.isfinite(frame.depth) & (frame.depth < 1e9) & (ao_ref > 0)  # Cycles: sky is 1e10 deep, AO 0
+    return {"ao": {"r": pearson(ao[m], ao_ref[m]), "mae": float(np.abs(ao[m] - ao_ref[m]).mean()),
+                   "baseline_mae": float(np.abs(1.0 - ao_ref[m]).mean())}}
+
+
+def convergence(rt: Runtime, w: int, h: int) -> dict:
+    """RMSE of the AO and GI references at several spp against one with 8x the largest."""
+    out = {}
+    for mode, counts in (("ao", (64, 128, 256, 512, 1024)), ("gi", (64, 128, 256, 512, 1024))):
+        truth = _run(rt, [ReferencePass(mode, spp=8 * counts[-1], seed=99)], ["reference"], w, h)["reference"][..., :3]
+        m = truth.sum(-1) > 0
+        rows = {}
+        for n in counts:
+            t0 = time.perf_counter()
+            img = _run(rt, [ReferencePass(mode, spp=n)], ["reference"], w, h)["reference"][..., :3]
+            rows[n] = {"rmse": float(np.sqrt(np.mean((img[m] - truth[m]) ** 2))), "seconds": time.perf_counter() - t0}
+        out[mode] = rows
+    return out
+
+
+def _side_by_side(path: Path, left: np.ndarray, right: np.ndarray, a: str, b: str) -> None:
+    from clfx.io import write_image
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    gap = np.ones((left.shape[0], 4, 3), np.float32)
+    img = np.concatenate([np.clip(left, 0, 1), gap, np.clip(right, 0, 1)], axis=1).astype(np.float32)
+    rgba = np.concatenate([img, np.ones(img.shape[:2] + (1,), np.float32)], -1)
+    write_image(str(path), rgba, 8, {"clfx:left": a, "clfx:right": b})
+
+
+def table(demo: dict, blender: dict | None) -> str:
+    f = lambda v, spec=".3f": "-" if v is None else format(v, spec)  # noqa: E731
+    lines = ["| pass | metric | clfx | no effect |", "|---|---|---|---|"]
+    a = demo["ao"]
+    lines += [f"| SSAO ({a['method']}) | Pearson r (non-sky) | {f(a['r'])} | - |",
+              f"| SSAO ({a['method']}) | MAE | {f(a['mae'])} | {f(a['baseline_mae'])} |",
+              f"| SSAO ({a['method']}) | too dark behind silhouettes (mean, {a['halo_pixels']} px) | "
+              f"{f(a['halo_bias'])} | - |"]
+    lines.append(f"| SSGI | indirect light MAE | {f(demo['ssgi']['mae'], '.4f')} | {f(demo['ssgi']['baseline_mae'], '.4f')} |")
+    r = demo["ssr"]
+    lines += [f"| SSR | coverage of on-screen reflections | {f(r['coverage'])} | 0 |",
+              f"| SSR | false hits | {f(r['false_hits'])} | 0 |",
+              f"| SSR | colour MAE where both reflect | {f(r['colour_mae'])} | - |"]
+    for k, v in demo["dof"].items():
+        lines.append(f"| DoF {k} | PSNR, display [dB] | {f(v['psnr'], '.2f')} | {f(v['baseline_psnr'], '.2f')} |")
+    if blender:
+        b = blender["ao"]
+        lines += [f"| blender-small SSAO vs Cycles AO | Pearson r | {f(b['r'])} | - |",
+                  f"| blender-small SSAO vs Cycles AO | MAE | {f(b['mae'])} | {f(b['baseline_mae'])} |"]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--device", default=None, help="OpenCL device selector")
+    ap.add_argument("--size", default="640x360", help="demo frame size WxH")
+    ap.add_argument("--blender", default=None, help="folder of the blender-small frame (gbuffer_64x48.exr, camera.json)")
+    ap.add_argument("--convergence", action="store_true", help="also measure the reference's own error vs spp")
+    ap.add_argument("--images", default=None, help="write side-by-side pictures into this folder")
+    ap.add_argument("--tag", default="clfx", help="name part of the pictures (e.g. before, after)")
+    ap.add_argument("--json", default=None, help="also write the scores as JSON")
+    a = ap.parse_args(argv)
+    w, h = (int(v) for v in a.size.lower().split("x"))
+    rt = Runtime.create(a.device)
+    t0 = time.perf_counter()
+    demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag)
+    blender = score_blender(rt, Path(a.blender)) if a.blender else None
+    print(f"clfx quality on {rt.info.short()}, demo {w}x{h}, AO distance {AO_DISTANCE} m ({time.perf_counter() - t0:.1f} s)")
+    print(table(demo, blender))
+    conv = None
+    if a.convergence:
+        conv = convergence(rt, w // 2, h // 2)
+        for mode, rows in conv.items():
+            print(f"reference {mode} at {w // 2}x{h // 2}: " + ", ".join(
+                f"{n} spp RMSE {r['rmse']:.4f} ({r['seconds']:.1f} s)" for n, r in rows.items()))
+    if a.json:
+        Path(a.json).write_text(json.dumps({"device": rt.info.short(), "demo": demo, "blender": blender,
+                                            "convergence": conv}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
