@@ -133,17 +133,22 @@ def test_bokeh_of_a_bright_pixel_is_a_disc_of_the_coc_radius(runtime):
     img[..., 3] = 1
     img[n // 2, n // 2, :3] = 100.0
     depth = np.full((n, n), 30.0, np.float32)
-    s = _settings(focus_distance=5.0, focus_range=2.0, max_blur_radius=r, quality=DofQuality.High)
+    s = _settings(focus_distance=5.0, focus_range=2.0, max_blur_radius=r, quality=DofQuality.High,
+                  bokeh_intensity=0.0)  # no emphasis: a plain disc (emphasis gives it a rim on purpose)
     out, _ = _dof(runtime, img, depth, s)
     lit = out["scene_color"][..., 0] > 1e-6
     y, x = np.nonzero(lit)
     d = np.hypot(x - n // 2, y - n // 2)
-    assert r - 1.0 <= d.max() <= r + 1.0  # it reaches the CoC radius and nothing lies beyond it
+    light = out["scene_color"][..., 0]
+    far = np.hypot(*(np.mgrid[0:n, 0:n] - n // 2)) > r + 1.0
+    assert d.max() >= r - 1.0 and light[far].sum() < 0.03 * light.sum()  # it reaches the CoC radius, and
+    # beyond it only the soft edge of the taps' mip footprint (dof.cl step 3)
     for qx, qy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):  # in every quadrant (the outer taps are sparse)
         q = (np.sign(x - n // 2) == qx) & (np.sign(y - n // 2) == qy)
         assert d[q].max() >= r - 2.5
-    # lit pixels spread like a uniform disc (mean distance 2r/3), not a ring (~r) or a blob (~0)
-    assert abs(d.mean() - 2 * r / 3) < 1.0, d.mean()
+    # the light spreads like a uniform disc (mean distance 2r/3), not a ring (~r) or a blob (~0)
+    mean_d = (d * light[y, x]).sum() / light[y, x].sum()
+    assert abs(mean_d - 2 * r / 3) < 1.0, mean_d
     disc = np.hypot(*np.mgrid[-20:21, -20:21]) <= r - 0.5
     assert lit[disc].mean() > 0.15  # a (noisy) filled disc, not a ring or a spiral
 
@@ -164,3 +169,37 @@ def test_dof_is_deterministic(runtime):
     a, _ = _dof(runtime, img, depth, s)
     b, _ = _dof(runtime, img, depth, s)
     np.testing.assert_array_equal(a["scene_color"], b["scene_color"])
+
+
+@pytest.mark.parametrize("quality", [DofQuality.Low, DofQuality.High])
+def test_gather_with_mip_taps_matches_reference(runtime, quality):
+    img, depth = _layers(64, 40, seed=4)
+    s = _settings(focus_distance=10.0, focus_range=1.0, max_blur_radius=24.0, bokeh_threshold=0.5,
+                  bokeh_intensity=0.7, quality=quality)
+    out, _ = _dof(runtime, img, depth, s)
+    want = ref.dof_gather(img, out["coc"], quality.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
+    diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
+    assert np.mean(diff > 1e-4) < 0.02, np.mean(diff > 1e-4)
+
+
+@pytest.mark.parametrize("intensity", [0.0, 1.0])
+def test_an_isolated_highlight_becomes_a_smooth_disc_of_the_same_energy(runtime, intensity):
+    n, r = 129, 24.0
+    img = np.zeros((n, n, 4), np.float32)
+    img[..., 3] = 1
+    img[..., :3] = 0.05
+    img[n // 2, n // 2, :3] = 500.0
+    depth = np.full((n, n), 30.0, np.float32)
+    s = _settings(focus_distance=5.0, focus_range=2.0, max_blur_radius=r, quality=DofQuality.High,
+                  bokeh_intensity=intensity, bokeh_threshold=1.0)
+    res = _dof(runtime, img, depth, s)[0]["scene_color"]
+    luma = lambda a: a[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
+    extra = luma(res) - luma(img[:1, :1])[0, 0]
+    assert extra.sum() == pytest.approx(luma(img).sum() - luma(img[:1, :1])[0, 0] * n * n, rel=0.01)  # energy
+    d = np.hypot(*(np.mgrid[0:n, 0:n] - n // 2))
+    inner = extra[d < r - 3]
+    assert inner.min() > 0.08 * inner.mean()  # filled: no holes
+    # smooth (the coefficient of variation was 5.5 before the mip taps: scattered dots); emphasis adds a rim
+    assert inner.std() / inner.mean() < (0.3 if intensity == 0 else 0.7)
+    # an edge about as soft as the taps' spacing (5 px here), no wider
+    assert extra[d > r + 4].sum() < 0.05 * extra.sum() and extra[d > r + 8].sum() < 0.005 * extra.sum()

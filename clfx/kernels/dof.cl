@@ -10,7 +10,10 @@
  *                        d = |-sin(a) u + cos(a) v - centre|; coc = clamp((d - 0.15) / 0.5, 0, 1) * amount * max_r
  *                        (positive: everything is treated as one far layer).
  *     Sky (depth not finite, <= 0, >= background) is infinitely far: mode 0 gives +max_r, mode 1 the limit.
- *   dof_gather  scene_color, coc -> scene_color (new version); alpha is passed through.
+ *   dof_downsample  scene_color, coc -> a chain of DOF_MIPS levels (half, quarter ... 1/32; packed in one
+ *                   buffer, level 1 first): 2x2 mean colour, mean luma * emphasis (in .w) and the CoC
+ *                   min/max of each texel.
+ *   dof_gather  scene_color, coc, mips -> scene_color (new version); alpha is passed through.
  *     1. Disc radius R = |coc_c|, raised to |coc_t| for every probe tap t of a max_r disc that is in front
  *        of the centre (coc_t < coc_c) and whose |coc_t| reaches it: blurred foreground spreads over.
  *     2. n golden-angle taps (the host's unit disc: angle i * 2.39996323, radius sqrt((i + 0.5) / n);
@@ -19,8 +22,20 @@
  *        into fine noise.
  *        A tap counts with coverage clamp(e - dist + 0.5, 0, 1), where e = |coc_t| for taps in front of
  *        the centre and min(|coc_t|, |coc_c|) for taps behind it (so a sharp foreground never takes in
- *        blurred background, and background never takes in sharp foreground: no halos either way);
- *        weight x (1 + bokeh_intensity * max(luma - bokeh_threshold, 0)). The centre counts with coverage 1.
+ *        blurred background, and background never takes in sharp foreground: no halos either way).
+ *     3. Taps are about s = R sqrt(pi / n) px apart, so a tap stands for that much area: it reads its colour
+ *        between the mip levels floor(log2 s) and the next (bilinear in each, linear between them by the
+ *        fraction of log2 s; level 0 is the full-res pixel), which integrates small highlights into smooth,
+ *        filled discs instead of scattered dots - where the four texels hold one CoC (max - min <=
+ *        max(1, R / 4)); a level that does not gives way to the full-res pixel (depth edges: no mixing).
+ *     4. Bokeh emphasis shapes a highlight's disc without changing its energy: a tap of luma above
+ *        bokeh_threshold is weighted 1 + a (2 rho^2 - m), rho = |u| its unit-disc radius and m the
+ *        coverage-weighted mean of 2 rho^2 over the taps that count at this pixel (1 when all do),
+ *        a = min(bokeh_intensity, 1) * clamp(luma - bokeh_threshold, 0, 1) (for a mip tap: its mean of
+ *        luma * a over its mean luma, the emphasis of the light it holds), a profile that integrates to 1
+ *        over the covered disc (a brighter rim, a dimmer centre), so a highlight's summed energy stays what it
+ *        was: out = sum cover * (1 + a_t (2 rho_t^2 - m)) * colour_t / sum cover, the centre a tap at
+ *        rho = 0 with coverage 1. A constant image stays constant.
  *     R < 0.5 px leaves the pixel exactly unchanged.
  *     visualize 1: CoC as colour (far red, near blue, in focus black); 2: tilt-shift band (blur fraction
  *     as a red tint over the image).
@@ -58,16 +73,110 @@ __kernel void dof_coc(__global const float* restrict depth, int w, int h, __glob
     coc[i] = c;
 }
 
-inline float dof_bokeh_weight(float3 c, float threshold, float intensity)
+#define DOF_MIPS 5
+
+/* The bokeh emphasis a of a colour: min(intensity, 1) * clamp(luma - threshold, 0, 1). */
+inline float dof_emphasis(float3 c, float threshold, float intensity)
 {
-    return 1.0f + intensity * fmax(clfx_luma(c) - threshold, 0.0f);
+    return fmin(intensity, 1.0f) * clamp(clfx_luma(c) - threshold, 0.0f, 1.0f);
 }
 
-/* scene_color, coc -> scene_color */
+/* Width of level l (1..DOF_MIPS) of the mip chain of a w-wide frame: repeated ceil halving. */
+inline int dof_level_size(int n, int l)
+{
+    for (int k = 0; k < l; ++k) n = (n + 1) / 2;
+    return n;
+}
+
+/* Offset of level l in the packed mip buffers (level 1 first). */
+inline int dof_level_offset(int w, int h, int l)
+{
+    int off = 0;
+    for (int k = 1; k < l; ++k) off += dof_level_size(w, k) * dof_level_size(h, k);
+    return off;
+}
+
+/* scene_color, coc (or the level above) -> level `level` of the mip chain: 2x2 mean colour, coc min/max */
+__kernel void dof_downsample(__global const uchar* restrict scene, __global const float* restrict coc,
+                             __global float4* restrict mips, __global float2* restrict mipcoc, int w, int h,
+                             int level, float bokeh_threshold, float bokeh_intensity)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    int lw = dof_level_size(w, level), lh = dof_level_size(h, level);
+    if (x >= lw || y >= lh) return;
+    int sw = dof_level_size(w, level - 1), sh = dof_level_size(h, level - 1);
+    int src = level == 1 ? 0 : dof_level_offset(w, h, level - 1);
+    float4 sum = (float4)(0.0f);
+    float cmin = INFINITY, cmax = -INFINITY;
+    for (int j = 0; j < 2; ++j) {
+        for (int i = 0; i < 2; ++i) {
+            int sx = min(2 * x + i, sw - 1), sy = min(2 * y + j, sh - 1);
+            float4 c;
+            float2 m;
+            if (level == 1) {
+                c = clfx_load(scene, sy * w + sx, SCENE_CH, SCENE_HALF);
+                c.w = clfx_luma(c.xyz) * dof_emphasis(c.xyz, bokeh_threshold, bokeh_intensity);
+                m = (float2)(coc[sy * w + sx]);
+            } else {
+                c = mips[src + sy * sw + sx];
+                m = mipcoc[src + sy * sw + sx];
+            }
+            sum += c;
+            cmin = fmin(cmin, m.x);
+            cmax = fmax(cmax, m.y);
+        }
+    }
+    int o = dof_level_offset(w, h, level) + y * lw + x;
+    mips[o] = 0.25f * sum;
+    mipcoc[o] = (float2)(cmin, cmax);
+}
+
+/* The colour around full-res position q at level l, bilinear, if the four texels hold one CoC (within tol);
+ * else 0 (the caller takes the full-res pixel). .w is the mean of luma * emphasis, so that emphasis / luma
+ * is the emphasis of what the texels hold, weighted by their light (exact for one highlight in a texel). */
+inline int dof_mip_sample(__global const float4* mips, __global const float2* mipcoc, int w, int h, int l,
+                          float2 q, float tol, float4* c)
+{
+    int lw = dof_level_size(w, l), lh = dof_level_size(h, l), off = dof_level_offset(w, h, l);
+    float scale = 1.0f / (float)(1 << l);
+    float2 u = q * scale - 0.5f;
+    float2 f = u - floor(u);
+    int x0 = clamp((int)floor(u.x), 0, lw - 1), y0 = clamp((int)floor(u.y), 0, lh - 1);
+    int x1 = min(x0 + 1, lw - 1), y1 = min(y0 + 1, lh - 1);
+    float2 m00 = mipcoc[off + y0 * lw + x0], m10 = mipcoc[off + y0 * lw + x1];
+    float2 m01 = mipcoc[off + y1 * lw + x0], m11 = mipcoc[off + y1 * lw + x1];
+    float lo = fmin(fmin(m00.x, m10.x), fmin(m01.x, m11.x)), hi = fmax(fmax(m00.y, m10.y), fmax(m01.y, m11.y));
+    if (hi - lo > tol) return 0;
+    float4 a = mix(mips[off + y0 * lw + x0], mips[off + y0 * lw + x1], f.x);
+    float4 b = mix(mips[off + y1 * lw + x0], mips[off + y1 * lw + x1], f.x);
+    *c = mix(a, b, f.y);
+    return 1;
+}
+
+/* Colour and emphasis of a tap at full-res position q (nearest pixel qi): between mip levels floor(lf) and
+ * floor(lf) + 1 by the fraction of lf (level 0 is the full-res pixel); a level whose texels do not hold one
+ * CoC gives way to the full-res pixel. */
+inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, __global const float2* mipcoc,
+                      int w, int h, float lf, float2 q, int qi, float tol, float threshold, float intensity,
+                      float* a)
+{
+    float4 px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
+    px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
+    int l0 = (int)floor(lf);
+    float t = lf - (float)l0;
+    float4 lo = px, hi = px;
+    if (l0 > 0 && !dof_mip_sample(mips, mipcoc, w, h, l0, q, tol, &lo)) lo = px;
+    if (t > 0.0f && l0 + 1 <= DOF_MIPS && !dof_mip_sample(mips, mipcoc, w, h, l0 + 1, q, tol, &hi)) hi = px;
+    float4 c = mix(lo, hi, t);
+    *a = c.w / fmax(clfx_luma(c.xyz), 1e-20f);
+    return c.xyz;
+}
+
+/* scene_color, coc, mips -> scene_color */
 __kernel void dof_gather(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
+                         __global const float4* restrict mips, __global const float2* restrict mipcoc,
                          __global uchar* restrict out, __constant float2* disc, int n_taps, float max_r,
-                         float bokeh_threshold,
-                         float bokeh_intensity, int visualize, uint seed)
+                         float bokeh_threshold, float bokeh_intensity, int visualize, uint seed)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
@@ -101,23 +210,43 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         clfx_store(out, i, centre, OUT_CH, OUT_HALF);
         return;
     }
-    float wc = dof_bokeh_weight(centre.xyz, bokeh_threshold, bokeh_intensity);
-    float3 acc = centre.xyz * wc;
-    float wsum = wc;
+    /* taps lie about radius * sqrt(pi / n) apart: read them between the two mips whose texels bracket that */
+    float spacing = radius * sqrt(3.14159265f / (float)n_taps);
+    float lf = clamp(log2(fmax(spacing, 1.0f)), 0.0f, (float)DOF_MIPS);
+    float tol = fmax(1.0f, 0.25f * radius);
+    /* the centre is one more tap (at rho = 0, weight 1), read like the others: an isolated highlight must
+     * not keep a bright dot of itself in the middle of its disc */
+    /* The centre is one more tap (rho = 0, coverage 1), read like the others: an isolated highlight must not
+     * keep a bright dot of itself in the middle of its disc. Sums: s0 = sum cover c, s1 = sum cover c a 2 rho^2,
+     * s2 = sum cover c a, c0 = sum cover, c1 = sum cover 2 rho^2. */
+    float a0;
+    float3 s0 = dof_tap(scene, mips, mipcoc, w, h, lf, (float2)((float)x + 0.5f, (float)y + 0.5f), i, tol,
+                        bokeh_threshold, bokeh_intensity, &a0);
+    float3 s2 = s0 * a0, s1 = (float3)(0.0f);
+    float c0 = 1.0f, c1 = 0.0f;
     for (int k = 0; k < n_taps; ++k) {
         float2 u = disc[k];
-        float r = radius * length(u);
+        float rho = length(u);
+        float r = radius * rho;
         float2 o = radius * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);
-        int qx = clamp((int)floor((float)x + 0.5f + o.x), 0, w - 1);
-        int qy = clamp((int)floor((float)y + 0.5f + o.y), 0, h - 1);
+        float2 q = (float2)((float)x + 0.5f, (float)y + 0.5f) + o;
+        int qx = clamp((int)floor(q.x), 0, w - 1);
+        int qy = clamp((int)floor(q.y), 0, h - 1);
         float ct = coc[qy * w + qx];
         float e = ct < cc ? fabs(ct) : fmin(fabs(ct), fabs(cc));
         float cover = clamp(e - r + 0.5f, 0.0f, 1.0f);
         if (cover <= 0.0f) continue;
-        float3 c = clfx_load(scene, qy * w + qx, SCENE_CH, SCENE_HALF).xyz;
-        float wt = cover * dof_bokeh_weight(c, bokeh_threshold, bokeh_intensity);
-        acc += c * wt;
-        wsum += wt;
+        float a;
+        float3 c = dof_tap(scene, mips, mipcoc, w, h, lf, q, qy * w + qx, tol, bokeh_threshold, bokeh_intensity, &a);
+        float r2 = 2.0f * rho * rho;
+        s0 += c * cover;
+        s1 += c * (cover * a * r2);
+        s2 += c * (cover * a);
+        c0 += cover;
+        c1 += cover * r2;
     }
+    /* profile 1 + a (2 rho^2 - m) with m = c1 / c0: it averages 1 over exactly the taps that count here */
+    float3 acc = s0 + s1 - (c1 / c0) * s2;
+    float wsum = c0;
     clfx_store(out, i, (float4)(acc / wsum, centre.w), OUT_CH, OUT_HALF);
 }

@@ -15,6 +15,17 @@ MM_PER_UNIT = 1000.0
 
 
 GOLDEN_ANGLE = 2.39996323
+#: levels of the gather's mip chain (dof.cl DOF_MIPS): half ... 1/32 resolution
+DOF_MIPS = 5
+
+
+def mip_sizes(width: int, height: int, levels: int = DOF_MIPS) -> list[tuple[int, int]]:
+    """Sizes of the gather's mip levels 1..levels (repeated ceil halving, as dof.cl computes them)."""
+    sizes, w, h = [], width, height
+    for _ in range(levels):
+        w, h = (w + 1) // 2, (h + 1) // 2
+        sizes.append((w, h))
+    return sizes
 
 
 def golden_disc(n: int) -> np.ndarray:
@@ -40,7 +51,8 @@ class DepthOfFieldPass(Pass):
     CoC from depth (``focus_distance``, ``focus_range``, ``max_blur_radius``), from a thin lens
     (``physical``: f-stop, focal length and sensor height, in mm, with scene units in metres; the camera's
     own values, and its focus distance, win when it has them), or from a screen-space band (``tilt_shift_*``, needs no depth).
-    The gather takes ``quality`` taps (16/32/64); see dof.cl for the weights. ``visualize_coc`` and
+    The gather takes ``quality`` taps (16/32/64) read from a mip chain where the CoC is uniform (smooth
+    bokeh discs) and conserves a highlight's energy; see dof.cl for the weights. ``visualize_coc`` and
     ``visualize_tilt_shift`` replace the image by the debug views. Alpha is passed through.
     """
 
@@ -68,6 +80,11 @@ class DepthOfFieldPass(Pass):
     def writes(self) -> tuple[Resource, ...]:
         return (Resource("coc", 1, "float32"), Resource("scene_color", 4, self.dtype))
 
+    def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
+        """The packed mip chain of colour (float4) and CoC min/max (float2) that the gather reads."""
+        texels = sum(w * h for w, h in mip_sizes(width, height))
+        return (Resource("dof_mips", 4, "float32", size=(texels, 1)), Resource("dof_mipcoc", 2, "float32", size=(texels, 1)))
+
     def steps(self, ctx: PassContext) -> list[Step]:
         s, d = self.settings, self.settings.depth_of_field
         scene = ctx.desc("scene_color")
@@ -89,10 +106,17 @@ class DepthOfFieldPass(Pass):
         visualize = 1 if d.visualize_coc else (2 if d.visualize_tilt_shift else 0)
         out = ctx.output_desc("scene_color")
         disc = golden_disc(d.quality.taps)
+        opts = scene.build_defines("SCENE") + out.build_defines("OUT")
+        mips = [Step("dof_downsample", size, {"scene": Buf("scene_color"), "coc": Out("coc"), "mips": Out("dof_mips"),
+                                              "mipcoc": Out("dof_mipcoc"), "w": I32(ctx.width), "h": I32(ctx.height),
+                                              "level": I32(level), "bokeh_threshold": F32(d.bokeh_threshold),
+                                              "bokeh_intensity": F32(d.bokeh_intensity)},
+                     kernel_file="dof.cl", options=opts)
+                for level, size in enumerate(mip_sizes(ctx.width, ctx.height), start=1)]
         gather = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                  "out": Out("scene_color"), "disc": Const(disc, "bokeh disc"), "n_taps": I32(len(disc)),
+                  "mips": Out("dof_mips"), "mipcoc": Out("dof_mipcoc"), "out": Out("scene_color"),
+                  "disc": Const(disc, "bokeh disc"), "n_taps": I32(len(disc)),
                   "max_r": F32(d.max_blur_radius), "bokeh_threshold": F32(d.bokeh_threshold),
                   "bokeh_intensity": F32(d.bokeh_intensity), "visualize": I32(visualize), "seed": U32(s.noise_seed)}
-        opts = scene.build_defines("SCENE") + out.build_defines("OUT")
-        return [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts),
+        return [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *mips,
                 Step("dof_gather", ctx.grid(), gather, kernel_file="dof.cl", options=opts)]

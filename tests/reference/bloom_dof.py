@@ -125,8 +125,52 @@ def golden_disc(n):
     return np.stack([r * np.cos(i * 2.39996323), r * np.sin(i * 2.39996323)], -1)
 
 
+DOF_MIPS = 5
+
+
+def emphasis(c, threshold, intensity):
+    return min(intensity, 1.0) * np.clip(c[..., :3] @ LUMA - threshold, 0, 1)
+
+
+def dof_mips(scene, coc, threshold, intensity, levels=DOF_MIPS):
+    """The gather's mip chain: per level (ceil halving, edge texels repeat) the 2x2 mean of (colour,
+    luma * emphasis) and the CoC min and max of each texel."""
+    s = np.asarray(scene, np.float64)[..., :3]
+    col = np.concatenate([s, ((s @ LUMA) * emphasis(s, threshold, intensity))[..., None]], -1)
+    lo = hi = np.asarray(coc, np.float64)
+    out = []
+    for _ in range(levels):
+        h, w = lo.shape
+        ys = np.minimum(np.arange(2 * ((h + 1) // 2)), h - 1).reshape(-1, 2)
+        xs = np.minimum(np.arange(2 * ((w + 1) // 2)), w - 1).reshape(-1, 2)
+        quad = lambda a: [a[ys[:, j]][:, xs[:, i]] for j in (0, 1) for i in (0, 1)]  # noqa: E731
+        col = sum(quad(col)) / 4
+        lo = np.minimum.reduce(quad(lo))
+        hi = np.maximum.reduce(quad(hi))
+        out.append((col, lo, hi))
+    return out
+
+
+def _mip_sample(level_data, l, qx, qy, tol):
+    """Bilinear colour of level l at full-res positions (qx, qy), and whether its four texels are uniform."""
+    col, lo, hi = level_data
+    lh, lw = lo.shape
+    ux, uy = qx / 2**l - 0.5, qy / 2**l - 0.5
+    fx, fy = ux - np.floor(ux), uy - np.floor(uy)
+    x0 = np.clip(np.floor(ux).astype(int), 0, lw - 1)
+    y0 = np.clip(np.floor(uy).astype(int), 0, lh - 1)
+    x1, y1 = np.minimum(x0 + 1, lw - 1), np.minimum(y0 + 1, lh - 1)
+    mn = np.minimum.reduce([lo[y0, x0], lo[y0, x1], lo[y1, x0], lo[y1, x1]])
+    mx = np.maximum.reduce([hi[y0, x0], hi[y0, x1], hi[y1, x0], hi[y1, x1]])
+    a = col[y0, x0] + (col[y0, x1] - col[y0, x0]) * fx[..., None]
+    b = col[y1, x0] + (col[y1, x1] - col[y1, x0]) * fx[..., None]
+    return a + (b - a) * fy[..., None], (mx - mn) <= tol
+
+
 def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed=0):
-    """Scatter-as-gather: probe for foreground spreaders, then coverage-weighted golden-angle taps."""
+    """Scatter-as-gather: probe for foreground spreaders, then coverage-weighted golden-angle taps read from
+    the mip level whose texels are as wide as the taps' spacing where the CoC is uniform, with the
+    energy-conserving bokeh profile 1 + a (2 rho^2 - m) (dof.cl)."""
     scene = np.asarray(scene, np.float64)
     coc = np.asarray(coc, np.float64)
     h, w = coc.shape
@@ -134,35 +178,57 @@ def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed
     rot = 2 * np.pi * u01(hash4(x, y, 0, seed))
     cr, sr = np.cos(rot), np.sin(rot)
     disc = golden_disc(n_taps)
-
-    def at(off_x, off_y):
-        qx = np.clip(np.floor(x + 0.5 + off_x).astype(int), 0, w - 1)
-        qy = np.clip(np.floor(y + 0.5 + off_y).astype(int), 0, h - 1)
-        return qx, qy
+    mips = dof_mips(scene, coc, bokeh_threshold, bokeh_intensity)
 
     radius = np.abs(coc)
     for ux, uy in disc:
         r = max_r * np.hypot(ux, uy)
-        qx, qy = at(max_r * (ux * cr - uy * sr), max_r * (ux * sr + uy * cr))
+        qx = np.clip(np.floor(x + 0.5 + max_r * (ux * cr - uy * sr)).astype(int), 0, w - 1)
+        qy = np.clip(np.floor(y + 0.5 + max_r * (ux * sr + uy * cr)).astype(int), 0, h - 1)
         ct = coc[qy, qx]
         radius = np.where((ct < coc) & (np.abs(ct) >= r), np.maximum(radius, np.abs(ct)), radius)
 
-    def bokeh(c):
-        return 1 + bokeh_intensity * np.maximum(c[..., :3] @ LUMA - bokeh_threshold, 0)
+    spacing = radius * np.sqrt(np.pi / n_taps)
+    lf = np.clip(np.log2(np.maximum(spacing, 1.0)), 0, DOF_MIPS)
+    l0 = np.floor(lf).astype(int)
+    frac = lf - l0
+    tol = np.maximum(1.0, 0.25 * radius)
 
-    wc = bokeh(scene)
-    acc = scene[..., :3] * wc[..., None]
-    wsum = wc.copy()
+    def read(qx, qy, point):
+        """Per pixel: colour and emphasis between mip levels l0 and l0 + 1 (level 0: the full-res pixel);
+        a level whose texels do not hold one CoC gives way to the full-res pixel."""
+        px = np.concatenate([point[..., :3], ((point[..., :3] @ LUMA)
+                                              * emphasis(point, bokeh_threshold, bokeh_intensity))[..., None]], -1)
+        lo, hi = px.copy(), px.copy()
+        for l in range(1, DOF_MIPS + 1):
+            mc, ok = _mip_sample(mips[l - 1], l, qx, qy, tol)
+            use = (l0 == l) & ok
+            lo[use] = mc[use]
+            use = (l0 + 1 == l) & (frac > 0) & ok
+            hi[use] = mc[use]
+        c = lo + (hi - lo) * frac[..., None]
+        return c[..., :3], c[..., 3] / np.maximum(c[..., :3] @ LUMA, 1e-20)
+
+    s0, a0 = read(x + 0.5, y + 0.5, scene)
+    s2, s1 = s0 * a0[..., None], np.zeros_like(s0)
+    c0, c1 = np.ones((h, w)), np.zeros((h, w))
     for ux, uy in disc:
-        r = radius * np.hypot(ux, uy)
-        qx, qy = at(radius * (ux * cr - uy * sr), radius * (ux * sr + uy * cr))
+        rho = np.hypot(ux, uy)
+        r = radius * rho
+        qxf, qyf = x + 0.5 + radius * (ux * cr - uy * sr), y + 0.5 + radius * (ux * sr + uy * cr)
+        qx = np.clip(np.floor(qxf).astype(int), 0, w - 1)
+        qy = np.clip(np.floor(qyf).astype(int), 0, h - 1)
         ct = coc[qy, qx]
         e = np.where(ct < coc, np.abs(ct), np.minimum(np.abs(ct), np.abs(coc)))
         cover = np.clip(e - r + 0.5, 0, 1)
-        c = scene[qy, qx]
-        wt = cover * bokeh(c)
-        acc += c[..., :3] * wt[..., None]
-        wsum += wt
+        c, a = read(qxf, qyf, scene[qy, qx])
+        s0 += c * cover[..., None]
+        s1 += c * (cover * a * 2 * rho * rho)[..., None]
+        s2 += c * (cover * a)[..., None]
+        c0 += cover
+        c1 += cover * 2 * rho * rho
+    acc = s0 + s1 - (c1 / c0)[..., None] * s2
+    wsum = c0
     out = scene.copy()
     blur = radius >= 0.5
     out[..., :3] = np.where(blur[..., None], acc / wsum[..., None], scene[..., :3])
