@@ -51,7 +51,8 @@ class TonemapAlgorithm(_KernelEnum):
 
 
 class AgxLook(_KernelEnum):
-    """Optional AgX look (Sobotka): none, golden or punchy."""
+    """Optional AgX look: Punchy is Blender 5.0's "AgX - Punchy" (its curve in AgX Log space, from Blender's
+    config); Golden is the minimal-AgX look (slope (1, 0.9, 0.5), power 0.8, saturation 0.8; Blender has none)."""
 
     NONE = "None"
     Golden = "Golden"

@@ -11,8 +11,8 @@ from tests.reference import color
 from tests.reference.postprocess import postprocess
 
 ALGOS = [a.value for a in TonemapAlgorithm]
-# float32 kernel math vs float64 reference: rational curves agree to ~1e-6; AgX's log2/pow chain to ~2e-5.
-TOL = {"AgX": 5e-5}
+# float32 kernel math vs float64 reference: rational curves agree to ~1e-6; AgX's log2/pow/HSV chain to ~1e-4.
+TOL = {"AgX": 2e-4}
 
 
 def _settings(algo: str, **grading) -> GraphicsSettings:
@@ -47,13 +47,12 @@ def test_tonemapper_is_monotonic_and_bounded(runtime, algo):
     assert got.min() >= 0.0 and got[..., :3].max() <= 1.0
     for row in range(7):  # grey ramp and the six saturated ramps
         luma = got[row, :, :3] @ color.LUMA
-        # AgX clips each inset channel at 2^4.026 (~16.3); far above that (x100) a yellow's luminance can sag
-        # by up to 3e-4 (measured in the reference), a tenth of an 8-bit step. Every other curve is strict.
+        # Blender's AgX keeps 40 % of the per-channel hue shift: far up a saturated ramp (x100 of white) a
+        # secondary's luminance can sag a little as it turns to white. Every other curve is strict.
         drop = np.max(np.maximum.accumulate(luma) - luma)
-        assert drop <= (5e-4 if algo == "AgX" else 1e-6), f"{algo}: luminance decreases on row {row} by {drop}"
+        assert drop <= (1e-2 if algo == "AgX" else 1e-6), f"{algo}: luminance decreases on row {row} by {drop}"
         if algo == "AgX" and row > 0:
-            # AgX drives bright primaries to white: once the primary clips at the top of the log encoding the
-            # others still rise, and the outset matrix lowers the primary's channel slightly (~1e-3).
+            # AgX drives bright primaries to white: the other channels rise, the primary's own may dip
             continue
         for ch in range(3):
             d = np.diff(got[row, :, ch])
@@ -65,7 +64,33 @@ def test_agx_looks_match_reference(runtime):
     img = ramp_image(31, 9)
     for look in ("Golden", "Punchy"):
         got = _run(runtime, img, _settings("AgX", agx_look=look))
-        np.testing.assert_allclose(got[..., :3], color.tonemap(img[..., :3], "AgX", look=look), atol=5e-5)
+        np.testing.assert_allclose(got[..., :3], color.tonemap(img[..., :3], "AgX", look=look), atol=2e-4)
+
+
+@pytest.mark.parametrize("look", ["None", "Punchy"])
+def test_agx_matches_blender(runtime, look):
+    """Blender 5.0.1's AgX view (display sRGB), as tools/agx_blender.py measured it through OpenColorIO on
+    Blender's own config: greys, saturated and very bright colours within 0.01 (display-encoded)."""
+    import json
+    from pathlib import Path
+
+    data = json.loads((Path(__file__).parent / "data" / "agx_blender.json").read_text())
+    rgb = np.asarray(data["colours"], np.float32)
+    img = np.concatenate([rgb, np.ones((len(rgb), 1), np.float32)], -1)[None]
+    s = _settings("AgX", agx_look=look)
+    s.color_grading.gamma = None  # the sRGB OETF, as Blender's sRGB display
+    got = _run(runtime, img, s)[0, :, :3]
+    want = np.asarray(data["none" if look == "None" else "punchy"])
+    err = np.abs(got - want).max(axis=-1)
+    # Blender evaluates through 3D LUTs (its formation and, on the look's round trip, its guard-rail LUT):
+    # their interpolation is what remains - 0.0036 without a look, 0.011 on saturated cyan with Punchy
+    assert err.max() < (0.005 if look == "None" else 0.012), dict(zip(map(tuple, rgb.tolist()), err.round(4)))
+    if look == "None":  # the three values of Blender's AgX that users compare against
+        def at(c):
+            return int(np.argmin(np.abs(rgb - np.asarray(c, np.float32)).sum(-1)))
+        assert abs(got[at((0.18, 0.18, 0.18)), 0] - 0.4613) < 0.002
+        assert abs(got[at((1.0, 1.0, 1.0)), 0] - 0.7710) < 0.002
+        np.testing.assert_allclose(got[at((0.05, 0.05, 1.0))], (0.2865, 0.4071, 0.8176), atol=0.005)
 
 
 def test_reinhard_extended_maps_white_point_to_one(runtime):

@@ -68,35 +68,132 @@ inline float3 clfx_tm_uncharted2(float3 c)
     return clfx_hable(2.0f * c) / clfx_hable((float3)(11.2f));
 }
 
-/* AgX: inset matrix, log2 encoding over [-12.47393, 4.026069] EV, 6th-order polynomial fit of the
- * default contrast sigmoid, optional look (ASC CDL in the encoded domain), outset matrix and the 2.2
- * power that AgX's reference uses to return to display-linear. Luminance is monotonic up to the top of the
- * encoding (~16.3); far above it a secondary (yellow) can sag by <= 3e-4, and a pure primary's own channel
- * can dip by ~1e-3 as the colour goes to white.
- * Not measured against Blender's AgX view (its LUT is not available here); the polynomial is a fit of the
- * default sigmoid, so expect differences of a few 8-bit steps in saturated highlights. */
-inline float3 clfx_tm_agx(float3 c, int look)
+/* AgX as Blender 5.0's "AgX" view (display sRGB) forms it, evaluated analytically instead of through its
+ * 3D LUT. The formation follows E. Chow's AgX_LUT_Gen (AgXBaseRec2020.py, AgXBasesRGB.py), which generates
+ * Blender's AgX_Base_sRGB.cube, built on T. Sobotka's SB2383 AgX and J. Smith's tunable sigmoid:
+ *  1. Linear Rec.709 -> Linear Rec.2020 (ITU-R BT.2087 matrix); the lower "guard rail" (luminance-preserving
+ *     offset of negatives) is the identity here, as the input is clamped at 0.
+ *  2. Inset matrix (SB2383 rotate [3, -1, -2], inset [0.4, 0.22, 0.13]; Blender's config.ocio, "AgX Log").
+ *  3. Optional look in Blender's "AgX Log" space (log2 over [-12.47393, 12.5260688] EV around 0.18): Punchy
+ *     is the per-channel curve of Blender's "AgX - Punchy" look (GradingTone shadows + CDL power 1.0912),
+ *     tabulated from Blender's own config by tools/agx_blender.py (the table is the kernel's look_lut).
+ *  4. Log2 encoding over [-10, +6.5] EV around 0.18, the sigmoid: fulcrum (10 / 16.5, 0.18^(1/2.4)),
+ *     slope 2.4, toe and shoulder powers 1.5, limits (0, 0) and (1, 1); scales -0.5656756066543746 (toe)
+ *     and 0.7151982862790444 (shoulder) from the generator's `scale` equation for these parameters.
+ *  5. Power 2.4 back to linear; the hue of the result moved 60 % of the way back to the pre-formation hue
+ *     (HSV hue, "40 % per-channel shifts"). The Golden look (not in Blender 5.0; from B. Wrensch's minimal
+ *     AgX) acts here, on the 2.4-encoded values: slope (1, 0.9, 0.5), power 0.8, saturation 0.8. Then the
+ *     outset = inverse of SB2383's [0.4, 0.22, 0.04] inset matrix.
+ *  6. Linear Rec.2020 -> Linear Rec.709, the sRGB lower guard rail (Rec.709 luminance), clamp to [0, 1].
+ * Blender's view then encodes with the sRGB OETF, as PostProcess does after grading. Against Blender 5.0.1's
+ * config through OpenColorIO the result is within 0.004 (its LUT's interpolation) on tools/agx_blender.py's
+ * colours, saturated and very bright ones included. */
+#define CLFX_AGX_XP 0.6060606060606061f
+#define CLFX_AGX_YP 0.4894370895738783f
+
+inline float clfx_agx_sigmoid(float x)
 {
-    const float min_ev = -12.47393f, max_ev = 4.026069f;
-    float3 v = clfx_mat3((float3)(0.842479062253094f, 0.0784335999999992f, 0.0792237451477643f),
-                         (float3)(0.0423282422610123f, 0.878468636469772f, 0.0791661274605434f),
-                         (float3)(0.0423756549057051f, 0.0784336f, 0.879142973793104f), c);
-    v = clamp(log2(fmax(v, (float3)(1e-10f))), min_ev, max_ev);
-    v = (v - min_ev) / (max_ev - min_ev);
-    float3 x2 = v * v, x4 = x2 * x2;
-    v = 15.5f * x4 * x2 - 40.14f * x4 * v + 31.96f * x4 - 6.868f * x2 * v + 0.4298f * x2 + 0.1191f * v - 0.00232f;
-    if (look != CLFX_AGX_LOOK_NONE) {
-        float luma = clfx_luma(v);
-        float3 slope = look == CLFX_AGX_LOOK_GOLDEN ? (float3)(1.0f, 0.9f, 0.5f) : (float3)(1.0f);
-        float power = look == CLFX_AGX_LOOK_GOLDEN ? 0.8f : 1.35f;
-        float sat = look == CLFX_AGX_LOOK_GOLDEN ? 0.8f : 1.4f;
-        v = pow(fmax(v * slope, 0.0f), (float3)(power));
-        v = luma + sat * (v - luma);
+    const float slope = 2.4f;
+    if (x < CLFX_AGX_XP) {
+        const float s = -0.5656756066543746f;
+        float u = slope * (x - CLFX_AGX_XP) / s;
+        return s * u / pow(1.0f + pow(u, 1.5f), 1.0f / 1.5f) + CLFX_AGX_YP;
     }
-    v = clfx_mat3((float3)(1.19687900512017f, -0.0980208811401368f, -0.0990297440797205f),
-                  (float3)(-0.0528968517574562f, 1.15190312990417f, -0.0989611768448433f),
-                  (float3)(-0.0529716355144438f, -0.0980434501171241f, 1.15107367264116f), v);
-    return clamp(pow(fmax(v, 0.0f), (float3)(2.2f)), 0.0f, 1.0f);
+    const float s = 0.7151982862790444f;
+    float u = slope * (x - CLFX_AGX_XP) / s;
+    return s * u / pow(1.0f + pow(u, 1.5f), 1.0f / 1.5f) + CLFX_AGX_YP;
+}
+
+inline float clfx_hsv_hue(float3 c)
+{
+    float mx = fmax(c.x, fmax(c.y, c.z)), mn = fmin(c.x, fmin(c.y, c.z)), d = mx - mn;
+    if (!(d > 0.0f)) return 0.0f;
+    float h;
+    if (mx == c.x) h = (c.y - c.z) / d;
+    else if (mx == c.y) h = (c.z - c.x) / d + 2.0f;
+    else h = (c.x - c.y) / d + 4.0f;
+    h /= 6.0f;
+    return h - floor(h);
+}
+
+/* c with its HSV hue replaced by h (value and saturation kept) */
+inline float3 clfx_hsv_with_hue(float3 c, float h)
+{
+    float v = fmax(c.x, fmax(c.y, c.z)), mn = fmin(c.x, fmin(c.y, c.z));
+    float s = v > 0.0f ? (v - mn) / v : 0.0f;
+    float h6 = (h - floor(h)) * 6.0f;
+    float k = floor(h6), f = h6 - k;
+    float p = v * (1.0f - s), q = v * (1.0f - s * f), t = v * (1.0f - s * (1.0f - f));
+    switch ((int)k % 6) {
+    case 0: return (float3)(v, t, p);
+    case 1: return (float3)(q, v, p);
+    case 2: return (float3)(p, v, t);
+    case 3: return (float3)(p, q, v);
+    case 4: return (float3)(t, p, v);
+    default: return (float3)(v, p, q);
+    }
+}
+
+/* the lower guard rail: negatives offset away with the luminance (coefficients lum) kept */
+inline float3 clfx_agx_guard_low(float3 c, float3 lum)
+{
+    float mn = fmin(c.x, fmin(c.y, c.z));
+    if (mn >= 0.0f) return c;
+    float mx = fmax(c.x, fmax(c.y, c.z));
+    float3 inv = mx - c;
+    float y_comp = fmax(inv.x, fmax(inv.y, inv.z)) - dot(inv, lum) + dot(c, lum);
+    float3 o = c - mn;
+    float mo = fmax(o.x, fmax(o.y, o.z));
+    float3 inv2 = mo - o;
+    float y_new = fmax(inv2.x, fmax(inv2.y, inv2.z)) - dot(inv2, lum) + dot(o, lum);
+    return y_new > y_comp ? o * (y_comp / y_new) : o;
+}
+
+inline float clfx_lut1d(__global const float* lut, int n, float x)
+{
+    float u = clamp(x, 0.0f, 1.0f) * (float)(n - 1);
+    int i = min((int)u, n - 2);
+    return mix(lut[i], lut[i + 1], u - (float)i);
+}
+
+inline float3 clfx_tm_agx(float3 c, int look, __global const float* look_lut, int look_n)
+{
+    float3 v = clfx_mat3((float3)(0.6274038959f, 0.3292830384f, 0.0433130657f),
+                         (float3)(0.0690972894f, 0.9195403951f, 0.0113623156f),
+                         (float3)(0.0163914389f, 0.0880133079f, 0.8955952532f), c);
+    v = clfx_mat3((float3)(0.856627153315983f, 0.0951212405381588f, 0.0482516061458583f),
+                  (float3)(0.137318972929847f, 0.761241990602591f, 0.101439036467562f),
+                  (float3)(0.11189821299995f, 0.0767994186031903f, 0.811302368396859f), v);
+    if (look == CLFX_AGX_LOOK_PUNCHY && look_n >= 2) {
+        const float lo = -12.47393f, range = 12.5260688117f + 12.47393f;
+        float3 e = (log2(fmax(v, (float3)(1e-30f))) - lo) / range;
+        e = (float3)(clfx_lut1d(look_lut, look_n, e.x), clfx_lut1d(look_lut, look_n, e.y),
+                     clfx_lut1d(look_lut, look_n, e.z));
+        v = exp2(e * range + lo);
+    }
+    float pre_hue = clfx_hsv_hue(v);
+    float3 x = (log2(fmax(v, (float3)(1e-30f)) / 0.18f) + 10.0f) / 16.5f;
+    float3 y = (float3)(clfx_agx_sigmoid(x.x), clfx_agx_sigmoid(x.y), clfx_agx_sigmoid(x.z));
+    float3 lin = pow(fmax(y, 0.0f), (float3)(2.4f));
+    float post_hue = clfx_hsv_hue(lin);
+    lin = clfx_hsv_with_hue(lin, pre_hue + 0.4f * (post_hue - pre_hue));
+    if (look == CLFX_AGX_LOOK_GOLDEN) {
+        /* on the formed image in its 2.4-encoded domain (after the hue step: a near-grey input has no
+         * meaningful hue of its own to return to) */
+        y = pow(fmax(lin, 0.0f), (float3)(1.0f / 2.4f));
+        float luma = clfx_luma(y);
+        y = pow(fmax(y * (float3)(1.0f, 0.9f, 0.5f), 0.0f), (float3)(0.8f));
+        y = luma + 0.8f * (y - luma);
+        lin = pow(fmax(y, 0.0f), (float3)(2.4f));
+    }
+    lin = clfx_mat3((float3)(1.1271005818144366f, -0.11060664309660322f, -0.01649393871783457f),
+                    (float3)(-0.14132976349843826f, 1.1578237022162718f, -0.016493938717834253f),
+                    (float3)(-0.14132976349843823f, -0.1106066430966029f, 1.2519364065950402f), lin);
+    lin = clfx_mat3((float3)(1.6604910022505237f, -0.5876411388608229f, -0.07284986333093674f),
+                    (float3)(-0.12455047460322743f, 1.132899897131744f, -0.008349422641806652f),
+                    (float3)(-0.01815076339335407f, -0.10057889802510506f, 1.118729661428517f), lin);
+    lin = clfx_agx_guard_low(lin, (float3)(0.2126f, 0.7152f, 0.0722f));
+    return clamp(lin, 0.0f, 1.0f);
 }
 
 inline float3 clfx_tm_neutral(float3 c)
@@ -114,7 +211,7 @@ inline float3 clfx_tm_neutral(float3 c)
     return mix(c, (float3)(new_peak), g);
 }
 
-inline float3 clfx_tonemap(float3 c, int algo, float white, int agx_look)
+inline float3 clfx_tonemap(float3 c, int algo, float white, int agx_look, __global const float* look_lut, int look_n)
 {
     c = fmax(c, 0.0f);
     switch (algo) {
@@ -123,7 +220,7 @@ inline float3 clfx_tonemap(float3 c, int algo, float white, int agx_look)
     case CLFX_TM_ACES: return clfx_tm_aces(c);
     case CLFX_TM_ACES_FITTED: return clfx_tm_aces_fitted(c);
     case CLFX_TM_UNCHARTED2: return clfx_tm_uncharted2(c);
-    case CLFX_TM_AGX: return clfx_tm_agx(c, agx_look);
+    case CLFX_TM_AGX: return clfx_tm_agx(c, agx_look, look_lut, look_n);
     case CLFX_TM_NEUTRAL: return clfx_tm_neutral(c);
     default: return clamp(c, 0.0f, 1.0f);
     }

@@ -62,7 +62,7 @@ __kernel void postprocess_composite(
     __global const float* restrict depth, int depth_w, int depth_h, float background,
     __global uchar* restrict out,
     float ssgi_intensity, float ssr_intensity, float bloom_intensity, float exposure_scale,
-    int tonemap, float white_point, int agx_look,
+    int tonemap, float white_point, int agx_look, __global const float* restrict agx_lut, int agx_lut_n,
     float saturation, float contrast, float brightness,
     float inv_gamma, float dither_levels, uint frame, uint seed, int visualize_ssao, int linear_output)
 {
@@ -119,7 +119,7 @@ __kernel void postprocess_composite(
         t = c * exposure_scale;
     } else {
         c *= exposure_scale;
-        t = clfx_tonemap(c, tonemap, white_point, agx_look);
+        t = clfx_tonemap(c, tonemap, white_point, agx_look, agx_lut, agx_lut_n);
         float l = clfx_luma(t);
         t = mix((float3)(l), t, saturation);
         t = (t - 0.5f) * contrast + 0.5f;

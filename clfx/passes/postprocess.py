@@ -1,9 +1,12 @@
 """PostProcessPass: compositing of the lighting buffers, tonemapping, grading and display encoding."""
 from __future__ import annotations
 
-from clfx.graph import F32, FRAME, I32, U32, Buf, Out, Pass, Read, Resource, Step
+import numpy as np
+
+from clfx.agx_data import PUNCHY_LOG_CURVE
+from clfx.graph import F32, FRAME, I32, U32, Buf, Const, Out, Pass, Read, Resource, Step
 from clfx.plan import PassContext
-from clfx.settings import GraphicsSettings
+from clfx.settings import AgxLook, GraphicsSettings
 
 #: optional inputs: resource name -> kernel define prefix
 OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY", "ssao": "SSAO", "bloom": "BLOOM",
@@ -61,12 +64,19 @@ class PostProcessPass(Pass):
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
             "bloom_intensity": F32(s.bloom_intensity), "exposure_scale": F32(2.0 ** g.exposure),
             "tonemap": I32(g.tonemap_algorithm.kernel_id), "white_point": F32(g.white_point),
-            "agx_look": I32(g.agx_look.kernel_id), "saturation": F32(g.saturation), "contrast": F32(g.contrast),
+            "agx_look": I32(g.agx_look.kernel_id), **_agx_lut(g.agx_look),
+            "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
             "dither_levels": F32(255.0 if dither else 0.0), "frame": FRAME, "seed": U32(s.noise_seed),
             "visualize_ssao": I32(1 if s.ssao_visualization else 0), "linear_output": I32(1 if self.linear else 0),
         })
         return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]
+
+
+def _agx_lut(look: AgxLook) -> dict:
+    """The AgX look's curve table (Blender's Punchy, see clfx_color.h), or a 2-entry identity."""
+    table = PUNCHY_LOG_CURVE if look is AgxLook.Punchy else (0.0, 1.0)
+    return {"agx_lut": Const(np.asarray(table, np.float32), "AgX look curve"), "agx_lut_n": I32(len(table))}
 
 
 def _is_full_res_depth(ctx: PassContext) -> bool:

@@ -38,29 +38,85 @@ def uncharted2(c):
     return _hable(2.0 * c) / _hable(11.2)
 
 
-# AgX (Sobotka), minimal form: inset, log2 over [-12.47393, 4.026069], polynomial sigmoid, outset, ^2.2
-AGX_INSET = np.array([[0.842479062253094, 0.0423282422610123, 0.0423756549057051],
-                      [0.0784335999999992, 0.878468636469772, 0.0784336],
-                      [0.0792237451477643, 0.0791661274605434, 0.879142973793104]]).T
-AGX_OUTSET = np.array([[1.19687900512017, -0.0528968517574562, -0.0529716355144438],
-                       [-0.0980208811401368, 1.15190312990417, -0.0980434501171241],
-                       [-0.0990297440797205, -0.0989611768448433, 1.15107367264116]]).T
-AGX_LOOKS = {"None": None, "Golden": ((1.0, 0.9, 0.5), 0.8, 0.8), "Punchy": ((1.0, 1.0, 1.0), 1.35, 1.4)}
+# AgX as Blender 5.0's AgX view forms it (clfx_color.h has the derivation and sources): float64, from
+# E. Chow's AgX_LUT_Gen formulas (inset/outset of SB2383, log2 over [-10, 6.5] EV, J. Smith's sigmoid).
+M709_2020 = np.array([[0.6274038959, 0.3292830384, 0.0433130657],
+                      [0.0690972894, 0.9195403951, 0.0113623156],
+                      [0.0163914389, 0.0880133079, 0.8955952532]])
+AGX_INSET = np.array([[0.856627153315983, 0.0951212405381588, 0.0482516061458583],
+                      [0.137318972929847, 0.761241990602591, 0.101439036467562],
+                      [0.11189821299995, 0.0767994186031903, 0.811302368396859]])
+AGX_OUTSET = np.linalg.inv(np.array([[0.899796955911611, 0.0871996192028351, 0.013003424885555],
+                                     [0.11142098895748, 0.875575586156966, 0.0130034248855548],
+                                     [0.11142098895748, 0.0871996192028349, 0.801379391839686]]))
+
+
+def _agx_scale(lx, ly, tx, ty, power, slope):
+    """The sigmoid's scale for limit (lx, ly) and transition (tx, ty) (J. Smith's tunable sigmoid)."""
+    return ((slope * (lx - tx)) ** -power * ((slope * (lx - tx) / (ly - ty)) ** power - 1.0)) ** (-1.0 / power)
+
+
+def agx_sigmoid(x, xp=10.0 / 16.5, yp=0.18 ** (1 / 2.4), slope=2.4, power=1.5):
+    x = np.asarray(x, np.float64)
+    s = np.where(x < xp, -_agx_scale(1.0, 1.0, 1.0 - xp, 1.0 - yp, power, slope), _agx_scale(1.0, 1.0, xp, yp, power, slope))
+    u = slope * (x - xp) / s  # >= 0 on both sides (the toe's scale is negative)
+    return s * u / (1.0 + u ** power) ** (1.0 / power) + yp
+
+
+def _hue(c):
+    mx, mn = c.max(-1), c.min(-1)
+    d = mx - mn
+    r, g, b = c[..., 0], c[..., 1], c[..., 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = np.where(mx == r, (g - b) / d, np.where(mx == g, (b - r) / d + 2, (r - g) / d + 4)) / 6
+    return np.where(d > 0, h - np.floor(h), 0.0)
+
+
+def _with_hue(c, h):
+    v, mn = c.max(-1), c.min(-1)
+    s = np.where(v > 0, (v - mn) / np.where(v > 0, v, 1.0), 0.0)
+    h6 = (h - np.floor(h)) * 6
+    k = np.floor(h6)
+    f = h6 - k
+    p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
+    k = k.astype(int) % 6
+    return np.stack([np.choose(k, [v, q, p, p, t, v]), np.choose(k, [t, v, v, q, p, p]),
+                     np.choose(k, [p, p, t, v, v, q])], -1)
+
+
+def _guard_low(c, lum):
+    """E. Chow's lower guard rail: offset negatives away, keeping the luminance (coefficients lum)."""
+    inv = c.max(-1, keepdims=True) - c
+    y_comp = inv.max(-1) - inv @ lum + c @ lum
+    o = c + np.maximum(-c.min(-1), 0.0)[..., None]
+    inv2 = o.max(-1, keepdims=True) - o
+    y_new = inv2.max(-1) - inv2 @ lum + o @ lum
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(y_new > y_comp, y_comp / y_new, 1.0)
+    return o * ratio[..., None]
 
 
 def agx(c, look="None"):
-    lo, hi = -12.47393, 4.026069
-    v = c @ AGX_INSET.T
-    v = np.clip(np.log2(np.maximum(v, 1e-10)), lo, hi)
-    x = (v - lo) / (hi - lo)
-    v = (15.5 * x**6 - 40.14 * x**5 + 31.96 * x**4 - 6.868 * x**3 + 0.4298 * x**2 + 0.1191 * x - 0.00232)
-    if AGX_LOOKS[look] is not None:
-        slope, power, sat = AGX_LOOKS[look]
-        luma = v @ LUMA
-        v = np.maximum(v * np.array(slope), 0.0) ** power
-        v = luma[..., None] + sat * (v - luma[..., None])
-    v = v @ AGX_OUTSET.T
-    return np.clip(np.maximum(v, 0.0) ** 2.2, 0.0, 1.0)
+    from clfx.agx_data import PUNCHY_LOG_CURVE
+
+    v = np.maximum(np.asarray(c, np.float64), 0.0) @ M709_2020.T @ AGX_INSET.T
+    if look == "Punchy":
+        lo, rng = -12.47393, 12.5260688117 + 12.47393
+        e = (np.log2(np.maximum(v, 1e-30)) - lo) / rng
+        table = np.asarray(PUNCHY_LOG_CURVE)
+        e = np.interp(np.clip(e, 0, 1), np.linspace(0, 1, len(table)), table)
+        v = 2.0 ** (e * rng + lo)
+    pre = _hue(v)
+    y = agx_sigmoid((np.log2(np.maximum(v, 1e-30) / 0.18) + 10.0) / 16.5)
+    lin = np.maximum(y, 0.0) ** 2.4
+    lin = _with_hue(lin, pre + 0.4 * (_hue(lin) - pre))
+    if look == "Golden":  # on the formed image, 2.4-encoded
+        y = lin ** (1 / 2.4)
+        luma = y @ LUMA
+        y = np.maximum(y * np.array([1.0, 0.9, 0.5]), 0.0) ** 0.8
+        lin = np.maximum(luma[..., None] + 0.8 * (y - luma[..., None]), 0.0) ** 2.4
+    lin = lin @ AGX_OUTSET.T @ np.linalg.inv(M709_2020).T
+    return np.clip(_guard_low(lin, LUMA), 0.0, 1.0)
 
 
 def neutral(c):
