@@ -125,3 +125,21 @@ def test_bad_reference_settings_are_usage_errors():
         ReferencePass("shadows")
     with pytest.raises(SettingsError, match="--spp"):
         ReferencePass("ao", spp=0)
+
+
+def test_clfx_reference_writes_an_image(tmp_path):
+    import subprocess
+    import sys
+
+    import OpenImageIO as oiio
+
+    out = tmp_path / "ao.exr"
+    r = subprocess.run([sys.executable, "-m", "clfx.cli", "reference", "ao", "-o", str(out), "--size", "32x18",
+                        "--spp", "16"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    img = oiio.ImageBuf(str(out)).get_pixels(oiio.FLOAT)
+    assert img.shape == (18, 32, 4) and 0.0 <= img[..., 0].min() and img[..., 0].max() <= 1.0
+    assert (img[..., 3] == 0).any() and (img[..., 3] == 1).any()  # sky and surfaces
+    r = subprocess.run([sys.executable, "-m", "clfx.cli", "reference", "shadows", "-o", str(out)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "shadows" in r.stderr

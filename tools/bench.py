@@ -28,7 +28,7 @@ from clfx import __version__  # noqa: E402 - after the guard above
 from clfx.device import Runtime  # noqa: E402
 from clfx.graph import RenderGraph  # noqa: E402
 from clfx.passes import BlitPass, ComputeGrayscalePass, DemoScenePass, PostProcessPass  # noqa: E402
-from clfx.settings import GraphicsSettings  # noqa: E402
+from clfx.settings import GraphicsSettings, SsaoMethod  # noqa: E402
 
 SIZES = {"720p": (1280, 720), "1080p": (1920, 1080), "4k": (3840, 2160)}
 
@@ -288,6 +288,10 @@ def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_
               "SsrPass": px * (16 + 4 + 16 + 16), "SsrBlurPass": px * (16 + 4 + 16 + 16)}
     rows, res = _pass_rows(rt, w, h, gb, passes, ("ssao_raw", "ssao", "ssgi_raw", "ssgi", "ssr_raw", "ssr"),
                            nbytes, runs)
+    hemi = GraphicsSettings(ssao_enabled=True, ssao_method=SsaoMethod.Hemisphere)
+    hrows, _ = _pass_rows(rt, w, h, gb, [SsaoPass(hemi, cam, name="SsaoPass:hemisphere")], ("ssao_raw",),
+                          {"SsaoPass:hemisphere": nbytes["SsaoPass"]}, runs)
+    rows[1:1] = hrows  # beside the default (GTAO) SsaoPass row
     if rt.info.type == "cpu" and numpy_peers:
         ref = _np_references()
         k = (cam.fx, cam.fy, cam.cx, cam.cy)
@@ -296,8 +300,11 @@ def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_
         peers = {}
         if ref is not None:
             peers = {
-                "SsaoPass": lambda: ref.ssao(d, n, k, ssao_kernel(s.ssao_sample_count), s.ssao_radius, s.ssao_bias,
-                                             s.ssao_intensity, s.background_depth, s.noise_seed),
+                "SsaoPass": lambda: ref.gtao(d, n, k, s.ssao_radius, s.ssao_falloff, s.ssao_thickness, s.ssao_slices,
+                                             s.ssao_steps, s.ssao_intensity, s.background_depth, s.noise_seed),
+                "SsaoPass:hemisphere": lambda: ref.ssao(d, n, k, ssao_kernel(hemi.ssao_sample_count), hemi.ssao_radius,
+                                                        hemi.ssao_bias, hemi.ssao_intensity, hemi.background_depth,
+                                                        hemi.noise_seed),
                 "SsaoBlurPass": lambda: ref.bilateral(res["ssao_raw"].astype(np.float32), d, n, s.ssao_blur_radius),
                 "SsgiPass": lambda: ref.ssgi(c, d, n, k, s.ssgi_radius, s.ssgi_thickness, s.ssgi_ray_count,
                                              s.ssgi_max_steps, s.background_depth, s.noise_seed),

@@ -51,6 +51,16 @@ inline void ref_primary(int x, int y, float4 cam, __constant float* c2w, float3*
     *d = scene_to_world(r0, r1, r2, *dv);
 }
 
+/* The primary hit of pixel (x, y): origin, direction, the hit, and its normal on the camera's side. */
+inline Hit ref_hit(int x, int y, float4 cam, __constant float* c2w, float3* o, float3* d, float3* n)
+{
+    float3 dv;
+    ref_primary(x, y, cam, c2w, o, d, &dv);
+    Hit hit = trace(*o, *d, SKY_DEPTH);
+    *n = dot(hit.n, *d) > 0.0f ? -hit.n : hit.n;
+    return hit;
+}
+
 inline void ref_hashes(int x, int y, uint seed, float* h1, float* h2)
 {
     uint h = clfx_hash4((uint)x, (uint)y, 0x7e5u, seed);
@@ -64,11 +74,9 @@ __kernel void reference_ao(__global float4* restrict out, int w, int h, float4 c
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
-    float3 o, d, dv;
-    ref_primary(x, y, cam, c2w, &o, &d, &dv);
-    Hit hit = trace(o, d, SKY_DEPTH);
+    float3 o, d, n;
+    Hit hit = ref_hit(x, y, cam, c2w, &o, &d, &n);
     if (hit.id == 0) { out[y * w + x] = (float4)(1.0f, 1.0f, 1.0f, 0.0f); return; }
-    float3 n = dot(hit.n, d) > 0.0f ? -hit.n : hit.n;  /* the side the camera sees */
     float3 p = o + hit.t * d + n * 1e-4f;
     float h1, h2;
     ref_hashes(x, y, seed, &h1, &h2);
@@ -111,11 +119,9 @@ __kernel void reference_reflections(__global float4* restrict out, int w, int h,
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
-    float3 o, d, dv;
-    ref_primary(x, y, cam, c2w, &o, &d, &dv);
-    Hit hit = trace(o, d, SKY_DEPTH);
+    float3 o, d, n;
+    Hit hit = ref_hit(x, y, cam, c2w, &o, &d, &n);
     if (hit.id == 0 || hit.id == ID_EMITTER) { out[y * w + x] = (float4)(0.0f); return; }
-    float3 n = dot(hit.n, d) > 0.0f ? -hit.n : hit.n;
     float3 p = o + hit.t * d;
     float3 r = d - 2.0f * dot(d, n) * n;
     float3 ro = p + n * 1e-3f;
@@ -145,11 +151,9 @@ __kernel void reference_gi(__global float4* restrict out, int w, int h, float4 c
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
-    float3 o, d, dv;
-    ref_primary(x, y, cam, c2w, &o, &d, &dv);
-    Hit hit = trace(o, d, SKY_DEPTH);
+    float3 o, d, n;
+    Hit hit = ref_hit(x, y, cam, c2w, &o, &d, &n);
     if (hit.id == 0 || hit.id == ID_EMITTER) { out[y * w + x] = (float4)(0.0f); return; }
-    float3 n = dot(hit.n, d) > 0.0f ? -hit.n : hit.n;
     float3 p = o + hit.t * d + n * 1e-3f;
     float h1, h2;
     ref_hashes(x, y, seed, &h1, &h2);
