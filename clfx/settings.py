@@ -431,6 +431,7 @@ class GraphicsSettings(_Validated):
     ssgi_max_steps: int = _f(16, "march steps per ray", lo=1, hi=256)
     ssgi_ray_count: int = _f(8, "cosine-weighted rays per pixel", lo=1, hi=64)
     ssgi_thickness: float = _f(0.3, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
+    ssgi_blur_radius: int = _f(6, "bilateral denoise radius at half resolution", unit="px", lo=0, hi=16)
     # ssr
     ssr_enabled: bool = _f(False, "enable screen-space reflections")
     ssr_max_steps: int = _f(64, "march steps", lo=1, hi=4096)

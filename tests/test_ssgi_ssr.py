@@ -51,7 +51,7 @@ def test_ssgi_blur_matches_reference(runtime):
     s = _settings()
     out, _ = run_passes(runtime, [SsgiBlurPass(s)], {"depth": gb["depth"], "normals": gb["normals"], "ssgi_raw": raw},
                         outputs=("ssgi",))
-    want = ref.bilateral(raw, gb["depth"], gb["normals"], 2, normal_pow=8, mode=1)
+    want = ref.bilateral(raw, gb["depth"], gb["normals"], s.ssgi_blur_radius, normal_pow=8, mode=1)
     np.testing.assert_allclose(out["ssgi"], want, rtol=1e-5, atol=1e-5)
 
 

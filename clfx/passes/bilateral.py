@@ -73,15 +73,15 @@ class SsaoBlurPass(BilateralBlurPass):
 
 
 class SsgiBlurPass(BilateralBlurPass):
-    """5x5 bilateral blur of ``ssgi_raw`` -> ``ssgi`` at half resolution (sigma 1, depth exp(-|dz|/(0.05 z)),
-    normal power 8); sky pixels 0."""
+    """Bilateral denoise of ``ssgi_raw`` -> ``ssgi`` at half resolution: radius ``ssgi_blur_radius`` px (sigma =
+    radius / 2), depth exp(-|dz|/(0.05 z)), normal power 8; sky pixels 0."""
 
     switch = "ssgi_enabled"
     label = "SSGI"
     src, dst, mode = "ssgi_raw", "ssgi", 1
 
     def radius(self) -> int:
-        return 2
+        return self.settings.ssgi_blur_radius
 
     def scale(self) -> float:
         return 0.5
