@@ -115,6 +115,7 @@ class Job:
     camera: Camera | None = None  # one camera for the shot
     camera_pattern: str | None = None  # a JSON sidecar per frame (cam_%04d.json)
     camera_builder: Callable[[int, int], Camera] | None = None  # e.g. --fov, built at the frame size
+    environment: np.ndarray | None = None  # a lat-long map SSR falls back to (--environment), the same every frame
     aovs: tuple[str, ...] = ()
     aov_mode: str = "layers"  # layers: one <out>.aovs.exr; separate: <out>.<aov>.exr each
     contact_sheet: str | None = None
@@ -299,7 +300,10 @@ class BatchRunner:
                 res = FrameResult(frame, "ok", out, device=dev.name, decode_ms=decode_ms)
                 try:
                     t0 = time.perf_counter()
-                    r = dev.proc.process(data.graph_inputs(), frame=frame, camera=cam, capture=tuple(job.aovs))
+                    inputs = data.graph_inputs()
+                    if job.environment is not None:
+                        inputs["environment"] = job.environment
+                    r = dev.proc.process(inputs, frame=frame, camera=cam, capture=tuple(job.aovs))
                     res.process_ms = (time.perf_counter() - t0) * 1e3
                     res.timings_ms = r.pass_times_ms
                 except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only

@@ -367,6 +367,9 @@ def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
 @click.option("--aov-files", type=click.Choice(["layers", "separate"]), default=None,
               help="layers: one OUT.aovs.exr with a layer each (default); separate: OUT.NAME.exr each")
 @click.option("--contact-sheet", default=None, help="write a labelled grid of the first frame's inputs, AOVs and output")
+@click.option("--environment", "environment_path", default=None, metavar="SKY.exr",
+              help="lat-long HDR (world +Y up) that SSR reflects where its march finds nothing, e.g. the render's "
+                   "world HDRI; turned into view space with the camera")
 @click.option("--linear", is_flag=True, default=None, help="scene-linear output (EXR): skip tonemap and display encode")
 @click.option("--json", "json_lines", is_flag=True, help="one JSON line per frame on stdout (logs stay on stderr)")
 @click.option("--devices", default=None, help="several OpenCL devices: all, or a comma list of selectors (0:0,1:0); "
@@ -379,7 +382,8 @@ def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
 @settings_options
 def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing, keep_going, renderer, camera_path,
             fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, depth_meaning, normals_ch, mask_ch, refl_ch,
-            albedo_ch, ids_ch, normals_space, nonfinite, frame, aovs, aov_files, contact_sheet, linear, json_lines,
+            albedo_ch, ids_ch, normals_space, nonfinite, frame, aovs, aov_files, contact_sheet, environment_path, linear,
+            json_lines,
             devices, io_threads, streams, bits, device, config_path, set_values, **kwargs) -> None:
     from clfx.batch import BatchRunner, Job, check_job, stderr_is_tty
     from clfx.config import load_config
@@ -429,6 +433,11 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         metadata=_metadata(settings),
     )
     check_job(job)
+    env_path = pick(environment_path, "environment")
+    if env_path:
+        from clfx.io import read_environment
+
+        job.environment = read_environment(env_path)
     if contact_sheet:
         check_output_path(contact_sheet)
     _camera_for_job(job, cam_path, fov, focal_length, sensor, sensor_fit)

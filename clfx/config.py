@@ -30,6 +30,7 @@ IO_OPTIONS: dict[str, Any] = {
     "preset": None, "hash_style": "nuke", "skip_missing": False, "skip_existing": False, "keep_going": False,
     "bits": None, "nonfinite": "error", "normals_space": None, "depth_meaning": None, "devices": None,
     "io_threads": 2, "aov": [], "aov_files": "layers", "linear": False, "camera": None, "fov": None,
+    "environment": None,
 }
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS"}  # not settings
 

@@ -282,6 +282,18 @@ class Frame:
         return {r.resource: getattr(self, r.role) for r in BY_ROLE.values() if getattr(self, r.role) is not None}
 
 
+def read_environment(path: str | Path, nonfinite: str = "error") -> np.ndarray:
+    """An environment map for SSR's fallback: the colour of a lat-long image (H, W, 4 float32, scene-linear;
+    world +Y up, u = 0.5 looks down -Z; see clfx_view.h), read by the same rules as a frame's colour."""
+    env = read_frame([f"color={path}"], nonfinite=nonfinite).color
+    h, w = env.shape[:2]
+    if w < 2 or h < 1:
+        raise InputError(f"{path}: an environment map needs at least 2x1 pixels; it is {w}x{h}")
+    if abs(w - 2 * h) > max(2, h // 8):
+        log.warning("%s: %dx%d is not a 2:1 lat-long map; it is read as one anyway", path, w, h)
+    return env
+
+
 def parse_input_spec(spec: str) -> tuple[str | None, str]:
     """``"depth=z.exr"`` -> ("depth", "z.exr"); a plain path has no role."""
     tags = "|".join(list(BY_ROLE) + list(ROLE_ALIASES))

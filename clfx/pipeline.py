@@ -62,7 +62,7 @@ class FrameProcessor:
         return cls(Runtime.create(selector), settings, **kwargs)
 
     def make_plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
-                  keep: tuple[str, ...] = ()) -> Plan:
+                  keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None) -> Plan:
         """The device-independent plan of the chain for this layout (``inputs=None``: the demo scene)."""
         graph = RenderGraph()
         if inputs is None:
@@ -71,18 +71,21 @@ class FrameProcessor:
                                    linear_output=self.linear_output)
         else:
             configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
-                                   dither_bits=self.dither_bits, linear_output=self.linear_output)
+                                   dither_bits=self.dither_bits, linear_output=self.linear_output,
+                                   environment_size=environment_size)
         return graph.plan(width, height, keep=keep)
 
     def plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
-             keep: tuple[str, ...] = ()) -> CompiledGraph:
+             keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None) -> CompiledGraph:
         """The compiled graph for this layout and the current settings (re-bound in place when it can be)."""
         self.settings.validate()
         key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity,
-               self.linear_output, None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy))
+               self.linear_output, environment_size,
+               None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy,
+                                            camera.c2w_array().tobytes()))
         if key == self._key and self._compiled is not None:
             return self._compiled
-        plan = self.make_plan(width, height, inputs, camera, keep)
+        plan = self.make_plan(width, height, inputs, camera, keep, environment_size)
         if self._compiled is not None and self._compiled.plan.layout_key() == plan.layout_key():
             self._compiled.rebind(plan)
             self.rebinds += 1
@@ -100,12 +103,15 @@ class FrameProcessor:
                 camera: Camera | None = None) -> Result:
         """Process one frame given as graph inputs (``scene_color`` required; ``depth``, ``normals``...).
 
-        ``camera`` is needed by SSAO, SSGI and SSR (and world-space normals are converted before this).
+        ``camera`` is needed by SSAO, SSGI and SSR (and world-space normals are converted before this). An
+        ``environment`` (lat-long RGBA, any size, in the camera's world space) is what SSR falls back to.
         """
         if "scene_color" not in inputs:
             raise InputError("inputs must contain 'scene_color'")
         h, w = np.asarray(inputs["scene_color"]).shape[:2]
-        plan = self.plan(w, h, tuple(sorted(inputs)), camera)
+        env = inputs.get("environment")
+        env_size = None if env is None else (np.asarray(env).shape[1], np.asarray(env).shape[0])
+        plan = self.plan(w, h, tuple(sorted(inputs)), camera, environment_size=env_size)
         out = plan.execute(inputs, frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms())
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from clfx.camera import Camera
+from clfx.graph import RenderGraph
 from clfx.passes.bilateral import SsgiBlurPass, SsrBlurPass
 from clfx.passes.normals import NormalsFromDepthPass
 from clfx.passes.ssgi import SsgiPass
@@ -127,6 +128,28 @@ def test_ssr_matches_reference(runtime):
         assert want[..., 3].max() > 0.1
 
 
+def test_ssr_falls_back_to_the_environment_map(runtime):
+    gb, dcam = demo_gbuffer(runtime, 53, 31)
+    rng = np.random.default_rng(5)
+    env = rng.uniform(0, 3, (16, 32, 4)).astype(np.float32)  # a lat-long map, 2:1
+    s = _settings(ssr_max_steps=48, ssr_thickness=0.4, ssr_stride=1.5, ssr_max_distance=20.0)
+    g = RenderGraph()
+    for name, ch in (("scene_color", 4), ("depth", 1), ("normals", 4)):
+        g.add_input(name, channels=ch)
+    g.add_input("environment", channels=4, size=(32, 16))
+    g.add_input("reflectivity", channels=1)
+    g.add_pass(SsrPass(s, dcam))
+    g.add_output("ssr_raw")
+    out = g.compile(runtime, 53, 31).execute({**{k: gb[k] for k in ("scene_color", "depth", "normals")},
+                                              "environment": env, "reflectivity": gb["depth"] * 0})["ssr_raw"]
+    want = ref.ssr(gb["scene_color"], gb["depth"], gb["normals"], cam4(dcam), 48, 1.5, 20.0, 0.4, s.ssr_fade_start,
+                   s.ssr_fade_end, env=env, c2w=dcam.c2w_array())
+    assert _frac_off(out, want, 2e-3) <= 0.02
+    surface = np.isfinite(gb["depth"]) & (gb["depth"] < 1e9)
+    assert (out[..., 3][surface] > 0.99).mean() > 0.9  # a reflection everywhere the camera sees a surface
+    assert ((want[..., 3] == 1) & (out[..., 3] == 1)).any()
+
+
 def test_ssr_reads_only_inside_the_frame(runtime):
     """Reflections that leave the frame find nothing: the wall above the frame is not in the buffers,
     and every reported hit is a pixel inside the frame."""
@@ -212,3 +235,37 @@ def test_normals_from_depth_match_reference_and_are_exact_on_planes(runtime):
     assert np.mean(good[valid] > 0.99) > 0.8
     # sky stays zero
     np.testing.assert_array_equal(out["normals"][~valid], 0.0)
+
+
+def test_cli_environment_is_reflected_where_ssr_finds_nothing(tmp_path):
+    """clfx process --environment: a bright uniform sky map brightens what reflective surfaces reflect."""
+    import subprocess
+    import sys
+
+    import OpenImageIO as oiio
+
+    from tests.conftest import shared_file
+
+    exr = shared_file("blender-small", "gbuffer_64x48.exr")
+    cam = shared_file("blender-small", "camera.json")
+    sky = tmp_path / "sky.exr"
+    buf = oiio.ImageBuf(oiio.ImageSpec(32, 16, 3, oiio.FLOAT))
+    buf.set_pixels(oiio.ROI(0, 32, 0, 16), np.full((16, 32, 3), 20.0, np.float32))
+    assert buf.write(str(sky))
+    refl = tmp_path / "refl.exr"
+    rb = oiio.ImageBuf(oiio.ImageSpec(64, 48, 1, oiio.FLOAT))
+    rb.set_pixels(oiio.ROI(0, 64, 0, 48), np.full((48, 64, 1), 0.5, np.float32))
+    assert rb.write(str(refl))
+    base = [sys.executable, "-m", "clfx.cli", "process", str(exr), f"reflectivity={refl}", "--camera", str(cam),
+            "--ssr", "--bits", "float"]
+    r0 = subprocess.run(base + ["-o", str(tmp_path / "a.exr")], capture_output=True, text=True, timeout=300)
+    r1 = subprocess.run(base + ["-o", str(tmp_path / "b.exr"), "--environment", str(sky), "--linear"],
+                        capture_output=True, text=True, timeout=300)
+    r2 = subprocess.run(base + ["-o", str(tmp_path / "c.exr"), "--linear"], capture_output=True, text=True, timeout=300)
+    assert r0.returncode == r1.returncode == r2.returncode == 0, r1.stderr
+    with_env = oiio.ImageBuf(str(tmp_path / "b.exr")).get_pixels(oiio.FLOAT)
+    without = oiio.ImageBuf(str(tmp_path / "c.exr")).get_pixels(oiio.FLOAT)
+    assert (with_env[..., :3] - without[..., :3]).mean() > 0.05  # the sky is reflected
+    r = subprocess.run(base + ["-o", str(tmp_path / "d.exr"), "--environment", str(tmp_path / "none.exr")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "none.exr" in r.stderr and not (tmp_path / "d.exr").exists()

@@ -7,9 +7,11 @@ On the demo scene (``--size``, default 640x360) with the default settings, AO di
   non-sky pixels; baseline: no AO (visibility 1).
 * **SSGI**: indirect light ``ssgi_intensity * ssgi * albedo`` vs ``albedo * E`` of the one-bounce reference,
   MAE over surface pixels (RGB, scene-linear); baseline: no SSGI (0).
-* **SSR**: over reflective pixels, coverage (share of reference-visible reflections with confidence > 0.5),
-  false hits (confidence > 0.5 where the reference reflection is off screen or sky) and the colour MAE where
-  both have one; baseline: no SSR (coverage 0).
+* **SSR**: over reflective pixels, for the march alone (the G-buffer as inputs, no environment map):
+  coverage (share of reference-visible reflections with confidence > 0.5), false hits (confidence > 0.5 where
+  the reference reflection is off screen or sky) and the colour MAE where both have one; and the reflected
+  radiance (colour x confidence) against the mirror reference over every reflective pixel, for the march alone
+  and with the environment fallback of the demo chain; baseline: no SSR (black).
 * **DoF**: PSNR of the display image (PostProcess tonemap and sRGB on both, no dither) of DepthOfFieldPass
   in physical mode vs the thin-lens reference, at f/1.8 and f/0.5 (50 mm, 24 mm sensor, focus 5 m);
   baseline: no DoF.
@@ -114,15 +116,15 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str) -> di
     out["ssgi"] = {"mae": float(np.abs(gi[m] - want[m]).mean()), "baseline_mae": float(np.abs(want[m]).mean())}
 
     refl = _run(rt, [ReferencePass("reflections")], ["reference"], w, h)["reference"]
-    ssr = cap["ssr"]
     m = cap["reflectivity"] > 0
     vis = m & (refl[..., 3] > 0.5)
-    found = ssr[..., 3] > 0.5
-    both = vis & found
-    out["ssr"] = {"coverage": float((found & vis).sum() / max(vis.sum(), 1)),
-                  "false_hits": float((found & m & ~vis).sum() / max((m & ~vis).sum(), 1)),
-                  "colour_mae": float(np.abs(ssr[..., :3][both] - refl[..., :3][both]).mean()) if both.any() else None,
-                  "reference_visible_share": float(vis.sum() / max(m.sum(), 1))}
+    # the same chain on the same G-buffer given as inputs, with no environment map: SSR's march alone
+    gbuf = _run(rt, [DemoScenePass()], ["scene_color", "depth", "normals", "reflectivity", "albedo"], w, h)
+    bare = FrameProcessor(rt, s, dither_bits=0).process(gbuf, camera=demo_camera(w, h), capture=("ssr",))
+    out["ssr_march"] = _ssr_scores(bare.intermediates["ssr"], refl, m, vis)
+    out["ssr"] = _ssr_scores(cap["ssr"], refl, m, vis)
+    found = cap["ssr"][..., 3] > 0.5
+    ssr = cap["ssr"]
 
     out["dof"] = {}
     for f_stop in (1.8, 0.5):
@@ -149,6 +151,21 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str) -> di
         _side_by_side(images / f"ssr_{tag}.png", tone(refl[..., :3] * m[..., None]),
                       tone(ssr[..., :3] * (m & found)[..., None]), "reference mirror", f"clfx SSR {tag}")
     return out
+
+
+def _ssr_scores(ssr: np.ndarray, refl: np.ndarray, m: np.ndarray, vis: np.ndarray) -> dict:
+    """Coverage and false hits of the march (confidence > 0.5 against the reference's on-screen mask), the
+    colour error where both reflect, and the reflected radiance's error over every reflective pixel (a
+    missing reflection counts as black)."""
+    found = ssr[..., 3] > 0.5
+    both = vis & found
+    got = ssr[..., :3] * ssr[..., 3:4]
+    return {"coverage": float((found & vis).sum() / max(vis.sum(), 1)),
+            "false_hits": float((found & m & ~vis).sum() / max((m & ~vis).sum(), 1)),
+            "colour_mae": float(np.abs(ssr[..., :3][both] - refl[..., :3][both]).mean()) if both.any() else None,
+            "radiance_mae": float(np.abs(got[m] - refl[..., :3][m]).mean()),
+            "baseline_radiance_mae": float(np.abs(refl[..., :3][m]).mean()),
+            "reference_visible_share": float(vis.sum() / max(m.sum(), 1))}
 
 
 def score_blender(rt: Runtime, folder: Path) -> dict:
@@ -212,10 +229,13 @@ def table(demo: dict, blender: dict | None) -> str:
               f"| SSAO ({a['method']}) | too dark behind silhouettes (mean, {a['halo_pixels']} px) | "
               f"{f(a['halo_bias'])} | - |"]
     lines.append(f"| SSGI | indirect light MAE | {f(demo['ssgi']['mae'], '.4f')} | {f(demo['ssgi']['baseline_mae'], '.4f')} |")
-    r = demo["ssr"]
-    lines += [f"| SSR | coverage of on-screen reflections | {f(r['coverage'])} | 0 |",
-              f"| SSR | false hits | {f(r['false_hits'])} | 0 |",
-              f"| SSR | colour MAE where both reflect | {f(r['colour_mae'])} | - |"]
+    r, rm = demo["ssr"], demo["ssr_march"]
+    lines += [f"| SSR | coverage of on-screen reflections (march) | {f(rm['coverage'])} | 0 |",
+              f"| SSR | false hits (march) | {f(rm['false_hits'])} | 0 |",
+              f"| SSR | colour MAE where both reflect (march) | {f(rm['colour_mae'])} | - |",
+              f"| SSR | reflected radiance MAE, march only | {f(rm['radiance_mae'])} | {f(rm['baseline_radiance_mae'])} |",
+              f"| SSR | reflected radiance MAE, with the environment fallback | {f(r['radiance_mae'])} | "
+              f"{f(r['baseline_radiance_mae'])} |"]
     for k, v in demo["dof"].items():
         lines.append(f"| DoF {k} | PSNR, display [dB] | {f(v['psnr'], '.2f')} | {f(v['baseline_psnr'], '.2f')} |")
     if blender:

@@ -112,6 +112,34 @@ inline float4 clfx_upsample_depth_aware(__global const uchar* buf, int sw, int s
     return acc / wsum;
 }
 
+/* Equirectangular (lat-long) environment maps, world +Y up: direction d -> u = 0.5 + atan2(d.x, -d.z) / 2 pi
+ * (u = 0.5 looks down -Z, u grows towards +X), v = acos(d.y) / pi (v = 0 straight up); texel (i, j) has its
+ * centre at ((i + 0.5) / W, (j + 0.5) / H). Sampling is bilinear, wrapping in u and clamped in v. */
+inline float2 clfx_latlong_uv(float3 d)
+{
+    d = normalize(d);
+    return (float2)(0.5f + atan2(d.x, -d.z) * 0.15915494f, acos(clamp(d.y, -1.0f, 1.0f)) * 0.31830989f);
+}
+
+inline float3 clfx_latlong_dir(float u, float v)
+{
+    float phi = (u - 0.5f) * 6.2831853f, theta = v * 3.14159265f;
+    return (float3)(sin(theta) * sin(phi), cos(theta), -sin(theta) * cos(phi));
+}
+
+inline float4 clfx_latlong_sample(__global const uchar* env, int w, int h, float3 d, const int ch, const int is_half)
+{
+    float2 uv = clfx_latlong_uv(d);
+    float x = uv.x * (float)w - 0.5f, y = uv.y * (float)h - 0.5f;
+    float x0f = floor(x), y0f = floor(y);
+    float fx = x - x0f, fy = y - y0f;
+    int x0 = ((int)x0f % w + w) % w, x1 = (x0 + 1) % w;
+    int y0 = clamp((int)y0f, 0, h - 1), y1 = clamp((int)y0f + 1, 0, h - 1);
+    float4 a = mix(clfx_load(env, y0 * w + x0, ch, is_half), clfx_load(env, y0 * w + x1, ch, is_half), fx);
+    float4 b = mix(clfx_load(env, y1 * w + x0, ch, is_half), clfx_load(env, y1 * w + x1, ch, is_half), fx);
+    return mix(a, b, fy);
+}
+
 #ifdef NORMALS_CH
 /* The G-buffer surface at full-res pixel index i: depth and unit normal; 0 where it is sky. Needs the
  * including kernel's NORMALS_CH / NORMALS_HALF. */

@@ -1,6 +1,7 @@
 /* demo_scene.cl - the built-in analytic demo scene (fixture for `clfx demo`, tests and benchmarks).
  *
- * Kernels: demo_scene_render (one ray per pixel through the pixel centre).
+ * Kernels: demo_scene_render (one ray per pixel through the pixel centre); demo_scene_environment (the sky
+ * as a lat-long map).
  * Outputs: scene_color (RGBA, HDR, premultiplied, alpha 1), depth (linear view depth, sky = 1e10),
  * normals (view-space unit normals in xyz, w = 0; sky = 0), selection_mask (1 on the selected sphere),
  * object_id (integer ids as floats, 0 = sky), reflectivity (floor: floor_reflectivity, spheres 0.15, else 0)
@@ -11,7 +12,11 @@
  */
 #include "clfx_image.h"
 #include "clfx_scene.h"
+#include "clfx_view.h"
 
+/* The G-buffer kernel needs its outputs' storage defines (COLOR_CH ...); DemoEnvironmentPass builds this file
+ * without them, for the environment kernel alone. */
+#ifdef COLOR_CH
 /* nothing -> scene_color, depth, normals, selection_mask, object_id */
 __kernel void demo_scene_render(__global uchar* restrict color, __global uchar* restrict depth,
                                 __global uchar* restrict normals, __global uchar* restrict mask,
@@ -58,4 +63,15 @@ __kernel void demo_scene_render(__global uchar* restrict color, __global uchar* 
     clfx_store(ids, i, (float4)((float)h.id), ID_CH, ID_HALF);
     clfx_store(refl, i, (float4)(reflectivity), REFL_CH, REFL_HALF);
     clfx_store(albedo, i, (float4)(alb, 1.0f), ALBEDO_CH, ALBEDO_HALF);
+}
+#endif
+
+/* nothing -> environment: the demo's sky (clfx_scene.h sky_radiance) as a lat-long map (clfx_view.h's
+ * convention), what SSR falls back to where its march finds nothing */
+__kernel void demo_scene_environment(__global float4* restrict out, int w, int h)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    float3 d = clfx_latlong_dir(((float)x + 0.5f) / (float)w, ((float)y + 0.5f) / (float)h);
+    out[y * w + x] = (float4)(sky_radiance(d), 1.0f);
 }

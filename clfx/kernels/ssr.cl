@@ -13,6 +13,10 @@
  * read (the segment is clipped before marching).
  * Confidence = edge fade x length fade: edge e = max(|2u/W - 1|, |2v/H - 1|) at the hit,
  * 1 - smoothstep(fade_start, fade_end, e); length 1 - smoothstep(max_distance / 2, max_distance, dist).
+ * With an environment map (HAS_ENV: a lat-long RGBA image, clfx_view.h's convention, in the world space of
+ * the camera-to-world matrix c2w) every surface pixel facing the camera reflects it where the march finds
+ * less: ssr_raw = (conf * hit + (1 - conf) * env(c2w * r), 1) - the original design's fallback, so
+ * reflections of what is off screen (the sky) are no longer missing.
  */
 #include "clfx_view.h"
 
@@ -32,26 +36,13 @@ inline int ssr_behind(__global const float* depth, float2 p0, float2 dp, float i
     return *idx != origin && !clfx_is_sky(*sd, background) && *rd > *sd * 1.001f;
 }
 
-/* scene_color, depth, normals -> ssr_raw */
-__kernel void ssr_compute(__global const uchar* restrict scene, __global const float* restrict depth,
-                          __global const uchar* restrict normals, int fw, int fh, __global uchar* restrict out,
-                          float4 cam, int max_steps, float stride, float max_distance, float thickness,
-                          float fade_start, float fade_end, float background)
+/* The march of reflected ray r from view point p (pixel i): (hit colour, confidence), or 0 */
+inline float4 ssr_march(__global const uchar* scene, __global const float* depth, __global const uchar* normals,
+                        int fw, int fh, int i, float3 p, float3 r, float d, float4 cam, int max_steps, float stride,
+                        float max_distance, float thickness, float fade_start, float fade_end, float background)
 {
-    int x = get_global_id(0), y = get_global_id(1);
-    if (x >= fw || y >= fh) return;
-    int i = y * fw + x;
-    float d;
-    float3 n;
-    int surface = clfx_surface(depth, normals, i, background, &d, &n);
+    int x = i % fw, y = i / fw;
     float4 result = (float4)(0.0f);
-    float3 p = clfx_view_pos((float)x + 0.5f, (float)y + 0.5f, d, cam);
-    float3 v = normalize(p);
-    if (!surface || dot(n, v) >= 0.0f) {
-        clfx_store(out, i, result, OUT_CH, OUT_HALF);
-        return;
-    }
-    float3 r = v - 2.0f * dot(v, n) * n;
     float len = max_distance;
     if (r.z > 0.0f) len = fmin(len, 0.99f * -p.z / r.z);  /* stay in front of the camera */
     float3 e = p + r * len;
@@ -66,8 +57,7 @@ __kernel void ssr_compute(__global const uchar* restrict scene, __global const f
     if (dp.y < 0.0f) tmax = fmin(tmax, (0.0f - p0.y) / dp.y);
     float plen = length(dp);
     if (plen * tmax < stride * 0.5f) {
-        clfx_store(out, i, result, OUT_CH, OUT_HALF);
-        return;
+        return result;
     }
     float dt = stride / plen;
     float inv0 = 1.0f / d, inv1 = 1.0f / -e.z;
@@ -97,5 +87,37 @@ __kernel void ssr_compute(__global const uchar* restrict scene, __global const f
         result = (float4)(clfx_load(scene, idx, SCENE_CH, SCENE_HALF).xyz, edge * fade);
         break;
     }
+    return result;
+}
+
+/* scene_color, depth, normals -> ssr_raw */
+__kernel void ssr_compute(__global const uchar* restrict scene, __global const float* restrict depth,
+                          __global const uchar* restrict normals, int fw, int fh, __global uchar* restrict out,
+                          float4 cam, int max_steps, float stride, float max_distance, float thickness,
+                          float fade_start, float fade_end, float background, __global const uchar* restrict env,
+                          int env_w, int env_h, __constant float* c2w)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= fw || y >= fh) return;
+    int i = y * fw + x;
+    float d;
+    float3 n;
+    int surface = clfx_surface(depth, normals, i, background, &d, &n);
+    float4 result = (float4)(0.0f);
+    float3 p = clfx_view_pos((float)x + 0.5f, (float)y + 0.5f, d, cam);
+    float3 v = normalize(p);
+    if (!surface || dot(n, v) >= 0.0f) {
+        clfx_store(out, i, result, OUT_CH, OUT_HALF);
+        return;
+    }
+    float3 r = v - 2.0f * dot(v, n) * n;
+    result = ssr_march(scene, depth, normals, fw, fh, i, p, r, d, cam, max_steps, stride, max_distance, thickness,
+                       fade_start, fade_end, background);
+#if HAS_ENV
+    float3 rw = (float3)(dot((float3)(c2w[0], c2w[1], c2w[2]), r), dot((float3)(c2w[4], c2w[5], c2w[6]), r),
+                         dot((float3)(c2w[8], c2w[9], c2w[10]), r));
+    float3 sky = clfx_latlong_sample(env, env_w, env_h, rw, ENV_CH, ENV_HALF).xyz;
+    result = (float4)(result.w * result.xyz + (1.0f - result.w) * sky, 1.0f);
+#endif
     clfx_store(out, i, result, OUT_CH, OUT_HALF);
 }

@@ -7,7 +7,7 @@ from clfx.gbuffer import BY_RESOURCE, RESOURCES, input_channels
 from clfx.graph import RenderGraph
 from clfx.passes.bilateral import SsaoBlurPass, SsgiBlurPass, SsrBlurPass
 from clfx.passes.bloom import BloomPass
-from clfx.passes.demo_scene import DemoScenePass, demo_camera
+from clfx.passes.demo_scene import DemoEnvironmentPass, DemoScenePass, demo_camera
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.effects import CustomEffect, CustomEffectPass, EffectsPass
@@ -27,7 +27,8 @@ _ANY_CAMERA = Camera.from_fov(16, 16, 50.0)
 def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, source: str = "inputs",
                            inputs: tuple[str, ...] = ("scene_color", "depth", "normals"),
                            camera: Camera | None = None, output: str = "output", output_dtype: str = "float32",
-                           dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False) -> RenderGraph:
+                           dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False,
+                           environment_size: tuple[int, int] | None = None) -> RenderGraph:
     """Build the default chain into ``graph``: G-buffer source, screen-space lighting, DoF, bloom, PostProcess.
 
     ``source="inputs"`` declares ``inputs`` as graph inputs (uploaded from files or arrays);
@@ -38,22 +39,29 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     (not optionally) and that ``inputs`` lacks is an InputError naming the passes and saying how to supply
     it, and so is a missing ``camera`` for the passes that place pixels in view space (SSAO, SSGI, SSR).
     With ``settings.reconstruct_normals`` a NormalsFromDepthPass supplies absent normals.
-    ``floor_reflectivity`` is the demo floor's (SSR mixes by it).
+    ``floor_reflectivity`` is the demo floor's (SSR mixes by it). An ``environment`` input (a lat-long map of
+    ``environment_size``) is what SSR reflects where its march finds nothing; the demo has its own sky.
     """
     return _build(graph, settings, source, inputs, camera, output, output_dtype, dither_bits, floor_reflectivity,
-                  linear_output, check=True)
+                  linear_output, check=True, environment_size=environment_size)
 
 
 def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: tuple[str, ...],
            camera: Camera | None, output: str, output_dtype: str, dither_bits: int, floor_reflectivity: float,
-           linear_output: bool, check: bool) -> RenderGraph:
+           linear_output: bool, check: bool, environment_size: tuple[int, int] | None = None) -> RenderGraph:
     settings.validate()
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
         graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))
+        graph.add_pass(DemoEnvironmentPass())
     elif source == "inputs":
         for name in inputs:
-            graph.add_input(name, channels=input_channels(name))
+            if name == "environment":
+                if environment_size is None:
+                    raise UsageError("an environment input needs environment_size=(width, height)")
+                graph.add_input(name, channels=4, size=tuple(environment_size))
+            else:
+                graph.add_input(name, channels=input_channels(name))
         if screen_space and "normals" not in inputs and settings.reconstruct_normals:
             graph.add_pass(NormalsFromDepthPass(settings, camera))
     else:

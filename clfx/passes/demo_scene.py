@@ -64,3 +64,19 @@ class DemoScenePass(Pass):
                      "cx": F32(cam.cx), "cy": F32(cam.cy), "c2w": Const(cam.c2w_array(), "camera to world"),
                      "floor_reflectivity": F32(self.floor_reflectivity)})
         return [Step("demo_scene_render", ctx.grid(), args, kernel_file="demo_scene.cl", options=opts)]
+
+
+#: size of the demo's environment map (lat-long, 2:1)
+DEMO_ENVIRONMENT_SIZE = (512, 256)
+
+
+class DemoEnvironmentPass(Pass):
+    """Writes ``environment``: the demo scene's sky as a lat-long RGBA map (clfx_view.h's convention, world
+    +Y up), which SsrPass reflects where its march finds nothing. Culled when nothing reads it."""
+
+    writes = (Resource("environment", 4, "float32", size=DEMO_ENVIRONMENT_SIZE),)
+
+    def steps(self, ctx: PassContext) -> list[Step]:
+        w, h = DEMO_ENVIRONMENT_SIZE
+        return [Step("demo_scene_environment", (w, h), {"out": Out("environment"), "w": I32(w), "h": I32(h)},
+                     kernel_file="demo_scene.cl")]

@@ -290,10 +290,30 @@ def ssgi(color, depth, normals, cam, radius, thickness, ray_count, max_steps, ba
     return out
 
 
+def latlong_sample(env, d):
+    """Bilinear sample of a lat-long map (world +Y up, u = 0.5 + atan2(x, -z) / 2 pi, v = acos(y) / pi;
+    wrap in u, clamp in v) along directions d (..., 3)."""
+    env = np.asarray(env, np.float64)
+    h, w = env.shape[:2]
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    u = 0.5 + np.arctan2(d[..., 0], -d[..., 2]) / (2 * np.pi)
+    v = np.arccos(np.clip(d[..., 1], -1, 1)) / np.pi
+    x, y = u * w - 0.5, v * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    x0 = x0.astype(int) % w
+    x1 = (x0 + 1) % w
+    ya, yb = np.clip(y0.astype(int), 0, h - 1), np.clip(y0.astype(int) + 1, 0, h - 1)
+    top = env[ya, x0] + (env[ya, x1] - env[ya, x0]) * fx
+    bot = env[yb, x0] + (env[yb, x1] - env[yb, x0]) * fx
+    return top + (bot - top) * fy
+
+
 def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, fade_start, fade_end,
-        background=1e9):
+        background=1e9, env=None, c2w=None):
     """(hit colour, confidence) per ssr.cl's rules: screen-space march of the reflected ray, bisection,
-    back faces rejected, edge and length fades."""
+    back faces rejected, edge and length fades; with an environment map ``env`` (lat-long, in the world of
+    the row-major 4x4 ``c2w``), (conf * hit + (1 - conf) * env(c2w r), 1) on every camera-facing surface."""
     color = np.asarray(color, np.float64)
     depth = np.asarray(depth, np.float64)
     h, w = depth.shape
@@ -366,6 +386,13 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
     out = np.zeros((h, w, 4))
     out[..., :3] = np.where(found[..., None], _lookup(color, sx, sy)[..., :3], 0.0)
     out[..., 3] = np.where(found, edge * fade, 0.0)
+    if env is not None:
+        rot = np.asarray(c2w, np.float64).reshape(4, 4)[:3, :3]
+        sky = latlong_sample(env, r @ rot.T)[..., :3]
+        facing = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0) & (ndv < 0)
+        conf = out[..., 3:4]
+        out[..., :3] = np.where(facing[..., None], conf * out[..., :3] + (1 - conf) * sky, out[..., :3])
+        out[..., 3] = np.where(facing, 1.0, out[..., 3])
     return out
 
 
