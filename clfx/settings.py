@@ -426,11 +426,11 @@ class GraphicsSettings(_Validated):
     ssao_visualization: bool = _f(False, "debug: output the AO buffer as grey")
     # ssgi
     ssgi_enabled: bool = _f(False, "enable screen-space global illumination (half resolution)")
-    ssgi_radius: float = _f(2.0, "ray length", unit="world units", lo=1e-6, hi=1e6)
-    ssgi_intensity: float = _f(0.5, "indirect light added in PostProcess", lo=0, hi=10)
-    ssgi_max_steps: int = _f(16, "march steps per ray", lo=1, hi=256)
+    ssgi_radius: float = _f(8.0, "ray length", unit="world units", lo=1e-6, hi=1e6)
+    ssgi_intensity: float = _f(1.0, "indirect light added in PostProcess (1: one physical bounce)", lo=0, hi=10)
+    ssgi_max_steps: int = _f(32, "march steps per ray", lo=1, hi=256)
     ssgi_ray_count: int = _f(8, "cosine-weighted rays per pixel", lo=1, hi=64)
-    ssgi_thickness: float = _f(0.3, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
+    ssgi_thickness: float = _f(1.0, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
     ssgi_blur_radius: int = _f(6, "bilateral denoise radius at half resolution", unit="px", lo=0, hi=16)
     # ssr
     ssr_enabled: bool = _f(False, "enable screen-space reflections")
@@ -548,22 +548,22 @@ def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int,
 
 def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
     """The seed's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
-    counts drop (GTAO 2 slices x 4 steps, 8 hemisphere samples, 4 GI rays x 8 steps, 24 SSR steps of 3 px) for
+    counts drop (GTAO 2 slices x 4 steps, 8 hemisphere samples, 4 GI rays x 12 steps, 24 SSR steps of 3 px) for
     passes enabled afterwards."""
     s.ssao_enabled = False
     s.bloom_enabled = False
     s.ssgi_enabled = False
     s.ssr_enabled = False
-    _screen_space_counts(s, 8, 4, 8, 24, 3.0, 2, 4)
+    _screen_space_counts(s, 8, 4, 12, 24, 3.0, 2, 4)
     s.depth_of_field.quality = DofQuality.Low
     return s
 
 
 def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
     """SSAO (GTAO 3 slices x 6 steps or 16 hemisphere samples, half resolution) and bloom (5 mips) on;
-    SSGI/SSR left on or off as they are, at 4 rays x 12 steps and 32 steps of 2 px."""
+    SSGI/SSR left on or off as they are, at 4 rays x 24 steps and 32 steps of 2 px."""
     s.ssao_enabled = True
-    _screen_space_counts(s, 16, 4, 12, 32, 2.0, 3, 6)
+    _screen_space_counts(s, 16, 4, 24, 32, 2.0, 3, 6)
     s.ssao_half_resolution = True
     s.bloom_enabled = True
     s.bloom_mip_count = 5
@@ -573,9 +573,9 @@ def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
 
 def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
     """The seed's high preset (SSAO and bloom on) at full sample counts (GTAO 4 slices x 8 steps, 32 hemisphere
-    samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 16 steps; 64 steps of 1 px)."""
+    samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 32 steps; 64 steps of 1 px)."""
     s.ssao_enabled = True
-    _screen_space_counts(s, 32, 8, 16, 64, 1.0)
+    _screen_space_counts(s, 32, 8, 32, 64, 1.0)
     s.ssao_half_resolution = False
     s.bloom_enabled = True
     s.bloom_mip_count = 6

@@ -12,7 +12,9 @@ def test_defaults_follow_the_spec():
     s = GraphicsSettings()
     assert (s.bloom_enabled, s.bloom_intensity, s.bloom_threshold, s.bloom_knee, s.bloom_mip_count) == (False, 0.3, 1.0, 0.5, 6)
     assert (s.ssao_radius, s.ssao_intensity, s.ssao_bias, s.ssao_sample_count, s.ssao_blur_radius) == (0.5, 1.0, 0.025, 32, 4)
-    assert (s.ssgi_radius, s.ssgi_intensity, s.ssgi_max_steps, s.ssgi_ray_count, s.ssgi_thickness) == (2.0, 0.5, 16, 8, 0.3)
+    # SSGI's defaults are the ones scored against the one-bounce reference (README, Image quality), not the
+    # seed's (2.0, 0.5, 16, 8, 0.3), which found a fifth of the indirect light
+    assert (s.ssgi_radius, s.ssgi_intensity, s.ssgi_max_steps, s.ssgi_ray_count, s.ssgi_thickness) == (8.0, 1.0, 32, 8, 1.0)
     assert (s.ssr_max_steps, s.ssr_thickness, s.ssr_max_distance, s.ssr_stride) == (64, 0.25, 50.0, 1.0)
     assert (s.ssr_fade_start, s.ssr_fade_end, s.ssr_intensity) == (0.7, 1.0, 1.0)
     d = s.depth_of_field
@@ -75,7 +77,7 @@ def test_quality_presets():
     counts = [(p.ssao_sample_count, p.ssgi_ray_count, p.ssgi_max_steps, p.ssr_max_steps)
               for p in (GraphicsSettings.preset(q) for q in ("low", "medium", "high"))]
     assert counts[0] < counts[1] < counts[2] and all(a < b for a, b in zip(counts[0], counts[2]))
-    assert counts[2] == (32, 8, 16, 64)
+    assert counts[2] == (32, 8, 32, 64)
     with pytest.raises(SettingsError, match="unknown quality preset"):
         GraphicsSettings.preset("ultra")
     for name in DepthOfField.PRESETS:
