@@ -134,11 +134,23 @@ __kernel void dof_downsample(__global const uchar* restrict scene, __global cons
 /* The colour around full-res position q at level l, bilinear, if the four texels hold one CoC (within tol);
  * else 0 (the caller takes the full-res pixel). .w is the mean of luma * emphasis, so that emphasis / luma
  * is the emphasis of what the texels hold, weighted by their light (exact for one highlight in a texel). */
-inline int dof_mip_sample(__global const float4* mips, __global const float2* mipcoc, int w, int h, int l,
-                          float2 q, float tol, float4* c)
+typedef struct { int w, h, off; float scale; } dof_level;
+
+inline dof_level dof_level_of(int w, int h, int l)
 {
-    int lw = dof_level_size(w, l), lh = dof_level_size(h, l), off = dof_level_offset(w, h, l);
-    float scale = 1.0f / (float)(1 << l);
+    dof_level v;
+    v.w = dof_level_size(w, l);
+    v.h = dof_level_size(h, l);
+    v.off = dof_level_offset(w, h, l);
+    v.scale = 1.0f / (float)(1 << l);
+    return v;
+}
+
+inline int dof_mip_sample(__global const float4* mips, __global const float2* mipcoc, dof_level L, float2 q,
+                          float tol, float4* c)
+{
+    int lw = L.w, lh = L.h, off = L.off;
+    float scale = L.scale;
     float2 u = q * scale - 0.5f;
     float2 f = u - floor(u);
     int x0 = clamp((int)floor(u.x), 0, lw - 1), y0 = clamp((int)floor(u.y), 0, lh - 1);
@@ -153,21 +165,30 @@ inline int dof_mip_sample(__global const float4* mips, __global const float2* mi
     return 1;
 }
 
-/* Colour and emphasis of a tap at full-res position q (nearest pixel qi): between mip levels floor(lf) and
- * floor(lf) + 1 by the fraction of lf (level 0 is the full-res pixel); a level whose texels do not hold one
- * CoC gives way to the full-res pixel. */
+/* Colour and emphasis of a tap at full-res position q (nearest pixel qi): between mip levels l0 (L0) and
+ * l0 + 1 (L1) by the fraction t (level 0 is the full-res pixel); a level whose texels do not hold one CoC
+ * gives way to the full-res pixel. */
 inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, __global const float2* mipcoc,
-                      int w, int h, float lf, float2 q, int qi, float tol, float threshold, float intensity,
-                      float* a)
+                      dof_level L0, dof_level L1, int l0, float t, float2 q, int qi, float tol, float threshold,
+                      float intensity, float* a)
 {
-    float4 px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
-    px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
-    int l0 = (int)floor(lf);
-    float t = lf - (float)l0;
-    float4 lo = px, hi = px;
-    if (l0 > 0 && !dof_mip_sample(mips, mipcoc, w, h, l0, q, tol, &lo)) lo = px;
-    if (t > 0.0f && l0 + 1 <= DOF_MIPS && !dof_mip_sample(mips, mipcoc, w, h, l0 + 1, q, tol, &hi)) hi = px;
-    float4 c = mix(lo, hi, t);
+    float4 px = (float4)(0.0f), lo, hi;
+    int have_px = 0;  /* the full-res pixel is read only when a level needs it */
+    if (l0 == 0 || !dof_mip_sample(mips, mipcoc, L0, q, tol, &lo)) {
+        px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
+        px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
+        have_px = 1;
+        lo = px;
+    }
+    hi = lo;
+    if (t > 0.0f && l0 + 1 <= DOF_MIPS && !dof_mip_sample(mips, mipcoc, L1, q, tol, &hi)) {
+        if (!have_px) {
+            px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
+            px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
+        }
+        hi = px;
+    }
+    float4 c = t > 0.0f ? mix(lo, hi, t) : lo;
     *a = c.w / fmax(clfx_luma(c.xyz), 1e-20f);
     return c.xyz;
 }
@@ -232,8 +253,11 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
     /* The centre is one more tap (rho = 0, coverage 1), read like the others: an isolated highlight must not
      * keep a bright dot of itself in the middle of its disc. Sums: s0 = sum cover c, s1 = sum cover c a 2 rho^2,
      * s2 = sum cover c a, c0 = sum cover, c1 = sum cover 2 rho^2. */
+    int l0 = (int)floor(lf);
+    float lt = lf - (float)l0;
+    dof_level L0 = dof_level_of(w, h, max(l0, 1)), L1 = dof_level_of(w, h, min(l0 + 1, DOF_MIPS));
     float a0;
-    float3 s0 = dof_tap(scene, mips, mipcoc, w, h, lf, (float2)((float)x + 0.5f, (float)y + 0.5f), i, tol,
+    float3 s0 = dof_tap(scene, mips, mipcoc, L0, L1, l0, lt, (float2)((float)x + 0.5f, (float)y + 0.5f), i, tol,
                         bokeh_threshold, bokeh_intensity, &a0);
     float3 s2 = s0 * a0, s1 = (float3)(0.0f);
     float c0 = 1.0f, c1 = 0.0f;
@@ -250,7 +274,8 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         float cover = clamp(e - r + 0.5f, 0.0f, 1.0f);
         if (cover <= 0.0f) continue;
         float a;
-        float3 c = dof_tap(scene, mips, mipcoc, w, h, lf, q, qy * w + qx, tol, bokeh_threshold, bokeh_intensity, &a);
+        float3 c = dof_tap(scene, mips, mipcoc, L0, L1, l0, lt, q, qy * w + qx, tol, bokeh_threshold,
+                           bokeh_intensity, &a);
         float r2 = 2.0f * rho * rho;
         s0 += c * cover;
         s1 += c * (cover * a * r2);
