@@ -5,7 +5,8 @@
  * Output: ssr_raw (4 ch) = (hit colour, confidence); no hit or sky -> 0.
  * The view ray to the pixel centre is reflected about the normal. The 3D segment of length
  * min(max_distance, what stays in front of the camera) is projected and clipped to the frame, then marched
- * in screen space every `stride` px for at most max_steps steps, with the ray depth interpolated
+ * in screen space every max(stride, clipped length / max_steps) px - at least `stride`, and longer where the
+ * segment needs it so that max_steps always reach its end - with the ray depth interpolated
  * perspective-correctly (1/z linear in screen space). A hit is the first step whose ray depth is behind
  * the stored depth (by more than 0.1 %) by less than thickness; 6 bisection steps refine it. The ray's own
  * pixel never counts as a hit (its stored depth is that of the pixel centre, not of the ray). Hits on
@@ -59,7 +60,7 @@ inline float4 ssr_march(__global const uchar* scene, __global const float* depth
     if (plen * tmax < stride * 0.5f) {
         return result;
     }
-    float dt = stride / plen;
+    float dt = fmax(stride / plen, tmax / (float)max_steps);
     float inv0 = 1.0f / d, inv1 = 1.0f / -e.z;
     int steps = min(max_steps, (int)ceil(tmax / dt));
     float rd, sd;

@@ -13,7 +13,8 @@ from clfx.plan import PassContext
 class SsrPass(ScreenSpacePass):
     """Screen-space reflections: scene_color, depth, normals -> ``ssr_raw`` = (hit colour, confidence).
 
-    ``ssr_stride`` px steps, at most ``ssr_max_steps`` and ``ssr_max_distance``; hits within
+    Steps of at least ``ssr_stride`` px (longer where ``ssr_max_steps`` would not reach the end of the
+    clipped ray), up to ``ssr_max_distance``; hits within
     ``ssr_thickness``, 6 bisection steps, back faces rejected; confidence fades between ``ssr_fade_start``
     and ``ssr_fade_end`` towards the screen edge and over the second half of ``ssr_max_distance``.
     With an ``environment`` (a lat-long map in the camera's world space; the demo has its sky) and a

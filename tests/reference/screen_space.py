@@ -341,7 +341,7 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
     plen = np.hypot(dpx, dpy)
     valid &= plen * tmax >= stride * 0.5
     plen = np.where(valid, plen, 1.0)
-    dt = stride / plen
+    dt = np.maximum(stride / plen, tmax / max_steps)  # the whole clipped segment within max_steps
     inv0 = 1.0 / np.where(valid, d, 1.0)
     inv1 = 1.0 / np.where(valid, -e[..., 2], 1.0)
     steps = np.minimum(max_steps, np.ceil(tmax / dt)).astype(int)
