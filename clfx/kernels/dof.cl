@@ -228,20 +228,10 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         if (ct < cc && fabs(ct) >= r) radius = fmax(radius, fabs(ct));
     }
     if (radius < 0.5f) {
-        /* A disc of radius r < 0.5 px still reaches across an edge that passes within r of the pixel centre.
-         * With the edge anywhere between this centre and the neighbour's, the expected share of the disc past
-         * it is r * integral_0^1 (acos t - t sqrt(1 - t^2)) / pi dt = r * 2 / (3 pi): that much of each
-         * 4-neighbour is mixed in (0 in flat regions; a neighbour that is nearer and in front, or far behind,
-         * counts the same: the layers do not matter at this size). */
-        float3 c = centre.xyz;
-        if (radius > 0.0f) {
-            float k = radius * 0.21220659f;
-            int xm = max(x - 1, 0), xp = min(x + 1, w - 1), ym = max(y - 1, 0), yp = min(y + 1, h - 1);
-            float3 nb = clfx_load(scene, y * w + xm, SCENE_CH, SCENE_HALF).xyz + clfx_load(scene, y * w + xp, SCENE_CH, SCENE_HALF).xyz
-                      + clfx_load(scene, ym * w + x, SCENE_CH, SCENE_HALF).xyz + clfx_load(scene, yp * w + x, SCENE_CH, SCENE_HALF).xyz;
-            c += k * (nb - 4.0f * c);
-        }
-        clfx_store(out, i, (float4)(c, centre.w), OUT_CH, OUT_HALF);
+        /* a disc within the pixel: the pixel is its own average (a sub-pixel edge mix of the expected share
+         * r * 2 / (3 pi) of each neighbour was tried: +0.3 dB against the thin lens at 640x360 f/1.8, but -1.5 dB
+         * at 160x90, where most pixels are edges) */
+        clfx_store(out, i, centre, OUT_CH, OUT_HALF);
         return;
     }
     /* taps lie about radius * sqrt(pi / n) apart: read them between the two mips whose texels bracket that */

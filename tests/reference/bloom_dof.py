@@ -231,10 +231,5 @@ def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed
     wsum = c0
     out = scene.copy()
     blur = radius >= 0.5
-    # below half a pixel: the expected share r * 2 / (3 pi) of each 4-neighbour across an edge (dof.cl)
-    c3 = scene[..., :3]
-    pad = np.pad(c3, ((1, 1), (1, 1), (0, 0)), mode="edge")
-    nb = pad[:-2, 1:-1] + pad[2:, 1:-1] + pad[1:-1, :-2] + pad[1:-1, 2:]
-    small = c3 + (radius * 2 / (3 * np.pi))[..., None] * (nb - 4 * c3)
-    out[..., :3] = np.where(blur[..., None], acc / wsum[..., None], small)
+    out[..., :3] = np.where(blur[..., None], acc / wsum[..., None], scene[..., :3])
     return out

@@ -1,0 +1,39 @@
+"""tools/quality.py end to end at a tiny size (the README's numbers come from it at 640x360), and its metrics."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_quality_tool_scores_every_pass(tmp_path):
+    out = tmp_path / "q.json"
+    r = subprocess.run([sys.executable, "-m", "tools.quality", "--size", "64x36", "--json", str(out)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "| SSAO (gtao) | Pearson r" in r.stdout and "| DoF f/1.8 |" in r.stdout
+    demo = json.loads(out.read_text())["demo"]
+    assert demo["ao"]["mae"] < demo["ao"]["baseline_mae"]  # GTAO is closer to the reference than no AO
+    assert demo["ssgi"]["mae"] < demo["ssgi"]["baseline_mae"]
+    assert 0.0 <= demo["ssr"]["coverage"] <= 1.0 and demo["ssr"]["radiance_mae"] <= demo["ssr"]["baseline_radiance_mae"]
+    for v in demo["dof"].values():
+        # at 64x36 most circles of confusion are under a pixel: DoF may only tie with the sharp image
+        assert v["psnr"] >= v["baseline_psnr"] - 0.05
+
+
+def test_metrics():
+    sys.path.insert(0, str(ROOT))
+    from tools.quality import halo_region, pearson, psnr
+
+    a = np.arange(10.0)
+    assert pearson(a, 2 * a + 1) == 1.0 and abs(pearson(a, -a) + 1.0) < 1e-12
+    assert psnr(np.zeros(4), np.full(4, 0.1)) == 20.0
+    depth = np.full((20, 20), 10.0)
+    depth[:, :5] = 2.0  # a near object on the left
+    halo = halo_region(depth, radius_px=3, gap=1.0)
+    assert halo[:, 5:8].all() and not halo[:, 9:].any() and not halo[:, :5].any()
