@@ -208,7 +208,8 @@ class Cam(Arg):
     camera: "Camera | Callable[[int, int], Camera] | None"
     who: str = "this pass"
 
-    def resolve(self, width: int, height: int) -> Scalar:
+    def camera_for(self, width: int, height: int) -> "Camera":
+        """The camera for a ``width`` x ``height`` frame (built by the function, or scaled to the frame)."""
         from clfx.camera import Camera
 
         cam = self.camera
@@ -219,6 +220,10 @@ class Cam(Arg):
                              f"space; pass camera= (CLI: --camera cam.json, --fov DEG, or --focal-length MM --sensor MM)")
         if (cam.width, cam.height) != (width, height):
             cam = cam.scaled(width, height, self.who)
+        return cam
+
+    def resolve(self, width: int, height: int) -> Scalar:
+        cam = self.camera_for(width, height)
         return F4(cam.fx, cam.fy, cam.cx, cam.cy)
 
 

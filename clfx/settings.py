@@ -398,7 +398,8 @@ BUILTIN_EFFECTS = ("screen_shake", "mirror_mode", "kaleidoscope_segments", "pixe
 
 @dataclass
 class GraphicsSettings(_Validated):
-    """All post-processing settings (the seed's ``world.resources.graphics``). Defaults: guide/passes.md §3."""
+    """All post-processing settings (the seed's ``world.resources.graphics``). Defaults: the seed design's, except
+    SSAO's method (GTAO) and SSGI's ray settings, which are the ones scored against the reference renderer."""
 
     # bloom
     bloom_enabled: bool = _f(False, "enable HDR bloom")

@@ -4,7 +4,7 @@ from __future__ import annotations
 from clfx.camera import Camera
 from clfx.errors import SettingsError
 from clfx.gbuffer import RESOURCES
-from clfx.graph import F32, I32, Const, Out, Pass, Resource, Step
+from clfx.graph import F32, I32, Cam, Const, Out, Pass, Resource, Step
 from clfx.plan import PassContext
 
 #: resources the demo scene writes: the whole G-buffer, in the order of demo_scene_render's parameters
@@ -48,9 +48,8 @@ class DemoScenePass(Pass):
         )
 
     def camera_for(self, width: int, height: int) -> Camera:
-        if self.camera is None:
-            return demo_camera(width, height)
-        return self.camera.scaled(width, height) if (self.camera.width, self.camera.height) != (width, height) else self.camera
+        """The pass's camera for the frame (the demo camera when it has none)."""
+        return Cam(self.camera or demo_camera, self.name).camera_for(width, height)
 
     def steps(self, ctx: PassContext) -> list[Step]:
         cam = self.camera_for(ctx.width, ctx.height)

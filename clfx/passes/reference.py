@@ -66,14 +66,8 @@ class ReferencePass(Pass):
         self.output = "scene_color" if mode == "dof" else "reference"
         self.writes = (Resource(self.output, 4, "float32"),)
 
-    def camera_for(self, width: int, height: int) -> Camera:
-        if self.camera is None:
-            return demo_camera(width, height)
-        return self.camera if (self.camera.width, self.camera.height) == (width, height) else \
-            self.camera.scaled(width, height)
-
     def steps(self, ctx: PassContext) -> list[Step]:
-        cam = self.camera_for(ctx.width, ctx.height)
+        cam = Cam(self.camera or demo_camera, self.name).camera_for(ctx.width, ctx.height)
         args = {"out": Out(self.output), "w": I32(ctx.width), "h": I32(ctx.height), "cam": Cam(cam, self.name),
                 "c2w": Const(cam.c2w_array(), "camera to world")}
         if self.mode == "ao":

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from clfx.camera import Camera
 from clfx.graph import F32, I32, Buf, Cam, Const, Out, Read, Resource, Step
 from clfx.passes.view import DEPTH, NORMALS, SCENE, ScreenSpacePass
 from clfx.plan import PassContext
@@ -48,10 +47,8 @@ class SsrPass(ScreenSpacePass):
         return [Step("ssr_compute", ctx.grid(), args, kernel_file="ssr.cl", options=opts)]
 
     def _camera_to_world(self, ctx: PassContext) -> np.ndarray:
-        """The camera's row-major 4x4 camera-to-world (identity when it has no orientation)."""
-        cam = self.camera
-        if cam is not None and not isinstance(cam, Camera):
-            cam = cam(ctx.width, ctx.height)
-        if cam is None or not hasattr(cam, "c2w_array"):
+        """The camera's row-major 4x4 camera-to-world (identity without a camera: the ``cam`` argument then
+        reports the missing camera)."""
+        if self.camera is None:
             return np.eye(4, dtype=np.float32).reshape(-1)
-        return np.asarray(cam.c2w_array(), np.float32).reshape(-1)
+        return Cam(self.camera, self.name).camera_for(ctx.width, ctx.height).c2w_array()

@@ -75,16 +75,23 @@ def _inside(px, py, w, h):
     return (px >= 0) & (py >= 0) & (px < w) & (py < h)
 
 
-def ssao(depth, normals, cam, kernel, radius, bias, intensity, background=1e9, seed=0, out_size=None):
-    """Visibility per passes.md: hemisphere samples S = P + TBN k radius, occluded when the stored depth
-    at S's pixel is in front of S by more than bias, weighted by smoothstep(0, 1, radius / |dz|)."""
-    depth = np.asarray(depth, np.float64)
+def _guide_surface(depth, normals, out_size, background):
+    """For each pixel of an ``out_size`` image over the frame: its indices and full-res centre, the guide
+    depth and unit normal it stands for, and whether that is a surface (not sky, a normal)."""
     h, w = depth.shape
     ow, oh = out_size or (w, h)
     x, y, px, py, gx, gy = guide_pixels(ow, oh, w, h)
     d = depth[gy, gx]
     n = unit_normals(normals)[gy, gx]
-    valid = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0)
+    return x, y, px, py, d, n, ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0)
+
+
+def ssao(depth, normals, cam, kernel, radius, bias, intensity, background=1e9, seed=0, out_size=None):
+    """Visibility per passes.md: hemisphere samples S = P + TBN k radius, occluded when the stored depth
+    at S's pixel is in front of S by more than bias, weighted by smoothstep(0, 1, radius / |dz|)."""
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    x, y, px, py, d, n, valid = _guide_surface(depth, normals, out_size, background)
     d = np.where(valid, d, 1.0)
     p = view_pos(px, py, d, cam)
     ang = 2 * np.pi * u01(hash4(x & 3, y & 3, 0, seed))
@@ -116,12 +123,9 @@ def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensi
     divided by the same integral with no occluder."""
     depth = np.asarray(depth, np.float64)
     h, w = depth.shape
-    ow, oh = out_size or (w, h)
-    x, y, px, py, gx, gy = guide_pixels(ow, oh, w, h)
-    d = depth[gy, gx]
-    n = unit_normals(normals)[gy, gx]
+    x, y, px, py, d, n, valid = _guide_surface(depth, normals, out_size, background)
     r_px = radius * cam[0] / np.where(is_sky(d, background), 1.0, d)
-    valid = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0) & (r_px >= 1.0)
+    valid &= r_px >= 1.0
     d = np.where(valid, d, 1.0)
     p = view_pos(px, py, d, cam)
     v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
