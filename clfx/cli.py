@@ -271,14 +271,15 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
 
 
 @cli.command(help="Ray trace a reference of the demo scene: ao (Cycles' AO pass), dof (thin lens, from the "
-             "--dof-* lens settings), reflections (mirror radiance; alpha = a screen-space march could find it) or gi "
+             "--dof-* lens settings), dof_ao (the AO pass through that lens, sky 0: what Cycles renders with depth of "
+             "field on), reflections (mirror radiance; alpha = a screen-space march could find it) or gi "
              "(one-bounce diffuse indirect light E; indirect = albedo * E). EXR outputs hold the values; PNG/TIFF "
              "hold them clamped (dof: tonemapped and encoded by the PostProcess settings).")
-@click.argument("mode", type=click.Choice(["ao", "dof", "reflections", "gi"]))
+@click.argument("mode", type=click.Choice(["ao", "dof", "dof_ao", "reflections", "gi"]))
 @click.option("-o", "--output", required=True, help="output image (.exr keeps the values; .png .tif .jpg)")
 @click.option("--size", default="640x360", show_default=True, help="frame size WxH")
 @click.option("--spp", type=click.IntRange(1, 1 << 20), default=None,
-              help="samples per pixel (default: ao/dof/gi 512, reflections 1)")
+              help="samples per pixel (default: ao/dof/gi 512, dof_ao 2048, reflections 1)")
 @click.option("--ao-distance", type=click.FloatRange(min=0.0, min_open=True), default=1.0, show_default=True,
               help="AO ray length [m] (Cycles: AO distance)")
 @click.option("--seed", type=int, default=0, show_default=True, help="sampling seed (same seed, same image)")

@@ -1,6 +1,7 @@
 """The reference renderer (reference.cl) against closed forms: the AO of an open floor is 1, the AO of a floor
 point at distance x from a wall is 1 - (acos(a) - a sqrt(1 - a^2)) / pi with a = x / d; a mirror floor under
-an open sky reflects the sky; a pinhole-sized lens gives the pinhole image; a fixed seed gives a fixed image."""
+an open sky reflects the sky; a pinhole-sized lens gives the pinhole image (and, for dof_ao, the AO pass); an
+open floor seen through any lens has AO 1; a fixed seed gives a fixed image."""
 from __future__ import annotations
 
 import numpy as np
@@ -93,6 +94,28 @@ def test_a_pinhole_sized_lens_gives_the_pinhole_image(runtime):
     assert lens_radius(s, Camera.from_fov(80, 45, 50.0))[0] < 1e-4
     err = np.abs(lens - pinhole)[..., :3].max(axis=-1)
     assert np.median(err) < 1e-4 and (err < 1e-2).mean() > 0.99  # only silhouettes may pick another surface
+
+
+def test_thin_lens_ao_with_a_pinhole_sized_lens_is_the_ao_pass(runtime):
+    s = GraphicsSettings()
+    s.depth_of_field.f_stop, s.depth_of_field.focal_length = 128.0, 1.0
+    out = _render(runtime, [DemoScenePass()], 80, 45)
+    ao = _render(runtime, [ReferencePass("ao", spp=1024)], 80, 45)["reference"]
+    lensed = _render(runtime, [ReferencePass("dof_ao", s, spp=1024)], 80, 45)["reference"][..., 0]
+    surface = out["object_id"] > 0
+    np.testing.assert_array_equal(lensed[~surface], 0.0)  # sky counts 0, as in Cycles' AO pass
+    err = np.abs(lensed - ao[..., 0])[surface]
+    # two independent 1024-sample estimates: per-pixel sd <= 0.016 each
+    assert err.mean() < 0.01 and np.median(err) < 0.012, (err.mean(), np.median(err))
+
+
+def test_thin_lens_ao_of_an_open_floor_is_one_through_any_aperture(runtime):
+    cam = Camera.look_at(48, 32, 30.0, eye=(0.0, 0.6, 2.5), target=(0.0, 0.0, 2.5), up=(0.0, 0.0, -1.0))
+    s = GraphicsSettings()
+    s.depth_of_field.f_stop, s.depth_of_field.focus_distance = 0.5, 3.0  # focus far behind the floor
+    out = _render(runtime, [DemoScenePass(cam), ReferencePass("dof_ao", s, camera=cam, spp=64)], 48, 32)
+    assert lens_radius(s, cam)[0] > 0.02  # a wide lens: every pixel is blurred over many pixels
+    np.testing.assert_array_equal(out["reference"][..., 0], 1.0)
 
 
 def test_lens_radius_matches_the_physical_circle_of_confusion():

@@ -4,9 +4,14 @@
 Builds the demo scene of clfx_scene.h in Blender (``bpy``, Blender as a Python module: a ~370 MB wheel, so
 this runs by hand, never in CI), renders Cycles' ambient-occlusion pass with the demo camera, and compares it
 with ``clfx reference ao`` of the same size: Pearson r and MAE over pixels that both see as surface.
+With ``--dof F_STOP`` it checks the thin lens too: Cycles' AO pass with the camera's depth of field on (an AO
+image seen through the lens; no lighting model is involved, so both renderers compute the same thing) against
+``clfx reference dof_ao`` with the same lens (50 mm, 24 mm sensor, focus 5 m, as tools/quality.py scores DoF),
+over all pixels, with the pinhole AO image as the baseline that shows how large the lens effect is.
 Coordinates: clfx's world is +Y up, Blender's +Z up; a clfx point (x, y, z) is Blender's (x, -z, y).
 
-Usage (in an environment with bpy and clfx): ``python tools/cycles_reference.py [--size 160x90] [--samples 512]``
+Usage (in an environment with bpy and clfx):
+``python tools/cycles_reference.py [--size 160x90] [--samples 512] [--dof 1.8]``
 """
 from __future__ import annotations
 
@@ -73,11 +78,23 @@ def build_scene(bpy, w: int, h: int, samples: int, ao_distance: float) -> None:
     scene.camera = cam
 
 
-def render_ao(w: int, h: int, samples: int, ao_distance: float) -> np.ndarray:
+def set_lens(bpy, radius: float, focus: float) -> None:
+    """Depth of field on the scene camera: Cycles' aperture radius is lens / (2 f-stop) (Blender's
+    blender/camera.cpp), so the f-stop that gives clfx's aperture radius is lens / (2 radius)."""
+    cam = bpy.context.scene.camera.data
+    cam.dof.use_dof = True
+    cam.dof.focus_distance = focus
+    cam.dof.aperture_blades = 0  # a round aperture, as clfx's lens disc
+    cam.dof.aperture_fstop = (cam.lens / 1000.0) / (2.0 * radius)
+
+
+def render_ao(w: int, h: int, samples: int, ao_distance: float, lens: tuple[float, float] | None = None) -> np.ndarray:
     import bpy
     import OpenImageIO as oiio
 
     build_scene(bpy, w, h, samples, ao_distance)
+    if lens is not None:
+        set_lens(bpy, *lens)
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "ao.exr")
         settings = bpy.context.scene.render.image_settings
@@ -100,33 +117,70 @@ def render_ao(w: int, h: int, samples: int, ao_distance: float) -> np.ndarray:
     raise SystemExit(f"the render has no AO pass; channels: {', '.join(seen)}")
 
 
+def _pearson(a: np.ndarray, b: np.ndarray) -> float:
+    a_, b_ = a - a.mean(), b - b.mean()
+    return float((a_ * b_).sum() / np.sqrt((a_ * a_).sum() * (b_ * b_).sum()))
+
+
+def _slope(a: np.ndarray, b: np.ndarray) -> float:
+    """Least-squares slope of a on b through the origin (b should be the less noisy of the two)."""
+    return float((a * b).sum() / (b * b).sum())
+
+
+def _clfx(w: int, h: int, passes) -> dict:
+    from clfx.device import Runtime
+    from clfx.graph import RenderGraph
+    from clfx.passes.demo_scene import DemoScenePass
+
+    g = RenderGraph()
+    g.add_pass(DemoScenePass())
+    for p in passes:
+        g.add_pass(p)
+    g.add_output("reference")
+    g.add_output("object_id")
+    return g.compile(Runtime.create(), w, h).execute()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--size", default="160x90")
     ap.add_argument("--samples", type=int, default=512)
     ap.add_argument("--ao-distance", type=float, default=1.0)
+    ap.add_argument("--dof", type=float, default=None, metavar="F_STOP",
+                    help="also check the thin lens: Cycles' AO pass with depth of field at this f-stop")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.split("x"))
-    cycles = render_ao(w, h, a.samples, a.ao_distance)
-
-    from clfx.device import Runtime
-    from clfx.graph import RenderGraph
-    from clfx.passes.demo_scene import DemoScenePass
     from clfx.passes.reference import ReferencePass
 
-    g = RenderGraph()
-    g.add_pass(DemoScenePass())
-    g.add_pass(ReferencePass("ao", ao_distance=a.ao_distance, spp=1024))
-    g.add_output("reference")
-    g.add_output("object_id")
-    res = g.compile(Runtime.create(), w, h).execute()
+    cycles = render_ao(w, h, a.samples, a.ao_distance)
+    res = _clfx(w, h, [ReferencePass("ao", ao_distance=a.ao_distance, spp=1024)])
     ref = res["reference"][..., 0]
     m = (res["object_id"] > 0) & (res["reference"][..., 3] > 0) & (cycles > 0)
-    a_, b_ = ref[m] - ref[m].mean(), cycles[m] - cycles[m].mean()
-    r = float((a_ * b_).sum() / np.sqrt((a_ * a_).sum() * (b_ * b_).sum()))
     print(f"clfx reference AO vs Cycles {a.samples} spp AO pass, {w}x{h}, AO distance {a.ao_distance} m, "
-          f"{int(m.sum())} surface pixels: Pearson r {r:.3f}, MAE {np.abs(ref[m] - cycles[m]).mean():.4f}, "
-          f"mean {ref[m].mean():.3f} vs {cycles[m].mean():.3f}")
+          f"{int(m.sum())} surface pixels: Pearson r {_pearson(ref[m], cycles[m]):.3f}, "
+          f"MAE {np.abs(ref[m] - cycles[m]).mean():.4f}, mean {ref[m].mean():.3f} vs {cycles[m].mean():.3f}")
+    if a.dof is None:
+        return 0
+    from clfx.passes.demo_scene import demo_camera
+    from clfx.passes.reference import lens_radius
+    from clfx.settings import GraphicsSettings
+
+    s = GraphicsSettings()
+    s.depth_of_field.enabled = s.depth_of_field.physical = True
+    s.depth_of_field.f_stop, s.depth_of_field.focus_distance = a.dof, 5.0
+    radius, focus = lens_radius(s, demo_camera(w, h))
+    lensed = render_ao(w, h, a.samples, a.ao_distance, (radius, focus))
+    mine = _clfx(w, h, [ReferencePass("dof_ao", s, ao_distance=a.ao_distance, spp=4096)])["reference"][..., 0]
+    pin = np.where(cycles > 0, cycles, 0.0)
+    mine_pin = np.where(res["object_id"] > 0, ref, 0.0)
+    moved = np.abs(pin - lensed) > 0.05  # where the lens visibly changes the image: silhouettes, mostly
+    print(f"thin lens f/{a.dof:g} (aperture radius {radius * 1000:.2f} mm, focus {focus:g} m), {w}x{h}: "
+          f"clfx dof_ao vs Cycles AO with DoF over all pixels: Pearson r {_pearson(mine, lensed):.4f}, "
+          f"MAE {np.abs(mine - lensed).mean():.4f} (the lens effect itself, Cycles pinhole vs DoF: MAE "
+          f"{np.abs(pin - lensed).mean():.4f}); where the lens changes the image by > 0.05 ({int(moved.sum())} "
+          f"pixels): MAE {np.abs(mine - lensed)[moved].mean():.4f} vs lens effect {np.abs(pin - lensed)[moved].mean():.4f}; "
+          f"the change the lens makes, clfx vs Cycles: Pearson r {_pearson(mine - mine_pin, lensed - pin):.4f}, "
+          f"slope of Cycles' change on clfx's {_slope(lensed - pin, mine - mine_pin):.3f} (1: the same aperture)")
     return 0
 
 

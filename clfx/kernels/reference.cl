@@ -9,6 +9,11 @@
  *   reference_dof          -> HDR scene colour through a thin lens: spp points on the aperture disc of
  *                             radius lens_radius (view units) in the lens plane, each ray aimed at the
  *                             pinhole ray's point at view depth focus; radiance as demo_scene_render shades.
+ *   reference_dof_ao       -> (ao, ao, ao, 1): Cycles' AO pass through the same thin lens - each sample is one
+ *                             lens ray and one cosine-weighted AO ray of length ao_distance at its hit; a
+ *                             lens ray that reaches the sky counts 0, as the sky does in Cycles' AO pass. It
+ *                             needs no lighting model, so it is what a production path tracer can render
+ *                             for the same scene (tools/cycles_reference.py --dof): a check of the lens.
  *   reference_reflections  -> (mirror radiance, visible): the radiance along the mirror reflection of the
  *                             view ray about the normal (geometry or sky), and 1 where the reflected hit is
  *                             a surface that projects into the frame and is what the camera sees there (what
@@ -89,25 +94,57 @@ __kernel void reference_ao(__global float4* restrict out, int w, int h, float4 c
     out[y * w + x] = (float4)(ao, ao, ao, 1.0f);
 }
 
+/* The world ray through lens sample u of pixel (x, y): origin on the aperture disc, aimed at the pinhole
+ * ray's point at view depth focus. */
+inline void ref_lens_ray(int x, int y, float4 cam, __constant float* c2w, float2 u, float lens_radius,
+                         float focus, float3* o, float3* d)
+{
+    float3 r0, r1, r2, eye;
+    scene_camera(c2w, &r0, &r1, &r2, &eye);
+    float3 dv = (float3)(((float)x + 0.5f - cam.z) / cam.x, -((float)y + 0.5f - cam.w) / cam.y, -1.0f);
+    float r = lens_radius * sqrt(u.x), phi = 6.2831853f * u.y;
+    float3 lens = (float3)(r * cos(phi), r * sin(phi), 0.0f);
+    *o = eye + scene_to_world(r0, r1, r2, lens);
+    *d = scene_to_world(r0, r1, r2, dv * focus - lens);
+}
+
+/* nothing -> reference (thin-lens AO, sky 0) */
+__kernel void reference_dof_ao(__global float4* restrict out, int w, int h, float4 cam, __constant float* c2w,
+                               int spp, float lens_radius, float focus, float ao_distance, uint seed)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    float h1, h2;
+    ref_hashes(x, y, seed, &h1, &h2);
+    int open = 0;
+    for (int k = 0; k < spp; ++k) {
+        float3 o, d;
+        ref_lens_ray(x, y, cam, c2w, ref_sample(k, spp, h1, h2), lens_radius, focus, &o, &d);
+        Hit hit = trace(o, d, SKY_DEPTH * 10.0f);
+        if (hit.id == 0) continue;
+        float3 n = dot(hit.n, d) > 0.0f ? -hit.n : hit.n;
+        /* the AO direction: a second, independent pair hashed per sample */
+        uint hk = clfx_hash4((uint)x, (uint)y, (uint)k, seed ^ 0x3c6ef372U);
+        float2 v = (float2)(clfx_u01(hk), clfx_u01(clfx_hash_u32(hk ^ 0x9e3779b9U)));
+        float3 p = o + hit.t * d + n * 1e-4f;
+        open += trace(p, ref_cosine_dir(n, v), ao_distance).id == 0;
+    }
+    float ao = (float)open / (float)spp;
+    out[y * w + x] = (float4)(ao, ao, ao, 1.0f);
+}
+
 /* nothing -> scene_color (thin-lens depth of field) */
 __kernel void reference_dof(__global float4* restrict out, int w, int h, float4 cam, __constant float* c2w,
                             int spp, float lens_radius, float focus, uint seed)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
-    float3 r0, r1, r2, eye;
-    scene_camera(c2w, &r0, &r1, &r2, &eye);
-    float3 dv = (float3)(((float)x + 0.5f - cam.z) / cam.x, -((float)y + 0.5f - cam.w) / cam.y, -1.0f);
-    float3 target = dv * focus;  /* the point of this pixel's pinhole ray at view depth `focus` */
     float h1, h2;
     ref_hashes(x, y, seed, &h1, &h2);
     float3 sum = (float3)(0.0f);
     for (int k = 0; k < spp; ++k) {
-        float2 u = ref_sample(k, spp, h1, h2);
-        float r = lens_radius * sqrt(u.x), phi = 6.2831853f * u.y;
-        float3 lens = (float3)(r * cos(phi), r * sin(phi), 0.0f);
-        float3 o = eye + scene_to_world(r0, r1, r2, lens);
-        float3 d = scene_to_world(r0, r1, r2, target - lens);
+        float3 o, d;
+        ref_lens_ray(x, y, cam, c2w, ref_sample(k, spp, h1, h2), lens_radius, focus, &o, &d);
         sum += scene_radiance(o, d, trace(o, d, SKY_DEPTH * 10.0f));
     }
     out[y * w + x] = (float4)(sum / (float)spp, 1.0f);

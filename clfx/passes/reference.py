@@ -1,5 +1,5 @@
 """ReferencePass: the ray-traced reference of the demo scene (reference.cl) - ground truth for the
-screen-space passes, and ``clfx reference ao|dof|reflections|gi``.
+screen-space passes, and ``clfx reference ao|dof|dof_ao|reflections|gi``.
 
 Modes and what they write (see reference.cl for the exact definitions):
 
@@ -8,6 +8,9 @@ Modes and what they write (see reference.cl for the exact definitions):
 * ``dof`` -> ``scene_color``: HDR colour through a thin lens sampled over its aperture (f-stop, focal length,
   sensor height and focus distance of ``depth_of_field``, or the camera's own lens), compared with
   DepthOfFieldPass in physical mode;
+* ``dof_ao`` -> ``reference`` = (ao, ao, ao, 1): Cycles' AO pass seen through the same thin lens (sky 0, as in
+  Cycles); it needs no lighting model, so a production path tracer can render the same image - the lens
+  cross-check of ``tools/cycles_reference.py --dof``;
 * ``reflections`` -> ``reference`` = (mirror radiance, visible): what SSR should find, and where a
   screen-space march can find it at all;
 * ``gi`` -> ``reference`` = (E, surface): one-bounce diffuse indirect light (indirect = albedo * E), compared
@@ -23,10 +26,10 @@ from clfx.passes.dof import MM_PER_UNIT, lens
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 
-MODES = ("ao", "dof", "reflections", "gi")
+MODES = ("ao", "dof", "dof_ao", "reflections", "gi")
 #: samples per pixel by default: enough that the reference's own noise is far below what it measures
 #: (tools/quality.py --convergence prints the error against a 16x denser render)
-DEFAULT_SPP = {"ao": 512, "dof": 512, "reflections": 1, "gi": 512}
+DEFAULT_SPP = {"ao": 512, "dof": 512, "dof_ao": 2048, "reflections": 1, "gi": 512}
 
 
 def lens_radius(settings: GraphicsSettings, camera: Camera) -> tuple[float, float]:
@@ -76,6 +79,10 @@ class ReferencePass(Pass):
             radius, focus = lens_radius(self.settings, cam)
             args.update({"spp": I32(self.spp), "lens_radius": F32(radius), "focus": F32(focus),
                          "seed": U32(self.seed)})
+        elif self.mode == "dof_ao":
+            radius, focus = lens_radius(self.settings, cam)
+            args.update({"spp": I32(self.spp), "lens_radius": F32(radius), "focus": F32(focus),
+                         "ao_distance": F32(self.ao_distance), "seed": U32(self.seed)})
         elif self.mode == "gi":
             args.update({"spp": I32(self.spp), "seed": U32(self.seed)})
         return [Step(f"reference_{self.mode}", ctx.grid(), args, kernel_file="reference.cl")]
