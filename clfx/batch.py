@@ -29,6 +29,7 @@ import numpy as np
 
 from clfx.camera import Camera
 from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for
+from clfx.files import check_input_file
 from clfx.sequence import Pattern, has_frame_token
 from clfx.settings import GraphicsSettings
 
@@ -129,6 +130,7 @@ class Job:
     hash_style: str = "nuke"
     single_frame_number: int = 0
     metadata: dict[str, str] = field(default_factory=dict)
+    max_memory: int | None = None  # bytes per device context (--max-memory); None: the device's (and host's)
 
     def pattern(self, text: str) -> Pattern | None:
         return Pattern(text, self.hash_style) if has_frame_token(text) else None
@@ -171,8 +173,8 @@ class _Device:
     def __init__(self, job: Job, selector: str | None, index: int) -> None:
         from clfx.pipeline import FrameProcessor
 
-        self.proc = FrameProcessor.create(selector, job.settings, dither_bits=8 if job.bits == 8 else 0,
-                                          linear_output=job.linear_output)
+        self.proc = FrameProcessor.create(selector, job.settings, max_memory=job.max_memory,
+                                          dither_bits=8 if job.bits == 8 else 0, linear_output=job.linear_output)
         self.runtime = self.proc.runtime
         self.name = f"{self.runtime.info.short()} #{index}"  # #k: the context, when a device has several
 
@@ -184,6 +186,7 @@ class BatchRunner:
         self.job = job
         self.on_result = on_result or (lambda r: None)
         self._stop = threading.Event()
+        self._interrupted = threading.Event()
         self._sources_logged = threading.Event()
         self._log_lock = threading.Lock()
 
@@ -206,8 +209,9 @@ class BatchRunner:
         specs = frame_inputs(self.job, frame)
         for spec in specs:
             path = _split_spec(spec)[1]
-            if not os.path.isfile(path):
-                raise FileNotFoundError(path)
+            if not os.path.lexists(path):
+                raise FileNotFoundError(path)  # a missing frame: --skip-missing may skip it
+            check_input_file(path)  # a directory, FIFO or device is an error, never "missing"
         t0 = time.perf_counter()
         cam = None
         if self.job.camera_pattern or self.job.camera_builder or self.job.camera is not None:
@@ -222,10 +226,12 @@ class BatchRunner:
             cam = data.camera
         return data, cam, (time.perf_counter() - t0) * 1e3
 
-    def _encode(self, res: FrameResult, image: np.ndarray, intermediates: dict[str, np.ndarray]) -> None:
+    def _encode(self, res: FrameResult, image: np.ndarray, intermediates: dict[str, np.ndarray],
+                alpha: str = "unassociated") -> None:
         from clfx.io import write_image, write_layers
 
         t0 = time.perf_counter()
+        Path(res.output).parent.mkdir(parents=True, exist_ok=True)  # a frame token may name the folder too
         meta = dict(self.job.metadata, **{"clfx:frame": str(res.frame), "clfx:device": res.device})
         if self.job.aovs:
             paths = aov_paths(self.job, res.output)
@@ -237,7 +243,7 @@ class BatchRunner:
                     write_image(p, intermediates[a], "half", meta)
                 res.aovs = list(paths.values())
         # the beauty last: once it exists under its final name the frame is complete (skip-existing)
-        write_image(res.output, image, self.job.bits, meta)
+        write_image(res.output, image, self.job.bits, meta, alpha=alpha)
         res.encode_ms = (time.perf_counter() - t0) * 1e3
 
     # -- the run --------------------------------------------------------------------------------------
@@ -259,9 +265,7 @@ class BatchRunner:
         ready: queue.Queue = queue.Queue()
         slots = threading.BoundedSemaphore(2 * len(devices) + job.io_threads)
         io = ThreadPoolExecutor(max(1, job.io_threads), thread_name_prefix="clfx-io")
-        sheet_done = threading.Event()
-        if job.contact_sheet is None:
-            sheet_done.set()
+        sheet_frame: list[int | None] = [None]  # set before the frame is submitted, read by the workers
 
         def finish(res: FrameResult) -> None:
             slots.release()
@@ -282,9 +286,9 @@ class BatchRunner:
                 return
             ready.put((frame, out, data, cam, ms))
 
-        def encode(res: FrameResult, image, inter, sheet_inputs) -> None:
+        def encode(res: FrameResult, image, inter, sheet_inputs, alpha) -> None:
             try:
-                self._encode(res, image, inter)
+                self._encode(res, image, inter, alpha)
                 if sheet_inputs is not None:
                     self._write_sheet(sheet_inputs, inter, image)
             except Exception as exc:  # noqa: BLE001 - as in decode
@@ -309,11 +313,12 @@ class BatchRunner:
                 except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
                     finish(res.fail(exc))
                     continue
-                sheet_inputs = None
-                if not sheet_done.is_set():
-                    sheet_done.set()
-                    sheet_inputs = data
-                io.submit(encode, res, r.image, r.intermediates, sheet_inputs)
+                if self._interrupted.is_set():  # SIGINT/SIGTERM: nothing new is written
+                    finish(res.fail(InputError("not written: the run was interrupted")))
+                    continue
+                # the sheet shows the first frame of the range this run processes, whichever device is first
+                sheet_inputs = data if (job.contact_sheet is not None and frame == sheet_frame[0]) else None
+                io.submit(encode, res, r.image, r.intermediates, sheet_inputs, r.alpha)
 
         threads = [threading.Thread(target=worker, args=(d,), name=f"clfx-dev{k}", daemon=True)
                    for k, d in enumerate(devices)]
@@ -323,28 +328,65 @@ class BatchRunner:
         try:
             for frame in frames:
                 out = frame_output(job, frame)
-                if job.skip_existing and os.path.isfile(out):
-                    results.append(FrameResult(frame, "exists", out))
-                    self.on_result(results[-1])
-                    continue
+                if job.skip_existing and os.path.lexists(out):
+                    why = self._incomplete(frame, out)
+                    if why is None:
+                        results.append(FrameResult(frame, "exists", out))
+                        self.on_result(results[-1])
+                        continue
+                    log.warning("frame %d: %s exists but %s; processing the frame again", frame, out, why)
                 while not slots.acquire(blocking=False):
                     self._drain(finished, results, block=True)  # a result frees its slot before it is queued
                 if self._stop.is_set():
                     slots.release()
                     break
+                if sheet_frame[0] is None:
+                    sheet_frame[0] = frame
                 io.submit(decode, frame, out)
                 submitted += 1
                 self._drain(finished, results)
             while sum(1 for r in results if r.status != "exists") < submitted:
                 self._drain(finished, results, block=True)
+        except BaseException:
+            # SIGINT/SIGTERM (clfx.errors.Interrupted) or an error of the run itself: decode nothing more,
+            # write nothing new; encodes already running finish (a complete file, renamed) or fail cleanly
+            self._stop.set()
+            self._interrupted.set()
+            while True:
+                try:
+                    ready.get_nowait()
+                except queue.Empty:
+                    break
+            raise
         finally:
             for _ in threads:
                 ready.put(None)
             for t in threads:
                 t.join(timeout=60)
-            io.shutdown(wait=True)
+            io.shutdown(wait=True, cancel_futures=self._interrupted.is_set())
+            if self._interrupted.is_set():
+                from clfx.files import remove_live_temporaries
+
+                remove_live_temporaries()
+        if job.contact_sheet is not None and sheet_frame[0] is not None:
+            first = next((r for r in results if r.frame == sheet_frame[0]), None)
+            if first is not None and first.status != "ok":
+                log.warning("contact sheet %s not written: frame %d, the first of the range, %s", job.contact_sheet,
+                            first.frame, first.status)
         order = {f: k for k, f in enumerate(frames)}
         return Report(sorted(results, key=lambda r: order[r.frame]), time.perf_counter() - t_start, setup)
+
+    def _incomplete(self, frame: int, out: str) -> str | None:
+        """Why an existing output is not a finished frame (None when it is): it must be a regular file that
+        opens, whose every part reads in full, with the size of this frame's input (when that is readable)."""
+        from clfx.io import image_size
+
+        expected = None
+        try:
+            expected = image_size(_split_spec(frame_inputs(self.job, frame)[0])[1])
+        except ClfxError:
+            pass  # a missing or bad input is reported when the frame is decoded
+        return output_problem(out, expected)
 
     def _drain(self, finished: queue.Queue, results: list[FrameResult], block: bool = False) -> None:
         while True:
@@ -366,6 +408,55 @@ class BatchRunner:
         log.info("wrote contact sheet %s", self.job.contact_sheet)
 
 
+def prepare_output_folders(job: Job) -> None:
+    """Before a run writes: create the output folders that do not exist yet (as the first frame, its AOV files
+    and the contact sheet name them), and remove temporaries that stopped clfx runs left there."""
+    from clfx.files import remove_stale_temporaries
+
+    frames = job.frames if job.frames is not None else [job.single_frame_number]
+    out = frame_output(job, frames[0])
+    paths = [out] + (list(aov_paths(job, out).values()) if job.aovs else []) + [job.contact_sheet or out]
+    for folder in dict.fromkeys(Path(p).parent for p in paths):
+        if not folder.is_dir():
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise InputError(f"cannot create the output folder {folder}: {exc.strerror or exc}") from None
+            log.info("created the output folder %s", folder)
+        remove_stale_temporaries(folder)
+
+
+def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> str | None:
+    """None when ``path`` is a complete image (``--skip-existing``'s "done"); else what is wrong with it."""
+    import OpenImageIO as oiio
+
+    from clfx.files import check_input_file
+    from clfx.io import _oiio_error
+
+    try:
+        check_input_file(path, "output")
+    except ClfxError as exc:
+        return str(exc).split(": ", 1)[-1]
+    if os.path.getsize(path) == 0:
+        return "is empty (0 bytes)"
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        return f"does not open as an image ({_oiio_error() or 'unreadable header'})"
+    try:
+        spec = inp.spec()
+        size = (spec.full_width, spec.full_height) if spec.full_width > 0 else (spec.width, spec.height)
+        if expected_size is not None and tuple(size) != tuple(expected_size):
+            return f"is {size[0]}x{size[1]}, not the input's {expected_size[0]}x{expected_size[1]}"
+        sub = 0
+        while inp.seek_subimage(sub, 0):
+            if inp.read_image(sub, 0, 0, inp.spec().nchannels, oiio.FLOAT) is None:
+                return f"is truncated or damaged ({_oiio_error(inp) or 'its pixels do not read'})"
+            sub += 1
+    finally:
+        inp.close()
+    return None
+
+
 def stderr_is_tty() -> bool:
     try:
         return sys.stderr.isatty()
@@ -373,8 +464,44 @@ def stderr_is_tty() -> bool:
         return False
 
 
-def check_job(job: Job) -> None:
-    """Usage errors before any work: tokens in inputs/output agree with --frames."""
+def check_job(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
+    """Usage errors before any work: each role once, tokens in inputs/output agree with --frames, and no output
+    (beauty, AOV file, contact sheet) is an input of any frame."""
+    from clfx.io import check_roles
+
+    check_roles(job.inputs)
+    _check_tokens(job)
+    check_outputs_not_inputs(job, camera_path, environment)
+
+
+def check_outputs_not_inputs(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
+    """UsageError when any output of the run is one of its inputs (after links; hard links too), so that
+    ``clfx process y.exr -o y.exr`` and in-place sequences are refused before anything is read."""
+    from clfx.files import check_not_inputs
+
+    frames = job.frames if job.frames is not None else [job.single_frame_number]
+    seq = job.frames is not None
+    inputs: list[tuple[str, str]] = []
+    outputs: list[tuple[str, str]] = []
+    for f in frames:
+        tag = f" (frame {f})" if seq else ""
+        inputs += [(f"input{tag}", _split_spec(spec)[1]) for spec in frame_inputs(job, f)]
+        out = frame_output(job, f)
+        outputs.append((f"output{tag}", out))
+        if job.aovs:
+            outputs += [(f"AOV file{tag}", path) for path in aov_paths(job, out).values()]
+        cam = camera_path or job.camera_pattern
+        if cam:
+            pat = job.pattern(cam)
+            inputs.append((f"camera file{tag}", pat.path(f) if pat else cam))
+    if environment:
+        inputs.append(("environment map", environment))
+    if job.contact_sheet:
+        outputs.append(("contact sheet", job.contact_sheet))
+    check_not_inputs(outputs, inputs)
+
+
+def _check_tokens(job: Job) -> None:
     tokens_in = [has_frame_token(_split_spec(s)[1]) for s in job.inputs]
     if job.frames is None:
         if any(tokens_in) or has_frame_token(job.output):

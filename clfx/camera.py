@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from clfx.errors import InputError
+from clfx.errors import ClfxError, InputError
+from clfx.files import check_input_file
 
 log = logging.getLogger(__name__)
 
@@ -202,14 +203,30 @@ class Camera:
         (camera looks down -Z, +Y up; the default) or ``opencv`` (+Z forward, +Y down). Optional: clip range,
         ``f_stop`` and ``focus_distance`` (also inside a ``dof`` table) for physical depth of field.
         """
+        check_input_file(path, "camera file")
         try:
-            data = json.loads(Path(path).read_text())
+            data = json.loads(Path(path).read_bytes().decode("utf-8"))
         except OSError as exc:
-            raise InputError(f"cannot read camera file {path}: {exc}") from exc
+            raise InputError(f"cannot read camera file {path}: {exc.strerror or exc}") from exc
+        except UnicodeDecodeError as exc:
+            raise InputError(f"camera file {path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
         except json.JSONDecodeError as exc:
             raise InputError(f"camera file {path} is not valid JSON: {exc}") from exc
+        except RecursionError:
+            raise InputError(f"camera file {path} is nested too deeply to be a camera") from None
         if not isinstance(data, dict):
             raise InputError(f"camera file {path} must hold a JSON object")
+        try:
+            return cls._from_json_data(path, data, width, height)
+        except ClfxError:
+            raise
+        except (ValueError, TypeError, KeyError, IndexError, ArithmeticError, AttributeError) as exc:
+            # a value of the wrong type or shape: "fov_y": "abc", a 3x3 matrix, a null where a number belongs
+            raise InputError(f"camera file {path}: a value has the wrong type or shape ({type(exc).__name__}: "
+                             f"{exc})") from exc
+
+    @classmethod
+    def _from_json_data(cls, path, data: dict, width: int | None, height: int | None) -> "Camera":
         flat = {_key(k): v for k, v in data.items()}
         for sub in ("dof", "intrinsics_px", "intrinsics"):
             if isinstance(flat.get(_key(sub)), dict):

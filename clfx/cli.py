@@ -1,7 +1,9 @@
 """The ``clfx`` command line: demo, process, graph, devices, info, settings.
 
-Exit codes: 0 ok; 1 failed (bad input, unreadable file, I/O); 2 usage (bad flag or setting);
-4 no usable OpenCL device; 5 device error (kernel build failure, out of memory, OpenCL error).
+Exit codes: 0 ok; 1 failed (bad input, unreadable file, I/O); 2 usage (bad flag or setting); 3 some frames
+skipped (missing input, --skip-missing); 4 no usable OpenCL device; 5 device error (kernel build failure, out of
+memory, OpenCL error); 130 interrupted (SIGINT, Ctrl-C); 143 stopped by SIGTERM. After 130/143 every file
+under its final name is complete and no temporary is left.
 Errors are one line on stderr (``-v`` adds the traceback); logs go to stderr, never stdout.
 """
 from __future__ import annotations
@@ -19,15 +21,17 @@ from typing import Any
 import click
 
 from clfx import __version__
-from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, exit_code_for
+from clfx.errors import (EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, ClfxError, InputError, Interrupted, SettingsError,
+                         exit_code_for)
 from clfx.presets import PRESETS as RENDERER_PRESETS
 from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, describe, iter_fields, tomllib
 
 log = logging.getLogger("clfx")
 
 EXIT_CODES_HELP = (
-    "Exit codes: 0 ok, 1 failed (input or I/O), 2 usage, 4 no usable OpenCL device, "
-    "5 device error (kernel build, out of memory)."
+    "Exit codes: 0 ok, 1 failed (input or I/O), 2 usage, 3 some frames skipped (missing input), "
+    "4 no usable OpenCL device, 5 device error (kernel build, out of memory), 130 interrupted (Ctrl-C), "
+    "143 stopped by SIGTERM."
 )
 
 
@@ -179,8 +183,8 @@ def _device():
     return device
 
 
-def _runtime(device: str | None):
-    return _device().Runtime.create(device)
+def _runtime(device: str | None, max_memory: int | None = None):
+    return _device().Runtime.create(device, max_memory)
 
 
 def _metadata(settings: GraphicsSettings, runtime=None) -> dict[str, str]:
@@ -199,6 +203,19 @@ def _metadata(settings: GraphicsSettings, runtime=None) -> dict[str, str]:
 def _bits_option(fn):
     return click.option("--bits", type=click.Choice(["8", "16", "half", "float"]), default=None,
                         help="output bit depth (default: 8 for PNG/JPEG/TIFF, half for EXR)")(fn)
+
+
+def _max_memory_option(fn):
+    return click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
+                        help="most memory the graph may take, e.g. 4GiB or 512MB (also [io] max_memory); default: the "
+                             "device's, and on a CPU device what the host has available")(fn)
+
+
+def _max_memory(value, io: dict | None = None) -> int | None:
+    from clfx.config import parse_memory_size
+
+    value = value if value is not None else (io or {}).get("max_memory")
+    return None if value is None else parse_memory_size(value)
 
 
 def _device_option(fn):
@@ -242,11 +259,12 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
 @click.option("--floor-reflectivity", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True,
               help="how strongly the demo floor mixes in SSR reflections (0 = matte)")
 @_bits_option
+@_max_memory_option
 @_device_option
 @settings_options
 @_quality_alias
 def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, bits: str | None,
-         device: str | None, config_path, preset, set_values, **kwargs) -> None:
+         max_memory, device: str | None, config_path, preset, set_values, **kwargs) -> None:
     from clfx.io import check_output_path, write_image
 
     settings = build_settings(config_path, preset, set_values, kwargs)
@@ -257,13 +275,17 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
         if a not in valid:
             raise SettingsError(f"--aov {a!r} is not a G-buffer channel or an intermediate of an enabled pass; "
                                 f"choose from {', '.join(valid)}")
-    rt = _runtime(device)
+    from clfx.config import load_config
+
+    rt = _runtime(device, _max_memory(max_memory, load_config(config_path).io))
+    from clfx.files import remove_stale_temporaries
     from clfx.pipeline import FrameProcessor
 
+    remove_stale_temporaries(Path(output).parent)
     proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0, floor_reflectivity=floor_reflectivity)
     t0 = time.perf_counter()
     res = proc.demo(w, h, frame=frame, capture=tuple(aovs))
-    write_image(output, res.image, bitdepth, _metadata(settings, rt))
+    write_image(output, res.image, bitdepth, _metadata(settings, rt), alpha=res.alpha)
     for a in aovs:
         write_image(Path(output).with_name(f"{a}.exr"), res.intermediates[a], "float")
     times = ", ".join(f"{k} {v:.2f} ms" for k, v in res.pass_times_ms.items())
@@ -284,10 +306,11 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
               help="AO ray length [m] (Cycles: AO distance)")
 @click.option("--seed", type=int, default=0, show_default=True, help="sampling seed (same seed, same image)")
 @_bits_option
+@_max_memory_option
 @_device_option
 @settings_options
 def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: float, seed: int, bits: str | None,
-              device: str | None, config_path, set_values, **kwargs) -> None:
+              max_memory, device: str | None, config_path, set_values, **kwargs) -> None:
     from clfx.graph import RenderGraph
     from clfx.io import check_output_path, write_image
     from clfx.passes.postprocess import PostProcessPass
@@ -304,7 +327,12 @@ def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: f
         graph.add_pass(PostProcessPass(settings, dither_bits=8 if bitdepth == 8 else 0))
         name = "output"
     graph.add_output(name)
-    rt = _runtime(device)
+    from clfx.config import load_config
+
+    rt = _runtime(device, _max_memory(max_memory, load_config(config_path).io))
+    from clfx.files import remove_stale_temporaries
+
+    remove_stale_temporaries(Path(output).parent)
     t0 = time.perf_counter()
     compiled = graph.compile(rt, w, h)
     image = compiled.execute()[name]
@@ -314,7 +342,7 @@ def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: f
         image = np.clip(image, 0.0, 1.0)
         image[..., 3] = 1.0
     meta = dict(_metadata(settings, rt), **{"clfx:reference": mode, "clfx:spp": str(ref.spp), "clfx:seed": str(seed)})
-    write_image(output, image, bitdepth, meta)
+    write_image(output, image, bitdepth, meta, alpha="unassociated" if name == "output" else "associated")
     log.info("wrote %s reference %s (%dx%d, %d spp) in %.2f s", mode, output, w, h, ref.spp, time.perf_counter() - t0)
 
 
@@ -379,14 +407,15 @@ def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
 @click.option("--streams", type=click.IntRange(1, 8), default=None,
               help="contexts per device (default: 2 on GPUs, so uploads overlap compute; 1 on CPUs)")
 @_bits_option
+@_max_memory_option
 @_device_option
 @settings_options
 def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing, keep_going, renderer, camera_path,
             fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, depth_meaning, normals_ch, mask_ch, refl_ch,
             albedo_ch, ids_ch, normals_space, nonfinite, frame, aovs, aov_files, contact_sheet, environment_path, linear,
             json_lines,
-            devices, io_threads, streams, bits, device, config_path, set_values, **kwargs) -> None:
-    from clfx.batch import BatchRunner, Job, check_job, stderr_is_tty
+            devices, io_threads, streams, bits, max_memory, device, config_path, set_values, **kwargs) -> None:
+    from clfx.batch import BatchRunner, Job, check_job, prepare_output_folders, stderr_is_tty
     from clfx.config import load_config
     from clfx.io import check_output_path
     from clfx.presets import get_preset
@@ -407,7 +436,7 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
     linear = bool(pick(linear, "linear"))
     if linear and Path(output).suffix.lower() != ".exr":
         raise SettingsError("--linear writes scene-linear values: the output must be .exr")
-    bitdepth = check_output_path(output, bits if bits is not None else ("half" if linear else None))
+    bitdepth = check_output_path(output, bits if bits is not None else ("half" if linear else None), create_folder=True)
     frames = parse_frames(frames_spec) if frames_spec else None
     aov_list = tuple(a.strip() for item in (aovs or io.get("aov") or ()) for a in str(item).split(",") if a.strip())
     dev_spec = pick(devices, "devices")
@@ -431,16 +460,16 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
         io_threads=int(pick(io_threads, "io_threads") or 2), streams=streams, hash_style=pick(hash_style, "hash_style") or "nuke",
         single_frame_number=frame,
-        metadata=_metadata(settings),
+        metadata=_metadata(settings), max_memory=_max_memory(max_memory, io),
     )
-    check_job(job)
     env_path = pick(environment_path, "environment")
+    check_job(job, cam_path, env_path)
     if env_path:
         from clfx.io import read_environment
 
         job.environment = read_environment(env_path)
     if contact_sheet:
-        check_output_path(contact_sheet)
+        check_output_path(contact_sheet, create_folder=True)
     _camera_for_job(job, cam_path, fov, focal_length, sensor, sensor_fit)
     n = len(frames) if frames is not None else 1
     bar = None
@@ -455,23 +484,47 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         bar = tqdm(total=n, unit="frame", file=sys.stderr, ncols=size.columns if size.columns >= 40 else 100,
                    nrows=size.lines if size.lines >= 2 else 24)
 
+    # skipped frames are logged as one line of ranges (every 10 s at most, and at the end), not a line a frame
+    skipped: list = []
+    last_flush = [time.monotonic()]
+
+    def flush_skipped() -> None:
+        last_flush[0] = time.monotonic()
+        if not skipped:
+            return
+        if len(skipped) == 1:
+            log.warning("frame %d skipped: %s", skipped[0].frame, skipped[0].error)
+        else:
+            from clfx.sequence import frame_set_text
+
+            log.warning("%d frames skipped (%s): missing input, e.g. %s", len(skipped),
+                        frame_set_text([r.frame for r in skipped]), skipped[0].error)
+        skipped.clear()
+
     def on_result(r) -> None:
         if json_lines:
             click.echo(r.to_json())
         if bar is not None:
             bar.update(1)
             bar.set_postfix_str(f"frame {r.frame} {r.status}")
+        if r.status == "skipped":
+            skipped.append(r)
+            if time.monotonic() - last_flush[0] > 10.0:
+                flush_skipped()
+            return
         if r.status == "failed":
             if n > 1:  # a single frame's error is the run's one-line error below
                 log.error("frame %d failed: %s", r.frame, r.error)
-        elif r.status == "skipped":
-            log.warning("frame %d skipped: %s", r.frame, r.error)
         elif bar is None:
             log.info("frame %d %s -> %s%s", r.frame, r.status, r.output,
                      f" ({r.device}, {r.process_ms:.1f} ms)" if r.status == "ok" else "")
 
     _device()  # a clear error (exit 4) before any work when OpenCL is missing
-    report = BatchRunner(job, on_result).run()
+    prepare_output_folders(job)
+    try:
+        report = BatchRunner(job, on_result).run()
+    finally:
+        flush_skipped()
     if bar is not None:
         bar.close()
     log.info("%d frames: %d written, %d already there, %d skipped, %d failed in %.2f s (%.2f fps)", len(report.results),
@@ -581,15 +634,15 @@ def devices() -> None:
 def info(files) -> None:
     from clfx.io import describe_file
 
-    failed = None
+    failed = 0
     for f in files:
         try:
             click.echo(describe_file(f))
-        except InputError as exc:
-            failed = exc
+        except InputError as exc:  # one line per file that cannot be described; the others are still listed
+            failed += 1
             click.echo(f"clfx: error: {exc}", err=True)
     if failed:
-        raise failed
+        sys.exit(EXIT_FAILED)
 
 
 @cli.command(name="settings", help="List every setting (name, default, unit, range, meaning) or dump TOML.")
@@ -620,11 +673,39 @@ def config_cmd(dump: bool, sources: bool, config_path, preset, set_values, **kwa
         click.echo(cfg.to_toml())
 
 
+def _install_signal_handlers() -> None:
+    """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread: the run stops cleanly (no new frame,
+    no partial file, temporaries removed) and exits 130 / 143."""
+    import signal
+
+    def handler(signum, _frame):
+        name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
+        raise Interrupted(name, EXIT_SIGTERM if signum == signal.SIGTERM else EXIT_SIGINT)
+
+    if threading_is_main():
+        signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)
+
+
+def threading_is_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``clfx`` console script."""
     verbose = any(a in ("-v", "--verbose") or (a.startswith("-v") and set(a[1:]) == {"v"}) for a in (argv or sys.argv[1:]))
+    _install_signal_handlers()
     try:
         cli.main(args=argv, prog_name="clfx", standalone_mode=False)
+    except Interrupted as exc:
+        from clfx.files import remove_live_temporaries
+
+        removed = remove_live_temporaries()
+        click.echo(f"clfx: {exc}; files under their final names are complete"
+                   f"{f', {removed} temporaries removed' if removed else ''}", err=True)
+        sys.exit(exc.exit_code)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
     except click.exceptions.Abort:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ IO_OPTIONS: dict[str, Any] = {
     "preset": None, "hash_style": "nuke", "skip_missing": False, "skip_existing": False, "keep_going": False,
     "bits": None, "nonfinite": "error", "normals_space": None, "depth_meaning": None, "devices": None,
     "io_threads": 2, "aov": [], "aov_files": "layers", "linear": False, "camera": None, "fov": None,
-    "environment": None,
+    "environment": None, "max_memory": None,
 }
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS"}  # not settings
 
@@ -43,13 +44,40 @@ def user_config_path() -> Path:
     return Path(xdg) / "clfx" / "clfx.toml"
 
 
+_UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "kib": 2**10, "m": 1e6, "mb": 1e6, "mib": 2**20, "g": 1e9, "gb": 1e9,
+          "gib": 2**30, "t": 1e12, "tb": 1e12, "tib": 2**40}
+
+
+def parse_memory_size(value: Any, what: str = "--max-memory") -> int:
+    """``"512MiB"``, ``"8G"``, ``"1.5GB"``, ``4096`` (bytes) -> bytes. K/M/G/T are powers of 1000, KiB/MiB/GiB/TiB
+    of 1024."""
+    if isinstance(value, bool):
+        raise SettingsError(f"{what} must be a size such as 8GiB or 512MB; got {value!r}")
+    if isinstance(value, (int, float)):
+        number, unit = float(value), ""
+    else:
+        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([a-zA-Z]*)\s*", str(value))
+        if not m or m.group(2).lower() not in _UNITS:
+            raise SettingsError(f"{what} must be a size such as 8GiB, 512MB or a number of bytes; got {value!r}")
+        number, unit = float(m.group(1)), m.group(2).lower()
+    n = number * _UNITS[unit]
+    if not (n >= 1 << 20) or n > 1 << 60:
+        raise SettingsError(f"{what} must be between 1 MiB and 1 EiB; got {value!r}")
+    return int(n)
+
+
 def _read(path: Path) -> dict:
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(path.read_bytes().decode("utf-8"))
     except OSError as exc:
-        raise SettingsError(f"cannot read config {path}: {exc}") from exc
+        raise SettingsError(f"cannot read config {path}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise SettingsError(f"config {path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"config {path} is not valid TOML: {exc}") from exc
+    for table in ("graphics", "io"):
+        if table in doc and not isinstance(doc[table], dict):
+            raise SettingsError(f"config {path}: [{table}] must be a table; got {type(doc[table]).__name__}")
     unknown = set(doc) - {"graphics", "io"}
     if unknown:
         raise SettingsError(f"config {path}: unknown tables {sorted(unknown)}; use [graphics] and [io]")

@@ -1,7 +1,8 @@
 """Exception types of clfx and the one mapping from an exception to the process exit code.
 
 Exit codes (documented in the README and `clfx --help`):
-0 ok; 1 failed (bad input, I/O); 2 usage; 3 some frames skipped; 4 no usable device; 5 device error.
+0 ok; 1 failed (bad input, I/O); 2 usage; 3 some frames skipped; 4 no usable device; 5 device error;
+130 interrupted by SIGINT (Ctrl-C), 143 stopped by SIGTERM (128 + the signal number, as a shell reports it).
 
 Every error clfx raises on purpose is a :class:`ClfxError` whose class carries its exit code. OpenCL's own
 exceptions never leave :mod:`clfx.device`: it turns them into :class:`DeviceError` or
@@ -16,6 +17,8 @@ EXIT_USAGE = 2
 EXIT_SKIPPED = 3
 EXIT_NO_DEVICE = 4
 EXIT_DEVICE_ERROR = 5
+EXIT_SIGINT = 130
+EXIT_SIGTERM = 143
 
 
 class ClfxError(Exception):
@@ -59,9 +62,18 @@ class KernelBuildError(DeviceError):
     """An OpenCL C kernel failed to build; the message names the file and holds the build log."""
 
 
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived: the run stops, finishes or discards what is in flight, removes its
+    temporaries and exits 130 / 143. A BaseException, so that no ``except Exception`` swallows it."""
+
+    def __init__(self, signal_name: str, exit_code: int) -> None:
+        super().__init__(f"interrupted by {signal_name}")
+        self.signal_name, self.exit_code = signal_name, exit_code
+
+
 def exit_code_for(exc: BaseException) -> int:
     """The exit code of ``exc``: its class's for clfx errors, 5 for host memory exhaustion, else 1."""
-    if isinstance(exc, ClfxError):
+    if isinstance(exc, (ClfxError, Interrupted)):
         return exc.exit_code
     if isinstance(exc, MemoryError):
         return EXIT_DEVICE_ERROR

@@ -8,9 +8,11 @@ channels for that role. Pixel data covers the *data window*; it is placed into t
 
 Policies (documented in the README):
 
-* colour from 8/16-bit integer files (PNG, JPEG, TIFF) is sRGB-encoded, unassociated colour: it is decoded
-  to linear and premultiplied by its alpha; float files are scene-linear and premultiplied as they are.
-  Outputs are written with the values the graph produced (no un-premultiply step). Normals from integer files are decoded as ``2 v - 1``. Depth must be a float channel.
+* colour from 8/16-bit integer files (PNG, JPEG, TIFF) is sRGB-encoded and decoded to linear; float files are
+  scene-linear. Alpha: clfx works on associated (premultiplied) colour. A file that stores unassociated alpha
+  (PNG always, by its specification; a TIFF whose ExtraSamples say so) is premultiplied after decoding; EXR
+  is associated by its specification and read as it is. Writing, each format gets its own convention (EXR
+  associated; PNG and TIFF unassociated, marked so in the TIFF; JPEG has no alpha). Normals from integer files are decoded as ``2 v - 1``. Depth must be a float channel.
 * non-finite colour (NaN/Inf) is an error by default (``nonfinite="error"``); ``"repair"`` replaces NaN and
   -Inf with 0 and +Inf with 65504 and logs how many pixels it changed. Non-finite depth or normals mean sky.
 * reflectivity (SSR mix, 1 channel, clamped to [0, 1]): a ``reflectivity``/``refl`` channel as it is, or a
@@ -36,6 +38,7 @@ import OpenImageIO as oiio
 
 from clfx.camera import Camera
 from clfx.errors import InputError, UsageError
+from clfx.files import check_input_file, release_temporary, temporary_path
 from clfx.gbuffer import BY_ROLE, ROLE_ALIASES
 
 log = logging.getLogger(__name__)
@@ -54,7 +57,12 @@ def _oiio_error(obj=None) -> str:
         msg = "(error message with undecodable bytes from a malformed header)"
     except Exception as exc:  # noqa: BLE001 - any failure to fetch the message must not hide the error
         msg = f"(no message: {exc})"
-    return (msg or "").strip()
+    return one_line(msg or "")
+
+
+def one_line(text: str) -> str:
+    """Library messages (OpenImageIO's hold newlines) as one line: lines joined by '; '."""
+    return "; ".join(line.strip() for line in str(text).splitlines() if line.strip())
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -68,6 +76,7 @@ class Part:
     channels: dict[str, np.ndarray]
     is_float: bool
     covered: np.ndarray | None  # bool (H, W) where the data window covers the display window; None = all
+    unassociated: bool = False  # the file stores unassociated alpha (PNG; TIFF marked so): clfx premultiplies
 
 
 @dataclass
@@ -94,8 +103,7 @@ class ImageFile:
 def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
     """Read every subimage of ``path`` as float32 channels placed in the display window."""
     path = str(path)
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such file")
+    check_input_file(path)
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)  # raw values; clfx premultiplies integer colour itself
     inp = oiio.ImageInput.open(path, config)
@@ -121,10 +129,11 @@ def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
             placed, covered = _place(pixels, spec, width, height)
             name = spec.getattribute("name") or (f"part{sub}" if sub else "")
             chans = {n: placed[..., k] for k, n in enumerate(spec.channelnames)}
+            unassociated = spec.alpha_channel >= 0 and spec.get_int_attribute("oiio:UnassociatedAlpha", 0) == 1
             is_float = spec.format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
             if spec.channelformats:
                 is_float = all(f.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE) for f in spec.channelformats)
-            parts.append(Part(str(name), chans, is_float, covered))
+            parts.append(Part(str(name), chans, is_float, covered, unassociated))
             for pv in spec.extra_attribs:
                 if pv.name.lower() in _HEADER_CAMERA_ATTRS and pv.name not in attrs:
                     attrs[pv.name] = pv.value
@@ -143,6 +152,7 @@ _HEADER_CAMERA_ATTRS = {"worldtocamera", "worldtondc", "worldtoscreen", "camerat
 
 def image_size(path: str | Path) -> tuple[int, int]:
     """The display window size of an image, from its header only."""
+    check_input_file(path)
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
         raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
@@ -303,6 +313,19 @@ def parse_input_spec(spec: str) -> tuple[str | None, str]:
     return None, spec
 
 
+def check_roles(specs: list[str]) -> None:
+    """UsageError when a role is given to two files (``color=A.exr color=B.exr``): which one to use is not
+    for clfx to guess."""
+    seen: dict[str, str] = {}
+    for spec in specs:
+        role, p = parse_input_spec(str(spec))
+        if role is None:
+            continue
+        if role in seen:
+            raise UsageError(f"the role {role} is given twice ({role}={seen[role]} and {role}={p}); give each role once")
+        seen[role] = p
+
+
 def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
                normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
                albedo: str | None = None, ids: str | None = None, normals_space: str = "auto",
@@ -323,6 +346,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         raise InputError("no input files given")
     if nonfinite not in ("error", "repair"):
         raise InputError(f"nonfinite policy must be 'error' or 'repair', got {nonfinite!r}")
+    check_roles(paths)
     files = []
     for spec in paths:
         role, p = parse_input_spec(str(spec))
@@ -355,8 +379,8 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                 break
         if r not in found and (r in require or overrides[r]):
             avail = "; ".join(f"{f.path}: {', '.join(f.channel_names())}" for f in files)
-            what = f"channel {overrides[r]!r}" if overrides[r] else f"a {r} channel"
-            raise InputError(f"no {what} found for {r}; channels available: {avail}")
+            what = f"channel {overrides[r]!r} found for {r}" if overrides[r] else f"{r} channel found"
+            raise InputError(f"no {what}; channels available: {avail}")
 
     f, part, names, chans = found["color"]
     rgba = np.ones((h, w, 4), dtype=np.float32)
@@ -367,9 +391,10 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
     else:
         for k, c in enumerate(chans):
             rgba[..., k] = c
-    if not part.is_float:
-        # 8/16-bit files hold sRGB-encoded, unassociated colour: decode, then premultiply by alpha
-        rgba[..., :3] = srgb_decode(rgba[..., :3]) * rgba[..., 3:4]
+    if not part.is_float:  # 8/16-bit files hold sRGB-encoded colour
+        rgba[..., :3] = srgb_decode(rgba[..., :3])
+    if part.unassociated and len(chans) in (2, 4):  # PNG, unassociated TIFF: premultiply (after decoding)
+        rgba[..., :3] *= rgba[..., 3:4]
     if part.covered is not None:
         rgba[~part.covered] = 0.0
     rgba = _check_finite(rgba, f"{f.path} colour ({', '.join(names)})", nonfinite)
@@ -483,8 +508,10 @@ def default_bits(path: str | Path):
     return _FORMATS.get(Path(path).suffix.lower(), (8,))[0]
 
 
-def check_output_path(path: str | Path, bits=None):
-    """Validate an output path and bit depth before any work; returns the bit depth to use."""
+def check_output_path(path: str | Path, bits=None, create_folder: bool = False):
+    """Validate an output path and bit depth before any work; returns the bit depth to use. With
+    ``create_folder`` a missing output folder is fine (it is created before the first write) as long as the
+    nearest existing ancestor is a folder."""
     ext = Path(path).suffix.lower()
     if ext not in _FORMATS:
         raise InputError(f"{path}: unsupported output format {ext or '(no extension)'}; use {', '.join(_FORMATS)}")
@@ -495,21 +522,46 @@ def check_output_path(path: str | Path, bits=None):
         raise InputError(f"{path}: {ext} cannot be written with bit depth {bits}; choose {_FORMATS[ext]}")
     parent = Path(path).resolve().parent
     if not parent.is_dir():
-        raise InputError(f"{path}: output folder {parent} does not exist")
+        if not create_folder:
+            raise InputError(f"{path}: output folder {parent} does not exist")
+        ancestor = parent
+        while not ancestor.exists():
+            ancestor = ancestor.parent
+        if not ancestor.is_dir():
+            raise InputError(f"{path}: cannot create the output folder {parent}: {ancestor} is not a folder")
     return bits
 
 
+#: formats whose files store associated (premultiplied) alpha; every other format clfx writes stores it
+#: unassociated (PNG by its specification; TIFF written with ExtraSamples = unassociated)
+ASSOCIATED_FORMATS = (".exr",)
+
+
 def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[str, str] | None = None,
-                channel_names: tuple[str, ...] | None = None) -> Path:
+                channel_names: tuple[str, ...] | None = None, alpha: str = "associated") -> Path:
     """Write (H, W, C) float values atomically. 8/16-bit values are clamped to [0, 1] and rounded.
 
     ``channel_names`` names the channels (e.g. EXR layers ``ssao.Y``, ``bloom.R``); default R, G, B(, A).
+    ``alpha`` says how the colour of a 4-channel RGBA array relates to its alpha: ``"associated"``
+    (premultiplied, clfx's working form) or ``"unassociated"`` (PostProcess's display output). The file gets its
+    format's convention: EXR associated (its specification), PNG and TIFF unassociated; JPEG has no alpha
+    and gets the unassociated colour.
     """
+    if alpha not in ("associated", "unassociated"):
+        raise UsageError(f"alpha must be 'associated' or 'unassociated'; got {alpha!r}")
     path = Path(path)
     bits = check_output_path(path, bits)
-    a = np.ascontiguousarray(rgba, dtype=np.float32)
+    a = np.array(rgba, dtype=np.float32)  # a copy: the caller's array is never changed
     if a.ndim == 2:
         a = a[..., None]
+    if a.shape[2] == 4 and channel_names is None:
+        wants = "associated" if path.suffix.lower() in ASSOCIATED_FORMATS else "unassociated"
+        if alpha != wants:
+            al = a[..., 3:4]
+            if wants == "associated":
+                a[..., :3] *= al
+            else:  # alpha 0 keeps its colour: nothing to divide
+                a[..., :3] = np.where(al > 0, a[..., :3] / np.where(al > 0, al, 1.0), a[..., :3])
     if path.suffix.lower() in (".jpg", ".jpeg") and a.shape[2] == 4:
         a = np.ascontiguousarray(a[..., :3])
     h, w, c = a.shape
@@ -533,7 +585,7 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     spec.attribute("oiio:UnassociatedAlpha", 1)  # write the values as given; no un-premultiply by OIIO
     for k, v in (metadata or {}).items():
         spec.attribute(k, str(v))
-    tmp = path.with_name(f".{path.stem}.clfx-tmp-{os.getpid()}{path.suffix}")
+    tmp = temporary_path(path)
     try:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
@@ -549,6 +601,7 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     finally:
         if tmp.exists():
             tmp.unlink()
+        release_temporary(tmp)
     return path
 
 
@@ -597,6 +650,7 @@ def _resize_bilinear(a: np.ndarray, w: int, h: int) -> np.ndarray:
 def describe_file(path: str | Path) -> str:
     """What ``clfx info`` prints: parts, channels, formats, windows and camera-like attributes."""
     path = str(path)
+    check_input_file(path)
     inp = oiio.ImageInput.open(path)
     if inp is None:
         raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")

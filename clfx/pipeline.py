@@ -28,11 +28,16 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class Result:
-    """One processed frame: the display image (H, W, 4 float32 in [0, 1]) and any captured intermediates."""
+    """One processed frame: the image (H, W, 4 float32) and any captured intermediates.
+
+    The display image (values in [0, 1]) holds unassociated colour, the scene-linear one (``linear_output``)
+    associated colour; :attr:`alpha` says which, for :func:`clfx.io.write_image`.
+    """
 
     image: np.ndarray
     intermediates: dict[str, np.ndarray]
     pass_times_ms: dict[str, float]
+    alpha: str = "unassociated"
 
 
 class FrameProcessor:
@@ -41,6 +46,9 @@ class FrameProcessor:
     :attr:`rebinds` and :attr:`loads` count how often a settings change was taken in place and how often a
     new plan had to be bound.
     """
+
+    def _alpha(self) -> str:
+        return "associated" if self.linear_output else "unassociated"
 
     def __init__(self, runtime: Runtime, settings: GraphicsSettings | None = None, dither_bits: int = 8,
                  floor_reflectivity: float = 0.5, linear_output: bool = False) -> None:
@@ -57,9 +65,10 @@ class FrameProcessor:
 
     @classmethod
     def create(cls, selector: str | None = None, settings: GraphicsSettings | None = None,
-               **kwargs) -> "FrameProcessor":
-        """A processor on the device ``selector`` names (see :func:`clfx.device.select_device`)."""
-        return cls(Runtime.create(selector), settings, **kwargs)
+               max_memory: int | None = None, **kwargs) -> "FrameProcessor":
+        """A processor on the device ``selector`` names (see :func:`clfx.device.select_device`);
+        ``max_memory`` caps the bytes its graphs may take (``--max-memory``)."""
+        return cls(Runtime.create(selector, max_memory), settings, **kwargs)
 
     def make_plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
                   keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None) -> Plan:
@@ -113,10 +122,10 @@ class FrameProcessor:
         env_size = None if env is None else (np.asarray(env).shape[1], np.asarray(env).shape[0])
         plan = self.plan(w, h, tuple(sorted(inputs)), camera, environment_size=env_size)
         out = plan.execute(inputs, frame=frame, capture=capture)
-        return Result(out.pop("output"), out, plan.pass_times_ms())
+        return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())
 
     def demo(self, width: int, height: int, frame: int = 0, capture: tuple[str, ...] = ()) -> Result:
         """Render the built-in demo scene on the device and process it."""
         plan = self.plan(width, height, None, demo_camera(width, height))
         out = plan.execute(frame=frame, capture=capture)
-        return Result(out.pop("output"), out, plan.pass_times_ms())
+        return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())

@@ -343,6 +343,9 @@ class Plan:
         self.transient_bytes_unaliased = sum(v.desc.nbytes for v in transients)
         self.transient_bytes = sum(sizes[i] for i in {v.physical for v in transients})
         self.total_bytes = sum(sizes)
+        # host memory the frame needs beside the device buffers: the input arrays and the read-back outputs,
+        # each counted twice (a converted copy on upload, the float32 readback plus the encoder's copy)
+        self.host_bytes = 2 * sum(v.desc.nbytes for v in self.versions.values() if v.kind in ("input", "output"))
         self.sizes = sizes
 
     def _declare_steps(self) -> list[PlannedStep]:

@@ -65,12 +65,19 @@ class Pattern:
         return sorted(frames)
 
 
+#: the most frames one run takes (fileseq's own limit on a frame set)
+MAX_FRAMES = fileseq.constants.MAX_FRAME_SIZE
+
+
 def parse_frames(spec: str | int | None) -> list[int]:
     """``"1001-1100x2"``, ``"3,4,10-20"``, ``"7"`` -> the frame numbers, in order, without repeats."""
     if spec is None:
         return []
     try:
         fs = fileseq.FrameSet(str(spec).replace(" ", ""))
+    except fileseq.MaxSizeException:
+        raise SettingsError(f"--frames {spec!r} selects more than {MAX_FRAMES:,} frames, the most one run takes; "
+                            f"split the range into several runs") from None
     except (fileseq.ParseException, ValueError):
         raise SettingsError(f"--frames {spec!r} is not a frame range (e.g. 1001-1100, 1-100x2, 3,4,10-20)") \
             from None
@@ -78,3 +85,8 @@ def parse_frames(spec: str | int | None) -> list[int]:
     if not frames:
         raise SettingsError(f"--frames {spec!r} selects no frames")
     return list(dict.fromkeys(frames))
+
+
+def frame_set_text(frames: list[int]) -> str:
+    """Frame numbers as a compact range: [1, 2, 3, 7] -> "1-3,7"."""
+    return str(fileseq.FrameSet(sorted(set(frames))))

@@ -18,7 +18,10 @@ try:
 except ImportError:  # no pyopencl: only the planning tests can run
     Runtime = None
 
-SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+#: real renderer files (a Blender multipart render with its camera, damaged EXR/PNG/TIFF files): a folder
+#: "shared/data" beside the clone, or wherever CLFX_SHARED_DATA points; tests that need it skip without it
+SHARED_DATA = Path(os.environ.get("CLFX_SHARED_DATA") or
+                   Path(__file__).resolve().parent.parent.parent / "shared" / "data")
 
 
 def _test_devices():
@@ -60,5 +63,6 @@ def shared_data():
 def shared_file(*parts: str) -> Path:
     p = SHARED_DATA.joinpath(*parts)
     if not p.exists():
-        pytest.skip(f"shared test file {p} is missing")
+        pytest.skip(f"test data {p} is missing: these tests read real renderer files from {SHARED_DATA} "
+                    f"(set CLFX_SHARED_DATA to the folder that holds blender-small/ and exr-damaged/)")
     return p

@@ -33,7 +33,8 @@ def _write_exr(path, arrays: dict[str, np.ndarray], fmt=oiio.FLOAT, window=None)
 def test_write_read_round_trip(tmp_path, ext, bits, tol):
     rng = np.random.default_rng(0)
     img = rng.uniform(0, 1, (23, 37, 4)).astype(np.float32)
-    path = write_image(tmp_path / f"out{ext}", img, bits)
+    # the values as each file stores them: EXR associated, PNG/TIFF unassociated (no conversion either way)
+    path = write_image(tmp_path / f"out{ext}", img, bits, alpha="associated" if ext == ".exr" else "unassociated")
     back = read_image_file(path).parts[0]
     got = np.stack([back.channels[c] for c in "RGBA"], axis=-1)
     np.testing.assert_allclose(got, img, atol=tol + 1e-7, rtol=0)
@@ -42,7 +43,7 @@ def test_write_read_round_trip(tmp_path, ext, bits, tol):
 
 def test_png_colour_is_decoded_from_srgb(tmp_path):
     img = np.full((4, 5, 4), 0.5, dtype=np.float32)
-    path = write_image(tmp_path / "c.png", img, 8)
+    path = write_image(tmp_path / "c.png", img, 8, alpha="unassociated")  # stored as given: 128 everywhere
     f = read_frame(str(path))
     v = round(0.5 * 255) / 255
     # sRGB-decoded, then premultiplied by the file's (unassociated) alpha
@@ -140,7 +141,7 @@ def test_real_data_window_file():
 def test_missing_channel_and_size_mismatch(tmp_path):
     p = tmp_path / "c.exr"
     _write_exr(p, {"R": np.ones((4, 4)), "G": np.ones((4, 4)), "B": np.ones((4, 4))})
-    with pytest.raises(InputError, match=r"no a depth channel found for depth; channels available: .*c.exr: R, G, B"):
+    with pytest.raises(InputError, match=r"no depth channel found; channels available: .*c.exr: R, G, B"):
         read_frame(str(p), require=("color", "depth"))
     with pytest.raises(InputError, match=r"no channel 'beauty' found for color"):
         read_frame(str(p), color="beauty")
@@ -176,6 +177,7 @@ def test_hostile_files_fail_cleanly(name):
     with pytest.raises(InputError) as exc:
         read_frame(str(SHARED_DATA / "exr-damaged" / name))
     assert name in str(exc.value)
+    assert "\n" not in str(exc.value)  # OpenImageIO's multi-line messages are joined into one line
 
 
 def test_camera_validation(tmp_path):

@@ -78,6 +78,7 @@ def test_zero_intensities_equal_no_inputs_bit_for_bit(runtime):
 
 def test_dither_is_deterministic_bounded_and_matches_hash(runtime):
     img = np.full((29, 31, 4), 0.18, dtype=np.float32)
+    img[..., 3] = 1.0  # opaque: the colour is its own unassociated value
     s = GraphicsSettings()
     s.noise_seed = 7
     s.color_grading.tonemap_algorithm = "None"
@@ -158,6 +159,7 @@ def test_depth_aware_upsample_keeps_ao_edges(runtime):
     low_x = (np.arange(w // 2) + 0.5) * 2  # full-res x each low-res pixel stands for
     ao = np.where(low_x[None, :] < 17, 0.25, 1.0).repeat(h // 2, 0).astype(np.float32)
     scene = np.full((h, w, 4), 0.5, np.float32)
+    scene[..., 3] = 1.0
     s = GraphicsSettings()
     s.color_grading.tonemap_algorithm = "None"
     s.color_grading.gamma = 1.0
@@ -169,3 +171,24 @@ def test_depth_aware_upsample_keeps_ao_edges(runtime):
     np.testing.assert_allclose(got[:, 17:], 1.0, atol=1e-5)
     blurred, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": scene, "ssao": ao})
     assert np.abs(blurred["output"][:, 16, 0] / 0.5 - 0.25).max() > 0.1  # without depth: the edge blends
+
+
+def test_display_colour_is_unassociated_whatever_the_alpha(runtime):
+    """The tonemap sees the colour itself: one straight colour, premultiplied by alphas from 1 down to 0.05,
+    gives one display colour (to float rounding); alpha 0 keeps its (associated) colour; alpha passes through."""
+    straight = np.array([0.9, 0.35, 2.5], np.float32)
+    alphas = np.array([1.0, 0.75, 0.5, 0.2, 0.05, 0.0], np.float32)
+    img = np.zeros((1, alphas.size, 4), np.float32)
+    img[0, :, :3] = straight * alphas[:, None]
+    img[0, -1, :3] = straight  # alpha 0: nothing to divide by; the colour is taken as it is
+    img[0, :, 3] = alphas
+    s = GraphicsSettings()
+    s.color_grading.dither = False
+    out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": img})
+    got = out["output"][0]
+    np.testing.assert_allclose(got[:, :3], np.broadcast_to(got[0, :3], got[:, :3].shape), atol=2e-6)
+    np.testing.assert_array_equal(got[:, 3], alphas)
+    np.testing.assert_allclose(got, postprocess(img)[0], atol=1e-5)
+    lin, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0, linear=True)], {"scene_color": img})
+    np.testing.assert_allclose(lin["output"], img * np.array([2.0**s.color_grading.exposure] * 3 + [1.0], np.float32),
+                               rtol=1e-6)  # scene-linear output stays associated

@@ -27,7 +27,11 @@ def _settings(algo: str, **grading) -> GraphicsSettings:
 
 
 def _run(runtime, img, s):
-    out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": img})
+    """PostProcess of ``img``, whose colour is unassociated (straight): the pass takes associated colour and
+    unassociates it before the tonemap, so the curve sees ``img``'s colour whatever its alpha."""
+    assoc = img.copy()
+    assoc[..., :3] *= img[..., 3:4]
+    out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": assoc})
     return out["output"].astype(np.float64)
 
 
@@ -120,7 +124,9 @@ def test_grading_order_and_srgb(runtime):
     s = _settings("Aces", **kw)
     s.color_grading.gamma = None  # sRGB OETF
     got = _run(runtime, img, s)
-    want = postprocess(img, tonemap="Aces", bloom=None, **kw)
+    assoc = img.copy()
+    assoc[..., :3] *= img[..., 3:4]
+    want = postprocess(assoc, tonemap="Aces", bloom=None, **kw)
     np.testing.assert_allclose(got, want, atol=3e-6)
     # the order is part of the spec: saturation before tonemapping gives a different image
     wrong = color.srgb_encode(color.grade(color.tonemap(

@@ -58,7 +58,8 @@ class CompiledGraph:
     def __init__(self, runtime, plan: Plan, pool: BufferPool | None = None) -> None:
         self.runtime = runtime
         self._pool = pool or BufferPool(runtime)
-        runtime.check_total(plan.total_bytes, f"the {plan.width}x{plan.height} graph")
+        runtime.check_total(plan.total_bytes, f"the {plan.width}x{plan.height} graph",
+                            host_bytes=getattr(plan, "host_bytes", 0))
         self._buffers = [self._pool.acquire(n, f"graph buffer {i}") for i, n in enumerate(plan.sizes)]
         self._dummy = self._pool.acquire(16, "dummy")
         self._consts = ConstTables(runtime, self._pool)

@@ -199,9 +199,10 @@ class Runtime:
     :meth:`load` binds a :class:`clfx.plan.Plan` to this device (:class:`clfx.device.executor.CompiledGraph`).
     """
 
-    def __init__(self, device: cl.Device, info: DeviceInfo) -> None:
+    def __init__(self, device: cl.Device, info: DeviceInfo, max_memory: int | None = None) -> None:
         self.device = device
         self.info = info
+        self.max_memory = max_memory  # bytes the graph's buffers may take at most (--max-memory); None: no cap
         with device_errors(f"creating a context on {info.short()}"):
             self.context = cl.Context([device])
             self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
@@ -217,9 +218,9 @@ class Runtime:
             pass
 
     @classmethod
-    def create(cls, selector: str | None = None) -> "Runtime":
+    def create(cls, selector: str | None = None, max_memory: int | None = None) -> "Runtime":
         info, dev = select_device(selector)
-        return cls(dev, info)
+        return cls(dev, info, max_memory)
 
     def __repr__(self) -> str:
         return f"Runtime({self.info.short()})"
@@ -314,12 +315,34 @@ class Runtime:
                 f"{self.info.max_alloc_bytes / 2**20:.1f} MiB per allocation"
             )
 
-    def check_total(self, nbytes: int, what: str) -> None:
-        if nbytes > self.info.global_mem_bytes:
-            raise DeviceError(
-                f"{what} needs {nbytes / 2**20:.1f} MiB of device memory but {self.info.short()} has "
-                f"{self.info.global_mem_bytes / 2**20:.1f} MiB"
-            )
+    def memory_budget(self) -> tuple[int, str]:
+        """(bytes, where the number comes from) that this device's buffers may take. A CPU device's buffers
+        are host memory, so its budget is also the host's (see :func:`host_memory_budget`); ``max_memory``
+        (``--max-memory``) caps any device."""
+        cands = [(self.info.global_mem_bytes, f"{self.info.short()} reports {_mib(self.info.global_mem_bytes)}")]
+        if self.info.type == "cpu":
+            cands.append(host_memory_budget())
+        if self.max_memory is not None:
+            cands.append((int(self.max_memory), f"--max-memory {_mib(self.max_memory)}"))
+        return min(cands, key=lambda c: c[0])
+
+    def check_total(self, nbytes: int, what: str, host_bytes: int = 0) -> None:
+        """DeviceError (exit 5) naming the size and the budget when a graph cannot fit, before anything is
+        allocated: an allocation that the driver or the OS cannot serve may end the process with a signal."""
+        budget, source = self.memory_budget()
+        cpu = self.info.type == "cpu"
+        need = nbytes + (host_bytes if cpu else 0)
+        if need > budget:
+            parts = f"{_mib(nbytes)} of buffers" + (f" + {_mib(host_bytes)} of host arrays" if cpu and host_bytes else "")
+            raise DeviceError(f"{what} needs {_mib(need)} ({parts}) but the memory budget is {_mib(budget)} "
+                              f"({source}); use a smaller frame or a device with more memory")
+        if not cpu and host_bytes:
+            hb, hsource = host_memory_budget()
+            if self.max_memory is not None and self.max_memory < hb:
+                hb, hsource = int(self.max_memory), f"--max-memory {_mib(self.max_memory)}"
+            if host_bytes > hb:
+                raise DeviceError(f"{what} needs {_mib(host_bytes)} of host memory for its inputs and outputs but "
+                                  f"{_mib(hb)} is available ({hsource})")
 
     def buffer(self, nbytes: int, what: str) -> cl.Buffer:
         self.check_allocation(nbytes, what)
@@ -331,3 +354,62 @@ class Runtime:
     def finish(self) -> None:
         with device_errors("waiting for the device"):
             self.queue.finish()
+
+
+def _mib(n: float) -> str:
+    return f"{n / 2**20:,.1f} MiB"
+
+
+def _meminfo_available() -> int | None:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _vm_size() -> int:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
+def _cgroup_headroom() -> int | None:
+    """Memory a cgroup v2 limit (a container, a farm job) still allows; None without one."""
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit == "max":
+            return None
+        return max(int(limit) - int(Path("/sys/fs/cgroup/memory.current").read_text().strip()), 0)
+    except (OSError, ValueError):
+        return None
+
+
+def host_memory_budget() -> tuple[int, str]:
+    """(bytes, source) this process may still take from the host: the least of the memory the kernel
+    reports available, what an address-space limit (``ulimit -v``) leaves beyond what the process has mapped,
+    and what a cgroup memory limit leaves."""
+    import resource
+
+    cands = []
+    avail = _meminfo_available()
+    if avail is not None:
+        cands.append((avail, f"host memory available {_mib(avail)}"))
+    soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        left = max(soft - _vm_size(), 0)
+        cands.append((left, f"address-space limit {_mib(soft)} (ulimit -v), {_mib(left)} of it unmapped"))
+    cg = _cgroup_headroom()
+    if cg is not None:
+        cands.append((cg, f"cgroup memory limit leaves {_mib(cg)}"))
+    if not cands:
+        return (1 << 62, "no host limit known")
+    return min(cands, key=lambda c: c[0])

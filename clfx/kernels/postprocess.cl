@@ -6,7 +6,8 @@
  * (clfx_upsample_depth_aware) and sky pixels get no ssgi, ssr or ssao; otherwise every buffer is sampled
  * bilinearly at the output pixel's centre. Presence and storage of
  * each input are compile-time defines (HAS_X, X_CH, X_HALF); absent inputs are bound to a dummy buffer
- * and never read. Output: display-encoded RGBA in [0, 1] (alpha passed through from scene_color).
+ * and never read. Output: display-encoded RGBA in [0, 1], alpha passed through from scene_color; the colour
+ * is unassociated (divided by alpha before the tonemap), the linear_output colour associated.
  * Order of operations (guide/passes.md section 4, PostProcessPass):
  *   1 c = scene.rgb  2 += ssgi*I  3 mix to ssr by a*I*refl  4 *= ssao  5 += bloom*I  6 *= 2^exposure
  *   7 tonemap  8 saturation, contrast, brightness, clamp  9 sRGB OETF or 1/gamma  10 triangular dither.
@@ -118,6 +119,11 @@ __kernel void postprocess_composite(
         /* Scene-linear output (EXR for compositing): lighting and exposure, no tonemap, grading or encoding. */
         t = c * exposure_scale;
     } else {
+        /* Steps 1-6 work on associated (premultiplied) colour, which is what light adds up as. The tonemap,
+         * grading and encoding are not linear: they act on the colour itself, so unassociate first (a pixel
+         * with alpha 0 keeps its colour, e.g. bloom over a transparent background). The display output is
+         * unassociated; the writer associates it again for formats that store associated alpha (EXR). */
+        if (src.w > 0.0f) c /= src.w;
         c *= exposure_scale;
         t = clfx_tonemap(c, tonemap, white_point, agx_look, agx_lut, agx_lut_n);
         float l = clfx_luma(t);

@@ -39,6 +39,8 @@ def postprocess(scene, *, ssgi=None, ssr=None, reflectivity=None, ssao=None, blo
         t = np.repeat(np.clip(vis, 0, 1), 3, axis=-1)
         alpha = np.ones((h, w))
     else:
+        # unassociate before the non-linear steps (alpha 0 keeps its colour); the display output is unassociated
+        c = np.where(alpha[..., None] > 0, c / np.where(alpha > 0, alpha, 1.0)[..., None], c)
         c = c * 2.0**exposure
         t = color.tonemap(c, tonemap, white_point, agx_look)
         t = color.grade(t, saturation, contrast, brightness)
