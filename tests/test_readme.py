@@ -56,3 +56,37 @@ def test_python_api_block_runs(runtime, tmp_path, monkeypatch):
     a = oiio.ImageBuf(str(tmp_path / "out.png")).get_pixels(oiio.FLOAT)
     b = oiio.ImageBuf(str(tmp_path / "out2.png")).get_pixels(oiio.FLOAT)
     assert a.shape == (48, 64, 4) and not np.array_equal(a, b)
+
+
+def _sh_blocks() -> list[str]:
+    return [b.replace("\\\n", " ") for b in re.findall(r"```sh\n(.*?)```", README, re.S)]
+
+
+def test_sequence_example_runs_as_written(runtime, tmp_path):
+    """The README's sequence commands, in a fresh folder (24 frames cut to 2 and 640x360 to 64x36 for time):
+    the output folder is created, and nothing outside the working folder is written (docs/ stays as it is)."""
+    import os
+    import shlex
+    import subprocess
+    import sys
+
+    make = re.search(r"`(python tools/make_demo_sequence.py [^`]*)`", README).group(1)
+    block = next(b for b in _sh_blocks() if "clfx process seq/demo.%04d.exr" in b)
+    cmd = shlex.split(block.strip())
+    assert cmd[0] == "clfx" and "--contact-sheet" in cmd
+    cmd[cmd.index("--frames") + 1] = "1-2"
+    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=str(ROOT))
+    mk = shlex.split(make)
+    mk[1] = str(ROOT / mk[1])
+    mk[mk.index("--frames") + 1] = "2"
+    r = subprocess.run([sys.executable, *mk[1:], "--size", "64x36"], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    docs_before = sorted((ROOT / "docs").rglob("*"))
+    r = subprocess.run([sys.executable, "-m", "clfx.cli", *cmd[1:]], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert out == ["contact_sheet.png", "demo.0001.aovs.exr", "demo.0001.png", "demo.0002.aovs.exr", "demo.0002.png"]
+    assert len(r.stdout.splitlines()) == 2  # --json: one line a frame
+    assert sorted((ROOT / "docs").rglob("*")) == docs_before
