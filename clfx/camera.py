@@ -124,6 +124,16 @@ class Camera:
         Matrices are validated (finite, proper rotation; worldToNDC must not equal worldToCamera, which some
         writers emit by mistake); a bad one is an InputError naming the attribute.
         """
+        try:
+            return cls._from_header(attrs, width, height, source)
+        except ClfxError:
+            raise
+        except (ValueError, TypeError, KeyError, IndexError, ArithmeticError, AttributeError) as exc:
+            raise InputError(f"{source}: a camera attribute has the wrong type or shape ({type(exc).__name__}: "
+                             f"{exc})") from exc
+
+    @classmethod
+    def _from_header(cls, attrs: dict[str, Any], width: int, height: int, source: str) -> "Camera | None":
         a = {str(k).lower(): v for k, v in attrs.items()}
 
         def mat(key: str) -> np.ndarray | None:
@@ -337,6 +347,12 @@ class Camera:
     def validate(self) -> None:
         if not (self.fx > 0 and self.fy > 0 and math.isfinite(self.fx) and math.isfinite(self.fy)):
             raise InputError(f"camera focal lengths must be positive and finite; got fx={self.fx}, fy={self.fy}")
+        if not (math.isfinite(self.cx) and math.isfinite(self.cy)):
+            raise InputError(f"camera principal point must be finite; got cx={self.cx}, cy={self.cy}")
+        for name in ("near", "far", "focus_distance", "f_stop", "focal_length_mm", "sensor_height_mm"):
+            v = getattr(self, name, None)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"camera {name} must be a positive finite number; got {v!r}")
         if self.world_to_view is not None:
             check_world_to_view(self.world_to_view, "world_to_view")
 

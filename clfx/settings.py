@@ -142,7 +142,7 @@ class _Validated:
         if kind == "color":
             try:
                 vals = tuple(float(v) for v in value)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise SettingsError(f"{label} must be 4 numbers (r, g, b, a); got {value!r}") from None
             if len(vals) != 4 or not all(0.0 <= v <= 1.0 for v in vals):
                 raise SettingsError(f"{label} must be 4 numbers in [0, 1] (r, g, b, a); got {value!r}")
@@ -156,7 +156,7 @@ class _Validated:
                 value = [value]
             try:
                 ids = tuple(int(v) for v in value)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise SettingsError(f"{label} must be a list of whole-number ids, e.g. 12,40; got {value!r}") from None
             if any(float(v) != int(v) for v in value if not isinstance(v, str)) or any(i < 0 for i in ids):
                 raise SettingsError(f"{label} must be non-negative whole numbers; got {value!r}")
@@ -165,6 +165,8 @@ class _Validated:
             return None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SettingsError(f"{label} must be a number; got {value!r}")
+        if not math.isfinite(value):
+            raise SettingsError(f"{label} must be a finite number; got {value!r}")
         if kind == "int":
             if float(value) != int(value):
                 raise SettingsError(f"{label} must be a whole number; got {value!r}")
