@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 from clfx.camera import Camera
-from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for
+from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for, one_line
 from clfx.files import check_input_file
 from clfx.sequence import Pattern, has_frame_token
 from clfx.settings import GraphicsSettings
@@ -54,7 +54,7 @@ class FrameResult:
 
     def fail(self, exc: BaseException) -> "FrameResult":
         self.status, self.exc = "failed", exc
-        self.error = str(exc) if isinstance(exc, ClfxError) else f"{type(exc).__name__}: {exc}"
+        self.error = one_line(str(exc) if isinstance(exc, ClfxError) else f"{type(exc).__name__}: {exc}")
         return self
 
     @property

@@ -22,7 +22,7 @@ import click
 
 from clfx import __version__
 from clfx.errors import (EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, ClfxError, InputError, Interrupted, SettingsError,
-                         exit_code_for)
+                         exit_code_for, one_line)
 from clfx.presets import PRESETS as RENDERER_PRESETS
 from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, describe, iter_fields, tomllib
 
@@ -717,12 +717,13 @@ def main(argv: list[str] | None = None) -> None:
     except ClfxError as exc:
         if verbose:
             traceback.print_exc()
-        click.echo(f"clfx: error: {exc}", err=True)
+        # one line, always (a kernel build log keeps its lines under -v)
+        click.echo(f"clfx: error: {exc if verbose else one_line(exc)}", err=True)
         sys.exit(exc.exit_code)
     except Exception as exc:  # noqa: BLE001 - OS and library errors not already wrapped
         if verbose:
             traceback.print_exc()
-        click.echo(f"clfx: error: {type(exc).__name__}: {exc}", err=True)
+        click.echo(f"clfx: error: {type(exc).__name__}: {one_line(exc)}", err=True)
         sys.exit(exit_code_for(exc))
     sys.exit(0)
 

@@ -71,6 +71,11 @@ class Interrupted(BaseException):
         self.signal_name, self.exit_code = signal_name, exit_code
 
 
+def one_line(text: str) -> str:
+    """A message as one line: library messages (OpenImageIO's, build logs) hold newlines; lines joined by '; '."""
+    return "; ".join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
 def exit_code_for(exc: BaseException) -> int:
     """The exit code of ``exc``: its class's for clfx errors, 5 for host memory exhaustion, else 1."""
     if isinstance(exc, (ClfxError, Interrupted)):

@@ -37,7 +37,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from clfx.camera import Camera
-from clfx.errors import InputError, UsageError
+from clfx.errors import InputError, UsageError, one_line
 from clfx.files import check_input_file, release_temporary, temporary_path
 from clfx.gbuffer import BY_ROLE, ROLE_ALIASES
 
@@ -58,11 +58,6 @@ def _oiio_error(obj=None) -> str:
     except Exception as exc:  # noqa: BLE001 - any failure to fetch the message must not hide the error
         msg = f"(no message: {exc})"
     return one_line(msg or "")
-
-
-def one_line(text: str) -> str:
-    """Library messages (OpenImageIO's hold newlines) as one line: lines joined by '; '."""
-    return "; ".join(line.strip() for line in str(text).splitlines() if line.strip())
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -16,8 +16,12 @@ def test_selectors():
         pytest.skip("no OpenCL device")
     first = infos[0]
     assert select_device(first.selector)[0] == first
-    assert select_device(first.type)[0].type == first.type
-    assert select_device(first.name.strip()[:6])[0].name == first.name or True
+    typed = next((i for i in infos if i.type in ("gpu", "cpu", "accelerator")), None)  # Oclgrind's type is "other"
+    if typed is not None:
+        assert select_device(typed.type)[0].type == typed.type
+    part = first.name.strip()[:6].lower()
+    chosen = select_device(part)[0]  # a substring picks the first device whose label holds it
+    assert part in f"{chosen.platform_label} {chosen.name}".lower()
     for info in infos:
         if info.is_pocl:
             assert "PoCL" in info.platform_label  # the two PoCL builds differ by this version string

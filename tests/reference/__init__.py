@@ -1,1 +1,1 @@
-"""Independent NumPy references, written from ../shared/guide/passes.md (they do not import clfx)."""
+"""Independent NumPy references, written from the formulas of each pass (they do not import clfx)."""
