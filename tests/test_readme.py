@@ -90,3 +90,53 @@ def test_sequence_example_runs_as_written(runtime, tmp_path):
     assert out == ["contact_sheet.png", "demo.0001.aovs.exr", "demo.0001.png", "demo.0002.aovs.exr", "demo.0002.png"]
     assert len(r.stdout.splitlines()) == 2  # --json: one line a frame
     assert sorted((ROOT / "docs").rglob("*")) == docs_before
+
+
+def _blocks(lang: str) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", README, re.S)
+
+
+def test_command_synopsis_names_real_commands_and_flags():
+    """The Command line synopsis: each line's command exists and each --flag it shows is in that command's help."""
+    from click.testing import CliRunner
+
+    from clfx.cli import cli
+
+    (synopsis,) = [b for b in _blocks("text") if b.startswith("clfx demo [")]
+    runner = CliRunner()
+    for line in synopsis.splitlines():
+        line = line.split("#")[0]
+        words = line.split()
+        assert words[0] == "clfx", line
+        r = runner.invoke(cli, [words[1], "--help"])
+        assert r.exit_code == 0, (line, r.output)
+        for flag in re.findall(r"(--[a-z][a-z0-9-]*)", line):
+            assert flag in r.output, f"{flag} (README: {line.strip()!r}) is not an option of clfx {words[1]}"
+
+
+def test_custom_effect_block_is_the_example_file():
+    (block,) = _blocks("c")
+    source = (ROOT / "examples" / "effects" / "swirl.cl").read_text()
+    for line in block.splitlines():
+        code = re.split(r"\s{2,}\(", line)[0].rstrip()
+        if code.startswith("//"):
+            assert code in source, code
+        else:
+            assert code.split(" {")[0] in source, code
+
+
+def test_fresh_machine_demo_command_runs(runtime, tmp_path):
+    """The main job as the README gives it (after the install): `clfx demo -o demo.png`, in a fresh folder."""
+    import os
+    import shlex
+    import subprocess
+    import sys
+
+    first = _sh_blocks()[0]
+    cmd = shlex.split(first.split("&&")[-1])
+    assert cmd[:2] == ["clfx", "demo"]
+    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-m", "clfx.cli", *cmd[1:]], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "demo.png").stat().st_size > 10000
