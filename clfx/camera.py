@@ -21,6 +21,17 @@ from clfx.files import check_input_file
 log = logging.getLogger(__name__)
 
 
+def _wrong_shape_is_input_error(what: str, fn, *args):
+    """``fn(*args)``, with a value of the wrong type or shape ("fov_y": "abc", a 3x3 matrix, a null where a
+    number belongs) turned into one InputError line that starts with ``what``; clfx's own errors pass."""
+    try:
+        return fn(*args)
+    except ClfxError:
+        raise
+    except (ValueError, TypeError, KeyError, IndexError, ArithmeticError, AttributeError) as exc:
+        raise InputError(f"{what} has the wrong type or shape ({type(exc).__name__}: {exc})") from exc
+
+
 @dataclass(frozen=True)
 class Camera:
     """A pinhole camera for a ``width`` x ``height`` frame."""
@@ -124,13 +135,8 @@ class Camera:
         Matrices are validated (finite, proper rotation; worldToNDC must not equal worldToCamera, which some
         writers emit by mistake); a bad one is an InputError naming the attribute.
         """
-        try:
-            return cls._from_header(attrs, width, height, source)
-        except ClfxError:
-            raise
-        except (ValueError, TypeError, KeyError, IndexError, ArithmeticError, AttributeError) as exc:
-            raise InputError(f"{source}: a camera attribute has the wrong type or shape ({type(exc).__name__}: "
-                             f"{exc})") from exc
+        return _wrong_shape_is_input_error(f"{source}: a camera attribute", cls._from_header, attrs, width, height,
+                                           source)
 
     @classmethod
     def _from_header(cls, attrs: dict[str, Any], width: int, height: int, source: str) -> "Camera | None":
@@ -226,14 +232,8 @@ class Camera:
             raise InputError(f"camera file {path} is nested too deeply to be a camera") from None
         if not isinstance(data, dict):
             raise InputError(f"camera file {path} must hold a JSON object")
-        try:
-            return cls._from_json_data(path, data, width, height)
-        except ClfxError:
-            raise
-        except (ValueError, TypeError, KeyError, IndexError, ArithmeticError, AttributeError) as exc:
-            # a value of the wrong type or shape: "fov_y": "abc", a 3x3 matrix, a null where a number belongs
-            raise InputError(f"camera file {path}: a value has the wrong type or shape ({type(exc).__name__}: "
-                             f"{exc})") from exc
+        return _wrong_shape_is_input_error(f"camera file {path}: a value", cls._from_json_data, path, data, width,
+                                           height)
 
     @classmethod
     def _from_json_data(cls, path, data: dict, width: int | None, height: int | None) -> "Camera":
