@@ -424,6 +424,75 @@ def bench_memory(rt: Runtime, w: int, h: int) -> dict:
     return {"transient_bytes_aliased": plan.transient_bytes, "transient_bytes_unaliased": plan.transient_bytes_unaliased}
 
 
+def high_chain_settings() -> GraphicsSettings:
+    """The full High chain of the speed goals: quality high, SSAO (default method), SSGI, SSR, bloom, DoF and
+    PostProcess with every blur; no effects, outline or dither (they are per-pixel passes timed on their own)."""
+    s = GraphicsSettings()
+    s.ssgi_enabled = s.ssr_enabled = True
+    s.depth_of_field.enabled = True
+    s.set_quality_high()
+    s.color_grading.dither = False
+    return s
+
+
+def chain_pass_bytes(plan) -> dict[str, int]:
+    """Compulsory bytes of each pass: every resource version it reads plus every one it writes, once each."""
+    out: dict[str, int] = {}
+    for v in plan.versions.values():
+        users = set(v.readers) | ({v.producer} if v.producer is not None else set())
+        for k in users:
+            name = plan.passes[k].name
+            out[name] = out.get(name, 0) + v.desc.nbytes
+    return out
+
+
+def bench_chain(rt: Runtime, name: str, w: int, h: int, runs: int) -> dict:
+    """The whole configured High chain on the demo G-buffer (the scene itself not timed): per pass device time,
+    the same-run copy of its compulsory bytes, and the chain's total; memory with and without aliasing."""
+    from clfx.passes.configure import configure_render_graph
+    from clfx.passes.demo_scene import demo_camera
+
+    gb = _demo_gbuffer(rt, w, h)
+    g = RenderGraph()
+    for n, a in gb.items():
+        g.add_input(n, channels=1 if a.ndim == 2 else a.shape[2])
+    configure_render_graph(g, high_chain_settings(), source="inputs", camera=demo_camera(w, h), dither_bits=0)
+    t0 = time.perf_counter()
+    plan = g.compile(rt, w, h)
+    bind_s = time.perf_counter() - t0
+    plan.execute(gb)
+    per_pass: dict[str, list[float]] = {}
+    totals = []
+    for _ in range(runs):
+        plan.execute(download=False)
+        t = plan.pass_times_ms()
+        totals.append(sum(t.values()))
+        for k, v in t.items():
+            per_pass.setdefault(k, []).append(v)
+    nbytes = chain_pass_bytes(plan)
+    rows = []
+    for k, vals in per_pass.items():
+        med, p90 = _stats(vals)
+        copy = _copy_ms(rt, nbytes[k], runs)
+        rows.append({"size": name, "pass": k, "bytes": nbytes[k], "device_ms_median": med, "device_ms_p90": p90,
+                     "copy_ms": copy, "over_copy": med / copy if copy > 0 else None})
+    med, p90 = _stats(totals)
+    return {"size": name, "width": w, "height": h, "rows": rows, "chain_ms_median": med, "chain_ms_p90": p90,
+            "bind_s": bind_s, "transient_bytes_aliased": plan.transient_bytes,
+            "transient_bytes_unaliased": plan.transient_bytes_unaliased, "total_bytes": plan.total_bytes}
+
+
+def kernel_hash() -> str:
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    for f in sorted((Path(__file__).resolve().parent.parent / "clfx" / "kernels").glob("*")):
+        if f.suffix in (".cl", ".h"):
+            h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def environment(rt: Runtime) -> dict:
     import importlib.metadata as md
 
@@ -451,8 +520,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="also time clfx process on a 24-frame sequence of this size (pipeline vs I/O-only fps)")
     ap.add_argument("--numpy-max-pixels", type=int, default=1280 * 720,
                     help="run the (slow) NumPy screen-space peers only up to this many pixels")
+    ap.add_argument("--chain", action="store_true",
+                    help="time the whole High chain per pass with its copy baseline and write JSON to docs/bench/")
+    ap.add_argument("--out-dir", default="docs/bench", help="where --chain writes its JSON")
     a = ap.parse_args(argv)
     rt = Runtime.create(a.device)
+    if a.chain:
+        return main_chain(rt, a)
     sizes = [("smoke", (64, 36))] if a.smoke else [
         (s, SIZES[s] if s in SIZES else tuple(int(v) for v in s.split("x"))) for s in a.sizes.split(",")]
     runs = 3 if a.smoke else max(a.runs, 20)
@@ -490,6 +564,40 @@ def main(argv: list[str] | None = None) -> int:
         with open(a.json, "w") as fh:
             json.dump({"environment": env, "rows": rows, "overheads": over, "memory": mem, "runs": runs,
                        "pipeline": pipe}, fh, indent=2)
+    return 0
+
+
+def main_chain(rt: Runtime, a) -> int:
+    sizes = [("smoke", (64, 36))] if a.smoke else [
+        (s, SIZES[s] if s in SIZES else tuple(int(v) for v in s.split("x"))) for s in a.sizes.split(",")]
+    runs = 3 if a.smoke else max(a.runs, 20)
+    env = dict(environment(rt), kernel_hash=kernel_hash())
+    print(f"clfx bench --chain on {rt.info.short()} ({runs} runs; device ms from profiling events; High chain: "
+          f"GTAO, SSGI, SSR, bloom, DoF, PostProcess and their blurs, on the demo G-buffer)")
+    results = []
+    for name, (w, h) in sizes:
+        r = bench_chain(rt, name, w, h, runs)
+        results.append(r)
+        print(f"{'size':7s} {'pass':20s} {'dev ms':>9s} {'p90':>9s} {'MiB':>8s} {'copy ms':>9s} {'/copy':>7s}")
+        for row in r["rows"]:
+            print(f"{name:7s} {row['pass']:20s} {row['device_ms_median']:9.3f} {row['device_ms_p90']:9.3f} "
+                  f"{row['bytes'] / 2**20:8.1f} {row['copy_ms']:9.3f} {row['over_copy']:7.2f}")
+        print(f"{name:7s} {'chain':20s} {r['chain_ms_median']:9.3f} {r['chain_ms_p90']:9.3f}   bind {r['bind_s']:.2f} s; "
+              f"transient {r['transient_bytes_aliased'] / 2**20:.1f} MiB aliased, "
+              f"{r['transient_bytes_unaliased'] / 2**20:.1f} MiB without "
+              f"({r['transient_bytes_aliased'] / max(r['transient_bytes_unaliased'], 1):.2f}x)")
+    if not a.smoke:
+        from pathlib import Path
+
+        out = Path(a.out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        dev = "".join(c if c.isalnum() else "-" for c in rt.info.name.strip().lower()).strip("-")[:40]
+        path = out / f"chain-{dev}-{time.strftime('%Y%m%d')}.json"
+        path.write_text(json.dumps({"environment": env, "runs": runs, "chain": results}, indent=1))
+        print(f"wrote {path}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump({"environment": env, "runs": runs, "chain": results}, fh, indent=2)
     return 0
 
 
