@@ -9,9 +9,14 @@ loads (device tests then skip), which tests/test_layers.py checks.
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# built programs are cached on disk (clfx.device.runtime.ProgramCache): tests use a fresh folder of their own,
+# never the user's cache (CLI subprocesses inherit it)
+os.environ.setdefault("CLFX_CACHE_DIR", tempfile.mkdtemp(prefix="clfx-test-cache-"))
 
 try:
     from clfx.device.runtime import Runtime, _devices, _match

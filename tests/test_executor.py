@@ -62,7 +62,7 @@ def test_a_numeric_setting_change_rebinds_without_builds_or_allocations(runtime)
     s = GraphicsSettings(ssao_enabled=True, bloom_enabled=True, ssr_enabled=True)
     proc = FrameProcessor(runtime, s)
     first = proc.demo(64, 36).image
-    builds, allocations = runtime.build_count, proc._pool.allocations
+    builds, allocations = runtime.build_count + runtime.cache_hits, proc._pool.allocations
     compiled = proc.plan(64, 36, None, proc_camera(64, 36))
     s.ssao_radius = 1.5
     s.bloom_intensity = 0.6
@@ -70,14 +70,14 @@ def test_a_numeric_setting_change_rebinds_without_builds_or_allocations(runtime)
     s.ssao_sample_count = 24  # a run-time argument and a new constant table, not a define: no build
     second = proc.demo(64, 36).image
     assert proc.plan(64, 36, None, proc_camera(64, 36)) is compiled  # the same compiled graph, re-bound
-    assert (runtime.build_count, proc.rebinds, proc.loads) == (builds, 1, 1)
+    assert (runtime.build_count + runtime.cache_hits, proc.rebinds, proc.loads) == (builds, 1, 1)
     assert proc._pool.allocations - allocations <= 1  # at most the new constant table
     assert np.abs(second - first).max() > 0.05
     fresh = FrameProcessor(runtime, GraphicsSettings.from_dict(s.to_dict())).demo(64, 36).image
     np.testing.assert_array_equal(second, fresh)  # re-bound == compiled from scratch
     s.ssgi_enabled = True  # structural: a new plan is bound (new programs for the new pass only)
     proc.demo(64, 36)
-    assert proc.loads == 2 and runtime.build_count > builds
+    assert proc.loads == 2 and runtime.build_count + runtime.cache_hits > builds  # built or loaded from disk
 
 
 def proc_camera(w, h):

@@ -482,6 +482,41 @@ def bench_chain(rt: Runtime, name: str, w: int, h: int, runs: int) -> dict:
             "transient_bytes_unaliased": plan.transient_bytes_unaliased, "total_bytes": plan.total_bytes}
 
 
+_STARTUP_CHILD = """
+import sys, time
+t0 = time.perf_counter()
+from clfx.device import Runtime
+from clfx.pipeline import FrameProcessor
+from tools.bench import high_chain_settings
+rt = Runtime.create(sys.argv[1] or None)
+FrameProcessor(rt, high_chain_settings(), dither_bits=8).demo(int(sys.argv[2]), int(sys.argv[3]))
+print(time.perf_counter() - t0, rt.build_count, rt.cache_hits)
+"""
+
+
+def bench_startup(device: str | None, w: int, h: int) -> dict:
+    """First frame of the High chain in a fresh process: cold (empty clfx and PoCL caches) and warm (the same
+    caches again). Seconds from the process's first import of clfx to the finished frame."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, CLFX_CACHE_DIR=str(Path(tmp) / "clfx"), POCL_CACHE_DIR=str(Path(tmp) / "pocl"),
+                   PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        env.pop("CLFX_NO_CACHE", None)
+        for label in ("cold", "warm"):
+            r = subprocess.run([sys.executable, "-c", _STARTUP_CHILD, device or "", str(w), str(h)], env=env,
+                               cwd=root, capture_output=True, text=True, timeout=600)
+            if r.returncode:
+                raise RuntimeError(f"startup child failed: {r.stderr.strip().splitlines()[-1:]}")
+            secs, builds, hits = r.stdout.split()
+            out[label] = {"seconds": float(secs), "builds": int(builds), "cache_hits": int(hits)}
+    return out
+
+
 def kernel_hash() -> str:
     import hashlib
     from pathlib import Path
@@ -586,6 +621,13 @@ def main_chain(rt: Runtime, a) -> int:
               f"transient {r['transient_bytes_aliased'] / 2**20:.1f} MiB aliased, "
               f"{r['transient_bytes_unaliased'] / 2**20:.1f} MiB without "
               f"({r['transient_bytes_aliased'] / max(r['transient_bytes_unaliased'], 1):.2f}x)")
+    w0, h0 = sizes[0][1]
+    startup = bench_startup(a.device, w0, h0)
+    print(f"first frame of the chain at {w0}x{h0} in a fresh process: cold {startup['cold']['seconds']:.2f} s "
+          f"({startup['cold']['builds']} builds), warm {startup['warm']['seconds']:.2f} s "
+          f"({startup['warm']['cache_hits']} programs from the cache, {startup['warm']['builds']} builds)")
+    for r in results:
+        r["startup"] = startup if r["size"] == sizes[0][0] else None
     if not a.smoke:
         from pathlib import Path
 

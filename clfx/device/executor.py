@@ -88,6 +88,7 @@ class CompiledGraph:
         local = self.runtime.local_size()
         old = self._bound
         bound = []
+        self.runtime.build_all([step.program for step in plan.steps])  # in parallel; cached ones return at once
         for i, step in enumerate(plan.steps):
             key, prg = self.runtime.build(step.program)
             prev = old[i] if i < len(old) else None

@@ -16,6 +16,7 @@ import hashlib
 import logging
 import os
 import re
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -207,8 +208,15 @@ class Runtime:
             self.context = cl.Context([device])
             self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
         self._programs: dict[str, cl.Program] = {}
+        self._building: dict[str, threading.Event] = {}
+        self._lock = threading.Lock()
         self._signatures: dict[tuple[str, str], list] = {}
-        self.build_count = 0
+        self.build_count = 0  # programs compiled from source by this runtime
+        self.cache_hits = 0  # programs loaded from the on-disk cache
+        self.cache = ProgramCache.for_device(info)
+        # concurrent clBuildProgram: the OpenCL spec allows it, but Oclgrind 21.10 crashes on it
+        self.parallel_builds = ("oclgrind" not in info.platform_name.lower()
+                                and os.environ.get("CLFX_PARALLEL_BUILDS", "1").strip() != "0")
         # -cl-kernel-arg-info: the executor checks every bound argument against the kernel's parameters
         self._base_options = ["-I", str(KERNEL_DIR), "-cl-kernel-arg-info"]
         try:
@@ -227,18 +235,85 @@ class Runtime:
 
     # -- programs -------------------------------------------------------------------------------------
     def build(self, program: Program) -> tuple[str, cl.Program]:
-        """The built program (and its cache key) for a planned :class:`Program`; built once per context."""
+        """The built program (and its cache key) for a planned :class:`Program`; built once per context, and
+        loaded from the on-disk cache (:class:`ProgramCache`) when this device built the same sources before.
+        The key covers the text, every file it includes (recursively), the options and include folders, so a
+        change to a kernel or to any header it includes is a new key. Safe to call from several threads."""
         text = program.text()
+        dirs = (str(KERNEL_DIR), *program.include_dirs, *([str(Path(program.path).parent)] if program.path else []))
         h = hashlib.sha256()
-        for part in (program.filename, text, *program.options, "\0", *program.include_dirs):
+        for part in (program.filename, text, *program.options, "\0", *program.include_dirs, "\0",
+                     include_digest(text, dirs)):
             h.update(part.encode())
             h.update(b"\0")
         key = h.hexdigest()
-        prg = self._programs.get(key)
-        if prg is None:
-            prg = self._build_text(text, program.filename, program.options, program.include_dirs)
-            self._programs[key] = prg
+        with self._lock:
+            prg = self._programs.get(key)
+            pending = self._building.get(key)
+            if prg is None and pending is None:
+                pending = self._building[key] = threading.Event()
+                mine = True
+            else:
+                mine = False
+        if prg is not None:
+            return key, prg
+        if not mine:
+            pending.wait()
+            with self._lock:
+                if key in self._programs:
+                    return key, self._programs[key]
+            return self.build(program)  # the other build failed: build (and raise) here
+        try:
+            prg = self._load_or_build(key, text, program.filename, program.options, program.include_dirs)
+            with self._lock:
+                self._programs[key] = prg
+        finally:
+            with self._lock:
+                self._building.pop(key, None)
+            pending.set()
         return key, prg
+
+    def build_all(self, programs: list[Program], threads: int | None = None) -> None:
+        """Build several programs at once (a thread each, up to ``threads``; the OpenCL compiler runs without
+        the GIL). The first error is raised after every build has finished."""
+        unique = list({(p.path, p.source, p.filename, p.options, p.include_dirs): p for p in programs}.values())
+        if len(unique) <= 1 or not self.parallel_builds:
+            for p in unique:
+                self.build(p)
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        n = threads or min(len(unique), max(2, os.cpu_count() or 2))
+        with ThreadPoolExecutor(n, thread_name_prefix="clfx-build") as pool:
+            futures = [pool.submit(self.build, p) for p in unique]
+        for f in futures:
+            f.result()
+
+    def _load_or_build(self, key: str, text: str, filename: str, options: tuple[str, ...],
+                       include_dirs: tuple[str, ...]) -> cl.Program:
+        opts = self._options(options, include_dirs)
+        binary = self.cache.load(key) if self.cache else None
+        if binary is not None:
+            try:
+                prg = cl.Program(self.context, [self.device], [binary]).build(options=opts)
+                self.cache_hits += 1
+                return prg
+            except cl.Error as exc:  # a binary the driver no longer takes: rebuild from source
+                log.debug("cached binary for %s rejected (%s); rebuilding", filename, exc)
+                self.cache.discard(key)
+        prg = self._build_text(text, filename, options, include_dirs)
+        if self.cache:
+            try:
+                self.cache.store(key, prg.get_info(cl.program_info.BINARIES)[0])
+            except cl.Error as exc:
+                log.debug("no binary to cache for %s: %s", filename, exc)
+        return prg
+
+    def _options(self, options: tuple[str, ...], include_dirs: tuple[str, ...]) -> list[str]:
+        opts = list(self._base_options)
+        for inc in include_dirs:
+            opts += ["-I", str(inc)]
+        return opts + list(options)
 
     def program(self, path: str | Path, options: tuple[str, ...] = (), include_dirs: tuple[str, ...] = ()) -> cl.Program:
         """Build (once per context) the ``.cl`` file at ``path``; a bare name is looked up in clfx/kernels."""
@@ -254,15 +329,14 @@ class Runtime:
 
     def _build_text(self, text: str, filename: str, options: tuple[str, ...], include_dirs: tuple[str, ...]) -> cl.Program:
         source = f'#line 1 "{filename}"\n{text}'
-        opts = list(self._base_options)
-        for inc in include_dirs:
-            opts += ["-I", str(inc)]
-        opts += list(options)
+        opts = self._options(options, include_dirs)
         try:
-            prg = cl.Program(self.context, source).build(options=opts)
+            # pyopencl's own source cache is off: clfx's cache (keyed by the includes too) is the one
+            prg = cl.Program(self.context, source).build(options=opts, cache_dir=False)
         except cl.Error as exc:
             raise build_error(exc, filename, self.info.short(), options) from exc
-        self.build_count += 1
+        with self._lock:
+            self.build_count += 1
         return prg
 
     def kernel(self, path: str | Path, name: str, options: tuple[str, ...] = ()) -> cl.Kernel:
@@ -413,3 +487,91 @@ def host_memory_budget() -> tuple[int, str]:
     if not cands:
         return (1 << 62, "no host limit known")
     return min(cands, key=lambda c: c[0])
+
+
+_INCLUDE = re.compile(r'^\s*#\s*include\s*[<"]([^">]+)[">]', re.M)
+
+
+def include_digest(text: str, dirs: tuple[str, ...] | list[str]) -> str:
+    """A hash of every file ``text`` includes, recursively (found in ``dirs`` in order; a missing one counts
+    by its name, for the compiler to report)."""
+    h = hashlib.sha256()
+    seen: set[str] = set()
+    stack = list(reversed(_INCLUDE.findall(text)))
+    while stack:
+        name = stack.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        path = next((Path(d) / name for d in dirs if (Path(d) / name).is_file()), None)
+        h.update(name.encode() + b"\0")
+        if path is None:
+            continue
+        body = path.read_bytes()
+        h.update(body)
+        stack.extend(reversed(_INCLUDE.findall(body.decode("utf-8", "replace"))))
+    return h.hexdigest()
+
+
+class ProgramCache:
+    """Built program binaries on disk, one file per (device, driver, sources, options) key, in the user cache
+    folder (``$CLFX_CACHE_DIR``, else ``~/.cache/clfx/programs`` or the platform's equivalent). Written
+    atomically; an unreadable or rejected entry is rebuilt. ``CLFX_NO_CACHE=1`` turns it off; so does a folder
+    that cannot be written (with a log line)."""
+
+    def __init__(self, folder: Path, device_key: str) -> None:
+        self.folder = folder
+        self.device_key = device_key
+
+    @classmethod
+    def for_device(cls, info: DeviceInfo) -> "ProgramCache | None":
+        if os.environ.get("CLFX_NO_CACHE", "").strip() not in ("", "0"):
+            return None
+        base = os.environ.get("CLFX_CACHE_DIR")
+        if not base:
+            try:
+                import platformdirs
+
+                base = platformdirs.user_cache_dir("clfx")
+            except ImportError:
+                base = str(Path.home() / ".cache" / "clfx")
+        folder = Path(base) / "programs"
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            log.info("program cache off: cannot create %s (%s)", folder, exc)
+            return None
+        ident = "\0".join((info.platform_name, info.platform_version, info.name, info.vendor, info.version,
+                           info.driver_version, cl.VERSION_TEXT))
+        return cls(folder, hashlib.sha256(ident.encode()).hexdigest()[:16])
+
+    def _path(self, key: str) -> Path:
+        return self.folder / f"{self.device_key}-{key[:40]}.bin"
+
+    def load(self, key: str) -> bytes | None:
+        try:
+            data = self._path(key).read_bytes()
+        except OSError:
+            return None
+        return data or None
+
+    def store(self, key: str, binary: bytes) -> None:
+        if not binary:
+            return
+        path = self._path(key)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}")
+        try:
+            tmp.write_bytes(binary)
+            os.replace(tmp, path)
+        except OSError as exc:
+            log.debug("could not cache %s: %s", path, exc)
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+
+    def discard(self, key: str) -> None:
+        try:
+            self._path(key).unlink()
+        except OSError:
+            pass
