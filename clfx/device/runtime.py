@@ -376,8 +376,18 @@ class Runtime:
         return CompiledGraph(self, plan, pool)
 
     def local_size(self) -> tuple[int, int]:
-        """The work-group shape of 2-D steps that do not choose one."""
+        """The work-group shape of 2-D steps that do not choose one: ``$CLFX_LOCAL_SIZE`` (``WxH``) if set, else
+        16x8. (PoCL runs a work-group as one loop on one core and vectorises along x.)"""
         limit = int(self.device.max_work_group_size)
+        env = os.environ.get("CLFX_LOCAL_SIZE", "").lower().strip()
+        if env:
+            try:
+                lw, lh = (int(v) for v in env.split("x"))
+            except ValueError:
+                raise DeviceError(f"CLFX_LOCAL_SIZE must look like 32x4; got {env!r}") from None
+            if lw < 1 or lh < 1 or lw * lh > limit:
+                raise DeviceError(f"CLFX_LOCAL_SIZE {env}: {lw * lh} work-items, the device allows 1 to {limit}")
+            return lw, lh
         return (16, 8) if limit >= 128 else (limit, 1)
 
     # -- memory ---------------------------------------------------------------------------------------

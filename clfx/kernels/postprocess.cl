@@ -130,7 +130,7 @@ __kernel void postprocess_composite(
         t = mix((float3)(l), t, saturation);
         t = (t - 0.5f) * contrast + 0.5f;
         t = clamp(t + brightness, 0.0f, 1.0f);
-        t = inv_gamma > 0.0f ? pow(t, (float3)(inv_gamma)) : clfx_srgb_encode(t);
+        t = inv_gamma > 0.0f ? clfx_powp3(t, (float3)(inv_gamma)) : clfx_srgb_encode(t);
     }
     if (dither_levels > 0.0f) t = clfx_dither(t, x, y, frame, seed, dither_levels);
     clfx_store(out, i, (float4)(t, src.w), OUT_CH, OUT_HALF);
