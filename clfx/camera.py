@@ -205,9 +205,8 @@ class Camera:
 
     @classmethod
     def from_json(cls, path: str | Path, width: int | None = None, height: int | None = None) -> "Camera":
-        """Read a camera sidecar: the schema in the README ("Camera sidecar"), which is the format of
-        shared/data/blender-small/camera.json and tools/export_camera_blender.py, plus the spellings other tools
-        write (keys compare without case and underscores: ``worldToCamera``, ``w2c``, ``transform_matrix``,
+        """Read a camera sidecar: the schema in the README ("Camera sidecar"), which is what
+        tools/export_camera_blender.py writes (Blender's camera), plus the spellings other tools write (keys compare without case and underscores: ``worldToCamera``, ``w2c``, ``transform_matrix``,
         ``fl_x``, ``camera_angle_x``, ``lens``...).
 
         Intrinsics, first found: ``intrinsics_px`` {fx, fy, cx, cy} (or top-level fx/fl_x...); vertical FOV

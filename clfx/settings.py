@@ -445,6 +445,8 @@ class GraphicsSettings(_Validated):
     ssr_fade_start: float = _f(0.7, "edge fade start (fraction of the half-screen)", lo=0, hi=1)
     ssr_fade_end: float = _f(1.0, "edge fade end (fraction of the half-screen)", lo=0, hi=1)
     ssr_intensity: float = _f(1.0, "reflection mix strength", lo=0, hi=1)
+    bilateral_separable: bool = _f(True, "SSAO/SSGI/SSR blurs as a row pass then a column pass (2 (2r + 1) taps "
+                                   "instead of (2r + 1)^2; an approximation of the square)")
     reconstruct_normals: bool = _f(False, "SSAO/SSGI/SSR: reconstruct view-space normals from depth when the "
                                    "input has none (exact on planes, one-pixel errors at silhouettes)")
     # depth of field and grading

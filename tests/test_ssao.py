@@ -74,7 +74,7 @@ def test_ssao_matches_reference_on_demo_gbuffer(runtime, size, half):
 def test_ssao_blur_matches_reference(runtime):
     w, h = 45, 29
     gb, cam = demo_gbuffer(runtime, w, h)
-    s = _settings(ssao_radius=0.8, ssao_sample_count=16, ssao_blur_radius=3)
+    s = _settings(ssao_radius=0.8, ssao_sample_count=16, ssao_blur_radius=3, bilateral_separable=False)  # square
     out, _ = _ssao(runtime, gb["depth"], gb["normals"], cam, s, blur=True)
     raw = out["ssao_raw"].astype(np.float64)
     want = ref.bilateral(raw, gb["depth"], gb["normals"], 3, normal_pow=8, mode=0)

@@ -49,7 +49,7 @@ def test_ssgi_blur_matches_reference(runtime):
     gb, cam = demo_gbuffer(runtime, w, h)
     rng = np.random.default_rng(2)
     raw = rng.uniform(0, 2, ((h + 1) // 2, (w + 1) // 2, 4)).astype(np.float32)
-    s = _settings()
+    s = _settings(bilateral_separable=False)  # the square blur (tests/test_bilateral.py: the separable one)
     out, _ = run_passes(runtime, [SsgiBlurPass(s)], {"depth": gb["depth"], "normals": gb["normals"], "ssgi_raw": raw},
                         outputs=("ssgi",))
     want = ref.bilateral(raw, gb["depth"], gb["normals"], s.ssgi_blur_radius, normal_pow=8, mode=1)
@@ -191,7 +191,7 @@ def test_ssr_blur_matches_reference_and_respects_depth_steps(runtime):
     rng = np.random.default_rng(5)
     raw = rng.uniform(0, 2, (29, 45, 4)).astype(np.float32)
     raw[..., 3] = rng.uniform(0, 1, (29, 45)) * (rng.uniform(size=(29, 45)) > 0.3)
-    s = _settings()
+    s = _settings(bilateral_separable=False)  # the square blur (tests/test_bilateral.py: the separable one)
     out, _ = run_passes(runtime, [SsrBlurPass(s)], {"ssr_raw": raw, "depth": gb["depth"], "normals": gb["normals"]},
                         outputs=("ssr",))
     want = ref.bilateral(raw, gb["depth"], gb["normals"], 3, depth_k=0.05, depth_hard=True, normal_pow=16, mode=2)

@@ -62,7 +62,8 @@ def cases() -> dict[str, str]:
     """name -> description (the child runs them by name)."""
     out = {"demo-scene": "the demo scene's G-buffer and sky (the other cases run on it)",
            "chain": "demo G-buffer, every pass: GTAO, SSGI, SSR (+sky fallback), bloom, DoF, outline, effects, dither",
-           "hemisphere": "hemisphere SSAO at half resolution, SSR without sky, normals from depth, physical DoF, outline by ids",
+           "hemisphere": "hemisphere SSAO at half resolution, square blurs, SSR without sky, normals from depth, physical "
+                          "DoF, outline by ids",
            "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4",
            "reference": "every reference mode (ao, dof, dof_ao, reflections, gi) at 2 spp",
            "effects-hdr": "every built-in effect before PostProcess"}
@@ -149,6 +150,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
     elif name == "hemisphere":
         s.ssao_enabled, s.ssao_method, s.ssao_half_resolution = True, "hemisphere", True
         s.ssr_enabled = s.reconstruct_normals = True
+        s.bilateral_separable = False  # the square blurs (the chain case runs the separable ones)
         s.depth_of_field.enabled = s.depth_of_field.physical = True
         s.outline_enabled, s.outline_select = True, (2, 3)
         s.bloom_enabled = True

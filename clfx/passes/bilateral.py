@@ -32,8 +32,14 @@ class BilateralBlurPass(ScreenSpacePass):
     def writes(self) -> tuple[Resource, ...]:
         return (Resource(self.dst, self.channels, self.dtype, self.scale()),)
 
+    def separable(self) -> bool:
+        return bool(self.settings.bilateral_separable)
+
     def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
-        return (Resource(f"{self.dst}_guide", 4, "float32", self.scale()),)
+        res = (Resource(f"{self.dst}_guide", 4, "float32", self.scale()),)
+        if self.separable():  # the rows' result, which the columns pass reads
+            res += (Resource(f"{self.dst}_rows", self.channels, self.dtype, self.scale()),)
+        return res
 
     def steps(self, ctx: PassContext) -> list[Step]:
         guides, opts = self.guides(ctx)
@@ -53,8 +59,14 @@ class BilateralBlurPass(ScreenSpacePass):
         blur = {"src": Buf(self.src), "w": I32(src.width), "h": I32(src.height), "guide": guide,
                 "dst": Out(self.dst), "radius": I32(r), "inv_two_sigma2": F32(1.0 / (2.0 * sigma * sigma)),
                 "depth_k": F32(self.depth_k), "depth_hard": I32(1 if self.depth_hard else 0)}
-        return [Step("bilateral_pack_guide", size, pack, kernel_file="bilateral.cl", options=opts),
-                Step("bilateral_blur", size, blur, kernel_file="bilateral.cl", options=opts)]
+        steps = [Step("bilateral_pack_guide", size, pack, kernel_file="bilateral.cl", options=opts)]
+        if not self.separable():
+            return steps + [Step("bilateral_blur", size, blur, kernel_file="bilateral.cl", options=opts)]
+        rows = Out(f"{self.dst}_rows")
+        along_x = {**blur, "dst": rows, "step_x": I32(1), "step_y": I32(0)}
+        along_y = {**blur, "src": rows, "step_x": I32(0), "step_y": I32(1)}
+        return steps + [Step("bilateral_blur_1d", size, along_x, kernel_file="bilateral.cl", options=opts),
+                        Step("bilateral_blur_1d", size, along_y, kernel_file="bilateral.cl", options=opts)]
 
 
 class SsaoBlurPass(BilateralBlurPass):

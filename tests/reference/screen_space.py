@@ -185,8 +185,17 @@ def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensi
     return np.where(valid & (unoccluded > 0), vis, 1.0)
 
 
+def bilateral_separable(src, depth, normals, radius, depth_k=0.05, depth_hard=False, normal_pow=8, mode=0,
+                        background=1e9):
+    """The separable blur: :func:`bilateral` restricted to the row through each pixel, then to the column
+    through each pixel of that result (bilateral.cl, bilateral_blur_1d)."""
+    kw = dict(depth_k=depth_k, depth_hard=depth_hard, normal_pow=normal_pow, mode=mode, background=background)
+    rows = bilateral(src, depth, normals, radius, axis="x", **kw)
+    return bilateral(rows, depth, normals, radius, axis="y", **kw)
+
+
 def bilateral(src, depth, normals, radius, depth_k=0.05, depth_hard=False, normal_pow=8, mode=0,
-              background=1e9):
+              background=1e9, axis=None):
     """The guided blur: spatial Gaussian (sigma = max(radius/2, 0.5)) x depth term x max(dot, 0)^pow.
 
     mode 0: scalar, sky keeps its value; 1: RGB, alpha kept, sky -> 0; 2: (rgb, conf), rgb weighted by conf.
@@ -209,8 +218,12 @@ def bilateral(src, depth, normals, radius, depth_k=0.05, depth_hard=False, norma
     wsum = np.zeros((oh, ow))
     csum = np.zeros((oh, ow))
     zc = np.where(sky, 1.0, z)
-    for dy in range(-radius, radius + 1):
-        for dx in range(-radius, radius + 1):
+    span = range(-radius, radius + 1)
+    offsets = [(dy, dx) for dy in span for dx in span]
+    if axis is not None:  # one row (axis "x") or one column ("y") of the square
+        offsets = [(dy, dx) for dy, dx in offsets if (dy == 0 if axis == "x" else dx == 0)]
+    for dy, dx in offsets:
+        if True:
             qy, qx = np.mgrid[0:oh, 0:ow]
             qy, qx = qy + dy, qx + dx
             inside = (qx >= 0) & (qy >= 0) & (qx < ow) & (qy < oh)
