@@ -206,8 +206,9 @@ class Camera:
     @classmethod
     def from_json(cls, path: str | Path, width: int | None = None, height: int | None = None) -> "Camera":
         """Read a camera sidecar: the schema in the README ("Camera sidecar"), which is what
-        tools/export_camera_blender.py writes (Blender's camera), plus the spellings other tools write (keys compare without case and underscores: ``worldToCamera``, ``w2c``, ``transform_matrix``,
-        ``fl_x``, ``camera_angle_x``, ``lens``...).
+        tools/export_camera_blender.py writes (Blender's camera), plus the spellings other tools write (keys
+        compare without case and underscores: ``worldToCamera``, ``w2c``, ``transform_matrix``, ``fl_x``,
+        ``camera_angle_x``, ``lens``...).
 
         Intrinsics, first found: ``intrinsics_px`` {fx, fy, cx, cy} (or top-level fx/fl_x...); vertical FOV
         (``fov_vertical_deg``, ``fovy``; ``_rad``/``yfov`` in radians); horizontal FOV (``fov_horizontal_deg``,
