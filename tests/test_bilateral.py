@@ -1,7 +1,6 @@
 """The separable bilateral blurs (bilateral_separable): each of SsaoBlurPass, SsgiBlurPass and SsrBlurPass as a
 row pass then a column pass, against the NumPy reference of the same approximation, at full and half
-resolution; and the invariants the square blur has: a constant image stays constant, nothing crosses a depth
-step, sky keeps its value."""
+resolution. The depth-step invariant runs on both blurs in tests/test_ssao.py."""
 from __future__ import annotations
 
 import numpy as np
@@ -45,23 +44,12 @@ def test_separable_blurs_match_the_reference(runtime, which):
     dtypes = {"ssao_raw": "float16"} if which.startswith("ssao") else None
     out, plan = run_passes(runtime, [p], {"depth": gb["depth"], "normals": gb["normals"], src: raw}, outputs=(dst,),
                            dtypes=dtypes)
-    assert [st.kernel_name for st in plan.plan.steps] == ["bilateral_pack_guide", "bilateral_blur_1d",
-                                                          "bilateral_blur_1d"]
+    extents = [(st.kernel_name, int(dict(st.args)["radius_x"].value[0]), int(dict(st.args)["radius_y"].value[0]))
+               for st in plan.plan.steps[1:]]
+    assert extents == [("bilateral_blur", p.radius(), 0), ("bilateral_blur", 0, p.radius())]  # a row, then a column
     radius = p.radius()
     want = ref.bilateral_separable(raw.astype(np.float64), gb["depth"], gb["normals"], radius, **kw)
     np.testing.assert_allclose(out[dst].astype(np.float64), want, rtol=1e-5, atol=tol)
     square = ref.bilateral(raw.astype(np.float64), gb["depth"], gb["normals"], radius, **kw)
     assert np.abs(want - square).max() > 1e-4  # an approximation: the test can tell the two apart
 
-
-def test_separable_blur_keeps_constants_and_depth_steps(runtime):
-    h, w = 21, 33
-    depth = np.full((h, w), 10.0, np.float32)
-    depth[:, : w // 2] = 2.0
-    normals = np.zeros((h, w, 4), np.float32)
-    normals[..., 2] = 1
-    raw = np.where(np.arange(w)[None, :] < w // 2, 0.25, 1.0).repeat(h, 0).astype(np.float32)
-    s = _settings(ssao_blur_radius=4)
-    out, _ = run_passes(runtime, [SsaoBlurPass(s)], {"depth": depth, "normals": normals, "ssao_raw": raw},
-                        outputs=("ssao",), dtypes={"ssao_raw": "float16"})
-    np.testing.assert_allclose(out["ssao"], raw, atol=1e-3)  # each side constant; nothing crosses the step

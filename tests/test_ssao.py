@@ -140,14 +140,15 @@ def test_sky_pixels_are_one_and_ao_stays_in_unit_range(runtime):
     assert out["ssao_raw"][8:].min() == 0.0  # intensity 10 saturates somewhere: the clamp is exercised
 
 
-def test_blur_does_not_mix_across_a_depth_step(runtime):
+@pytest.mark.parametrize("separable", [True, False])
+def test_blur_does_not_mix_across_a_depth_step(runtime, separable):
     w, h = 33, 21
     depth = np.full((h, w), 10.0, np.float32)
     depth[:, : w // 2] = 2.0
     normals = np.zeros((h, w, 4), np.float32)
     normals[..., 2] = 1.0
     raw = np.where(depth < 5, 0.2, 1.0).astype(np.float32)
-    s = _settings(ssao_blur_radius=6)
+    s = _settings(ssao_blur_radius=6, bilateral_separable=separable)
     out, _ = run_passes(runtime, [SsaoBlurPass(s, None)], {"ssao_raw": raw, "depth": depth, "normals": normals},
                         outputs=("ssao",), dtypes={"ssao_raw": "float16"})
     # exp(-8 / (0.05 * 2)) ~ 1e-35: no halo on either side of the edge

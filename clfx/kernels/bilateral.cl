@@ -1,10 +1,10 @@
 /* bilateral.cl - the depth- and normal-guided blur of SsaoBlurPass, SsgiBlurPass and SsrBlurPass.
  *
  * Kernels: bilateral_pack_guide (depth + normals -> one float4 guide per pixel of src), then bilateral_blur
- * (one work-item per pixel of src/dst, which share a size: full or low res), or, separable, bilateral_blur_1d
- * twice (along x into a temporary, then along y): 2 (2r + 1) taps instead of (2r + 1)^2, the same weights
- * restricted to a row and a column (an approximation of the square: a tap off both axes is weighed through
- * the pixel between them).
+ * (one work-item per pixel of src/dst, which share a size: full or low res) over a (2r + 1)^2 square, or,
+ * separable, twice: over the row (r, 0) into a temporary, then over the column (0, r): 2 (2r + 1) taps instead
+ * of (2r + 1)^2, the same weights restricted to a row and a column (an approximation of the square: a tap off
+ * both axes is weighed through the pixel between them).
  * Inputs: src (SRC_CH/SRC_HALF), depth (full res, float32), normals (full res, NORMALS_CH/NORMALS_HALF).
  * A low-res pixel's guide is the full-res pixel it stands for (clfx_guide_index in clfx_view.h).
  * Weight of tap q around centre c, over a (2r+1)^2 square:
@@ -56,70 +56,46 @@ __kernel void bilateral_pack_guide(__global const float* restrict depth, __globa
     guide[y * w + x] = surface ? (float4)(n, z) : (float4)(0.0f, 0.0f, 0.0f, -1.0f);
 }
 
-/* The weights of one tap: 0 when it does not count. */
-inline float bilateral_weight(float4 gq, float3 nc, float zc, float dk, float inv_dk, int d2,
-                              float inv_two_sigma2, int depth_hard)
+/* What a sky centre becomes (BLUR_MODE: 0 keeps its value, 1 keeps only alpha, 2 is 0). */
+inline float4 bilateral_sky(float4 centre)
 {
-    if (gq.w < 0.0f) return 0.0f;
-    float dz = fabs(gq.w - zc);
-    if (depth_hard && dz > dk) return 0.0f;
-    float wn = bilateral_normal_weight(dot(gq.xyz, nc));
-    if (wn <= 0.0f) return 0.0f;
-    return exp(-(float)d2 * inv_two_sigma2 - (depth_hard ? 0.0f : dz * inv_dk)) * wn;
+#if BLUR_MODE == 0
+    return centre;
+#else
+    return (float4)(0.0f, 0.0f, 0.0f, BLUR_MODE == 1 ? centre.w : 0.0f);
+#endif
 }
 
-/* src + guide -> dst, along one axis (step_x, step_y) = (1, 0) or (0, 1) */
-__kernel void bilateral_blur_1d(__global const uchar* restrict src, int w, int h,
-                                __global const float4* restrict guide, __global uchar* restrict dst, int radius,
-                                float inv_two_sigma2, float depth_k, int depth_hard, int step_x, int step_y)
+/* Adds tap v of weight wgt to the sums (BLUR_MODE 2: colour weighted by confidence too). */
+inline void bilateral_add(float4 v, float wgt, float4* acc, float* wsum, float* csum)
 {
-    int x = get_global_id(0), y = get_global_id(1);
-    if (x >= w || y >= h) return;
-    int ci = y * w + x;
-    float4 gc = guide[ci];
-    float zc = gc.w;
-    float3 nc = gc.xyz;
-    float4 centre = clfx_load(src, ci, SRC_CH, SRC_HALF);
-    if (zc < 0.0f) {
-#if BLUR_MODE == 0
-        clfx_store(dst, ci, centre, SRC_CH, SRC_HALF);
-#else
-        clfx_store(dst, ci, (float4)(0.0f, 0.0f, 0.0f, BLUR_MODE == 1 ? centre.w : 0.0f), SRC_CH, SRC_HALF);
-#endif
-        return;
-    }
-    float4 acc = (float4)(0.0f);
-    float wsum = 0.0f, csum = 0.0f;
-    float dk = depth_k * zc, inv_dk = 1.0f / dk;
-    int lo = -min(radius, step_x ? x : y), hi = min(radius, step_x ? w - 1 - x : h - 1 - y);
-    for (int k = lo; k <= hi; ++k) {
-        int qi = ci + k * (step_x + step_y * w);
-        float wgt = bilateral_weight(guide[qi], nc, zc, dk, inv_dk, k * k, inv_two_sigma2, depth_hard);
-        float4 v = clfx_load(src, qi, SRC_CH, SRC_HALF);
 #if BLUR_MODE == 2
-        acc.xyz += wgt * v.w * v.xyz;
-        csum += wgt * v.w;
-        acc.w += wgt * v.w;
+    (*acc).xyz += wgt * v.w * v.xyz;
+    *csum += wgt * v.w;
+    (*acc).w += wgt * v.w;
 #else
-        acc += wgt * v;
+    *acc += wgt * v;
 #endif
-        wsum += wgt;
-    }
-    float4 r;
-#if BLUR_MODE == 0
-    r = wsum > 0.0f ? acc / wsum : centre;
-#elif BLUR_MODE == 1
-    r = wsum > 0.0f ? (float4)(acc.xyz / wsum, centre.w) : centre;
-#else
-    r = wsum > 0.0f ? (float4)(csum > 0.0f ? acc.xyz / csum : (float3)(0.0f), acc.w / wsum) : centre;
-#endif
-    clfx_store(dst, ci, r, SRC_CH, SRC_HALF);
+    *wsum += wgt;
 }
 
-/* src + guide -> dst */
+/* The blurred value from the sums (the centre where nothing counted). */
+inline float4 bilateral_result(float4 acc, float wsum, float csum, float4 centre)
+{
+#if BLUR_MODE == 0
+    return wsum > 0.0f ? acc / wsum : centre;
+#elif BLUR_MODE == 1
+    return wsum > 0.0f ? (float4)(acc.xyz / wsum, centre.w) : centre;
+#else
+    return wsum > 0.0f ? (float4)(csum > 0.0f ? acc.xyz / csum : (float3)(0.0f), acc.w / wsum) : centre;
+#endif
+}
+
+/* src + guide -> dst, over the (2 radius_x + 1) x (2 radius_y + 1) rectangle around each pixel: the square
+ * (r, r), or a row (r, 0) then a column (0, r) for the separable blur */
 __kernel void bilateral_blur(__global const uchar* restrict src, int w, int h, __global const float4* restrict guide,
-                             __global uchar* restrict dst, int radius, float inv_two_sigma2, float depth_k,
-                             int depth_hard)
+                             __global uchar* restrict dst, int radius_x, int radius_y, float inv_two_sigma2,
+                             float depth_k, int depth_hard)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
@@ -129,20 +105,16 @@ __kernel void bilateral_blur(__global const uchar* restrict src, int w, int h, _
     float3 nc = gc.xyz;
     float4 centre = clfx_load(src, ci, SRC_CH, SRC_HALF);
     if (zc < 0.0f) {
-#if BLUR_MODE == 0
-        clfx_store(dst, ci, centre, SRC_CH, SRC_HALF);
-#else
-        clfx_store(dst, ci, (float4)(0.0f, 0.0f, 0.0f, BLUR_MODE == 1 ? centre.w : 0.0f), SRC_CH, SRC_HALF);
-#endif
+        clfx_store(dst, ci, bilateral_sky(centre), SRC_CH, SRC_HALF);
         return;
     }
     float4 acc = (float4)(0.0f);
     float wsum = 0.0f, csum = 0.0f;
     float dk = depth_k * zc, inv_dk = 1.0f / dk;
-    for (int dy = -radius; dy <= radius; ++dy) {
+    for (int dy = -radius_y; dy <= radius_y; ++dy) {
         int qy = y + dy;
         if (qy < 0 || qy >= h) continue;
-        for (int dx = -radius; dx <= radius; ++dx) {
+        for (int dx = -radius_x; dx <= radius_x; ++dx) {
             int qx = x + dx;
             if (qx < 0 || qx >= w) continue;
             float4 gq = guide[qy * w + qx];
@@ -152,24 +124,8 @@ __kernel void bilateral_blur(__global const uchar* restrict src, int w, int h, _
             float wn = bilateral_normal_weight(dot(gq.xyz, nc));
             if (wn <= 0.0f) continue;
             float wgt = exp(-(float)(dx * dx + dy * dy) * inv_two_sigma2 - (depth_hard ? 0.0f : dz * inv_dk)) * wn;
-            float4 v = clfx_load(src, qy * w + qx, SRC_CH, SRC_HALF);
-#if BLUR_MODE == 2
-            acc.xyz += wgt * v.w * v.xyz;
-            csum += wgt * v.w;
-            acc.w += wgt * v.w;
-#else
-            acc += wgt * v;
-#endif
-            wsum += wgt;
+            bilateral_add(clfx_load(src, qy * w + qx, SRC_CH, SRC_HALF), wgt, &acc, &wsum, &csum);
         }
     }
-    float4 r;
-#if BLUR_MODE == 0
-    r = wsum > 0.0f ? acc / wsum : centre;
-#elif BLUR_MODE == 1
-    r = wsum > 0.0f ? (float4)(acc.xyz / wsum, centre.w) : centre;
-#else
-    r = wsum > 0.0f ? (float4)(csum > 0.0f ? acc.xyz / csum : (float3)(0.0f), acc.w / wsum) : centre;
-#endif
-    clfx_store(dst, ci, r, SRC_CH, SRC_HALF);
+    clfx_store(dst, ci, bilateral_result(acc, wsum, csum, centre), SRC_CH, SRC_HALF);
 }

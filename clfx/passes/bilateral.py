@@ -57,16 +57,16 @@ class BilateralBlurPass(ScreenSpacePass):
         pack = {**guides, "guide": guide, "w": I32(src.width), "h": I32(src.height),
                 "background": F32(self.settings.background_depth)}
         blur = {"src": Buf(self.src), "w": I32(src.width), "h": I32(src.height), "guide": guide,
-                "dst": Out(self.dst), "radius": I32(r), "inv_two_sigma2": F32(1.0 / (2.0 * sigma * sigma)),
+                "dst": Out(self.dst), "radius_x": I32(r), "radius_y": I32(r), "inv_two_sigma2": F32(1.0 / (2.0 * sigma * sigma)),
                 "depth_k": F32(self.depth_k), "depth_hard": I32(1 if self.depth_hard else 0)}
         steps = [Step("bilateral_pack_guide", size, pack, kernel_file="bilateral.cl", options=opts)]
         if not self.separable():
             return steps + [Step("bilateral_blur", size, blur, kernel_file="bilateral.cl", options=opts)]
         rows = Out(f"{self.dst}_rows")
-        along_x = {**blur, "dst": rows, "step_x": I32(1), "step_y": I32(0)}
-        along_y = {**blur, "src": rows, "step_x": I32(0), "step_y": I32(1)}
-        return steps + [Step("bilateral_blur_1d", size, along_x, kernel_file="bilateral.cl", options=opts),
-                        Step("bilateral_blur_1d", size, along_y, kernel_file="bilateral.cl", options=opts)]
+        along_x = {**blur, "dst": rows, "radius_y": I32(0)}
+        along_y = {**blur, "src": rows, "radius_x": I32(0)}
+        return steps + [Step("bilateral_blur", size, along_x, kernel_file="bilateral.cl", options=opts),
+                        Step("bilateral_blur", size, along_y, kernel_file="bilateral.cl", options=opts)]
 
 
 class SsaoBlurPass(BilateralBlurPass):
