@@ -3,7 +3,7 @@ its temporaries never outlive it.
 
 * :func:`check_input_file` - a clear :class:`InputError` for a missing path, a directory, a FIFO, a device
   (``/dev/zero``) or a socket, before anything opens it (a FIFO would block ``open`` for ever).
-* :func:`same_file` / :func:`check_not_inputs` - an output that is one of the inputs (the same file after
+* :func:`check_not_inputs` - an output that is one of the inputs (the same file after
   resolving links, or the same inode through a hard link) is refused before anything is read.
 * Temporaries: every file is written as ``.<stem>.clfx-tmp-<pid>[-<n>]<ext>`` beside its final name and
   renamed when complete. :func:`temporary_path` names one and registers it, :func:`release_temporary`
@@ -46,29 +46,25 @@ def check_input_file(path: str | Path, what: str = "input") -> None:
         raise InputError(f"{path}: is {kind}, not a file; the {what} must be a regular file")
 
 
-def _identity(path: str | Path) -> tuple:
-    """What makes two paths the same file: (device, inode) when it exists, else the resolved path."""
+def _identities(path: str | Path) -> tuple[tuple, ...]:
+    """What makes two paths the same file: the resolved path, and (device, inode) when it exists (hard links)."""
+    keys: tuple[tuple, ...] = (("path", os.path.realpath(path)),)
     try:
         st = os.stat(path)
-        return ("inode", st.st_dev, st.st_ino)
     except OSError:
-        return ("path", os.path.realpath(path))
-
-
-def same_file(a: str | Path, b: str | Path) -> bool:
-    """True when ``a`` and ``b`` name the same file: after links, or the same inode (hard links)."""
-    return _identity(a) == _identity(b) or os.path.realpath(a) == os.path.realpath(b)
+        return keys
+    return keys + (("inode", st.st_dev, st.st_ino),)
 
 
 def check_not_inputs(outputs: list[tuple[str, str]], inputs: list[tuple[str, str]]) -> None:
     """UsageError when an output (``(label, path)``) is one of the inputs, or two outputs are one file."""
     seen_in: dict[tuple, tuple[str, str]] = {}
     for label, p in inputs:
-        for key in (_identity(p), ("path", os.path.realpath(p))):
+        for key in _identities(p):
             seen_in.setdefault(key, (label, p))
     seen_out: dict[tuple, tuple[str, str]] = {}
     for label, p in outputs:
-        keys = (_identity(p), ("path", os.path.realpath(p)))
+        keys = _identities(p)
         for key in keys:
             if key in seen_in:
                 src_label, src = seen_in[key]

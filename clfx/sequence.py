@@ -8,6 +8,7 @@ each ``#`` is one digit, so ``####`` is 4 digits; with ``hash_style="oiio"`` (oi
 """
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,12 @@ def has_frame_token(path: str) -> bool:
     return bool(_TOKEN.search(Path(path).name))
 
 
+@functools.lru_cache(maxsize=64)
+def pattern(text: str, hash_style: str = "nuke") -> "Pattern":
+    """The :class:`Pattern` of ``text`` (one per text and style: its parse is kept)."""
+    return Pattern(text, hash_style)
+
+
 @dataclass(frozen=True)
 class Pattern:
     """A path with one frame token; ``path(frame)`` gives the file of a frame."""
@@ -38,8 +45,9 @@ class Pattern:
             raise SettingsError(f"{self.text!r}: a sequence pattern needs exactly one frame token in its file name "
                                 f"(%04d, ####, @@@@)")
 
-    @property
+    @functools.cached_property
     def _seq(self) -> fileseq.FileSequence:
+        # parsed once: fileseq's parser takes about a millisecond, and a run asks for every frame's path
         return fileseq.FileSequence(self.text, pad_style=HASH_STYLES[self.hash_style], allow_subframes=False)
 
     def path(self, frame: int) -> str:
