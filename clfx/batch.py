@@ -30,7 +30,7 @@ import numpy as np
 from clfx.camera import Camera
 from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for, one_line
 from clfx.files import check_input_file
-from clfx.sequence import Pattern, has_frame_token
+from clfx.sequence import Pattern, has_frame_token, pattern
 from clfx.settings import GraphicsSettings
 
 log = logging.getLogger(__name__)
@@ -132,8 +132,12 @@ class Job:
     metadata: dict[str, str] = field(default_factory=dict)
     max_memory: int | None = None  # bytes per device context (--max-memory); None: the device's (and host's)
 
+    def frame_numbers(self) -> list[int]:
+        """The frames of the run: ``frames``, or the single frame's number."""
+        return self.frames if self.frames is not None else [self.single_frame_number]
+
     def pattern(self, text: str) -> Pattern | None:
-        return Pattern(text, self.hash_style) if has_frame_token(text) else None
+        return pattern(text, self.hash_style) if has_frame_token(text) else None
 
 
 def _split_spec(spec: str) -> tuple[str | None, str]:
@@ -249,7 +253,7 @@ class BatchRunner:
     # -- the run --------------------------------------------------------------------------------------
     def run(self) -> Report:
         job = self.job
-        frames = job.frames if job.frames is not None else [job.single_frame_number]
+        frames = job.frame_numbers()
         t_start = time.perf_counter()
         devices = []
         for sel in job.devices:
@@ -413,7 +417,7 @@ def prepare_output_folders(job: Job) -> None:
     and the contact sheet name them), and remove temporaries that stopped clfx runs left there."""
     from clfx.files import remove_stale_temporaries
 
-    frames = job.frames if job.frames is not None else [job.single_frame_number]
+    frames = job.frame_numbers()
     out = frame_output(job, frames[0])
     paths = [out] + (list(aov_paths(job, out).values()) if job.aovs else []) + [job.contact_sheet or out]
     for folder in dict.fromkeys(Path(p).parent for p in paths):
@@ -431,7 +435,7 @@ def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> s
     import OpenImageIO as oiio
 
     from clfx.files import check_input_file
-    from clfx.io import _oiio_error
+    from clfx.io import _oiio_error, display_size
 
     try:
         check_input_file(path, "output")
@@ -443,8 +447,7 @@ def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> s
     if inp is None:
         return f"does not open as an image ({_oiio_error() or 'unreadable header'})"
     try:
-        spec = inp.spec()
-        size = (spec.full_width, spec.full_height) if spec.full_width > 0 else (spec.width, spec.height)
+        size = display_size(inp.spec())
         if expected_size is not None and tuple(size) != tuple(expected_size):
             return f"is {size[0]}x{size[1]}, not the input's {expected_size[0]}x{expected_size[1]}"
         sub = 0
@@ -479,7 +482,7 @@ def check_outputs_not_inputs(job: Job, camera_path: str | None = None, environme
     ``clfx process y.exr -o y.exr`` and in-place sequences are refused before anything is read."""
     from clfx.files import check_not_inputs
 
-    frames = job.frames if job.frames is not None else [job.single_frame_number]
+    frames = job.frame_numbers()
     seq = job.frames is not None
     inputs: list[tuple[str, str]] = []
     outputs: list[tuple[str, str]] = []

@@ -187,6 +187,15 @@ def _runtime(device: str | None, max_memory: int | None = None):
     return _device().Runtime.create(device, max_memory)
 
 
+def _runtime_writing(output: str, device: str | None, max_memory: int | None):
+    """The runtime of a command that writes ``output``, once the temporaries that stopped runs left in its
+    folder are gone (``clfx process`` does this per output folder in ``prepare_output_folders``)."""
+    from clfx.files import remove_stale_temporaries
+
+    remove_stale_temporaries(Path(output).parent)
+    return _runtime(device, max_memory)
+
+
 def _metadata(settings: GraphicsSettings, runtime=None) -> dict[str, str]:
     """Output metadata: clfx version, settings, a hash of the kernel sources, and the device when known
     (``clfx process`` adds the device and frame per frame)."""
@@ -267,7 +276,10 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
          max_memory, device: str | None, config_path, preset, set_values, **kwargs) -> None:
     from clfx.io import check_output_path, write_image
 
-    settings = build_settings(config_path, preset, set_values, kwargs)
+    from clfx.config import load_config
+
+    cfg = load_config(config_path)
+    settings = build_settings(config_path, preset, set_values, kwargs, config=cfg)
     w, h = parse_size(size)
     bitdepth = check_output_path(output, _bits_value(bits))
     valid = _demo_aovs(settings, w, h)
@@ -275,13 +287,9 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
         if a not in valid:
             raise SettingsError(f"--aov {a!r} is not a G-buffer channel or an intermediate of an enabled pass; "
                                 f"choose from {', '.join(valid)}")
-    from clfx.config import load_config
-
-    rt = _runtime(device, _max_memory(max_memory, load_config(config_path).io))
-    from clfx.files import remove_stale_temporaries
+    rt = _runtime_writing(output, device, _max_memory(max_memory, cfg.io))
     from clfx.pipeline import FrameProcessor
 
-    remove_stale_temporaries(Path(output).parent)
     proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0, floor_reflectivity=floor_reflectivity)
     t0 = time.perf_counter()
     res = proc.demo(w, h, frame=frame, capture=tuple(aovs))
@@ -316,7 +324,10 @@ def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: f
     from clfx.passes.postprocess import PostProcessPass
     from clfx.passes.reference import ReferencePass
 
-    settings = build_settings(config_path, None, set_values, kwargs)
+    from clfx.config import load_config
+
+    cfg = load_config(config_path)
+    settings = build_settings(config_path, None, set_values, kwargs, config=cfg)
     w, h = parse_size(size)
     is_exr = Path(output).suffix.lower() == ".exr"
     bitdepth = check_output_path(output, _bits_value(bits) if bits else ("float" if is_exr else None))
@@ -327,12 +338,7 @@ def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: f
         graph.add_pass(PostProcessPass(settings, dither_bits=8 if bitdepth == 8 else 0))
         name = "output"
     graph.add_output(name)
-    from clfx.config import load_config
-
-    rt = _runtime(device, _max_memory(max_memory, load_config(config_path).io))
-    from clfx.files import remove_stale_temporaries
-
-    remove_stale_temporaries(Path(output).parent)
+    rt = _runtime_writing(output, device, _max_memory(max_memory, cfg.io))
     t0 = time.perf_counter()
     compiled = graph.compile(rt, w, h)
     image = compiled.execute()[name]
@@ -682,15 +688,11 @@ def _install_signal_handlers() -> None:
         name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
         raise Interrupted(name, EXIT_SIGTERM if signum == signal.SIGTERM else EXIT_SIGINT)
 
-    if threading_is_main():
-        signal.signal(signal.SIGINT, handler)
-        signal.signal(signal.SIGTERM, handler)
-
-
-def threading_is_main() -> bool:
     import threading
 
-    return threading.current_thread() is threading.main_thread()
+    if threading.current_thread() is threading.main_thread():  # only the main thread may set handlers
+        signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -114,9 +114,7 @@ def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
             if spec.deep:
                 raise InputError(f"{path}: subimage {sub} is a deep image; flatten it first (e.g. oiiotool --flatten)")
             if width is None:
-                width, height = spec.full_width, spec.full_height
-                if width <= 0 or height <= 0:
-                    width, height = spec.width, spec.height
+                width, height = display_size(spec)
             pixels = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
             if pixels is None:
                 raise InputError(f"{path}: cannot read pixels of subimage {sub}: {_oiio_error(inp) or 'read failed'}")
@@ -152,11 +150,15 @@ def image_size(path: str | Path) -> tuple[int, int]:
     if inp is None:
         raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
     try:
-        spec = inp.spec()
-        w, h = spec.full_width, spec.full_height
-        return (int(w), int(h)) if w > 0 and h > 0 else (int(spec.width), int(spec.height))
+        return display_size(inp.spec())
     finally:
         inp.close()
+
+
+def display_size(spec) -> tuple[int, int]:
+    """An image's display window size (its data window's when the header gives no display window)."""
+    w, h = spec.full_width, spec.full_height
+    return (int(w), int(h)) if w > 0 and h > 0 else (int(spec.width), int(spec.height))
 
 
 def _place(pixels: np.ndarray, spec, width: int, height: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -546,12 +548,13 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
         raise UsageError(f"alpha must be 'associated' or 'unassociated'; got {alpha!r}")
     path = Path(path)
     bits = check_output_path(path, bits)
-    a = np.array(rgba, dtype=np.float32)  # a copy: the caller's array is never changed
+    a = np.ascontiguousarray(rgba, dtype=np.float32)
     if a.ndim == 2:
         a = a[..., None]
     if a.shape[2] == 4 and channel_names is None:
         wants = "associated" if path.suffix.lower() in ASSOCIATED_FORMATS else "unassociated"
         if alpha != wants:
+            a = a.copy()  # converted on a copy: the caller's array is never changed
             al = a[..., 3:4]
             if wants == "associated":
                 a[..., :3] *= al

@@ -88,9 +88,8 @@ class CompiledGraph:
         local = self.runtime.local_size()
         old = self._bound
         bound = []
-        self.runtime.build_all([step.program for step in plan.steps])  # in parallel; cached ones return at once
-        for i, step in enumerate(plan.steps):
-            key, prg = self.runtime.build(step.program)
+        programs = self.runtime.build_all([step.program for step in plan.steps])  # in parallel where allowed
+        for i, (step, (key, prg)) in enumerate(zip(plan.steps, programs)):
             prev = old[i] if i < len(old) else None
             if prev is not None and prev.program_key == key and prev.step.kernel_name == step.kernel_name:
                 kern = prev.kernel

@@ -273,21 +273,22 @@ class Runtime:
             pending.set()
         return key, prg
 
-    def build_all(self, programs: list[Program], threads: int | None = None) -> None:
-        """Build several programs at once (a thread each, up to ``threads``; the OpenCL compiler runs without
-        the GIL). The first error is raised after every build has finished."""
-        unique = list({(p.path, p.source, p.filename, p.options, p.include_dirs): p for p in programs}.values())
+    def build_all(self, programs: list[Program], threads: int | None = None) -> list[tuple[str, cl.Program]]:
+        """:meth:`build` for each of ``programs`` (each distinct one once), several at a time where the driver
+        allows it (a thread each, up to ``threads``; the OpenCL compiler runs without the GIL). Returns
+        (key, program) in the order given; the first error is raised after every build has finished."""
+        ident = lambda p: (p.path, p.source, p.filename, p.options, p.include_dirs)  # noqa: E731
+        unique = list({ident(p): p for p in programs}.values())
         if len(unique) <= 1 or not self.parallel_builds:
-            for p in unique:
-                self.build(p)
-            return
-        from concurrent.futures import ThreadPoolExecutor
+            built = {ident(p): self.build(p) for p in unique}
+        else:
+            from concurrent.futures import ThreadPoolExecutor
 
-        n = threads or min(len(unique), max(2, os.cpu_count() or 2))
-        with ThreadPoolExecutor(n, thread_name_prefix="clfx-build") as pool:
-            futures = [pool.submit(self.build, p) for p in unique]
-        for f in futures:
-            f.result()
+            n = threads or min(len(unique), max(2, os.cpu_count() or 2))
+            with ThreadPoolExecutor(n, thread_name_prefix="clfx-build") as pool:
+                futures = {ident(p): pool.submit(self.build, p) for p in unique}
+            built = {k: f.result() for k, f in futures.items()}
+        return [built[ident(p)] for p in programs]
 
     def _load_or_build(self, key: str, text: str, filename: str, options: tuple[str, ...],
                        include_dirs: tuple[str, ...]) -> cl.Program:
@@ -296,7 +297,8 @@ class Runtime:
         if binary is not None:
             try:
                 prg = cl.Program(self.context, [self.device], [binary]).build(options=opts)
-                self.cache_hits += 1
+                with self._lock:
+                    self.cache_hits += 1
                 return prg
             except cl.Error as exc:  # a binary the driver no longer takes: rebuild from source
                 log.debug("cached binary for %s rejected (%s); rebuilding", filename, exc)
@@ -444,26 +446,16 @@ def _mib(n: float) -> str:
     return f"{n / 2**20:,.1f} MiB"
 
 
-def _meminfo_available() -> int | None:
+def _proc_kib_field(path: str, key: str) -> int | None:
+    """A ``Key:   N kB`` field of a /proc file, in bytes; None when it cannot be read."""
     try:
-        with open("/proc/meminfo") as f:
+        with open(path) as f:
             for line in f:
-                if line.startswith("MemAvailable:"):
+                if line.startswith(key + ":"):
                     return int(line.split()[1]) * 1024
     except (OSError, ValueError, IndexError):
         pass
     return None
-
-
-def _vm_size() -> int:
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmSize:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0
 
 
 def _cgroup_headroom() -> int | None:
@@ -484,12 +476,12 @@ def host_memory_budget() -> tuple[int, str]:
     import resource
 
     cands = []
-    avail = _meminfo_available()
+    avail = _proc_kib_field("/proc/meminfo", "MemAvailable")
     if avail is not None:
         cands.append((avail, f"host memory available {_mib(avail)}"))
     soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
     if soft != resource.RLIM_INFINITY:
-        left = max(soft - _vm_size(), 0)
+        left = max(soft - (_proc_kib_field("/proc/self/status", "VmSize") or 0), 0)
         cands.append((left, f"address-space limit {_mib(soft)} (ulimit -v), {_mib(left)} of it unmapped"))
     cg = _cgroup_headroom()
     if cg is not None:

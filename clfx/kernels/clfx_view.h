@@ -150,6 +150,15 @@ inline int clfx_surface(__global const float* depth, __global const uchar* norma
     *n = clfx_decode_normal(clfx_load(normals, i, NORMALS_CH, NORMALS_HALF));
     return !clfx_is_sky(*d, background) && dot(*n, *n) > 0.0f;
 }
+
+/* The surface that pixel (x, y) of an (ow, oh) image over the (fw, fh) G-buffer stands for: its full-res
+ * position pos, depth and normal (clfx_surface of the full-res pixel under pos). */
+inline int clfx_guide_surface(__global const float* depth, __global const uchar* normals, int x, int y, int ow,
+                              int oh, int fw, int fh, float background, float2* pos, float* d, float3* n)
+{
+    *pos = clfx_full_pos(x, y, ow, oh, fw, fh);
+    return clfx_surface(depth, normals, clfx_pixel_index(*pos, fw, fh), background, d, n);
+}
 #endif
 
 #endif

@@ -49,10 +49,10 @@ __kernel void ssao_gtao(__global const float* restrict depth, __global const uch
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
-    float2 pos = clfx_full_pos(x, y, ow, oh, fw, fh);
+    float2 pos;
     float d;
     float3 n;
-    int surface = clfx_surface(depth, normals, clfx_pixel_index(pos, fw, fh), background, &d, &n);
+    int surface = clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n);
     float visibility = 1.0f;
     float r_px = radius * cam.x / d;
     if (surface && r_px >= 1.0f) {
@@ -117,10 +117,10 @@ __kernel void ssao_compute(__global const float* restrict depth, __global const 
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
-    float2 pos = clfx_full_pos(x, y, ow, oh, fw, fh);
+    float2 pos;
     float d;
     float3 n;
-    int surface = clfx_surface(depth, normals, clfx_pixel_index(pos, fw, fh), background, &d, &n);
+    int surface = clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n);
     float visibility = 1.0f;
     if (surface) {
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);

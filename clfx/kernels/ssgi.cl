@@ -23,10 +23,10 @@ __kernel void ssgi_compute(__global const uchar* restrict scene, __global const 
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
-    float2 pos = clfx_full_pos(x, y, ow, oh, fw, fh);
+    float2 pos;
     float d;
     float3 n;
-    int surface = clfx_surface(depth, normals, clfx_pixel_index(pos, fw, fh), background, &d, &n);
+    int surface = clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n);
     float3 light = (float3)(0.0f);
     float alpha = 0.0f;
     if (surface) {
