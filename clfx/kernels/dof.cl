@@ -238,8 +238,6 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
     float spacing = radius * sqrt(3.14159265f / (float)n_taps);
     float lf = clamp(log2(fmax(spacing, 1.0f)), 0.0f, (float)DOF_MIPS);
     float tol = fmax(1.0f, 0.25f * radius);
-    /* the centre is one more tap (at rho = 0, weight 1), read like the others: an isolated highlight must
-     * not keep a bright dot of itself in the middle of its disc */
     /* The centre is one more tap (rho = 0, coverage 1), read like the others: an isolated highlight must not
      * keep a bright dot of itself in the middle of its disc. Sums: s0 = sum cover c, s1 = sum cover c a 2 rho^2,
      * s2 = sum cover c a, c0 = sum cover, c1 = sum cover 2 rho^2. */

@@ -11,7 +11,8 @@
  * Order of operations (guide/passes.md section 4, PostProcessPass):
  *   1 c = scene.rgb  2 += ssgi*I  3 mix to ssr by a*I*refl  4 *= ssao  5 += bloom*I  6 *= 2^exposure
  *   7 tonemap  8 saturation, contrast, brightness, clamp  9 sRGB OETF or 1/gamma  10 triangular dither.
- * With linear_output, steps 7-10 are skipped: the output is scene-linear (steps 1-6 only).
+ * With PP_OUTPUT=1 (linear output), steps 7-10 are skipped: the output is scene-linear (steps 1-6 only);
+ * PP_OUTPUT=2 writes the AO visibility as grey.
  */
 #include "clfx_image.h"
 #include "clfx_color.h"
@@ -45,6 +46,20 @@
 #ifndef HAS_DEPTH
 #define HAS_DEPTH 0
 #endif
+/* What the kernel writes (PP_OUTPUT), the tonemap curve (TONEMAP, a CLFX_TM_* id) and the AgX look (AGX_LOOK)
+ * are compile-time choices: the compiler keeps only the one curve, and PoCL vectorises straight-line code. */
+#define PP_OUTPUT_DISPLAY 0
+#define PP_OUTPUT_LINEAR 1
+#define PP_OUTPUT_SSAO 2
+#ifndef PP_OUTPUT
+#define PP_OUTPUT PP_OUTPUT_DISPLAY
+#endif
+#ifndef TONEMAP
+#define TONEMAP CLFX_TM_ACES
+#endif
+#ifndef AGX_LOOK
+#define AGX_LOOK 0
+#endif
 #ifndef HAS_BLOOM
 #define HAS_BLOOM 0
 #define BLOOM_CH 4
@@ -63,9 +78,9 @@ __kernel void postprocess_composite(
     __global const float* restrict depth, int depth_w, int depth_h, float background,
     __global uchar* restrict out,
     float ssgi_intensity, float ssr_intensity, float bloom_intensity, float exposure_scale,
-    int tonemap, float white_point, int agx_look, __global const float* restrict agx_lut, int agx_lut_n,
+    float white_point, __global const float* restrict agx_lut, int agx_lut_n,
     float saturation, float contrast, float brightness,
-    float inv_gamma, float dither_levels, uint frame, uint seed, int visualize_ssao, int linear_output)
+    float inv_gamma, float dither_levels, uint frame, uint seed)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= width || y >= height) return;
@@ -111,27 +126,29 @@ __kernel void postprocess_composite(
 #endif
 
     float3 t;
-    if (visualize_ssao) {
-        /* Debug view: the AO visibility itself as grey, no tonemap, grading or encoding. */
-        t = (float3)(clamp(visibility, 0.0f, 1.0f));
-        src.w = 1.0f;
-    } else if (linear_output) {
-        /* Scene-linear output (EXR for compositing): lighting and exposure, no tonemap, grading or encoding. */
-        t = c * exposure_scale;
-    } else {
+#if PP_OUTPUT == PP_OUTPUT_SSAO
+    /* Debug view: the AO visibility itself as grey, no tonemap, grading or encoding. */
+    t = (float3)(clamp(visibility, 0.0f, 1.0f));
+    src.w = 1.0f;
+#elif PP_OUTPUT == PP_OUTPUT_LINEAR
+    /* Scene-linear output (EXR for compositing): lighting and exposure, no tonemap, grading or encoding. */
+    t = c * exposure_scale;
+#else
+    {
         /* Steps 1-6 work on associated (premultiplied) colour, which is what light adds up as. The tonemap,
          * grading and encoding are not linear: they act on the colour itself, so unassociate first (a pixel
          * with alpha 0 keeps its colour, e.g. bloom over a transparent background). The display output is
          * unassociated; the writer associates it again for formats that store associated alpha (EXR). */
         if (src.w > 0.0f) c /= src.w;
         c *= exposure_scale;
-        t = clfx_tonemap(c, tonemap, white_point, agx_look, agx_lut, agx_lut_n);
+        t = clfx_tonemap(c, TONEMAP, white_point, AGX_LOOK, agx_lut, agx_lut_n);
         float l = clfx_luma(t);
         t = mix((float3)(l), t, saturation);
         t = (t - 0.5f) * contrast + 0.5f;
         t = clamp(t + brightness, 0.0f, 1.0f);
         t = inv_gamma > 0.0f ? clfx_powp3(t, (float3)(inv_gamma)) : clfx_srgb_encode(t);
     }
+#endif
     if (dither_levels > 0.0f) t = clfx_dither(t, x, y, frame, seed, dither_levels);
     clfx_store(out, i, (float4)(t, src.w), OUT_CH, OUT_HALF);
 }

@@ -63,13 +63,15 @@ class PostProcessPass(Pass):
         args.update({
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
             "bloom_intensity": F32(s.bloom_intensity), "exposure_scale": F32(2.0 ** g.exposure),
-            "tonemap": I32(g.tonemap_algorithm.kernel_id), "white_point": F32(g.white_point),
-            "agx_look": I32(g.agx_look.kernel_id), **_agx_lut(g.agx_look),
+            "white_point": F32(g.white_point), **_agx_lut(g.agx_look),
             "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
             "dither_levels": F32(255.0 if dither else 0.0), "frame": FRAME, "seed": U32(s.noise_seed),
-            "visualize_ssao": I32(1 if s.ssao_visualization else 0), "linear_output": I32(1 if self.linear else 0),
         })
+        # the curve and what is written are compile-time choices (a new tonemap builds a variant once)
+        output = 2 if s.ssao_visualization else 1 if self.linear else 0
+        opts += (f"-DTONEMAP={g.tonemap_algorithm.kernel_id}", f"-DAGX_LOOK={g.agx_look.kernel_id}",
+                 f"-DPP_OUTPUT={output}")
         return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]
 
 
