@@ -24,7 +24,7 @@ from clfx import __version__
 from clfx.errors import (EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, ClfxError, InputError, Interrupted, SettingsError,
                          exit_code_for, one_line)
 from clfx.presets import PRESETS as RENDERER_PRESETS
-from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, describe, iter_fields, tomllib
+from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, describe, iter_fields, tomllib
 
 log = logging.getLogger("clfx")
 
@@ -70,6 +70,8 @@ def settings_options(fn):
             opt = click.option(f"--{flag}", param, metavar="R,G,B,A", default=None, help=help_text)
         elif f.metadata.get("kind") == "ids":
             opt = click.option(f"--{flag}", param, metavar="ID,ID,...", default=None, help=help_text)
+        elif f.metadata.get("kind") in ("str", "optstr"):
+            opt = click.option(f"--{flag}", param, type=str, default=None, help=help_text)
         elif isinstance(default, int) and not isinstance(default, bool):
             opt = click.option(f"--{flag}", param, type=int, default=None, help=help_text)
         else:
@@ -79,8 +81,9 @@ def settings_options(fn):
                       help="a custom effect kernel (see README: Effects); repeatable, applied in order")(fn)
     fn = click.option("--effect-param", "effect_params", multiple=True, metavar="[EFFECT.]NAME=VALUE",
                       help="a custom effect's parameter (EFFECT. is needed when there are several effects)")(fn)
-    fn = click.option("--look", "looks", multiple=True, type=click.Choice(list(Effects.LOOKS)),
-                      help="an effects look (preset of built-in effects); repeatable")(fn)
+    fn = click.option("--look", "looks", multiple=True, metavar="NAME",
+                      help=f"an effects look ({', '.join(Effects.LOOKS)}) or an OCIO look of the config (with "
+                           f"--display/--view); repeatable")(fn)
     fn = click.option("--set", "set_values", multiple=True, metavar="KEY=VALUE",
                       help="set any setting by its dotted name, e.g. color_grading.exposure=0.5")(fn)
     fn = click.option("--quality", "quality", type=click.Choice(list(QUALITY_PRESETS), case_sensitive=False),
@@ -100,8 +103,12 @@ def build_settings(config_path: str | None, preset: str | None, set_values: tupl
     preset = kwargs.pop("quality", None) or preset
     if preset:
         QUALITY_PRESETS[preset.lower()](s)
+    ocio_looks = []
     for look in kwargs.pop("looks", ()) or ():
-        s.effects.look(look)
+        if look in Effects.LOOKS:
+            s.effects.look(look)
+        else:
+            ocio_looks.append(look)
     effect_paths = kwargs.pop("effect_paths", ()) or ()
     effect_params = kwargs.pop("effect_params", ()) or ()
     for key in list(kwargs):
@@ -127,7 +134,27 @@ def build_settings(config_path: str | None, preset: str | None, set_values: tupl
             value = raw
         s.set_path(key.strip(), value)
     _apply_custom_effects(s, effect_paths, effect_params)
+    if ocio_looks:
+        _set_ocio_looks(s, ocio_looks)
     return s.validate()
+
+
+def _set_ocio_looks(s: GraphicsSettings, looks: list[str]) -> None:
+    """--look names that are no effects look: OCIO looks of the config (checked now, with a did-you-mean)."""
+    import difflib
+
+    from clfx.color import load_config
+
+    known = [lk.getName() for lk in load_config(s.color_management.config).getLooks()]
+    for look in looks:
+        if look not in known:
+            close = difflib.get_close_matches(look, list(Effects.LOOKS) + known, n=1, cutoff=0.4)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise SettingsError(f"--look {look!r} is neither an effects look ({', '.join(Effects.LOOKS)}) nor a look "
+                                f"of the OCIO config ({', '.join(known) or 'none'}){hint}")
+    s.color_management.look = ", ".join(looks)
+    if not s.color_management.uses_view:
+        raise SettingsError(f"--look {looks[0]!r} is an OCIO look: it needs an OCIO view (--display and/or --view)")
 
 
 def _apply_custom_effects(s: GraphicsSettings, paths: tuple[str, ...], params: tuple[str, ...]) -> None:
@@ -196,17 +223,89 @@ def _runtime_writing(output: str, device: str | None, max_memory: int | None):
     return _runtime(device, max_memory)
 
 
-def _metadata(settings: GraphicsSettings, runtime=None) -> dict[str, str]:
-    """Output metadata: clfx version, settings, a hash of the kernel sources, and the device when known
-    (``clfx process`` adds the device and frame per frame)."""
-    meta = {
+def _metadata(settings: GraphicsSettings, runtime=None, linear: bool = False) -> dict:
+    """Output metadata: clfx version, settings, a hash of the kernel sources, the colour management used, and
+    the device when known (``clfx process`` adds the device and frame per frame)."""
+    meta: dict = {
         "Software": f"clfx {__version__}",
         "clfx:settings": json.dumps(settings.to_dict(), sort_keys=True),
         "clfx:kernels": _kernel_hash(),
     }
+    meta.update(_color_metadata(settings, linear))
     if runtime is not None:
         meta["clfx:device"] = runtime.info.short()
     return meta
+
+
+def _color_metadata(settings: GraphicsSettings, linear: bool) -> dict:
+    """What colour the output holds: the input and working spaces, and the OCIO config, display, view and
+    look (or the LUT file, or the analytic tonemap); a scene-linear output gets its colour space and EXR
+    chromaticities."""
+    from clfx import color
+
+    cm, g = settings.color_management, settings.color_grading
+    meta: dict = {"clfx:working_space": cm.working_space}
+    if cm.input_colorspace:
+        meta["clfx:input_colorspace"] = cm.input_colorspace
+    if linear:
+        cfg = color.load_config(cm.config)
+        meta["colorspace"] = color.resolve_space(cfg, cm.working_space, "working space")
+        chrom = color.chromaticities_of(cm.working_space)
+        if chrom is not None:
+            meta["chromaticities"] = tuple(float(v) for v in chrom)
+        return meta
+    if cm.uses_view:
+        cfg = color.load_config(cm.config)
+        d, v, lk = color.resolve_view(cfg, cm.display, cm.view, cm.look)
+        meta.update({"clfx:ocio_config": color.config_name(cm.config), "clfx:display": d, "clfx:view": v})
+        if lk:
+            meta["clfx:look"] = lk
+        view_space = cfg.getDisplayViewColorSpaceName(d, v)
+        if view_space == "<USE_DISPLAY_NAME>":  # OCIO's placeholder for "the space named like the display"
+            view_space = d
+        if view_space:
+            meta["colorspace"] = view_space
+    elif g.tonemap_algorithm is TonemapAlgorithm.Lut:
+        meta["clfx:lut"] = str(g.lut_file)
+    else:
+        meta["clfx:tonemap"] = g.tonemap_algorithm.value
+    return meta
+
+
+def check_color(settings: GraphicsSettings) -> None:
+    """Colour-management errors before any frame: an unknown or non-linear input space, an unknown display,
+    view or look, a missing config, an unreadable LUT file (each a one-line ColorError)."""
+    from clfx.passes.colorspace import ColorSpacePass
+    from clfx.passes.postprocess import color_bake
+
+    if settings.color_management.input_colorspace:
+        ColorSpacePass(settings).matrix()
+    color_bake(settings)
+
+
+def _declared_colorspace(job) -> str | None:
+    """The colour space the first readable colour input of ``job`` declares in its header (None: none)."""
+    import OpenImageIO as oiio
+
+    from clfx.batch import _split_spec, frame_inputs
+    from clfx.color import space_from_metadata
+
+    for f in job.frame_numbers()[:50]:
+        specs = frame_inputs(job, f)
+        paths = [p for r, p in map(_split_spec, specs) if r in (None, "color", "colour")]
+        if not paths or not Path(paths[0]).is_file():
+            continue
+        inp = oiio.ImageInput.open(paths[0])
+        if inp is None:
+            oiio.geterror()
+            return None  # the reader reports an unreadable file with its own message
+        try:
+            spec = inp.spec()
+            attrs = {a.name: a.value for a in spec.extra_attribs}
+        finally:
+            inp.close()
+        return space_from_metadata(attrs)
+    return None
 
 
 def _bits_option(fn):
@@ -282,6 +381,7 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
     settings = build_settings(config_path, preset, set_values, kwargs, config=cfg)
     w, h = parse_size(size)
     bitdepth = check_output_path(output, _bits_value(bits))
+    check_color(settings)
     valid = _demo_aovs(settings, w, h)
     for a in aovs:
         if a not in valid:
@@ -437,6 +537,8 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         log.warning("--preset %s is a quality preset; use --quality %s (--preset now names the renderer)", quality,
                     quality)
     settings = build_settings(config_path, quality, set_values, kwargs, config=cfg)
+    if not settings.color_management.input_colorspace and io.get("colorspace"):
+        settings.color_management.input_colorspace = io["colorspace"]
     preset = get_preset(renderer)
     bits = _bits_value(pick(bits, "bits"))
     linear = bool(pick(linear, "linear"))
@@ -466,10 +568,17 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
         io_threads=int(pick(io_threads, "io_threads") or 2), streams=streams, hash_style=pick(hash_style, "hash_style") or "nuke",
         single_frame_number=frame,
-        metadata=_metadata(settings), max_memory=_max_memory(max_memory, io),
+        metadata={}, max_memory=_max_memory(max_memory, io),
     )
     env_path = pick(environment_path, "environment")
     check_job(job, cam_path, env_path)
+    if not settings.color_management.input_colorspace:
+        declared = _declared_colorspace(job)  # the file's own declaration, else the working space
+        if declared:
+            settings.color_management.input_colorspace = declared
+            log.info("input colour space %s (from the file's metadata)", declared)
+    check_color(settings)
+    job.metadata = _metadata(settings, linear=linear)
     if env_path:
         from clfx.io import read_environment
 
@@ -622,6 +731,16 @@ def graph(dot: bool, size: str, device: str | None, config_path, preset, set_val
         click.echo(compiled.to_dot() if dot else compiled.plan_text())
     else:
         click.echo(plan.to_dot() if dot else plan.plan_text())
+
+
+@cli.command(help="OpenColorIO: list the displays, views, looks and colour spaces of a config (--ocio-config, "
+                  "else $OCIO, else the built-in CG config).")
+@click.option("--list", "list_", is_flag=True, default=True, help="list the config (the default action)")
+@click.option("--ocio-config", "config", default=None, help="a config.ocio path or ocio://NAME")
+def ocio(list_: bool, config: str | None) -> None:
+    from clfx.color import describe_config
+
+    click.echo(describe_config(config))
 
 
 @cli.command(help="List OpenCL platforms and devices (index, version, memory, image support, max allocation).")

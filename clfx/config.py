@@ -31,9 +31,12 @@ IO_OPTIONS: dict[str, Any] = {
     "preset": None, "hash_style": "nuke", "skip_missing": False, "skip_existing": False, "keep_going": False,
     "bits": None, "nonfinite": "error", "normals_space": None, "depth_meaning": None, "devices": None,
     "io_threads": 2, "aov": [], "aov_files": "layers", "linear": False, "camera": None, "fov": None,
-    "environment": None, "max_memory": None,
+    "environment": None, "max_memory": None, "colorspace": None,
 }
-_NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS"}  # not settings
+#: clfx's environment variables that are not settings (device, caches, tuning, test data)
+_NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS", "CLFX_CACHE_DIR",
+                 "CLFX_NO_CACHE", "CLFX_PARALLEL_BUILDS", "CLFX_LOCAL_SIZE", "CLFX_SHARED_DATA", "CLFX_OCLGRIND_TRACE",
+                 "CLFX_FUZZ_EXAMPLES", "CLFX_BENCH_NONCE"}
 
 
 def user_config_path() -> Path:

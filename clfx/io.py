@@ -582,7 +582,10 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
             spec.alpha_channel = 3
     spec.attribute("oiio:UnassociatedAlpha", 1)  # write the values as given; no un-premultiply by OIIO
     for k, v in (metadata or {}).items():
-        spec.attribute(k, str(v))
+        if isinstance(v, (tuple, list)) and v and all(isinstance(x, float) for x in v):
+            spec.attribute(k, oiio.TypeDesc(f"float[{len(v)}]"), tuple(v))  # e.g. EXR chromaticities
+        else:
+            spec.attribute(k, str(v))
     tmp = temporary_path(path)
     try:
         out = oiio.ImageOutput.create(str(tmp))

@@ -48,6 +48,7 @@ class TonemapAlgorithm(_KernelEnum):
     Uncharted2 = "Uncharted2"
     AgX = "AgX"
     Neutral = "Neutral"
+    Lut = "Lut"  # a LUT file (color_grading.lut_file) read through OpenColorIO
 
 
 class AgxLook(_KernelEnum):
@@ -161,6 +162,15 @@ class _Validated:
             if any(float(v) != int(v) for v in value if not isinstance(v, str)) or any(i < 0 for i in ids):
                 raise SettingsError(f"{label} must be non-negative whole numbers; got {value!r}")
             return ids
+        if kind in ("str", "optstr"):
+            if value is None and kind == "optstr":
+                return None
+            if not isinstance(value, str):
+                raise SettingsError(f"{label} must be text; got {value!r}")
+            value = value.strip()
+            if not value and kind == "str":
+                raise SettingsError(f"{label} must not be empty")
+            return value or None
         if kind == "optfloat" and value is None:
             return None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -247,6 +257,38 @@ class ColorGrading(_Validated):
     agx_look: AgxLook = _f(AgxLook.NONE, "AgX look (only with tonemap_algorithm = AgX)", flag="agx-look")
     dither: bool = _f(True, "triangular +-0.5 LSB dither before 8-bit quantisation (8-bit outputs only)",
                       flag="dither")
+    lut_file: str | None = _f(None, "LUT file for tonemap_algorithm = Lut (.cube 1D/3D, .spi1d, .spi3d, .csp...; "
+                              "read by OpenColorIO); its output is taken as display code values", kind="optstr",
+                              flag="lut")
+
+
+@dataclass
+class ColorManagement(_Validated):
+    """OpenColorIO colour management (clfx.color): the input and working colour spaces, and the display, view
+    and look that replace PostProcess's analytic tonemap and encoding when a display or view is set."""
+
+    config: str | None = _f(None, "OCIO config: a config.ocio path or ocio://NAME; unset = $OCIO, else OCIO's "
+                            "built-in CG config (ocio://cg-config-latest)", kind="optstr", flag="ocio-config")
+    working_space: str = _f("rec709", "working colour space: rec709 (linear Rec.709/sRGB primaries), acescg, or "
+                            "a linear colour space of the config", kind="str", flag="working-space")
+    input_colorspace: str | None = _f(None, "colour space of the colour inputs (scene_color, albedo), converted to "
+                                      "the working space by a 3x3 matrix; unset = already in the working space "
+                                      "(the CLI reads it from the file's metadata)", kind="optstr",
+                                      flag="input-colorspace")
+    display: str | None = _f(None, "OCIO display; with a display or view set, OCIO's display/view replaces the "
+                             "tonemap and encoding (unset view = the display's default)", kind="optstr",
+                             flag="display")
+    view: str | None = _f(None, "OCIO view of the display (unset display = the config's default)", kind="optstr",
+                          flag="view")
+    look: str | None = _f(None, "OCIO look(s) applied with the view, e.g. 'ACES 1.3 Reference Gamut Compression'",
+                          kind="optstr", flag="ocio-look")
+    lut_size: int = _f(65, "lattice points per side of the baked display/view LUT", lo=2, hi=129,
+                       flag="ocio-lut-size")
+
+    @property
+    def uses_view(self) -> bool:
+        """An OCIO display/view replaces the analytic tonemap."""
+        return bool(self.display or self.view)
 
 
 @dataclass
@@ -453,6 +495,8 @@ class GraphicsSettings(_Validated):
     depth_of_field: DepthOfField = field(default_factory=DepthOfField, metadata={"kind": "nested", "doc": "depth of field"})
     effects: Effects = field(default_factory=Effects, metadata={"kind": "nested", "doc": "EffectsPass"})
     color_grading: ColorGrading = field(default_factory=ColorGrading, metadata={"kind": "nested", "doc": "tonemapping and grading"})
+    color_management: ColorManagement = field(default_factory=ColorManagement,
+                                              metadata={"kind": "nested", "doc": "OpenColorIO colour management"})
     # outline
     outline_enabled: bool = _f(False, "draw an outline around the selection mask")
     outline_color: tuple[float, float, float, float] = _f((1.0, 0.45, 0.0, 1.0), "outline RGBA (display values)",
@@ -469,6 +513,11 @@ class GraphicsSettings(_Validated):
 
     def validate(self) -> "GraphicsSettings":
         """Checks that span fields (each field is checked on assignment)."""
+        g, cm = self.color_grading, self.color_management
+        if g.tonemap_algorithm is TonemapAlgorithm.Lut and not g.lut_file:
+            raise SettingsError("tonemap_algorithm = Lut needs color_grading.lut_file (--lut FILE.cube)")
+        if g.tonemap_algorithm is TonemapAlgorithm.Lut and cm.uses_view:
+            raise SettingsError("choose one of an OCIO display/view and tonemap_algorithm = Lut, not both")
         if self.ssr_fade_start > self.ssr_fade_end:
             raise SettingsError(
                 f"ssr_fade_start ({self.ssr_fade_start}) must not exceed ssr_fade_end ({self.ssr_fade_end})"

@@ -10,7 +10,7 @@ from tests.helpers import ramp_image, run_passes
 from tests.reference import color
 from tests.reference.postprocess import postprocess
 
-ALGOS = [a.value for a in TonemapAlgorithm]
+ALGOS = [a.value for a in TonemapAlgorithm if a is not TonemapAlgorithm.Lut]  # Lut (a file): test_color.py
 # float32 kernel math vs float64 reference: rational curves agree to ~1e-6; AgX's log2/pow/HSV chain to ~1e-4.
 TOL = {"AgX": 2e-4}
 

@@ -66,7 +66,9 @@ def cases() -> dict[str, str]:
                           "DoF, outline by ids",
            "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4",
            "reference": "every reference mode (ao, dof, dof_ao, reflections, gi) at 2 spp",
-           "effects-hdr": "every built-in effect before PostProcess"}
+           "effects-hdr": "every built-in effect before PostProcess",
+           "ocio": "ACEScg input (ColorSpacePass) and an OCIO view (baked 3D LUT, log2 shaper)",
+           "lut-file": "a 1D+3D LUT bake (matrix, 1D tables, tetrahedral lattice)"}
     for t in TONEMAPS:
         out[f"tonemap-{t}"] = f"PostProcess with {t}"
     for look in ("Golden", "Punchy"):
@@ -183,6 +185,20 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         s.effects.placement = "hdr"
         for k, v in EFFECTS.items():
             s.set_path(f"effects.{k}", v)
+        demo(s)
+    elif name == "ocio":
+        s.color_management.input_colorspace = "ACEScg"
+        s.color_management.view, s.color_management.lut_size = "ACES 2.0 - SDR 100 nits (Rec.709)", 9
+        demo(s)
+    elif name == "lut-file":
+        from clfx import color
+        from clfx.passes import postprocess
+
+        rng = np.random.default_rng(0)
+        bake = color.LutBake(matrix=np.eye(3) * 0.5, offset=np.full(3, 0.1), lut1d=rng.uniform(0, 1, (9, 3)),
+                             lut3d=rng.uniform(0, 1, (5, 5, 5, 3)))
+        postprocess.color_bake = lambda _s: bake
+        s.color_grading.tonemap_algorithm, s.color_grading.lut_file = "Lut", "unused.cube"
         demo(s)
     elif name.startswith("tonemap-"):
         s.color_grading.tonemap_algorithm = name.split("-", 1)[1]

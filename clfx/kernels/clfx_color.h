@@ -17,6 +17,7 @@
 #define CLFX_TM_UNCHARTED2 5
 #define CLFX_TM_AGX 6
 #define CLFX_TM_NEUTRAL 7
+#define CLFX_TM_LUT 8 /* a baked OpenColorIO transform: clfx_lut_apply */
 
 #define CLFX_AGX_LOOK_NONE 0
 #define CLFX_AGX_LOOK_GOLDEN 1
@@ -230,6 +231,69 @@ inline float3 clfx_tonemap(float3 c, int algo, float white, int agx_look, __glob
     case CLFX_TM_NEUTRAL: return clfx_tm_neutral(c);
     default: return clamp(c, 0.0f, 1.0f);
     }
+}
+
+/* A colour transform baked by clfx.color (LutBake): out = lut3d(lut1d(shaper(M c + offset))), from OpenColorIO.
+ * p: matrix (9 floats, row-major), offset (3), lo, hi, 2^lo, 1 / (hi - lo). shaper 0: clamp to [0, 1]; shaper 1 (log2):
+ * (log2(max(x, 0) + 2^lo) - lo) / (hi - lo), clamped. lut1d: n x 3 floats, one table per channel over [0, 1],
+ * linear interpolation (n = 0: none). lut3d: n^3 x 3 floats indexed [b][g][r] (red fastest, as in .cube),
+ * tetrahedral interpolation (n = 0: none). */
+inline float3 clfx_lut_shape(float3 c, __global const float* p, int shaper)
+{
+    float3 x = (float3)(p[0] * c.x + p[1] * c.y + p[2] * c.z + p[9],
+                        p[3] * c.x + p[4] * c.y + p[5] * c.z + p[10],
+                        p[6] * c.x + p[7] * c.y + p[8] * c.z + p[11]);
+    if (shaper == 1) x = (log2(fmax(x, 0.0f) + p[14]) - p[12]) * p[15];  /* p[14] = 2^lo, p[15] = 1 / (hi - lo) */
+    return clamp(x, 0.0f, 1.0f);
+}
+
+inline float clfx_lut1d_channel(__global const float* t, int n, float s, int ch)
+{
+    float u = s * (float)(n - 1);
+    int i = clamp((int)floor(u), 0, n - 2);
+    return mix(t[3 * i + ch], t[3 * (i + 1) + ch], u - (float)i);
+}
+
+inline float3 clfx_lut3d_at(__global const float* t, int n, int r, int g, int b)
+{
+    return vload3((b * n + g) * n + r, t);
+}
+
+inline float3 clfx_tetrahedral(__global const float* t, int n, float3 s)
+{
+    float3 u = s * (float)(n - 1);
+    int r = clamp((int)floor(u.x), 0, n - 2), g = clamp((int)floor(u.y), 0, n - 2), b = clamp((int)floor(u.z), 0, n - 2);
+    float x = u.x - (float)r, y = u.y - (float)g, z = u.z - (float)b;
+    float3 c000 = clfx_lut3d_at(t, n, r, g, b), c111 = clfx_lut3d_at(t, n, r + 1, g + 1, b + 1);
+    if (x > y) {
+        if (y > z)
+            return (1.0f - x) * c000 + (x - y) * clfx_lut3d_at(t, n, r + 1, g, b) +
+                   (y - z) * clfx_lut3d_at(t, n, r + 1, g + 1, b) + z * c111;
+        if (x > z)
+            return (1.0f - x) * c000 + (x - z) * clfx_lut3d_at(t, n, r + 1, g, b) +
+                   (z - y) * clfx_lut3d_at(t, n, r + 1, g, b + 1) + y * c111;
+        return (1.0f - z) * c000 + (z - x) * clfx_lut3d_at(t, n, r, g, b + 1) +
+               (x - y) * clfx_lut3d_at(t, n, r + 1, g, b + 1) + y * c111;
+    }
+    if (z >= y)
+        return (1.0f - z) * c000 + (z - y) * clfx_lut3d_at(t, n, r, g, b + 1) +
+               (y - x) * clfx_lut3d_at(t, n, r, g + 1, b + 1) + x * c111;
+    if (x > z)
+        return (1.0f - y) * c000 + (y - x) * clfx_lut3d_at(t, n, r, g + 1, b) +
+               (x - z) * clfx_lut3d_at(t, n, r + 1, g + 1, b) + z * c111;
+    return (1.0f - y) * c000 + (y - z) * clfx_lut3d_at(t, n, r, g + 1, b) +
+           (z - x) * clfx_lut3d_at(t, n, r, g + 1, b + 1) + x * c111;
+}
+
+inline float3 clfx_lut_apply(float3 c, __global const float* p, int shaper, __global const float* lut1d, int n1,
+                             __global const float* lut3d, int n3)
+{
+    float3 s = clfx_lut_shape(c, p, shaper);
+    if (n1 > 1)
+        s = (float3)(clfx_lut1d_channel(lut1d, n1, s.x, 0), clfx_lut1d_channel(lut1d, n1, s.y, 1),
+                     clfx_lut1d_channel(lut1d, n1, s.z, 2));
+    if (n3 > 1) s = clfx_tetrahedral(lut3d, n3, clamp(s, 0.0f, 1.0f));
+    return s;
 }
 
 /* sRGB piecewise OETF (IEC 61966-2-1) for display-linear values in [0, 1]. */

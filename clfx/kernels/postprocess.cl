@@ -11,6 +11,8 @@
  * Order of operations (guide/passes.md section 4, PostProcessPass):
  *   1 c = scene.rgb  2 += ssgi*I  3 mix to ssr by a*I*refl  4 *= ssao  5 += bloom*I  6 *= 2^exposure
  *   7 tonemap  8 saturation, contrast, brightness, clamp  9 sRGB OETF or 1/gamma  10 triangular dither.
+ * With TONEMAP = CLFX_TM_LUT (an OpenColorIO display/view or a LUT file, baked by clfx.color), step 7 is the
+ * baked transform (clfx_lut_apply) and gives display code values: step 8 grades those and step 9 is skipped.
  * With PP_OUTPUT=1 (linear output), steps 7-10 are skipped: the output is scene-linear (steps 1-6 only);
  * PP_OUTPUT=2 writes the AO visibility as grey.
  */
@@ -60,6 +62,9 @@
 #ifndef AGX_LOOK
 #define AGX_LOOK 0
 #endif
+#ifndef LUT_SHAPER
+#define LUT_SHAPER 0
+#endif
 #ifndef HAS_BLOOM
 #define HAS_BLOOM 0
 #define BLOOM_CH 4
@@ -79,6 +84,8 @@ __kernel void postprocess_composite(
     __global uchar* restrict out,
     float ssgi_intensity, float ssr_intensity, float bloom_intensity, float exposure_scale,
     float white_point, __global const float* restrict agx_lut, int agx_lut_n,
+    __global const float* restrict lut_params, __global const float* restrict lut1d, int lut1d_n,
+    __global const float* restrict lut3d, int lut3d_n,
     float saturation, float contrast, float brightness,
     float inv_gamma, float dither_levels, uint frame, uint seed)
 {
@@ -141,12 +148,19 @@ __kernel void postprocess_composite(
          * unassociated; the writer associates it again for formats that store associated alpha (EXR). */
         if (src.w > 0.0f) c /= src.w;
         c *= exposure_scale;
+#if TONEMAP == CLFX_TM_LUT
+        /* an OpenColorIO display/view or a LUT file: display code values (tonemap and encoding in one) */
+        t = clfx_lut_apply(c, lut_params, LUT_SHAPER, lut1d, lut1d_n, lut3d, lut3d_n);
+#else
         t = clfx_tonemap(c, TONEMAP, white_point, AGX_LOOK, agx_lut, agx_lut_n);
+#endif
         float l = clfx_luma(t);
         t = mix((float3)(l), t, saturation);
         t = (t - 0.5f) * contrast + 0.5f;
         t = clamp(t + brightness, 0.0f, 1.0f);
+#if TONEMAP != CLFX_TM_LUT
         t = inv_gamma > 0.0f ? clfx_powp3(t, (float3)(inv_gamma)) : clfx_srgb_encode(t);
+#endif
     }
 #endif
     if (dither_levels > 0.0f) t = clfx_dither(t, x, y, frame, seed, dither_levels);

@@ -5,6 +5,7 @@ from __future__ import annotations
 from clfx.passes.bilateral import SsaoBlurPass, SsgiBlurPass, SsrBlurPass
 from clfx.passes.blit import BlitPass
 from clfx.passes.bloom import BloomPass
+from clfx.passes.colorspace import ColorSpacePass
 from clfx.passes.configure import configure_render_graph, required_inputs
 from clfx.passes.demo_scene import DemoScenePass
 from clfx.passes.dither import DitherPass
@@ -18,7 +19,7 @@ from clfx.passes.ssao import SsaoPass
 from clfx.passes.ssgi import SsgiPass
 from clfx.passes.ssr import SsrPass
 
-__all__ = ["BlitPass", "BloomPass", "ComputeGrayscalePass", "CustomEffectPass", "DemoScenePass", "DepthOfFieldPass",
+__all__ = ["BlitPass", "BloomPass", "ColorSpacePass", "ComputeGrayscalePass", "CustomEffectPass", "DemoScenePass", "DepthOfFieldPass",
            "DitherPass", "EffectsPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
            "SsaoPass", "SsgiBlurPass", "SsgiPass", "SsrBlurPass", "SsrPass", "configure_render_graph",
            "required_inputs"]

@@ -7,6 +7,7 @@ from clfx.gbuffer import BY_RESOURCE, RESOURCES, input_channels
 from clfx.graph import RenderGraph
 from clfx.passes.bilateral import SsaoBlurPass, SsgiBlurPass, SsrBlurPass
 from clfx.passes.bloom import BloomPass
+from clfx.passes.colorspace import ColorSpacePass
 from clfx.passes.demo_scene import DemoEnvironmentPass, DemoScenePass, demo_camera
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
@@ -54,6 +55,8 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     if source == "demo":
         graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))
         graph.add_pass(DemoEnvironmentPass())
+        for name in ("scene_color", "albedo"):  # the demo is lit in Rec.709
+            graph.add_pass(ColorSpacePass(settings, name, source="rec709"))
     elif source == "inputs":
         for name in inputs:
             if name == "environment":
@@ -62,6 +65,9 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
                 graph.add_input(name, channels=4, size=tuple(environment_size))
             else:
                 graph.add_input(name, channels=input_channels(name))
+        for name in ("scene_color", "albedo"):  # into the working space (culled when already in it)
+            if name in inputs:
+                graph.add_pass(ColorSpacePass(settings, name))
         if screen_space and "normals" not in inputs and settings.reconstruct_normals:
             graph.add_pass(NormalsFromDepthPass(settings, camera))
     else:

@@ -6,7 +6,7 @@ import numpy as np
 from clfx.agx_data import PUNCHY_LOG_CURVE
 from clfx.graph import F32, FRAME, I32, U32, Buf, Const, Out, Pass, Read, Resource, Step
 from clfx.plan import PassContext
-from clfx.settings import AgxLook, GraphicsSettings
+from clfx.settings import AgxLook, GraphicsSettings, TonemapAlgorithm
 
 #: optional inputs: resource name -> kernel define prefix
 OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY", "ssao": "SSAO", "bloom": "BLOOM",
@@ -60,19 +60,47 @@ class PostProcessPass(Pass):
         args.update({"depth": Buf("depth") if depth else Buf("scene_color"), "depth_w": dw, "depth_h": dh,
                      "background": F32(s.background_depth)})
         dither = g.dither and self.dither_bits == 8 and not self.linear
+        bake = None if self.linear or s.ssao_visualization else color_bake(s)
         args.update({
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
             "bloom_intensity": F32(s.bloom_intensity), "exposure_scale": F32(2.0 ** g.exposure),
-            "white_point": F32(g.white_point), **_agx_lut(g.agx_look),
+            "white_point": F32(g.white_point), **_agx_lut(g.agx_look), **_lut_args(bake),
             "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
             "dither_levels": F32(255.0 if dither else 0.0), "frame": FRAME, "seed": U32(s.noise_seed),
         })
         # the curve and what is written are compile-time choices (a new tonemap builds a variant once)
         output = 2 if s.ssao_visualization else 1 if self.linear else 0
-        opts += (f"-DTONEMAP={g.tonemap_algorithm.kernel_id}", f"-DAGX_LOOK={g.agx_look.kernel_id}",
-                 f"-DPP_OUTPUT={output}")
+        tonemap = TonemapAlgorithm.Lut if bake is not None else g.tonemap_algorithm
+        opts += (f"-DTONEMAP={tonemap.kernel_id}", f"-DAGX_LOOK={g.agx_look.kernel_id}",
+                 f"-DPP_OUTPUT={output}", f"-DLUT_SHAPER={0 if bake is None else bake.shaper}")
         return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]
+
+
+def color_bake(s: GraphicsSettings):
+    """The baked OCIO transform PostProcess applies instead of the analytic tonemap: the display/view (and
+    look) of ``s.color_management`` when one is set, the LUT file of ``tonemap_algorithm = Lut``; else None."""
+    from clfx import color
+
+    cm, g = s.color_management, s.color_grading
+    if cm.uses_view:
+        return color.bake_view(cm.config, cm.working_space, cm.display, cm.view, cm.look, cm.lut_size)
+    if g.tonemap_algorithm is TonemapAlgorithm.Lut:
+        return color.bake_file(g.lut_file, cm.lut_size)
+    return None
+
+
+def _lut_args(bake) -> dict:
+    """Kernel arguments of a bake (1-float dummies without one)."""
+    one = np.zeros(16 if bake is None else 1, np.float32)
+    if bake is None:
+        return {"lut_params": Const(one, "LUT params"), "lut1d": Const(one[:1], "1D LUT"), "lut1d_n": I32(0),
+                "lut3d": Const(one[:1], "3D LUT"), "lut3d_n": I32(0)}
+    l1 = None if bake.lut1d is None else np.ascontiguousarray(bake.lut1d, np.float32).ravel()
+    l3 = None if bake.lut3d is None else np.ascontiguousarray(bake.lut3d, np.float32).ravel()
+    return {"lut_params": Const(bake.params(), "LUT params"),
+            "lut1d": Const(one if l1 is None else l1, "1D LUT"), "lut1d_n": I32(0 if l1 is None else len(bake.lut1d)),
+            "lut3d": Const(one if l3 is None else l3, "3D LUT"), "lut3d_n": I32(0 if l3 is None else len(bake.lut3d))}
 
 
 def _agx_lut(look: AgxLook) -> dict:

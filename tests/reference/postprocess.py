@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tests.reference import color, image
+from tests.reference import color, image, lut
 from tests.reference.screen_space import depth_aware_upsample, is_sky
 
 
@@ -11,7 +11,7 @@ def postprocess(scene, *, ssgi=None, ssr=None, reflectivity=None, ssao=None, blo
                 background=1e9, ssgi_intensity=0.5,
                 ssr_intensity=1.0, bloom_intensity=0.3, exposure=0.0, tonemap="Aces", white_point=4.0,
                 agx_look="None", saturation=1.0, contrast=1.0, brightness=0.0, gamma=None, dither_levels=0,
-                frame=0, seed=0, visualize_ssao=False):
+                frame=0, seed=0, visualize_ssao=False, bake=None):
     h, w = scene.shape[:2]
     up = lambda a: image.bilinear_resample(a, w, h)  # noqa: E731
     c = np.asarray(scene[..., :3], dtype=np.float64)
@@ -42,9 +42,12 @@ def postprocess(scene, *, ssgi=None, ssr=None, reflectivity=None, ssao=None, blo
         # unassociate before the non-linear steps (alpha 0 keeps its colour); the display output is unassociated
         c = np.where(alpha[..., None] > 0, c / np.where(alpha > 0, alpha, 1.0)[..., None], c)
         c = c * 2.0**exposure
-        t = color.tonemap(c, tonemap, white_point, agx_look)
-        t = color.grade(t, saturation, contrast, brightness)
-        t = color.srgb_encode(t) if gamma is None else t ** (1.0 / gamma)
+        if bake is not None:  # an OCIO view or LUT file: display code values, graded, not encoded again
+            t = color.grade(lut.apply(bake, c), saturation, contrast, brightness)
+        else:
+            t = color.tonemap(c, tonemap, white_point, agx_look)
+            t = color.grade(t, saturation, contrast, brightness)
+            t = color.srgb_encode(t) if gamma is None else t ** (1.0 / gamma)
     if dither_levels:
         t = np.clip(t + image.dither_noise(w, h, frame, seed)[..., None] / dither_levels, 0.0, 1.0)
     return np.concatenate([t, alpha[..., None]], axis=-1)
