@@ -189,15 +189,27 @@ def _ocio_file(path, rgb):
     return color._apply(p, rgb)
 
 
+def _lut_round_trip(runtime, path, lo, hi, seed, tetrahedral=True):
+    """The Lut tonemapper on random colours in [lo, hi] against OCIO's CPU processor of the same file."""
+    s = GraphicsSettings()
+    s.color_grading.tonemap_algorithm = TonemapAlgorithm.Lut
+    s.color_grading.lut_file = str(path)
+    rgb = np.random.default_rng(seed).uniform(lo, hi, (2000, 3)).astype(np.float32)
+    got = run_postprocess(runtime, s, rgb)
+    if tetrahedral:
+        want = _ocio_file(path, rgb)
+    else:
+        import PyOpenColorIO as ocio
+
+        want = color._apply(ocio.Config.CreateRaw().getProcessor(ocio.FileTransform(str(path))), rgb)
+    assert np.abs(got - np.clip(want, 0, 1)).max() < 1e-5
+    return s
+
+
 def test_cube_3d_round_trip(runtime, tmp_path):
     cube = tmp_path / "look.cube"
     _write_cube_3d(cube, 9, lambda c: np.array([c[0] ** 0.5, c[1] ** 2, 0.5 * c[2] + 0.25 * c[0]]), (0.0, 2.0))
-    s = GraphicsSettings()
-    s.color_grading.tonemap_algorithm = TonemapAlgorithm.Lut
-    s.color_grading.lut_file = str(cube)
-    rgb = np.random.default_rng(6).uniform(-0.2, 2.4, (3000, 3)).astype(np.float32)
-    got = run_postprocess(runtime, s, rgb)
-    assert np.abs(got - np.clip(_ocio_file(cube, rgb), 0, 1)).max() < 1e-5
+    s = _lut_round_trip(runtime, cube, -0.2, 2.4, 6)
     assert color_bake(s).lut3d.shape == (9, 9, 9, 3)  # the file's own lattice, not a resample
 
 
@@ -206,27 +218,14 @@ def test_cube_1d_with_domain_round_trip(runtime, tmp_path):
     t = np.linspace(0, 1, 33)
     cube.write_text("LUT_1D_SIZE 33\nDOMAIN_MIN 0 0 0\nDOMAIN_MAX 4 4 4\n" +
                     "".join("%.7f %.7f %.7f\n" % (v ** 0.45, v, v * v) for v in t))
-    s = GraphicsSettings()
-    s.color_grading.tonemap_algorithm = TonemapAlgorithm.Lut
-    s.color_grading.lut_file = str(cube)
-    rgb = np.random.default_rng(7).uniform(0, 5, (2000, 3)).astype(np.float32)
-    got = run_postprocess(runtime, s, rgb)
-    assert np.abs(got - np.clip(_ocio_file(cube, rgb), 0, 1)).max() < 1e-5
+    _lut_round_trip(runtime, cube, 0, 5, 7, tetrahedral=False)
 
 
 def test_spi1d_file_reads_through_ocio(runtime, tmp_path):
     f = tmp_path / "curve.spi1d"
     vals = np.linspace(0, 1, 17) ** 2
     f.write_text("Version 1\nFrom 0.0 2.0\nLength 17\nComponents 1\n{\n" + "".join(f"{v:.7f}\n" for v in vals) + "}\n")
-    s = GraphicsSettings()
-    s.color_grading.tonemap_algorithm = TonemapAlgorithm.Lut
-    s.color_grading.lut_file = str(f)
-    rgb = np.random.default_rng(8).uniform(0, 2, (1000, 3)).astype(np.float32)
-    got = run_postprocess(runtime, s, rgb)
-    import PyOpenColorIO as ocio
-
-    want = color._apply(ocio.Config.CreateRaw().getProcessor(ocio.FileTransform(str(f))), rgb)
-    assert np.abs(got - np.clip(want, 0, 1)).max() < 1e-5
+    _lut_round_trip(runtime, f, 0, 2, 8, tetrahedral=False)
 
 
 def test_malformed_lut_names_file_and_line(tmp_path):
@@ -383,3 +382,12 @@ def test_cli_ocio_list_and_io_colorspace(tmp_path):
     r = _cli("process", str(src), "-o", str(tmp_path / "o.png"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert _attrs(tmp_path / "o.png")["clfx:input_colorspace"] == "ACEScg"
+
+
+def test_spi3d_round_trip(runtime, tmp_path):
+    n = 5
+    f = tmp_path / "look.spi3d"
+    rows = [f"{r} {g} {b} {(r / (n - 1)) ** 2:.7f} {g / (n - 1):.7f} {0.5 * b / (n - 1) + 0.1:.7f}"
+            for r in range(n) for g in range(n) for b in range(n)]
+    f.write_text(f"SPILUT 1.0\n3 3\n{n} {n} {n}\n" + "\n".join(rows) + "\n")
+    _lut_round_trip(runtime, f, 0, 1, 10)
