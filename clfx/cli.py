@@ -9,6 +9,7 @@ Errors are one line on stderr (``-v`` adds the traceback); logs go to stderr, ne
 from __future__ import annotations
 
 import enum
+import functools
 import json
 import logging
 import os
@@ -353,6 +354,8 @@ def _bits_value(bits: str | None):
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
     logging.basicConfig(level=level, format="clfx: %(message)s", stream=sys.stderr, force=True)
+    # Dask's own INFO lines (scheduler and worker life) only with -vv
+    logging.getLogger("distributed").setLevel(level if verbose > 1 else max(level, logging.WARNING))
     ctx.obj = {"verbose": verbose}
 
 
@@ -509,6 +512,18 @@ def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
 @click.option("--json", "json_lines", is_flag=True, help="one JSON line per frame on stdout (logs stay on stderr)")
 @click.option("--devices", default=None, help="several OpenCL devices: all, or a comma list of selectors (0:0,1:0); "
               "a selector twice gives it two contexts")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:8786",
+              help="run the frames on this Dask scheduler's workers (also [cluster] scheduler; needs clfx[cluster])")
+@click.option("--cluster", "cluster_spec", default=None, metavar="local:N",
+              help="run the frames on a Dask LocalCluster of N worker processes on 127.0.0.1")
+@click.option("--chunk-size", type=click.IntRange(1, 100000), default=None,
+              help="frames per cluster task (default: about 4 chunks a worker, 4 to 50 frames each)")
+@click.option("--chunk", "chunk_spec", default=None, metavar="K/N",
+              help="process only the K-th of N near-equal parts of the frame range (one render-farm task)")
+@click.option("--fail-fast", is_flag=True, default=None,
+              help="on a cluster: stop the shot at the first frame that fails on every try")
+@click.option("--retries", type=click.IntRange(0, 100), default=None,
+              help="on a cluster: tries again for a failed frame (default 2; not for missing inputs)")
 @click.option("--io-threads", type=click.IntRange(1, 64), default=None, help="decode/encode threads (default 2)")
 @click.option("--streams", type=click.IntRange(1, 8), default=None,
               help="contexts per device (default: 2 on GPUs, so uploads overlap compute; 1 on CPUs)")
@@ -519,8 +534,8 @@ def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
 def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing, keep_going, renderer, camera_path,
             fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, depth_meaning, normals_ch, mask_ch, refl_ch,
             albedo_ch, ids_ch, normals_space, nonfinite, frame, aovs, aov_files, contact_sheet, environment_path, linear,
-            json_lines,
-            devices, io_threads, streams, bits, max_memory, device, config_path, set_values, **kwargs) -> None:
+            json_lines, devices, scheduler, cluster_spec, chunk_size, chunk_spec, fail_fast, retries,
+            io_threads, streams, bits, max_memory, device, config_path, set_values, **kwargs) -> None:
     from clfx.batch import BatchRunner, Job, check_job, prepare_output_folders, stderr_is_tty
     from clfx.config import load_config
     from clfx.io import check_output_path
@@ -546,6 +561,22 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         raise SettingsError("--linear writes scene-linear values: the output must be .exr")
     bitdepth = check_output_path(output, bits if bits is not None else ("half" if linear else None), create_folder=True)
     frames = parse_frames(frames_spec) if frames_spec else None
+    if chunk_spec:
+        from clfx.cluster import parse_chunk, select_chunk
+
+        if frames is None:
+            raise SettingsError("--chunk K/N splits a frame range: give --frames too")
+        frames = select_chunk(frames, *parse_chunk(chunk_spec))
+    cl = cfg.cluster
+    scheduler = scheduler or cl.get("scheduler")
+    cluster_spec = cluster_spec or cl.get("cluster")
+    local_workers = _local_workers(cluster_spec) if cluster_spec else None
+    if scheduler and local_workers:
+        raise SettingsError("give --scheduler or --cluster local:N, not both")
+    if scheduler or local_workers:
+        from clfx.cluster import distributed_module
+
+        distributed_module()  # without Dask: one line that names the extra, before any work
     aov_list = tuple(a.strip() for item in (aovs or io.get("aov") or ()) for a in str(item).split(",") if a.strip())
     dev_spec = pick(devices, "devices")
     if dev_spec:
@@ -634,10 +665,26 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
             log.info("frame %d %s -> %s%s", r.frame, r.status, r.output,
                      f" ({r.device}, {r.process_ms:.1f} ms)" if r.status == "ok" else "")
 
-    _device()  # a clear error (exit 4) before any work when OpenCL is missing
     prepare_output_folders(job)
     try:
-        report = BatchRunner(job, on_result).run()
+        if scheduler or local_workers:
+            from clfx.cluster import open_client, run_on_cluster
+
+            client, local = open_client(scheduler, local_workers)
+            try:
+                report = run_on_cluster(job, client, chunk_size=chunk_size or cl.get("chunk_size"),
+                                        retries=int(retries if retries is not None else cl.get("retries") or 0),
+                                        fail_fast=bool(fail_fast or cl.get("fail_fast")), on_result=on_result)
+            finally:
+                client.close()
+                if local is not None:
+                    local.close()
+                    prepare_output_folders(job)  # a killed local worker's temporaries (this host's, dead pids)
+            log.info("cluster: %d workers, %d chunks of %d frames, %d frames retried", report.workers, report.chunks,
+                     report.chunk_size, report.retried)
+        else:
+            _device()  # a clear error (exit 4) before any work when OpenCL is missing
+            report = BatchRunner(job, on_result).run()
     finally:
         flush_skipped()
     if bar is not None:
@@ -650,6 +697,58 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         if first is not None and n == 1 and first.exc is not None:
             raise first.exc  # one frame: its own error, message and exit code
         sys.exit(report.exit_code)
+
+
+@cli.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True},
+             help="Print a render farm's task list for a shot as JSON: one task per chunk, with its frame range and "
+                  "the exact `clfx process` command to run. Give the process arguments after `--`, with --frames: "
+                  "clfx farm --chunk-size 10 -- shot.%04d.exr -o out.%04d.png --frames 1001-1100 --ssao")
+@click.option("--chunk-size", type=click.IntRange(1, 1000000), default=None, help="frames per task (default 10)")
+@click.option("--tasks", type=click.IntRange(1, 1000000), default=None,
+              help="split the range into this many near-equal tasks instead (the --chunk K/N split)")
+@click.argument("process_args", nargs=-1, type=click.UNPROCESSED)
+def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...]) -> None:
+    import shlex
+
+    from clfx.cluster import farm_chunks
+    from clfx.sequence import frame_set_text, parse_frames
+
+    if chunk_size and tasks:
+        raise SettingsError("give --chunk-size or --tasks, not both")
+    args = list(process_args)
+    try:
+        params = process.make_context("process", list(args), resilient_parsing=False).params
+    except click.exceptions.Exit:
+        return
+    if not params.get("frames_spec"):
+        raise SettingsError("clfx farm needs a frame range in the process arguments: --frames 1001-1100")
+    if params.get("chunk_spec") or params.get("scheduler") or params.get("cluster_spec"):
+        raise SettingsError("the process arguments of clfx farm must not hold --chunk, --scheduler or --cluster")
+    base: list[str] = []
+    skip = False
+    for a in args:  # the arguments without --frames (each task gets its own)
+        if skip:
+            skip = False
+        elif a == "--frames":
+            skip = True
+        elif not a.startswith("--frames="):
+            base.append(a)
+    frames = parse_frames(params["frames_spec"])
+    out = []
+    for k, chunk in enumerate(farm_chunks(frames, chunk_size, tasks), 1):
+        spec = frame_set_text(chunk)
+        cmd = ["clfx", "process", *base, "--frames", spec]
+        out.append({"task": k, "frames": spec, "first": chunk[0], "last": chunk[-1], "count": len(chunk),
+                    "command": cmd, "shell": shlex.join(cmd)})
+    click.echo(json.dumps({"frames": len(frames), "tasks": out}, indent=1))
+
+
+def _local_workers(spec: str) -> int:
+    """``local:N`` -> N."""
+    kind, _, n = str(spec).partition(":")
+    if kind != "local" or not n.isdigit() or not 1 <= int(n) <= 256:
+        raise SettingsError(f"--cluster must be local:N with N worker processes (1-256); got {spec!r}")
+    return int(n)
 
 
 def _device_list(spec) -> tuple[str, ...]:
@@ -688,10 +787,10 @@ def _camera_for_job(job, camera_path, fov, focal_length, sensor, sensor_fit) -> 
         if has_frame_token(camera_path):
             job.camera_pattern = camera_path
         else:
-            job.camera_builder = lambda w, h: Camera.from_json(camera_path, w, h)
+            job.camera_builder = functools.partial(Camera.from_json, camera_path)  # picklable (clusters)
         return
     if fov is not None:
-        job.camera_builder = lambda w, h: Camera.from_fov(w, h, fov)
+        job.camera_builder = functools.partial(Camera.from_fov, fov_y_deg=fov)
         return
     if focal_length is not None:
         if sensor is None:
@@ -701,7 +800,8 @@ def _camera_for_job(job, camera_path, fov, focal_length, sensor, sensor_fit) -> 
         except ValueError:
             raise SettingsError(f"--sensor must be a number or WxH in mm; got {sensor!r}") from None
         size = tuple(parts) if len(parts) == 2 else parts[0]
-        job.camera_builder = lambda w, h: Camera.from_focal_length(w, h, focal_length, size, sensor_fit)
+        job.camera_builder = functools.partial(Camera.from_focal_length, focal_mm=focal_length, sensor_mm=size,
+                                               fit=sensor_fit)
 
 
 def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:

@@ -8,7 +8,11 @@ A config file is TOML with a ``[graphics]`` table (every GraphicsSettings field,
 
 Environment: ``CLFX_<SETTING>`` sets a setting (``CLFX_SSAO_ENABLED=true``, ``CLFX_BLOOM_INTENSITY=0.5``;
 nested with a double underscore: ``CLFX_COLOR_GRADING__EXPOSURE=1``), ``CLFX_IO_<OPTION>`` an I/O option
-(``CLFX_IO_HASH_STYLE=oiio``); values are TOML scalars. ``CLFX_DEVICE`` picks the device as before.
+(``CLFX_IO_HASH_STYLE=oiio``), ``CLFX_CLUSTER_<OPTION>`` a ``[cluster]`` option (``CLFX_CLUSTER_SCHEDULER``);
+values are TOML scalars. ``CLFX_DEVICE`` picks the device as before.
+
+A ``[cluster]`` table holds the Dask options of ``clfx process`` (``scheduler``, ``cluster``, ``chunk_size``,
+``retries``, ``fail_fast``); Dask's own configuration stays Dask's.
 """
 from __future__ import annotations
 
@@ -34,6 +38,10 @@ IO_OPTIONS: dict[str, Any] = {
     "environment": None, "max_memory": None, "colorspace": None,
 }
 #: clfx's environment variables that are not settings (device, caches, tuning, test data)
+#: [cluster] options (clfx.cluster): the Dask scheduler or a local cluster, chunking and retries. Dask's own
+#: configuration (dask.config: timeouts, allowed-failures, worker memory) is read by Dask, not copied here.
+CLUSTER_OPTIONS: dict[str, Any] = {"scheduler": None, "cluster": None, "chunk_size": None, "retries": 2,
+                                   "fail_fast": False}
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS", "CLFX_CACHE_DIR",
                  "CLFX_NO_CACHE", "CLFX_PARALLEL_BUILDS", "CLFX_LOCAL_SIZE", "CLFX_SHARED_DATA", "CLFX_OCLGRIND_TRACE",
                  "CLFX_FUZZ_EXAMPLES", "CLFX_BENCH_NONCE"}
@@ -78,16 +86,16 @@ def _read(path: Path) -> dict:
         raise SettingsError(f"config {path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"config {path} is not valid TOML: {exc}") from exc
-    for table in ("graphics", "io"):
+    for table in ("graphics", "io", "cluster"):
         if table in doc and not isinstance(doc[table], dict):
             raise SettingsError(f"config {path}: [{table}] must be a table; got {type(doc[table]).__name__}")
-    unknown = set(doc) - {"graphics", "io"}
+    unknown = set(doc) - {"graphics", "io", "cluster"}
     if unknown:
-        raise SettingsError(f"config {path}: unknown tables {sorted(unknown)}; use [graphics] and [io]")
-    io = doc.get("io", {})
-    bad = set(io) - set(IO_OPTIONS)
-    if bad:
-        raise SettingsError(f"config {path}: unknown [io] options {sorted(bad)}; known: {', '.join(IO_OPTIONS)}")
+        raise SettingsError(f"config {path}: unknown tables {sorted(unknown)}; use [graphics], [io] and [cluster]")
+    for table, known in (("io", IO_OPTIONS), ("cluster", CLUSTER_OPTIONS)):
+        bad = set(doc.get(table, {})) - set(known)
+        if bad:
+            raise SettingsError(f"config {path}: unknown [{table}] options {sorted(bad)}; known: {', '.join(known)}")
     return doc
 
 
@@ -105,10 +113,12 @@ class Config:
     settings: GraphicsSettings
     io: dict[str, Any]
     sources: list[str] = field(default_factory=list)
+    cluster: dict[str, Any] = field(default_factory=lambda: dict(CLUSTER_OPTIONS))
 
     def to_toml(self) -> str:
         io = {k: v for k, v in self.io.items() if v is not None}
-        return tomli_w.dumps({"graphics": self.settings.to_dict(), "io": io})
+        cluster = {k: v for k, v in self.cluster.items() if v is not None}
+        return tomli_w.dumps({"graphics": self.settings.to_dict(), "io": io, "cluster": cluster})
 
 
 def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[str, str] | None = None) -> Config:
@@ -116,18 +126,25 @@ def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[
     env = os.environ if env is None else env
     settings = GraphicsSettings()
     io = dict(IO_OPTIONS)
+    cluster = dict(CLUSTER_OPTIONS)
     sources = ["defaults"]
     files = [user_config_path(), (cwd or Path.cwd()) / "clfx.toml"]
     for path in files:
         if path.is_file():
-            _apply(settings, io, _read(path), str(path))
+            _apply(settings, io, _read(path), str(path), cluster)
             sources.append(str(path))
     names = {dotted.upper().replace(".", "__"): dotted for dotted, _f, _o in iter_fields()}
     for key, raw in sorted(env.items()):
         if not key.startswith("CLFX_") or key in _NOT_SETTINGS:
             continue
         name = key[len("CLFX_"):]
-        if name.startswith("IO_"):
+        if name.startswith("CLUSTER_"):
+            opt = name[8:].lower()
+            if opt not in CLUSTER_OPTIONS:
+                raise SettingsError(f"environment {key}: unknown cluster option {opt!r}; known: "
+                                    f"{', '.join(CLUSTER_OPTIONS)}")
+            cluster[opt] = _env_value(raw)
+        elif name.startswith("IO_"):
             opt = name[3:].lower()
             if opt not in IO_OPTIONS:
                 raise SettingsError(f"environment {key}: unknown I/O option {opt!r}; known: {', '.join(IO_OPTIONS)}")
@@ -140,15 +157,17 @@ def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[
             continue
         sources.append(f"env {key}")
     if explicit:
-        _apply(settings, io, _read(Path(explicit)), explicit)
+        _apply(settings, io, _read(Path(explicit)), explicit, cluster)
         sources.append(explicit)
     settings.validate()
-    return Config(settings, io, sources)
+    return Config(settings, io, sources, cluster)
 
 
-def _apply(settings: GraphicsSettings, io: dict, doc: dict, where: str) -> None:
+def _apply(settings: GraphicsSettings, io: dict, doc: dict, where: str, cluster: dict | None = None) -> None:
     try:
         settings.update(doc.get("graphics", {}))
     except SettingsError as exc:
         raise SettingsError(f"{where}: {exc}") from None
     io.update(doc.get("io", {}))
+    if cluster is not None:
+        cluster.update(doc.get("cluster", {}))

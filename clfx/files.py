@@ -5,11 +5,11 @@ its temporaries never outlive it.
   (``/dev/zero``) or a socket, before anything opens it (a FIFO would block ``open`` for ever).
 * :func:`check_not_inputs` - an output that is one of the inputs (the same file after
   resolving links, or the same inode through a hard link) is refused before anything is read.
-* Temporaries: every file is written as ``.<stem>.clfx-tmp-<pid>[-<n>]<ext>`` beside its final name and
+* Temporaries: every file is written as ``.<stem>.clfx-tmp-<pid>-<n>-<host><ext>`` beside its final name and
   renamed when complete. :func:`temporary_path` names one and registers it, :func:`release_temporary`
   forgets it after the rename, :func:`remove_live_temporaries` deletes the ones still registered (on SIGINT
   or SIGTERM), and :func:`remove_stale_temporaries` deletes those of processes that no longer run (left by a
-  SIGKILL or a power cut) from a folder before a run writes there.
+  SIGKILL or a power cut) on this host from a folder before a run writes there.
 """
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ import itertools
 import logging
 import os
 import re
+import socket
 import stat
 import threading
 from pathlib import Path
@@ -80,7 +81,10 @@ def check_not_inputs(outputs: list[tuple[str, str]], inputs: list[tuple[str, str
 # ---------------------------------------------------------------------------------------------------
 # temporaries
 # ---------------------------------------------------------------------------------------------------
-_TMP_RE = re.compile(r"^\..+\.clfx-tmp-(\d+)(?:-\d+)?(\.[^.]*)?$")
+#: this host, in temporary names: on a folder shared by several hosts (a render farm's NFS), only the temporaries
+#: of this host's dead processes are stale; another host's pid means nothing here
+_HOST = re.sub(r"[^A-Za-z0-9]", "", socket.gethostname().split(".")[0])[:32] or "host"
+_TMP_RE = re.compile(r"^\..+\.clfx-tmp-(\d+)(?:-\d+)?(?:-([A-Za-z0-9]+))?(\.[^.]*)?$")
 _live: set[Path] = set()
 _lock = threading.Lock()
 _counter = itertools.count()
@@ -89,7 +93,7 @@ _counter = itertools.count()
 def temporary_path(path: str | Path) -> Path:
     """A registered temporary name for ``path`` in its folder (unique per process and call)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.clfx-tmp-{os.getpid()}-{next(_counter)}{path.suffix}")
+    tmp = path.with_name(f".{path.stem}.clfx-tmp-{os.getpid()}-{next(_counter)}-{_HOST}{path.suffix}")
     with _lock:
         _live.add(tmp)
     return tmp
@@ -141,6 +145,8 @@ def remove_stale_temporaries(folder: str | Path) -> int:
         m = _TMP_RE.match(e.name)
         if not m or not e.is_file(follow_symlinks=False) or _pid_alive(int(m.group(1))):
             continue
+        if m.group(2) is not None and m.group(2) != _HOST:
+            continue  # another host's: its process may well be running
         try:
             os.unlink(e.path)
             removed += 1

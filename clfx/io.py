@@ -568,7 +568,8 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     elif bits == 16:
         data, fmt = np.round(np.clip(a, 0.0, 1.0) * 65535.0).astype(np.uint16), oiio.UINT16
     elif bits == "half":
-        data, fmt = a.astype(np.float16), oiio.HALF
+        with np.errstate(over="ignore"):  # beyond 65504 is inf in half, as IEEE says (e.g. a sky depth of 1e10)
+            data, fmt = a.astype(np.float16), oiio.HALF
     else:
         data, fmt = a, oiio.FLOAT
     spec = oiio.ImageSpec(w, h, c, fmt)

@@ -15,7 +15,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "clfx"
 
 #: layer of each module (by path under clfx/); everything else is "base" (errors, images, settings, io, ...)
-LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "batch.py": "batch", "cli.py": "cli"}
+LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "batch.py": "batch", "cluster.py": "cluster",
+          "cli.py": "cli"}
 #: what each layer may import (besides itself and the standard library / third-party packages)
 ALLOWED = {
     "base": {"base"},
@@ -25,7 +26,8 @@ ALLOWED = {
     "device": {"base", "graph", "plan"},
     "pipeline": {"base", "graph", "plan", "passes", "device"},
     "batch": {"base", "pipeline"},
-    "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "batch"},
+    "cluster": {"base", "batch"},  # a cluster's worker runs the batch runner on its chunk
+    "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "batch", "cluster"},
 }
 
 

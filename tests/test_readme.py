@@ -140,3 +140,41 @@ def test_fresh_machine_demo_command_runs(runtime, tmp_path):
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "demo.png").stat().st_size > 10000
+
+
+def test_cluster_block_runs_and_dask_commands_have_those_flags(runtime, tmp_path):
+    """The Clusters section: its local-cluster command runs (2 frames, 2 workers, tiny frames), and each
+    `dask scheduler` / `dask worker` line uses flags those commands have."""
+    import os
+    import shlex
+    import subprocess
+    import sys
+
+    import pytest
+
+    pytest.importorskip("distributed")
+    block = next(b for b in _sh_blocks() if "--cluster local:" in b)
+    line = next(ln for ln in block.splitlines() if "--cluster local:" in ln).split("  #")[0]
+    cmd = shlex.split(line)
+    cmd[cmd.index("--frames") + 1] = "1-2"
+    cmd[cmd.index("--cluster") + 1] = "local:2"
+    mk = [sys.executable, str(ROOT / "tools" / "make_demo_sequence.py"), "seq", "--frames", "2", "--size", "64x36"]
+    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=str(ROOT))
+    assert subprocess.run(mk, cwd=tmp_path, env=env, capture_output=True, timeout=300).returncode == 0
+    for k in (1, 2):
+        os.rename(tmp_path / "seq" / f"demo.{k:04d}.exr", tmp_path / f"shot.{k:04d}.exr")
+    r = subprocess.run([sys.executable, "-m", "clfx.cli", *cmd[1:], "--fov", "50"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["shot.0001.exr", "shot.0002.exr"]
+    hosts = next(b for b in _blocks("text") if "dask scheduler" in b)
+    helps = {}
+    for ln in hosts.splitlines():
+        words = shlex.split(ln.split("$", 1)[1].split("  #")[0])
+        words = [w for w in words if "=" not in w or w.startswith("--")]  # drop VAR=value prefixes
+        sub = words[1]
+        if sub not in helps:
+            helps[sub] = subprocess.run([sys.executable, "-m", "distributed.cli.dask_" + sub, "--help"],
+                                        capture_output=True, text=True, timeout=120).stdout
+        for flag in (w for w in words if w.startswith("--")):
+            assert flag in helps[sub], f"dask {sub} has no {flag}"
