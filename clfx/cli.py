@@ -14,6 +14,7 @@ import json
 import logging
 import os
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -25,7 +26,7 @@ from clfx import __version__
 from clfx.errors import (EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, ClfxError, InputError, Interrupted, SettingsError,
                          exit_code_for, one_line)
 from clfx.presets import PRESETS as RENDERER_PRESETS
-from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, describe, iter_fields, tomllib
+from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, describe, flag_specs, tomllib
 
 log = logging.getLogger("clfx")
 
@@ -39,21 +40,9 @@ EXIT_CODES_HELP = (
 # ---------------------------------------------------------------------------------------------------
 # settings flags, generated from GraphicsSettings' fields
 # ---------------------------------------------------------------------------------------------------
-def _flag_specs() -> list[tuple[str, str, Any]]:
-    """(dotted field, flag name, field) for every setting."""
-    specs = []
-    for dotted, f, _owner in iter_fields():
-        flag = f.metadata.get("flag")
-        if flag is None:
-            flag = f.name[: -len("_enabled")] if f.name.endswith("_enabled") else f.name
-            flag = flag.replace("_", "-")
-        specs.append((dotted, flag, f))
-    return specs
-
-
 def settings_options(fn):
     """Add one option per setting (``--bloom/--no-bloom``, ``--ssao-radius``, ``--tonemap``...)."""
-    for dotted, flag, f in reversed(_flag_specs()):
+    for dotted, flag, f in reversed(flag_specs()):
         if f.metadata.get("kind") == "custom":
             continue  # --effect / --effect-param below
         param = "set__" + dotted.replace(".", "__")
@@ -831,6 +820,91 @@ def graph(dot: bool, size: str, device: str | None, config_path, preset, set_val
         click.echo(compiled.to_dot() if dot else compiled.plan_text())
     else:
         click.echo(plan.to_dot() if dot else plan.plan_text())
+
+
+@cli.command(help="Tune the chain live in a web page on one frame (FILES, or --demo). Serves 127.0.0.1 on a free "
+                  "port and opens the browser; the URL carries the session's token. Needs clfx[tune].")
+@click.argument("inputs", nargs=-1)
+@click.option("--demo", is_flag=True, help="tune on the built-in demo scene instead of files")
+@click.option("--size", default="1280x720", show_default=True, help="demo frame size WxH")
+@click.option("--frame", type=int, default=0, show_default=True,
+              help="frame number (picks the frame of a sequence pattern; seeds noise and dither)")
+@click.option("--camera", "camera_path", default=None, help="camera JSON sidecar")
+@click.option("--fov", type=float, default=None, help="vertical field of view in degrees")
+@click.option("--preset", "renderer", type=click.Choice(list(RENDERER_PRESETS)), default=None,
+              help="renderer conventions of the files (channel names, depth, normals space)")
+@click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
+              help="settings to start from (and compare against); Save writes back to it")
+@click.option("--save", "save_path", default=None, help="the file Save writes (default: --config, else ./clfx.toml)")
+@click.option("--host", default="127.0.0.1", show_default=True, help="address to listen on (0.0.0.0: every interface)")
+@click.option("--port", type=click.IntRange(0, 65535), default=0, help="port (default: a free one)")
+@click.option("--no-browser", is_flag=True, help="print the URL only")
+@_device_option
+def tune(inputs, demo, size, frame, camera_path, fov, renderer, config_path, save_path, host, port, no_browser,
+         device) -> None:
+    from clfx.config import load_config
+    from clfx.tune import TuneServer, TuneSession, tune_dependencies
+
+    tune_dependencies()
+    if bool(inputs) == bool(demo):
+        raise SettingsError("give the frame's files, or --demo (not both)")
+    settings = load_config(config_path).settings
+    check_color(settings)
+    rt = _runtime(device)
+    kw: dict = {}
+    if demo:
+        w, h = parse_size(size)
+        command = ["clfx", "demo", "--size", f"{w}x{h}", "--frame", str(frame), "-o", "demo.png"]
+        kw["size"] = (w, h)
+    else:
+        data, cam, specs = _tune_frame(list(inputs), frame, camera_path, fov, renderer, settings)
+        kw.update(inputs=data, camera=cam)
+        command = ["clfx", "process", *specs, "-o", "out.png", "--frame", str(frame)]
+        command += ["--camera", camera_path] if camera_path else (["--fov", f"{fov:g}"] if fov is not None else [])
+        command += ["--preset", renderer] if renderer else []
+    session = TuneSession(rt, settings, frame=frame, baseline=settings,
+                          save_path=save_path or config_path or "clfx.toml", command=command, **kw)
+    server = TuneServer(session, host=host, port=port)
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        log.warning("clfx tune listens on %s: anyone who can reach it and has the token can change and save "
+                    "the settings", host)
+    click.echo(f"clfx tune: {server.url}")
+    click.echo("Ctrl-C stops the server.")
+    if not no_browser:
+        import webbrowser
+
+        threading.Timer(0.5, webbrowser.open, args=(server.url,)).start()
+    try:
+        server.serve()
+    finally:
+        session.close()
+
+
+def _tune_frame(inputs: list[str], frame: int, camera_path, fov, renderer, settings):
+    """The G-buffer of the frame ``clfx tune`` works on: (graph inputs, camera, the input specs of that frame)."""
+    from clfx.camera import Camera
+    from clfx.io import image_size, parse_input_spec, read_frame
+    from clfx.presets import get_preset
+    from clfx.sequence import has_frame_token, pattern
+
+    specs = []
+    for spec in inputs:
+        role, path = parse_input_spec(spec)
+        if has_frame_token(path):
+            path = pattern(path, "nuke").path(frame)
+        specs.append(f"{role}={path}" if role else path)
+    preset = get_preset(renderer)
+    w, h = image_size(parse_input_spec(specs[0])[1])
+    cam = None
+    if camera_path:
+        cam = Camera.from_json(camera_path, w, h)
+    elif fov is not None:
+        cam = Camera.from_fov(w, h, fov)
+    data = read_frame(specs, camera=cam, color=preset.color, depth=preset.depth, normals=preset.normals,
+                      mask=preset.mask, ids=preset.ids, normals_space=preset.normals_space or "auto",
+                      depth_meaning=preset.depth_meaning or "axial", camera_from_header=preset.camera_from_header,
+                      require=required_roles(settings))
+    return data.graph_inputs(), cam or data.camera, specs
 
 
 @cli.command(help="OpenColorIO: list the displays, views, looks and colour spaces of a config (--ocio-config, "

@@ -652,6 +652,19 @@ def iter_fields(obj: _Validated | None = None, prefix: str = ""):
             yield f"{prefix}{f.name}", f, obj
 
 
+def flag_specs() -> list[tuple[str, str, Any]]:
+    """(dotted field, command-line flag name, field) for every setting: the field's ``flag``, else its name
+    without ``_enabled``, with dashes (``bloom_enabled`` -> ``bloom``, ``ssao_radius`` -> ``ssao-radius``)."""
+    specs = []
+    for dotted, f, _owner in iter_fields():
+        flag = f.metadata.get("flag")
+        if flag is None:
+            flag = f.name[: -len("_enabled")] if f.name.endswith("_enabled") else f.name
+            flag = flag.replace("_", "-")
+        specs.append((dotted, flag, f))
+    return specs
+
+
 def describe() -> str:
     """A table of every setting: name, default, unit, range and meaning."""
     rows = []

@@ -16,7 +16,7 @@ PKG = ROOT / "clfx"
 
 #: layer of each module (by path under clfx/); everything else is "base" (errors, images, settings, io, ...)
 LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "batch.py": "batch", "cluster.py": "cluster",
-          "cli.py": "cli"}
+          "tune.py": "tune", "cli.py": "cli"}
 #: what each layer may import (besides itself and the standard library / third-party packages)
 ALLOWED = {
     "base": {"base"},
@@ -27,7 +27,8 @@ ALLOWED = {
     "pipeline": {"base", "graph", "plan", "passes", "device"},
     "batch": {"base", "pipeline"},
     "cluster": {"base", "batch"},  # a cluster's worker runs the batch runner on its chunk
-    "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "batch", "cluster"},
+    "tune": {"base", "graph", "passes", "pipeline"},  # a FrameProcessor and the demo's depth
+    "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "batch", "cluster", "tune"},
 }
 
 
