@@ -65,6 +65,13 @@ def _session(runtime, frame_file, tmp_path, settings=None):
                        command=["clfx", "process", *specs, "-o", "out.png", "--frame", "0", "--fov", "50"])
 
 
+@pytest.fixture
+def sess(runtime, frame_file, tmp_path):
+    session = _session(runtime, frame_file, tmp_path)
+    yield session
+    session.close()
+
+
 # ---------------------------------------------------------------------------------------------------
 # without a browser
 # ---------------------------------------------------------------------------------------------------
@@ -95,101 +102,81 @@ def test_toml_round_trip_and_flags():
     process.make_context("process", cmd[2:])  # the flags parse
 
 
-def test_numeric_change_rebinds_structural_change_builds(runtime, frame_file, tmp_path):
-    sess = _session(runtime, frame_file, tmp_path)
-    try:
-        assert sess.wait_idle()
-        first = sess.latest["current"]
-        sess.apply({"ssao_radius": 0.9})
-        assert sess.wait_idle()
-        r = sess.latest["current"]
-        assert (r.loads, r.rebinds) == (first.loads, first.rebinds + 1) and r.png != first.png
-        sess.apply({"ssgi_enabled": True})
-        assert sess.wait_idle()
-        assert sess.latest["current"].loads == first.loads + 1
-    finally:
-        sess.close()
+def test_numeric_change_rebinds_structural_change_builds(sess):
+    assert sess.wait_idle()
+    first = sess.latest["current"]
+    sess.apply({"ssao_radius": 0.9})
+    assert sess.wait_idle()
+    r = sess.latest["current"]
+    assert (r.loads, r.rebinds) == (first.loads, first.rebinds + 1) and r.png != first.png
+    sess.apply({"ssgi_enabled": True})
+    assert sess.wait_idle()
+    assert sess.latest["current"].loads == first.loads + 1
 
 
-def test_latest_wins_under_a_flood(runtime, frame_file, tmp_path):
-    sess = _session(runtime, frame_file, tmp_path)
-    try:
-        assert sess.wait_idle()
-        before = sess.renders
-        for k in range(300):
-            sess.apply({"bloom_intensity": round(0.001 * k, 4)})
-        assert sess.wait_idle()
-        assert sess.renders - before < 60  # far fewer renders than changes
-        assert sess.latest["current"].version == sess.version  # and the last one is the last value
-        assert sess.settings.bloom_intensity == 0.299
-        assert len(sess.latest) == 2  # one image of each kind is all that is kept
-    finally:
-        sess.close()
+def test_latest_wins_under_a_flood(sess):
+    assert sess.wait_idle()
+    before = sess.renders
+    for k in range(300):
+        sess.apply({"bloom_intensity": round(0.001 * k, 4)})
+    assert sess.wait_idle()
+    assert sess.renders - before < 60  # far fewer renders than changes
+    assert sess.latest["current"].version == sess.version  # and the last one is the last value
+    assert sess.settings.bloom_intensity == 0.299
+    assert len(sess.latest) == 2  # one image of each kind is all that is kept
 
 
-def test_focus_click_reads_depth_and_sky_is_refused(runtime, frame_file, tmp_path):
-    sess = _session(runtime, frame_file, tmp_path)
-    try:
-        d = sess.inputs["depth"]
-        y, x = np.argwhere(np.isfinite(d) & (d < 1e9))[len(d) // 2]
-        s = sess.focus_at(int(x), int(y))
-        assert s.depth_of_field.enabled and abs(s.depth_of_field.focus_distance - float(d[y, x])) < 1e-3
-        ys, xs = np.argwhere(~np.isfinite(d) | (d >= 1e9))[0]
-        with pytest.raises(SettingsError, match="sky"):
-            sess.focus_at(int(xs), int(ys))
-        with pytest.raises(SettingsError, match="outside"):
-            sess.focus_at(W + 5, 0)
-    finally:
-        sess.close()
+def test_focus_click_reads_depth_and_sky_is_refused(sess):
+    d = sess.inputs["depth"]
+    y, x = np.argwhere(np.isfinite(d) & (d < 1e9))[len(d) // 2]
+    s = sess.focus_at(int(x), int(y))
+    assert s.depth_of_field.enabled and abs(s.depth_of_field.focus_distance - float(d[y, x])) < 1e-3
+    ys, xs = np.argwhere(~np.isfinite(d) | (d >= 1e9))[0]
+    with pytest.raises(SettingsError, match="sky"):
+        sess.focus_at(int(xs), int(ys))
+    with pytest.raises(SettingsError, match="outside"):
+        sess.focus_at(W + 5, 0)
 
 
-def test_every_route_needs_the_token_and_no_client_path_is_opened(runtime, frame_file, tmp_path):
+def test_every_route_needs_the_token_and_no_client_path_is_opened(sess):
     from starlette.testclient import TestClient
 
-    sess = _session(runtime, frame_file, tmp_path)
-    try:
-        assert sess.wait_idle()
-        client = TestClient(make_app(sess, "s3cret"))
-        for method, path in (("get", "/"), ("get", "/static/app.js"), ("get", "/api/schema"),
-                             ("get", "/image/current"), ("post", "/api/save"), ("post", "/api/load")):
-            assert getattr(client, method)(path).status_code == 403, path
-            assert getattr(client, method)(path + "?token=wrong").status_code == 403, path
-        assert not (tmp_path / "clfx.toml").exists()  # the refused save wrote nothing
+    assert sess.wait_idle()
+    client = TestClient(make_app(sess, "s3cret"))
+    for method, path in (("get", "/"), ("get", "/static/app.js"), ("get", "/api/schema"),
+                         ("get", "/image/current"), ("post", "/api/save"), ("post", "/api/load")):
+        assert getattr(client, method)(path).status_code == 403, path
+        assert getattr(client, method)(path + "?token=wrong").status_code == 403, path
+    assert not sess.save_path.exists()  # the refused save wrote nothing
+    with pytest.raises(Exception):
+        with client.websocket_connect("/ws?token=wrong") as ws:
+            ws.receive_text()
+    ok = {"x-clfx-token": "s3cret"}
+    r = client.get("/?token=s3cret")
+    assert r.status_code == 200 and "clfx_token" in r.headers.get("set-cookie", "")
+    for bad in ("/static/..%2F..%2Fsetup.cfg", "/static/index.html", "/static/%2Fetc%2Fpasswd"):
+        assert client.get(bad, headers=ok).status_code == 404, bad
+    assert client.get("/image/..%2Fclfx.toml", headers=ok).status_code == 404
+    assert client.get("/static/app.js", headers=ok).status_code == 200
+
+
+def test_websocket_protocol_errors_and_size_limit(sess):
+    from starlette.testclient import TestClient
+
+    client = TestClient(make_app(sess, "t"))
+    with client.websocket_connect("/ws?token=t") as ws:
+        ws.send_text(json.dumps({"type": "set", "changes": {"ssao_radius": -2}}))
+        msg = _next(ws, "error")
+        assert msg["field"] == "ssao_radius" and "outside its range" in msg["message"]
+        assert msg["settings"]["ssao_radius"] == sess.settings.ssao_radius  # nothing was applied
+        ws.send_text(json.dumps({"type": "set", "changes": {"ssao_radius": 1.25}}))
+        assert _next(ws, "state")["settings"]["ssao_radius"] == 1.25
+        ws.send_text(json.dumps({"type": "view", "view": "bogus"}))
+        assert "unknown view" in _next(ws, "error")["message"]
+        ws.send_text("x" * (70 * 1024))
         with pytest.raises(Exception):
-            with client.websocket_connect("/ws?token=wrong") as ws:
+            for _ in range(20):
                 ws.receive_text()
-        ok = {"x-clfx-token": "s3cret"}
-        r = client.get("/?token=s3cret")
-        assert r.status_code == 200 and "clfx_token" in r.headers.get("set-cookie", "")
-        for bad in ("/static/..%2F..%2Fsetup.cfg", "/static/index.html", "/static/%2Fetc%2Fpasswd"):
-            assert client.get(bad, headers=ok).status_code == 404, bad
-        assert client.get("/image/..%2Fclfx.toml", headers=ok).status_code == 404
-        assert client.get("/static/app.js", headers=ok).status_code == 200
-    finally:
-        sess.close()
-
-
-def test_websocket_protocol_errors_and_size_limit(runtime, frame_file, tmp_path):
-    from starlette.testclient import TestClient
-
-    sess = _session(runtime, frame_file, tmp_path)
-    try:
-        client = TestClient(make_app(sess, "t"))
-        with client.websocket_connect("/ws?token=t") as ws:
-            ws.send_text(json.dumps({"type": "set", "changes": {"ssao_radius": -2}}))
-            msg = _next(ws, "error")
-            assert msg["field"] == "ssao_radius" and "outside its range" in msg["message"]
-            assert msg["settings"]["ssao_radius"] == sess.settings.ssao_radius  # nothing was applied
-            ws.send_text(json.dumps({"type": "set", "changes": {"ssao_radius": 1.25}}))
-            assert _next(ws, "state")["settings"]["ssao_radius"] == 1.25
-            ws.send_text(json.dumps({"type": "view", "view": "bogus"}))
-            assert "unknown view" in _next(ws, "error")["message"]
-            ws.send_text("x" * (70 * 1024))
-            with pytest.raises(Exception):
-                for _ in range(20):
-                    ws.receive_text()
-    finally:
-        sess.close()
 
 
 def _next(ws, kind):
