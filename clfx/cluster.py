@@ -114,6 +114,27 @@ def _done_by_this_run(path: str, run_id: str) -> bool:
         inp.close()
 
 
+def spread_devices(job: Job, worker_name, gpu_selectors: list[str]) -> Job:
+    """A LocalCluster worker (named 0, 1, 2...) on a host with several GPUs takes GPU ``name mod count``, so
+    that ``--cluster local:N`` uses every GPU; a job that names its devices, or ``$CLFX_DEVICE``, wins."""
+    import os
+
+    if job.devices != (None,) or os.environ.get("CLFX_DEVICE") or not isinstance(worker_name, int):
+        return job
+    if len(gpu_selectors) < 2:
+        return job
+    return dataclasses.replace(job, devices=(gpu_selectors[worker_name % len(gpu_selectors)],))
+
+
+def _host_gpus() -> list[str]:
+    try:
+        from clfx.device.runtime import _devices
+
+        return [info.selector for info, _dev in _devices() if info.type == "gpu"]
+    except Exception:  # noqa: BLE001 - no OpenCL here: the chunk reports that itself
+        return []
+
+
 def process_chunk(job: Job, frames: list[int]) -> list[dict]:
     """Run on a worker: ``frames`` of ``job`` through BatchRunner, as a local run would; the results as dicts."""
     import os
@@ -130,7 +151,9 @@ def process_chunk(job: Job, frames: list[int]) -> list[dict]:
         try:
             from distributed import get_worker
 
-            where = f"worker {get_worker().name}: "
+            name = get_worker().name
+            where = f"worker {name}: "
+            job = spread_devices(job, name, _host_gpus())
         except (ImportError, ValueError):
             where = ""
         first = job.frame_numbers()[0]  # the chunk holding the shot's first frame writes the contact sheet

@@ -262,3 +262,21 @@ def test_opencue_example_builds_one_chunked_layer(monkeypatch):
     from clfx.cli import process
 
     process.make_context("process", cmd[2:-1] + ["1001-1010"])  # the rest parses as clfx process arguments
+
+
+def test_local_workers_spread_over_a_hosts_gpus(monkeypatch):
+    """On a host with several GPUs, LocalCluster worker k takes GPU k mod count; named devices win."""
+    from clfx.batch import Job
+    from clfx.cluster import spread_devices
+    from clfx.settings import GraphicsSettings
+
+    monkeypatch.delenv("CLFX_DEVICE", raising=False)
+    job = Job(inputs=["x.%04d.exr"], output="y.%04d.exr", frames=[1], settings=GraphicsSettings())
+    gpus = ["0:0", "0:1"]
+    assert [spread_devices(job, k, gpus).devices for k in range(3)] == [("0:0",), ("0:1",), ("0:0",)]
+    assert spread_devices(job, 1, ["0:0"]).devices == (None,)  # one GPU: the default rule
+    assert spread_devices(job, "tcp://10.0.0.5:4000", gpus).devices == (None,)  # a remote worker's own choice
+    named = Job(inputs=job.inputs, output=job.output, frames=[1], settings=job.settings, devices=("pocl",))
+    assert spread_devices(named, 1, gpus).devices == ("pocl",)
+    monkeypatch.setenv("CLFX_DEVICE", "0:1")
+    assert spread_devices(job, 0, gpus).devices == (None,)
