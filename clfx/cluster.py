@@ -31,7 +31,7 @@ import uuid
 from typing import Callable
 
 from clfx.batch import BatchRunner, FrameResult, Job, Report, frame_output
-from clfx.errors import EXIT_FAILED, InputError, UsageError, one_line
+from clfx.errors import EXIT_FAILED, ClfxError, InputError, UsageError, one_line
 
 log = logging.getLogger(__name__)
 
@@ -178,8 +178,8 @@ class ClusterReport(Report):
     retried: int = 0  # frames resubmitted after a failure
 
 
-class _RunFailure(Exception):
-    """A frame's failure as reported by a worker (the exception itself stayed there)."""
+class _RunFailure(ClfxError):
+    """A frame's failure as reported by a worker (the exception itself stayed there), with its exit code."""
 
     def __init__(self, message: str, exit_code: int) -> None:
         super().__init__(message)

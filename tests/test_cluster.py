@@ -280,3 +280,12 @@ def test_local_workers_spread_over_a_hosts_gpus(monkeypatch):
     assert spread_devices(named, 1, gpus).devices == ("pocl",)
     monkeypatch.setenv("CLFX_DEVICE", "0:1")
     assert spread_devices(job, 0, gpus).devices == (None,)
+
+
+def test_a_workers_exit_code_reaches_the_client():
+    """A frame that failed on a worker with a device error (exit 5) makes the cluster run exit 5 too."""
+    from clfx.cluster import _result
+
+    r = _result({"frame": 3, "status": "failed", "output": "o.0003.exr", "error": "device error: out of memory",
+                 "exit_code": 5})
+    assert r.exit_code == 5 and r.error == "device error: out of memory"
