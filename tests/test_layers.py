@@ -26,7 +26,7 @@ ALLOWED = {
     "device": {"base", "graph", "plan"},
     "pipeline": {"base", "graph", "plan", "passes", "device"},
     "batch": {"base", "pipeline"},
-    "cluster": {"base", "batch"},  # a cluster's worker runs the batch runner on its chunk
+    "cluster": {"base", "batch", "device"},  # a worker runs the batch runner on its chunk, on one of its GPUs
     "tune": {"base", "graph", "passes", "pipeline"},  # a FrameProcessor and the demo's depth
     "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "batch", "cluster", "tune"},
 }
