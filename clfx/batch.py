@@ -207,7 +207,8 @@ class BatchRunner:
             return job.camera_builder(w, h)
         return None
 
-    def _decode(self, frame: int):
+    def decode(self, frame: int):
+        """One frame's G-buffer and camera, and the decode time in ms (a missing input is FileNotFoundError)."""
         from clfx.io import image_size, read_frame
 
         specs = frame_inputs(self.job, frame)
@@ -277,7 +278,7 @@ class BatchRunner:
 
         def decode(frame: int, out: str) -> None:
             try:
-                data, cam, ms = self._decode(frame)
+                data, cam, ms = self.decode(frame)
             except FileNotFoundError as exc:
                 missing = InputError(f"{exc.args[0]}: no such file (missing input)")
                 res = FrameResult(frame, "failed", out).fail(missing)

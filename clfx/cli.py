@@ -131,17 +131,14 @@ def build_settings(config_path: str | None, preset: str | None, set_values: tupl
 
 def _set_ocio_looks(s: GraphicsSettings, looks: list[str]) -> None:
     """--look names that are no effects look: OCIO looks of the config (checked now, with a did-you-mean)."""
-    import difflib
-
-    from clfx.color import load_config
+    from clfx.color import did_you_mean, load_config
 
     known = [lk.getName() for lk in load_config(s.color_management.config).getLooks()]
     for look in looks:
         if look not in known:
-            close = difflib.get_close_matches(look, list(Effects.LOOKS) + known, n=1, cutoff=0.4)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise SettingsError(f"--look {look!r} is neither an effects look ({', '.join(Effects.LOOKS)}) nor a look "
-                                f"of the OCIO config ({', '.join(known) or 'none'}){hint}")
+                                f"of the OCIO config ({', '.join(known) or 'none'})"
+                                f"{did_you_mean(look, list(Effects.LOOKS) + known)}")
     s.color_management.look = ", ".join(looks)
     if not s.color_management.uses_view:
         raise SettingsError(f"--look {looks[0]!r} is an OCIO look: it needs an OCIO view (--display and/or --view)")
@@ -275,26 +272,19 @@ def check_color(settings: GraphicsSettings) -> None:
 
 def _declared_colorspace(job) -> str | None:
     """The colour space the first readable colour input of ``job`` declares in its header (None: none)."""
-    import OpenImageIO as oiio
-
     from clfx.batch import _split_spec, frame_inputs
     from clfx.color import space_from_metadata
+    from clfx.io import header_attributes
 
     for f in job.frame_numbers()[:50]:
         specs = frame_inputs(job, f)
         paths = [p for r, p in map(_split_spec, specs) if r in (None, "color", "colour")]
         if not paths or not Path(paths[0]).is_file():
             continue
-        inp = oiio.ImageInput.open(paths[0])
-        if inp is None:
-            oiio.geterror()
-            return None  # the reader reports an unreadable file with its own message
         try:
-            spec = inp.spec()
-            attrs = {a.name: a.value for a in spec.extra_attribs}
-        finally:
-            inp.close()
-        return space_from_metadata(attrs)
+            return space_from_metadata(header_attributes(paths[0]))
+        except InputError:
+            return None  # the reader reports an unreadable file with its own message
     return None
 
 
@@ -576,13 +566,10 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
     fov = pick(fov, "fov")
     job = Job(
         inputs=list(inputs), output=output, frames=frames, settings=settings, bits=bitdepth,
-        read_options=dict(color=color_ch or preset.color, depth=depth_ch or preset.depth,
-                          normals=normals_ch or preset.normals, mask=mask_ch or preset.mask, reflectivity=refl_ch,
-                          albedo=albedo_ch, ids=ids_ch or preset.ids,
-                          normals_space=pick(normals_space, "normals_space") or preset.normals_space,
-                          nonfinite=pick(nonfinite, "nonfinite") or "error",
-                          depth_meaning=pick(depth_meaning, "depth_meaning") or preset.depth_meaning,
-                          camera_from_header=preset.camera_from_header, require=required_roles(settings)),
+        read_options=read_options(settings, preset, color=color_ch, depth=depth_ch, normals=normals_ch, mask=mask_ch,
+                                  reflectivity=refl_ch, albedo=albedo_ch, ids=ids_ch,
+                                  normals_space=pick(normals_space, "normals_space"), nonfinite=pick(nonfinite, "nonfinite"),
+                                  depth_meaning=pick(depth_meaning, "depth_meaning")),
         aovs=aov_list, aov_mode=pick(aov_files, "aov_files") or "layers", contact_sheet=contact_sheet,
         skip_missing=bool(pick(skip_missing, "skip_missing")), skip_existing=bool(pick(skip_existing, "skip_existing")),
         keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
@@ -881,30 +868,32 @@ def tune(inputs, demo, size, frame, camera_path, fov, renderer, config_path, sav
 
 
 def _tune_frame(inputs: list[str], frame: int, camera_path, fov, renderer, settings):
-    """The G-buffer of the frame ``clfx tune`` works on: (graph inputs, camera, the input specs of that frame)."""
-    from clfx.camera import Camera
-    from clfx.io import image_size, parse_input_spec, read_frame
+    """The G-buffer of the frame ``clfx tune`` works on: (graph inputs, camera, the input specs of that frame),
+    decoded by the same code as a ``clfx process`` run of that frame (so the page's image is the run's)."""
+    from clfx.batch import BatchRunner, Job, frame_inputs
     from clfx.presets import get_preset
-    from clfx.sequence import has_frame_token, pattern
+    from clfx.sequence import has_frame_token
 
-    specs = []
-    for spec in inputs:
-        role, path = parse_input_spec(spec)
-        if has_frame_token(path):
-            path = pattern(path, "nuke").path(frame)
-        specs.append(f"{role}={path}" if role else path)
-    preset = get_preset(renderer)
-    w, h = image_size(parse_input_spec(specs[0])[1])
-    cam = None
-    if camera_path:
-        cam = Camera.from_json(camera_path, w, h)
-    elif fov is not None:
-        cam = Camera.from_fov(w, h, fov)
-    data = read_frame(specs, camera=cam, color=preset.color, depth=preset.depth, normals=preset.normals,
-                      mask=preset.mask, ids=preset.ids, normals_space=preset.normals_space or "auto",
-                      depth_meaning=preset.depth_meaning or "axial", camera_from_header=preset.camera_from_header,
-                      require=required_roles(settings))
-    return data.graph_inputs(), cam or data.camera, specs
+    job = Job(inputs=list(inputs), output="tune.png", settings=settings,
+              frames=[frame] if any(has_frame_token(s) for s in inputs) else None, single_frame_number=frame,
+              read_options=read_options(settings, get_preset(renderer)))
+    _camera_for_job(job, camera_path, fov, None, None, "auto")
+    try:
+        data, cam, _ms = BatchRunner(job).decode(frame)
+    except FileNotFoundError as exc:
+        raise InputError(f"{exc.args[0]}: no such file (missing input)") from None
+    return data.graph_inputs(), cam, frame_inputs(job, frame)
+
+
+def read_options(settings: GraphicsSettings, preset, *, color=None, depth=None, normals=None, mask=None,
+                 reflectivity=None, albedo=None, ids=None, normals_space=None, nonfinite=None,
+                 depth_meaning=None) -> dict:
+    """The ``read_frame`` keywords of a job: the channel names and conventions given, over the renderer preset's."""
+    return dict(color=color or preset.color, depth=depth or preset.depth, normals=normals or preset.normals,
+                mask=mask or preset.mask, reflectivity=reflectivity, albedo=albedo, ids=ids or preset.ids,
+                normals_space=normals_space or preset.normals_space, nonfinite=nonfinite or "error",
+                depth_meaning=depth_meaning or preset.depth_meaning, camera_from_header=preset.camera_from_header,
+                require=required_roles(settings))
 
 
 @cli.command(help="OpenColorIO: list the displays, views, looks and colour spaces of a config (--ocio-config, "

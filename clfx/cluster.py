@@ -97,21 +97,17 @@ def farm_chunks(frames: list[int], size: int | None = None, count: int | None = 
 # on a worker
 # ---------------------------------------------------------------------------------------------------
 def _done_by_this_run(path: str, run_id: str) -> bool:
-    """The output exists, is complete, and an earlier try of this run wrote it."""
-    import OpenImageIO as oiio
-
+    """An earlier try of this run wrote the output (its header says so), and it is complete (read in full only
+    then)."""
     from clfx.batch import output_problem
+    from clfx.io import header_attributes
 
-    if output_problem(path) is not None:
-        return False
-    inp = oiio.ImageInput.open(path)
-    if inp is None:
-        oiio.geterror()
-        return False
     try:
-        return inp.spec().get_string_attribute("clfx:run") == run_id
-    finally:
-        inp.close()
+        if header_attributes(path).get("clfx:run") != run_id:
+            return False
+    except InputError:
+        return False
+    return output_problem(path) is None
 
 
 def spread_devices(job: Job, worker_name, gpu_selectors: list[str]) -> Job:

@@ -17,6 +17,7 @@ A :class:`LutBake` is what the kernel gets: ``out = lut3d(lut1d(shaper(M c + off
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import functools
 import os
@@ -102,7 +103,8 @@ def load_config(name: str | None = None):
     return _load(name, mtime)
 
 
-def _did_you_mean(name: str, choices: list[str]) -> str:
+def did_you_mean(name: str, choices: list[str]) -> str:
+    """' (did you mean X?)' for the choice that holds ``name`` or is closest to it; '' when none is close."""
     low = name.lower()
     close = [c for c in choices if c.lower().startswith(low) or low in c.lower()][:1]
     close = close or difflib.get_close_matches(name, choices, n=1, cutoff=0.4)
@@ -118,7 +120,7 @@ def resolve_space(config, name: str, what: str = "colour space") -> str:
             return cs.getName()
     names = list(config.getColorSpaceNames()) + list(WORKING_SPACES)
     raise ColorError(f"{what} {name!r} is not in OCIO config {config.getName() or '(unnamed)'}"
-                     f"{_did_you_mean(name, names)}; `clfx ocio --list` shows its spaces")
+                     f"{did_you_mean(name, names)}; `clfx ocio --list` shows its spaces")
 
 
 def _apply(processor, rgb: np.ndarray) -> np.ndarray:
@@ -200,18 +202,18 @@ def resolve_view(config, display: str | None, view: str | None, look: str | None
     displays = list(config.getDisplays())
     d = display or config.getDefaultDisplay()
     if d not in displays:
-        raise ColorError(f"display {d!r} is not in the OCIO config{_did_you_mean(d, displays)}; "
+        raise ColorError(f"display {d!r} is not in the OCIO config{did_you_mean(d, displays)}; "
                          f"displays: {', '.join(displays)}")
     views = list(config.getViews(d))
     v = view or config.getDefaultView(d)
     if v not in views:
-        raise ColorError(f"view {v!r} is not a view of display {d!r}{_did_you_mean(v, views)}; "
+        raise ColorError(f"view {v!r} is not a view of display {d!r}{did_you_mean(v, views)}; "
                          f"views: {', '.join(views)}")
     if look:
         looks = [lk.getName() for lk in config.getLooks()]
         for one in [x.strip() for x in look.replace("+", ",").split(",") if x.strip()]:
             if one.lstrip("+-") not in looks:
-                raise ColorError(f"look {one!r} is not in the OCIO config{_did_you_mean(one, looks)}; "
+                raise ColorError(f"look {one!r} is not in the OCIO config{did_you_mean(one, looks)}; "
                                  f"looks: {', '.join(looks) or 'none'}")
     return d, v, look or None
 
@@ -284,8 +286,7 @@ def bake_view(config: str | None, working: str, display: str | None, view: str |
     proc = view_processor(cfg, work, d, v, lk)
     lo, hi = VIEW_SHAPER
     b = LutBake(shaper=SHAPER_LOG2, lo=lo, hi=hi, description=f"{d} / {v}" + (f" / {lk}" if lk else ""))
-    table = _apply(proc, b.unshape(lattice(size))).reshape(size, size, size, 3)
-    return LutBake(shaper=SHAPER_LOG2, lo=lo, hi=hi, lut3d=table, description=b.description)
+    return dataclasses.replace(b, lut3d=_apply(proc, b.unshape(lattice(size))).reshape(size, size, size, 3))
 
 
 _LINE = re.compile(r"[Aa]t line \(?(\d+)\)?:?\s*(.*?)(?:\s{2,}|$)")
@@ -348,9 +349,8 @@ def _bake_file(path: str, _mtime: int, _size: int, size: int) -> LutBake:
     # (its leading scale and offset) and sample OCIO's processor on a size^3 lattice over it
     if abs(np.linalg.det(m)) < 1e-12:
         m, off = np.eye(3), np.zeros(3)
-    domain = LutBake(matrix=m, offset=off)
-    table = _apply(proc, domain.unshape(lattice(size))).reshape(size, size, size, 3)
-    return LutBake(matrix=m, offset=off, lut3d=table, description=f"{name} (sampled {size}^3)")
+    domain = LutBake(matrix=m, offset=off, description=f"{name} (sampled {size}^3)")
+    return dataclasses.replace(domain, lut3d=_apply(proc, domain.unshape(lattice(size))).reshape(size, size, size, 3))
 
 
 def apply_bake(b: LutBake, rgb: np.ndarray) -> np.ndarray:

@@ -155,6 +155,18 @@ def image_size(path: str | Path) -> tuple[int, int]:
         inp.close()
 
 
+def header_attributes(path: str | Path) -> dict:
+    """The first subimage's header attributes (name -> value), from the header only."""
+    check_input_file(path)
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+    try:
+        return {a.name: a.value for a in inp.spec().extra_attribs}
+    finally:
+        inp.close()
+
+
 def display_size(spec) -> tuple[int, int]:
     """An image's display window size (its data window's when the header gives no display window)."""
     w, h = spec.full_width, spec.full_height

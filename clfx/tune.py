@@ -210,6 +210,7 @@ class TuneSession:
         self.latest: dict[str, Rendered] = {}
         self.listeners: list = []  # callables(kind, Rendered), called from the render thread
         self.renders = 0
+        self._busy = False  # a render is running (wait_idle)
         self._tmp = tempfile.TemporaryDirectory(prefix="clfx-tune-")
         self._thread = threading.Thread(target=self._loop, name="clfx-tune-render", daemon=True)
         self._thread.start()
@@ -300,7 +301,7 @@ class TuneSession:
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout:
             with self._cond:
-                if self._want is None and not getattr(self, "_busy", False):
+                if self._want is None and not self._busy:
                     return True
             time.sleep(0.01)
         return False
@@ -370,10 +371,16 @@ class TuneSession:
 
     # -- save ---------------------------------------------------------------------------------------
     def save(self, everything: bool = False) -> dict:
+        from clfx.files import release_temporary, temporary_path
+
         text = settings_toml(self.settings, everything)
-        tmp = self.save_path.with_name(f".{self.save_path.name}.clfx-tune-tmp")
-        tmp.write_text(text)
-        os.replace(tmp, self.save_path)
+        tmp = temporary_path(self.save_path)  # clfx's temporaries: removed on SIGINT, or as stale later
+        try:
+            tmp.write_text(text)
+            os.replace(tmp, self.save_path)
+        finally:
+            tmp.unlink(missing_ok=True)
+            release_temporary(tmp)
         self.baseline = self.settings.copy()
         self.request(before=True)
         base = self.command

@@ -91,16 +91,13 @@ def color_bake(s: GraphicsSettings):
 
 
 def _lut_args(bake) -> dict:
-    """Kernel arguments of a bake (1-float dummies without one)."""
-    one = np.zeros(16 if bake is None else 1, np.float32)
-    if bake is None:
-        return {"lut_params": Const(one, "LUT params"), "lut1d": Const(one[:1], "1D LUT"), "lut1d_n": I32(0),
-                "lut3d": Const(one[:1], "3D LUT"), "lut3d_n": I32(0)}
-    l1 = None if bake.lut1d is None else np.ascontiguousarray(bake.lut1d, np.float32).ravel()
-    l3 = None if bake.lut3d is None else np.ascontiguousarray(bake.lut3d, np.float32).ravel()
-    return {"lut_params": Const(bake.params(), "LUT params"),
-            "lut1d": Const(one if l1 is None else l1, "1D LUT"), "lut1d_n": I32(0 if l1 is None else len(bake.lut1d)),
-            "lut3d": Const(one if l3 is None else l3, "3D LUT"), "lut3d_n": I32(0 if l3 is None else len(bake.lut3d))}
+    """Kernel arguments of a bake: its 16 parameters and tables; a missing table is one unread float, size 0."""
+    out = {"lut_params": Const(np.zeros(16, np.float32) if bake is None else bake.params(), "LUT params")}
+    for key, what in (("lut1d", "1D LUT"), ("lut3d", "3D LUT")):
+        table = None if bake is None else getattr(bake, key)
+        data = np.zeros(1, np.float32) if table is None else np.ascontiguousarray(table, np.float32).ravel()
+        out.update({key: Const(data, what), f"{key}_n": I32(0 if table is None else len(table))})
+    return out
 
 
 def _agx_lut(look: AgxLook) -> dict:
