@@ -158,7 +158,6 @@ def process_chunk(job: Job, frames: list[int]) -> list[dict]:
         for r in BatchRunner(sub).run().results:
             d = dataclasses.asdict(dataclasses.replace(r, exc=None, device=where + r.device if r.device else ""))
             d["exit_code"] = r.exit_code if r.status == "failed" else 0
-            d["missing"] = r.status in ("failed", "skipped") and "(missing input)" in r.error
             out.append(d)
     return out
 

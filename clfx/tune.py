@@ -70,13 +70,7 @@ def _json_value(v: Any) -> Any:
 
 def flat_settings(s: GraphicsSettings) -> dict[str, Any]:
     """Every leaf setting by dotted name, as JSON values."""
-    out = {}
-    for dotted, f, _owner in iter_fields(s):
-        obj: Any = s
-        for part in dotted.split("."):
-            obj = getattr(obj, part)
-        out[dotted] = _json_value(obj)
-    return out
+    return {dotted: _json_value(getattr(owner, f.name)) for dotted, f, owner in iter_fields(s)}
 
 
 def group_of(dotted: str) -> str:
