@@ -154,6 +154,10 @@ def test_a_killed_worker_has_its_chunk_retried(shot, tmp_path):
     finally:
         client.close()
         cluster.close()
+    from clfx.files import remove_stale_temporaries
+
+    remove_stale_temporaries(shot / "cl")  # the killed worker's temporary, as clfx process does after the run
+    assert not list((shot / "cl").glob(".*clfx-tmp*"))
     assert killed, "no worker was busy when the first frame came back"
     assert sorted(r.frame for r in rep.results) == list(range(1, FRAMES + 1))  # each frame once
     assert rep.exit_code == 0 and all(r.status == "ok" for r in rep.results), [r.error for r in rep.results]
