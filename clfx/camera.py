@@ -381,7 +381,8 @@ def check_world_to_view(m: Any, what: str) -> None:
     if m.shape != (4, 4) or not np.all(np.isfinite(m)):
         raise InputError(f"{what} must be a finite 4x4 matrix")
     r = m[:3, :3]
-    if not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) <= 0:
+    # a rotation's entries lie in [-1, 1]: larger ones (1e308) are refused before the products could overflow
+    if np.abs(r).max() > 1.0 + 1e-3 or not np.allclose(r @ r.T, np.eye(3), atol=1e-3) or np.linalg.det(r) <= 0:
         raise InputError(f"{what}: the rotation part is not a proper rotation (orthonormal, determinant +1); "
                          f"scale, shear or mirroring are not supported")
     if not np.allclose(m[3], [0, 0, 0, 1], atol=1e-6):

@@ -288,6 +288,16 @@ def _declared_colorspace(job) -> str | None:
     return None
 
 
+class _PrintableFormatter(logging.Formatter):
+    """Log lines with control characters escaped (a file name may hold an escape sequence); newlines kept for
+    -v tracebacks."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        from clfx.errors import printable
+
+        return "\n".join(printable(line) for line in super().format(record).split("\n"))
+
+
 def _bits_option(fn):
     return click.option("--bits", type=click.Choice(["8", "16", "half", "float"]), default=None,
                         help="output bit depth (default: 8 for PNG/JPEG/TIFF, half for EXR)")(fn)
@@ -297,6 +307,21 @@ def _max_memory_option(fn):
     return click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
                         help="most memory the graph may take, e.g. 4GiB or 512MB (also [io] max_memory); default: the "
                              "device's, and on a CPU device what the host has available")(fn)
+
+
+def _max_pixels_option(fn):
+    return click.option("--max-pixels", "max_pixels", default=None, metavar="N|WxH",
+                        help="refuse input images whose display or data window holds more pixels (a size bomb), "
+                             "from the header, before reading; also [io] max_pixels; 0: no cap; default 134217728 "
+                             "(2^27, 16384x8192)")(fn)
+
+
+def _read_limits(max_pixels, max_memory: int | None, io: dict | None = None):
+    """The :class:`~clfx.limits.ReadLimits` of a command: --max-pixels (or [io] max_pixels) and the memory budget."""
+    from clfx.limits import DEFAULT_MAX_PIXELS, ReadLimits, parse_max_pixels
+
+    value = max_pixels if max_pixels is not None else (io or {}).get("max_pixels")
+    return ReadLimits(DEFAULT_MAX_PIXELS if value is None else parse_max_pixels(value), max_memory)
 
 
 def _max_memory(value, io: dict | None = None) -> int | None:
@@ -332,7 +357,12 @@ def _bits_value(bits: str | None):
 @click.pass_context
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
-    logging.basicConfig(level=level, format="clfx: %(message)s", stream=sys.stderr, force=True)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_PrintableFormatter("clfx: %(message)s"))
+    logging.basicConfig(level=level, handlers=[handler], force=True)
+    # a library's Python warning (numpy's RuntimeWarning...) is not clfx's message: only with -vv, as debug
+    logging.captureWarnings(True)
+    logging.getLogger("py.warnings").setLevel(logging.DEBUG if verbose > 1 else logging.CRITICAL)
     # Dask's own INFO lines (scheduler and worker life) only with -vv
     logging.getLogger("distributed").setLevel(level if verbose > 1 else max(level, logging.WARNING))
     ctx.obj = {"verbose": verbose}
@@ -503,18 +533,22 @@ def _demo_aovs(settings: GraphicsSettings, w: int, h: int) -> list[str]:
               help="on a cluster: stop the shot at the first frame that fails on every try")
 @click.option("--retries", type=click.IntRange(0, 100), default=None,
               help="on a cluster: tries again for a failed frame (default 2; not for missing inputs)")
+@click.option("--chunk-timeout", type=click.FloatRange(min=1.0), default=None, metavar="SECONDS",
+              help="on a cluster: a worker that holds chunks but finishes no frame for this long is dropped from the "
+                   "run and its chunks go to other workers (default 600; also [cluster] chunk_timeout)")
 @click.option("--io-threads", type=click.IntRange(1, 64), default=None, help="decode/encode threads (default 2)")
 @click.option("--streams", type=click.IntRange(1, 8), default=None,
               help="contexts per device (default: 2 on GPUs, so uploads overlap compute; 1 on CPUs)")
 @_bits_option
 @_max_memory_option
+@_max_pixels_option
 @_device_option
 @settings_options
 def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing, keep_going, renderer, camera_path,
             fov, focal_length, sensor, sensor_fit, color_ch, depth_ch, depth_meaning, normals_ch, mask_ch, refl_ch,
             albedo_ch, ids_ch, normals_space, nonfinite, frame, aovs, aov_files, contact_sheet, environment_path, linear,
-            json_lines, devices, scheduler, cluster_spec, chunk_size, chunk_spec, fail_fast, retries,
-            io_threads, streams, bits, max_memory, device, config_path, set_values, **kwargs) -> None:
+            json_lines, devices, scheduler, cluster_spec, chunk_size, chunk_spec, fail_fast, retries, chunk_timeout,
+            io_threads, streams, bits, max_memory, max_pixels, device, config_path, set_values, **kwargs) -> None:
     from clfx.batch import BatchRunner, Job, check_job, prepare_output_folders, stderr_is_tty
     from clfx.config import load_config
     from clfx.io import check_output_path
@@ -569,7 +603,8 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         read_options=read_options(settings, preset, color=color_ch, depth=depth_ch, normals=normals_ch, mask=mask_ch,
                                   reflectivity=refl_ch, albedo=albedo_ch, ids=ids_ch,
                                   normals_space=pick(normals_space, "normals_space"), nonfinite=pick(nonfinite, "nonfinite"),
-                                  depth_meaning=pick(depth_meaning, "depth_meaning")),
+                                  depth_meaning=pick(depth_meaning, "depth_meaning"),
+                                  limits=_read_limits(max_pixels, _max_memory(max_memory, io), io)),
         aovs=aov_list, aov_mode=pick(aov_files, "aov_files") or "layers", contact_sheet=contact_sheet,
         skip_missing=bool(pick(skip_missing, "skip_missing")), skip_existing=bool(pick(skip_existing, "skip_existing")),
         keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
@@ -644,13 +679,15 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
     prepare_output_folders(job)
     try:
         if scheduler or local_workers:
-            from clfx.cluster import open_client, run_on_cluster
+            from clfx.cluster import DEFAULT_CHUNK_TIMEOUT, open_client, run_on_cluster
 
             client, local = open_client(scheduler, local_workers)
             try:
                 report = run_on_cluster(job, client, chunk_size=chunk_size or cl.get("chunk_size"),
                                         retries=int(retries if retries is not None else cl.get("retries") or 0),
-                                        fail_fast=bool(fail_fast or cl.get("fail_fast")), on_result=on_result)
+                                        fail_fast=bool(fail_fast or cl.get("fail_fast")), on_result=on_result,
+                                        chunk_timeout=float(chunk_timeout or cl.get("chunk_timeout")
+                                                            or DEFAULT_CHUNK_TIMEOUT))
             finally:
                 client.close()
                 if local is not None:
@@ -826,16 +863,18 @@ def graph(dot: bool, size: str, device: str | None, config_path, preset, set_val
 @click.option("--host", default="127.0.0.1", show_default=True, help="address to listen on (0.0.0.0: every interface)")
 @click.option("--port", type=click.IntRange(0, 65535), default=0, help="port (default: a free one)")
 @click.option("--no-browser", is_flag=True, help="print the URL only")
+@_max_pixels_option
 @_device_option
 def tune(inputs, demo, size, frame, camera_path, fov, renderer, config_path, save_path, host, port, no_browser,
-         device) -> None:
+         max_pixels, device) -> None:
     from clfx.config import load_config
     from clfx.tune import TuneServer, TuneSession, tune_dependencies
 
     tune_dependencies()
     if bool(inputs) == bool(demo):
         raise SettingsError("give the frame's files, or --demo (not both)")
-    settings = load_config(config_path).settings
+    cfg = load_config(config_path)
+    settings = cfg.settings
     check_color(settings)
     rt = _runtime(device)
     kw: dict = {}
@@ -844,7 +883,8 @@ def tune(inputs, demo, size, frame, camera_path, fov, renderer, config_path, sav
         command = ["clfx", "demo", "--size", f"{w}x{h}", "--frame", str(frame), "-o", "demo.png"]
         kw["size"] = (w, h)
     else:
-        data, cam, specs = _tune_frame(list(inputs), frame, camera_path, fov, renderer, settings)
+        data, cam, specs = _tune_frame(list(inputs), frame, camera_path, fov, renderer, settings,
+                                       _read_limits(max_pixels, None, cfg.io))
         kw.update(inputs=data, camera=cam)
         command = ["clfx", "process", *specs, "-o", "out.png", "--frame", str(frame)]
         command += ["--camera", camera_path] if camera_path else (["--fov", f"{fov:g}"] if fov is not None else [])
@@ -867,7 +907,7 @@ def tune(inputs, demo, size, frame, camera_path, fov, renderer, config_path, sav
         session.close()
 
 
-def _tune_frame(inputs: list[str], frame: int, camera_path, fov, renderer, settings):
+def _tune_frame(inputs: list[str], frame: int, camera_path, fov, renderer, settings, limits=None):
     """The G-buffer of the frame ``clfx tune`` works on: (graph inputs, camera, the input specs of that frame),
     decoded by the same code as a ``clfx process`` run of that frame (so the page's image is the run's)."""
     from clfx.batch import BatchRunner, Job, frame_inputs
@@ -876,7 +916,7 @@ def _tune_frame(inputs: list[str], frame: int, camera_path, fov, renderer, setti
 
     job = Job(inputs=list(inputs), output="tune.png", settings=settings,
               frames=[frame] if any(has_frame_token(s) for s in inputs) else None, single_frame_number=frame,
-              read_options=read_options(settings, get_preset(renderer)))
+              read_options=read_options(settings, get_preset(renderer), limits=limits))
     _camera_for_job(job, camera_path, fov, None, None, "auto")
     try:
         data, cam, _ms = BatchRunner(job).decode(frame)
@@ -887,13 +927,13 @@ def _tune_frame(inputs: list[str], frame: int, camera_path, fov, renderer, setti
 
 def read_options(settings: GraphicsSettings, preset, *, color=None, depth=None, normals=None, mask=None,
                  reflectivity=None, albedo=None, ids=None, normals_space=None, nonfinite=None,
-                 depth_meaning=None) -> dict:
+                 depth_meaning=None, limits=None) -> dict:
     """The ``read_frame`` keywords of a job: the channel names and conventions given, over the renderer preset's."""
     return dict(color=color or preset.color, depth=depth or preset.depth, normals=normals or preset.normals,
                 mask=mask or preset.mask, reflectivity=reflectivity, albedo=albedo, ids=ids or preset.ids,
                 normals_space=normals_space or preset.normals_space, nonfinite=nonfinite or "error",
                 depth_meaning=depth_meaning or preset.depth_meaning, camera_from_header=preset.camera_from_header,
-                require=required_roles(settings))
+                require=required_roles(settings), limits=limits)
 
 
 @cli.command(help="OpenColorIO: list the displays, views, looks and colour spaces of a config (--ocio-config, "

@@ -13,6 +13,13 @@ Nothing lost, nothing done twice:
   an earlier try of this run completed, and redoes the rest.
 * A frame that fails is retried on its own up to ``retries`` times (not for a missing input). One that fails
   on every try is reported with its error and does not stop the other chunks, unless ``fail_fast``.
+* Every requested frame ends written, failed or skipped, never absent. A chunk the cluster loses (its future
+  cancelled, the scattered job lost with every worker that held it, a worker dying on every try) is resubmitted
+  within ``retries`` (each frame counts a try), then its frames are reported as failed (exit 1).
+* A worker that stops making progress (no frame finished and no chunk started for ``chunk_timeout`` seconds
+  while it holds chunks of this run: a hung GPU, a SIGSTOP, a network partition) is dropped from the run: its
+  chunks go to the other workers, as a try of each frame. With no worker at all for that long, the frames left
+  fail.
 * Frames are independent and every noise source hashes (pixel, frame, seed), so the pixels do not depend on
   the worker, the chunk size or the order.
 
@@ -23,6 +30,7 @@ Dask is an optional extra (``pip install 'clfx[cluster]'``).
 """
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import logging
 import math
@@ -39,6 +47,18 @@ log = logging.getLogger(__name__)
 #: it should hold several frames; and there should be a few chunks per worker, so that a slow or lost worker
 #: does not hold the shot back
 MIN_CHUNK, MAX_CHUNK, CHUNKS_PER_WORKER = 4, 50, 4
+#: seconds a worker holding chunks of a run may go without finishing a frame before it counts as hung (a frame
+#: takes seconds on a CPU at 720p, well under a second on a GPU; --chunk-timeout raises it for huge frames)
+DEFAULT_CHUNK_TIMEOUT = 600.0
+#: how often the client looks at the cluster (results, lost chunks, hung workers), in seconds
+_POLL = 0.5
+#: the longest wait for a finished chunk's results (a few hundred bytes) from its worker
+_FETCH_TIMEOUT = 30.0
+
+
+def progress_topic(run_id: str) -> str:
+    """The Dask event topic a run's workers report progress on (a chunk started, a frame finished)."""
+    return f"clfx-progress-{run_id}"
 
 
 def distributed_module():
@@ -132,32 +152,45 @@ def _host_gpus() -> list[str]:
 
 
 def process_chunk(job: Job, frames: list[int]) -> list[dict]:
-    """Run on a worker: ``frames`` of ``job`` through BatchRunner, as a local run would; the results as dicts."""
+    """Run on a worker: ``frames`` of ``job`` through BatchRunner, as a local run would; the results as dicts,
+    each with the worker's address (``worker``). Progress (the chunk's start, each frame) goes to the client as
+    Dask events on :func:`progress_topic`, so that it can tell a slow worker from a hung one."""
     import os
 
     run_id = job.metadata.get("clfx:run", "")
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):
+        worker = None
+    address = worker.address if worker is not None else ""
+
+    def progress(frame: int | None) -> None:
+        if worker is not None and run_id:
+            worker.log_event(progress_topic(run_id), {"worker": address, "frame": frame})
+
+    progress(None)
     todo, out = [], []
     for f in frames:
         path = frame_output(job, f)
         if run_id and os.path.lexists(path) and _done_by_this_run(path, run_id):
-            out.append(dataclasses.asdict(FrameResult(f, "ok", path, device="an earlier try of this run")))
+            out.append(dict(dataclasses.asdict(FrameResult(f, "ok", path, device="an earlier try of this run")),
+                            worker=address))
         else:
             todo.append(f)
     if todo:
-        try:
-            from distributed import get_worker
-
-            name = get_worker().name
-            where = f"worker {name}: "
-            job = spread_devices(job, name, _host_gpus())
-        except (ImportError, ValueError):
-            where = ""
+        where = ""
+        if worker is not None:
+            where = f"worker {worker.name}: "
+            job = spread_devices(job, worker.name, _host_gpus())
         first = job.frame_numbers()[0]  # the chunk holding the shot's first frame writes the contact sheet
         sheet = job.contact_sheet if todo[0] == first else None
         sub = dataclasses.replace(job, frames=todo, keep_going=True, contact_sheet=sheet)
-        for r in BatchRunner(sub).run().results:
+        for r in BatchRunner(sub, on_result=lambda r: progress(r.frame)).run().results:
             d = dataclasses.asdict(dataclasses.replace(r, exc=None, device=where + r.device if r.device else ""))
             d["exit_code"] = r.exit_code if r.status == "failed" else 0
+            d["worker"] = address
             out.append(d)
     return out
 
@@ -206,69 +239,251 @@ def open_client(scheduler: str | None = None, local_workers: int | None = None, 
 
 
 def run_on_cluster(job: Job, client, chunk_size: int | None = None, retries: int = 2, fail_fast: bool = False,
-                   on_result: Callable[[FrameResult], None] | None = None) -> ClusterReport:
-    """Process ``job``'s frames on ``client``'s cluster; ``on_result`` is called as each frame's result arrives."""
-    distributed = distributed_module()
-    on_result = on_result or (lambda r: None)
-    t0 = time.perf_counter()
-    frames = job.frame_numbers()
-    workers = client.scheduler_info().get("workers", {})
-    size = chunk_size or default_chunk_size(len(frames), max(1, len(workers)))
-    chunks = chunk_frames(frames, size)
-    # every worker advertising a GPU resource: a chunk takes one, so a GPU runs one chunk at a time
-    gpu = bool(workers) and all(w.get("resources", {}).get("GPU") for w in workers.values())
-    resources = {"GPU": 1} if gpu else None
-    job = dataclasses.replace(job, metadata=dict(job.metadata, **{"clfx:run": uuid.uuid4().hex}))
-    job_future = client.scatter(job, broadcast=True, hash=False)  # the settings and environment map go once
-    setup = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    pending: dict = {}
+                   on_result: Callable[[FrameResult], None] | None = None,
+                   chunk_timeout: float = DEFAULT_CHUNK_TIMEOUT) -> ClusterReport:
+    """Process ``job``'s frames on ``client``'s cluster; ``on_result`` is called as each frame's result arrives.
+    Every frame gets exactly one result (written, failed or skipped), except those a ``fail_fast`` stop leaves
+    unstarted."""
+    if not chunk_timeout or chunk_timeout <= 0:
+        raise UsageError(f"the chunk timeout must be a positive number of seconds; got {chunk_timeout!r}")
+    return _ClusterRun(job, client, chunk_size, retries, fail_fast, on_result or (lambda r: None),
+                       float(chunk_timeout)).run()
 
-    def submit(chunk: list[int]) -> None:
-        fut = client.submit(process_chunk, job_future, chunk, pure=False, resources=resources)
-        pending[fut] = chunk
-        queue.add(fut)
 
-    queue = distributed.as_completed()
-    for c in chunks:
-        submit(c)
-    tries = {f: 0 for f in frames}
-    results: list[FrameResult] = []
-    retried = 0
-    stop = False
-    try:
-        for fut in queue:
-            chunk = pending.pop(fut)
-            if fut.cancelled():
-                continue
+class _ClusterRun:
+    """One shot on a cluster: submission, results, lost chunks and hung workers (see the module docstring)."""
+
+    def __init__(self, job: Job, client, chunk_size, retries: int, fail_fast: bool, on_result, chunk_timeout: float):
+        self.distributed = distributed_module()
+        self.client, self.retries, self.fail_fast, self.on_result = client, retries, fail_fast, on_result
+        self.chunk_timeout = chunk_timeout
+        t0 = time.perf_counter()
+        self.frames = job.frame_numbers()
+        workers = client.scheduler_info().get("workers", {})
+        self.n_workers = len(workers)
+        self.size = chunk_size or default_chunk_size(len(self.frames), max(1, len(workers)))
+        self.chunks = chunk_frames(self.frames, self.size)
+        # every worker advertising a GPU resource: a chunk takes one, so a GPU runs one chunk at a time
+        gpu = bool(workers) and all(w.get("resources", {}).get("GPU") for w in workers.values())
+        self.resources = {"GPU": 1} if gpu else None
+        self.run_id = uuid.uuid4().hex
+        self.job = dataclasses.replace(job, metadata=dict(job.metadata, **{"clfx:run": self.run_id}))
+        self.job_future = client.scatter(self.job, broadcast=True, hash=False)  # the settings and environment go once
+        self.setup = time.perf_counter() - t0
+        self.pending: dict = {}  # future -> its frames
+        self.waiting: list[list[int]] = []  # chunks to submit once the job is on the cluster again
+        self.tries = {f: 0 for f in self.frames}
+        self.final: dict[int, FrameResult] = {}
+        self.retried = 0
+        self.stop = False
+        self.hung: set[str] = set()  # workers dropped from this run for making no progress
+        self.progress: dict[str, float] = {}  # worker -> when it last started a chunk or finished a frame
+        self.busy_since: dict[str, float] = {}  # worker -> since when it holds chunks of this run
+        self.no_worker_since: float | None = None
+
+    # -- submission ---------------------------------------------------------------------------------
+    def job_on_cluster(self) -> bool:
+        return self.job_future is not None and self.job_future.status == "finished"
+
+    def healthy_workers(self) -> list[str]:
+        return [w for w in self.client.scheduler_info().get("workers", {}) if w not in self.hung]
+
+    def submit(self, chunk: list[int]) -> None:
+        if not self.job_on_cluster():  # the scattered job was lost with its workers, or is on a hung one
+            self.waiting.append(chunk)
+            return
+        kw = {}
+        if self.hung:
+            healthy = self.healthy_workers()
+            kw = {"workers": healthy, "allow_other_workers": False} if healthy else {}
+        fut = self.client.submit(process_chunk, self.job_future, chunk, pure=False, resources=self.resources, **kw)
+        self.pending[fut] = chunk
+
+    def rescatter(self) -> None:
+        """Put the job on the cluster again after it was lost (or may sit only on a hung worker: Dask keeps one
+        replica of scattered data), then submit the chunks that waited for it."""
+        if self.waiting and not self.job_on_cluster():
+            healthy = self.healthy_workers()
+            if not healthy:
+                return  # no worker yet: try again at the next look
             try:
-                rows = [_result(d) for d in fut.result()]
-            except distributed.KilledWorker as exc:
-                msg = f"the workers running frames {chunk[0]}-{chunk[-1]} died on every try ({one_line(exc)})"
-                rows = [FrameResult(f, "failed", frame_output(job, f)).fail(_RunFailure(msg, EXIT_FAILED))
-                        for f in chunk]
-            except Exception as exc:  # noqa: BLE001 - a chunk's failure is its frames' failure
-                rows = [FrameResult(f, "failed", frame_output(job, f)).fail(exc) for f in chunk]
-            for r in rows:
-                tries[r.frame] += 1
-                missing = "(missing input)" in r.error
-                if r.status == "failed" and not missing and tries[r.frame] <= retries and not stop:
-                    retried += 1
-                    log.warning("frame %d failed (%s); trying it again (%d of %d)", r.frame, r.error,
-                                tries[r.frame], retries)
-                    submit([r.frame])
-                    continue
-                results.append(r)
-                on_result(r)
-                if r.status == "failed" and fail_fast:
-                    stop = True
-            if stop:  # fail-fast: the other chunks are cancelled, their frames not reported (as a local run)
-                client.cancel(list(pending))
-                break
-    except BaseException:
-        client.cancel(list(pending))  # Ctrl-C, SIGTERM: the cluster stops working on this shot
-        raise
-    order = {f: k for k, f in enumerate(frames)}
-    results.sort(key=lambda r: order[r.frame])
-    return ClusterReport(results, time.perf_counter() - t0, setup, chunks=len(chunks), chunk_size=size,
-                         workers=len(workers), retried=retried)
+                self.job_future = self.client.scatter(self.job, workers=healthy, broadcast=True, hash=False,
+                                                      timeout=5)
+            except Exception as exc:  # noqa: BLE001 - workers still starting: try again at the next look
+                log.debug("could not scatter the job again yet: %s", exc)
+                return
+            log.info("this run's job data was sent to the cluster again")
+        chunks, self.waiting = self.waiting, []
+        for c in chunks:
+            self.submit(c)
+
+    # -- results ------------------------------------------------------------------------------------
+    def finish(self, r: FrameResult) -> None:
+        if r.frame in self.final:
+            return  # a late duplicate (a chunk that finished as it was being resubmitted)
+        self.final[r.frame] = r
+        self.on_result(r)
+        if r.status == "failed" and self.fail_fast:
+            self.stop = True
+
+    def retry_or_fail(self, frames: list[int], why: str, exit_code: int = EXIT_FAILED) -> None:
+        """A chunk lost as a whole (cancelled, lost data, dead or hung workers): each frame counts a try; those
+        with tries left go again as one chunk, the others fail with ``why``."""
+        again = []
+        for f in frames:
+            if f in self.final:
+                continue
+            self.tries[f] += 1
+            if self.tries[f] <= self.retries and not self.stop:
+                again.append(f)
+            else:
+                self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(_RunFailure(why, exit_code)))
+        if again:
+            self.retried += len(again)
+            log.warning("%s; trying %s again", why, "it" if len(again) == 1 else "them")
+            self.submit(again)
+
+    def collect(self, fut) -> None:
+        chunk = self.pending.pop(fut)
+        span = _span(chunk)
+        if fut.status == "cancelled":
+            self.retry_or_fail(chunk, f"the cluster lost the chunk of frames {span} (cancelled)")
+            return
+        try:
+            # the rows sit on the worker that ran the chunk: one stopped since has them for ever
+            rows = fut.result(timeout=min(self.chunk_timeout, _FETCH_TIMEOUT))
+        except (TimeoutError, asyncio.TimeoutError):
+            try:
+                holders = set(self.client.who_has([fut]).get(fut.key, ()))
+            except Exception:  # noqa: BLE001 - only a hint for where the chunk goes next
+                holders = set()
+            self.drop_workers(holders)
+            self.retry_or_fail(chunk, f"the results of frames {span} could not be fetched from their worker in "
+                                      f"{min(self.chunk_timeout, _FETCH_TIMEOUT):.0f} s")
+            return
+        except self.distributed.KilledWorker as exc:
+            self.retry_or_fail(chunk, f"the workers running frames {span} died on every try ({one_line(exc)})")
+            return
+        except Exception as exc:  # noqa: BLE001 - a chunk's failure (lost data, a worker error) is its frames'
+            self.retry_or_fail(chunk, f"the chunk of frames {span} failed: {one_line(f'{type(exc).__name__}: {exc}')}")
+            return
+        for d in rows:
+            if d.get("worker"):
+                self.progress[d["worker"]] = time.monotonic()
+            r = _result(d)
+            if r.frame in self.final:
+                continue
+            self.tries[r.frame] += 1
+            missing = "(missing input)" in r.error
+            if r.status == "failed" and not missing and self.tries[r.frame] <= self.retries and not self.stop:
+                self.retried += 1
+                log.warning("frame %d failed (%s); trying it again (%d of %d)", r.frame, r.error, self.tries[r.frame],
+                            self.retries)
+                self.submit([r.frame])
+                continue
+            self.finish(r)
+
+    # -- hung and missing workers -------------------------------------------------------------------
+    def drop_workers(self, workers: set[str]) -> None:
+        """No more chunks of this run go to ``workers`` (hung); the job data may have its only copy there, so
+        :meth:`rescatter` sends it again."""
+        if workers - self.hung:
+            self.hung |= workers
+            self.job_future = None
+
+    def check_workers(self) -> None:
+        now = time.monotonic()
+        ours = {f.key: f for f in self.pending}
+        held: dict[str, list] = {}
+        for addr, keys in self.client.processing().items():
+            mine = [ours[k] for k in keys if k in ours]
+            if mine:
+                held[addr] = mine
+        for addr in list(self.busy_since):
+            if addr not in held:
+                del self.busy_since[addr]
+        for addr, futs in held.items():
+            since = max(self.busy_since.setdefault(addr, now), self.progress.get(addr, 0.0))
+            if now - since <= self.chunk_timeout or addr in self.hung:
+                continue
+            self.drop_workers({addr})
+            log.warning("worker %s finished no frame in %.0f s (--chunk-timeout); its chunks go to other workers",
+                        addr, self.chunk_timeout)
+            for fut in futs:
+                chunk = self.pending.pop(fut, None)
+                if chunk is not None:
+                    fut.cancel()
+                    self.retry_or_fail(chunk, f"frames {_span(chunk)} timed out: worker {addr} finished no frame "
+                                              f"in {self.chunk_timeout:.0f} s (--chunk-timeout)")
+        workers = [w for w in self.client.scheduler_info().get("workers", {}) if w not in self.hung]
+        if workers or not (self.pending or self.waiting):
+            self.no_worker_since = None
+            return
+        self.no_worker_since = self.no_worker_since or now
+        if now - self.no_worker_since > self.chunk_timeout:
+            why = (f"no usable Dask worker for {self.chunk_timeout:.0f} s (--chunk-timeout)"
+                   + (f"; {len(self.hung)} dropped as hung" if self.hung else ""))
+            lost = [f for c in list(self.pending.values()) + self.waiting for f in c]
+            self.client.cancel(list(self.pending))
+            self.pending.clear()
+            self.waiting.clear()
+            for f in lost:
+                if f not in self.final:
+                    self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(_RunFailure(why, EXIT_FAILED)))
+
+    # -- the run ------------------------------------------------------------------------------------
+    def wait(self) -> set:
+        """The pending futures that are done (finished, failed or cancelled), waiting up to _POLL seconds."""
+        done = {f for f in self.pending if f.done()}
+        if done or not self.pending:
+            return done
+        try:
+            self.distributed.wait(list(self.pending), timeout=_POLL, return_when="FIRST_COMPLETED")
+        except (TimeoutError, asyncio.TimeoutError):  # one class from Python 3.11 on
+            pass
+        except Exception as exc:  # noqa: BLE001 - FuturesCancelledError and the like: collect() reports each
+            log.debug("waiting for chunks: %s", one_line(exc))
+        return {f for f in self.pending if f.done()}
+
+    def run(self) -> ClusterReport:
+        distributed, client = self.distributed, self.client
+        topic = progress_topic(self.run_id)
+        client.subscribe_topic(topic, lambda event: self.progress.__setitem__(event[1]["worker"], time.monotonic()))
+        t0 = time.perf_counter()
+        try:
+            for c in self.chunks:
+                self.submit(c)
+            while (self.pending or self.waiting) and not self.stop:
+                done = self.wait()
+                for fut in done:
+                    if fut in self.pending:
+                        self.collect(fut)
+                    if self.stop:
+                        break
+                if self.stop:  # fail-fast: the other chunks are cancelled, their frames not reported (as a local run)
+                    break
+                self.rescatter()
+                self.check_workers()
+        except BaseException:
+            client.cancel(list(self.pending))  # Ctrl-C, SIGTERM: the cluster stops working on this shot
+            raise
+        finally:
+            try:
+                client.unsubscribe_topic(topic)
+            except Exception:  # noqa: BLE001 - a closing client
+                pass
+        if self.stop:
+            client.cancel(list(self.pending))
+        else:
+            for f in self.frames:  # the guarantee: no frame is absent from the report
+                if f not in self.final:
+                    self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(
+                        _RunFailure("no result came back from the cluster", EXIT_FAILED)))
+        order = {f: k for k, f in enumerate(self.frames)}
+        results = sorted(self.final.values(), key=lambda r: order[r.frame])
+        return ClusterReport(results, time.perf_counter() - t0, self.setup, chunks=len(self.chunks),
+                             chunk_size=self.size, workers=self.n_workers, retried=self.retried)
+
+
+def _span(frames: list[int]) -> str:
+    return f"{frames[0]}-{frames[-1]}" if len(frames) > 1 else str(frames[0])

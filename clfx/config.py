@@ -35,13 +35,13 @@ IO_OPTIONS: dict[str, Any] = {
     "preset": None, "hash_style": "nuke", "skip_missing": False, "skip_existing": False, "keep_going": False,
     "bits": None, "nonfinite": "error", "normals_space": None, "depth_meaning": None, "devices": None,
     "io_threads": 2, "aov": [], "aov_files": "layers", "linear": False, "camera": None, "fov": None,
-    "environment": None, "max_memory": None, "colorspace": None,
+    "environment": None, "max_memory": None, "max_pixels": None, "colorspace": None,
 }
 #: clfx's environment variables that are not settings (device, caches, tuning, test data)
 #: [cluster] options (clfx.cluster): the Dask scheduler or a local cluster, chunking and retries. Dask's own
 #: configuration (dask.config: timeouts, allowed-failures, worker memory) is read by Dask, not copied here.
 CLUSTER_OPTIONS: dict[str, Any] = {"scheduler": None, "cluster": None, "chunk_size": None, "retries": 2,
-                                   "fail_fast": False}
+                                   "fail_fast": False, "chunk_timeout": None}
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS", "CLFX_CACHE_DIR",
                  "CLFX_NO_CACHE", "CLFX_PARALLEL_BUILDS", "CLFX_LOCAL_SIZE", "CLFX_SHARED_DATA", "CLFX_OCLGRIND_TRACE",
                  "CLFX_FUZZ_EXAMPLES", "CLFX_BENCH_NONCE"}

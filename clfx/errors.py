@@ -72,8 +72,15 @@ class Interrupted(BaseException):
 
 
 def one_line(text: str) -> str:
-    """A message as one line: library messages (OpenImageIO's, build logs) hold newlines; lines joined by '; '."""
-    return "; ".join(line.strip() for line in str(text).splitlines() if line.strip())
+    """A message as one line: library messages (OpenImageIO's, build logs) hold newlines; lines joined by '; '.
+    Control characters (a file name with an escape sequence) are shown escaped, never sent to the terminal."""
+    return printable("; ".join(line.strip() for line in str(text).splitlines() if line.strip()))
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters (ESC, BEL, CR... and C1) written as escapes (``\x1b``), so that a
+    hostile file name cannot move the cursor, retitle the terminal or hide a line."""
+    return "".join(ch if ch.isprintable() or ch == " " else ascii(ch)[1:-1] for ch in str(text))
 
 
 def exit_code_for(exc: BaseException) -> int:

@@ -6,13 +6,19 @@ its temporaries never outlive it.
 * :func:`check_not_inputs` - an output that is one of the inputs (the same file after
   resolving links, or the same inode through a hard link) is refused before anything is read.
 * Temporaries: every file is written as ``.<stem>.clfx-tmp-<pid>-<n>-<host><ext>`` beside its final name and
-  renamed when complete. :func:`temporary_path` names one and registers it, :func:`release_temporary`
-  forgets it after the rename, :func:`remove_live_temporaries` deletes the ones still registered (on SIGINT
-  or SIGTERM), and :func:`remove_stale_temporaries` deletes those of processes that no longer run (left by a
-  SIGKILL or a power cut) on this host from a folder before a run writes there.
+  renamed when complete. ``<host>`` is a hash of the full host name (16 hex digits), so two farm hosts whose
+  names share a long prefix never share a tag; ``<stem>`` is shortened (on a character boundary) where the
+  whole name would pass the file system's name limit. :func:`temporary_path` names one and registers it,
+  :func:`publish` makes it durable and renames it (file synced, renamed, folder synced),
+  :func:`release_temporary` forgets it, :func:`remove_live_temporaries` deletes the ones still registered (on
+  SIGINT or SIGTERM), and :func:`remove_stale_temporaries` deletes those of processes that no longer run (left
+  by a SIGKILL or a power cut) on this host from a folder before a run writes there.
+* :func:`check_name_length` refuses, before any work, an output name the file system cannot hold.
 """
 from __future__ import annotations
 
+import errno
+import hashlib
 import itertools
 import logging
 import os
@@ -21,6 +27,7 @@ import socket
 import stat
 import threading
 from pathlib import Path
+from typing import Callable
 
 from clfx.errors import InputError, UsageError
 
@@ -82,21 +89,104 @@ def check_not_inputs(outputs: list[tuple[str, str]], inputs: list[tuple[str, str
 # temporaries
 # ---------------------------------------------------------------------------------------------------
 #: this host, in temporary names: on a folder shared by several hosts (a render farm's NFS), only the temporaries
-#: of this host's dead processes are stale; another host's pid means nothing here
-_HOST = re.sub(r"[^A-Za-z0-9]", "", socket.gethostname().split(".")[0])[:32] or "host"
+#: of this host's dead processes are stale; another host's pid means nothing here. A hash of the whole name:
+#: farm hosts are often named alike up to a long common prefix (gke-render-farm-default-pool-8c2f1a9d-wxyz)
+_HOST = hashlib.sha256(socket.gethostname().encode("utf-8", "surrogateescape")).hexdigest()[:16]
 _TMP_RE = re.compile(r"^\..+\.clfx-tmp-(\d+)(?:-\d+)?(?:-([A-Za-z0-9]+))?(\.[^.]*)?$")
 _live: set[Path] = set()
 _lock = threading.Lock()
 _counter = itertools.count()
+#: the longest file name when the folder's own limit cannot be asked (255 bytes on every common file system)
+NAME_MAX = 255
+
+
+def name_max(folder: str | Path) -> int:
+    """The longest file name (bytes) the file system of ``folder`` (or its nearest existing ancestor) holds."""
+    folder = Path(folder)
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return NAME_MAX
+
+
+def check_name_length(path: str | Path) -> None:
+    """InputError when the file name of ``path`` is longer than its file system allows."""
+    path = Path(path)
+    n, limit = len(os.fsencode(path.name)), name_max(path.parent)
+    if n > limit:
+        raise InputError(f"{path}: the file name is {n} bytes long; the file system allows at most {limit}")
 
 
 def temporary_path(path: str | Path) -> Path:
-    """A registered temporary name for ``path`` in its folder (unique per process and call)."""
+    """A registered temporary name for ``path`` in its folder (unique per process and call), within the file
+    system's name limit: a long stem is shortened, never the parts that identify the temporary."""
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.clfx-tmp-{os.getpid()}-{next(_counter)}-{_HOST}{path.suffix}")
+    tail = f".clfx-tmp-{os.getpid()}-{next(_counter)}-{_HOST}{path.suffix}"
+    room = name_max(path.parent) - 1 - len(os.fsencode(tail))
+    stem = os.fsencode(path.stem)[:max(room, 1)].decode("utf-8", "ignore") or "x"
+    tmp = path.with_name(f".{stem}{tail}")
     with _lock:
         _live.add(tmp)
     return tmp
+
+
+def publish(tmp: Path, path: str | Path) -> None:
+    """Make the complete temporary ``tmp`` the file ``path``: its data synced to the disk, the rename, then the
+    folder synced so that the rename itself survives a power cut. OSError (a full disk, a failed sync) is
+    raised as it is; the caller removes ``tmp``."""
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(tmp, path)
+    try:
+        dfd = os.open(Path(path).parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return  # a folder that cannot be opened for reading (some network file systems): the rename is done
+    try:
+        os.fsync(dfd)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EBADF):  # folders that cannot be synced
+            raise
+    finally:
+        os.close(dfd)
+
+
+def write_through_temporary(path: str | Path, write: Callable[[Path], None]) -> Path:
+    """``write(tmp)`` fills a registered temporary beside ``path``; then :func:`publish`. Either the whole new file
+    is there, or the old one is untouched and the temporary gone. An OSError (a full disk, a failed sync) becomes
+    an InputError naming ``path`` (exit 1)."""
+    path = Path(path)
+    tmp = temporary_path(path)
+    try:
+        try:
+            write(tmp)
+            publish(tmp, path)
+        except OSError as exc:
+            raise InputError(f"{path}: write failed: {exc.strerror or exc}") from None
+    finally:
+        remove_temporary(tmp)
+    return path
+
+
+def write_file_atomically(path: str | Path, data: bytes | str) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` through :func:`write_through_temporary`."""
+    return write_through_temporary(path, lambda tmp: tmp.write_bytes(data.encode("utf-8") if isinstance(data, str)
+                                                                      else data))
+
+
+def remove_temporary(tmp: Path) -> None:
+    """Delete ``tmp`` if it is still there (a failed write) and forget it."""
+    try:
+        tmp.unlink()
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        log.warning("could not remove the temporary %s: %s", tmp, exc)
+    release_temporary(tmp)
 
 
 def release_temporary(tmp: Path) -> None:

@@ -23,7 +23,11 @@ Policies (documented in the README):
 
 Writing (:func:`write_image`): PNG/TIFF 8/16-bit, JPEG 8-bit, TIFF/EXR half or float. The file is written
 under a temporary name in the target folder and renamed when complete, so a failed run never leaves a
-truncated file under the final name and never overwrites a good one with partial data.
+truncated file under the final name and never overwrites a good one with partial data. Every step is checked
+(OpenImageIO's return values *and* its error text; the temporary must open with the right size), the data is
+synced before the rename and the folder after it; a failed write removes its temporary and raises
+:class:`InputError`. JPEG is the exception: libjpeg ends the process on a short write, so a JPEG is written only
+where the folder has room for it uncompressed.
 """
 from __future__ import annotations
 
@@ -38,8 +42,9 @@ import OpenImageIO as oiio
 
 from clfx.camera import Camera
 from clfx.errors import InputError, UsageError, one_line
-from clfx.files import check_input_file, release_temporary, temporary_path
+from clfx.files import check_input_file, check_name_length, write_through_temporary
 from clfx.gbuffer import BY_ROLE, ROLE_ALIASES
+from clfx.limits import ReadLimits
 
 log = logging.getLogger(__name__)
 
@@ -95,8 +100,10 @@ class ImageFile:
         return [n for p in self.parts for n in p.channels]
 
 
-def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
-    """Read every subimage of ``path`` as float32 channels placed in the display window."""
+def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimits | None = None) -> ImageFile:
+    """Read every subimage of ``path`` as float32 channels placed in the display window. Every header is read
+    first and checked against ``limits`` (default :class:`~clfx.limits.ReadLimits`: the pixel cap and the host's
+    memory), so that a size bomb is refused before any pixel buffer is allocated."""
     path = str(path)
     check_input_file(path)
     config = oiio.ImageSpec()
@@ -105,16 +112,20 @@ def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
     if inp is None:
         raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
     try:
-        parts: list[Part] = []
-        attrs: dict = {}
-        width = height = None
-        sub = 0
-        while inp.seek_subimage(sub, 0):
+        specs = []
+        while inp.seek_subimage(len(specs), 0):
             spec = inp.spec()
             if spec.deep:
-                raise InputError(f"{path}: subimage {sub} is a deep image; flatten it first (e.g. oiiotool --flatten)")
-            if width is None:
-                width, height = display_size(spec)
+                raise InputError(f"{path}: subimage {len(specs)} is a deep image; flatten it first "
+                                 f"(e.g. oiiotool --flatten)")
+            specs.append(spec)
+        if not specs:
+            raise InputError(f"{path}: no readable subimage: {_oiio_error(inp)}")
+        width, height = display_size(specs[0])
+        (limits or ReadLimits()).check(path, (width, height), [(s.width, s.height, s.nchannels) for s in specs])
+        parts: list[Part] = []
+        attrs: dict = {}
+        for sub, spec in enumerate(specs):
             pixels = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
             if pixels is None:
                 raise InputError(f"{path}: cannot read pixels of subimage {sub}: {_oiio_error(inp) or 'read failed'}")
@@ -130,9 +141,6 @@ def read_image_file(path: str | Path, role: str | None = None) -> ImageFile:
             for pv in spec.extra_attribs:
                 if pv.name.lower() in _HEADER_CAMERA_ATTRS and pv.name not in attrs:
                     attrs[pv.name] = pv.value
-            sub += 1
-        if not parts:
-            raise InputError(f"{path}: no readable subimage: {_oiio_error(inp)}")
     finally:
         inp.close()
     return ImageFile(path, int(width), int(height), parts, role, attrs)
@@ -339,7 +347,8 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
                albedo: str | None = None, ids: str | None = None, normals_space: str = "auto",
                camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",),
-               depth_meaning: str = "axial", camera_from_header: bool = False) -> Frame:
+               depth_meaning: str = "axial", camera_from_header: bool = False,
+               limits: ReadLimits | None = None) -> Frame:
     """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
 
     ``color``/``depth``/``normals``/``mask``/``reflectivity``/``albedo`` override the channel (or layer) name
@@ -347,7 +356,8 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
     ``require`` lists roles that must be found (a missing one is an :class:`InputError`).
     ``depth_meaning`` (axial, distance, inverse; :func:`clfx.presets.convert_depth`) says what the depth
     channel holds; with ``camera_from_header`` and no ``camera``, the camera comes from the first file whose
-    header has one (:meth:`Camera.from_header`).
+    header has one (:meth:`Camera.from_header`). ``limits`` (:class:`~clfx.limits.ReadLimits`) is what each file's
+    header may declare.
     """
     if isinstance(paths, (str, Path)):
         paths = [str(paths)]
@@ -359,7 +369,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
     files = []
     for spec in paths:
         role, p = parse_input_spec(str(spec))
-        files.append(read_image_file(p, role))
+        files.append(read_image_file(p, role, limits))
     w, h = files[0].width, files[0].height
     for f in files[1:]:
         if (f.width, f.height) != (w, h):
@@ -529,6 +539,7 @@ def check_output_path(path: str | Path, bits=None, create_folder: bool = False):
         bits = int(bits)
     if bits not in _FORMATS[ext]:
         raise InputError(f"{path}: {ext} cannot be written with bit depth {bits}; choose {_FORMATS[ext]}")
+    check_name_length(path)
     parent = Path(path).resolve().parent
     if not parent.is_dir():
         if not create_folder:
@@ -539,6 +550,78 @@ def check_output_path(path: str | Path, bits=None, create_folder: bool = False):
         if not ancestor.is_dir():
             raise InputError(f"{path}: cannot create the output folder {parent}: {ancestor} is not a folder")
     return bits
+
+
+def _write_checked(path: Path, tmp: Path, spec, data: np.ndarray) -> None:
+    """Write ``data`` to ``tmp`` with OpenImageIO, checking every step. A step's return value is not enough:
+    the PNG writer returns True from a short write and keeps the error text, the TIFF writer returns True from
+    ``close()`` after a failed directory write; so an error text after any step fails the write too (except the
+    one the TIFF writer leaves after every good file, :data:`_BENIGN`), and the finished temporary must open
+    with the size it was given."""
+    out = oiio.ImageOutput.create(str(tmp))
+    if out is None:
+        raise InputError(f"{path}: no writer for this format: {_oiio_error()}")
+    err_of = lambda: _writer_error(out).replace(str(tmp), str(path))  # noqa: E731 - name the file the user asked for
+    closed = False
+    try:
+        if not out.open(str(tmp), spec):
+            raise InputError(f"{path}: cannot open for writing: {err_of() or 'open failed'}")
+        ok = out.write_image(data)
+        err = err_of()
+        if not ok or err:
+            raise InputError(f"{path}: write failed: {err or 'the writer reported a failure'}")
+        closed = True
+        ok = out.close()
+        err = err_of()
+        if not ok or err:
+            raise InputError(f"{path}: write failed when closing the file: {err or 'close failed'}")
+    finally:
+        if not closed:
+            out.close()
+    inp = oiio.ImageInput.open(str(tmp))
+    if inp is None:
+        raise InputError(f"{path}: write failed: the written file does not open ({_oiio_error() or 'no header'})")
+    try:
+        if (inp.spec().width, inp.spec().height, inp.spec().nchannels) != (spec.width, spec.height, spec.nchannels):
+            raise InputError(f"{path}: write failed: the written file's header does not match the image")
+    finally:
+        inp.close()
+
+
+#: error texts a writer leaves after a good file (OpenImageIO's TIFF writer, at every close)
+_BENIGN = ("failed TIFFWriteCustomDirectory() of the Exif data",)
+
+
+def _writer_error(out) -> str:
+    """A writer's error text, without the benign ones, shortened to its first message (a full disk gives one
+    message per failed buffer write)."""
+    try:
+        text = out.geterror()
+    except UnicodeDecodeError:
+        return "(error message with undecodable bytes)"
+    lines = [ln.strip() for ln in (text or "").splitlines() if ln.strip() and ln.strip() not in _BENIGN]
+    if not lines:
+        return ""
+    return lines[0] + (f" (and {len(lines) - 1} more messages)" if len(lines) > 1 else "")
+
+
+#: formats whose writer cannot report a failed write: libjpeg ends the whole process on a short write, so a JPEG
+#: is written only where the folder has room for it uncompressed (it never grows beyond that) plus this margin
+_UNCHECKED_WRITERS = (".jpg", ".jpeg")
+_ROOM_MARGIN = 64 << 10
+
+
+def _check_room_for(path: Path, data: np.ndarray) -> None:
+    if path.suffix.lower() not in _UNCHECKED_WRITERS:
+        return
+    try:
+        st = os.statvfs(path.parent)
+    except OSError:
+        return  # the write itself reports a folder that cannot be asked
+    free = st.f_bavail * st.f_frsize
+    if free < data.nbytes + _ROOM_MARGIN:
+        raise InputError(f"{path}: not written: the output folder has {free / 2**20:.1f} MiB free; a JPEG of this "
+                         f"size needs up to {(data.nbytes + _ROOM_MARGIN) / 2**20:.1f} MiB")
 
 
 #: formats whose files store associated (premultiplied) alpha; every other format clfx writes stores it
@@ -599,24 +682,8 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
             spec.attribute(k, oiio.TypeDesc(f"float[{len(v)}]"), tuple(v))  # e.g. EXR chromaticities
         else:
             spec.attribute(k, str(v))
-    tmp = temporary_path(path)
-    try:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise InputError(f"{path}: no writer for this format: {_oiio_error()}")
-        try:
-            if not out.open(str(tmp), spec):
-                raise InputError(f"{path}: cannot open for writing: {_oiio_error(out)}")
-            if not out.write_image(data):
-                raise InputError(f"{path}: write failed: {_oiio_error(out)}")
-        finally:
-            out.close()
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-        release_temporary(tmp)
-    return path
+    _check_room_for(path, data)
+    return write_through_temporary(path, lambda tmp: _write_checked(path, tmp, spec, data))
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -94,9 +94,11 @@ def _parse_enum(cls: type[enum.Enum], value: Any, name: str) -> enum.Enum:
 
 
 def _f(default: Any, doc: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
-       kind: str = "", flag: str | None = None) -> Any:
-    """A settings field with its documentation and range in the metadata."""
-    meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "kind": kind, "flag": flag}
+       kind: str = "", flag: str | None = None, external: bool = False) -> Any:
+    """A settings field with its documentation and range in the metadata. ``external``: its value names a file
+    or code that clfx opens or compiles (a LUT file, an OCIO config, custom kernels); what only the user's own
+    config and command line may set, never a web page (clfx tune keeps them read-only)."""
+    meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "kind": kind, "flag": flag, "external": external}
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda d=tuple(default): d, metadata=meta)
     return field(default=default, metadata=meta)
@@ -259,7 +261,7 @@ class ColorGrading(_Validated):
                       flag="dither")
     lut_file: str | None = _f(None, "LUT file for tonemap_algorithm = Lut (.cube 1D/3D, .spi1d, .spi3d, .csp...; "
                               "read by OpenColorIO); its output is taken as display code values", kind="optstr",
-                              flag="lut")
+                              flag="lut", external=True)
 
 
 @dataclass
@@ -268,7 +270,8 @@ class ColorManagement(_Validated):
     and look that replace PostProcess's analytic tonemap and encoding when a display or view is set."""
 
     config: str | None = _f(None, "OCIO config: a config.ocio path or ocio://NAME; unset = $OCIO, else OCIO's "
-                            "built-in CG config (ocio://cg-config-latest)", kind="optstr", flag="ocio-config")
+                            "built-in CG config (ocio://cg-config-latest)", kind="optstr", flag="ocio-config",
+                            external=True)
     working_space: str = _f("rec709", "working colour space: rec709 (linear Rec.709/sRGB primaries), acescg, or "
                             "a linear colour space of the config", kind="str", flag="working-space")
     input_colorspace: str | None = _f(None, "colour space of the colour inputs (scene_color, albedo), converted to "
@@ -405,7 +408,7 @@ class Effects(_Validated):
     film_grain: float = _f(0.0, "film grain amplitude (seeded per frame)", lo=0, hi=1)
     letterbox: float = _f(0.0, "share of the height covered by black bars", lo=0, hi=0.9)
     custom: tuple = _f((), "custom effects: [{path = 'x.cl', params = {name = value}}], applied in order",
-                       kind="custom")
+                       kind="custom", external=True)
 
     LOOKS = ("retro", "vhs", "cinematic_bars", "dream", "noir", "glitch")
 
@@ -650,6 +653,11 @@ def iter_fields(obj: _Validated | None = None, prefix: str = ""):
             yield from iter_fields(v, f"{prefix}{f.name}.")
         else:
             yield f"{prefix}{f.name}", f, obj
+
+
+def external_settings() -> tuple[str, ...]:
+    """The dotted names of the settings whose values name files or code (``external`` in their metadata)."""
+    return tuple(dotted for dotted, f, _o in iter_fields() if f.metadata.get("external"))
 
 
 def flag_specs() -> list[tuple[str, str, Any]]:

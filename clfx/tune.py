@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from clfx.errors import ClfxError, SettingsError, UsageError
-from clfx.settings import (QUALITY_PRESETS, DepthOfField, Effects, GraphicsSettings, _kind_of, flag_specs,
-                           iter_fields, tomllib)
+from clfx.errors import ClfxError, SettingsError, UsageError, one_line
+from clfx.settings import (QUALITY_PRESETS, DepthOfField, Effects, GraphicsSettings, _kind_of, external_settings,
+                           flag_specs, iter_fields, tomllib)
 
 log = logging.getLogger(__name__)
 
@@ -91,7 +91,7 @@ def schema(s: GraphicsSettings, color_choices: dict[str, list[str]] | None = Non
         m = f.metadata
         item = {"name": dotted, "group": group_of(dotted), "kind": kind, "doc": m.get("doc", ""),
                 "unit": m.get("unit") or "", "lo": m.get("lo"), "hi": m.get("hi"), "default": defaults[dotted],
-                "value": values[dotted]}
+                "value": values[dotted], "readonly": bool(m.get("external"))}
         if kind == "enum":
             item["choices"] = [x.value for x in type(f.default)]
         leaf = dotted.rsplit(".", 1)[-1]
@@ -123,6 +123,53 @@ def settings_toml(s: GraphicsSettings, everything: bool = False) -> str:
 
     g = s.to_dict()
     return tomli_w.dumps({"graphics": g if everything else _nested_diff(g, GraphicsSettings().to_dict())})
+
+
+def _get_path(s: GraphicsSettings, dotted: str) -> Any:
+    obj: Any = s
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def read_only_message(dotted: str) -> str:
+    return (f"{dotted} names a file or code that clfx would open: the page cannot set it; set it in the config "
+            f"file or on the command line and start clfx tune again")
+
+
+def merge_graphics(old_text: str, s: GraphicsSettings, everything: bool = False) -> str:
+    """``old_text`` (a clfx.toml, possibly empty) with its ``[graphics]`` table replaced by ``s`` (only what
+    differs from the defaults, or ``everything``), keeping every other table, every comment and the layout
+    (tomlkit). Keys of [graphics] that are now at their defaults are removed; a comment on a kept key stays."""
+    import tomlkit
+
+    try:
+        doc = tomlkit.parse(old_text)
+    except Exception as exc:  # noqa: BLE001 - tomlkit's parse errors have no common base class
+        raise SettingsError(f"the save file is not valid TOML ({one_line(exc)}); not overwritten") from None
+    g = s.to_dict()
+    new = g if everything else _nested_diff(g, GraphicsSettings().to_dict())
+    if "graphics" not in doc:
+        if new:
+            doc["graphics"] = tomlkit.table()
+        else:
+            return tomlkit.dumps(doc)
+    _merge_table(doc["graphics"], new)
+    return tomlkit.dumps(doc)
+
+
+def _merge_table(table, new: dict) -> None:
+    import tomlkit
+
+    for key in [k for k in table.keys() if k not in new]:
+        del table[key]
+    for key, value in new.items():
+        if isinstance(value, dict):
+            if key not in table or not isinstance(table[key], dict):
+                table[key] = tomlkit.table()
+            _merge_table(table[key], value)
+        elif key not in table or table[key] != value:
+            table[key] = value
 
 
 def settings_from_toml(text: str) -> GraphicsSettings:
@@ -218,6 +265,8 @@ class TuneSession:
         for dotted, value in changes.items():
             if not isinstance(dotted, str):
                 raise SettingsError(f"setting names are text; got {dotted!r}")
+            if dotted in external_settings():
+                raise SettingsError(read_only_message(dotted))
             if isinstance(value, list):
                 value = tuple(value)
             s.set_path(dotted, value)
@@ -236,7 +285,23 @@ class TuneSession:
             s = self.baseline.copy() if name == "saved" else GraphicsSettings()
         else:
             raise SettingsError(f"unknown preset {kind}/{name}")
-        self.replace(s.validate())
+        self.replace(self.keep_external(s).validate())
+        return s
+
+    def keep_external(self, s: GraphicsSettings) -> GraphicsSettings:
+        """``s`` with the current values of the settings that name files or code (the page never changes them)."""
+        for dotted in external_settings():
+            s.set_path(dotted, _get_path(self.settings, dotted))
+        return s
+
+    def load(self, text: str) -> GraphicsSettings:
+        """Settings from a config's text, over the defaults; refused (SettingsError) when it would change a
+        setting that names a file or code."""
+        s = settings_from_toml(text)
+        changed = [d for d in external_settings() if _get_path(s, d) != _get_path(self.settings, d)]
+        if changed:
+            raise SettingsError(read_only_message(changed[0]) + "; this file was not loaded")
+        self.replace(s)
         return s
 
     def replace(self, s: GraphicsSettings) -> None:
@@ -365,16 +430,13 @@ class TuneSession:
 
     # -- save ---------------------------------------------------------------------------------------
     def save(self, everything: bool = False) -> dict:
-        from clfx.files import release_temporary, temporary_path
+        """Write the settings into the save file's ``[graphics]`` table; the file's other tables, comments and
+        layout are kept (:func:`merge_graphics`). Atomic: the old file stays whole if the write fails."""
+        from clfx.files import write_file_atomically
 
-        text = settings_toml(self.settings, everything)
-        tmp = temporary_path(self.save_path)  # clfx's temporaries: removed on SIGINT, or as stale later
-        try:
-            tmp.write_text(text)
-            os.replace(tmp, self.save_path)
-        finally:
-            tmp.unlink(missing_ok=True)
-            release_temporary(tmp)
+        old = self.save_path.read_text(encoding="utf-8") if self.save_path.is_file() else ""
+        text = merge_graphics(old, self.settings, everything)
+        write_file_atomically(self.save_path, text)
         self.baseline = self.settings.copy()
         self.request(before=True)
         base = self.command
@@ -386,20 +448,51 @@ class TuneSession:
 # ---------------------------------------------------------------------------------------------------
 # the web app
 # ---------------------------------------------------------------------------------------------------
-def make_app(session: TuneSession, token: str):
-    """The Starlette app of a session; every request must carry ``token`` (query, header or cookie)."""
+def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, cookie: str = "clfx_token"):
+    """The Starlette app of a session; every request must carry ``token`` (query, header or cookie).
+
+    ``hosts`` is the set of ``Host`` values the server answers (``127.0.0.1:PORT``...; None: any, for test
+    clients): another name is a DNS-rebinding page and gets 403. A WebSocket or POST whose ``Origin`` is not the
+    page's own (``http://`` + its Host) comes from another page, another port of the same machine included, and
+    gets 403 too (browsers always send Origin on these; tools that send none authenticate with the token).
+    ``cookie`` is the token cookie's name: it carries the port, so two sessions in one browser keep their own.
+    """
     tune_dependencies()
     from starlette.applications import Starlette
     from starlette.responses import HTMLResponse, JSONResponse, PlainTextResponse, Response
     from starlette.routing import Route, WebSocketRoute
-    from starlette.websockets import WebSocketDisconnect
+
+    want = token.encode("utf-8")
 
     def authorised(conn) -> bool:
-        got = conn.query_params.get("token") or conn.headers.get("x-clfx-token") or conn.cookies.get("clfx_token")
-        return bool(got) and secrets.compare_digest(str(got), token)
+        got = conn.query_params.get("token") or conn.headers.get("x-clfx-token") or conn.cookies.get(cookie)
+        if not got:
+            return False
+        return secrets.compare_digest(str(got).encode("utf-8", "surrogateescape"), want)  # bytes: never a 500
 
-    def refuse() -> Response:
-        return PlainTextResponse("clfx tune: missing or wrong token (use the URL clfx tune printed)", 403)
+    def foreign(conn, check_origin: bool) -> str:
+        """Why ``conn`` comes from somewhere else ("" when it is the page's own)."""
+        host = conn.headers.get("host", "")
+        if hosts is not None and host not in hosts:
+            return f"Host {host!r} is not this server's"
+        origin = conn.headers.get("origin")
+        if check_origin and origin is not None and origin != f"http://{host}":
+            return f"Origin {origin!r} is not this page's"
+        return ""
+
+    def refuse(why: str = "") -> Response:
+        return PlainTextResponse(f"clfx tune: {why or 'missing or wrong token (use the URL clfx tune printed)'}", 403)
+
+    def guard(fn, check_origin: bool = False):
+        async def route(request):
+            why = foreign(request, check_origin)
+            if why:
+                log.warning("clfx tune refused a request: %s", _printable(why))
+                return refuse(why)
+            if not authorised(request):
+                return refuse()
+            return await fn(request)
+        return route
 
     def color_choices() -> dict[str, list[str]]:
         try:
@@ -413,59 +506,71 @@ def make_app(session: TuneSession, token: str):
             return {}
 
     async def index(request):
-        if not authorised(request):
-            return refuse()
         resp = HTMLResponse((STATIC / "index.html").read_text())
-        resp.set_cookie("clfx_token", token, httponly=True, samesite="strict")
+        resp.set_cookie(cookie, token, httponly=True, samesite="strict", path="/")
         return resp
 
     async def asset(request):
         name = request.path_params["name"]
-        if not authorised(request):
-            return refuse()
         if name not in ASSETS:  # a fixed list: no client path is ever opened
             return PlainTextResponse("not found", 404)
         return Response((STATIC / name).read_bytes(), media_type=ASSETS[name])
 
     async def api_schema(request):
-        if not authorised(request):
-            return refuse()
         doc = schema(session.settings, color_choices())
         doc.update(version=session.version, view=session.view, size=list(session.size),
                    save_path=str(session.save_path), command=" ".join(session.command))
         return JSONResponse(doc)
 
     async def image(request):
-        if not authorised(request):
-            return refuse()
         r = session.latest.get(request.path_params["which"])
         if r is None:
             return PlainTextResponse("not rendered yet", 404)
         return Response(r.png, media_type="image/png", headers={"Cache-Control": "no-store"})
 
     async def save(request):
-        if not authorised(request):
-            return refuse()
         body = await _json_body(request)
+        if isinstance(body, Response):
+            return body
         try:
             return JSONResponse(session.save(bool(body.get("all"))))
+        except ClfxError as exc:
+            return JSONResponse({"error": str(exc)}, 500)
         except OSError as exc:
             return JSONResponse({"error": f"cannot write {session.save_path}: {exc.strerror or exc}"}, 500)
 
     async def load(request):
-        if not authorised(request):
-            return refuse()
-        text = (await request.body())[:MAX_MESSAGE].decode("utf-8", "replace")
+        raw = await _body(request)
+        if isinstance(raw, Response):
+            return raw
         try:
-            session.replace(settings_from_toml(text))
+            session.load(raw.decode("utf-8", "replace"))
         except SettingsError as exc:
             return JSONResponse({"error": str(exc)}, 400)
         return JSONResponse({"settings": flat_settings(session.settings), "version": session.version})
 
-    async def _json_body(request) -> dict:
-        raw = (await request.body())[:MAX_MESSAGE]
+    async def _body(request) -> bytes | Response:
+        """The request body, read only up to MAX_MESSAGE bytes (413 beyond: nothing more is read)."""
         try:
-            v = json.loads(raw or b"{}")
+            declared = int(request.headers.get("content-length") or 0)
+        except ValueError:
+            declared = 0
+        if declared > MAX_MESSAGE:
+            return JSONResponse({"error": f"the request is larger than {MAX_MESSAGE} bytes"}, 413)
+        chunks, n = [], 0
+        async for chunk in request.stream():
+            n += len(chunk)
+            if n > MAX_MESSAGE:
+                return JSONResponse({"error": f"the request is larger than {MAX_MESSAGE} bytes"}, 413)
+            chunks.append(chunk)
+        return b"".join(chunks)
+
+    async def _json_body(request) -> dict | Response:
+        raw = await _body(request)
+        if isinstance(raw, Response):
+            return raw
+        try:
+            v = parse_message(raw or b"{}")
         except ValueError:
             return {}
         return v if isinstance(v, dict) else {}
@@ -482,7 +587,10 @@ def make_app(session: TuneSession, token: str):
     session.listeners.append(listener)
 
     async def ws(websocket):
-        if not authorised(websocket):
+        why = foreign(websocket, check_origin=True)
+        if why or not authorised(websocket):
+            if why:
+                log.warning("clfx tune refused a WebSocket: %s", _printable(why))
             await websocket.close(code=4403)
             return
         await websocket.accept()
@@ -490,53 +598,169 @@ def make_app(session: TuneSession, token: str):
         entry = (q, asyncio.get_running_loop())
         sockets.add(entry)
         sender = asyncio.create_task(_send_loop(websocket, q))
+        inbox: list = []
+        ready = asyncio.Event()
+        handler = asyncio.create_task(_handle_loop(inbox, ready, q))
         for kind in ("before", "current"):  # what is already rendered
             if kind in session.latest:
                 listener(kind, session.latest[kind])
         try:
             while True:
-                raw = await websocket.receive_text()
-                if len(raw) > MAX_MESSAGE:
+                event = await websocket.receive()
+                if event["type"] == "websocket.disconnect":
+                    break
+                text, data = event.get("text"), event.get("bytes")
+                size = len(text if text is not None else data or b"")
+                if size > MAX_MESSAGE:
                     await websocket.close(code=1009)
                     break
-                _offer(q, _handle(raw))
-        except WebSocketDisconnect:
-            pass
+                if text is None:
+                    _offer(q, _error("binary messages are not part of the protocol; send JSON text"))
+                    continue
+                if len(inbox) >= MAX_INBOX:  # a flood faster than even coalescing keeps up with
+                    _offer(q, _error(f"more than {MAX_INBOX} messages waiting; slow down"))
+                    continue
+                inbox.append(text)
+                ready.set()
+        except Exception:  # noqa: BLE001 - a broken connection ends this socket only
+            log.debug("tune socket ended", exc_info=True)
         finally:
             sockets.discard(entry)
             sender.cancel()
+            handler.cancel()
 
-    def _handle(raw: str) -> dict:
+    async def _handle_loop(inbox: list, ready: asyncio.Event, q: asyncio.Queue) -> None:
+        """Handle what the socket received, off the event loop: a burst of messages is taken at once, its runs
+        of "set" merged into one change (the latest value wins), and answered with one state message."""
+        while True:
+            await ready.wait()
+            ready.clear()
+            batch = inbox[:]
+            inbox.clear()
+            for reply in await asyncio.to_thread(_handle_batch, batch):
+                _offer(q, reply)
+
+    def _handle_batch(batch: list[str]) -> list[dict]:
+        replies, run = [], []  # run: consecutive "set" messages, applied as one change
+        for raw in batch + [None]:
+            msg = None
+            if raw is not None:
+                try:
+                    msg = parse_message(raw)
+                except ValueError as exc:
+                    replies.append(_error(f"bad message: {exc}"))
+                    continue
+                if isinstance(msg, dict) and msg.get("type") == "set" and isinstance(msg.get("changes"), dict):
+                    run.append(msg)
+                    continue
+            if run:
+                merged = _handle({"type": "set", "changes": {k: v for m in run for k, v in m["changes"].items()}})
+                if merged["type"] == "error" and len(run) > 1:  # one bad value: each message on its own again
+                    merged = None
+                    replies.extend(_handle(m) for m in run)
+                replies += [merged] if merged else []
+                run = []
+            if msg is not None:
+                replies.append(_handle(msg))
+        errors = [r for r in replies if r["type"] == "error"]
+        states = [r for r in replies if r["type"] == "state"]
+        return errors + states[-1:]
+
+    def _error(message: str, field: str | None = None) -> dict:
+        return {"type": "error", "field": field, "message": message, "settings": flat_settings(session.settings)}
+
+    def _handle(msg) -> dict:
         try:
-            msg = json.loads(raw)
+            if not isinstance(msg, dict):
+                raise SettingsError(f"a message is a JSON object; got {type(msg).__name__}")
             kind = msg.get("type")
             if kind == "set":
-                session.apply(dict(msg.get("changes") or {}))
+                changes = msg.get("changes")
+                if not isinstance(changes, dict):
+                    raise SettingsError("a set message needs a changes object")
+                session.apply(changes)
             elif kind == "preset":
                 session.preset(str(msg.get("kind")), str(msg.get("name")))
             elif kind == "view":
                 session.set_view(str(msg.get("view")))
             elif kind == "focus":
-                session.focus_at(int(msg.get("x")), int(msg.get("y")))
+                session.focus_at(_pixel(msg.get("x")), _pixel(msg.get("y")))
             else:
-                raise SettingsError(f"unknown message type {kind!r}")
+                raise SettingsError(f"unknown message type {_printable(repr(kind))[:80]}")
         except SettingsError as exc:
-            return {"type": "error", "field": _field_of(msg if "msg" in locals() else {}), "message": str(exc),
-                    "settings": flat_settings(session.settings)}
-        except (ValueError, TypeError, AttributeError) as exc:
-            return {"type": "error", "field": None, "message": f"bad message: {exc}",
-                    "settings": flat_settings(session.settings)}
+            return _error(str(exc), _field_of(msg))
+        except Exception as exc:  # noqa: BLE001 - any message's failure is an answer, never a dropped socket
+            log.debug("tune message failed", exc_info=True)
+            return _error(f"bad message: {one_line(f'{type(exc).__name__}: {exc}')[:200]}")
         return {"type": "state", "settings": flat_settings(session.settings), "version": session.version}
 
-    routes = [Route("/", index), Route("/static/{name}", asset), Route("/api/schema", api_schema),
-              Route("/image/{which}", image), Route("/api/save", save, methods=["POST"]),
-              Route("/api/load", load, methods=["POST"]), WebSocketRoute("/ws", ws)]
+    routes = [Route("/", guard(index)), Route("/static/{name}", guard(asset)), Route("/api/schema", guard(api_schema)),
+              Route("/image/{which}", guard(image)), Route("/api/save", guard(save, True), methods=["POST"]),
+              Route("/api/load", guard(load, True), methods=["POST"]), WebSocketRoute("/ws", ws)]
     return Starlette(routes=routes)
 
 
-def _field_of(msg: dict) -> str | None:
+#: messages a socket may have waiting before the server answers "slow down" (a burst is coalesced anyway)
+MAX_INBOX = 4096
+#: the deepest JSON nesting and the longest integer a message may hold
+MAX_DEPTH, MAX_DIGITS = 16, 20
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_DIGITS:
+        raise ValueError(f"a number of {len(text)} digits")
+    return int(text)
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def parse_message(raw: str | bytes) -> Any:
+    """JSON with bounded nesting (MAX_DEPTH), integers of at most MAX_DIGITS digits and no NaN/Infinity;
+    ValueError for anything else (an answer to the client, never an exception on the server)."""
+    text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
+    depth = 0
+    in_str = esc = False
+    for ch in text:  # the nesting outside strings, before the parser recurses into it
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise ValueError(f"nested deeper than {MAX_DEPTH} levels")
+        elif ch in "]}":
+            depth -= 1
+    return json.loads(text, parse_int=_bounded_int, parse_constant=_no_constant)
+
+
+def _pixel(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not float(v) == float(v) or abs(v) > 1 << 30:
+        raise SettingsError(f"a pixel coordinate must be a number; got {_printable(repr(v))[:40]}")
+    return int(v)
+
+
+def _url_host(host: str) -> str:
+    """``host`` as a URL's host part: an IPv6 address in brackets."""
+    return f"[{host}]" if ":" in host and not host.startswith("[") else host
+
+
+def _printable(text: str) -> str:
+    from clfx.errors import printable
+
+    return printable(text)
+
+
+def _field_of(msg) -> str | None:
     changes = msg.get("changes") if isinstance(msg, dict) else None
-    return next(iter(changes), None) if isinstance(changes, dict) and changes else None
+    return next(iter(changes), None) if isinstance(changes, dict) and len(changes) == 1 else None
 
 
 def _offer(q: asyncio.Queue, msg: dict) -> None:
@@ -558,29 +782,49 @@ async def _send_loop(websocket, q: asyncio.Queue) -> None:
 
 
 class TuneServer:
-    """Uvicorn serving :func:`make_app` on ``host``:``port`` (0 = a free port) in this thread or another."""
+    """Uvicorn serving :func:`make_app` on ``host``:``port`` (0 = a free port) in this thread or another. It
+    answers only the Host names of its own address (and ``localhost`` on loopback, and ``host`` as the user
+    gave it), and only its own origin on the WebSocket and POSTs."""
 
     def __init__(self, session: TuneSession, host: str = "127.0.0.1", port: int = 0, token: str | None = None):
         import socket
 
         _starlette, uvicorn = tune_dependencies()
         self.session, self.token = session, token or secrets.token_urlsafe(16)
-        self.sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET)
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        self.sock = socket.socket(family)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            self.sock.bind((host, port))
+            self.sock.bind((host.strip("[]"), port))
         except OSError as exc:
             raise UsageError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
-        self.host, self.port = host, self.sock.getsockname()[1]
-        config = uvicorn.Config(make_app(session, self.token), log_level="warning", ws_max_size=MAX_MESSAGE,
-                                lifespan="off")
+        self.host, self.port = host.strip("[]"), self.sock.getsockname()[1]
+        config = uvicorn.Config(make_app(session, self.token, self.allowed_hosts(), f"clfx_token_{self.port}"),
+                                log_level="warning", ws_max_size=MAX_MESSAGE, lifespan="off")
         self.server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
 
+    def allowed_hosts(self) -> set[str]:
+        """The ``Host`` header values this server answers: its address as the URL names it, the name the user
+        passed, ``localhost`` when bound to loopback, and this machine's names when bound to every interface."""
+        import socket
+
+        names = {self.host, _url_host(self.host), _url_host(self.url_host)}
+        if self.host in ("127.0.0.1", "::1", "localhost"):
+            names |= {"localhost", "127.0.0.1", "[::1]"}
+        if self.host in ("0.0.0.0", "::", ""):
+            names |= {"localhost", "127.0.0.1", "[::1]", socket.gethostname(), socket.getfqdn()}
+        return {f"{_url_host(n)}:{self.port}" for n in names if n}
+
+    @property
+    def url_host(self) -> str:
+        """The host part of the printed URL: loopback for a wildcard address, IPv6 in brackets."""
+        host = {"0.0.0.0": "127.0.0.1", "": "127.0.0.1", "::": "::1"}.get(self.host, self.host)
+        return _url_host(host)
+
     @property
     def url(self) -> str:
-        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
-        return f"http://{host}:{self.port}/?token={self.token}"
+        return f"http://{self.url_host}:{self.port}/?token={self.token}"
 
     def serve(self) -> None:
         """Serve until Ctrl-C (or :meth:`stop`)."""

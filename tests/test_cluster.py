@@ -293,3 +293,154 @@ def test_a_workers_exit_code_reaches_the_client():
     r = _result({"frame": 3, "status": "failed", "output": "o.0003.exr", "error": "device error: out of memory",
                  "exit_code": 5})
     assert r.exit_code == 5 and r.error == "device error: out of memory"
+
+
+# ---------------------------------------------------------------------------------------------------
+# faults: every frame is written, failed or skipped, never absent; exit 0 only with every frame on disk
+# ---------------------------------------------------------------------------------------------------
+def _worker_pids(pid: int) -> list[int]:
+    """The Dask worker processes a `clfx process --cluster local:N` run spawned (not its resource tracker)."""
+    import psutil
+
+    out = []
+    for ch in psutil.Process(pid).children(recursive=True):
+        try:
+            cmd = " ".join(ch.cmdline())
+        except psutil.Error:
+            continue
+        if "multiprocessing" in cmd and "resource_tracker" not in cmd:
+            out.append(ch.pid)
+    return out
+
+
+def _assert_outputs_complete(folder: Path, rows: list[dict], frames: range) -> None:
+    """Every frame has exactly one result, and every "ok" frame reads back in full from disk."""
+    from clfx.batch import output_problem
+
+    assert sorted(x["frame"] for x in rows) == list(frames), sorted(x["frame"] for x in rows)
+    for x in rows:
+        if x["status"] == "ok":
+            assert output_problem(x["output"]) is None, x
+    assert not list(folder.glob(".*clfx-tmp*"))
+
+
+def test_killing_every_worker_at_once_loses_no_frame(shot):
+    """Before: "0 frames: 0 written, 0 failed", exit 0, most frames missing (the scattered job was lost and the
+    cancelled chunks skipped). Now the job is scattered again and the chunks resubmitted."""
+    import time
+
+    out = shot / "all"
+    out.mkdir()
+    log = open(shot / "stderr.txt", "w+")
+    proc = subprocess.Popen([sys.executable, "-m", "clfx.cli", "process", shot / "in/shot.%04d.exr", "-o",
+                             out / "o.%04d.exr", "--frames", f"1-{FRAMES}", *CHAIN, "--json", "--cluster", "local:2",
+                             "--chunk-size", "2"], stdout=subprocess.PIPE, stderr=log, text=True)
+    first = proc.stdout.readline()  # the first frame's result: both workers are busy with the shot
+    assert first.startswith("{"), (shot / "stderr.txt").read_text()
+    pids = _worker_pids(proc.pid)
+    assert len(pids) == 2, pids
+    t0 = time.monotonic()
+    for p in pids:
+        os.kill(p, signal.SIGKILL)
+    assert time.monotonic() - t0 < 0.05
+    rest = proc.stdout.read()  # what readline() buffered, and the rest
+    proc.wait(timeout=600)
+    err = (shot / "stderr.txt").read_text()
+    rows = [json.loads(x) for x in (first + rest).splitlines() if x.startswith("{")]
+    if sum(1 for x in rows if x["status"] == "ok") == FRAMES:
+        assert proc.returncode == 0, err
+    else:
+        assert proc.returncode == 1, err
+    subprocess.run([sys.executable, "-c", "import sys; from clfx.files import remove_stale_temporaries as r; "
+                    "r(sys.argv[1])", str(out)], check=True)
+    _assert_outputs_complete(out, rows, range(1, FRAMES + 1))
+    assert proc.returncode == 0, err  # two tries left per frame: the shot completes
+    assert f"{FRAMES} frames: {FRAMES} written" in err
+
+
+def _cluster_job(shot, out):
+    from clfx.batch import Job
+    from clfx.camera import Camera
+    from clfx.settings import GraphicsSettings
+
+    s = GraphicsSettings()
+    s.ssao_enabled = s.bloom_enabled = True
+    (shot / out).mkdir(exist_ok=True)
+    return Job(inputs=[str(shot / "in/shot.%04d.exr")], output=str(shot / out / "o.%04d.exr"),
+               frames=list(range(1, FRAMES + 1)), settings=s, bits="half", camera=Camera.from_fov(W, H, 50.0))
+
+
+def _rows(rep) -> list[dict]:
+    return [json.loads(r.to_json()) for r in rep.results]
+
+
+def test_killing_the_busiest_worker_again_and_again_accounts_for_every_frame(shot):
+    from clfx.cluster import open_client, run_on_cluster
+    from clfx.files import remove_stale_temporaries
+
+    client, cluster = open_client(local_workers=2)
+    kills = []
+    try:
+        def on_result(r):
+            if len(kills) >= 4:
+                return
+            pids = client.run(os.getpid, on_error="ignore")  # a worker just killed does not answer
+            busy = [w for w, keys in client.processing().items() if keys and w in pids]
+            if busy:
+                kills.append(busy[0])
+                os.kill(pids[busy[0]], signal.SIGKILL)
+
+        rep = run_on_cluster(_cluster_job(shot, "k"), client, chunk_size=2, retries=2, on_result=on_result)
+    finally:
+        client.close()
+        cluster.close()
+    remove_stale_temporaries(shot / "k")
+    assert len(kills) >= 2, kills
+    rows = _rows(rep)
+    _assert_outputs_complete(shot / "k", rows, range(1, FRAMES + 1))
+    ok = sum(1 for x in rows if x["status"] == "ok")
+    assert (rep.exit_code == 0) == (ok == FRAMES), rows
+
+
+def test_a_stopped_worker_times_out_and_its_chunks_go_elsewhere(shot):
+    """SIGSTOP one worker mid-shot: before, the shot waited for ever. Now, after --chunk-timeout without a
+    finished frame, the worker is dropped from the run and its chunks go to the other one."""
+    import time
+
+    from clfx.cluster import open_client, run_on_cluster
+    from clfx.errors import UsageError as _UsageError
+
+    client, cluster = open_client(local_workers=2)
+    stopped = []
+    try:
+        with pytest.raises(_UsageError, match="chunk timeout"):
+            run_on_cluster(_cluster_job(shot, "x"), client, chunk_timeout=0)
+        pids = client.run(os.getpid)
+
+        def on_result(r):
+            if stopped:
+                return
+            busy = [w for w, keys in client.processing().items() if keys and w in pids]
+            if busy:
+                stopped.append(pids[busy[0]])
+                os.kill(stopped[0], signal.SIGSTOP)
+
+        t0 = time.monotonic()
+        rep = run_on_cluster(_cluster_job(shot, "s"), client, chunk_size=2, chunk_timeout=6, on_result=on_result)
+        took = time.monotonic() - t0
+    finally:
+        for p in stopped:  # the stopped worker cannot close: end it
+            os.kill(p, signal.SIGKILL)
+            os.kill(p, signal.SIGCONT)
+        client.close()
+        cluster.close()
+    assert stopped
+    rows = _rows(rep)
+    assert rep.exit_code == 0 and all(x["status"] == "ok" for x in rows), rows
+    from clfx.files import remove_stale_temporaries
+
+    remove_stale_temporaries(shot / "s")
+    for p in (shot / "s").glob(".*clfx-tmp*"):  # the stopped worker's temporary, under a live pid until the end
+        p.unlink()
+    _assert_outputs_complete(shot / "s", rows, range(1, FRAMES + 1))
+    assert rep.retried >= 1 and took < 300

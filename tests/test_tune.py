@@ -187,6 +187,200 @@ def _next(ws, kind):
     raise AssertionError(f"no {kind} message")
 
 
+def test_foreign_origins_and_hosts_are_refused_and_tokens_never_give_500(sess):
+    """Before: no Origin or Host check, so another page on 127.0.0.1 (any port) or a DNS-rebinding name could
+    drive the session with the browser's cookie; a non-ASCII token gave a 500."""
+    from starlette.testclient import TestClient
+
+    port = 36897
+    own = {"host": f"127.0.0.1:{port}"}
+    client = TestClient(make_app(sess, "t", hosts={f"127.0.0.1:{port}", f"localhost:{port}"},
+                                 cookie=f"clfx_token_{port}"))
+    ok = dict(own, **{"x-clfx-token": "t"})
+    assert client.get("/api/schema", headers=ok).status_code == 200
+    assert client.get("/api/schema", headers=dict(ok, host=f"localhost:{port}")).status_code == 200
+    r = client.get("/api/schema", headers=dict(ok, host=f"evil.example:{port}"))  # DNS rebinding
+    assert r.status_code == 403 and "Host" in r.text
+    for origin in ("http://127.0.0.1:18777", "http://evil.example", "null"):
+        r = client.post("/api/save", headers=dict(ok, origin=origin), json={})
+        assert r.status_code == 403 and "Origin" in r.text, origin
+        assert client.post("/api/load", headers=dict(ok, origin=origin), content=b"").status_code == 403
+        with pytest.raises(Exception):
+            with client.websocket_connect("/ws?token=t", headers=dict(own, origin=origin)) as ws:
+                ws.receive_text()
+    assert not sess.save_path.exists()
+    with client.websocket_connect("/ws?token=t", headers=dict(own, origin=f"http://127.0.0.1:{port}")) as ws:
+        ws.send_text(json.dumps({"type": "view", "view": "output"}))
+        assert _next(ws, "state")
+    r = client.get("/?token=t", headers=own)
+    assert r.status_code == 200 and f"clfx_token_{port}=t" in r.headers["set-cookie"]
+    for bad in ("%C3%A9", "%FF", "\u00e9"):
+        assert client.get(f"/api/schema?token={bad}", headers=own).status_code == 403
+    assert client.get("/api/schema", headers=dict(own, **{"x-clfx-token": "é".encode()})).status_code == 403
+
+
+def test_settings_that_name_files_or_code_are_read_only_on_the_page(sess, tmp_path):
+    from starlette.testclient import TestClient
+
+    client = TestClient(make_app(sess, "t"))
+    fields = {f["name"]: f for f in schema(sess.settings)["fields"]}
+    assert {n for n, f in fields.items() if f["readonly"]} == \
+        {"effects.custom", "color_grading.lut_file", "color_management.config"}
+    with client.websocket_connect("/ws?token=t") as ws:
+        for name, value in (("color_grading.lut_file", "/etc/passwd"), ("color_management.config", "/etc/hosts"),
+                            ("effects.custom", [{"path": "/tmp/evil.cl"}])):
+            ws.send_text(json.dumps({"type": "set", "changes": {name: value}}))
+            msg = _next(ws, "error")
+            assert msg["field"] == name and "cannot set it" in msg["message"]
+        ws.send_text(json.dumps({"type": "preset", "kind": "reset", "name": "defaults"}))
+        _next(ws, "state")
+    assert sess.settings.color_grading.lut_file is None and sess.settings.effects.custom == ()
+    r = client.post("/api/load?token=t", content=b'[graphics.color_grading]\nlut_file = "/etc/passwd"\n')
+    assert r.status_code == 400 and "color_grading.lut_file" in r.json()["error"]
+    r = client.post("/api/load?token=t", content=b'[graphics]\nssao_radius = 0.75\n')
+    assert r.status_code == 200 and sess.settings.ssao_radius == 0.75
+
+
+def test_a_preset_keeps_the_file_settings_the_session_started_with(runtime, frame_file, tmp_path):
+    s = _settings()
+    s.color_management.config = "ocio://cg-config-latest"
+    session = _session(runtime, frame_file, tmp_path, s)
+    try:
+        session.preset("reset", "defaults")
+        assert session.settings.color_management.config == "ocio://cg-config-latest"
+        with pytest.raises(SettingsError, match="cannot set it"):
+            session.apply({"color_management.config": "/etc/passwd"})
+    finally:
+        session.close()
+
+
+def test_save_keeps_the_rest_of_the_config(runtime, frame_file, tmp_path):
+    """Before: Save left only [graphics], dropping comments, [io] and [cluster]."""
+    cfg = tmp_path / "clfx.toml"
+    cfg.write_text('# shot 42 look, approved by the sup\n[io]\nbits = 16  # the plate is 16-bit\n\n'
+                   '[graphics]\n# keep the AO soft\nssao_radius = 0.5\nbloom_enabled = true\n\n'
+                   '[cluster]\nretries = 5\n')
+    session = _session(runtime, frame_file, tmp_path, _settings())
+    session.save_path = cfg
+    try:
+        session.apply({"ssao_radius": 0.8, "bloom_enabled": False})
+        session.save()
+    finally:
+        session.close()
+    text = cfg.read_text()
+    for kept in ("# shot 42 look, approved by the sup", "[io]", "bits = 16  # the plate is 16-bit", "[cluster]",
+                 "retries = 5", "# keep the AO soft"):
+        assert kept in text, (kept, text)
+    from clfx.config import load_config
+
+    loaded = load_config(str(cfg))
+    assert loaded.settings.ssao_radius == 0.8 and loaded.io["bits"] == 16 and loaded.cluster["retries"] == 5
+    assert "bloom_enabled" not in text.split("[graphics]")[1].split("[cluster]")[0]  # back to its default
+    cfg.write_text("[graphics\nbroken")
+    with pytest.raises(SettingsError, match="not valid TOML"):
+        from clfx.tune import merge_graphics
+
+        merge_graphics(cfg.read_text(), _settings())
+
+
+def test_hostile_messages_get_answers_and_the_socket_stays_open(sess):
+    """Before: these dropped the socket with a traceback on the server."""
+    from starlette.testclient import TestClient
+
+    client = TestClient(make_app(sess, "t"))
+    with client.websocket_connect("/ws?token=t") as ws:
+        for raw, message in (("[" * 30000, "nested deeper"), ('{"type": "set", "changes": {"ssao_radius": ' + "9" * 400
+                                                                + "}}", "digits"),
+                             ('{"type": "focus", "x": Infinity, "y": 0}', "Infinity"),
+                             ('{"type": "focus", "x": 1e300, "y": 0}', "pixel coordinate"),
+                             ('{"type": "set", "changes": [1, 2]}', "changes object"), ("[]", "JSON object"),
+                             ('"just text"', "JSON object"), ("{not json", "bad message")):
+            ws.send_text(raw)
+            msg = _next(ws, "error")
+            assert message in msg["message"], (raw[:40], msg)
+        ws.send_bytes(b"\x00\x01binary")
+        assert "binary" in _next(ws, "error")["message"]
+        ws.send_text(json.dumps({"type": "set", "changes": {"ssao_radius": 1.1}}))
+        assert _next(ws, "state")["settings"]["ssao_radius"] == 1.1  # still serving
+
+
+def test_a_flood_of_changes_is_coalesced_and_the_last_value_wins(sess):
+    """Before: 1,000 messages in 50 ms were applied one by one on the event loop (about 4 ms each), blocking
+    every other request for seconds. Now a burst is taken at once, its changes merged, off the event loop."""
+    import time
+    import urllib.request
+
+    from websockets.sync.client import connect
+
+    server = TuneServer(sess).start()
+    try:
+        v0 = sess.version
+        last = 0.5 + 999 / 1000
+        with connect(f"ws://127.0.0.1:{server.port}/ws?token={server.token}", max_size=None) as ws:
+            t0 = time.monotonic()
+            for k in range(1000):
+                ws.send(json.dumps({"type": "set", "changes": {"ssao_radius": 0.5 + k / 1000}}))
+            sent = time.monotonic() - t0
+            req = urllib.request.Request(f"http://127.0.0.1:{server.port}/api/schema",
+                                         headers={"x-clfx-token": server.token})
+            assert urllib.request.urlopen(req, timeout=30).status == 200  # the loop still answers
+            for _ in range(2000):
+                m = json.loads(ws.recv(timeout=30))
+                if m["type"] == "state" and m["settings"]["ssao_radius"] == last:
+                    break
+            else:
+                raise AssertionError("the last value never arrived")
+            # a bad value in a burst fails alone: the good change before it still applies
+            ws.send(json.dumps({"type": "set", "changes": {"bloom_intensity": 0.3}}))
+            ws.send(json.dumps({"type": "set", "changes": {"ssao_radius": -1}}))
+            for _ in range(200):
+                m = json.loads(ws.recv(timeout=30))
+                if m["type"] == "error":
+                    assert m["field"] == "ssao_radius" and "outside its range" in m["message"]
+                    break
+            else:
+                raise AssertionError("no error for the bad value")
+        assert sess.settings.bloom_intensity == 0.3
+        assert sess.settings.ssao_radius == last
+        applied = sess.version - v0
+        assert applied < 200, (applied, sent)  # runs of "set" were merged, not applied one by one
+    finally:
+        server.stop()
+
+
+def test_request_bodies_are_read_only_up_to_the_limit(sess):
+    from starlette.testclient import TestClient
+
+    client = TestClient(make_app(sess, "t"))
+    r = client.post("/api/load?token=t", content=b"x", headers={"content-length": str(1 << 30)})
+    assert r.status_code == 413
+
+    def chunks():  # no length given: the server stops reading past the limit
+        for _ in range(100):
+            yield b"#" * 4096
+
+    r = client.post("/api/load?token=t", content=chunks())
+    assert r.status_code == 413
+
+
+def test_ipv6_urls_have_brackets(sess):
+    import socket
+
+    from clfx.tune import _url_host
+
+    assert _url_host("::1") == "[::1]" and _url_host("127.0.0.1") == "127.0.0.1"
+    try:
+        server = TuneServer(sess, host="::")
+    except Exception as exc:  # noqa: BLE001 - no IPv6 on this machine
+        pytest.skip(f"no IPv6 here: {exc}")
+    try:
+        assert server.url.startswith(f"http://[::1]:{server.port}/?token=")
+        assert f"[::1]:{server.port}" in server.allowed_hosts()
+        assert f"{socket.gethostname()}:{server.port}" in server.allowed_hosts()
+    finally:
+        server.sock.close()
+
+
 def test_cli_usage_errors_and_missing_extra(tmp_path):
     r = subprocess.run([sys.executable, "-m", "clfx.cli", "tune", "--no-browser"], capture_output=True, text=True,
                        timeout=120)
@@ -309,3 +503,65 @@ def test_page_slider_error_split_aov_save_and_token(browser_page, frame_file, tm
     # a wrong token is refused
     resp = page.goto(f"http://127.0.0.1:{server.port}/?token=wrong")
     assert resp.status == 403 and "wrong token" in page.content()
+
+
+def test_a_page_on_another_loopback_port_can_neither_open_the_socket_nor_save(browser_page, tmp_path):
+    """Before: a page served by `python -m http.server --bind 127.0.0.1` on another port, opened in the same
+    browser, opened the WebSocket with the session's cookie, changed the exposure and rewrote clfx.toml."""
+    import http.server
+    import threading
+
+    page, server, sess = browser_page
+    exposure = sess.settings.color_grading.exposure
+    attack = tmp_path / "attack"
+    attack.mkdir()
+    target = f"127.0.0.1:{server.port}"
+    (attack / "index.html").write_text(f"""<!doctype html><title>attack</title><script>
+window.result = {{ws: "pending", save: "pending", load: "pending"}};
+const ws = new WebSocket("ws://{target}/ws");
+ws.onopen = () => {{ ws.send(JSON.stringify({{type: "set", changes: {{"color_grading.exposure": 3.25}}}}));
+                     window.result.ws = "open"; }};
+ws.onerror = () => (window.result.ws = window.result.ws === "open" ? "open" : "refused");
+ws.onclose = () => (window.result.ws = window.result.ws === "open" ? "open" : "refused");
+fetch("http://{target}/api/save", {{method: "POST", mode: "no-cors", credentials: "include",
+                                   body: JSON.stringify({{all: true}})}})
+  .then(() => (window.result.save = "sent"), () => (window.result.save = "failed"));
+fetch("http://{target}/api/load", {{method: "POST", mode: "no-cors", credentials: "include",
+                                   body: "[graphics.color_grading]\\nexposure = 3.25\\n"}})
+  .then(() => (window.result.load = "sent"), () => (window.result.load = "failed"));
+</script>""")
+    handler = lambda *a, **kw: http.server.SimpleHTTPRequestHandler(*a, directory=str(attack), **kw)  # noqa: E731
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        # the same browser (the session's cookie is in it) opens the other port's page
+        page.goto(f"http://127.0.0.1:{httpd.server_address[1]}/index.html")
+        page.wait_for_function("window.result.ws !== 'pending' && window.result.save !== 'pending' && "
+                               "window.result.load !== 'pending'", timeout=30000)
+        result = page.evaluate("window.result")
+    finally:
+        httpd.shutdown()
+    assert result["ws"] == "refused", result
+    sess.wait_idle()
+    assert sess.settings.color_grading.exposure == exposure
+    assert not sess.save_path.exists()
+    # the page itself still works, with its own port-named cookie
+    page.goto(f"http://127.0.0.1:{server.port}/")  # no token in the URL: the cookie carries it
+    page.wait_for_function("window.clfx && window.clfx.renders >= 1", timeout=60000)
+    _type_radius(page, sess, 0.9)
+
+
+def test_the_page_reconnects_after_the_socket_drops(browser_page):
+    page, server, sess = browser_page
+    page.evaluate("window.clfx.ws.close()")
+    page.wait_for_function("window.clfx.reconnects >= 1 && window.clfx.ws.readyState === 1", timeout=30000)
+    _type_radius(page, sess, 0.7)
+
+
+def _type_radius(page, sess, value: float) -> None:
+    """Type an SSAO radius into the page's number box: the session takes it and a new image arrives."""
+    v = page.evaluate("window.clfx.version")
+    page.fill("#ctl-ssao_radius", str(value))
+    page.press("#ctl-ssao_radius", "Enter")
+    _wait_version(page, v)
+    assert sess.settings.ssao_radius == value

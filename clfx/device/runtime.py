@@ -24,6 +24,7 @@ import pyopencl as cl
 
 from clfx.device.errors import build_error, device_errors
 from clfx.errors import DeviceError, DeviceNotFoundError
+from clfx.limits import _mib, host_memory_budget
 from clfx.plan import KERNEL_DIR, Program
 
 log = logging.getLogger(__name__)
@@ -423,9 +424,7 @@ class Runtime:
             raise DeviceError(f"{what} needs {_mib(need)} ({parts}) but the memory budget is {_mib(budget)} "
                               f"({source}); use a smaller frame or a device with more memory")
         if not cpu and host_bytes:
-            hb, hsource = host_memory_budget()
-            if self.max_memory is not None and self.max_memory < hb:
-                hb, hsource = int(self.max_memory), f"--max-memory {_mib(self.max_memory)}"
+            hb, hsource = host_memory_budget(self.max_memory)
             if host_bytes > hb:
                 raise DeviceError(f"{what} needs {_mib(host_bytes)} of host memory for its inputs and outputs but "
                                   f"{_mib(hb)} is available ({hsource})")
@@ -440,55 +439,6 @@ class Runtime:
     def finish(self) -> None:
         with device_errors("waiting for the device"):
             self.queue.finish()
-
-
-def _mib(n: float) -> str:
-    return f"{n / 2**20:,.1f} MiB"
-
-
-def _proc_kib_field(path: str, key: str) -> int | None:
-    """A ``Key:   N kB`` field of a /proc file, in bytes; None when it cannot be read."""
-    try:
-        with open(path) as f:
-            for line in f:
-                if line.startswith(key + ":"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
-
-
-def _cgroup_headroom() -> int | None:
-    """Memory a cgroup v2 limit (a container, a farm job) still allows; None without one."""
-    try:
-        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
-        if limit == "max":
-            return None
-        return max(int(limit) - int(Path("/sys/fs/cgroup/memory.current").read_text().strip()), 0)
-    except (OSError, ValueError):
-        return None
-
-
-def host_memory_budget() -> tuple[int, str]:
-    """(bytes, source) this process may still take from the host: the least of the memory the kernel
-    reports available, what an address-space limit (``ulimit -v``) leaves beyond what the process has mapped,
-    and what a cgroup memory limit leaves."""
-    import resource
-
-    cands = []
-    avail = _proc_kib_field("/proc/meminfo", "MemAvailable")
-    if avail is not None:
-        cands.append((avail, f"host memory available {_mib(avail)}"))
-    soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
-    if soft != resource.RLIM_INFINITY:
-        left = max(soft - (_proc_kib_field("/proc/self/status", "VmSize") or 0), 0)
-        cands.append((left, f"address-space limit {_mib(soft)} (ulimit -v), {_mib(left)} of it unmapped"))
-    cg = _cgroup_headroom()
-    if cg is not None:
-        cands.append((cg, f"cgroup memory limit leaves {_mib(cg)}"))
-    if not cands:
-        return (1 << 62, "no host limit known")
-    return min(cands, key=lambda c: c[0])
 
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s*[<"]([^">]+)[">]', re.M)

@@ -64,9 +64,12 @@ function control(f) {
       setValue(f.name, num(input.value), true);
     });
     ctl.appendChild(slider);
-  } else if (f.kind === "custom") {
+  } else if (f.readonly) {
+    // a setting that names a file or code: shown, never set from the page (the config and the CLI set it)
     input = document.createElement("span");
-    input.textContent = "(custom effects: set in the config file)";
+    input.className = "readonly";
+    input.textContent = f.kind === "custom" ? `${(f.value || []).length} custom effect(s): set in the config file`
+      : `${f.value ?? "unset"} (set in the config file or on the command line)`;
   } else {
     input = document.createElement("input");
     input.type = "text";
@@ -195,11 +198,18 @@ function onMessage(ev) {
 }
 
 function connect() {
+  // a dropped socket (a server restart, a network hiccup) reconnects by itself, waiting longer each time
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
   const ws = new WebSocket(`${proto}//${location.host}/ws`);
   ws.onmessage = onMessage;
-  ws.onopen = () => ($("status").textContent = "connected");
-  ws.onclose = () => ($("status").textContent = "disconnected (is clfx tune still running?)");
+  ws.onopen = () => { state.retry = 0; state.reconnects = (state.reconnects || 0) + (state.everOpen ? 1 : 0);
+                      state.everOpen = true; $("status").textContent = "connected"; };
+  ws.onclose = () => {
+    const wait = Math.min(10000, 250 * 2 ** (state.retry || 0));
+    state.retry = (state.retry || 0) + 1;
+    $("status").textContent = `disconnected; reconnecting in ${(wait / 1000).toFixed(1)} s (is clfx tune still running?)`;
+    setTimeout(connect, wait);
+  };
   state.ws = ws;
 }
 
