@@ -44,7 +44,7 @@ CLUSTER_OPTIONS: dict[str, Any] = {"scheduler": None, "cluster": None, "chunk_si
                                    "fail_fast": False, "chunk_timeout": None}
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS", "CLFX_CACHE_DIR",
                  "CLFX_NO_CACHE", "CLFX_PARALLEL_BUILDS", "CLFX_LOCAL_SIZE", "CLFX_SHARED_DATA", "CLFX_OCLGRIND_TRACE",
-                 "CLFX_FUZZ_EXAMPLES", "CLFX_BENCH_NONCE"}
+                 "CLFX_FUZZ_EXAMPLES", "CLFX_BENCH_NONCE", "CLFX_INTEL_CPU"}
 
 
 def user_config_path() -> Path:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -195,7 +196,8 @@ def test_metadata_records_version_settings_device_and_kernel_hash(sequence):
     assert r.returncode == 0, r.stderr
     spec = oiio.ImageInput.open(str(out)).spec()
     assert spec.getattribute("Software").startswith("clfx ")
-    assert len(spec.getattribute("clfx:kernels")) == 16 and "PoCL" in spec.getattribute("clfx:device")
+    logged = re.search(r"clfx: device (.+) \(by [^)]*\)", r.stderr).group(1)  # the default: a GPU, Intel's CPU, PoCL
+    assert len(spec.getattribute("clfx:kernels")) == 16 and spec.getattribute("clfx:device").startswith(logged)
     assert json.loads(spec.getattribute("clfx:settings"))["bloom_intensity"] == 0.3
 
 

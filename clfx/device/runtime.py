@@ -8,7 +8,14 @@ Device selectors (``--device`` / ``CLFX_DEVICE``):
   e.g. ``"nvidia"``, ``"pocl 3.1"``, ``"pocl 3.0-rc2"`` (the pip and Debian PoCL builds share one platform
   name and differ only in their version).
 
-With no selector clfx takes the first GPU, else a PoCL CPU device, else any device.
+With no selector clfx takes the first GPU, else Intel's CPU runtime (``pip install 'clfx[cpu]'``; about twice
+PoCL's speed on our kernels, measured in the README), else a PoCL CPU device, else any device but Oclgrind
+(a simulator for checking kernels, never a default).
+
+Intel's CPU runtime installs with pip (``intel-opencl-rt``), but its ``.icd`` file names a path of the machine
+it was built on, so the ICD loader cannot find it by itself. :func:`register_cpu_runtimes` adds its library to
+``OCL_ICD_FILENAMES`` when this module is imported, before any platform is listed (``CLFX_INTEL_CPU=0`` turns
+that off; ``CLFX_INTEL_CPU=/path/libintelocl.so`` names another copy). When it is installed but does not load, clfx says so in one line and goes on with PoCL.
 """
 from __future__ import annotations
 
@@ -30,6 +37,44 @@ from clfx.plan import KERNEL_DIR, Program
 log = logging.getLogger(__name__)
 
 ENV_DEVICE = "CLFX_DEVICE"
+ENV_INTEL_CPU = "CLFX_INTEL_CPU"  # "0": do not register Intel's CPU runtime; a path: register that library
+INTEL_CPU_PLATFORM = "intel(r) opencl"  # its platform name (lower case); Intel's GPU platform is "... graphics"
+
+
+def _intel_cpu_library() -> str | None:
+    """The installed ``libintelocl.so`` of the ``intel-opencl-rt`` wheel, or None."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        dist = distribution("intel-opencl-rt")
+    except PackageNotFoundError:
+        return None
+    for f in dist.files or ():
+        if f.name == "libintelocl.so":
+            path = Path(str(dist.locate_file(f))).resolve()
+            return str(path) if path.is_file() else None
+    return None
+
+
+def register_cpu_runtimes() -> str | None:
+    """Add Intel's CPU runtime, when installed, to ``OCL_ICD_FILENAMES`` (the ICD loader reads it at its first
+    platform query, so this runs at import, before any); returns the library's path, or None.
+    ``CLFX_INTEL_CPU=0`` turns it off; ``CLFX_INTEL_CPU=/path/libintelocl.so`` registers that library (a system
+    install of the runtime)."""
+    choice = os.environ.get(ENV_INTEL_CPU, "").strip()
+    if choice == "0":
+        return None
+    lib = choice if choice not in ("", "1") else _intel_cpu_library()
+    if lib is None:
+        return None
+    current = [x for x in os.environ.get("OCL_ICD_FILENAMES", "").split(":") if x]
+    if lib not in current:
+        os.environ["OCL_ICD_FILENAMES"] = ":".join(current + [lib])
+    return lib
+
+
+_INTEL_CPU_LIB = register_cpu_runtimes()
+_intel_warned = threading.Event()
 
 _TYPE_NAMES = {
     cl.device_type.GPU: "gpu",
@@ -64,6 +109,15 @@ class DeviceInfo:
     @property
     def is_pocl(self) -> bool:
         return "portable computing language" in self.platform_name.lower() or "pocl" in self.platform_version.lower()
+
+    @property
+    def is_intel_cpu(self) -> bool:
+        """Intel's CPU runtime (``clfx[cpu]``)."""
+        return self.type == "cpu" and self.platform_name.strip().lower() == INTEL_CPU_PLATFORM
+
+    @property
+    def is_oclgrind(self) -> bool:
+        return "oclgrind" in self.platform_name.lower()
 
     @property
     def search_text(self) -> str:
@@ -125,6 +179,10 @@ def _devices() -> list[tuple[DeviceInfo, cl.Device]]:
                 extensions=tuple(dev.extensions.split()),
             )
             found.append((info, dev))
+    if _INTEL_CPU_LIB and not any(i.is_intel_cpu for i, _ in found) and not _intel_warned.is_set():
+        _intel_warned.set()
+        log.warning("Intel's CPU OpenCL runtime is installed (%s) but did not load; using the other devices "
+                    "(PoCL on the CPU)", _INTEL_CPU_LIB)
     return found
 
 
@@ -161,7 +219,9 @@ def _match(selector: str, devices: list[tuple[DeviceInfo, cl.Device]]) -> list[t
 def _default(devices: list[tuple[DeviceInfo, cl.Device]]) -> tuple[DeviceInfo, cl.Device] | None:
     for pred in (
         lambda i: i.type == "gpu",
+        lambda i: i.is_intel_cpu,
         lambda i: i.type == "cpu" and i.is_pocl,
+        lambda i: not i.is_oclgrind,
         lambda i: True,
     ):
         for item in devices:
