@@ -217,6 +217,36 @@ class Rendered:
     loads: int
     rebinds: int
     error: str = ""
+    preview: bool = False  # the quick reduced-size render that comes before the full frame
+
+
+#: the preview's reduction: a quarter of the width and height (1/16 of the pixels), taken only where the preview
+#: keeps at least PREVIEW_MIN pixels on its short side (small frames render fast enough in full)
+PREVIEW_FACTOR, PREVIEW_MIN = 4, 64
+#: inputs averaged over each block for the preview; the others (depth, normals, ids, masks) take the block's centre
+_AVERAGED = ("scene_color", "albedo")
+
+
+def _reduce_frame(inputs: dict[str, np.ndarray] | None, camera, size: tuple[int, int], f: int):
+    """(inputs, camera, size) of the preview: colour averaged over f x f blocks, geometry sampled at their centres
+    (an average of depths or normals across an edge would invent surfaces), the camera scaled to the new size."""
+    w, h = size[0] // f, size[1] // f
+    if inputs is None:
+        return None, None, (w, h)
+    out = {}
+    for name, a in inputs.items():
+        a = np.asarray(a)
+        if a.ndim < 2 or a.shape[:2] != (size[1], size[0]):
+            out[name] = a  # not a per-pixel input (an environment map): as it is
+        elif name in _AVERAGED:
+            block = a[:h * f, :w * f].reshape(h, f, w, f, *a.shape[2:])
+            out[name] = block.mean(axis=(1, 3)).astype(a.dtype)
+        else:
+            out[name] = np.ascontiguousarray(a[f // 2:h * f:f, f // 2:w * f:f])
+    if camera is not None:  # exactly 1/f (the crop to whole blocks takes pixels off the right and bottom only)
+        camera = dataclasses.replace(camera, width=w, height=h, fx=camera.fx / f, fy=camera.fy / f,
+                                     cx=camera.cx / f, cy=camera.cy / f)
+    return out, camera, (w, h)
 
 
 class TuneSession:
@@ -230,13 +260,18 @@ class TuneSession:
     def __init__(self, runtime, settings: GraphicsSettings, *, inputs: dict[str, np.ndarray] | None = None,
                  camera=None, size: tuple[int, int] | None = None, frame: int = 0,
                  baseline: GraphicsSettings | None = None, save_path: str | Path = "clfx.toml",
-                 command: list[str] | None = None) -> None:
+                 command: list[str] | None = None, preview: int = PREVIEW_FACTOR) -> None:
         from clfx.pipeline import FrameProcessor
 
         if inputs is None and size is None:
             raise UsageError("a tune session needs inputs or a demo size")
         self.inputs, self.camera, self.frame = inputs, camera, frame
         self.size = size or (inputs["scene_color"].shape[1], inputs["scene_color"].shape[0])
+        # progressive rendering: a 1/preview-size image first, then the full frame (unless a newer change came)
+        self.preview = preview if preview > 1 and min(self.size) // preview >= PREVIEW_MIN else 1
+        self._preview_proc = FrameProcessor(runtime, settings.copy(), dither_bits=8) if self.preview > 1 else None
+        self._preview_frame = (_reduce_frame(inputs, camera, self.size, self.preview) if self.preview > 1
+                               else (inputs, camera, self.size))
         self.settings = settings.copy().validate()
         self.baseline = (baseline or GraphicsSettings()).copy()
         self.save_path = Path(save_path)
@@ -385,23 +420,30 @@ class TuneSession:
             try:
                 if before:
                     self._publish("before", self._render(self._before_proc, self.baseline.copy(), "output", -1))
+                if self._preview_proc is not None and view == "output":
+                    self._publish("current", self._render(self._preview_proc, s, view, version, preview=True))
+                    with self._cond:
+                        newer = self._want is not None
+                    if newer:  # a newer change came during the preview: its preview first, not this full frame
+                        continue
                 self._publish("current", self._render(self.proc, s, view, version))
             finally:
                 with self._cond:
                     self._busy = False
 
-    def _render(self, proc, s: GraphicsSettings, view: str, version: int) -> Rendered:
+    def _render(self, proc, s: GraphicsSettings, view: str, version: int, preview: bool = False) -> Rendered:
         from clfx.io import write_image
         from clfx.sheet import display_tile
 
+        inputs, camera, size = self._preview_frame if preview else (self.inputs, self.camera, self.size)
         proc.settings = s
         capture = () if view == "output" else (view,)
         t0 = time.perf_counter()
         try:
-            if self.inputs is None:
-                res = proc.demo(*self.size, frame=self.frame, capture=capture)
+            if inputs is None:
+                res = proc.demo(*size, frame=self.frame, capture=capture)
             else:
-                res = proc.process(self.inputs, frame=self.frame, capture=capture, camera=self.camera)
+                res = proc.process(inputs, frame=self.frame, capture=capture, camera=camera)
         except ClfxError as exc:
             return Rendered(version, view, self.latest.get("current", Rendered(0, view, b"", 0, {}, 0, 0)).png,
                             0.0, {}, proc.loads, proc.rebinds, error=str(exc))
@@ -418,7 +460,8 @@ class TuneSession:
         path = Path(self._tmp.name) / f"view-{threading.get_ident()}.png"
         write_image(path, image, 8, alpha="unassociated" if view == "output" else "associated")
         self.renders += 1
-        return Rendered(version, view, path.read_bytes(), ms, res.pass_times_ms, proc.loads, proc.rebinds, error)
+        return Rendered(version, view, path.read_bytes(), ms, res.pass_times_ms, proc.loads, proc.rebinds, error,
+                        preview)
 
     def _publish(self, kind: str, r: Rendered) -> None:
         self.latest[kind] = r
@@ -580,7 +623,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
     def listener(kind: str, r: Rendered) -> None:
         msg = {"type": "rendered", "which": kind, "version": r.version, "view": r.view, "ms": round(r.ms, 2),
                "passes": {k: round(v, 3) for k, v in r.passes.items()}, "loads": r.loads, "rebinds": r.rebinds,
-               "error": r.error, "url": f"/image/{kind}?v={session.renders}"}
+               "error": r.error, "preview": r.preview, "url": f"/image/{kind}?v={session.renders}"}
         for q, loop in list(sockets):
             loop.call_soon_threadsafe(_offer, q, msg)
 

@@ -565,3 +565,46 @@ def _type_radius(page, sess, value: float) -> None:
     page.press("#ctl-ssao_radius", "Enter")
     _wait_version(page, v)
     assert sess.settings.ssao_radius == value
+
+
+def _png_size(png: bytes) -> tuple[int, int]:
+    return int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+
+
+def test_a_change_shows_a_quarter_size_preview_then_the_full_frame(runtime, tmp_path):
+    session = TuneSession(runtime, _settings(), size=(512, 288), save_path=tmp_path / "c.toml")
+    seen = []
+    session.listeners.append(lambda kind, r: seen.append((kind, r.preview, r.version, _png_size(r.png))))
+    try:
+        assert session.wait_idle(300)
+        seen.clear()
+        session.apply({"ssao_radius": 0.8})
+        assert session.wait_idle(300)
+        assert session.latest["current"].preview is False
+    finally:
+        session.close()
+    cur = [x for x in seen if x[0] == "current"]
+    assert cur[0][1:] == (True, cur[0][2], (128, 72)), cur  # the preview first
+    assert cur[-1][1:] == (False, cur[0][2], (512, 288)), cur  # then the full frame of the same version
+    small = TuneSession(runtime, _settings(), size=(96, 54), save_path=tmp_path / "d.toml")
+    try:
+        assert small.preview == 1 and small._preview_proc is None  # small frames render in full at once
+    finally:
+        small.close()
+
+
+def test_the_preview_frame_averages_colour_and_samples_geometry():
+    from clfx.camera import Camera
+    from clfx.tune import _reduce_frame
+
+    h, w = 10, 18  # not whole blocks of 4: the right and bottom are cropped
+    color = np.arange(h * w * 4, dtype=np.float32).reshape(h, w, 4)
+    depth = np.arange(h * w, dtype=np.float32).reshape(h, w)
+    env = np.ones((4, 8, 4), np.float32)
+    cam = Camera.from_fov(w, h, 40.0)
+    out, c, size = _reduce_frame({"scene_color": color, "depth": depth, "environment": env}, cam, (w, h), 4)
+    assert size == (4, 2) and out["scene_color"].shape == (2, 4, 4) and out["depth"].shape == (2, 4)
+    np.testing.assert_allclose(out["scene_color"][1, 2], color[4:8, 8:12].mean(axis=(0, 1)))
+    assert out["depth"][1, 2] == depth[6, 10]  # the block's centre, never an average across an edge
+    assert out["environment"] is env
+    assert (c.width, c.height) == (4, 2) and c.fx == cam.fx / 4 and c.cy == cam.cy / 4

@@ -3,7 +3,8 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const state = { schema: null, settings: {}, ws: null, version: -1, zoom: 0, pan: [0, 0], t0: null,
+const state = { schema: null, settings: {}, ws: null, version: -1, fullVersion: -1, preview: false, zoom: 0,
+                pan: [0, 0], t0: null,
                 lastLatencyMs: null, renders: 0, view: "output", lastError: "" };
 window.clfx = state;  // for tests and the curious
 
@@ -186,8 +187,13 @@ function onMessage(ev) {
         state.version = m.version;
         state.view = m.view;
         state.renders += 1;
-        if (state.t0 != null) { state.lastLatencyMs = performance.now() - state.t0; state.t0 = null; }
-        $("status").textContent = `v${m.version} ${m.view} (plans built ${m.loads}, re-bound ${m.rebinds})`;
+        // the first new image (a preview where there is one) answers the change; the full frame follows
+        if (state.t0 != null) { state.lastLatencyMs = performance.now() - state.t0; state.tFull = state.t0; state.t0 = null; }
+        if (!m.preview && state.tFull != null) { state.lastFullLatencyMs = performance.now() - state.tFull; state.tFull = null; }
+        state.preview = !!m.preview;
+        state.fullVersion = m.preview ? state.fullVersion : m.version;
+        $("status").textContent = `v${m.version} ${m.view} ${m.preview ? "preview (1/4 size; the full frame follows)" : "full frame"}` +
+          ` (plans built ${m.loads}, re-bound ${m.rebinds})`;
         drawPasses(m.passes, m.ms);
         if (m.error) showError(null, m.error);
       }
@@ -214,17 +220,24 @@ function connect() {
 }
 
 // -- viewing: zoom (fit or 1:1), pan, split, click to focus ----------------------------------------
+function frameSize() {
+  // the full frame's size: a preview image (a quarter of it) is shown stretched to it
+  return state.schema && state.schema.size ? state.schema.size : [$("current").naturalWidth, $("current").naturalHeight];
+}
+
 function layout() {
   const img = $("current"), stage = $("stage"), canvas = $("canvas");
   if (!img.naturalWidth) return;
-  const fit = Math.min(stage.clientWidth / img.naturalWidth, stage.clientHeight / img.naturalHeight);
+  const [fw, fh] = frameSize();
+  for (const el of [img, $("before")]) { el.style.width = fw + "px"; el.style.height = fh + "px"; }
+  const fit = Math.min(stage.clientWidth / fw, stage.clientHeight / fh);
   const z = state.zoom || fit;
-  const x = state.zoom ? state.pan[0] : (stage.clientWidth - img.naturalWidth * z) / 2;
-  const y = state.zoom ? state.pan[1] : (stage.clientHeight - img.naturalHeight * z) / 2;
+  const x = state.zoom ? state.pan[0] : (stage.clientWidth - fw * z) / 2;
+  const y = state.zoom ? state.pan[1] : (stage.clientHeight - fh * z) / 2;
   canvas.style.transform = `translate(${x}px, ${y}px) scale(${z})`;
   const split = state.split ?? 0.5;
   $("before").style.clipPath = `inset(0 ${100 - split * 100}% 0 0)`;
-  $("divider").style.left = (split * img.naturalWidth) + "px";
+  $("divider").style.left = (split * fw) + "px";
 }
 
 function setupViewer() {
@@ -252,8 +265,9 @@ function setupViewer() {
     if (drag && drag.kind === "pan" && !drag.moved) {
       const img = $("current"), r = img.getBoundingClientRect();
       if (e.clientX >= r.left && e.clientX < r.right && e.clientY >= r.top && e.clientY < r.bottom) {
-        const x = Math.floor((e.clientX - r.left) / r.width * img.naturalWidth);
-        const y = Math.floor((e.clientY - r.top) / r.height * img.naturalHeight);
+        const [fw, fh] = frameSize();
+        const x = Math.floor((e.clientX - r.left) / r.width * fw);
+        const y = Math.floor((e.clientY - r.top) / r.height * fh);
         state.t0 = performance.now();
         send({ type: "focus", x, y });
       }
