@@ -446,7 +446,7 @@ class _ClusterRun:
         return {f for f in self.pending if f.done()}
 
     def run(self) -> ClusterReport:
-        distributed, client = self.distributed, self.client
+        client = self.client
         topic = progress_topic(self.run_id)
         client.subscribe_topic(topic, lambda event: self.progress.__setitem__(event[1]["worker"], time.monotonic()))
         t0 = time.perf_counter()

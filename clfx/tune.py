@@ -20,7 +20,6 @@ import dataclasses
 import enum
 import json
 import logging
-import os
 import secrets
 import tempfile
 import threading
