@@ -598,19 +598,20 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         dev_list = (device,)
     cam_path = pick(camera_path, "camera")
     fov = pick(fov, "fov")
+    memory_cap = _max_memory(max_memory, io)  # the graph's budget and the decode's
     job = Job(
         inputs=list(inputs), output=output, frames=frames, settings=settings, bits=bitdepth,
         read_options=read_options(settings, preset, color=color_ch, depth=depth_ch, normals=normals_ch, mask=mask_ch,
                                   reflectivity=refl_ch, albedo=albedo_ch, ids=ids_ch,
                                   normals_space=pick(normals_space, "normals_space"), nonfinite=pick(nonfinite, "nonfinite"),
                                   depth_meaning=pick(depth_meaning, "depth_meaning"),
-                                  limits=_read_limits(max_pixels, _max_memory(max_memory, io), io)),
+                                  limits=_read_limits(max_pixels, memory_cap, io)),
         aovs=aov_list, aov_mode=pick(aov_files, "aov_files") or "layers", contact_sheet=contact_sheet,
         skip_missing=bool(pick(skip_missing, "skip_missing")), skip_existing=bool(pick(skip_existing, "skip_existing")),
         keep_going=bool(pick(keep_going, "keep_going")), linear_output=linear, devices=dev_list,
         io_threads=int(pick(io_threads, "io_threads") or 2), streams=streams, hash_style=pick(hash_style, "hash_style") or "nuke",
         single_frame_number=frame,
-        metadata={}, max_memory=_max_memory(max_memory, io),
+        metadata={}, max_memory=memory_cap,
     )
     env_path = pick(environment_path, "environment")
     check_job(job, cam_path, env_path)

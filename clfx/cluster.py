@@ -349,9 +349,10 @@ class _ClusterRun:
         if fut.status == "cancelled":
             self.retry_or_fail(chunk, f"the cluster lost the chunk of frames {span} (cancelled)")
             return
+        fetch = min(self.chunk_timeout, _FETCH_TIMEOUT)
         try:
             # the rows sit on the worker that ran the chunk: one stopped since has them for ever
-            rows = fut.result(timeout=min(self.chunk_timeout, _FETCH_TIMEOUT))
+            rows = fut.result(timeout=fetch)
         except (TimeoutError, asyncio.TimeoutError):
             try:
                 holders = set(self.client.who_has([fut]).get(fut.key, ()))
@@ -359,7 +360,7 @@ class _ClusterRun:
                 holders = set()
             self.drop_workers(holders)
             self.retry_or_fail(chunk, f"the results of frames {span} could not be fetched from their worker in "
-                                      f"{min(self.chunk_timeout, _FETCH_TIMEOUT):.0f} s")
+                                      f"{fetch:.0f} s")
             return
         except self.distributed.KilledWorker as exc:
             self.retry_or_fail(chunk, f"the workers running frames {span} died on every try ({one_line(exc)})")
@@ -415,8 +416,7 @@ class _ClusterRun:
                     fut.cancel()
                     self.retry_or_fail(chunk, f"frames {_span(chunk)} timed out: worker {addr} finished no frame "
                                               f"in {self.chunk_timeout:.0f} s (--chunk-timeout)")
-        workers = [w for w in self.client.scheduler_info().get("workers", {}) if w not in self.hung]
-        if workers or not (self.pending or self.waiting):
+        if self.healthy_workers() or not (self.pending or self.waiting):
             self.no_worker_since = None
             return
         self.no_worker_since = self.no_worker_since or now

@@ -109,13 +109,12 @@ def parse_max_pixels(value, what: str = "--max-pixels") -> int:
 
     text = str(value).strip().lower().replace("_", "").replace(",", "")
     try:
-        if "x" in text:
-            w, h = (int(v) for v in text.split("x"))
-            n = w * h
-        else:
-            n = int(text)
+        if isinstance(value, bool):
+            raise ValueError(value)
+        w, _, h = text.partition("x")
+        n = int(w) * int(h) if h else int(text)
+        if n < 0:
+            raise ValueError(value)
     except ValueError:
         raise UsageError(f"{what} must be a pixel count (134217728), a size (16384x8192) or 0; got {value!r}") from None
-    if n < 0 or isinstance(value, bool):
-        raise UsageError(f"{what} must be a pixel count (134217728), a size (16384x8192) or 0; got {value!r}")
     return n

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import enum
+import functools
 import json
 import math
 import sys
@@ -582,7 +583,18 @@ class GraphicsSettings(_Validated):
         return cls.from_toml(text, str(path))
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(self.to_toml())
+        from clfx.files import write_file_atomically
+
+        write_file_atomically(path, self.to_toml())
+
+    def get_path(self, dotted: str) -> Any:
+        """The value of ``"bloom_intensity"`` or ``"color_grading.exposure"`` (the reading twin of set_path)."""
+        obj: Any = self
+        for part in dotted.split("."):
+            if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
+                raise SettingsError(f"{dotted!r}: no setting {part!r}")
+            obj = getattr(obj, part)
+        return obj
 
     def set_path(self, dotted: str, value: Any) -> None:
         """Set ``"bloom_intensity"`` or ``"color_grading.exposure"`` (used by ``--set key=value``)."""
@@ -655,8 +667,10 @@ def iter_fields(obj: _Validated | None = None, prefix: str = ""):
             yield f"{prefix}{f.name}", f, obj
 
 
+@functools.lru_cache(maxsize=1)
 def external_settings() -> tuple[str, ...]:
-    """The dotted names of the settings whose values name files or code (``external`` in their metadata)."""
+    """The dotted names of the settings whose values name files or code (``external`` in their metadata); the
+    fields are fixed, so this is computed once (clfx tune asks on every message)."""
     return tuple(dotted for dotted, f, _o in iter_fields() if f.metadata.get("external"))
 
 

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from clfx.errors import ClfxError, SettingsError, UsageError, one_line
+from clfx.errors import ClfxError, SettingsError, UsageError, one_line, printable
 from clfx.settings import (QUALITY_PRESETS, DepthOfField, Effects, GraphicsSettings, _kind_of, external_settings,
                            flag_specs, iter_fields, tomllib)
 
@@ -120,15 +120,13 @@ def settings_toml(s: GraphicsSettings, everything: bool = False) -> str:
     """``clfx.toml`` text of ``s``: only what differs from the defaults, or every setting."""
     import tomli_w
 
+    return tomli_w.dumps({"graphics": _graphics_table(s, everything)})
+
+
+def _graphics_table(s: GraphicsSettings, everything: bool) -> dict:
+    """The ``[graphics]`` table of ``s``: every setting, or only what differs from the defaults."""
     g = s.to_dict()
-    return tomli_w.dumps({"graphics": g if everything else _nested_diff(g, GraphicsSettings().to_dict())})
-
-
-def _get_path(s: GraphicsSettings, dotted: str) -> Any:
-    obj: Any = s
-    for part in dotted.split("."):
-        obj = getattr(obj, part)
-    return obj
+    return g if everything else _nested_diff(g, GraphicsSettings().to_dict())
 
 
 def read_only_message(dotted: str) -> str:
@@ -146,8 +144,7 @@ def merge_graphics(old_text: str, s: GraphicsSettings, everything: bool = False)
         doc = tomlkit.parse(old_text)
     except Exception as exc:  # noqa: BLE001 - tomlkit's parse errors have no common base class
         raise SettingsError(f"the save file is not valid TOML ({one_line(exc)}); not overwritten") from None
-    g = s.to_dict()
-    new = g if everything else _nested_diff(g, GraphicsSettings().to_dict())
+    new = _graphics_table(s, everything)
     if "graphics" not in doc:
         if new:
             doc["graphics"] = tomlkit.table()
@@ -325,14 +322,14 @@ class TuneSession:
     def keep_external(self, s: GraphicsSettings) -> GraphicsSettings:
         """``s`` with the current values of the settings that name files or code (the page never changes them)."""
         for dotted in external_settings():
-            s.set_path(dotted, _get_path(self.settings, dotted))
+            s.set_path(dotted, self.settings.get_path(dotted))
         return s
 
     def load(self, text: str) -> GraphicsSettings:
         """Settings from a config's text, over the defaults; refused (SettingsError) when it would change a
         setting that names a file or code."""
         s = settings_from_toml(text)
-        changed = [d for d in external_settings() if _get_path(s, d) != _get_path(self.settings, d)]
+        changed = [d for d in external_settings() if s.get_path(d) != self.settings.get_path(d)]
         if changed:
             raise SettingsError(read_only_message(changed[0]) + "; this file was not loaded")
         self.replace(s)
@@ -529,7 +526,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
         async def route(request):
             why = foreign(request, check_origin)
             if why:
-                log.warning("clfx tune refused a request: %s", _printable(why))
+                log.warning("clfx tune refused a request: %s", printable(why))
                 return refuse(why)
             if not authorised(request):
                 return refuse()
@@ -632,7 +629,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
         why = foreign(websocket, check_origin=True)
         if why or not authorised(websocket):
             if why:
-                log.warning("clfx tune refused a WebSocket: %s", _printable(why))
+                log.warning("clfx tune refused a WebSocket: %s", printable(why))
             await websocket.close(code=4403)
             return
         await websocket.accept()
@@ -728,7 +725,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
             elif kind == "focus":
                 session.focus_at(_pixel(msg.get("x")), _pixel(msg.get("y")))
             else:
-                raise SettingsError(f"unknown message type {_printable(repr(kind))[:80]}")
+                raise SettingsError(f"unknown message type {printable(repr(kind))[:80]}")
         except SettingsError as exc:
             return _error(str(exc), _field_of(msg))
         except Exception as exc:  # noqa: BLE001 - any message's failure is an answer, never a dropped socket
@@ -785,19 +782,13 @@ def parse_message(raw: str | bytes) -> Any:
 
 def _pixel(v: Any) -> int:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not float(v) == float(v) or abs(v) > 1 << 30:
-        raise SettingsError(f"a pixel coordinate must be a number; got {_printable(repr(v))[:40]}")
+        raise SettingsError(f"a pixel coordinate must be a number; got {printable(repr(v))[:40]}")
     return int(v)
 
 
 def _url_host(host: str) -> str:
     """``host`` as a URL's host part: an IPv6 address in brackets."""
     return f"[{host}]" if ":" in host and not host.startswith("[") else host
-
-
-def _printable(text: str) -> str:
-    from clfx.errors import printable
-
-    return printable(text)
 
 
 def _field_of(msg) -> str | None:

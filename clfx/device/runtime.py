@@ -15,7 +15,8 @@ PoCL's speed on our kernels, measured in the README), else a PoCL CPU device, el
 Intel's CPU runtime installs with pip (``intel-opencl-rt``), but its ``.icd`` file names a path of the machine
 it was built on, so the ICD loader cannot find it by itself. :func:`register_cpu_runtimes` adds its library to
 ``OCL_ICD_FILENAMES`` when this module is imported, before any platform is listed (``CLFX_INTEL_CPU=0`` turns
-that off; ``CLFX_INTEL_CPU=/path/libintelocl.so`` names another copy). When it is installed but does not load, clfx says so in one line and goes on with PoCL.
+that off; ``CLFX_INTEL_CPU=/path/libintelocl.so`` names another copy). When it is installed but does not load,
+clfx says so in one line and goes on with PoCL.
 """
 from __future__ import annotations
 
