@@ -310,6 +310,8 @@ class DepthOfField(_Validated):
     bokeh_intensity: float = _f(1.0, "bokeh emphasis: weight 1 + intensity*(luma - threshold)", lo=0, hi=10,
                                 flag="bokeh-intensity")
     quality: DofQuality = _f(DofQuality.Medium, "gather taps: Low 16, Medium 32, High 64", flag="dof-quality")
+    half_resolution: bool = _f(False, "gather at half resolution (about 4x faster) and composite at full resolution: "
+                               "pixels whose disc is within 1 px stay sharp", flag="dof-half-resolution")
     visualize_coc: bool = _f(False, "debug: show the circle of confusion (near blue, far red)", flag="visualize-coc")
     tilt_shift_enabled: bool = _f(False, "CoC from the distance to a screen-space band instead of depth",
                                   flag="tilt-shift")
@@ -491,6 +493,8 @@ class GraphicsSettings(_Validated):
     ssr_fade_start: float = _f(0.7, "edge fade start (fraction of the half-screen)", lo=0, hi=1)
     ssr_fade_end: float = _f(1.0, "edge fade end (fraction of the half-screen)", lo=0, hi=1)
     ssr_intensity: float = _f(1.0, "reflection mix strength", lo=0, hi=1)
+    ssr_half_resolution: bool = _f(False, "march SSR at half resolution (about 4x faster), blur there and upsample "
+                                   "depth-aware")
     bilateral_separable: bool = _f(True, "SSAO/SSGI/SSR blurs as a row pass then a column pass (2 (2r + 1) taps "
                                    "instead of (2r + 1)^2; an approximation of the square)")
     reconstruct_normals: bool = _f(False, "SSAO/SSGI/SSR: reconstruct view-space normals from depth when the "
@@ -619,37 +623,45 @@ def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int,
 def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
     """The seed's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
     counts drop (GTAO 2 slices x 4 steps, 8 hemisphere samples, 4 GI rays x 12 steps, 24 SSR steps of 3 px) for
-    passes enabled afterwards."""
+    passes enabled afterwards, which run SSR and the DoF gather at half resolution."""
     s.ssao_enabled = False
     s.bloom_enabled = False
     s.ssgi_enabled = False
     s.ssr_enabled = False
     _screen_space_counts(s, 8, 4, 12, 24, 3.0, 2, 4)
+    s.ssr_half_resolution = True
     s.depth_of_field.quality = DofQuality.Low
+    s.depth_of_field.half_resolution = True
     return s
 
 
 def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
     """SSAO (GTAO 3 slices x 6 steps or 16 hemisphere samples, half resolution) and bloom (5 mips) on;
-    SSGI/SSR left on or off as they are, at 4 rays x 24 steps and 32 steps of 2 px."""
+    SSGI/SSR left on or off as they are, at 4 rays x 24 steps and 32 steps of 2 px; SSR and the DoF gather at
+    half resolution (their cost in tools/quality.py's table)."""
     s.ssao_enabled = True
     _screen_space_counts(s, 16, 4, 24, 32, 2.0, 3, 6)
     s.ssao_half_resolution = True
+    s.ssr_half_resolution = True
     s.bloom_enabled = True
     s.bloom_mip_count = 5
     s.depth_of_field.quality = DofQuality.Medium
+    s.depth_of_field.half_resolution = True
     return s
 
 
 def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
     """The seed's high preset (SSAO and bloom on) at full sample counts (GTAO 4 slices x 8 steps, 32 hemisphere
-    samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 32 steps; 64 steps of 1 px)."""
+    samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 32 steps; 64 steps of 1 px); every
+    pass at full resolution."""
     s.ssao_enabled = True
     _screen_space_counts(s, 32, 8, 32, 64, 1.0)
     s.ssao_half_resolution = False
+    s.ssr_half_resolution = False
     s.bloom_enabled = True
     s.bloom_mip_count = 6
     s.depth_of_field.quality = DofQuality.High
+    s.depth_of_field.half_resolution = False
     return s
 
 

@@ -182,6 +182,31 @@ def test_gather_with_mip_taps_matches_reference(runtime, quality):
     assert np.mean(diff > 1e-4) < 0.02, np.mean(diff > 1e-4)
 
 
+@pytest.mark.parametrize("size", [(64, 40), (65, 39)])
+def test_half_resolution_gather_and_composite_match_reference(runtime, size):
+    """depth_of_field.half_resolution: the gather over the half-size image (float16 storage, disc radius in .w),
+    then the full-res composite, against the references of both; in-focus pixels stay exactly the input."""
+    w, h = size
+    img, depth = _layers(w, h, seed=4)
+    s = _settings(focus_distance=10.0, focus_range=1.0, max_blur_radius=24.0, bokeh_threshold=0.5,
+                  bokeh_intensity=0.7, quality=DofQuality.Medium, half_resolution=True)
+    out, _ = _dof(runtime, img, depth, s)
+    half = ref.dof_gather(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed,
+                          out_size=((w + 1) // 2, (h + 1) // 2))
+    want = ref.dof_composite(img, out["coc"], half.astype(np.float16).astype(np.float64))
+    diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
+    assert np.mean(diff > 1e-3 * (1 + np.abs(want).max(axis=-1))) < 0.02
+    np.testing.assert_array_equal(out["scene_color"][..., 3], img[..., 3])
+    sharp = np.abs(out["coc"]) <= 1.0
+    blurred = np.abs(out["coc"]) >= 2.0
+    assert sharp.any() and blurred.any()
+    full = ref.dof_gather(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
+    # far from focus the half-resolution gather keeps the full one's light (same disc, a quarter of the pixels)
+    far = np.abs(out["coc"]) >= 8.0
+    got_mean, full_mean = out["scene_color"][..., :3][far].mean(), full[..., :3][far].mean()
+    assert abs(got_mean - full_mean) < 0.02 * full_mean, (got_mean, full_mean)
+
+
 @pytest.mark.parametrize("intensity", [0.0, 1.0])
 def test_an_isolated_highlight_becomes_a_smooth_disc_of_the_same_energy(runtime, intensity):
     n, r = 129, 24.0

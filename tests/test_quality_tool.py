@@ -24,6 +24,12 @@ def test_quality_tool_scores_every_pass(tmp_path):
     for v in demo["dof"].values():
         # at 64x36 most circles of confusion are under a pixel: DoF may only tie with the sharp image
         assert v["psnr"] >= v["baseline_psnr"] - 0.05
+    half = json.loads(out.read_text())["half_resolution"]
+    assert "clfx, half resolution" in r.stdout
+    # (at 64x36 half-resolution AO is a 32x18 image: worse than none, so only its presence is checked here;
+    # the README's table is at 640x360)
+    assert 0.0 <= half["ao"]["mae"] <= 1.0 and set(half["dof"]) == set(demo["dof"])
+    assert half["ssr"]["radiance_mae"] <= half["ssr"]["baseline_radiance_mae"]
 
 
 def test_metrics():

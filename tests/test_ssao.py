@@ -235,3 +235,30 @@ def test_gtao_is_visible_on_the_demo(runtime):
         change[method] = np.abs(FrameProcessor(runtime, s).demo(320, 180).image - off)[..., :3].mean()
     # the hemisphere barely shows at its defaults (a mean of 0.002 of the display range); GTAO does
     assert change[SsaoMethod.Gtao] > 0.006 and change[SsaoMethod.Gtao] > 3 * change[SsaoMethod.Hemisphere]
+
+
+def test_gtao_acos_polynomial_error(runtime):
+    """ssao.cl's gtao_acos (Abramowitz & Stegun 4.4.46, used instead of acos so that CPU implementations widen
+    the loop) against double acos at 2^20 + 1 points of [-1, 1]: within the 4.1e-7 rad its comment states,
+    exact at the ends, and monotone decreasing."""
+    import pyopencl as cl
+
+    from clfx.device.runtime import KERNEL_DIR
+
+    text = (KERNEL_DIR / "ssao.cl").read_text()
+    text += """
+__kernel void acos_probe(__global const float* x, __global float* y) { int i = get_global_id(0); y[i] = gtao_acos(x[i]); }
+"""
+    prg = runtime.build_source(text, "ssao_acos_probe.cl", options=("-DNORMALS_CH=4", "-DNORMALS_HALF=0",
+                                                                     "-DOUT_CH=1", "-DOUT_HALF=0"))
+    x = np.linspace(-1.0, 1.0, 2**20 + 1).astype(np.float32)
+    mf = cl.mem_flags
+    xb = cl.Buffer(runtime.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=x)
+    yb = cl.Buffer(runtime.context, mf.WRITE_ONLY, x.nbytes)
+    prg.acos_probe(runtime.queue, x.shape, None, xb, yb)
+    y = np.empty_like(x)
+    cl.enqueue_copy(runtime.queue, y, yb)
+    err = np.abs(y.astype(np.float64) - np.arccos(x.astype(np.float64)))
+    assert err.max() <= 4.1e-7, err.max()
+    assert abs(float(y[-1])) <= 1e-7 and abs(float(y[0]) - np.pi) <= 4.1e-7
+    assert np.all(np.diff(y) <= 0.0)

@@ -116,16 +116,46 @@ def test_ssr_on_a_mirror_floor_hits_the_analytic_pixel(runtime):
     assert checked > 100
 
 
-def test_ssr_matches_reference(runtime):
+@pytest.mark.parametrize("half", [False, True])
+def test_ssr_matches_reference(runtime, half):
     color, depth, normals, cam = _mirror_room(45, 33)
     gb, dcam = demo_gbuffer(runtime, 53, 31)
-    s = _settings(ssr_max_steps=48, ssr_thickness=0.4, ssr_stride=1.5, ssr_max_distance=20.0)
+    s = _settings(ssr_max_steps=48, ssr_thickness=0.4, ssr_stride=1.5, ssr_max_distance=20.0, ssr_half_resolution=half)
     for c, d, n, k in ((color, depth, normals, cam), (gb["scene_color"], gb["depth"], gb["normals"], dcam)):
         out, _ = run_passes(runtime, [SsrPass(s, k)], {"scene_color": c, "depth": d, "normals": n},
                             outputs=("ssr_raw",))
-        want = ref.ssr(c, d, n, cam4(k), 48, 1.5, 20.0, 0.4, s.ssr_fade_start, s.ssr_fade_end)
+        h, w = d.shape
+        size = ((w + 1) // 2, (h + 1) // 2) if half else None
+        want = ref.ssr(c, d, n, cam4(k), 48, 1.5, 20.0, 0.4, s.ssr_fade_start, s.ssr_fade_end, out_size=size)
+        assert out["ssr_raw"].shape == want.shape == ((size[1], size[0], 4) if half else (h, w, 4))
         assert _frac_off(out["ssr_raw"], want, 1e-3) <= 0.02
         assert want[..., 3].max() > 0.1
+
+
+def test_ssr_half_resolution_chain_matches_reference(runtime):
+    """ssr_half_resolution end to end: the march, the blur and PostProcess's depth-aware upsample at half size,
+    against the references of the three (linear output, so that the comparison is of light, not code values)."""
+    from clfx.passes.postprocess import PostProcessPass
+
+    w, h = 45, 29
+    gb, cam = demo_gbuffer(runtime, w, h)
+    s = _settings(ssgi_enabled=False, ssr_half_resolution=True, ssr_max_steps=48, ssr_thickness=0.4, ssr_stride=1.5,
+                  ssr_max_distance=20.0, bilateral_separable=False)
+    inputs = {k: gb[k] for k in ("scene_color", "depth", "normals")}
+    out, _ = run_passes(runtime, [SsrPass(s, cam), SsrBlurPass(s), PostProcessPass(s, dither_bits=0, linear=True)],
+                        inputs, outputs=("ssr_raw", "ssr", "output"))
+    hw, hh = (w + 1) // 2, (h + 1) // 2
+    assert out["ssr"].shape == (hh, hw, 4)
+    blur = ref.bilateral(out["ssr_raw"], gb["depth"], gb["normals"], 3, depth_k=0.05, depth_hard=True, normal_pow=16,
+                         mode=2)
+    np.testing.assert_allclose(out["ssr"], blur, rtol=1e-5, atol=1e-5)
+    # linear output: passes.md steps 1-3 (and exposure 0): c + (r - c) a, r the depth-aware upsample of ssr
+    r = ref.depth_aware_upsample(out["ssr"], gb["depth"], s.background_depth)
+    lit = ~ref.is_sky(gb["depth"], s.background_depth)[..., None]
+    a = np.where(lit, np.clip(r[..., 3:4] * s.ssr_intensity, 0.0, 1.0), 0.0)
+    c = gb["scene_color"][..., :3].astype(np.float64)
+    np.testing.assert_allclose(out["output"][..., :3], c + (r[..., :3] - c) * a, rtol=1e-4, atol=1e-4)
+    assert out["ssr"][..., 3].max() > 0.1
 
 
 def test_ssr_falls_back_to_the_environment_map(runtime):

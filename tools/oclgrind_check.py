@@ -151,7 +151,8 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         demo(s)
     elif name == "hemisphere":
         s.ssao_enabled, s.ssao_method, s.ssao_half_resolution = True, "hemisphere", True
-        s.ssr_enabled = s.reconstruct_normals = True
+        s.ssr_enabled = s.reconstruct_normals = s.ssr_half_resolution = True
+        s.depth_of_field.half_resolution = True  # the half-size gather and dof_composite
         s.bilateral_separable = False  # the square blurs (the chain case runs the separable ones)
         s.depth_of_field.enabled = s.depth_of_field.physical = True
         s.outline_enabled, s.outline_select = True, (2, 3)

@@ -18,7 +18,9 @@ On the demo scene (``--size``, default 640x360) with the default settings, AO di
 
 On ``blender-small`` (``--blender DIR``): SSAO on the Cycles G-buffer against its Cycles AO pass (1 m).
 ``--convergence`` prints the reference's own error against a 8x denser render. ``--images DIR`` writes
-side-by-side pictures (reference | clfx) with ``--tag`` in their names. Run from the repository root:
+side-by-side pictures (reference | clfx) with ``--tag`` in their names. A second column scores the
+half-resolution options (``ssao_half_resolution``, ``ssr_half_resolution``, ``depth_of_field.half_resolution``;
+``--no-half`` skips it). Run from the repository root:
 ``python -m tools.quality [--json q.json] [--images docs/quality --tag after]``.
 """
 from __future__ import annotations
@@ -92,8 +94,11 @@ def settings_for_scoring() -> GraphicsSettings:
     return s
 
 
-def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str) -> dict:
+def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: bool = False) -> dict:
+    """Every score at the default settings; with ``half``, at the half-resolution options (SSAO, SSR, the DoF
+    gather) instead."""
     s = settings_for_scoring()
+    s.ssao_half_resolution = s.ssr_half_resolution = half
     proc = FrameProcessor(rt, s, dither_bits=0)
     res = proc.demo(w, h, capture=("ssao", "ssgi", "ssr", "albedo", "reflectivity", "object_id", "depth"))
     cap = res.intermediates
@@ -121,10 +126,10 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str) -> di
     # the same chain on the same G-buffer given as inputs, with no environment map: SSR's march alone
     gbuf = _run(rt, [DemoScenePass()], ["scene_color", "depth", "normals", "reflectivity", "albedo"], w, h)
     bare = FrameProcessor(rt, s, dither_bits=0).process(gbuf, camera=demo_camera(w, h), capture=("ssr",))
-    out["ssr_march"] = _ssr_scores(bare.intermediates["ssr"], refl, m, vis)
-    out["ssr"] = _ssr_scores(cap["ssr"], refl, m, vis)
-    found = cap["ssr"][..., 3] > 0.5
-    ssr = cap["ssr"]
+    ssr = _up(cap["ssr"], w, h)  # half resolution: each pixel scored by the ray it stands for
+    out["ssr_march"] = _ssr_scores(_up(bare.intermediates["ssr"], w, h), refl, m, vis)
+    out["ssr"] = _ssr_scores(ssr, refl, m, vis)
+    found = ssr[..., 3] > 0.5
 
     out["dof"] = {}
     for f_stop in (1.8, 0.5):
@@ -135,6 +140,7 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str) -> di
         d.depth_of_field.f_stop = f_stop
         d.depth_of_field.focus_distance = 5.0
         d.depth_of_field.max_blur_radius = 64.0
+        d.depth_of_field.half_resolution = half
         clfx = FrameProcessor(rt, d, dither_bits=0).demo(w, h).image[..., :3]
         ref = _run(rt, [ReferencePass("dof", d), PostProcessPass(d, dither_bits=0)], ["output"], w, h)["output"][..., :3]
         d.depth_of_field.enabled = False
@@ -220,28 +226,38 @@ def _side_by_side(path: Path, left: np.ndarray, right: np.ndarray, a: str, b: st
     write_image(str(path), rgba, 8, {"clfx:left": a, "clfx:right": b})
 
 
-def table(demo: dict, blender: dict | None) -> str:
+def table(demo: dict, blender: dict | None, half: dict | None = None) -> str:
+    """The scores as a Markdown table; with ``half`` (score_demo at the half-resolution options) a column of
+    those beside the full-resolution ones (SSGI is half resolution in both)."""
     f = lambda v, spec=".3f": "-" if v is None else format(v, spec)  # noqa: E731
-    lines = ["| pass | metric | clfx | no effect |", "|---|---|---|---|"]
+    hv = (lambda get, spec=".3f": f" {f(get(half), spec)} |") if half else (lambda get, spec=".3f": "")  # noqa: E731
+    head = "| pass | metric | clfx |" + (" clfx, half resolution |" if half else "") + " no effect |"
+    lines = [head, "|---|---|---|" + ("---|" if half else "") + "---|"]
     a = demo["ao"]
-    lines += [f"| SSAO ({a['method']}) | Pearson r (non-sky) | {f(a['r'])} | - |",
-              f"| SSAO ({a['method']}) | MAE | {f(a['mae'])} | {f(a['baseline_mae'])} |",
+    lines += [f"| SSAO ({a['method']}) | Pearson r (non-sky) | {f(a['r'])} |{hv(lambda d: d['ao']['r'])} - |",
+              f"| SSAO ({a['method']}) | MAE | {f(a['mae'])} |{hv(lambda d: d['ao']['mae'])} {f(a['baseline_mae'])} |",
               f"| SSAO ({a['method']}) | too dark behind silhouettes (mean, {a['halo_pixels']} px) | "
-              f"{f(a['halo_bias'])} | - |"]
-    lines.append(f"| SSGI | indirect light MAE | {f(demo['ssgi']['mae'], '.4f')} | {f(demo['ssgi']['baseline_mae'], '.4f')} |")
+              f"{f(a['halo_bias'])} |{hv(lambda d: d['ao']['halo_bias'])} - |"]
+    lines.append(f"| SSGI | indirect light MAE | {f(demo['ssgi']['mae'], '.4f')} |"
+                 f"{hv(lambda d: d['ssgi']['mae'], '.4f')} {f(demo['ssgi']['baseline_mae'], '.4f')} |")
     r, rm = demo["ssr"], demo["ssr_march"]
-    lines += [f"| SSR | coverage of on-screen reflections (march) | {f(rm['coverage'])} | 0 |",
-              f"| SSR | false hits (march) | {f(rm['false_hits'])} | 0 |",
-              f"| SSR | colour MAE where both reflect (march) | {f(rm['colour_mae'])} | - |",
-              f"| SSR | reflected radiance MAE, march only | {f(rm['radiance_mae'])} | {f(rm['baseline_radiance_mae'])} |",
-              f"| SSR | reflected radiance MAE, with the environment fallback | {f(r['radiance_mae'])} | "
-              f"{f(r['baseline_radiance_mae'])} |"]
+    lines += [f"| SSR | coverage of on-screen reflections (march) | {f(rm['coverage'])} |"
+              f"{hv(lambda d: d['ssr_march']['coverage'])} 0 |",
+              f"| SSR | false hits (march) | {f(rm['false_hits'])} |{hv(lambda d: d['ssr_march']['false_hits'])} 0 |",
+              f"| SSR | colour MAE where both reflect (march) | {f(rm['colour_mae'])} |"
+              f"{hv(lambda d: d['ssr_march']['colour_mae'])} - |",
+              f"| SSR | reflected radiance MAE, march only | {f(rm['radiance_mae'])} |"
+              f"{hv(lambda d: d['ssr_march']['radiance_mae'])} {f(rm['baseline_radiance_mae'])} |",
+              f"| SSR | reflected radiance MAE, with the environment fallback | {f(r['radiance_mae'])} |"
+              f"{hv(lambda d: d['ssr']['radiance_mae'])} {f(r['baseline_radiance_mae'])} |"]
     for k, v in demo["dof"].items():
-        lines.append(f"| DoF {k} | PSNR, display [dB] | {f(v['psnr'], '.2f')} | {f(v['baseline_psnr'], '.2f')} |")
+        lines.append(f"| DoF {k} | PSNR, display [dB] | {f(v['psnr'], '.2f')} |"
+                     f"{hv(lambda d, k=k: d['dof'][k]['psnr'], '.2f')} {f(v['baseline_psnr'], '.2f')} |")
     if blender:
         b = blender["ao"]
-        lines += [f"| blender-small SSAO vs Cycles AO | Pearson r | {f(b['r'])} | - |",
-                  f"| blender-small SSAO vs Cycles AO | MAE | {f(b['mae'])} | {f(b['baseline_mae'])} |"]
+        gap = " - |" if half else ""
+        lines += [f"| blender-small SSAO vs Cycles AO | Pearson r | {f(b['r'])} |{gap} - |",
+                  f"| blender-small SSAO vs Cycles AO | MAE | {f(b['mae'])} |{gap} {f(b['baseline_mae'])} |"]
     return "\n".join(lines)
 
 
@@ -254,14 +270,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--images", default=None, help="write side-by-side pictures into this folder")
     ap.add_argument("--tag", default="clfx", help="name part of the pictures (e.g. before, after)")
     ap.add_argument("--json", default=None, help="also write the scores as JSON")
+    ap.add_argument("--no-half", action="store_true",
+                    help="skip the column of the half-resolution options (SSAO, SSR, DoF gather)")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
     rt = Runtime.create(a.device)
     t0 = time.perf_counter()
     demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag)
+    half = None if a.no_half else score_demo(rt, w, h, None, a.tag, half=True)
     blender = score_blender(rt, Path(a.blender)) if a.blender else None
     print(f"clfx quality on {rt.info.short()}, demo {w}x{h}, AO distance {AO_DISTANCE} m ({time.perf_counter() - t0:.1f} s)")
-    print(table(demo, blender))
+    print(table(demo, blender, half))
     conv = None
     if a.convergence:
         conv = convergence(rt, w // 2, h // 2)
@@ -269,8 +288,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"reference {mode} at {w // 2}x{h // 2}: " + ", ".join(
                 f"{n} spp RMSE {r['rmse']:.4f} ({r['seconds']:.1f} s)" for n, r in rows.items()))
     if a.json:
-        Path(a.json).write_text(json.dumps({"device": rt.info.short(), "demo": demo, "blender": blender,
-                                            "convergence": conv}, indent=2))
+        Path(a.json).write_text(json.dumps({"device": rt.info.short(), "demo": demo, "half_resolution": half,
+                                            "blender": blender, "convergence": conv}, indent=2))
     return 0
 
 

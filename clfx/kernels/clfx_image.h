@@ -15,6 +15,15 @@
 /* Contraction of a*b+c into fma stays allowed (the OpenCL default): `#pragma OPENCL FP_CONTRACT OFF` made
  * SsrPass 2.5x slower on PoCL and did not change how closely NVIDIA and PoCL agree. */
 
+/* CLFX_VECTORIZE before a kernel's name asks Intel's CPU runtime to run 8 work-items per SIMD instruction
+ * where its cost heuristic would run them one by one (cl_intel_vec_len_hint; measured on the 720p High chain:
+ * ssao_gtao 2x faster that way; dof_gather slower, so it has no hint). Other drivers see nothing. */
+#ifdef cl_intel_vec_len_hint
+#define CLFX_VECTORIZE __attribute__((intel_vec_len_hint(8)))
+#else
+#define CLFX_VECTORIZE
+#endif
+
 inline float4 clfx_load(__global const uchar* buf, int i, const int ch, const int is_half)
 {
     if (is_half) {

@@ -13,7 +13,14 @@
  *   dof_downsample  scene_color, coc -> a chain of DOF_MIPS levels (half, quarter ... 1/32; packed in one
  *                   buffer, level 1 first): 2x2 mean colour, mean luma * emphasis (in .w) and the CoC
  *                   min/max of each texel.
- *   dof_gather  scene_color, coc, mips -> scene_color (new version); alpha is passed through.
+ *   dof_quad    mipcoc -> mipquad: for each texel (x, y) of a level the CoC min/max over the four texels a
+ *               bilinear tap with (x, y) as its top-left texel reads ((x, y) .. (x + 1, y + 1), clamped to the
+ *               level), so that the gather checks a tap's footprint with one read instead of four.
+ *   dof_gather  scene_color, coc, mips -> scene_color (new version); alpha is passed through. With
+ *               depth_of_field.half_resolution it runs over a half-size image instead (each pixel gathering
+ *               around its centre's full-res position; taps, CoC and mips as below) into dof_half, whose .w
+ *               is the disc radius R, and
+ *   dof_composite  scene_color, coc, dof_half -> scene_color puts it together (see the kernel).
  *     1. Disc radius R = |coc_c|, raised to |coc_t| for every probe tap t of a max_r disc that is in front
  *        of the centre (coc_t < coc_c) and whose |coc_t| reaches it: blurred foreground spreads over.
  *     2. n golden-angle taps (the host's unit disc: angle i * 2.39996323, radius sqrt((i + 0.5) / n);
@@ -131,6 +138,21 @@ __kernel void dof_downsample(__global const uchar* restrict scene, __global cons
     mipcoc[o] = (float2)(cmin, cmax);
 }
 
+/* mipcoc -> mipquad of level `level`: the CoC range of the 2x2 texels from (x, y) (dof_mip_sample's footprint) */
+__kernel void dof_quad(__global const float2* restrict mipcoc, __global float2* restrict mipquad, int w, int h,
+                       int level)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    int lw = dof_level_size(w, level), lh = dof_level_size(h, level);
+    if (x >= lw || y >= lh) return;
+    int off = dof_level_offset(w, h, level);
+    int x1 = min(x + 1, lw - 1), y1 = min(y + 1, lh - 1);
+    float2 m00 = mipcoc[off + y * lw + x], m10 = mipcoc[off + y * lw + x1];
+    float2 m01 = mipcoc[off + y1 * lw + x], m11 = mipcoc[off + y1 * lw + x1];
+    mipquad[off + y * lw + x] = (float2)(fmin(fmin(m00.x, m10.x), fmin(m01.x, m11.x)),
+                                         fmax(fmax(m00.y, m10.y), fmax(m01.y, m11.y)));
+}
+
 /* The colour around full-res position q at level l, bilinear, if the four texels hold one CoC (within tol);
  * else 0 (the caller takes the full-res pixel). .w is the mean of luma * emphasis, so that emphasis / luma
  * is the emphasis of what the texels hold, weighted by their light (exact for one highlight in a texel). */
@@ -146,7 +168,7 @@ inline dof_level dof_level_of(int w, int h, int l)
     return v;
 }
 
-inline int dof_mip_sample(__global const float4* mips, __global const float2* mipcoc, dof_level L, float2 q,
+inline int dof_mip_sample(__global const float4* mips, __global const float2* mipquad, dof_level L, float2 q,
                           float tol, float4* c)
 {
     int lw = L.w, lh = L.h, off = L.off;
@@ -155,10 +177,8 @@ inline int dof_mip_sample(__global const float4* mips, __global const float2* mi
     float2 f = u - floor(u);
     int x0 = clamp((int)floor(u.x), 0, lw - 1), y0 = clamp((int)floor(u.y), 0, lh - 1);
     int x1 = min(x0 + 1, lw - 1), y1 = min(y0 + 1, lh - 1);
-    float2 m00 = mipcoc[off + y0 * lw + x0], m10 = mipcoc[off + y0 * lw + x1];
-    float2 m01 = mipcoc[off + y1 * lw + x0], m11 = mipcoc[off + y1 * lw + x1];
-    float lo = fmin(fmin(m00.x, m10.x), fmin(m01.x, m11.x)), hi = fmax(fmax(m00.y, m10.y), fmax(m01.y, m11.y));
-    if (hi - lo > tol) return 0;
+    float2 range = mipquad[off + y0 * lw + x0];  /* min/max over the four texels below */
+    if (range.y - range.x > tol) return 0;
     float4 a = mix(mips[off + y0 * lw + x0], mips[off + y0 * lw + x1], f.x);
     float4 b = mix(mips[off + y1 * lw + x0], mips[off + y1 * lw + x1], f.x);
     *c = mix(a, b, f.y);
@@ -168,20 +188,20 @@ inline int dof_mip_sample(__global const float4* mips, __global const float2* mi
 /* Colour and emphasis of a tap at full-res position q (nearest pixel qi): between mip levels l0 (L0) and
  * l0 + 1 (L1) by the fraction t (level 0 is the full-res pixel); a level whose texels do not hold one CoC
  * gives way to the full-res pixel. */
-inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, __global const float2* mipcoc,
+inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, __global const float2* mipquad,
                       dof_level L0, dof_level L1, int l0, float t, float2 q, int qi, float tol, float threshold,
                       float intensity, float* a)
 {
     float4 px = (float4)(0.0f), lo, hi;
     int have_px = 0;  /* the full-res pixel is read only when a level needs it */
-    if (l0 == 0 || !dof_mip_sample(mips, mipcoc, L0, q, tol, &lo)) {
+    if (l0 == 0 || !dof_mip_sample(mips, mipquad, L0, q, tol, &lo)) {
         px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
         px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
         have_px = 1;
         lo = px;
     }
     hi = lo;
-    if (t > 0.0f && l0 + 1 <= DOF_MIPS && !dof_mip_sample(mips, mipcoc, L1, q, tol, &hi)) {
+    if (t > 0.0f && l0 + 1 <= DOF_MIPS && !dof_mip_sample(mips, mipquad, L1, q, tol, &hi)) {
         if (!have_px) {
             px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
             px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
@@ -194,25 +214,42 @@ inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, 
 }
 
 /* scene_color, coc, mips -> scene_color */
+#ifndef HALF_CH  /* the storage of dof_half (the half-resolution gather) */
+#define HALF_CH 4
+#define HALF_HALF 1
+#endif
+
+/* The gather's result at output pixel oi: to scene_color (OUT_*), or to dof_half (HALF_*) */
+inline void dof_store(__global uchar* out, int oi, float4 v, int half_out)
+{
+    if (half_out) clfx_store(out, oi, v, HALF_CH, HALF_HALF);
+    else clfx_store(out, oi, v, OUT_CH, OUT_HALF);
+}
+
+/* scene_color, coc, mips -> scene_color (full resolution, ow = w), or -> dof_half (half_out: pixel (x, y) of
+ * the (ow, oh) image gathers around its centre's full-res position, clfx_full_pos, and stores R in .w) */
 __kernel void dof_gather(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
-                         __global const float4* restrict mips, __global const float2* restrict mipcoc,
-                         __global uchar* restrict out, __constant float2* disc, int n_taps, float max_r,
-                         float bokeh_threshold, float bokeh_intensity, int visualize, uint seed)
+                         __global const float4* restrict mips, __global const float2* restrict mipquad,
+                         __global uchar* restrict out, int ow, int oh, int half_out, __constant float2* disc,
+                         int n_taps, float max_r, float bokeh_threshold, float bokeh_intensity, int visualize,
+                         uint seed)
 {
     int x = get_global_id(0), y = get_global_id(1);
-    if (x >= w || y >= h) return;
-    int i = y * w + x;
+    if (x >= ow || y >= oh) return;
+    int oi = y * ow + x;
+    float2 pos = clfx_full_pos(x, y, ow, oh, w, h);  /* (x + 0.5, y + 0.5) at full resolution */
+    int i = clfx_pixel_index(pos, w, h);
     float4 centre = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
     float cc = coc[i];
     if (visualize == 1) {
         float t = clamp(fabs(cc) / fmax(max_r, 1e-6f), 0.0f, 1.0f);
-        clfx_store(out, i, (float4)(cc > 0.0f ? t : 0.0f, 0.0f, cc < 0.0f ? t : 0.0f, centre.w), OUT_CH, OUT_HALF);
+        dof_store(out, oi, (float4)(cc > 0.0f ? t : 0.0f, 0.0f, cc < 0.0f ? t : 0.0f, centre.w), half_out);
         return;
     }
     if (visualize == 2) {
         float t = clamp(fabs(cc) / fmax(max_r, 1e-6f), 0.0f, 1.0f);
         float3 c = centre.xyz * (1.0f - 0.6f * t) + (float3)(0.6f * t, 0.0f, 0.0f);
-        clfx_store(out, i, (float4)(c, centre.w), OUT_CH, OUT_HALF);
+        dof_store(out, oi, (float4)(c, centre.w), half_out);
         return;
     }
     float radius = fabs(cc);
@@ -222,8 +259,8 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         float2 u = disc[k];  /* unit-disc tap k, |u| = sqrt((k + 0.5) / n) */
         float r = max_r * length(u);
         float2 o = max_r * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);
-        int qx = clamp((int)floor((float)x + 0.5f + o.x), 0, w - 1);
-        int qy = clamp((int)floor((float)y + 0.5f + o.y), 0, h - 1);
+        int qx = clamp((int)floor(pos.x + o.x), 0, w - 1);
+        int qy = clamp((int)floor(pos.y + o.y), 0, h - 1);
         float ct = coc[qy * w + qx];
         if (ct < cc && fabs(ct) >= r) radius = fmax(radius, fabs(ct));
     }
@@ -231,7 +268,7 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         /* a disc within the pixel: the pixel is its own average (a sub-pixel edge mix of the expected share
          * r * 2 / (3 pi) of each neighbour was tried: +0.3 dB against the thin lens at 640x360 f/1.8, but -1.5 dB
          * at 160x90, where most pixels are edges) */
-        clfx_store(out, i, centre, OUT_CH, OUT_HALF);
+        dof_store(out, oi, half_out ? (float4)(centre.xyz, radius) : centre, half_out);
         return;
     }
     /* taps lie about radius * sqrt(pi / n) apart: read them between the two mips whose texels bracket that */
@@ -245,7 +282,7 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
     float lt = lf - (float)l0;
     dof_level L0 = dof_level_of(w, h, max(l0, 1)), L1 = dof_level_of(w, h, min(l0 + 1, DOF_MIPS));
     float a0;
-    float3 s0 = dof_tap(scene, mips, mipcoc, L0, L1, l0, lt, (float2)((float)x + 0.5f, (float)y + 0.5f), i, tol,
+    float3 s0 = dof_tap(scene, mips, mipquad, L0, L1, l0, lt, pos, i, tol,
                         bokeh_threshold, bokeh_intensity, &a0);
     float3 s2 = s0 * a0, s1 = (float3)(0.0f);
     float c0 = 1.0f, c1 = 0.0f;
@@ -254,7 +291,7 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         float rho = length(u);
         float r = radius * rho;
         float2 o = radius * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);
-        float2 q = (float2)((float)x + 0.5f, (float)y + 0.5f) + o;
+        float2 q = pos + o;
         int qx = clamp((int)floor(q.x), 0, w - 1);
         int qy = clamp((int)floor(q.y), 0, h - 1);
         float ct = coc[qy * w + qx];
@@ -262,7 +299,7 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         float cover = clamp(e - r + 0.5f, 0.0f, 1.0f);
         if (cover <= 0.0f) continue;
         float a;
-        float3 c = dof_tap(scene, mips, mipcoc, L0, L1, l0, lt, q, qy * w + qx, tol, bokeh_threshold,
+        float3 c = dof_tap(scene, mips, mipquad, L0, L1, l0, lt, q, qy * w + qx, tol, bokeh_threshold,
                            bokeh_intensity, &a);
         float r2 = 2.0f * rho * rho;
         s0 += c * cover;
@@ -274,5 +311,31 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
     /* profile 1 + a (2 rho^2 - m) with m = c1 / c0: it averages 1 over exactly the taps that count here */
     float3 acc = s0 + s1 - (c1 / c0) * s2;
     float wsum = c0;
-    clfx_store(out, i, (float4)(acc / wsum, centre.w), OUT_CH, OUT_HALF);
+    dof_store(out, oi, (float4)(acc / wsum, half_out ? radius : centre.w), half_out);
+}
+
+/* scene_color, coc, dof_half -> scene_color: the half-resolution gather where the picture is blurred, the
+ * full-resolution pixel where it is in focus. Per full-res pixel: the bilinear taps of dof_half (colour), and
+ * R = max(|coc|, the smallest disc radius among the four taps); t = clamp(R - 1, 0, 1) (a pixel whose disc
+ * is within 1 px stays sharp, one of 2 px or more takes the gather), out = mix(pixel, gather, t), alpha the
+ * pixel's. A sharp object against a blurred background keeps its edge (one of its taps has a small R), and a
+ * blurred foreground over it still covers it (all four taps have a large R). */
+__kernel void dof_composite(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
+                            __global const uchar* restrict half_img, int hw, int hh, __global uchar* restrict out)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    int i = y * w + x;
+    float4 centre = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
+    float sx = ((float)x + 0.5f) * (float)hw / (float)w - 0.5f, sy = ((float)y + 0.5f) * (float)hh / (float)h - 0.5f;
+    float x0f = floor(sx), y0f = floor(sy);
+    float fx = sx - x0f, fy = sy - y0f;
+    int x0 = clamp((int)x0f, 0, hw - 1), y0 = clamp((int)y0f, 0, hh - 1);
+    int x1 = clamp((int)x0f + 1, 0, hw - 1), y1 = clamp((int)y0f + 1, 0, hh - 1);
+    float4 a = clfx_load(half_img, y0 * hw + x0, HALF_CH, HALF_HALF), b = clfx_load(half_img, y0 * hw + x1, HALF_CH, HALF_HALF);
+    float4 c = clfx_load(half_img, y1 * hw + x0, HALF_CH, HALF_HALF), d = clfx_load(half_img, y1 * hw + x1, HALF_CH, HALF_HALF);
+    float4 up = mix(mix(a, b, fx), mix(c, d, fx), fy);
+    float r = fmax(fabs(coc[i]), fmin(fmin(a.w, b.w), fmin(c.w, d.w)));
+    float t = clamp(r - 1.0f, 0.0f, 1.0f);
+    clfx_store(out, i, (float4)(mix(centre.xyz, up.xyz, t), centre.w), OUT_CH, OUT_HALF);
 }

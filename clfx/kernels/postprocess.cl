@@ -2,7 +2,7 @@
  *
  * Kernels: postprocess_composite (one fused kernel, one work-item per output pixel).
  * Inputs: scene_color (full res, 4 ch) and the optional ssgi (+albedo), ssr (+reflectivity), ssao and bloom
- * buffers, each at its own resolution. With a depth input, low-res ssgi and ssao are upsampled depth-aware
+ * buffers, each at its own resolution. With a depth input, low-res ssgi, ssr and ssao are upsampled depth-aware
  * (clfx_upsample_depth_aware) and sky pixels get no ssgi, ssr or ssao; otherwise every buffer is sampled
  * bilinearly at the output pixel's centre. Presence and storage of
  * each input are compile-time defines (HAS_X, X_CH, X_HALF); absent inputs are bound to a dummy buffer
@@ -72,7 +72,7 @@
 #endif
 
 /* scene_color + optional inputs -> output */
-__kernel void postprocess_composite(
+__kernel CLFX_VECTORIZE void postprocess_composite(
     __global const uchar* restrict scene, int width, int height,
     __global const uchar* restrict ssgi, int ssgi_w, int ssgi_h,
     __global const uchar* restrict ssr, int ssr_w, int ssr_h,
@@ -116,7 +116,7 @@ __kernel void postprocess_composite(
 #endif
 #if HAS_SSR
     if (lit) {
-    float4 r = clfx_resample(ssr, ssr_w, ssr_h, x, y, width, height, SSR_CH, SSR_HALF);
+    float4 r = CLFX_LOWRES(ssr, ssr_w, ssr_h, SSR_CH, SSR_HALF);
     float reflectivity = 1.0f;
 #if HAS_REFLECTIVITY
     reflectivity = clfx_resample(refl, refl_w, refl_h, x, y, width, height, REFLECTIVITY_CH, REFLECTIVITY_HALF).x;

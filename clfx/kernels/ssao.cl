@@ -41,8 +41,59 @@
 #define GTAO_PI 3.14159265f
 #define GTAO_HALF_PI 1.57079633f
 
+/* arccos on [-1, 1] without a library call: Abramowitz & Stegun 4.4.46 (|error| <= 2e-8 rad in exact
+ * arithmetic), a polynomial and one sqrt, which every CPU implementation widens, where a call to acos keeps
+ * the loop scalar. Measured against double acos at 2^20 + 1 points of [-1, 1] on PoCL and Intel's CPU
+ * runtime: <= 4.1e-7 rad (float rounding near pi; tests/test_ssao.py). */
+inline float gtao_acos(float x)
+{
+    float a = fmin(fabs(x), 1.0f);
+    float p = -0.0012624911f;
+    p = p * a + 0.0066700901f;
+    p = p * a - 0.0170881256f;
+    p = p * a + 0.0308918810f;
+    p = p * a - 0.0501743046f;
+    p = p * a + 0.0889789874f;
+    p = p * a - 0.2145988016f;
+    p = p * a + 1.5707963050f;
+    float r = sqrt(1.0f - a) * p;
+    return x < 0.0f ? GTAO_PI - r : r;
+}
+
+/* The cosine of the highest horizon on one side of a slice: `steps` depth samples along the screen direction
+ * (ox, oy) from full-res position (px, py), view point P = (vx, vy, -d) ... written out in scalars (no float3)
+ * so that the loop stays plain arithmetic. */
+inline float gtao_horizon(__global const float* restrict depth, int fw, int fh, float px, float py, float ox,
+                          float oy, float3 p, float3 v, float4 cam, float r_px, float jitter, int steps,
+                          float radius, float fade, float z_stretch, float low, float background)
+{
+    float best = low;
+    float ifx = 1.0f / cam.x, ify = 1.0f / cam.y;
+    for (int j = 0; j < steps; ++j) {
+        float t = ((float)j + jitter) / (float)steps;
+        float off = t * t * r_px + 1.0f;
+        float sx = px + ox * off, sy = py + oy * off;
+        if (!(sx >= 0.0f && sy >= 0.0f && sx < (float)fw && sy < (float)fh)) break;
+        float fx = floor(sx), fy = floor(sy);
+        int ix = clamp((int)fx, 0, fw - 1), iy = clamp((int)fy, 0, fh - 1);
+        float sd = depth[iy * fw + ix];
+        if (clfx_is_sky(sd, background)) continue;
+        float dx = (fx + 0.5f - cam.z) * ifx * sd - p.x;
+        float dy = -(fy + 0.5f - cam.w) * ify * sd - p.y;
+        float dz = -sd - p.z;
+        float dist2 = dx * dx + dy * dy + dz * dz;
+        if (dist2 < 1e-12f) continue;
+        float dzw = dz * z_stretch;
+        float dist_w = sqrt(dx * dx + dy * dy + dzw * dzw);
+        float w = fade > 0.0f ? clamp((radius - dist_w) / fade, 0.0f, 1.0f) : (dist_w <= radius ? 1.0f : 0.0f);
+        float c = (dx * v.x + dy * v.y + dz * v.z) / sqrt(dist2);
+        best = fmax(best, mix(low, c, w));
+    }
+    return best;
+}
+
 /* depth, normals -> ssao_raw (GTAO) */
-__kernel void ssao_gtao(__global const float* restrict depth, __global const uchar* restrict normals,
+__kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __global const uchar* restrict normals,
                         int fw, int fh, __global uchar* restrict out, int ow, int oh, float4 cam, float radius,
                         float falloff, float thickness, int slices, int steps, float intensity, float background,
                         uint seed)
@@ -63,42 +114,31 @@ __kernel void ssao_gtao(__global const float* restrict depth, __global const uch
         float z_stretch = 1.0f + radius / thickness;
         float fade = falloff * radius;
         float sum = 0.0f, open = 0.0f;
+        /* slice directions phi_s = pi (s + rot) / slices, turned by pi / slices from one to the next */
+        float step_c = cos(GTAO_PI / (float)slices), step_s = sin(GTAO_PI / (float)slices);
+        float phi0 = GTAO_PI * rot / (float)slices;
+        float dc = cos(phi0), ds = sin(phi0);
         for (int s = 0; s < slices; ++s) {
-            float phi = GTAO_PI * ((float)s + rot) / (float)slices;
-            float3 dir = (float3)(cos(phi), sin(phi), 0.0f);  /* view space; on screen (cos, -sin) */
-            float2 omega = (float2)(dir.x, -dir.y);
+            float3 dir = (float3)(dc, ds, 0.0f);  /* view space; on screen (cos, -sin) */
+            float nc = dc * step_c - ds * step_s;
+            ds = ds * step_c + dc * step_s;
+            dc = nc;
             float3 ortho = dir - v * dot(dir, v);
-            float3 axis = normalize(cross(ortho, v));
+            float3 axis = normalize(cross(dir, v));  /* = cross(ortho, v): dir's part along v drops out */
             float3 np = n - axis * dot(n, axis);
             float np_len = length(np);
             if (np_len < 1e-6f) continue;
             float cos_n = clamp(dot(np, v) / np_len, -1.0f, 1.0f);
-            float ang_n = (dot(ortho, np) < 0.0f ? -1.0f : 1.0f) * acos(cos_n);
-            float hcos[2];
-            for (int side = 0; side < 2; ++side) {
-                float low = cos(ang_n + (side == 0 ? GTAO_HALF_PI : -GTAO_HALF_PI));
-                float best = low;
-                float2 o = side == 0 ? omega : -omega;
-                for (int j = 0; j < steps; ++j) {
-                    float t = ((float)j + jitter) / (float)steps;
-                    float2 sp = pos + o * (t * t * r_px + 1.0f);
-                    if (!clfx_pixel_inside(sp, fw, fh)) break;
-                    float2 pc = floor(sp) + 0.5f;
-                    float sd = depth[clfx_pixel_index(pc, fw, fh)];
-                    if (clfx_is_sky(sd, background)) continue;
-                    float3 delta = clfx_view_pos(pc.x, pc.y, sd, cam) - p;
-                    float dist = length(delta);
-                    if (dist < 1e-6f) continue;
-                    float dist_w = length((float3)(delta.xy, delta.z * z_stretch));
-                    float w = fade > 0.0f ? clamp((radius - dist_w) / fade, 0.0f, 1.0f) : (dist_w <= radius ? 1.0f : 0.0f);
-                    best = fmax(best, mix(low, dot(delta, v) / dist, w));
-                }
-                hcos[side] = best;
-            }
-            float h0 = -acos(clamp(hcos[1], -1.0f, 1.0f)), h1 = acos(clamp(hcos[0], -1.0f, 1.0f));
+            float ang_n = (dot(ortho, np) < 0.0f ? -1.0f : 1.0f) * gtao_acos(cos_n);
+            float sin_n = sin(ang_n);
+            /* cos(ang_n -+ pi/2) = +-sin(ang_n): the tangent plane's horizon on either side */
+            float hc0 = gtao_horizon(depth, fw, fh, pos.x, pos.y, dir.x, -dir.y, p, v, cam, r_px, jitter, steps,
+                                     radius, fade, z_stretch, -sin_n, background);
+            float hc1 = gtao_horizon(depth, fw, fh, pos.x, pos.y, -dir.x, dir.y, p, v, cam, r_px, jitter, steps,
+                                     radius, fade, z_stretch, sin_n, background);
+            float h0 = -gtao_acos(clamp(hc1, -1.0f, 1.0f)), h1 = gtao_acos(clamp(hc0, -1.0f, 1.0f));
             h0 = ang_n + fmax(h0 - ang_n, -GTAO_HALF_PI);
             h1 = ang_n + fmin(h1 - ang_n, GTAO_HALF_PI);
-            float sin_n = sin(ang_n);
             float arc0 = (cos_n + 2.0f * h0 * sin_n - cos(2.0f * h0 - ang_n)) * 0.25f;
             float arc1 = (cos_n + 2.0f * h1 * sin_n - cos(2.0f * h1 - ang_n)) * 0.25f;
             sum += np_len * (arc0 + arc1);

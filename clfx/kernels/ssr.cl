@@ -1,6 +1,7 @@
 /* ssr.cl - SsrPass: screen-space reflections by marching the reflected ray through the depth buffer.
  *
- * Kernels: ssr_compute (one work-item per full-res pixel).
+ * Kernels: ssr_compute (one work-item per pixel of ssr_raw: full resolution, or half with ssr_half_resolution,
+ * where a pixel marches from its centre's full-res position and the G-buffer pixel under it, clfx_view.h).
  * Inputs: scene_color (SCENE_CH/SCENE_HALF), depth (float32), normals (NORMALS_CH/NORMALS_HALF).
  * Output: ssr_raw (4 ch) = (hit colour, confidence); no hit or sky -> 0.
  * The view ray to the pixel centre is reflected about the normal. The 3D segment of length
@@ -37,17 +38,17 @@ inline int ssr_behind(__global const float* depth, float2 p0, float2 dp, float i
     return *idx != origin && !clfx_is_sky(*sd, background) && *rd > *sd * 1.001f;
 }
 
-/* The march of reflected ray r from view point p (pixel i): (hit colour, confidence), or 0 */
+/* The march of reflected ray r from view point p at full-res position p0 (in pixel i): (hit colour,
+ * confidence), or 0 */
 inline float4 ssr_march(__global const uchar* scene, __global const float* depth, __global const uchar* normals,
-                        int fw, int fh, int i, float3 p, float3 r, float d, float4 cam, int max_steps, float stride,
-                        float max_distance, float thickness, float fade_start, float fade_end, float background)
+                        int fw, int fh, int i, float2 p0, float3 p, float3 r, float d, float4 cam, int max_steps,
+                        float stride, float max_distance, float thickness, float fade_start, float fade_end,
+                        float background)
 {
-    int x = i % fw, y = i / fw;
     float4 result = (float4)(0.0f);
     float len = max_distance;
     if (r.z > 0.0f) len = fmin(len, 0.99f * -p.z / r.z);  /* stay in front of the camera */
     float3 e = p + r * len;
-    float2 p0 = (float2)((float)x + 0.5f, (float)y + 0.5f);
     float2 dp = clfx_project(e, cam) - p0;
     /* clip t in [0, 1] so p0 + dp t stays inside [0, W) x [0, H) */
     float tmax = 1.0f;
@@ -94,31 +95,33 @@ inline float4 ssr_march(__global const uchar* scene, __global const float* depth
 /* scene_color, depth, normals -> ssr_raw */
 __kernel void ssr_compute(__global const uchar* restrict scene, __global const float* restrict depth,
                           __global const uchar* restrict normals, int fw, int fh, __global uchar* restrict out,
-                          float4 cam, int max_steps, float stride, float max_distance, float thickness,
-                          float fade_start, float fade_end, float background, __global const uchar* restrict env,
-                          int env_w, int env_h, __constant float* c2w)
+                          int ow, int oh, float4 cam, int max_steps, float stride, float max_distance,
+                          float thickness, float fade_start, float fade_end, float background,
+                          __global const uchar* restrict env, int env_w, int env_h, __constant float* c2w)
 {
     int x = get_global_id(0), y = get_global_id(1);
-    if (x >= fw || y >= fh) return;
-    int i = y * fw + x;
+    if (x >= ow || y >= oh) return;
+    int oi = y * ow + x;
+    float2 pos;
     float d;
     float3 n;
-    int surface = clfx_surface(depth, normals, i, background, &d, &n);
+    int surface = clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n);
+    int i = clfx_pixel_index(pos, fw, fh);
     float4 result = (float4)(0.0f);
-    float3 p = clfx_view_pos((float)x + 0.5f, (float)y + 0.5f, d, cam);
+    float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
     float3 v = normalize(p);
     if (!surface || dot(n, v) >= 0.0f) {
-        clfx_store(out, i, result, OUT_CH, OUT_HALF);
+        clfx_store(out, oi, result, OUT_CH, OUT_HALF);
         return;
     }
     float3 r = v - 2.0f * dot(v, n) * n;
-    result = ssr_march(scene, depth, normals, fw, fh, i, p, r, d, cam, max_steps, stride, max_distance, thickness,
-                       fade_start, fade_end, background);
+    result = ssr_march(scene, depth, normals, fw, fh, i, pos, p, r, d, cam, max_steps, stride, max_distance,
+                       thickness, fade_start, fade_end, background);
 #if HAS_ENV
     float3 rw = (float3)(dot((float3)(c2w[0], c2w[1], c2w[2]), r), dot((float3)(c2w[4], c2w[5], c2w[6]), r),
                          dot((float3)(c2w[8], c2w[9], c2w[10]), r));
     float3 sky = clfx_latlong_sample(env, env_w, env_h, rw, ENV_CH, ENV_HALF).xyz;
     result = (float4)(result.w * result.xyz + (1.0f - result.w) * sky, 1.0f);
 #endif
-    clfx_store(out, i, result, OUT_CH, OUT_HALF);
+    clfx_store(out, oi, result, OUT_CH, OUT_HALF);
 }

@@ -109,3 +109,6 @@ class SsrBlurPass(BilateralBlurPass):
 
     def radius(self) -> int:
         return 3
+
+    def scale(self) -> float:
+        return 0.5 if self.settings.ssr_half_resolution else 1.0

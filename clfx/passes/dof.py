@@ -81,9 +81,20 @@ class DepthOfFieldPass(Pass):
         return (Resource("coc", 1, "float32"), Resource("scene_color", 4, self.dtype))
 
     def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
-        """The packed mip chain of colour (float4) and CoC min/max (float2) that the gather reads."""
+        """The packed mip chain of colour (float4) and CoC min/max (float2), and the CoC range of each texel's
+        bilinear footprint (float2) that the gather reads."""
         texels = sum(w * h for w, h in mip_sizes(width, height))
-        return (Resource("dof_mips", 4, "float32", size=(texels, 1)), Resource("dof_mipcoc", 2, "float32", size=(texels, 1)))
+        res = (Resource("dof_mips", 4, "float32", size=(texels, 1)), Resource("dof_mipcoc", 2, "float32", size=(texels, 1)),
+               Resource("dof_mipquad", 2, "float32", size=(texels, 1)))
+        if self.half_resolution:
+            res += (Resource("dof_half", 4, "float16", 0.5),)
+        return res
+
+    @property
+    def half_resolution(self) -> bool:
+        """The gather at half resolution (``depth_of_field.half_resolution``; the debug views stay full-res)."""
+        d = self.settings.depth_of_field
+        return bool(d.half_resolution) and not (d.visualize_coc or d.visualize_tilt_shift)
 
     def steps(self, ctx: PassContext) -> list[Step]:
         s, d = self.settings, self.settings.depth_of_field
@@ -113,10 +124,22 @@ class DepthOfFieldPass(Pass):
                                               "bokeh_intensity": F32(d.bokeh_intensity)},
                      kernel_file="dof.cl", options=opts)
                 for level, size in enumerate(mip_sizes(ctx.width, ctx.height), start=1)]
+        quads = [Step("dof_quad", size, {"mipcoc": Out("dof_mipcoc"), "mipquad": Out("dof_mipquad"), "w": I32(ctx.width),
+                                         "h": I32(ctx.height), "level": I32(level)}, kernel_file="dof.cl", options=opts)
+                 for level, size in enumerate(mip_sizes(ctx.width, ctx.height), start=1)]
+        half = self.half_resolution
+        hw, hh = (ctx.width + 1) // 2, (ctx.height + 1) // 2  # dof_half: scale 0.5, sides rounded up
         gather = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                  "mips": Out("dof_mips"), "mipcoc": Out("dof_mipcoc"), "out": Out("scene_color"),
+                  "mips": Out("dof_mips"), "mipquad": Out("dof_mipquad"),
+                  "out": Out("dof_half" if half else "scene_color"), "ow": I32(hw if half else ctx.width),
+                  "oh": I32(hh if half else ctx.height), "half_out": I32(int(half)),
                   "disc": Const(disc, "bokeh disc"), "n_taps": I32(len(disc)),
                   "max_r": F32(d.max_blur_radius), "bokeh_threshold": F32(d.bokeh_threshold),
                   "bokeh_intensity": F32(d.bokeh_intensity), "visualize": I32(visualize), "seed": U32(s.noise_seed)}
-        return [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *mips,
-                Step("dof_gather", ctx.grid(), gather, kernel_file="dof.cl", options=opts)]
+        steps = [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *mips, *quads,
+                 Step("dof_gather", (hw, hh) if half else ctx.grid(), gather, kernel_file="dof.cl", options=opts)]
+        if half:
+            comp = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
+                    "half_img": Out("dof_half"), "hw": I32(hw), "hh": I32(hh), "out": Out("scene_color")}
+            steps.append(Step("dof_composite", ctx.grid(), comp, kernel_file="dof.cl", options=opts))
+        return steps

@@ -18,7 +18,7 @@ class PostProcessPass(Pass):
 
     Reads ``scene_color`` (full resolution, RGBA) and, when the graph has them, ``ssgi`` (times an optional
     ``albedo``), ``ssr`` (+ a 1-channel ``reflectivity``), ``ssao`` (visibility) and ``bloom``. When the graph
-    has ``depth`` (full-res float32), half-resolution ``ssgi`` and ``ssao`` are upsampled depth-aware (joint
+    has ``depth`` (full-res float32), half-resolution ``ssgi``, ``ssr`` and ``ssao`` are upsampled depth-aware (joint
     bilateral over the four bilinear taps, weight exp(-|dz| / (0.05 z))) and sky pixels get no SSGI, SSR or
     AO; other buffers (and all of them without depth) are sampled bilinearly at the output pixel centre.
     A missing input is neutral: no AO = visibility 1, no bloom/SSGI = black, no SSR = no mix.

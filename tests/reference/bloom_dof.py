@@ -167,25 +167,33 @@ def _mip_sample(level_data, l, qx, qy, tol):
     return a + (b - a) * fy[..., None], (mx - mn) <= tol
 
 
-def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed=0):
+def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed=0, out_size=None):
     """Scatter-as-gather: probe for foreground spreaders, then coverage-weighted golden-angle taps read from
     the mip level whose texels are as wide as the taps' spacing where the CoC is uniform, with the
-    energy-conserving bokeh profile 1 + a (2 rho^2 - m) (dof.cl)."""
+    energy-conserving bokeh profile 1 + a (2 rho^2 - m) (dof.cl). ``out_size`` (the half-resolution gather):
+    each pixel of that image gathers around its centre's full-res position, and .w is its disc radius."""
     scene = np.asarray(scene, np.float64)
-    coc = np.asarray(coc, np.float64)
-    h, w = coc.shape
-    y, x = np.mgrid[0:h, 0:w]
+    coc_full = np.asarray(coc, np.float64)
+    fh, fw = coc_full.shape
+    ow, oh = out_size or (fw, fh)
+    y, x = np.mgrid[0:oh, 0:ow]
+    cx, cy = (x + 0.5) * fw / ow, (y + 0.5) * fh / oh  # the centre's full-res position
+    gx = np.clip(np.floor(cx).astype(int), 0, fw - 1)
+    gy = np.clip(np.floor(cy).astype(int), 0, fh - 1)
+    coc = coc_full[gy, gx]
+    centre = scene[gy, gx]
+    h, w = fh, fw
     rot = 2 * np.pi * u01(hash4(x, y, 0, seed))
     cr, sr = np.cos(rot), np.sin(rot)
     disc = golden_disc(n_taps)
-    mips = dof_mips(scene, coc, bokeh_threshold, bokeh_intensity)
+    mips = dof_mips(scene, coc_full, bokeh_threshold, bokeh_intensity)
 
     radius = np.abs(coc)
     for ux, uy in disc:
         r = max_r * np.hypot(ux, uy)
-        qx = np.clip(np.floor(x + 0.5 + max_r * (ux * cr - uy * sr)).astype(int), 0, w - 1)
-        qy = np.clip(np.floor(y + 0.5 + max_r * (ux * sr + uy * cr)).astype(int), 0, h - 1)
-        ct = coc[qy, qx]
+        qx = np.clip(np.floor(cx + max_r * (ux * cr - uy * sr)).astype(int), 0, w - 1)
+        qy = np.clip(np.floor(cy + max_r * (ux * sr + uy * cr)).astype(int), 0, h - 1)
+        ct = coc_full[qy, qx]
         radius = np.where((ct < coc) & (np.abs(ct) >= r), np.maximum(radius, np.abs(ct)), radius)
 
     spacing = radius * np.sqrt(np.pi / n_taps)
@@ -209,16 +217,16 @@ def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed
         c = lo + (hi - lo) * frac[..., None]
         return c[..., :3], c[..., 3] / np.maximum(c[..., :3] @ LUMA, 1e-20)
 
-    s0, a0 = read(x + 0.5, y + 0.5, scene)
+    s0, a0 = read(cx, cy, centre)
     s2, s1 = s0 * a0[..., None], np.zeros_like(s0)
-    c0, c1 = np.ones((h, w)), np.zeros((h, w))
+    c0, c1 = np.ones((oh, ow)), np.zeros((oh, ow))
     for ux, uy in disc:
         rho = np.hypot(ux, uy)
         r = radius * rho
-        qxf, qyf = x + 0.5 + radius * (ux * cr - uy * sr), y + 0.5 + radius * (ux * sr + uy * cr)
+        qxf, qyf = cx + radius * (ux * cr - uy * sr), cy + radius * (ux * sr + uy * cr)
         qx = np.clip(np.floor(qxf).astype(int), 0, w - 1)
         qy = np.clip(np.floor(qyf).astype(int), 0, h - 1)
-        ct = coc[qy, qx]
+        ct = coc_full[qy, qx]
         e = np.where(ct < coc, np.abs(ct), np.minimum(np.abs(ct), np.abs(coc)))
         cover = np.clip(e - r + 0.5, 0, 1)
         c, a = read(qxf, qyf, scene[qy, qx])
@@ -229,7 +237,31 @@ def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed
         c1 += cover * 2 * rho * rho
     acc = s0 + s1 - (c1 / c0)[..., None] * s2
     wsum = c0
-    out = scene.copy()
+    out = centre.copy()
     blur = radius >= 0.5
-    out[..., :3] = np.where(blur[..., None], acc / wsum[..., None], scene[..., :3])
+    out[..., :3] = np.where(blur[..., None], acc / wsum[..., None], centre[..., :3])
+    if out_size is not None:
+        out[..., 3] = radius
+    return out
+
+
+def dof_composite(scene, coc, half):
+    """dof.cl dof_composite: the half-resolution gather (bilinear) where R = max(|coc|, the smallest disc radius
+    of its four taps) exceeds 1 px, fully from 2 px; the full-res pixel below; alpha the pixel's."""
+    scene = np.asarray(scene, np.float64)
+    half = np.asarray(half, np.float64)
+    h, w = scene.shape[:2]
+    hh, hw = half.shape[:2]
+    y, x = np.mgrid[0:h, 0:w]
+    sx, sy = (x + 0.5) * hw / w - 0.5, (y + 0.5) * hh / h - 0.5
+    x0f, y0f = np.floor(sx), np.floor(sy)
+    fx, fy = (sx - x0f)[..., None], (sy - y0f)[..., None]
+    x0, y0 = np.clip(x0f.astype(int), 0, hw - 1), np.clip(y0f.astype(int), 0, hh - 1)
+    x1, y1 = np.clip(x0f.astype(int) + 1, 0, hw - 1), np.clip(y0f.astype(int) + 1, 0, hh - 1)
+    a, b, c, d = half[y0, x0], half[y0, x1], half[y1, x0], half[y1, x1]
+    up = (a + (b - a) * fx) + ((c + (d - c) * fx) - (a + (b - a) * fx)) * fy
+    r = np.maximum(np.abs(coc), np.minimum.reduce([a[..., 3], b[..., 3], c[..., 3], d[..., 3]]))
+    t = np.clip(r - 1.0, 0.0, 1.0)[..., None]
+    out = scene.copy()
+    out[..., :3] = scene[..., :3] + (up[..., :3] - scene[..., :3]) * t
     return out

@@ -16,7 +16,7 @@ def postprocess(scene, *, ssgi=None, ssr=None, reflectivity=None, ssao=None, blo
     up = lambda a: image.bilinear_resample(a, w, h)  # noqa: E731
     c = np.asarray(scene[..., :3], dtype=np.float64)
     vis = np.ones((h, w, 1))
-    # with depth: low-res ssgi/ssao upsampled depth-aware, and sky gets no screen-space lighting
+    # with depth: low-res ssgi/ssr/ssao upsampled depth-aware, and sky gets no screen-space lighting
     lit = np.ones((h, w, 1), bool) if depth is None else ~is_sky(depth, background)[..., None]
     low = up if depth is None else (lambda a: depth_aware_upsample(a, depth, background))  # noqa: E731
     if ssgi is not None:
@@ -25,7 +25,7 @@ def postprocess(scene, *, ssgi=None, ssr=None, reflectivity=None, ssao=None, blo
             gi = gi * up(albedo)[..., :3]
         c = c + np.where(lit, gi, 0.0)
     if ssr is not None:
-        r = up(ssr)
+        r = low(ssr)
         refl = up(reflectivity)[..., :1] if reflectivity is not None else 1.0
         a = np.where(lit, np.clip(r[..., 3:4] * ssr_intensity * refl, 0.0, 1.0), 0.0)
         c = c + (r[..., :3] - c) * a

@@ -327,17 +327,22 @@ def latlong_sample(env, d):
 
 
 def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, fade_start, fade_end,
-        background=1e9, env=None, c2w=None):
+        background=1e9, env=None, c2w=None, out_size=None):
     """(hit colour, confidence) per ssr.cl's rules: screen-space march of the reflected ray, bisection,
     back faces rejected, edge and length fades; with an environment map ``env`` (lat-long, in the world of
-    the row-major 4x4 ``c2w``), (conf * hit + (1 - conf) * env(c2w r), 1) on every camera-facing surface."""
+    the row-major 4x4 ``c2w``), (conf * hit + (1 - conf) * env(c2w r), 1) on every camera-facing surface.
+    ``out_size`` (half resolution): each pixel marches from its centre's full-res position, with the
+    G-buffer pixel under it."""
     color = np.asarray(color, np.float64)
     depth = np.asarray(depth, np.float64)
     h, w = depth.shape
-    y, x = np.mgrid[0:h, 0:w]
-    px, py = x + 0.5, y + 0.5
-    n = unit_normals(normals)
-    d = depth
+    ow, oh = out_size or (w, h)
+    _, _, px, py, x, y = guide_pixels(ow, oh, w, h)  # x, y: the full-res pixel each ray starts in
+    n_full = unit_normals(normals)
+    n = n_full[y, x]
+    d = depth[y, x]
+    h, w = oh, ow  # the output's shape from here on; the frame's size is fw, fh
+    fw, fh = depth.shape[1], depth.shape[0]
     p = view_pos(px, py, np.where(is_sky(d, background), 1.0, d), cam)
     v = p / np.linalg.norm(p, axis=-1, keepdims=True)
     ndv = np.sum(n * v, axis=-1)
@@ -351,9 +356,9 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
     dpx, dpy = ex - px, ey - py
     tmax = np.ones((h, w))
     with np.errstate(divide="ignore", invalid="ignore"):
-        tmax = np.where(dpx > 0, np.minimum(tmax, (w - 1e-3 - px) / dpx), tmax)
+        tmax = np.where(dpx > 0, np.minimum(tmax, (fw - 1e-3 - px) / dpx), tmax)
         tmax = np.where(dpx < 0, np.minimum(tmax, -px / dpx), tmax)
-        tmax = np.where(dpy > 0, np.minimum(tmax, (h - 1e-3 - py) / dpy), tmax)
+        tmax = np.where(dpy > 0, np.minimum(tmax, (fh - 1e-3 - py) / dpy), tmax)
         tmax = np.where(dpy < 0, np.minimum(tmax, -py / dpy), tmax)
     plen = np.hypot(dpx, dpy)
     valid &= plen * tmax >= stride * 0.5
@@ -367,7 +372,7 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
         sx, sy = px + dpx * tt, py + dpy * tt
         sd = _lookup(depth, sx, sy)
         rd = 1.0 / (inv0 + (inv1 - inv0) * tt)
-        own = (np.clip(np.floor(sx), 0, w - 1) == x) & (np.clip(np.floor(sy), 0, h - 1) == y)
+        own = (np.clip(np.floor(sx), 0, fw - 1) == x) & (np.clip(np.floor(sy), 0, fh - 1) == y)
         with np.errstate(invalid="ignore"):
             return ~own & ~is_sky(sd, background) & (rd > sd * 1.001), rd, sd, sx, sy
 
@@ -391,9 +396,9 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
         found |= hit
         active &= ~hit
     _, rd, sd, sx, sy = behind(t_hit)
-    nh = _lookup(n, sx, sy)
+    nh = _lookup(n_full, sx, sy)
     found &= np.sum(nh * r, axis=-1) < 0
-    edge_x = np.maximum(np.abs(2 * sx / w - 1), np.abs(2 * sy / h - 1))
+    edge_x = np.maximum(np.abs(2 * sx / fw - 1), np.abs(2 * sy / fh - 1))
     if fade_end > fade_start:
         edge = 1 - smoothstep(fade_start, fade_end, edge_x)
     else:
