@@ -137,3 +137,24 @@ def test_device_failures_are_device_errors(runtime):
     plan.sizes[0] = runtime.info.max_alloc_bytes + 1  # a buffer the device cannot allocate
     with pytest.raises(DeviceError, match="allows at most"):
         runtime.load(plan)
+
+
+def test_warm_up_launches_at_bind_change_no_result(runtime, monkeypatch):
+    """Each newly bound kernel runs once on one work-group at bind time (over zeroed buffers), so drivers that
+    compile at a first launch do it there; the frames are bit-identical with CLFX_WARM_UP=0, and a re-bind
+    that keeps every kernel launches nothing again."""
+    s = GraphicsSettings(ssao_enabled=True, bloom_enabled=True)
+    s.depth_of_field.enabled = True
+    results = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv("CLFX_WARM_UP", flag)
+        fp = FrameProcessor(runtime, s, dither_bits=8)
+        results[flag] = fp.demo(37, 23).image
+        compiled = fp._compiled
+        assert compiled._zeroed == (flag == "1" and not runtime.info.is_oclgrind)
+    np.testing.assert_array_equal(results["1"], results["0"])
+    monkeypatch.setenv("CLFX_WARM_UP", "1")
+    calls = []
+    compiled._warm_up = lambda fresh: calls.append(len(fresh))
+    compiled.rebind(compiled.plan)
+    assert calls == [0]

@@ -14,6 +14,7 @@ happens once, with the GIL released.
 from __future__ import annotations
 
 import logging
+import os
 from typing import Any, Sequence
 
 import numpy as np
@@ -68,6 +69,7 @@ class CompiledGraph:
         self._transfers: list[cl.Event] = []
         self._hold: list[np.ndarray] = []
         self._uploaded: set[str] = set()  # inputs stay resident: a later execute may omit them
+        self._zeroed = False  # the buffers were zeroed for the warm-up launches (_warm_up)
         self.plan = plan
         self._bind(plan)
 
@@ -87,7 +89,8 @@ class CompiledGraph:
     def _bind(self, plan: Plan) -> None:
         local = self.runtime.local_size()
         old = self._bound
-        bound = []
+        bound: list[_Bound] = []
+        fresh: list[_Bound] = []
         programs = self.runtime.build_all([step.program for step in plan.steps])  # in parallel where allowed
         for i, (step, (key, prg)) in enumerate(zip(plan.steps, programs)):
             prev = old[i] if i < len(old) else None
@@ -105,8 +108,31 @@ class CompiledGraph:
                 lsize = local
             gsize = step.global_size if lsize is None else tuple(-(-g // l) * l for g, l in zip(step.global_size, lsize))
             bound.append(_Bound(step, key, kern, frame_slots, gsize, lsize))
+            if prev is None or prev.kernel is not kern:
+                fresh.append(bound[-1])
         self._bound = bound
         self._consts.sync([a for s in plan.steps for _, a in s.args if isinstance(a, Const)])
+        self._warm_up(fresh)
+
+    def _warm_up(self, fresh: list[_Bound]) -> None:
+        """Launch each newly bound kernel once on one work-group, at bind time: drivers that finish compiling at
+        a kernel's first launch (PoCL builds its work-group function then; Intel's CPU runtime and GPU drivers
+        do some of it) do so here rather than in the first frame. The graph's buffers are zeroed first (once), so
+        that these launches read defined data; every frame overwrites what they wrote. ``CLFX_WARM_UP=0`` turns
+        it off. Not on Oclgrind: a simulator compiles nothing at a first launch, and its value tracking reports
+        the zero-filled reads of these launches as uninitialised (the frames themselves are clean)."""
+        if not fresh or os.environ.get("CLFX_WARM_UP", "1").strip() == "0" or self.runtime.info.is_oclgrind:
+            return
+        q = self.runtime.queue
+        with device_errors("warming up the graph's kernels"):
+            if not self._zeroed:
+                for buf in (*self._buffers, self._dummy):
+                    if buf.size:
+                        cl.enqueue_fill_buffer(q, buf, np.zeros(1, np.uint8), 0, buf.size)
+                self._zeroed = True
+            for b in fresh:
+                cl.enqueue_nd_range_kernel(q, b.kernel, b.local_size or (1,) * len(b.global_size), b.local_size)
+            q.finish()
 
     def _set_args(self, step: PlannedStep, key: str, kern: cl.Kernel) -> list[int]:
         where = f"pass {step.pass_name}, kernel {step.kernel_name}"

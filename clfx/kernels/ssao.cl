@@ -38,9 +38,15 @@
  */
 #include "clfx_view.h"
 
+/* SSAO_GTAO (set by SsaoPass) builds only the method in use: 1 ssao_gtao, 0 ssao_compute; unset, both. */
+#ifndef SSAO_GTAO
+#define SSAO_GTAO -1
+#endif
+
 #define GTAO_PI 3.14159265f
 #define GTAO_HALF_PI 1.57079633f
 
+#if SSAO_GTAO != 0
 /* arccos on [-1, 1] without a library call: Abramowitz & Stegun 4.4.46 (|error| <= 2e-8 rad in exact
  * arithmetic), a polynomial and one sqrt, which every CPU implementation widens, where a call to acos keeps
  * the loop scalar. Measured against double acos at 2^20 + 1 points of [-1, 1] on PoCL and Intel's CPU
@@ -149,6 +155,9 @@ __kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __g
     clfx_store(out, y * ow + x, (float4)(visibility), OUT_CH, OUT_HALF);
 }
 
+#endif
+
+#if SSAO_GTAO != 1
 /* depth, normals, kernel -> ssao_raw */
 __kernel void ssao_compute(__global const float* restrict depth, __global const uchar* restrict normals,
                            int fw, int fh, __global const float4* restrict kernel_vectors, int n_samples,
@@ -185,3 +194,4 @@ __kernel void ssao_compute(__global const float* restrict depth, __global const 
     }
     clfx_store(out, y * ow + x, (float4)(visibility), OUT_CH, OUT_HALF);
 }
+#endif

@@ -65,21 +65,22 @@ class BloomPass(Pass):
         def down(src, sw: int, sh: int, k: int, opts: tuple[str, ...]) -> Step:
             w, h = levels[k]
             args = {"src": src, "sw": I32(sw), "sh": I32(sh), "dst": Out(f"bloom_mip{k}"), "dw": I32(w),
-                    "dh": I32(h), "threshold": F32(s.bloom_threshold), "knee": F32(s.bloom_knee)}
+                    "dh": I32(h), "threshold": F32(s.bloom_threshold), "knee": F32(s.bloom_knee),
+                    "first": I32(int(k == 0))}
             return Step("bloom_downsample", (w, h), args, kernel_file="bloom.cl", options=opts + (half,))
 
         def up(low_name: str | None, k: int, dst: Out, scale: float) -> Step:
             w, h = levels[k]
             if low_name is None:
-                low, (lw, lh), opts = Out(f"bloom_mip{k}"), (1, 1), ("-DHAS_LOW=0",)
+                low, (lw, lh) = Out(f"bloom_mip{k}"), (1, 1)
             else:
-                low, (lw, lh), opts = Out(low_name), levels[k + 1], ("-DHAS_LOW=1",)
+                low, (lw, lh) = Out(low_name), levels[k + 1]
             args = {"low": low, "lw": I32(lw), "lh": I32(lh), "high": Out(f"bloom_mip{k}"), "dst": dst, "dw": I32(w),
-                    "dh": I32(h), "radius": F32(s.bloom_filter_radius), "scale": F32(scale)}
-            return Step("bloom_upsample", (w, h), args, kernel_file="bloom.cl", options=opts + mip_half + (half,))
+                    "dh": I32(h), "radius": F32(s.bloom_filter_radius), "scale": F32(scale),
+                    "has_low": I32(int(low_name is not None))}
+            return Step("bloom_upsample", (w, h), args, kernel_file="bloom.cl", options=mip_half + (half,))
 
-        steps = [down(Buf("scene_color"), scene.width, scene.height, 0,
-                      (f"-DSRC_HALF={int(scene.dtype == 'float16')}", "-DPREFILTER=1", "-DKARIS=1"))]
+        steps = [down(Buf("scene_color"), scene.width, scene.height, 0, (f"-DSRC_HALF={int(scene.dtype == 'float16')}",))]
         for k in range(1, n):
             steps.append(down(Out(f"bloom_mip{k - 1}"), *levels[k - 1], k, mip_half))
         for k in range(n - 2, 0, -1):

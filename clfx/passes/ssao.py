@@ -60,7 +60,7 @@ class SsaoPass(ScreenSpacePass):
                     "intensity": F32(s.ssao_intensity), "background": F32(s.background_depth),
                     "seed": U32(s.noise_seed)}
             return [Step("ssao_gtao", (out.width, out.height), args, kernel_file="ssao.cl",
-                         options=opts + out.build_defines("OUT"))]
+                         options=opts + out.build_defines("OUT") + ("-DSSAO_GTAO=1",))]
         kv = ssao_kernel(s.ssao_sample_count)
         args = {**guides, "kernel_vectors": Const(kv, "ssao hemisphere"), "n_samples": I32(len(kv)),
                 "out": Out("ssao_raw"), "ow": I32(out.width), "oh": I32(out.height),
@@ -68,4 +68,4 @@ class SsaoPass(ScreenSpacePass):
                 "intensity": F32(s.ssao_intensity), "background": F32(s.background_depth),
                 "seed": U32(s.noise_seed)}
         return [Step("ssao_compute", (out.width, out.height), args, kernel_file="ssao.cl",
-                     options=opts + out.build_defines("OUT"))]
+                     options=opts + out.build_defines("OUT") + ("-DSSAO_GTAO=0",))]

@@ -1,0 +1,181 @@
+#!/usr/bin/env python3
+"""Bloom and depth of field beside Blender's compositor, the peer a Blender user would pick, on the same frame.
+
+The demo frame (colour, and depth for the lens) is written as EXR; Blender's compositor (``bpy``, Blender 5 as a
+Python module, in its own interpreter: ``--blender-python``, default ``$CLFX_BPY_PYTHON`` or ``python3``) runs
+Glare in Bloom mode (quality High) and Defocus (Z buffer, the scene camera's lens: f/1.8, 50 mm, a 24 mm sensor
+height, focus 5 m, ``--blur-max`` px) with ``--threads`` threads. Its time is the median of ``--runs`` renders of
+the compositor tree minus the median of the same render with an empty tree (the image passed through), so the
+scene render and the file load are not counted. clfx runs BloomPass (default settings) and DepthOfFieldPass in
+physical mode with the same lens and the same largest radius, at each ``--dof-quality``, on ``--device``:
+device time from profiling events (median), and the wall time of one call of the plan. Ratios are Blender's
+time over clfx's. Run from the repository root: ``python -m tools.blender_peer --device intel``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+_BLENDER = r"""
+import bpy, json, statistics, sys, time
+folder, w, h, threads, runs, blur_max = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), \
+    int(sys.argv[5]), float(sys.argv[6])
+sc = bpy.context.scene
+sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = w, h, 100
+sc.render.threads_mode, sc.render.threads = "FIXED", threads
+sc.render.engine = "BLENDER_WORKBENCH"
+sc.render.use_compositing = True
+cam = bpy.data.objects["Camera"]
+cam.data.lens, cam.data.sensor_fit, cam.data.sensor_height = 50.0, "VERTICAL", 24.0
+cam.data.dof.use_dof, cam.data.dof.focus_distance, cam.data.dof.aperture_fstop = True, 5.0, 1.8
+sc.camera = cam
+for o in sc.objects:
+    o.hide_render = o.type != "CAMERA"  # nothing to render: the compositor is what is timed
+colour = bpy.data.images.load(folder + "/color.exr")
+depth = bpy.data.images.load(folder + "/depth.exr")
+result = {}
+for mode in ("none", "bloom", "dof"):
+    tree = bpy.data.node_groups.new(mode, "CompositorNodeTree")
+    tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    out = tree.nodes.new("NodeGroupOutput")
+    img = tree.nodes.new("CompositorNodeImage")
+    img.image = colour
+    src = img.outputs["Image"]
+    if mode == "bloom":
+        g = tree.nodes.new("CompositorNodeGlare")
+        g.inputs["Type"].default_value = "Bloom"
+        g.inputs["Quality"].default_value = "High"
+        tree.links.new(src, g.inputs["Image"])
+        src = g.outputs["Image"]
+    elif mode == "dof":
+        z = tree.nodes.new("CompositorNodeImage")
+        z.image = depth
+        d = tree.nodes.new("CompositorNodeDefocus")
+        d.use_zbuffer, d.f_stop, d.blur_max, d.scene = True, 1.8, blur_max, sc
+        tree.links.new(src, d.inputs["Image"])
+        tree.links.new(z.outputs["Image"], d.inputs["Z"])
+        src = d.outputs["Image"]
+    tree.links.new(src, out.inputs[0])
+    sc.compositing_node_group = tree
+    bpy.ops.render.render(write_still=False)  # the first: loads the images, builds what the tree needs
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        bpy.ops.render.render(write_still=False)
+        times.append(time.perf_counter() - t)
+    result[mode] = statistics.median(times) * 1e3
+print("CLFX_BLENDER " + json.dumps({"version": bpy.app.version_string, **result}))
+"""
+
+
+def _demo_frame(rt, w: int, h: int, folder: Path) -> dict[str, np.ndarray]:
+    """The demo G-buffer's colour and depth, and both as EXR for Blender (sky 1e10 deep, as Cycles writes it)."""
+    import OpenImageIO as oiio
+
+    from tools.bench import _demo_gbuffer
+
+    gb = _demo_gbuffer(rt, w, h)
+    colour = np.ascontiguousarray(gb["scene_color"], np.float32)
+    d = gb["depth"].astype(np.float32)
+    d = np.where(np.isfinite(d) & (d > 0) & (d < 1e9), d, 1e10).astype(np.float32)
+    for name, arr in (("color", colour), ("depth", np.repeat(d[..., None], 4, -1))):
+        out = oiio.ImageOutput.create(str(folder / f"{name}.exr"))
+        out.open(str(folder / f"{name}.exr"), oiio.ImageSpec(w, h, 4, "float"))
+        out.write_image(np.ascontiguousarray(arr))
+        out.close()
+    return {"scene_color": colour, "depth": gb["depth"]}
+
+
+def _clfx_times(rt, frame: dict, w: int, h: int, passes, output: str, runs: int) -> tuple[float, float]:
+    """(device ms median, wall ms median) of one plan of ``passes`` on ``frame``."""
+    from clfx.graph import RenderGraph
+
+    g = RenderGraph()
+    for n, a in frame.items():
+        g.add_input(n, channels=1 if a.ndim == 2 else a.shape[2])
+    for p in passes:
+        g.add_pass(p)
+    g.add_output(output)
+    plan = g.compile(rt, w, h)
+    plan.execute(frame)
+    dev, wall = [], []
+    for _ in range(runs):
+        t = time.perf_counter()
+        plan.execute(download=False)
+        plan.pass_times_ms()  # waits for the events
+        wall.append((time.perf_counter() - t) * 1e3)
+        dev.append(sum(plan.pass_times_ms().values()))
+    return statistics.median(dev), statistics.median(wall)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--device", default=None, help="OpenCL device selector (see clfx devices)")
+    ap.add_argument("--sizes", default="1280x720", help="comma list of WxH")
+    ap.add_argument("--threads", type=int, default=None, help="Blender's threads (default: the device's compute units)")
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--blur-max", type=float, default=16.0, help="largest blur radius of both, px")
+    ap.add_argument("--dof-quality", default="Medium,High", help="clfx DoF qualities to time")
+    ap.add_argument("--blender-python", default=os.environ.get("CLFX_BPY_PYTHON", "python3"),
+                    help="a Python that can import bpy")
+    ap.add_argument("--json", default=None, help="also write the numbers as JSON")
+    a = ap.parse_args(argv)
+
+    from clfx.device import Runtime
+    from clfx.passes.bloom import BloomPass
+    from clfx.passes.dof import DepthOfFieldPass
+    from clfx.settings import DofQuality, GraphicsSettings
+
+    rt = Runtime.create(a.device)
+    threads = a.threads or rt.info.compute_units
+    rows = []
+    for size in a.sizes.split(","):
+        w, h = (int(v) for v in size.lower().split("x"))
+        with tempfile.TemporaryDirectory(prefix="clfx-blender-peer-") as tmp:
+            frame = _demo_frame(rt, w, h, Path(tmp))
+            r = subprocess.run([a.blender_python, "-c", _BLENDER, tmp, str(w), str(h), str(threads), str(a.runs),
+                                str(a.blur_max)], capture_output=True, text=True, timeout=3600)
+        line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CLFX_BLENDER ")), None)
+        if line is None:
+            print(f"clfx blender_peer: Blender did not run ({a.blender_python}): {r.stderr.strip()[-300:]}",
+                  file=sys.stderr)
+            return 2
+        bl = json.loads(line.split(" ", 1)[1])
+        s = GraphicsSettings(bloom_enabled=True)
+        dev, wall = _clfx_times(rt, frame, w, h, [BloomPass(s)], "bloom", a.runs)
+        rows.append({"size": f"{w}x{h}", "pass": "bloom", "clfx_device_ms": dev, "clfx_wall_ms": wall,
+                     "blender_ms": bl["bloom"] - bl["none"], "blender": "Glare (Bloom, High)"})
+        for q in a.dof_quality.split(","):
+            d = GraphicsSettings()
+            dof = d.depth_of_field
+            dof.enabled = dof.physical = True
+            dof.f_stop, dof.focal_length, dof.sensor_height, dof.focus_distance = 1.8, 50.0, 24.0, 5.0
+            dof.max_blur_radius, dof.quality = a.blur_max, DofQuality(q)
+            for half in (False, True):
+                dof.half_resolution = half
+                dev, wall = _clfx_times(rt, frame, w, h, [DepthOfFieldPass(d)], "scene_color", a.runs)
+                rows.append({"size": f"{w}x{h}", "pass": f"DoF {q}" + (" half-res" if half else ""),
+                             "clfx_device_ms": dev, "clfx_wall_ms": wall, "blender_ms": bl["dof"] - bl["none"],
+                             "blender": "Defocus (Z buffer)"})
+        print(f"Blender {bl['version']} compositor, {threads} threads; clfx on {rt.info.short()}; {w}x{h}")
+    print(f"{'size':10s} {'pass':20s} {'clfx dev ms':>12s} {'clfx wall':>10s} {'Blender ms':>11s} {'Blender/clfx':>13s}")
+    for row in rows:
+        row["blender_over_clfx"] = row["blender_ms"] / row["clfx_device_ms"]
+        print(f"{row['size']:10s} {row['pass']:20s} {row['clfx_device_ms']:12.1f} {row['clfx_wall_ms']:10.1f} "
+              f"{row['blender_ms']:11.1f} {row['blender_over_clfx']:13.2f}")
+    if a.json:
+        Path(a.json).write_text(json.dumps({"device": rt.info.short(), "threads": threads, "rows": rows}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
