@@ -23,6 +23,8 @@
  *   dof_composite  scene_color, coc, dof_half -> scene_color puts it together (see the kernel).
  *     1. Disc radius R = |coc_c|, raised to |coc_t| for every probe tap t of a max_r disc that is in front
  *        of the centre (coc_t < coc_c) and whose |coc_t| reaches it: blurred foreground spreads over.
+ *        (dof_tile_min and dof_tile_near give each 16x16 tile the smallest CoC any of its probe taps can read;
+ *        where that is not below -R, no tap can raise R and the probe is skipped: the same result.)
  *     2. n golden-angle taps (the host's unit disc: angle i * 2.39996323, radius sqrt((i + 0.5) / n);
  *        rotated by rot and scaled by R) at the nearest pixel,
  *        rot = 2 pi u01(hash(x, y, seed)) per pixel (the probe taps too), which turns the spiral's pattern
@@ -138,6 +140,32 @@ __kernel void dof_downsample(__global const uchar* restrict scene, __global cons
     mipcoc[o] = (float2)(cmin, cmax);
 }
 
+#define DOF_TILE 16
+
+/* coc -> tilemin: the smallest (nearest, most negative) CoC of each DOF_TILE x DOF_TILE tile */
+__kernel void dof_tile_min(__global const float* restrict coc, int w, int h, __global float* restrict tilemin,
+                           int tw, int th)
+{
+    int tx = get_global_id(0), ty = get_global_id(1);
+    if (tx >= tw || ty >= th) return;
+    float m = INFINITY;
+    for (int y = ty * DOF_TILE; y < min((ty + 1) * DOF_TILE, h); ++y)
+        for (int x = tx * DOF_TILE; x < min((tx + 1) * DOF_TILE, w); ++x) m = fmin(m, coc[y * w + x]);
+    tilemin[ty * tw + tx] = m;
+}
+
+/* tilemin -> tilenear: the smallest CoC within `reach` tiles (every pixel a probe tap of the tile can read) */
+__kernel void dof_tile_near(__global const float* restrict tilemin, int tw, int th, int reach,
+                            __global float* restrict tilenear)
+{
+    int tx = get_global_id(0), ty = get_global_id(1);
+    if (tx >= tw || ty >= th) return;
+    float m = INFINITY;
+    for (int y = max(ty - reach, 0); y <= min(ty + reach, th - 1); ++y)
+        for (int x = max(tx - reach, 0); x <= min(tx + reach, tw - 1); ++x) m = fmin(m, tilemin[y * tw + x]);
+    tilenear[ty * tw + tx] = m;
+}
+
 /* mipcoc -> mipquad of level `level`: the CoC range of the 2x2 texels from (x, y) (dof_mip_sample's footprint) */
 __kernel void dof_quad(__global const float2* restrict mipcoc, __global float2* restrict mipquad, int w, int h,
                        int level)
@@ -230,7 +258,8 @@ inline void dof_store(__global uchar* out, int oi, float4 v, int half_out)
  * the (ow, oh) image gathers around its centre's full-res position, clfx_full_pos, and stores R in .w) */
 __kernel void dof_gather(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
                          __global const float4* restrict mips, __global const float2* restrict mipquad,
-                         __global uchar* restrict out, int ow, int oh, int half_out, __constant float2* disc,
+                         __global const float* restrict tilenear, __global uchar* restrict out, int ow, int oh,
+                         int half_out, __constant float2* disc,
                          int n_taps, float max_r, float bokeh_threshold, float bokeh_intensity, int visualize,
                          uint seed)
 {
@@ -255,7 +284,12 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
     float radius = fabs(cc);
     float rot = 6.2831853f * clfx_u01(clfx_hash4((uint)x, (uint)y, 0u, seed));
     float cr = cos(rot), sr = sin(rot);
-    for (int k = 0; k < n_taps; ++k) {
+    /* A probe tap raises R only with a CoC below -R (in front, and wider): where the nearest CoC within reach
+     * of this pixel's tile is not, the probe would change nothing and is skipped (exact). */
+    int tw = (w + DOF_TILE - 1) / DOF_TILE;
+    float near = tilenear[(i / w) / DOF_TILE * tw + (i % w) / DOF_TILE];
+    int probe = near < -radius ? n_taps : 0;
+    for (int k = 0; k < probe; ++k) {
         float2 u = disc[k];  /* unit-disc tap k, |u| = sqrt((k + 0.5) / n) */
         float r = max_r * length(u);
         float2 o = max_r * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);

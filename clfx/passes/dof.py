@@ -28,6 +28,14 @@ def mip_sizes(width: int, height: int, levels: int = DOF_MIPS) -> list[tuple[int
     return sizes
 
 
+#: side of the tiles whose nearest CoC lets the gather skip its probe (dof.cl DOF_TILE)
+DOF_TILE = 16
+
+
+def _tiles(width: int, height: int) -> tuple[int, int]:
+    return -(-width // DOF_TILE), -(-height // DOF_TILE)
+
+
 def golden_disc(n: int) -> np.ndarray:
     """``n`` unit-disc taps: angle ``i * golden angle``, radius ``sqrt((i + 0.5) / n)`` (float2)."""
     i = np.arange(n, dtype=np.float64)
@@ -86,6 +94,8 @@ class DepthOfFieldPass(Pass):
         texels = sum(w * h for w, h in mip_sizes(width, height))
         res = (Resource("dof_mips", 4, "float32", size=(texels, 1)), Resource("dof_mipcoc", 2, "float32", size=(texels, 1)),
                Resource("dof_mipquad", 2, "float32", size=(texels, 1)))
+        tiles = _tiles(width, height)
+        res += (Resource("dof_tilemin", 1, "float32", size=tiles), Resource("dof_tilenear", 1, "float32", size=tiles))
         if self.half_resolution:
             res += (Resource("dof_half", 4, "float16", 0.5),)
         return res
@@ -127,16 +137,24 @@ class DepthOfFieldPass(Pass):
         quads = [Step("dof_quad", size, {"mipcoc": Out("dof_mipcoc"), "mipquad": Out("dof_mipquad"), "w": I32(ctx.width),
                                          "h": I32(ctx.height), "level": I32(level)}, kernel_file="dof.cl", options=opts)
                  for level, size in enumerate(mip_sizes(ctx.width, ctx.height), start=1)]
+        tw, th = _tiles(ctx.width, ctx.height)
+        reach = int(np.ceil((d.max_blur_radius + 1.0) / DOF_TILE))  # probe taps lie within max_r + 1 px
+        tile_steps = [Step("dof_tile_min", (tw, th), {"coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
+                                                      "tilemin": Out("dof_tilemin"), "tw": I32(tw), "th": I32(th)},
+                           kernel_file="dof.cl", options=opts),
+                      Step("dof_tile_near", (tw, th), {"tilemin": Out("dof_tilemin"), "tw": I32(tw), "th": I32(th),
+                                                       "reach": I32(reach), "tilenear": Out("dof_tilenear")},
+                           kernel_file="dof.cl", options=opts)]
         half = self.half_resolution
         hw, hh = (ctx.width + 1) // 2, (ctx.height + 1) // 2  # dof_half: scale 0.5, sides rounded up
         gather = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                  "mips": Out("dof_mips"), "mipquad": Out("dof_mipquad"),
+                  "mips": Out("dof_mips"), "mipquad": Out("dof_mipquad"), "tilenear": Out("dof_tilenear"),
                   "out": Out("dof_half" if half else "scene_color"), "ow": I32(hw if half else ctx.width),
                   "oh": I32(hh if half else ctx.height), "half_out": I32(int(half)),
                   "disc": Const(disc, "bokeh disc"), "n_taps": I32(len(disc)),
                   "max_r": F32(d.max_blur_radius), "bokeh_threshold": F32(d.bokeh_threshold),
                   "bokeh_intensity": F32(d.bokeh_intensity), "visualize": I32(visualize), "seed": U32(s.noise_seed)}
-        steps = [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *mips, *quads,
+        steps = [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *mips, *quads, *tile_steps,
                  Step("dof_gather", (hw, hh) if half else ctx.grid(), gather, kernel_file="dof.cl", options=opts)]
         if half:
             comp = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
