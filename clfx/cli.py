@@ -24,7 +24,7 @@ import click
 
 from clfx import __version__
 from clfx.errors import (EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, ClfxError, InputError, Interrupted, SettingsError,
-                         exit_code_for, one_line)
+                         exit_code_for, one_line, printable)
 from clfx.presets import PRESETS as RENDERER_PRESETS
 from clfx.settings import QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, describe, flag_specs, tomllib
 
@@ -77,7 +77,9 @@ def settings_options(fn):
     fn = click.option("--set", "set_values", multiple=True, metavar="KEY=VALUE",
                       help="set any setting by its dotted name, e.g. color_grading.exposure=0.5")(fn)
     fn = click.option("--quality", "quality", type=click.Choice(list(QUALITY_PRESETS), case_sensitive=False),
-                      default=None, help="quality preset applied after the config layers and before the other flags")(fn)
+                      default=None, help="quality preset: sample and step counts, half-resolution options, and "
+                      "which passes are on (low: SSAO, SSGI, SSR and bloom off; medium and high switch SSAO and bloom "
+                      "on, so a frame then needs a camera); applied after the config layers, before the other flags")(fn)
     fn = click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
                       help="settings file (TOML with a [graphics] table)")(fn)
     return fn
@@ -262,9 +264,12 @@ def _color_metadata(settings: GraphicsSettings, linear: bool) -> dict:
 def check_color(settings: GraphicsSettings) -> None:
     """Colour-management errors before any frame: an unknown or non-linear input space, an unknown display,
     view or look, a missing config, an unreadable LUT file (each a one-line ColorError)."""
+    from clfx.color import load_config
     from clfx.passes.colorspace import ColorSpacePass
     from clfx.passes.postprocess import color_bake
 
+    if settings.color_management.config:  # named on purpose: a missing one fails even when no view uses it
+        load_config(settings.color_management.config)
     if settings.color_management.input_colorspace:
         ColorSpacePass(settings).matrix()
     color_bake(settings)
@@ -703,14 +708,22 @@ def process(inputs, output, frames_spec, hash_style, skip_missing, skip_existing
         flush_skipped()
     if bar is not None:
         bar.close()
-    log.info("%d frames: %d written, %d already there, %d skipped, %d failed in %.2f s (%.2f fps)", len(report.results),
-             report.count("ok"), report.count("exists"), report.count("skipped"), report.count("failed"),
-             report.seconds, report.fps)
+    first = next((r for r in report.results if r.status == "failed"), None)
+    if report.exit_code and first is not None and n == 1 and first.exc is not None:
+        raise first.exc  # one frame: its own error, message and exit code, and no summary of one frame
+    log.info("%s", run_summary(report))
     if report.exit_code:
-        first = next((r for r in report.results if r.status == "failed"), None)
-        if first is not None and n == 1 and first.exc is not None:
-            raise first.exc  # one frame: its own error, message and exit code
         sys.exit(report.exit_code)
+
+
+def run_summary(report) -> str:
+    """The last line of a run: frames by outcome and the time ("1 frame", "24 frames"; fps only when a frame was
+    written and the run took measurable time)."""
+    n = len(report.results)
+    parts = [f"{report.count(status)} {words}" for status, words in
+             (("ok", "written"), ("exists", "already there"), ("skipped", "skipped"), ("failed", "failed"))]
+    rate = f" ({report.fps:.2f} fps)" if report.count("ok") and report.seconds >= 0.005 else ""
+    return f"{n} frame{'' if n == 1 else 's'}: {', '.join(parts)} in {report.seconds:.2f} s{rate}"
 
 
 @cli.command(context_settings={"ignore_unknown_options": True, "allow_extra_args": True},
@@ -771,11 +784,13 @@ def _device_list(spec) -> tuple[str, ...]:
     if isinstance(spec, (list, tuple)):
         spec = ",".join(str(s) for s in spec)
     if str(spec).strip().lower() == "all":
-        infos = list_devices()
+        # every real device: a simulator (Oclgrind, which the test extra installs) is named, never "all"
+        infos = [i for i in list_devices() if not i.is_oclgrind]
         if not infos:
             from clfx.errors import DeviceNotFoundError
 
-            raise DeviceNotFoundError("no OpenCL device found")
+            raise DeviceNotFoundError("no OpenCL device found (simulators such as Oclgrind are not counted in "
+                                      "'all': name one to use it)")
         return tuple(i.selector for i in infos)
     return tuple(s.strip() for s in str(spec).split(",") if s.strip())
 
@@ -1018,9 +1033,25 @@ def _install_signal_handlers() -> None:
         signal.signal(signal.SIGTERM, handler)
 
 
+def _is_verbosity(arg: str) -> bool:
+    return arg in ("-q", "--quiet", "--verbose") or (arg.startswith("-v") and len(arg) > 1 and set(arg[1:]) == {"v"})
+
+
+def hoist_verbosity(argv: list[str]) -> list[str]:
+    """``-q``/``-v``/``-vv`` (and the long forms) are options of ``clfx`` itself; a user types them anywhere
+    (``clfx process ... -q``), so they move before the subcommand. Nothing after ``--`` moves, and no
+    subcommand has an option of these names (a test pins that)."""
+    argv = list(argv)
+    end = argv.index("--") if "--" in argv else len(argv)
+    flags = [a for a in argv[:end] if _is_verbosity(a)]
+    rest = [a for a in argv[:end] if not _is_verbosity(a)]
+    return flags + rest + argv[end:]
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``clfx`` console script."""
-    verbose = any(a in ("-v", "--verbose") or (a.startswith("-v") and set(a[1:]) == {"v"}) for a in (argv or sys.argv[1:]))
+    argv = hoist_verbosity(sys.argv[1:] if argv is None else argv)
+    verbose = any(_is_verbosity(a) and a not in ("-q", "--quiet") for a in argv)
     _install_signal_handlers()
     try:
         cli.main(args=argv, prog_name="clfx", standalone_mode=False)
@@ -1042,8 +1073,10 @@ def main(argv: list[str] | None = None) -> None:
     except ClfxError as exc:
         if verbose:
             traceback.print_exc()
-        # one line, always (a kernel build log keeps its lines under -v)
+        # one line, always (a kernel build log keeps its lines under -v); then its detail, line by line
         click.echo(f"clfx: error: {exc if verbose else one_line(exc)}", err=True)
+        for line in str(getattr(exc, "detail", "") or "").splitlines():
+            click.echo(f"  {printable(line)}", err=True)
         sys.exit(exc.exit_code)
     except Exception as exc:  # noqa: BLE001 - OS and library errors not already wrapped
         if verbose:

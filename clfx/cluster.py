@@ -109,6 +109,9 @@ def select_chunk(frames: list[int], k: int, n: int) -> list[int]:
 def farm_chunks(frames: list[int], size: int | None = None, count: int | None = None) -> list[list[int]]:
     """The chunks of a farm task list: ``size`` frames each, or ``count`` near-equal parts."""
     if count is not None:
+        if count > len(frames):  # in the words of the flag the user typed (select_chunk speaks of --chunk)
+            raise UsageError(f"--tasks {count}: only {len(frames)} frames to split into {count} tasks; give "
+                             f"--tasks {len(frames)} or fewer, or --chunk-size")
         return [select_chunk(frames, k, count) for k in range(1, count + 1)]
     return chunk_frames(frames, size or 10)
 

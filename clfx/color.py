@@ -18,7 +18,6 @@ A :class:`LutBake` is what the kernel gets: ``out = lut3d(lut1d(shaper(M c + off
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import functools
 import os
 import re
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clfx.errors import InputError, UsageError, one_line
+from clfx.errors import InputError, UsageError, did_you_mean, one_line
 
 #: OCIO's built-in CG config: used when neither the setting nor $OCIO names a config
 DEFAULT_CONFIG = "ocio://cg-config-latest"
@@ -101,14 +100,6 @@ def load_config(name: str | None = None):
     name = config_name(name)
     mtime = 0.0 if name.startswith("ocio://") else (Path(name).stat().st_mtime if Path(name).is_file() else -1.0)
     return _load(name, mtime)
-
-
-def did_you_mean(name: str, choices: list[str]) -> str:
-    """' (did you mean X?)' for the choice that holds ``name`` or is closest to it; '' when none is close."""
-    low = name.lower()
-    close = [c for c in choices if c.lower().startswith(low) or low in c.lower()][:1]
-    close = close or difflib.get_close_matches(name, choices, n=1, cutoff=0.4)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def resolve_space(config, name: str, what: str = "colour space") -> str:

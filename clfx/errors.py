@@ -22,9 +22,14 @@ EXIT_SIGTERM = 143
 
 
 class ClfxError(Exception):
-    """Base class of every error clfx raises on purpose."""
+    """Base class of every error clfx raises on purpose. The message is one line; ``detail`` (optional) is what
+    a reader needs beside it, several lines (the devices seen), which the CLI prints below the error."""
 
     exit_code = EXIT_FAILED
+
+    def __init__(self, *args, detail: str = "") -> None:
+        super().__init__(*args)
+        self.detail = detail
 
 
 class UsageError(ClfxError, ValueError):
@@ -75,6 +80,17 @@ def one_line(text: str) -> str:
     """A message as one line: library messages (OpenImageIO's, build logs) hold newlines; lines joined by '; '.
     Control characters (a file name with an escape sequence) are shown escaped, never sent to the terminal."""
     return printable("; ".join(line.strip() for line in str(text).splitlines() if line.strip()))
+
+
+def did_you_mean(name: str, choices) -> str:
+    """' (did you mean X?)' for the choice that holds ``name`` or is closest to it; '' when none is close."""
+    import difflib
+
+    choices = list(choices)
+    low = name.lower()
+    close = [c for c in choices if c.lower().startswith(low) or low in c.lower()][:1]
+    close = close or difflib.get_close_matches(name, choices, n=1, cutoff=0.4)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def printable(text: str) -> str:

@@ -41,7 +41,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from clfx.camera import Camera
-from clfx.errors import InputError, UsageError, one_line
+from clfx.errors import InputError, UsageError, did_you_mean, one_line
 from clfx.files import check_input_file, check_name_length, write_through_temporary
 from clfx.gbuffer import BY_ROLE, ROLE_ALIASES
 from clfx.limits import ReadLimits
@@ -322,11 +322,18 @@ def read_environment(path: str | Path, nonfinite: str = "error") -> np.ndarray:
 
 
 def parse_input_spec(spec: str) -> tuple[str | None, str]:
-    """``"depth=z.exr"`` -> ("depth", "z.exr"); a plain path has no role."""
+    """``"depth=z.exr"`` -> ("depth", "z.exr"); a plain path has no role. ``word=path`` with a word that is
+    not a role (``colr=beauty.exr``), where no file of that whole name exists, is a UsageError that lists the
+    roles: a mistyped role, not a file name."""
     tags = "|".join(list(BY_ROLE) + list(ROLE_ALIASES))
     m = re.match(rf"^({tags})=(.+)$", spec)
     if m:
         return ROLE_ALIASES.get(m.group(1), m.group(1)), m.group(2)
+    m = re.match(r"^([A-Za-z_][A-Za-z0-9_]*)=(.+)$", spec)
+    if m and not os.path.lexists(spec) and not re.search(r"[#@%]", m.group(1)):
+        roles = list(BY_ROLE) + list(ROLE_ALIASES)
+        raise UsageError(f"{spec!r}: {m.group(1)!r} is not an input role{did_you_mean(m.group(1), roles)}; the roles "
+                         f"are {', '.join(BY_ROLE)} (ROLE=FILE), or give a file name alone")
     return None, spec
 
 
@@ -399,7 +406,8 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         if r not in found and (r in require or overrides[r]):
             avail = "; ".join(f"{f.path}: {', '.join(f.channel_names())}" for f in files)
             what = f"channel {overrides[r]!r} found for {r}" if overrides[r] else f"{r} channel found"
-            raise InputError(f"no {what}; channels available: {avail}")
+            fix = f" ({BY_ROLE[r].give})" if r in BY_ROLE else ""  # the way out, e.g. --reconstruct-normals
+            raise InputError(f"no {what}{fix}; channels available: {avail}")
 
     f, part, names, chans = found["color"]
     rgba = np.ones((h, w, 4), dtype=np.float32)
@@ -532,13 +540,16 @@ def check_output_path(path: str | Path, bits=None, create_folder: bool = False):
     ``create_folder`` a missing output folder is fine (it is created before the first write) as long as the
     nearest existing ancestor is a folder."""
     ext = Path(path).suffix.lower()
-    if ext not in _FORMATS:
-        raise InputError(f"{path}: unsupported output format {ext or '(no extension)'}; use {', '.join(_FORMATS)}")
+    if os.path.isdir(path):  # (os.path: a name too long for the system is not a folder, not an error)
+        raise UsageError(f"{path}: is a folder; give an output file inside it (e.g. {Path(path) / 'out.png'}, or "
+                         f"{Path(path) / 'out.####.exr'} for a sequence)")
+    if ext not in _FORMATS:  # asked for before anything is read: a usage error (exit 2)
+        raise UsageError(f"{path}: unsupported output format {ext or '(no extension)'}; use {', '.join(_FORMATS)}")
     bits = _FORMATS[ext][0] if bits is None else bits
     if isinstance(bits, str) and bits.isdigit():
         bits = int(bits)
     if bits not in _FORMATS[ext]:
-        raise InputError(f"{path}: {ext} cannot be written with bit depth {bits}; choose {_FORMATS[ext]}")
+        raise UsageError(f"{path}: {ext} cannot be written with bit depth {bits}; choose {_FORMATS[ext]}")
     check_name_length(path)
     parent = Path(path).resolve().parent
     if not parent.is_dir():

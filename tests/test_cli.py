@@ -56,7 +56,9 @@ def test_process_blender_file_with_camera(tmp_path):
     (["demo", "--ssao-radius", "-1", "-o", "x.png"], 2, "ssao_radius = -1.0 is outside its range"),
     (["demo", "--set", "bloom_intensty=1", "-o", "x.png"], 2, "did you mean 'bloom_intensity'"),
     (["demo", "--size", "big", "-o", "x.png"], 2, "--size must look like 1280x720"),
-    (["demo", "-o", "x.bmp"], 1, "unsupported output format .bmp"),
+    (["demo", "-o", "x.bmp"], 2, "unsupported output format .bmp"),
+    (["demo", "-o", "."], 2, ".: is a folder; give an output file inside it"),
+    (["process", "colr=good.exr", "-o", "x.png"], 2, "'colr' is not an input role (did you mean 'color'?)"),
     (["process", "missing.exr", "-o", "x.png"], 1, "missing.exr: no such file"),
     (["demo", "--nope"], 2, "No such option"),
 ])
@@ -66,6 +68,15 @@ def test_errors_have_exit_codes_and_one_line(tmp_path, args, code, message):
     assert message in r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def test_unknown_device_lists_the_devices_one_a_line(tmp_path):
+    r = clfx("demo", "--device", "no-such-gpu", "-o", "x.png", cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    err = [i for i, ln in enumerate(lines) if ln.startswith("clfx: error: no OpenCL device matches")]
+    assert r.returncode == 4 and len(err) == 1
+    below = lines[err[0] + 1:]
+    assert any(ln.startswith("  platform ") for ln in below) and any(ln.startswith("    [") for ln in below)
 
 
 def test_nonfinite_input_fails_without_output(tmp_path):
@@ -93,3 +104,57 @@ def test_graph_devices_info_settings(tmp_path):
     cfg.write_text(r.stdout)
     r = clfx("settings", "--toml", "--config", cfg)
     assert "exposure = 1.5" in r.stdout
+
+
+def test_quiet_and_verbose_work_after_the_subcommand(tmp_path):
+    r = clfx("demo", "--size", "32x18", "-o", tmp_path / "q.png", "-q")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.strip() == ""  # -q: only warnings and errors
+    r = clfx("demo", "--size", "32x18", "-o", tmp_path / "v.png", "-vv")
+    assert r.returncode == 0, r.stderr
+    assert "compiled plan" in r.stderr  # -vv: debug lines
+
+
+def test_no_subcommand_has_an_option_named_like_the_verbosity_flags():
+    """clfx moves -q/-v/-vv/--quiet/--verbose before the subcommand (clfx.cli.hoist_verbosity): no subcommand
+    may use those names for anything else."""
+    import click
+
+    from clfx.cli import cli, hoist_verbosity
+
+    def walk(cmd):
+        yield cmd
+        for sub in getattr(cmd, "commands", {}).values():
+            yield from walk(sub)
+
+    names = {"-q", "--quiet", "-v", "--verbose"}
+    for cmd in walk(cli):
+        if cmd is cli:
+            continue
+        for p in cmd.params:
+            if isinstance(p, click.Option):
+                assert not names & set(p.opts + p.secondary_opts), (cmd.name, p.opts)
+    assert hoist_verbosity(["process", "a.exr", "-q", "-o", "b.png", "--", "-v"]) == \
+        ["-q", "process", "a.exr", "-o", "b.png", "--", "-v"]
+
+
+def test_run_summary_counts_and_rate():
+    from types import SimpleNamespace
+
+    from clfx.cli import run_summary
+
+    def report(statuses, seconds):
+        results = [SimpleNamespace(status=s) for s in statuses]
+        ok = statuses.count("ok")
+        return SimpleNamespace(results=results, seconds=seconds, fps=ok / seconds if seconds else 0.0,
+                               count=lambda st: statuses.count(st))
+
+    assert run_summary(report(["ok"], 0.5)) == "1 frame: 1 written, 0 already there, 0 skipped, 0 failed in 0.50 s (2.00 fps)"
+    assert run_summary(report(["failed"] * 3, 0.0)) == "3 frames: 0 written, 0 already there, 0 skipped, 3 failed in 0.00 s"
+
+
+def test_a_single_failed_frame_ends_with_its_error_and_no_summary(tmp_path):
+    r = clfx("process", "missing.exr", "-o", "x.png", cwd=tmp_path)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 1 and lines[-1].startswith("clfx: error: missing.exr: no such file")
+    assert not any(" frames: " in ln or " frame: " in ln for ln in lines)

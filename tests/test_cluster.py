@@ -112,6 +112,8 @@ def test_farm_task_list_commands_reproduce_the_shot(shot):
     assert sorted(p.name for p in (shot / "k").glob("*.exr")) == [f"o.{f:04d}.exr" for f in range(5, 9)]
     bad = clfx("farm", "--", *args[:3])
     assert bad.returncode == 2 and "--frames" in bad.stderr
+    many = clfx("farm", "--tasks", "50", "--", *args)  # more tasks than frames: said in --tasks' words
+    assert many.returncode == 2 and f"--tasks 50: only {FRAMES} frames" in many.stderr and "--chunk " not in many.stderr
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -362,6 +362,9 @@ def test_cli_colour_errors_are_one_line(tmp_path):
     out = tmp_path / "o.png"
     cases = [(["--view", "ACES 2.0"], 2, "did you mean"), (["--display", "sRGB"], 2, "did you mean"),
              (["--ocio-config", str(tmp_path / "none.ocio"), "--view", "Raw"], 1, "no such file"),
+             # a config named on purpose and missing fails even when no display or view would use it
+             (["--ocio-config", str(tmp_path / "none.ocio")], 1, "no such file"),
+             (["--ocio-config", "ocio://nonexistent"], 1, "OCIO config ocio://nonexistent"),
              (["--input-colorspace", "ACEScct"], 2, "not a 3x3 matrix"),
              (["--look", "ACES 1.3 Reference Gamut"], 2, "did you mean"),
              (["--tonemap", "Lut", "--lut", str(tmp_path / "none.cube")], 1, "no such file")]

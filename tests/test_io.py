@@ -141,8 +141,12 @@ def test_real_data_window_file():
 def test_missing_channel_and_size_mismatch(tmp_path):
     p = tmp_path / "c.exr"
     _write_exr(p, {"R": np.ones((4, 4)), "G": np.ones((4, 4)), "B": np.ones((4, 4))})
-    with pytest.raises(InputError, match=r"no depth channel found; channels available: .*c.exr: R, G, B"):
+    with pytest.raises(InputError, match=r"no depth channel found \(e.g. depth=z.exr or --depth NAME\); "
+                                         r"channels available: .*c.exr: R, G, B"):
         read_frame(str(p), require=("color", "depth"))
+    # the missing role's message says the way out
+    with pytest.raises(InputError, match=r"no normals channel found \(.*--reconstruct-normals to derive them"):
+        read_frame(str(p), require=("color", "normals"))
     with pytest.raises(InputError, match=r"no channel 'beauty' found for color"):
         read_frame(str(p), color="beauty")
     z = tmp_path / "z.exr"

@@ -240,5 +240,16 @@ def test_chain_inputs_come_from_read_declarations():
 def test_missing_chain_inputs_say_how_to_supply_them():
     s = GraphicsSettings(outline_enabled=True)
     with pytest.raises(InputError, match=r"the outline needs a selection mask channel; give one \(--mask NAME or "
-                                         r"mask=file.exr\), or disable --outline"):
+                                         r"mask=file.exr\), or --no-outline"):
         configure_render_graph(RenderGraph(), s, inputs=("scene_color",))
+
+
+def test_missing_camera_names_the_quality_preset_and_the_ways_out():
+    """--quality high switches SSAO on (the original design's preset): a frame without a camera then fails,
+    and the message says why and how out (a camera, or --no-ssao)."""
+    from clfx.settings import set_quality_high
+
+    s = set_quality_high(GraphicsSettings())
+    with pytest.raises(InputError, match=r"SSAO needs the camera .*--quality medium and high switch SSAO on.*"
+                                         r"--fov DEGREES.*; or --no-ssao"):
+        configure_render_graph(RenderGraph(), s, inputs=("scene_color", "depth", "normals"))

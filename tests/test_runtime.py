@@ -32,9 +32,22 @@ def test_unknown_device_lists_what_it_saw(monkeypatch):
     with pytest.raises(DeviceNotFoundError) as exc:
         select_device("no-such-device-xyz")
     assert "no OpenCL device matches 'no-such-device-xyz'" in str(exc.value)
+    assert "\n" not in str(exc.value)  # the error is one line; the devices seen are its detail, one a line
     assert exc.value.exit_code == 4
     for info in list_devices():
-        assert info.selector in str(exc.value)
+        assert any(line.strip().startswith(f"[{info.selector}]") for line in exc.value.detail.splitlines())
+
+
+def test_all_devices_never_include_a_simulator():
+    """``--devices all`` means every real device: Oclgrind (which the test extra installs) must be named."""
+    from clfx.cli import _device_list
+
+    infos = list_devices()
+    real = [i.selector for i in infos if not i.is_oclgrind]
+    if not real:
+        pytest.skip("no OpenCL device but a simulator")
+    assert _device_list("all") == tuple(real)
+    assert all(not i.is_oclgrind for i in infos if i.selector in _device_list("all"))
 
 
 def test_env_selector(monkeypatch):

@@ -248,7 +248,8 @@ def select_device(selector: str | None = None) -> tuple[DeviceInfo, cl.Device]:
         how = f"selector {selector!r}"
     if item is None:
         wanted = f"no OpenCL device matches {selector!r}" if selector else "no OpenCL device found"
-        raise DeviceNotFoundError(f"{wanted}; devices seen:\n{format_device_list([i for i, _ in devices])}")
+        raise DeviceNotFoundError(f"{wanted} (`clfx devices` lists them; the devices seen are below)",
+                                  detail=format_device_list([i for i, _ in devices]))
     log.info("device %s (by %s)", item[0].short(), how)
     return item
 

@@ -104,8 +104,12 @@ def check_inputs(graph: RenderGraph, camera: Camera | None) -> None:
     need_camera = [p for p in graph.passes if p.enabled and p.needs_camera]
     if need_camera and camera is None:
         who = "/".join(dict.fromkeys(p.label or p.name for p in need_camera))
-        raise InputError(f"{who} needs the camera to place pixels in view space: give --camera cam.json, "
-                         f"--fov DEGREES, or --focal-length MM with --sensor MM")
+        outs = list(dict.fromkeys(a for p in need_camera for a in p.if_missing))
+        why = (" (--quality medium and high switch SSAO on, as the original design's presets do)"
+               if any(getattr(p, "switch", "") == "ssao_enabled" for p in need_camera) else "")
+        raise InputError(f"{who} needs the camera to place pixels in view space{why}: give --camera cam.json, "
+                         f"--fov DEGREES, or --focal-length MM with --sensor MM"
+                         + (f"; or {', or '.join(outs)}" if outs else ""))
     for name, readers in missing_inputs(graph).items():
         who = "/".join(dict.fromkeys(p.label or p.name for p in readers))
         alts = list(dict.fromkeys(a for p in readers for a in p.if_missing))

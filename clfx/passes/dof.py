@@ -65,7 +65,7 @@ class DepthOfFieldPass(Pass):
     """
 
     label = "depth of field"
-    if_missing = ("use --tilt-shift (screen-space, no depth)", "disable --dof")
+    if_missing = ("use --tilt-shift (screen-space, no depth)", "--no-dof")
 
     def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, dtype: str = "float32",
                  name: str | None = None) -> None:

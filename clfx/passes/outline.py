@@ -21,7 +21,7 @@ class OutlinePass(Pass):
         self.writes = (Resource(image, 4, dtype),)
 
     label = "the outline"
-    if_missing = ("disable --outline",)
+    if_missing = ("--no-outline",)
 
     @property
     def enabled(self) -> bool:

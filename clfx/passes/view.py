@@ -38,7 +38,7 @@ class ScreenSpacePass(Pass):
 
     @property
     def if_missing(self) -> tuple[str, ...]:
-        return (f"disable --{self.switch.removesuffix('_enabled')}",)
+        return (f"--no-{self.switch.removesuffix('_enabled')}",)
 
     def guides(self, ctx: PassContext) -> tuple[dict, tuple[str, ...]]:
         """The depth and normal guide arguments (``depth, normals, fw, fh``) and the normals' storage defines."""
