@@ -233,10 +233,11 @@ class BatchRunner:
 
     def _encode(self, res: FrameResult, image: np.ndarray, intermediates: dict[str, np.ndarray],
                 alpha: str = "unassociated") -> None:
+        from clfx.files import ensure_folder
         from clfx.io import write_image, write_layers
 
         t0 = time.perf_counter()
-        Path(res.output).parent.mkdir(parents=True, exist_ok=True)  # a frame token may name the folder too
+        ensure_folder(Path(res.output).parent)  # created at the first write (a frame token may name the folder too)
         meta = dict(self.job.metadata, **{"clfx:frame": str(res.frame), "clfx:device": res.device})
         if self.job.aovs:
             paths = aov_paths(self.job, res.output)
@@ -414,21 +415,18 @@ class BatchRunner:
 
 
 def prepare_output_folders(job: Job) -> None:
-    """Before a run writes: create the output folders that do not exist yet (as the first frame, its AOV files
-    and the contact sheet name them), and remove temporaries that stopped clfx runs left there."""
+    """Before a run writes: remove temporaries that stopped clfx runs left in its output folders (as the first
+    frame, its AOV files and the contact sheet name them). Folders that do not exist yet are created by the first
+    write into them (clfx.files.ensure_folder; check_output_path made sure they can be), so a run that fails
+    at once leaves none behind."""
     from clfx.files import remove_stale_temporaries
 
     frames = job.frame_numbers()
     out = frame_output(job, frames[0])
     paths = [out] + (list(aov_paths(job, out).values()) if job.aovs else []) + [job.contact_sheet or out]
     for folder in dict.fromkeys(Path(p).parent for p in paths):
-        if not folder.is_dir():
-            try:
-                folder.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise InputError(f"cannot create the output folder {folder}: {exc.strerror or exc}") from None
-            log.info("created the output folder %s", folder)
-        remove_stale_temporaries(folder)
+        if folder.is_dir():
+            remove_stale_temporaries(folder)
 
 
 def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> str | None:
@@ -444,6 +442,10 @@ def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> s
         return str(exc).split(": ", 1)[-1]
     if os.path.getsize(path) == 0:
         return "is empty (0 bytes)"
+    if path.lower().endswith(".png"):
+        broken = png_structure_problem(path)
+        if broken:  # libpng would print its own "libpng error: ..." line to stderr on such a file
+            return broken
     inp = oiio.ImageInput.open(path)
     if inp is None:
         return f"does not open as an image ({_oiio_error() or 'unreadable header'})"
@@ -459,6 +461,30 @@ def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> s
     finally:
         inp.close()
     return None
+
+
+def png_structure_problem(path: str) -> str | None:
+    """What is wrong with the chunk structure of a PNG file (signature, each chunk's length and CRC, up to IEND),
+    read without libpng; None when it is whole. A file cut short by a killed writer is found here, before the
+    decoder, whose library writes its complaints to the terminal itself."""
+    import zlib
+
+    with open(path, "rb") as f:
+        if f.read(8) != b"\x89PNG\r\n\x1a\n":
+            return "does not open as an image (not a PNG signature)"
+        while True:
+            head = f.read(8)
+            if len(head) < 8:
+                return "is truncated or damaged (ends before its IEND chunk)"
+            length, kind = int.from_bytes(head[:4], "big"), head[4:]
+            data = f.read(length)
+            crc = f.read(4)
+            if len(data) < length or len(crc) < 4:
+                return f"is truncated or damaged (its {kind.decode('latin-1')!r} chunk is cut short)"
+            if zlib.crc32(kind + data) & 0xFFFFFFFF != int.from_bytes(crc, "big"):
+                return f"is truncated or damaged (its {kind.decode('latin-1')!r} chunk fails its CRC)"
+            if kind == b"IEND":
+                return None
 
 
 def stderr_is_tty() -> bool:

@@ -155,11 +155,31 @@ def publish(tmp: Path, path: str | Path) -> None:
         os.close(dfd)
 
 
+_FOLDER_LOCK = threading.Lock()
+
+
+def ensure_folder(folder: str | Path) -> None:
+    """Create ``folder`` (and its parents) if it is not there, saying so once: called by the first write into it,
+    so a run that fails before writing leaves no new folders behind."""
+    folder = Path(folder)
+    if folder.is_dir():
+        return
+    with _FOLDER_LOCK:  # frames are written from several threads: one of them creates it and says so
+        if folder.is_dir():
+            return
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create the output folder {folder}: {exc.strerror or exc}") from None
+        log.info("created the output folder %s", folder)
+
+
 def write_through_temporary(path: str | Path, write: Callable[[Path], None]) -> Path:
     """``write(tmp)`` fills a registered temporary beside ``path``; then :func:`publish`. Either the whole new file
     is there, or the old one is untouched and the temporary gone. An OSError (a full disk, a failed sync) becomes
-    an InputError naming ``path`` (exit 1)."""
+    an InputError naming ``path`` (exit 1). A missing output folder is created first (:func:`ensure_folder`)."""
     path = Path(path)
+    ensure_folder(path.parent)
     tmp = temporary_path(path)
     try:
         try:

@@ -210,6 +210,22 @@ def test_skip_existing_redoes_empty_and_truncated_outputs(tmp_path):
     assert "is 8x8, not the input's 24x14" in r.stderr
 
 
+def test_skip_existing_finds_a_cut_png_without_a_raw_libpng_line(tmp_path):
+    """A PNG cut short by a killed writer is redone, and found by its chunk structure before libpng (which
+    would print its own "libpng error: ..." line to the terminal) ever reads it."""
+    pattern = _sequence(tmp_path / "seq", 2)
+    out = tmp_path / "out"
+    r = clfx("process", pattern, "-o", out / "o.%04d.png", "--frames", "1-2")
+    assert r.returncode == 0, r.stderr
+    good = (out / "o.0002.png").read_bytes()
+    (out / "o.0002.png").write_bytes(good[: len(good) // 2])
+    r = clfx("process", pattern, "-o", out / "o.%04d.png", "--frames", "1-2", "--skip-existing")
+    assert r.returncode == 0, r.stderr
+    assert "o.0002.png exists but is truncated or damaged" in r.stderr
+    assert "libpng" not in r.stderr
+    assert (out / "o.0002.png").read_bytes() == good  # redone, the same bytes
+
+
 def test_the_output_folder_is_created(tmp_path):
     pattern = _sequence(tmp_path / "seq", 2)
     r = clfx("process", pattern, "-o", tmp_path / "new" / "deeper" / "o.%04d.png", "--frames", "1-2")
@@ -219,6 +235,9 @@ def test_the_output_folder_is_created(tmp_path):
     (tmp_path / "afile").write_text("x")
     r = clfx("process", pattern, "-o", tmp_path / "afile" / "o.%04d.png", "--frames", "1-2")
     assert r.returncode == 1 and "is not a folder" in r.stderr
+    # a run that fails before writing (its input is missing) leaves no new folder behind
+    r = clfx("process", tmp_path / "nope.exr", "-o", tmp_path / "never" / "made" / "o.png")
+    assert r.returncode == 1 and not (tmp_path / "never").exists()
 
 
 def test_the_contact_sheet_is_the_first_frame_of_the_range(tmp_path):
