@@ -16,6 +16,7 @@ A ``[cluster]`` table holds the Dask options of ``clfx process`` (``scheduler``,
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import re
@@ -26,22 +27,98 @@ from typing import Any
 import tomli_w
 
 from clfx.errors import SettingsError
-from clfx.settings import GraphicsSettings, iter_fields, tomllib
+from clfx.settings import GraphicsSettings, Validated, iter_fields, setting, tomllib
 
 log = logging.getLogger(__name__)
 
-#: I/O options a config may hold, with their defaults (None: unset, the command's default applies)
-IO_OPTIONS: dict[str, Any] = {
-    "preset": None, "hash_style": "nuke", "skip_missing": False, "skip_existing": False, "keep_going": False,
-    "bits": None, "nonfinite": "error", "normals_space": None, "depth_meaning": None, "devices": None,
-    "io_threads": 2, "aov": [], "aov_files": "layers", "linear": False, "camera": None, "fov": None,
-    "environment": None, "max_memory": None, "max_pixels": None, "colorspace": None,
-}
+def _memory_size(value: Any, label: str) -> Any:
+    parse_memory_size(value, label)  # the same rule as --max-memory; the text is kept as written
+    return value
+
+
+def _pixel_count(value: Any, label: str) -> Any:
+    from clfx.errors import UsageError
+    from clfx.limits import parse_max_pixels
+
+    try:
+        parse_max_pixels(value, label)
+    except UsageError as exc:
+        raise SettingsError(str(exc)) from None
+    return value
+
+
+class _Options(Validated):
+    """A config table of typed options: read like a mapping by the commands (``opts.get("bits")``)."""
+
+    def get(self, key: str, default: Any = None) -> Any:
+        value = getattr(self, key, None)
+        return default if value is None else value
+
+    def __getitem__(self, key: str) -> Any:
+        return getattr(self, key)
+
+    def items(self):
+        return ((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))
+
+    def __iter__(self):
+        return (f.name for f in dataclasses.fields(self))
+
+
+@dataclass
+class IoOptions(_Options):
+    """The ``[io]`` table (``CLFX_IO_<OPTION>``): the frame processor's options, as ``clfx process`` names them
+    with underscores. Each is checked when it is set (from a file, the environment or code): a wrong type or a
+    value out of range is a SettingsError (exit 2) that names the key and where it came from."""
+
+    _table = "io"
+    preset: str | None = setting(None, "renderer preset (channel names and conventions), e.g. blender, vray",
+                            kind="optstr")
+    hash_style: str = setting("nuke", "what # means in a sequence path", kind="choice",
+                         choices=("nuke", "blender", "oiio"))
+    skip_missing: bool = setting(False, "skip frames whose inputs are missing")
+    skip_existing: bool = setting(False, "leave complete outputs alone (incomplete ones are redone)")
+    keep_going: bool = setting(False, "go on after a failed frame")
+    bits: Any = setting(None, "output bit depth", kind="choice", choices=(8, 16, "half", "float"))
+    nonfinite: str = setting("error", "NaN or Inf in an input: fail, or repair them", kind="choice",
+                        choices=("error", "repair"))
+    normals_space: str | None = setting(None, "normals' space", kind="choice", choices=("auto", "view", "world"))
+    depth_meaning: str | None = setting(None, "what the depth channel holds", kind="choice",
+                                   choices=("axial", "distance", "inverse"))
+    devices: Any = setting(None, "devices to spread frames over (selectors, or all)", kind="strlist")
+    io_threads: int = setting(2, "threads that read and write files", lo=1, hi=64)
+    aov: Any = setting((), "intermediates to write beside the output", kind="strlist")
+    aov_files: str = setting("layers", "AOVs as layers of one file or separate files", kind="choice",
+                        choices=("layers", "separate"))
+    linear: bool = setting(False, "write scene-linear EXR (no tonemap)")
+    camera: str | None = setting(None, "camera sidecar (JSON)", kind="optstr")
+    fov: float | None = setting(None, "vertical field of view", unit="deg", lo=0.01, hi=179.99, kind="optfloat")
+    environment: str | None = setting(None, "lat-long environment map for SSR", kind="optstr")
+    max_memory: Any = setting(None, "memory cap, e.g. 8GiB", kind="checked", check=_memory_size)
+    max_pixels: Any = setting(None, "largest image accepted, pixels or WxH (0: no cap)", kind="checked",
+                         check=_pixel_count)
+    colorspace: str | None = setting(None, "deprecated spelling of [graphics] color_management.input_colorspace",
+                                kind="optstr")
+
+
+@dataclass
+class ClusterOptions(_Options):
+    """The ``[cluster]`` table (``CLFX_CLUSTER_<OPTION>``): the Dask scheduler or a local cluster, chunking and
+    retries (clfx.cluster). Dask's own configuration (timeouts, worker memory) is read by Dask, not copied."""
+
+    _table = "cluster"
+    scheduler: str | None = setting(None, "Dask scheduler address, e.g. tcp://host:8786", kind="optstr")
+    cluster: str | None = setting(None, "a local cluster: local:N worker processes", kind="optstr")
+    chunk_size: int | None = setting(None, "frames per task", lo=1, hi=100000, kind="optint")
+    retries: int = setting(2, "tries of a lost or failed chunk", lo=0, hi=100)
+    fail_fast: bool = setting(False, "stop the run at the first failed frame")
+    chunk_timeout: float | None = setting(None, "seconds a chunk may take before its worker is dropped", unit="s",
+                                     lo=1.0, hi=1e7, kind="optfloat")
+
+
+#: I/O and cluster options a config may hold (their defaults: IoOptions, ClusterOptions)
+IO_OPTIONS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(IoOptions))
+CLUSTER_OPTIONS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(ClusterOptions))
 #: clfx's environment variables that are not settings (device, caches, tuning, test data)
-#: [cluster] options (clfx.cluster): the Dask scheduler or a local cluster, chunking and retries. Dask's own
-#: configuration (dask.config: timeouts, allowed-failures, worker memory) is read by Dask, not copied here.
-CLUSTER_OPTIONS: dict[str, Any] = {"scheduler": None, "cluster": None, "chunk_size": None, "retries": 2,
-                                   "fail_fast": False, "chunk_timeout": None}
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS", "CLFX_CACHE_DIR",
                  "CLFX_NO_CACHE", "CLFX_PARALLEL_BUILDS", "CLFX_LOCAL_SIZE", "CLFX_SHARED_DATA", "CLFX_OCLGRIND_TRACE",
                  "CLFX_FUZZ_EXAMPLES", "CLFX_BENCH_NONCE", "CLFX_INTEL_CPU"}
@@ -86,6 +163,8 @@ def _read(path: Path) -> dict:
         raise SettingsError(f"config {path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"config {path} is not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise SettingsError(f"config {path} is nested too deeply to be a clfx config") from None
     for table in ("graphics", "io", "cluster"):
         if table in doc and not isinstance(doc[table], dict):
             raise SettingsError(f"config {path}: [{table}] must be a table; got {type(doc[table]).__name__}")
@@ -111,22 +190,21 @@ class Config:
     """The merged configuration and where each layer came from."""
 
     settings: GraphicsSettings
-    io: dict[str, Any]
+    io: IoOptions = field(default_factory=IoOptions)
     sources: list[str] = field(default_factory=list)
-    cluster: dict[str, Any] = field(default_factory=lambda: dict(CLUSTER_OPTIONS))
+    cluster: ClusterOptions = field(default_factory=ClusterOptions)
 
     def to_toml(self) -> str:
-        io = {k: v for k, v in self.io.items() if v is not None}
-        cluster = {k: v for k, v in self.cluster.items() if v is not None}
-        return tomli_w.dumps({"graphics": self.settings.to_dict(), "io": io, "cluster": cluster})
+        return tomli_w.dumps({"graphics": self.settings.to_dict(), "io": self.io.to_dict(),
+                              "cluster": self.cluster.to_dict()})
 
 
 def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[str, str] | None = None) -> Config:
     """Merge the layers (see the module docstring); ``explicit`` is --config, applied above the environment."""
     env = os.environ if env is None else env
     settings = GraphicsSettings()
-    io = dict(IO_OPTIONS)
-    cluster = dict(CLUSTER_OPTIONS)
+    io = IoOptions()
+    cluster = ClusterOptions()
     sources = ["defaults"]
     files = [user_config_path(), (cwd or Path.cwd()) / "clfx.toml"]
     for path in files:
@@ -143,12 +221,12 @@ def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[
             if opt not in CLUSTER_OPTIONS:
                 raise SettingsError(f"environment {key}: unknown cluster option {opt!r}; known: "
                                     f"{', '.join(CLUSTER_OPTIONS)}")
-            cluster[opt] = _env_value(raw)
+            _set(cluster, opt, _env_value(raw), f"environment {key}")
         elif name.startswith("IO_"):
             opt = name[3:].lower()
             if opt not in IO_OPTIONS:
                 raise SettingsError(f"environment {key}: unknown I/O option {opt!r}; known: {', '.join(IO_OPTIONS)}")
-            io[opt] = _env_value(raw)
+            _set(io, opt, _env_value(raw), f"environment {key}")
         elif name in names:
             settings.set_path(names[name], _env_value(raw))
         else:
@@ -163,11 +241,21 @@ def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[
     return Config(settings, io, sources, cluster)
 
 
-def _apply(settings: GraphicsSettings, io: dict, doc: dict, where: str, cluster: dict | None = None) -> None:
+def _set(options: Validated, key: str, value: Any, where: str) -> None:
+    try:
+        setattr(options, key, value)
+    except SettingsError as exc:
+        raise SettingsError(f"{where}: {exc}") from None
+
+
+def _apply(settings: GraphicsSettings, io: IoOptions, doc: dict, where: str,
+           cluster: ClusterOptions | None = None) -> None:
     try:
         settings.update(doc.get("graphics", {}))
     except SettingsError as exc:
         raise SettingsError(f"{where}: {exc}") from None
-    io.update(doc.get("io", {}))
+    for key, value in doc.get("io", {}).items():
+        _set(io, key, value, where)
     if cluster is not None:
-        cluster.update(doc.get("cluster", {}))
+        for key, value in doc.get("cluster", {}).items():
+            _set(cluster, key, value, where)

@@ -95,11 +95,15 @@ def _parse_enum(cls: type[enum.Enum], value: Any, name: str) -> enum.Enum:
 
 
 def _f(default: Any, doc: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
-       kind: str = "", flag: str | None = None, external: bool = False) -> Any:
+       kind: str = "", flag: str | None = None, external: bool = False, choices: tuple = (),
+       check: Any = None) -> Any:
     """A settings field with its documentation and range in the metadata. ``external``: its value names a file
     or code that clfx opens or compiles (a LUT file, an OCIO config, custom kernels); what only the user's own
-    config and command line may set, never a web page (clfx tune keeps them read-only)."""
-    meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "kind": kind, "flag": flag, "external": external}
+    config and command line may set, never a web page (clfx tune keeps them read-only). ``choices``: the values
+    a ``choice`` field takes (text compared without case; numbers as they are). ``check(value, label)``: a
+    ``checked`` field's own parser (a memory size), returning the value to keep or raising SettingsError."""
+    meta = {"doc": doc, "unit": unit, "lo": lo, "hi": hi, "kind": kind, "flag": flag, "external": external,
+            "choices": tuple(choices), "check": check}
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda d=tuple(default): d, metadata=meta)
     return field(default=default, metadata=meta)
@@ -131,8 +135,30 @@ class _Validated:
             raise SettingsError(f"{type(self).__name__} has no setting {name!r}{hint}")
         object.__setattr__(self, name, self._coerce(fields[name], value))
 
+    #: how errors name a field: "GraphicsSettings.ssao_radius", or a config table's "[io] bits"
+    _table = ""
+
     def _coerce(self, f: dataclasses.Field, value: Any) -> Any:
-        kind, m, label = _kind_of(f), f.metadata, f"{type(self).__name__}.{f.name}"
+        kind, m = _kind_of(f), f.metadata
+        label = f"[{self._table}] {f.name}" if self._table else f"{type(self).__name__}.{f.name}"
+        if value is None and f.default is None and kind in ("choice", "strlist", "checked", "optint", "optstr",
+                                                              "optfloat"):
+            return None  # unset: the command's own default applies
+        if kind == "choice":
+            for c in m["choices"]:
+                if (isinstance(c, str) and isinstance(value, str) and value.strip().lower() == c.lower()) or (
+                        not isinstance(c, str) and not isinstance(value, bool) and value == c):
+                    return c
+            raise SettingsError(f"{label} must be one of {', '.join(map(str, m['choices']))}; got {value!r}")
+        if kind == "strlist":
+            items = value.split(",") if isinstance(value, str) else value
+            if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) for v in items):
+                raise SettingsError(f"{label} must be a list of names (or one comma-separated text); got {value!r}")
+            return tuple(v.strip() for v in items if v.strip())
+        if kind == "checked":
+            return m["check"](value, label)
+        if kind == "optint":
+            kind = "int"
         if kind == "nested":
             if not isinstance(value, type(f.default_factory())):
                 raise SettingsError(f"{label} must be a {type(f.default_factory()).__name__}")
@@ -178,6 +204,10 @@ class _Validated:
             return None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SettingsError(f"{label} must be a number; got {value!r}")
+        lo, hi = m.get("lo"), m.get("hi")
+        if isinstance(value, int) and abs(value) > 2**53:  # a 400-digit number: out of range, not an OverflowError
+            rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+            raise SettingsError(f"{label} = {str(value)[:12]}... is outside its range {rng}")
         if not math.isfinite(value):
             raise SettingsError(f"{label} must be a finite number; got {value!r}")
         if kind == "int":
@@ -218,6 +248,11 @@ class _Validated:
                 cur.update(val)
             else:
                 setattr(self, key, val)
+
+
+#: the public names of the machinery, for the other typed tables (clfx.config's [io] and [cluster])
+Validated = _Validated
+setting = _f
 
 
 def _custom_effects(value: Any, label: str) -> tuple:
