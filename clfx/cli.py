@@ -411,8 +411,8 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
     t0 = time.perf_counter()
     res = proc.demo(w, h, frame=frame, capture=tuple(aovs))
     write_image(output, res.image, bitdepth, _metadata(settings, rt), alpha=res.alpha)
-    for a in aovs:
-        write_image(Path(output).with_name(f"{a}.exr"), res.intermediates[a], "float")
+    for a in aovs:  # named like clfx process --aov-files separate: OUT.AOV.exr beside the output
+        write_image(f"{Path(output).with_suffix('')}.{a}.exr", res.intermediates[a], "float")
     times = ", ".join(f"{k} {v:.2f} ms" for k, v in res.pass_times_ms.items())
     log.info("wrote %s (%dx%d) in %.2f s; device time: %s", output, w, h, time.perf_counter() - t0, times)
 

@@ -235,10 +235,36 @@ def open_client(scheduler: str | None = None, local_workers: int | None = None, 
                                            host="127.0.0.1", dashboard_address="127.0.0.1:0", scheduler_port=0,
                                            silence_logs=logging.WARNING)
         return distributed.Client(cluster), cluster
+    probe_scheduler(scheduler)
     try:
         return distributed.Client(scheduler, timeout=timeout), None
     except (OSError, TimeoutError) as exc:
         raise InputError(f"cannot reach the Dask scheduler {scheduler}: {one_line(exc)}") from None
+
+
+def probe_scheduler(scheduler: str | None, timeout: float = 3.0) -> None:
+    """A TCP (or TLS) scheduler address that refuses the connection, does not resolve or does not answer within
+    ``timeout`` seconds is an InputError at once, not after Dask's own 30 s of retries. Other address kinds
+    (``inproc://``, ``ucx://``, a scheduler file) are left to Dask."""
+    import socket
+    from urllib.parse import urlsplit
+
+    if not scheduler:
+        return
+    text = str(scheduler) if "://" in str(scheduler) else f"tcp://{scheduler}"
+    parts = urlsplit(text)
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname:
+        return
+    try:
+        port = parts.port or 8786
+    except ValueError:
+        raise InputError(f"cannot reach the Dask scheduler {scheduler}: the port is not a number") from None
+    try:
+        socket.create_connection((parts.hostname, port), timeout=timeout).close()
+    except OSError as exc:
+        why = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or one_line(exc))
+        raise InputError(f"cannot reach the Dask scheduler {scheduler}: {why} (is it running, and is "
+                         f"{parts.hostname}:{port} its address?)") from None
 
 
 def run_on_cluster(job: Job, client, chunk_size: int | None = None, retries: int = 2, fail_fast: bool = False,

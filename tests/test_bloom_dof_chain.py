@@ -55,7 +55,7 @@ def test_cli_demo_bloom_and_dof_with_aovs(tmp_path):
                         "--bloom", "--dof", "--focus-distance", "4", "--aov", "coc", "--aov", "bloom_mip2",
                         "--aov", "bloom"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    for name in ("d.png", "coc.exr", "bloom_mip2.exr", "bloom.exr"):
+    for name in ("d.png", "d.coc.exr", "d.bloom_mip2.exr", "d.bloom.exr"):  # OUT.AOV.exr, as process names them
         assert (tmp_path / name).exists(), name
     r = subprocess.run([sys.executable, "-m", "clfx.cli", "demo", "-o", str(tmp_path / "e.png"), "--size", "64x36",
                         "--bloom", "--aov", "bloom_mip9"], capture_output=True, text=True)

@@ -206,13 +206,21 @@ def test_without_dask_the_error_names_the_extra(shot):
         "clfx: error: running on a Dask cluster needs Dask: pip install 'clfx[cluster]'"
 
 
-def test_unreachable_scheduler_is_one_line(shot):
+def test_unreachable_scheduler_is_one_line_and_quick(shot):
+    """Nothing listens on the port: said at once (a TCP probe), not after Dask's 30 s of retries (Dask's own
+    connect timeout is left at its default here)."""
+    import time
+
+    t0 = time.monotonic()
     r = clfx("process", shot / "in/shot.%04d.exr", "-o", shot / "x.%04d.exr", "--frames", "1-2",
-             "--scheduler", "tcp://127.0.0.1:9", env={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"})
+             "--scheduler", "tcp://127.0.0.1:9")
+    took = time.monotonic() - t0
     assert r.returncode == 1
     errs = [ln for ln in r.stderr.splitlines() if "error" in ln]
     assert len(errs) == 1 and "cannot reach the Dask scheduler tcp://127.0.0.1:9" in errs[0], r.stderr
+    assert "is it running" in errs[0]
     assert not list(shot.glob("x.*"))
+    assert took < 25, took  # the process start and imports included; the old way waited 30 s for Dask
 
 
 def test_a_frame_failing_every_try_is_reported_and_fail_fast_stops(shot):
