@@ -121,7 +121,7 @@ def test_cli_demo_writes_screen_space_aovs(tmp_path):
     r = _clfx("demo", "-o", str(tmp_path / "d.png"), "--size", "48x27", "--ssao", "--ssr", "--aov", "ssao",
               "--aov", "ssr", "--floor-reflectivity", "0.8")
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "ssao.exr").exists() and (tmp_path / "ssr.exr").exists()
+    assert (tmp_path / "d.ssao.exr").exists() and (tmp_path / "d.ssr.exr").exists()  # OUT.AOV.exr
     r = _clfx("demo", "-o", str(tmp_path / "e.png"), "--size", "48x27", "--aov", "ssgi")
     assert r.returncode == 2 and "enabled pass" in r.stderr
 
