@@ -233,11 +233,10 @@ class BatchRunner:
 
     def _encode(self, res: FrameResult, image: np.ndarray, intermediates: dict[str, np.ndarray],
                 alpha: str = "unassociated") -> None:
-        from clfx.files import ensure_folder
         from clfx.io import write_image, write_layers
 
         t0 = time.perf_counter()
-        ensure_folder(Path(res.output).parent)  # created at the first write (a frame token may name the folder too)
+        # (a missing output folder - a frame token may name it too - is created by the first write into it)
         meta = dict(self.job.metadata, **{"clfx:frame": str(res.frame), "clfx:device": res.device})
         if self.job.aovs:
             paths = aov_paths(self.job, res.output)

@@ -330,7 +330,7 @@ def parse_input_spec(spec: str) -> tuple[str | None, str]:
     if m:
         return ROLE_ALIASES.get(m.group(1), m.group(1)), m.group(2)
     m = re.match(r"^([A-Za-z_][A-Za-z0-9_]*)=(.+)$", spec)
-    if m and not os.path.lexists(spec) and not re.search(r"[#@%]", m.group(1)):
+    if m and not os.path.lexists(spec):
         roles = list(BY_ROLE) + list(ROLE_ALIASES)
         raise UsageError(f"{spec!r}: {m.group(1)!r} is not an input role{did_you_mean(m.group(1), roles)}; the roles "
                          f"are {', '.join(BY_ROLE)} (ROLE=FILE), or give a file name alone")
@@ -653,7 +653,7 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     if alpha not in ("associated", "unassociated"):
         raise UsageError(f"alpha must be 'associated' or 'unassociated'; got {alpha!r}")
     path = Path(path)
-    bits = check_output_path(path, bits)
+    bits = check_output_path(path, bits, create_folder=True)  # a missing folder is created by the write itself
     a = np.ascontiguousarray(rgba, dtype=np.float32)
     if a.ndim == 2:
         a = a[..., None]

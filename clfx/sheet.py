@@ -64,7 +64,7 @@ def write_contact_sheet(path: str | Path, tiles: list[tuple[str, np.ndarray]], c
 
     if not tiles:
         raise InputError("a contact sheet needs at least one image")
-    bits = check_output_path(path)
+    bits = check_output_path(path, create_folder=True)  # its folder is created when it is written
     h = max(t.shape[0] for _, t in tiles)
     w = max(t.shape[1] for _, t in tiles)
     cols = min(cols, len(tiles))

@@ -232,6 +232,11 @@ def test_the_output_folder_is_created(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "created the output folder" in r.stderr
     assert sorted(p.name for p in (tmp_path / "new" / "deeper").iterdir()) == ["o.0001.png", "o.0002.png"]
+    # a contact sheet and AOV layers in folders of their own that do not exist yet: created as they are written
+    r = clfx("process", pattern, "-o", tmp_path / "new2" / "o.%04d.exr", "--frames", "1-2", "--aov", "bloom",
+             "--bloom", "--contact-sheet", tmp_path / "sheets" / "new" / "s.png")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "sheets" / "new" / "s.png").is_file() and (tmp_path / "new2" / "o.0001.aovs.exr").is_file()
     (tmp_path / "afile").write_text("x")
     r = clfx("process", pattern, "-o", tmp_path / "afile" / "o.%04d.png", "--frames", "1-2")
     assert r.returncode == 1 and "is not a folder" in r.stderr
