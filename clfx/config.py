@@ -72,32 +72,32 @@ class IoOptions(_Options):
 
     _table = "io"
     preset: str | None = setting(None, "renderer preset (channel names and conventions), e.g. blender, vray",
-                            kind="optstr")
+                                 kind="optstr")
     hash_style: str = setting("nuke", "what # means in a sequence path", kind="choice",
-                         choices=("nuke", "blender", "oiio"))
+                              choices=("nuke", "blender", "oiio"))
     skip_missing: bool = setting(False, "skip frames whose inputs are missing")
     skip_existing: bool = setting(False, "leave complete outputs alone (incomplete ones are redone)")
     keep_going: bool = setting(False, "go on after a failed frame")
     bits: Any = setting(None, "output bit depth", kind="choice", choices=(8, 16, "half", "float"))
     nonfinite: str = setting("error", "NaN or Inf in an input: fail, or repair them", kind="choice",
-                        choices=("error", "repair"))
+                             choices=("error", "repair"))
     normals_space: str | None = setting(None, "normals' space", kind="choice", choices=("auto", "view", "world"))
     depth_meaning: str | None = setting(None, "what the depth channel holds", kind="choice",
-                                   choices=("axial", "distance", "inverse"))
+                                        choices=("axial", "distance", "inverse"))
     devices: Any = setting(None, "devices to spread frames over (selectors, or all)", kind="strlist")
     io_threads: int = setting(2, "threads that read and write files", lo=1, hi=64)
     aov: Any = setting((), "intermediates to write beside the output", kind="strlist")
     aov_files: str = setting("layers", "AOVs as layers of one file or separate files", kind="choice",
-                        choices=("layers", "separate"))
+                             choices=("layers", "separate"))
     linear: bool = setting(False, "write scene-linear EXR (no tonemap)")
     camera: str | None = setting(None, "camera sidecar (JSON)", kind="optstr")
     fov: float | None = setting(None, "vertical field of view", unit="deg", lo=0.01, hi=179.99, kind="optfloat")
     environment: str | None = setting(None, "lat-long environment map for SSR", kind="optstr")
     max_memory: Any = setting(None, "memory cap, e.g. 8GiB", kind="checked", check=_memory_size)
     max_pixels: Any = setting(None, "largest image accepted, pixels or WxH (0: no cap)", kind="checked",
-                         check=_pixel_count)
+                              check=_pixel_count)
     colorspace: str | None = setting(None, "deprecated spelling of [graphics] color_management.input_colorspace",
-                                kind="optstr")
+                                     kind="optstr")
 
 
 @dataclass
@@ -112,7 +112,7 @@ class ClusterOptions(_Options):
     retries: int = setting(2, "tries of a lost or failed chunk", lo=0, hi=100)
     fail_fast: bool = setting(False, "stop the run at the first failed frame")
     chunk_timeout: float | None = setting(None, "seconds a chunk may take before its worker is dropped", unit="s",
-                                     lo=1.0, hi=1e7, kind="optfloat")
+                                          lo=1.0, hi=1e7, kind="optfloat")
 
 
 #: I/O and cluster options a config may hold (their defaults: IoOptions, ClusterOptions)

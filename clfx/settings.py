@@ -124,6 +124,10 @@ def _kind_of(f: dataclasses.Field) -> str:
     return "any"
 
 
+def _range_text(lo: float | None, hi: float | None) -> str:
+    return f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+
+
 class _Validated:
     """Checks every assignment against the field's kind and range."""
 
@@ -206,8 +210,7 @@ class _Validated:
             raise SettingsError(f"{label} must be a number; got {value!r}")
         lo, hi = m.get("lo"), m.get("hi")
         if isinstance(value, int) and abs(value) > 2**53:  # a 400-digit number: out of range, not an OverflowError
-            rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
-            raise SettingsError(f"{label} = {str(value)[:12]}... is outside its range {rng}")
+            raise SettingsError(f"{label} = {str(value)[:12]}... is outside its range {_range_text(lo, hi)}")
         if not math.isfinite(value):
             raise SettingsError(f"{label} must be a finite number; got {value!r}")
         if kind == "int":
@@ -218,10 +221,8 @@ class _Validated:
             value = float(value)
             if not math.isfinite(value):
                 raise SettingsError(f"{label} must be finite; got {value!r}")
-        lo, hi = m.get("lo"), m.get("hi")
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            rng = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
-            raise SettingsError(f"{label} = {value!r} is outside its range {rng}")
+            raise SettingsError(f"{label} = {value!r} is outside its range {_range_text(lo, hi)}")
         return value
 
     def to_dict(self) -> dict[str, Any]:

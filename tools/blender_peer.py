@@ -8,19 +8,17 @@ height, focus 5 m, ``--blur-max`` px) with ``--threads`` threads. Its time is th
 the compositor tree minus the median of the same render with an empty tree (the image passed through), so the
 scene render and the file load are not counted. clfx runs BloomPass (default settings) and DepthOfFieldPass in
 physical mode with the same lens and the same largest radius, at each ``--dof-quality``, on ``--device``:
-device time from profiling events (median), and the wall time of one call of the plan. Ratios are Blender's
-time over clfx's. Run from the repository root: ``python -m tools.blender_peer --device intel``.
+device time from profiling events (median, timed as tools/bench.py times a pass). Ratios are Blender's time over
+clfx's. Run from the repository root: ``python -m tools.blender_peer --device intel``.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -95,26 +93,12 @@ def _demo_frame(rt, w: int, h: int, folder: Path) -> dict[str, np.ndarray]:
     return {"scene_color": colour, "depth": gb["depth"]}
 
 
-def _clfx_times(rt, frame: dict, w: int, h: int, passes, output: str, runs: int) -> tuple[float, float]:
-    """(device ms median, wall ms median) of one plan of ``passes`` on ``frame``."""
-    from clfx.graph import RenderGraph
+def _clfx_ms(rt, frame: dict, w: int, h: int, passes, output: str, runs: int) -> float:
+    """Device ms (median over ``runs``) of one plan of ``passes`` on ``frame``: tools.bench's own pass timing."""
+    from tools.bench import _pass_rows
 
-    g = RenderGraph()
-    for n, a in frame.items():
-        g.add_input(n, channels=1 if a.ndim == 2 else a.shape[2])
-    for p in passes:
-        g.add_pass(p)
-    g.add_output(output)
-    plan = g.compile(rt, w, h)
-    plan.execute(frame)
-    dev, wall = [], []
-    for _ in range(runs):
-        t = time.perf_counter()
-        plan.execute(download=False)
-        plan.pass_times_ms()  # waits for the events
-        wall.append((time.perf_counter() - t) * 1e3)
-        dev.append(sum(plan.pass_times_ms().values()))
-    return statistics.median(dev), statistics.median(wall)
+    rows, _ = _pass_rows(rt, w, h, frame, passes, (output,), {p.name: 0 for p in passes}, runs)
+    return sum(r["device_ms_median"] for r in rows)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -151,8 +135,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         bl = json.loads(line.split(" ", 1)[1])
         s = GraphicsSettings(bloom_enabled=True)
-        dev, wall = _clfx_times(rt, frame, w, h, [BloomPass(s)], "bloom", a.runs)
-        rows.append({"size": f"{w}x{h}", "pass": "bloom", "clfx_device_ms": dev, "clfx_wall_ms": wall,
+        dev = _clfx_ms(rt, frame, w, h, [BloomPass(s)], "bloom", a.runs)
+        rows.append({"size": f"{w}x{h}", "pass": "bloom", "clfx_device_ms": dev,
                      "blender_ms": bl["bloom"] - bl["none"], "blender": "Glare (Bloom, High)"})
         for q in a.dof_quality.split(","):
             d = GraphicsSettings()
@@ -162,16 +146,16 @@ def main(argv: list[str] | None = None) -> int:
             dof.max_blur_radius, dof.quality = a.blur_max, DofQuality(q)
             for half in (False, True):
                 dof.half_resolution = half
-                dev, wall = _clfx_times(rt, frame, w, h, [DepthOfFieldPass(d)], "scene_color", a.runs)
+                dev = _clfx_ms(rt, frame, w, h, [DepthOfFieldPass(d)], "scene_color", a.runs)
                 rows.append({"size": f"{w}x{h}", "pass": f"DoF {q}" + (" half-res" if half else ""),
-                             "clfx_device_ms": dev, "clfx_wall_ms": wall, "blender_ms": bl["dof"] - bl["none"],
+                             "clfx_device_ms": dev, "blender_ms": bl["dof"] - bl["none"],
                              "blender": "Defocus (Z buffer)"})
         print(f"Blender {bl['version']} compositor, {threads} threads; clfx on {rt.info.short()}; {w}x{h}")
-    print(f"{'size':10s} {'pass':20s} {'clfx dev ms':>12s} {'clfx wall':>10s} {'Blender ms':>11s} {'Blender/clfx':>13s}")
+    print(f"{'size':10s} {'pass':20s} {'clfx dev ms':>12s} {'Blender ms':>11s} {'Blender/clfx':>13s}")
     for row in rows:
         row["blender_over_clfx"] = row["blender_ms"] / row["clfx_device_ms"]
-        print(f"{row['size']:10s} {row['pass']:20s} {row['clfx_device_ms']:12.1f} {row['clfx_wall_ms']:10.1f} "
-              f"{row['blender_ms']:11.1f} {row['blender_over_clfx']:13.2f}")
+        print(f"{row['size']:10s} {row['pass']:20s} {row['clfx_device_ms']:12.1f} {row['blender_ms']:11.1f} "
+              f"{row['blender_over_clfx']:13.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps({"device": rt.info.short(), "threads": threads, "rows": rows}, indent=2))
     return 0

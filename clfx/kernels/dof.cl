@@ -241,7 +241,6 @@ inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, 
     return c.xyz;
 }
 
-/* scene_color, coc, mips -> scene_color */
 #ifndef HALF_CH  /* the storage of dof_half (the half-resolution gather) */
 #define HALF_CH 4
 #define HALF_HALF 1

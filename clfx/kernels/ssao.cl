@@ -67,8 +67,8 @@ inline float gtao_acos(float x)
 }
 
 /* The cosine of the highest horizon on one side of a slice: `steps` depth samples along the screen direction
- * (ox, oy) from full-res position (px, py), view point P = (vx, vy, -d) ... written out in scalars (no float3)
- * so that the loop stays plain arithmetic. */
+ * (ox, oy) from full-res position (px, py) of view point p (v: the unit vector to the eye). The sample loop is
+ * written out in scalars (no float3 inside it), so that it stays plain arithmetic. */
 inline float gtao_horizon(__global const float* restrict depth, int fw, int fh, float px, float py, float ox,
                           float oy, float3 p, float3 v, float4 cam, float r_px, float jitter, int steps,
                           float radius, float fade, float z_stretch, float low, float background)

@@ -128,15 +128,16 @@ class DepthOfFieldPass(Pass):
         out = ctx.output_desc("scene_color")
         disc = golden_disc(d.quality.taps)
         opts = scene.build_defines("SCENE") + out.build_defines("OUT")
+        levels = mip_sizes(ctx.width, ctx.height)
         mips = [Step("dof_downsample", size, {"scene": Buf("scene_color"), "coc": Out("coc"), "mips": Out("dof_mips"),
                                               "mipcoc": Out("dof_mipcoc"), "w": I32(ctx.width), "h": I32(ctx.height),
                                               "level": I32(level), "bokeh_threshold": F32(d.bokeh_threshold),
                                               "bokeh_intensity": F32(d.bokeh_intensity)},
                      kernel_file="dof.cl", options=opts)
-                for level, size in enumerate(mip_sizes(ctx.width, ctx.height), start=1)]
+                for level, size in enumerate(levels, start=1)]
         quads = [Step("dof_quad", size, {"mipcoc": Out("dof_mipcoc"), "mipquad": Out("dof_mipquad"), "w": I32(ctx.width),
                                          "h": I32(ctx.height), "level": I32(level)}, kernel_file="dof.cl", options=opts)
-                 for level, size in enumerate(mip_sizes(ctx.width, ctx.height), start=1)]
+                 for level, size in enumerate(levels, start=1)]
         tw, th = _tiles(ctx.width, ctx.height)
         reach = int(np.ceil((d.max_blur_radius + 1.0) / DOF_TILE))  # probe taps lie within max_r + 1 px
         tile_steps = [Step("dof_tile_min", (tw, th), {"coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
