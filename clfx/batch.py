@@ -22,16 +22,15 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
 from clfx.camera import Camera
 from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for, one_line
 from clfx.files import check_input_file
-from clfx.sequence import Pattern, has_frame_token, pattern
-from clfx.settings import GraphicsSettings
+from clfx.io import parse_input_spec
+from clfx.job import Job, aov_paths, frame_inputs, frame_output
 
 log = logging.getLogger(__name__)
 
@@ -103,74 +102,6 @@ class Report:
         return done / self.seconds if self.seconds > 0 else 0.0
 
 
-@dataclass
-class Job:
-    """Everything ``clfx process`` needs, resolved from flags and config."""
-
-    inputs: list[str]  # role-tagged specs; paths may hold a frame token
-    output: str  # path or pattern
-    frames: list[int] | None  # None: a single frame (no tokens)
-    settings: GraphicsSettings
-    bits: Any = None
-    read_options: dict[str, Any] = field(default_factory=dict)  # read_frame keywords (channel names, spaces...)
-    camera: Camera | None = None  # one camera for the shot
-    camera_pattern: str | None = None  # a JSON sidecar per frame (cam_%04d.json)
-    camera_builder: Callable[[int, int], Camera] | None = None  # e.g. --fov, built at the frame size
-    environment: np.ndarray | None = None  # a lat-long map SSR falls back to (--environment), the same every frame
-    aovs: tuple[str, ...] = ()
-    aov_mode: str = "layers"  # layers: one <out>.aovs.exr; separate: <out>.<aov>.exr each
-    contact_sheet: str | None = None
-    skip_missing: bool = False
-    skip_existing: bool = False
-    keep_going: bool = False
-    linear_output: bool = False
-    devices: tuple[str | None, ...] = (None,)
-    streams: int | None = None  # contexts per device: None = 2 on GPUs (uploads overlap compute), 1 on CPUs
-    io_threads: int = 2
-    hash_style: str = "nuke"
-    single_frame_number: int = 0
-    metadata: dict[str, str] = field(default_factory=dict)
-    max_memory: int | None = None  # bytes per device context (--max-memory); None: the device's (and host's)
-
-    def frame_numbers(self) -> list[int]:
-        """The frames of the run: ``frames``, or the single frame's number."""
-        return self.frames if self.frames is not None else [self.single_frame_number]
-
-    def pattern(self, text: str) -> Pattern | None:
-        return pattern(text, self.hash_style) if has_frame_token(text) else None
-
-
-def _split_spec(spec: str) -> tuple[str | None, str]:
-    from clfx.io import parse_input_spec
-
-    return parse_input_spec(spec)
-
-
-def frame_inputs(job: Job, frame: int) -> list[str]:
-    """The input specs of one frame (frame tokens replaced)."""
-    out = []
-    for spec in job.inputs:
-        role, path = _split_spec(spec)
-        pat = job.pattern(path)
-        p = pat.path(frame) if pat else path
-        out.append(f"{role}={p}" if role else p)
-    return out
-
-
-def frame_output(job: Job, frame: int) -> str:
-    pat = job.pattern(job.output)
-    return pat.path(frame) if pat else job.output
-
-
-def aov_paths(job: Job, output: str) -> dict[str, str]:
-    """Where the AOVs of a frame go: {"*": layered exr} or {aov: file}."""
-    base = Path(output)
-    stem = base.with_suffix("")
-    if job.aov_mode == "layers":
-        return {"*": f"{stem}.aovs.exr"}
-    return {a: f"{stem}.{a}.exr" for a in job.aovs}
-
-
 class _Device:
     """One worker: a runtime, its FrameProcessor and a thread that processes decoded frames."""
 
@@ -213,14 +144,14 @@ class BatchRunner:
 
         specs = frame_inputs(self.job, frame)
         for spec in specs:
-            path = _split_spec(spec)[1]
+            path = parse_input_spec(spec)[1]
             if not os.path.lexists(path):
                 raise FileNotFoundError(path)  # a missing frame: --skip-missing may skip it
             check_input_file(path)  # a directory, FIFO or device is an error, never "missing"
         t0 = time.perf_counter()
         cam = None
         if self.job.camera_pattern or self.job.camera_builder or self.job.camera is not None:
-            cam = self._camera(frame, *image_size(_split_spec(specs[0])[1]))
+            cam = self._camera(frame, *image_size(parse_input_spec(specs[0])[1]))
         data = read_frame(specs, camera=cam, **self.job.read_options)
         with self._log_lock:  # decodes run in parallel: only the first frame logs its sources at INFO
             level = logging.DEBUG if self._sources_logged.is_set() else logging.INFO
@@ -253,105 +184,25 @@ class BatchRunner:
 
     # -- the run --------------------------------------------------------------------------------------
     def run(self) -> Report:
+        """Process every frame of the job; the report lists each frame's result in the job's frame order."""
         job = self.job
         frames = job.frame_numbers()
         t_start = time.perf_counter()
-        devices = []
-        for sel in job.devices:
-            first = _Device(job, sel, len(devices))
-            devices.append(first)
-            streams = job.streams or (2 if first.runtime.info.type == "gpu" else 1)
-            for _ in range(streams - 1):  # a second context: its upload and download overlap the first's compute
-                devices.append(_Device(job, sel, len(devices)))
+        devices = self._open_devices()
         setup = time.perf_counter() - t_start
         t_start = time.perf_counter()
-        results: list[FrameResult] = []
-        finished: queue.Queue = queue.Queue()
-        ready: queue.Queue = queue.Queue()
-        slots = threading.BoundedSemaphore(2 * len(devices) + job.io_threads)
-        io = ThreadPoolExecutor(max(1, job.io_threads), thread_name_prefix="clfx-io")
-        sheet_frame: list[int | None] = [None]  # set before the frame is submitted, read by the workers
-
-        def finish(res: FrameResult) -> None:
-            slots.release()
-            finished.put(res)
-
-        def decode(frame: int, out: str) -> None:
-            try:
-                data, cam, ms = self.decode(frame)
-            except FileNotFoundError as exc:
-                missing = InputError(f"{exc.args[0]}: no such file (missing input)")
-                res = FrameResult(frame, "failed", out).fail(missing)
-                if job.skip_missing:
-                    res.status = "skipped"
-                finish(res)
-                return
-            except Exception as exc:  # noqa: BLE001 - every frame must report, or the run would wait forever
-                finish(FrameResult(frame, "failed", out).fail(exc))
-                return
-            ready.put((frame, out, data, cam, ms))
-
-        def encode(res: FrameResult, image, inter, sheet_inputs, alpha) -> None:
-            try:
-                self._encode(res, image, inter, alpha)
-                if sheet_inputs is not None:
-                    self._write_sheet(sheet_inputs, inter, image)
-            except Exception as exc:  # noqa: BLE001 - as in decode
-                res.fail(exc)
-            finish(res)
-
-        def worker(dev: _Device) -> None:
-            while True:
-                item = ready.get()
-                if item is None:
-                    return
-                frame, out, data, cam, decode_ms = item
-                res = FrameResult(frame, "ok", out, device=dev.name, decode_ms=decode_ms)
-                try:
-                    t0 = time.perf_counter()
-                    inputs = data.graph_inputs()
-                    if job.environment is not None:
-                        inputs["environment"] = job.environment
-                    r = dev.proc.process(inputs, frame=frame, camera=cam, capture=tuple(job.aovs))
-                    res.process_ms = (time.perf_counter() - t0) * 1e3
-                    res.timings_ms = r.pass_times_ms
-                except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
-                    finish(res.fail(exc))
-                    continue
-                if self._interrupted.is_set():  # SIGINT/SIGTERM: nothing new is written
-                    finish(res.fail(InputError("not written: the run was interrupted")))
-                    continue
-                # the sheet shows the first frame of the range this run processes, whichever device is first
-                sheet_inputs = data if (job.contact_sheet is not None and frame == sheet_frame[0]) else None
-                io.submit(encode, res, r.image, r.intermediates, sheet_inputs, r.alpha)
-
-        threads = [threading.Thread(target=worker, args=(d,), name=f"clfx-dev{k}", daemon=True)
+        self._results: list[FrameResult] = []
+        self._finished: queue.Queue = queue.Queue()
+        self._ready: queue.Queue = queue.Queue()
+        self._slots = threading.BoundedSemaphore(2 * len(devices) + job.io_threads)
+        self._io = ThreadPoolExecutor(max(1, job.io_threads), thread_name_prefix="clfx-io")
+        self._sheet_frame: int | None = None  # set before the frame is submitted, read by the workers
+        threads = [threading.Thread(target=self._worker, args=(d,), name=f"clfx-dev{k}", daemon=True)
                    for k, d in enumerate(devices)]
         for t in threads:
             t.start()
-        submitted = 0
         try:
-            for frame in frames:
-                out = frame_output(job, frame)
-                if job.skip_existing and os.path.lexists(out):
-                    why = self._incomplete(frame, out)
-                    if why is None:
-                        results.append(FrameResult(frame, "exists", out))
-                        self.on_result(results[-1])
-                        continue
-                    log.warning("frame %d: %s exists but %s; processing the frame again", frame, out, why)
-                while not slots.acquire(blocking=False):
-                    self._drain(finished, results, block=True)  # a result frees its slot before it is queued
-                if self._stop.is_set():
-                    slots.release()
-                    break
-                if sheet_frame[0] is None:
-                    sheet_frame[0] = frame
-                io.submit(decode, frame, out)
-                submitted += 1
-                self._drain(finished, results)
-            while sum(1 for r in results if r.status != "exists") < submitted:
-                self._drain(finished, results, block=True)
+            self._submit_all(frames)
         except BaseException:
             # SIGINT/SIGTERM (clfx.errors.Interrupted) or an error of the run itself: decode nothing more,
             # write nothing new; encodes already running finish (a complete file, renamed) or fail cleanly
@@ -359,27 +210,124 @@ class BatchRunner:
             self._interrupted.set()
             while True:
                 try:
-                    ready.get_nowait()
+                    self._ready.get_nowait()
                 except queue.Empty:
                     break
             raise
         finally:
-            for _ in threads:
-                ready.put(None)
-            for t in threads:
-                t.join(timeout=60)
-            io.shutdown(wait=True, cancel_futures=self._interrupted.is_set())
-            if self._interrupted.is_set():
-                from clfx.files import remove_live_temporaries
-
-                remove_live_temporaries()
-        if job.contact_sheet is not None and sheet_frame[0] is not None:
-            first = next((r for r in results if r.frame == sheet_frame[0]), None)
-            if first is not None and first.status != "ok":
-                log.warning("contact sheet %s not written: frame %d, the first of the range, %s", job.contact_sheet,
-                            first.frame, first.status)
+            self._shut_down(threads)
+        self._check_sheet()
         order = {f: k for k, f in enumerate(frames)}
-        return Report(sorted(results, key=lambda r: order[r.frame]), time.perf_counter() - t_start, setup)
+        return Report(sorted(self._results, key=lambda r: order[r.frame]), time.perf_counter() - t_start, setup)
+
+    def _open_devices(self) -> list[_Device]:
+        devices: list[_Device] = []
+        for sel in self.job.devices:
+            first = _Device(self.job, sel, len(devices))
+            devices.append(first)
+            streams = self.job.streams or (2 if first.runtime.info.type == "gpu" else 1)
+            for _ in range(streams - 1):  # a second context: its upload and download overlap the first's compute
+                devices.append(_Device(self.job, sel, len(devices)))
+        return devices
+
+    def _submit_all(self, frames: list[int]) -> None:
+        """Queue each frame's decode as a slot frees (skip-existing frames are reported at once), then wait."""
+        job, results = self.job, self._results
+        submitted = 0
+        for frame in frames:
+            out = frame_output(job, frame)
+            if job.skip_existing and os.path.lexists(out):
+                why = self._incomplete(frame, out)
+                if why is None:
+                    results.append(FrameResult(frame, "exists", out))
+                    self.on_result(results[-1])
+                    continue
+                log.warning("frame %d: %s exists but %s; processing the frame again", frame, out, why)
+            while not self._slots.acquire(blocking=False):
+                self._drain(self._finished, results, block=True)  # a result frees its slot before it is queued
+            if self._stop.is_set():
+                self._slots.release()
+                break
+            if self._sheet_frame is None:
+                self._sheet_frame = frame
+            self._io.submit(self._decode_stage, frame, out)
+            submitted += 1
+            self._drain(self._finished, results)
+        while sum(1 for r in results if r.status != "exists") < submitted:
+            self._drain(self._finished, results, block=True)
+
+    def _finish(self, res: FrameResult) -> None:
+        self._slots.release()
+        self._finished.put(res)
+
+    def _decode_stage(self, frame: int, out: str) -> None:
+        try:
+            data, cam, ms = self.decode(frame)
+        except FileNotFoundError as exc:
+            missing = InputError(f"{exc.args[0]}: no such file (missing input)")
+            res = FrameResult(frame, "failed", out).fail(missing)
+            if self.job.skip_missing:
+                res.status = "skipped"
+            self._finish(res)
+            return
+        except Exception as exc:  # noqa: BLE001 - every frame must report, or the run would wait forever
+            self._finish(FrameResult(frame, "failed", out).fail(exc))
+            return
+        self._ready.put((frame, out, data, cam, ms))
+
+    def _encode_stage(self, res: FrameResult, image, inter, sheet_inputs, alpha) -> None:
+        try:
+            self._encode(res, image, inter, alpha)
+            if sheet_inputs is not None:
+                self._write_sheet(sheet_inputs, inter, image)
+        except Exception as exc:  # noqa: BLE001 - as in decode
+            res.fail(exc)
+        self._finish(res)
+
+    def _worker(self, dev: _Device) -> None:
+        job = self.job
+        while True:
+            item = self._ready.get()
+            if item is None:
+                return
+            frame, out, data, cam, decode_ms = item
+            res = FrameResult(frame, "ok", out, device=dev.name, decode_ms=decode_ms)
+            try:
+                t0 = time.perf_counter()
+                inputs = data.graph_inputs()
+                if job.environment is not None:
+                    inputs["environment"] = job.environment
+                r = dev.proc.process(inputs, frame=frame, camera=cam, capture=tuple(job.aovs))
+                res.process_ms = (time.perf_counter() - t0) * 1e3
+                res.timings_ms = r.pass_times_ms
+            except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
+                self._finish(res.fail(exc))
+                continue
+            if self._interrupted.is_set():  # SIGINT/SIGTERM: nothing new is written
+                self._finish(res.fail(InputError("not written: the run was interrupted")))
+                continue
+            # the sheet shows the first frame of the range this run processes, whichever device is first
+            sheet_inputs = data if (job.contact_sheet is not None and frame == self._sheet_frame) else None
+            self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha)
+
+    def _shut_down(self, threads: list[threading.Thread]) -> None:
+        for _ in threads:
+            self._ready.put(None)
+        for t in threads:
+            t.join(timeout=60)
+        self._io.shutdown(wait=True, cancel_futures=self._interrupted.is_set())
+        if self._interrupted.is_set():
+            from clfx.files import remove_live_temporaries
+
+            remove_live_temporaries()
+
+    def _check_sheet(self) -> None:
+        sheet = self.job.contact_sheet
+        if sheet is not None and self._sheet_frame is not None:
+            first = next((r for r in self._results if r.frame == self._sheet_frame), None)
+            if first is not None and first.status != "ok":
+                log.warning("contact sheet %s not written: frame %d, the first of the range, %s", sheet,
+                            first.frame, first.status)
 
     def _incomplete(self, frame: int, out: str) -> str | None:
         """Why an existing output is not a finished frame (None when it is): it must be a regular file that
@@ -388,7 +336,7 @@ class BatchRunner:
 
         expected = None
         try:
-            expected = image_size(_split_spec(frame_inputs(self.job, frame)[0])[1])
+            expected = image_size(parse_input_spec(frame_inputs(self.job, frame)[0])[1])
         except ClfxError:
             pass  # a missing or bad input is reported when the frame is decoded
         return output_problem(out, expected)
@@ -413,27 +361,12 @@ class BatchRunner:
         log.info("wrote contact sheet %s", self.job.contact_sheet)
 
 
-def prepare_output_folders(job: Job) -> None:
-    """Before a run writes: remove temporaries that stopped clfx runs left in its output folders (as the first
-    frame, its AOV files and the contact sheet name them). Folders that do not exist yet are created by the first
-    write into them (clfx.files.ensure_folder; check_output_path made sure they can be), so a run that fails
-    at once leaves none behind."""
-    from clfx.files import remove_stale_temporaries
-
-    frames = job.frame_numbers()
-    out = frame_output(job, frames[0])
-    paths = [out] + (list(aov_paths(job, out).values()) if job.aovs else []) + [job.contact_sheet or out]
-    for folder in dict.fromkeys(Path(p).parent for p in paths):
-        if folder.is_dir():
-            remove_stale_temporaries(folder)
-
-
 def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> str | None:
     """None when ``path`` is a complete image (``--skip-existing``'s "done"); else what is wrong with it."""
     import OpenImageIO as oiio
 
     from clfx.files import check_input_file
-    from clfx.io import _oiio_error, display_size
+    from clfx.io import oiio_error, display_size
 
     try:
         check_input_file(path, "output")
@@ -447,7 +380,7 @@ def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> s
             return broken
     inp = oiio.ImageInput.open(path)
     if inp is None:
-        return f"does not open as an image ({_oiio_error() or 'unreadable header'})"
+        return f"does not open as an image ({oiio_error() or 'unreadable header'})"
     try:
         size = display_size(inp.spec())
         if expected_size is not None and tuple(size) != tuple(expected_size):
@@ -455,7 +388,7 @@ def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> s
         sub = 0
         while inp.seek_subimage(sub, 0):
             if inp.read_image(sub, 0, 0, inp.spec().nchannels, oiio.FLOAT) is None:
-                return f"is truncated or damaged ({_oiio_error(inp) or 'its pixels do not read'})"
+                return f"is truncated or damaged ({oiio_error(inp) or 'its pixels do not read'})"
             sub += 1
     finally:
         inp.close()
@@ -493,51 +426,3 @@ def stderr_is_tty() -> bool:
         return False
 
 
-def check_job(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
-    """Usage errors before any work: each role once, tokens in inputs/output agree with --frames, and no output
-    (beauty, AOV file, contact sheet) is an input of any frame."""
-    from clfx.io import check_roles
-
-    check_roles(job.inputs)
-    _check_tokens(job)
-    check_outputs_not_inputs(job, camera_path, environment)
-
-
-def check_outputs_not_inputs(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
-    """UsageError when any output of the run is one of its inputs (after links; hard links too), so that
-    ``clfx process y.exr -o y.exr`` and in-place sequences are refused before anything is read."""
-    from clfx.files import check_not_inputs
-
-    frames = job.frame_numbers()
-    seq = job.frames is not None
-    inputs: list[tuple[str, str]] = []
-    outputs: list[tuple[str, str]] = []
-    for f in frames:
-        tag = f" (frame {f})" if seq else ""
-        inputs += [(f"input{tag}", _split_spec(spec)[1]) for spec in frame_inputs(job, f)]
-        out = frame_output(job, f)
-        outputs.append((f"output{tag}", out))
-        if job.aovs:
-            outputs += [(f"AOV file{tag}", path) for path in aov_paths(job, out).values()]
-        cam = camera_path or job.camera_pattern
-        if cam:
-            pat = job.pattern(cam)
-            inputs.append((f"camera file{tag}", pat.path(f) if pat else cam))
-    if environment:
-        inputs.append(("environment map", environment))
-    if job.contact_sheet:
-        outputs.append(("contact sheet", job.contact_sheet))
-    check_not_inputs(outputs, inputs)
-
-
-def _check_tokens(job: Job) -> None:
-    tokens_in = [has_frame_token(_split_spec(s)[1]) for s in job.inputs]
-    if job.frames is None:
-        if any(tokens_in) or has_frame_token(job.output):
-            raise InputError("the inputs or output hold a frame token (%04d, ####): give --frames, e.g. 1001-1100")
-        return
-    if not has_frame_token(job.output) and len(job.frames) > 1:
-        raise InputError(f"{len(job.frames)} frames but the output {job.output!r} has no frame token: every frame "
-                         f"would overwrite it; use e.g. out.%04d.png")
-    if not any(tokens_in) and len(job.frames) > 1:
-        raise InputError("several frames but no input holds a frame token (%04d, ####)")

@@ -1,6 +1,6 @@
 """Pinhole camera: intrinsics in pixels, an optional world-to-view matrix, clip range and thin-lens values.
 
-Conventions (guide/passes.md section 1): view space is right-handed, the camera looks down -Z, +X right,
+Conventions (docs/conventions.md, section 1): view space is right-handed, the camera looks down -Z, +X right,
 +Y up. A view point (x, y, z), z < 0, projects to pixel ``u = cx + fx * x / -z``, ``v = cy - fy * y / -z``
 (pixel centres at +0.5, row 0 at the top). Matrices are 4x4 for column vectors (``p_view = M @ p_world``).
 """
@@ -205,7 +205,7 @@ class Camera:
 
     @classmethod
     def from_json(cls, path: str | Path, width: int | None = None, height: int | None = None) -> "Camera":
-        """Read a camera sidecar: the schema in the README ("Camera sidecar"), which is what
+        """Read a camera sidecar: the schema in docs/processing.md ("Camera sidecar"), which is what
         tools/export_camera_blender.py writes (Blender's camera), plus the spellings other tools write (keys
         compare without case and underscores: ``worldToCamera``, ``w2c``, ``transform_matrix``, ``fl_x``,
         ``camera_angle_x``, ``lens``...).

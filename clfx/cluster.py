@@ -38,8 +38,10 @@ import time
 import uuid
 from typing import Callable
 
-from clfx.batch import BatchRunner, FrameResult, Job, Report, frame_output
-from clfx.errors import EXIT_FAILED, ClfxError, InputError, UsageError, one_line
+from clfx.batch import BatchRunner, FrameResult, Report
+from clfx.config import ClusterOptions
+from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, UsageError, one_line
+from clfx.job import Job, frame_output, prepare_output_folders
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +118,40 @@ def farm_chunks(frames: list[int], size: int | None = None, count: int | None = 
     return chunk_frames(frames, size or 10)
 
 
+def frames_of_chunk(frames: list[int] | None, spec: str) -> list[int]:
+    """The frames of ``--chunk K/N`` in ``frames`` (the K-th of N near-equal parts)."""
+    if frames is None:
+        raise SettingsError("--chunk K/N splits a frame range: give --frames too")
+    return select_chunk(frames, *parse_chunk(spec))
+
+
+def farm_tasks(process_args: list[str], frames_spec: str, chunk_size: int | None = None,
+               tasks: int | None = None) -> dict:
+    """A farm's task list for ``clfx process PROCESS_ARGS`` over ``frames_spec``: one task per chunk, each with
+    its frame range and the exact command (the arguments without their --frames, then the task's)."""
+    import shlex
+
+    from clfx.sequence import frame_set_text, parse_frames
+
+    base: list[str] = []
+    skip = False
+    for a in process_args:
+        if skip:
+            skip = False
+        elif a == "--frames":
+            skip = True
+        elif not a.startswith("--frames="):
+            base.append(a)
+    frames = parse_frames(frames_spec)
+    out = []
+    for k, chunk in enumerate(farm_chunks(frames, chunk_size, tasks), 1):
+        spec = frame_set_text(chunk)
+        cmd = ["clfx", "process", *base, "--frames", spec]
+        out.append({"task": k, "frames": spec, "first": chunk[0], "last": chunk[-1], "count": len(chunk),
+                    "command": cmd, "shell": shlex.join(cmd)})
+    return {"frames": len(frames), "tasks": out}
+
+
 # ---------------------------------------------------------------------------------------------------
 # on a worker
 # ---------------------------------------------------------------------------------------------------
@@ -147,9 +183,9 @@ def spread_devices(job: Job, worker_name, gpu_selectors: list[str]) -> Job:
 
 def _host_gpus() -> list[str]:
     try:
-        from clfx.device.runtime import _devices
+        from clfx.device import list_devices
 
-        return [info.selector for info, _dev in _devices() if info.type == "gpu"]
+        return [info.selector for info in list_devices() if info.type == "gpu"]
     except Exception:  # noqa: BLE001 - no OpenCL here: the chunk reports that itself
         return []
 
@@ -223,6 +259,48 @@ def _result(d: dict) -> FrameResult:
     if r.status == "failed":
         r.exc = _RunFailure(r.error, int(d.get("exit_code") or EXIT_FAILED))
     return r
+
+
+def local_workers(spec: str) -> int:
+    """``local:N`` (``--cluster``) -> N worker processes."""
+    kind, _, n = str(spec).partition(":")
+    if kind != "local" or not n.isdigit() or not 1 <= int(n) <= 256:
+        raise SettingsError(f"--cluster must be local:N with N worker processes (1-256); got {spec!r}")
+    return int(n)
+
+
+def check_options(options: ClusterOptions) -> None:
+    """Usage errors of the [cluster] options before any work: --scheduler and --cluster together, a bad
+    local:N, Dask missing (one line naming the extra)."""
+    if options.scheduler and options.cluster:
+        raise SettingsError("give --scheduler or --cluster local:N, not both")
+    if options.cluster:
+        local_workers(options.cluster)
+    if options.scheduler or options.cluster:
+        distributed_module()
+
+
+def run_job(job: Job, options: ClusterOptions, on_result: Callable[[FrameResult], None] | None = None) -> Report:
+    """Run ``job`` where ``options`` say: on a Dask scheduler's workers, on a local cluster, or (neither) here
+    with :class:`~clfx.batch.BatchRunner`."""
+    if not (options.scheduler or options.cluster):
+        from clfx.opencl import device_module
+
+        device_module()  # a clear error (exit 4) before any work when OpenCL is missing
+        return BatchRunner(job, on_result).run()
+    client, local = open_client(options.scheduler, local_workers(options.cluster) if options.cluster else None)
+    try:
+        report = run_on_cluster(job, client, chunk_size=options.chunk_size, retries=options.retries,
+                                fail_fast=options.fail_fast, on_result=on_result,
+                                chunk_timeout=options.chunk_timeout or DEFAULT_CHUNK_TIMEOUT)
+    finally:
+        client.close()
+        if local is not None:
+            local.close()
+            prepare_output_folders(job)  # a killed local worker's temporaries (this host's, dead pids)
+    log.info("cluster: %d workers, %d chunks of %d frames, %d frames retried", report.workers, report.chunks,
+             report.chunk_size, report.retried)
+    return report
 
 
 def open_client(scheduler: str | None = None, local_workers: int | None = None, timeout: float = 30.0):

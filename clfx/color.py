@@ -209,6 +209,12 @@ def resolve_view(config, display: str | None, view: str | None, look: str | None
     return d, v, look or None
 
 
+def view_space(config, display: str, view: str) -> str | None:
+    """The colour space a display/view's values are in (OCIO's "<USE_DISPLAY_NAME>": the display's name)."""
+    space = config.getDisplayViewColorSpaceName(display, view)
+    return display if space == "<USE_DISPLAY_NAME>" else (space or None)
+
+
 def view_processor(config, working: str, display: str, view: str, look: str | None):
     """OCIO's processor from the working space through the display/view (and the look, when given)."""
     ocio = _ocio()

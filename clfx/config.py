@@ -27,7 +27,8 @@ from typing import Any
 import tomli_w
 
 from clfx.errors import SettingsError
-from clfx.settings import GraphicsSettings, Validated, iter_fields, setting, tomllib
+from clfx.settings import (QUALITY_PRESETS, Effects, GraphicsSettings, Validated, iter_fields, parse_scalar, setting,
+                           tomllib)
 
 log = logging.getLogger(__name__)
 
@@ -47,25 +48,8 @@ def _pixel_count(value: Any, label: str) -> Any:
     return value
 
 
-class _Options(Validated):
-    """A config table of typed options: read like a mapping by the commands (``opts.get("bits")``)."""
-
-    def get(self, key: str, default: Any = None) -> Any:
-        value = getattr(self, key, None)
-        return default if value is None else value
-
-    def __getitem__(self, key: str) -> Any:
-        return getattr(self, key)
-
-    def items(self):
-        return ((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))
-
-    def __iter__(self):
-        return (f.name for f in dataclasses.fields(self))
-
-
 @dataclass
-class IoOptions(_Options):
+class IoOptions(Validated):
     """The ``[io]`` table (``CLFX_IO_<OPTION>``): the frame processor's options, as ``clfx process`` names them
     with underscores. Each is checked when it is set (from a file, the environment or code): a wrong type or a
     value out of range is a SettingsError (exit 2) that names the key and where it came from."""
@@ -96,12 +80,26 @@ class IoOptions(_Options):
     max_memory: Any = setting(None, "memory cap, e.g. 8GiB", kind="checked", check=_memory_size)
     max_pixels: Any = setting(None, "largest image accepted, pixels or WxH (0: no cap)", kind="checked",
                               check=_pixel_count)
-    colorspace: str | None = setting(None, "deprecated spelling of [graphics] color_management.input_colorspace",
-                                     kind="optstr")
+    device: str | None = setting(None, "one OpenCL device: P:D, gpu, cpu or a name substring (also CLFX_DEVICE)",
+                                 kind="optstr")
+    streams: int | None = setting(None, "contexts per device (default: 2 on a GPU, 1 on a CPU)", lo=1, hi=8,
+                                  kind="optint")
+    color: str | None = setting(None, "colour layer name, e.g. ViewLayer.Combined", kind="optstr")
+    depth: str | None = setting(None, "depth channel name, e.g. ViewLayer.Depth.Z", kind="optstr")
+    normals: str | None = setting(None, "normals layer name, e.g. ViewLayer.Normal", kind="optstr")
+    mask: str | None = setting(None, "selection mask channel name", kind="optstr")
+    reflectivity: str | None = setting(None, "per-pixel SSR strength channel", kind="optstr")
+    albedo: str | None = setting(None, "albedo layer that multiplies SSGI light", kind="optstr")
+    ids: str | None = setting(None, "object-id channel (outline selection)", kind="optstr")
+    focal_length: float | None = setting(None, "focal length (with sensor)", unit="mm", lo=0.01, hi=1e5,
+                                         kind="optfloat")
+    sensor: str | None = setting(None, "sensor size in mm: one number or WxH", kind="optstr")
+    sensor_fit: str = setting("auto", "which image side the sensor spans", kind="choice",
+                              choices=("auto", "horizontal", "vertical"))
 
 
 @dataclass
-class ClusterOptions(_Options):
+class ClusterOptions(Validated):
     """The ``[cluster]`` table (``CLFX_CLUSTER_<OPTION>``): the Dask scheduler or a local cluster, chunking and
     retries (clfx.cluster). Dask's own configuration (timeouts, worker memory) is read by Dask, not copied."""
 
@@ -115,8 +113,12 @@ class ClusterOptions(_Options):
                                           lo=1.0, hi=1e7, kind="optfloat")
 
 
+TABLES = ("graphics", "io", "cluster")
 #: I/O and cluster options a config may hold (their defaults: IoOptions, ClusterOptions)
 IO_OPTIONS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(IoOptions))
+#: old spellings still read (each warns once, naming the new one)
+DEPRECATED_IO = {"colorspace": "[graphics.color_management] input_colorspace (CLFX_COLOR_MANAGEMENT__INPUT_COLORSPACE, "
+                              "--input-colorspace)"}
 CLUSTER_OPTIONS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(ClusterOptions))
 #: clfx's environment variables that are not settings (device, caches, tuning, test data)
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS", "CLFX_CACHE_DIR",
@@ -154,35 +156,84 @@ def parse_memory_size(value: Any, what: str = "--max-memory") -> int:
     return int(n)
 
 
+def read_config_text(text: str, source: str) -> dict:
+    """The tables of a config's TOML text, checked for shape: only [graphics], [io] and [cluster], known [io]
+    and [cluster] keys. The one reader of a clfx.toml (files, the tune page, GraphicsSettings.from_toml)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(f"config {source} is not valid TOML: {exc}") from exc
+    except RecursionError:
+        raise SettingsError(f"config {source} is nested too deeply to be a clfx config") from None
+    for table in TABLES:
+        if table in doc and not isinstance(doc[table], dict):
+            raise SettingsError(f"config {source}: [{table}] must be a table; got {type(doc[table]).__name__}")
+    unknown = set(doc) - set(TABLES)
+    if unknown:
+        raise SettingsError(f"config {source}: unknown tables {sorted(unknown)}; use [graphics], [io] and [cluster]")
+    for table, known in (("io", IO_OPTIONS + tuple(DEPRECATED_IO)), ("cluster", CLUSTER_OPTIONS)):
+        bad = set(doc.get(table, {})) - set(known)
+        if bad:
+            raise SettingsError(f"config {source}: unknown [{table}] options {sorted(bad)}; known: "
+                                f"{', '.join(known[:len(IO_OPTIONS)] if table == 'io' else known)}")
+    return doc
+
+
 def _read(path: Path) -> dict:
     try:
-        doc = tomllib.loads(path.read_bytes().decode("utf-8"))
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise SettingsError(f"cannot read config {path}: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise SettingsError(f"config {path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise SettingsError(f"config {path} is not valid TOML: {exc}") from exc
-    except RecursionError:
-        raise SettingsError(f"config {path} is nested too deeply to be a clfx config") from None
-    for table in ("graphics", "io", "cluster"):
-        if table in doc and not isinstance(doc[table], dict):
-            raise SettingsError(f"config {path}: [{table}] must be a table; got {type(doc[table]).__name__}")
-    unknown = set(doc) - {"graphics", "io", "cluster"}
-    if unknown:
-        raise SettingsError(f"config {path}: unknown tables {sorted(unknown)}; use [graphics], [io] and [cluster]")
-    for table, known in (("io", IO_OPTIONS), ("cluster", CLUSTER_OPTIONS)):
-        bad = set(doc.get(table, {})) - set(known)
-        if bad:
-            raise SettingsError(f"config {path}: unknown [{table}] options {sorted(bad)}; known: {', '.join(known)}")
-    return doc
+    return read_config_text(text, str(path))
 
 
-def _env_value(raw: str) -> Any:
-    try:
-        return tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        return raw
+def config_tables(settings: GraphicsSettings, io: IoOptions | None = None, cluster: ClusterOptions | None = None,
+                  only_changes: bool = False) -> dict:
+    """The tables of a clfx.toml holding these values (every value, or only those that differ from the
+    defaults); the one writer of a config (``clfx config --dump``, the tune page's Save, ``GraphicsSettings``)."""
+    pairs = [("graphics", settings, GraphicsSettings)] + [(t, v, type(v)) for t, v in (("io", io), ("cluster", cluster))
+                                                           if v is not None]
+    out = {}
+    for table, value, kind in pairs:
+        d = value.to_dict()
+        out[table] = _nested_diff(d, kind().to_dict()) if only_changes else d
+    return out
+
+
+def config_toml(settings: GraphicsSettings, io: IoOptions | None = None, cluster: ClusterOptions | None = None,
+                only_changes: bool = False) -> str:
+    return tomli_w.dumps(config_tables(settings, io, cluster, only_changes))
+
+
+def _nested_diff(a: dict, b: dict) -> dict:
+    """The entries of ``a`` that differ from ``b`` (nested tables compared key by key)."""
+    out = {}
+    for k, v in a.items():
+        if isinstance(v, dict) and isinstance(b.get(k), dict):
+            d = _nested_diff(v, b[k])
+            if d:
+                out[k] = d
+        elif b.get(k) != v:
+            out[k] = v
+    return out
+
+
+@dataclass
+class Flags:
+    """The command line's layer, the top one: what the user typed (None or empty: not given). ``settings`` maps
+    a dotted setting to the value of its own flag (``--ssao-radius``), ``io``/``cluster`` an option to its flag's
+    value (an error names the option's flag: ``fov`` is ``--fov``)."""
+
+    quality: str | None = None
+    looks: tuple[str, ...] = ()
+    settings: dict[str, Any] = field(default_factory=dict)
+    set_values: tuple[str, ...] = ()
+    effect_paths: tuple[str, ...] = ()
+    effect_params: tuple[str, ...] = ()
+    io: dict[str, Any] = field(default_factory=dict)
+    cluster: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -195,67 +246,174 @@ class Config:
     cluster: ClusterOptions = field(default_factory=ClusterOptions)
 
     def to_toml(self) -> str:
-        return tomli_w.dumps({"graphics": self.settings.to_dict(), "io": self.io.to_dict(),
-                              "cluster": self.cluster.to_dict()})
+        return config_toml(self.settings, self.io, self.cluster)
 
 
-def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[str, str] | None = None) -> Config:
-    """Merge the layers (see the module docstring); ``explicit`` is --config, applied above the environment."""
-    env = os.environ if env is None else env
-    settings = GraphicsSettings()
-    io = IoOptions()
-    cluster = ClusterOptions()
-    sources = ["defaults"]
-    files = [user_config_path(), (cwd or Path.cwd()) / "clfx.toml"]
-    for path in files:
-        if path.is_file():
-            _apply(settings, io, _read(path), str(path), cluster)
-            sources.append(str(path))
-    names = {dotted.upper().replace(".", "__"): dotted for dotted, _f, _o in iter_fields()}
-    for key, raw in sorted(env.items()):
-        if not key.startswith("CLFX_") or key in _NOT_SETTINGS:
-            continue
-        name = key[len("CLFX_"):]
-        if name.startswith("CLUSTER_"):
-            opt = name[8:].lower()
-            if opt not in CLUSTER_OPTIONS:
-                raise SettingsError(f"environment {key}: unknown cluster option {opt!r}; known: "
-                                    f"{', '.join(CLUSTER_OPTIONS)}")
-            _set(cluster, opt, _env_value(raw), f"environment {key}")
-        elif name.startswith("IO_"):
-            opt = name[3:].lower()
-            if opt not in IO_OPTIONS:
-                raise SettingsError(f"environment {key}: unknown I/O option {opt!r}; known: {', '.join(IO_OPTIONS)}")
-            _set(io, opt, _env_value(raw), f"environment {key}")
-        elif name in names:
-            settings.set_path(names[name], _env_value(raw))
-        else:
-            log.warning("environment %s is not a clfx setting (settings: CLFX_SSAO_ENABLED, "
-                        "CLFX_COLOR_GRADING__EXPOSURE...; I/O options: CLFX_IO_...); ignored", key)
-            continue
-        sources.append(f"env {key}")
-    if explicit:
-        _apply(settings, io, _read(Path(explicit)), explicit, cluster)
-        sources.append(explicit)
-    settings.validate()
-    return Config(settings, io, sources, cluster)
+class _Layers:
+    """The values being merged, lowest layer first; each source is applied once, in order."""
 
+    def __init__(self) -> None:
+        self.settings, self.io, self.cluster = GraphicsSettings(), IoOptions(), ClusterOptions()
+        self.sources = ["defaults"]
+        self.legacy_colorspace: str | None = None
 
-def _set(options: Validated, key: str, value: Any, where: str) -> None:
-    try:
-        setattr(options, key, value)
-    except SettingsError as exc:
-        raise SettingsError(f"{where}: {exc}") from None
-
-
-def _apply(settings: GraphicsSettings, io: IoOptions, doc: dict, where: str,
-           cluster: ClusterOptions | None = None) -> None:
-    try:
-        settings.update(doc.get("graphics", {}))
-    except SettingsError as exc:
-        raise SettingsError(f"{where}: {exc}") from None
-    for key, value in doc.get("io", {}).items():
-        _set(io, key, value, where)
-    if cluster is not None:
+    def apply_doc(self, doc: dict, where: str) -> None:
+        try:
+            self.settings.update(doc.get("graphics", {}))
+        except SettingsError as exc:
+            raise SettingsError(f"{where}: {exc}") from None
+        for key, value in doc.get("io", {}).items():
+            self.set_option("io", key, value, where)
         for key, value in doc.get("cluster", {}).items():
-            _set(cluster, key, value, where)
+            self.set_option("cluster", key, value, where)
+        self.sources.append(where)
+
+    def set_option(self, table: str, key: str, value: Any, where: str) -> None:
+        if table == "io" and key in DEPRECATED_IO:
+            _warn_deprecated(f"{where}: [io] {key}", DEPRECATED_IO[key])
+            self.legacy_colorspace = None if value is None else str(value)
+            return
+        try:
+            setattr(self.io if table == "io" else self.cluster, key, value)
+        except SettingsError as exc:
+            if where.startswith("--"):  # a flag: the message names the flag the user typed
+                raise SettingsError(str(exc).replace(f"[{table}] {key}", where)) from None
+            raise SettingsError(f"{where}: {exc}") from None
+
+    def apply_env(self, env: dict[str, str]) -> None:
+        names = {dotted.upper().replace(".", "__"): dotted for dotted, _f, _o in iter_fields()}
+        for key, raw in sorted(env.items()):
+            if not key.startswith("CLFX_") or key in _NOT_SETTINGS:
+                continue
+            name = key[len("CLFX_"):]
+            table = "cluster" if name.startswith("CLUSTER_") else ("io" if name.startswith("IO_") else None)
+            if table is not None:
+                opt = name.split("_", 1)[1].lower()
+                known = CLUSTER_OPTIONS if table == "cluster" else IO_OPTIONS + tuple(DEPRECATED_IO)
+                if opt not in known:
+                    raise SettingsError(f"environment {key}: unknown {'cluster' if table == 'cluster' else 'I/O'} "
+                                        f"option {opt!r}; known: {', '.join(known)}")
+                self.set_option(table, opt, parse_scalar(raw), f"environment {key}")
+            elif name in names:
+                self.settings.set_path(names[name], parse_scalar(raw))
+            else:
+                log.warning("environment %s is not a clfx setting (settings: CLFX_SSAO_ENABLED, "
+                            "CLFX_COLOR_GRADING__EXPOSURE...; I/O options: CLFX_IO_...); ignored", key)
+                continue
+            self.sources.append(f"env {key}")
+
+    def apply_flags(self, flags: Flags) -> None:
+        """--quality < --look < per-setting flags < --set < --effect/--effect-param; the I/O and cluster flags."""
+        s = self.settings
+        if flags.quality:
+            QUALITY_PRESETS[flags.quality.lower()](s)
+        ocio_looks = [lk for lk in flags.looks if lk not in Effects.LOOKS]
+        for look in flags.looks:
+            if look in Effects.LOOKS:
+                s.effects.look(look)
+        for dotted, value in flags.settings.items():
+            if value is not None:
+                s.set_path(dotted, value)
+        for item in flags.set_values:
+            if "=" not in item:
+                raise SettingsError(f"--set needs KEY=VALUE; got {item!r}")
+            key, raw = item.split("=", 1)
+            s.set_path(key.strip(), parse_scalar(raw))
+        if flags.effect_paths or flags.effect_params:
+            _apply_custom_effects(s, flags.effect_paths, flags.effect_params)
+        if ocio_looks:
+            _set_ocio_looks(s, ocio_looks)
+        for table in ("io", "cluster"):
+            for key, value in getattr(flags, table).items():
+                if value is not None:
+                    self.set_option(table, key, value, f"--{key.replace('_', '-')}")
+        if any(v is not None for v in (*flags.settings.values(), *flags.io.values(), *flags.cluster.values())) \
+                or flags.quality or flags.looks or flags.set_values or flags.effect_paths:
+            self.sources.append("flags")
+
+    def finish(self) -> Config:
+        if self.legacy_colorspace and not self.settings.color_management.input_colorspace:
+            self.settings.color_management.input_colorspace = self.legacy_colorspace
+        self.settings.validate()
+        return Config(self.settings, self.io, self.sources, self.cluster)
+
+
+_warned: set[str] = set()
+
+
+def _warn_deprecated(where: str, new: str) -> None:
+    """One warning per old spelling and process."""
+    key = where.rsplit(": ", 1)[-1]
+    if key not in _warned:
+        _warned.add(key)
+        log.warning("%s is deprecated; use %s (it still works)", where, new)
+
+
+def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[str, str] | None = None,
+                flags: Flags | None = None) -> Config:
+    """Merge every layer once, lowest first: defaults < user config < ./clfx.toml < CLFX_* < ``explicit``
+    (--config) < ``flags`` (the command line). Nothing re-layers afterwards: the Config is what runs."""
+    layers = _Layers()
+    for path in (user_config_path(), (cwd or Path.cwd()) / "clfx.toml"):
+        if path.is_file():
+            layers.apply_doc(_read(path), str(path))
+    layers.apply_env(os.environ if env is None else env)
+    if explicit:
+        layers.apply_doc(_read(Path(explicit)), explicit)
+    flags = _quality_from_preset(layers.io, flags)
+    if flags is not None:
+        layers.apply_flags(flags)
+    return layers.finish()
+
+
+def _quality_from_preset(io: IoOptions, flags: Flags | None) -> Flags | None:
+    """``--preset high`` (or ``[io] preset = "high"``) is the old name of ``--quality high``: it moves to the
+    quality layer (an explicit --quality wins) and the renderer preset stays unset."""
+    preset = (flags.io.get("preset") if flags else None) or io.preset
+    if not preset or preset.lower() not in QUALITY_PRESETS:
+        return flags
+    log.warning("--preset %s is a quality preset; use --quality %s (--preset now names the renderer)", preset, preset)
+    io.preset = None
+    flags = flags or Flags()
+    return dataclasses.replace(flags, quality=flags.quality or preset.lower(),
+                               io={k: v for k, v in flags.io.items() if k != "preset"})
+
+
+def _set_ocio_looks(s: GraphicsSettings, looks: list[str]) -> None:
+    """--look names that are no effects look: OCIO looks of the config (checked now, with a did-you-mean)."""
+    from clfx.color import load_config as load_ocio_config
+    from clfx.errors import did_you_mean
+
+    known = [lk.getName() for lk in load_ocio_config(s.color_management.config).getLooks()]
+    for look in looks:
+        if look not in known:
+            raise SettingsError(f"--look {look!r} is neither an effects look ({', '.join(Effects.LOOKS)}) nor a look "
+                                f"of the OCIO config ({', '.join(known) or 'none'})"
+                                f"{did_you_mean(look, list(Effects.LOOKS) + known)}")
+    s.color_management.look = ", ".join(looks)
+    if not s.color_management.uses_view:
+        raise SettingsError(f"--look {looks[0]!r} is an OCIO look: it needs an OCIO view (--display and/or --view)")
+
+
+def _apply_custom_effects(s: GraphicsSettings, paths: tuple[str, ...], params: tuple[str, ...]) -> None:
+    """Append --effect files to effects.custom and set --effect-param values; every value is checked now."""
+    from clfx.custom_effects import CustomEffect
+
+    specs = [dict(spec) for spec in s.effects.custom] + [{"path": p, "params": {}} for p in paths]
+    effects = [CustomEffect.from_spec(spec) for spec in specs]
+    names = ", ".join(e.name for e in effects) or "none"
+    for item in params:
+        if "=" not in item:
+            raise SettingsError(f"--effect-param needs [EFFECT.]NAME=VALUE; got {item!r}")
+        key, raw = item.split("=", 1)
+        target, name = (key.split(".", 1) if "." in key else (None, key))
+        if target is None and len(effects) != 1:
+            raise SettingsError(f"--effect-param {item!r}: with {len(effects)} custom effects, write "
+                                f"EFFECT.NAME=VALUE (effects: {names})")
+        matches = [0] if target is None else [k for k, e in enumerate(effects) if e.name == target]
+        if not matches:
+            raise SettingsError(f"--effect-param {item!r}: no custom effect named {target!r} (effects: {names})")
+        k, name = matches[0], name.strip()
+        effects[k].set(name, parse_scalar(raw))
+        specs[k]["params"][name] = list(effects[k].values[name])
+    s.effects.custom = tuple(specs)

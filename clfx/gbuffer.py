@@ -48,12 +48,6 @@ def role_of(resource: str) -> str:
     return r.role if r else resource
 
 
-def resource_of(role: str) -> str:
-    """The graph input that role ``role`` (or an alias) fills."""
-    role = ROLE_ALIASES.get(role, role)
-    return BY_ROLE[role].resource
-
-
 def input_channels(resource: str) -> int:
     """Storage channels of a graph input (4 for a name outside the table)."""
     r = BY_RESOURCE.get(resource)

@@ -6,7 +6,7 @@ found by name (Blender's ``ViewLayer.Combined.R``, ``ViewLayer.Depth.Z``, ``View
 channels for that role. Pixel data covers the *data window*; it is placed into the *display window*
 (outside the data window: colour 0, depth sky, normals 0, mask 0).
 
-Policies (documented in the README):
+Policies (documented in docs/processing.md):
 
 * colour from 8/16-bit integer files (PNG, JPEG, TIFF) is sRGB-encoded and decoded to linear; float files are
   scene-linear. Alpha: clfx works on associated (premultiplied) colour. A file that stores unassociated alpha
@@ -54,7 +54,7 @@ SKY_DEPTH = np.float32(np.inf)
 HALF_MAX = 65504.0
 
 
-def _oiio_error(obj=None) -> str:
+def oiio_error(obj=None) -> str:
     """OpenImageIO's last error text; hostile EXR headers make geterror() raise UnicodeDecodeError."""
     try:
         msg = obj.geterror() if obj is not None else oiio.geterror()
@@ -110,7 +110,7 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
     config.attribute("oiio:UnassociatedAlpha", 1)  # raw values; clfx premultiplies integer colour itself
     inp = oiio.ImageInput.open(path, config)
     if inp is None:
-        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
     try:
         specs = []
         while inp.seek_subimage(len(specs), 0):
@@ -120,7 +120,7 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
                                  f"(e.g. oiiotool --flatten)")
             specs.append(spec)
         if not specs:
-            raise InputError(f"{path}: no readable subimage: {_oiio_error(inp)}")
+            raise InputError(f"{path}: no readable subimage: {oiio_error(inp)}")
         width, height = display_size(specs[0])
         (limits or ReadLimits()).check(path, (width, height), [(s.width, s.height, s.nchannels) for s in specs])
         parts: list[Part] = []
@@ -128,7 +128,7 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
         for sub, spec in enumerate(specs):
             pixels = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
             if pixels is None:
-                raise InputError(f"{path}: cannot read pixels of subimage {sub}: {_oiio_error(inp) or 'read failed'}")
+                raise InputError(f"{path}: cannot read pixels of subimage {sub}: {oiio_error(inp) or 'read failed'}")
             pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
             placed, covered = _place(pixels, spec, width, height)
             name = spec.getattribute("name") or (f"part{sub}" if sub else "")
@@ -156,7 +156,7 @@ def image_size(path: str | Path) -> tuple[int, int]:
     check_input_file(path)
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
     try:
         return display_size(inp.spec())
     finally:
@@ -168,7 +168,7 @@ def header_attributes(path: str | Path) -> dict:
     check_input_file(path)
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
     try:
         return {a.name: a.value for a in inp.spec().extra_attribs}
     finally:
@@ -571,7 +571,7 @@ def _write_checked(path: Path, tmp: Path, spec, data: np.ndarray) -> None:
     with the size it was given."""
     out = oiio.ImageOutput.create(str(tmp))
     if out is None:
-        raise InputError(f"{path}: no writer for this format: {_oiio_error()}")
+        raise InputError(f"{path}: no writer for this format: {oiio_error()}")
     err_of = lambda: _writer_error(out).replace(str(tmp), str(path))  # noqa: E731 - name the file the user asked for
     closed = False
     try:
@@ -591,7 +591,7 @@ def _write_checked(path: Path, tmp: Path, spec, data: np.ndarray) -> None:
             out.close()
     inp = oiio.ImageInput.open(str(tmp))
     if inp is None:
-        raise InputError(f"{path}: write failed: the written file does not open ({_oiio_error() or 'no header'})")
+        raise InputError(f"{path}: write failed: the written file does not open ({oiio_error() or 'no header'})")
     try:
         if (inp.spec().width, inp.spec().height, inp.spec().nchannels) != (spec.width, spec.height, spec.nchannels):
             raise InputError(f"{path}: write failed: the written file's header does not match the image")
@@ -718,7 +718,7 @@ def write_layers(path: str | Path, layers: dict[str, np.ndarray], bits="half",
         if a.ndim == 2:
             a = a[..., None]
         if a.shape[:2] != (h, w):
-            a = _resize_bilinear(a, w, h)
+            a = resize_bilinear(a, w, h)
         c = a.shape[2]
         suffixes = {1: ("Y",), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}.get(c, tuple(str(i) for i in range(c)))
         for k, sfx in enumerate(suffixes):
@@ -727,7 +727,7 @@ def write_layers(path: str | Path, layers: dict[str, np.ndarray], bits="half",
     return write_image(path, np.stack(chans, axis=-1), bits, metadata, channel_names=tuple(names))
 
 
-def _resize_bilinear(a: np.ndarray, w: int, h: int) -> np.ndarray:
+def resize_bilinear(a: np.ndarray, w: int, h: int) -> np.ndarray:
     sh, sw = a.shape[:2]
     xs = np.clip((np.arange(w) + 0.5) * sw / w - 0.5, 0, sw - 1)
     ys = np.clip((np.arange(h) + 0.5) * sh / h - 0.5, 0, sh - 1)
@@ -745,7 +745,7 @@ def describe_file(path: str | Path) -> str:
     check_input_file(path)
     inp = oiio.ImageInput.open(path)
     if inp is None:
-        raise InputError(f"{path}: cannot open: {_oiio_error() or 'unknown format or unreadable header'}")
+        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
     lines = [f"{path}: format {inp.format_name()}"]
     try:
         sub = 0

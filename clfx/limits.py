@@ -25,7 +25,7 @@ from clfx.errors import DeviceError, InputError
 DEFAULT_MAX_PIXELS = 1 << 27
 
 
-def _mib(n: float) -> str:
+def mib_text(n: float) -> str:
     return f"{n / 2**20:,.1f} MiB"
 
 
@@ -61,16 +61,16 @@ def host_memory_budget(max_memory: int | None = None) -> tuple[int, str]:
     cands = []
     avail = _proc_kib_field("/proc/meminfo", "MemAvailable")
     if avail is not None:
-        cands.append((avail, f"host memory available {_mib(avail)}"))
+        cands.append((avail, f"host memory available {mib_text(avail)}"))
     soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
     if soft != resource.RLIM_INFINITY:
         left = max(soft - (_proc_kib_field("/proc/self/status", "VmSize") or 0), 0)
-        cands.append((left, f"address-space limit {_mib(soft)} (ulimit -v), {_mib(left)} of it unmapped"))
+        cands.append((left, f"address-space limit {mib_text(soft)} (ulimit -v), {mib_text(left)} of it unmapped"))
     cg = _cgroup_headroom()
     if cg is not None:
-        cands.append((cg, f"cgroup memory limit leaves {_mib(cg)}"))
+        cands.append((cg, f"cgroup memory limit leaves {mib_text(cg)}"))
     if max_memory is not None:
-        cands.append((int(max_memory), f"--max-memory {_mib(max_memory)}"))
+        cands.append((int(max_memory), f"--max-memory {mib_text(max_memory)}"))
     if not cands:
         return (1 << 62, "no host limit known")
     return min(cands, key=lambda c: c[0])
@@ -99,8 +99,8 @@ class ReadLimits:
         need = sum(w * h * c * 4 + ((dw * dh * (c * 4 + 1)) if (w, h) != (dw, dh) else 0) for w, h, c in windows)
         budget, source = host_memory_budget(self.max_bytes)
         if need > budget:
-            raise DeviceError(f"{path}: decoding its {dw}x{dh} image needs {_mib(need)} but the memory budget is "
-                              f"{_mib(budget)} ({source})")
+            raise DeviceError(f"{path}: decoding its {dw}x{dh} image needs {mib_text(need)} but the memory budget is "
+                              f"{mib_text(budget)} ({source})")
 
 
 def parse_max_pixels(value, what: str = "--max-pixels") -> int:

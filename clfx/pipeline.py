@@ -84,7 +84,7 @@ class FrameProcessor:
                                    environment_size=environment_size)
         return graph.plan(width, height, keep=keep)
 
-    def plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
+    def compiled(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
              keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None) -> CompiledGraph:
         """The compiled graph for this layout and the current settings (re-bound in place when it can be)."""
         self.settings.validate()
@@ -120,12 +120,12 @@ class FrameProcessor:
         h, w = np.asarray(inputs["scene_color"]).shape[:2]
         env = inputs.get("environment")
         env_size = None if env is None else (np.asarray(env).shape[1], np.asarray(env).shape[0])
-        plan = self.plan(w, h, tuple(sorted(inputs)), camera, environment_size=env_size)
+        plan = self.compiled(w, h, tuple(sorted(inputs)), camera, environment_size=env_size)
         out = plan.execute(inputs, frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())
 
     def demo(self, width: int, height: int, frame: int = 0, capture: tuple[str, ...] = ()) -> Result:
         """Render the built-in demo scene on the device and process it."""
-        plan = self.plan(width, height, None, demo_camera(width, height))
+        plan = self.compiled(width, height, None, demo_camera(width, height))
         out = plan.execute(frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())

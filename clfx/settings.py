@@ -1,6 +1,6 @@
 """``GraphicsSettings``: every post-processing setting, validated, with presets and a TOML round trip.
 
-Field names mirror the seed's ``world.resources.graphics`` (``bloom_enabled``, ``ssao_radius``,
+Field names mirror the original design's ``world.resources.graphics`` (docs/design.md) (``bloom_enabled``, ``ssao_radius``,
 ``color_grading.tonemap_algorithm``, ``depth_of_field.focus_distance``...). Each field documents its
 meaning, unit, default and range in its metadata (``clfx.settings.describe()`` prints them all) and is
 checked on assignment: an unknown name, a wrong type or a value out of range raises
@@ -25,7 +25,6 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
-import tomli_w
 
 from clfx.errors import SettingsError
 
@@ -63,7 +62,7 @@ class AgxLook(_KernelEnum):
 
 class SsaoMethod(_KernelEnum):
     """How SsaoPass estimates ambient occlusion: GTAO (Jimenez et al. 2016, horizon search with the cosine-
-    weighted analytic integral; the default) or the seed's normal-oriented hemisphere samples."""
+    weighted analytic integral; the default) or the original design's normal-oriented hemisphere samples."""
 
     Gtao = "gtao"
     Hemisphere = "hemisphere"
@@ -109,7 +108,7 @@ def _f(default: Any, doc: str, *, unit: str = "", lo: float | None = None, hi: f
     return field(default=default, metadata=meta)
 
 
-def _kind_of(f: dataclasses.Field) -> str:
+def kind_of(f: dataclasses.Field) -> str:
     if f.metadata.get("kind"):
         return f.metadata["kind"]
     d = f.default
@@ -143,7 +142,7 @@ class _Validated:
     _table = ""
 
     def _coerce(self, f: dataclasses.Field, value: Any) -> Any:
-        kind, m = _kind_of(f), f.metadata
+        kind, m = kind_of(f), f.metadata
         label = f"[{self._table}] {f.name}" if self._table else f"{type(self).__name__}.{f.name}"
         if value is None and f.default is None and kind in ("choice", "strlist", "checked", "optint", "optstr",
                                                               "optfloat"):
@@ -151,8 +150,9 @@ class _Validated:
         if kind == "choice":
             for c in m["choices"]:
                 if (isinstance(c, str) and isinstance(value, str) and value.strip().lower() == c.lower()) or (
-                        not isinstance(c, str) and not isinstance(value, bool) and value == c):
-                    return c
+                        not isinstance(c, str) and not isinstance(value, bool) and value == c) or (
+                        not isinstance(c, str) and isinstance(value, str) and value.strip() == str(c)):
+                    return c  # (a number choice may come as its text: --bits 8)
             raise SettingsError(f"{label} must be one of {', '.join(map(str, m['choices']))}; got {value!r}")
         if kind == "strlist":
             items = value.split(",") if isinstance(value, str) else value
@@ -249,6 +249,29 @@ class _Validated:
                 cur.update(val)
             else:
                 setattr(self, key, val)
+
+
+#: the groups settings are shown in (the tune page's panels, ``clfx process --help``'s sections), by name prefix
+GROUPS = (("bloom", "Bloom"), ("ssao", "SSAO"), ("ssgi", "SSGI"), ("ssr", "SSR"), ("depth_of_field", "Depth of field"),
+          ("color_grading", "Grading"), ("color_management", "Colour management"), ("effects", "Effects"),
+          ("outline", "Outline"))
+
+
+def group_of(dotted: str) -> str:
+    """The group label of a dotted setting ("General" for those of no group)."""
+    for prefix, label in GROUPS:
+        if dotted == prefix or dotted.startswith(prefix + "_") or dotted.startswith(prefix + "."):
+            return label
+    return "General"
+
+
+def parse_scalar(raw: str) -> Any:
+    """A value typed as text (``--set``, ``--effect-param``, ``CLFX_*``): a TOML scalar or array when it reads as
+    one (``0.5``, ``true``, ``[1, 2]``, ``"x"``), else the text itself."""
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
 
 
 #: the public names of the machinery, for the other typed tables (clfx.config's [io] and [cluster])
@@ -484,7 +507,7 @@ BUILTIN_EFFECTS = ("screen_shake", "mirror_mode", "kaleidoscope_segments", "pixe
 
 @dataclass
 class GraphicsSettings(_Validated):
-    """All post-processing settings (the seed's ``world.resources.graphics``). Defaults: the seed design's, except
+    """All post-processing settings (the original design's ``world.resources.graphics``). Defaults: that design's, except
     SSAO's method (GTAO) and SSGI's ray settings, which are the ones scored against the reference renderer."""
 
     # bloom
@@ -598,17 +621,19 @@ class GraphicsSettings(_Validated):
         s.update(values)
         return s.validate()
 
-    def to_toml(self) -> str:
-        return tomli_w.dumps({"graphics": self.to_dict()})
+    def to_toml(self, only_changes: bool = False) -> str:
+        """A clfx.toml ``[graphics]`` table of these settings (every one, or only those not at their defaults)."""
+        from clfx.config import config_toml
+
+        return config_toml(self, only_changes=only_changes)
 
     @classmethod
     def from_toml(cls, text: str, source: str = "<string>") -> "GraphicsSettings":
-        """Read ``[graphics]`` (with ``[graphics.color_grading]`` and ``[graphics.depth_of_field]``)."""
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise SettingsError(f"{source}: invalid TOML: {exc}") from exc
-        table = doc.get("graphics", {})
+        """Read ``[graphics]`` (with ``[graphics.color_grading]`` and ``[graphics.depth_of_field]``) over the
+        defaults; the other tables of a clfx.toml are checked for shape and left to clfx.config."""
+        from clfx.config import read_config_text
+
+        table = read_config_text(text, source).get("graphics", {})
         try:
             return cls.from_dict(table)
         except SettingsError as exc:
@@ -657,7 +682,7 @@ def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int,
 
 
 def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
-    """The seed's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
+    """The original design's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
     counts drop (GTAO 2 slices x 4 steps, 8 hemisphere samples, 4 GI rays x 12 steps, 24 SSR steps of 3 px) for
     passes enabled afterwards, which run SSR and the DoF gather at half resolution."""
     s.ssao_enabled = False
@@ -687,7 +712,7 @@ def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
 
 
 def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
-    """The seed's high preset (SSAO and bloom on) at full sample counts (GTAO 4 slices x 8 steps, 32 hemisphere
+    """The original design's high preset (SSAO and bloom on) at full sample counts (GTAO 4 slices x 8 steps, 32 hemisphere
     samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 32 steps; 64 steps of 1 px); every
     pass at full resolution."""
     s.ssao_enabled = True
@@ -735,10 +760,11 @@ def flag_specs() -> list[tuple[str, str, Any]]:
     return specs
 
 
-def describe() -> str:
-    """A table of every setting: name, default, unit, range and meaning."""
+def describe(obj: _Validated | None = None) -> str:
+    """A table of every setting of ``obj`` (GraphicsSettings by default; any typed table, e.g. clfx.config's
+    IoOptions): name, default, unit, range or choices, and meaning."""
     rows = []
-    for name, f, owner in iter_fields():
+    for name, f, owner in iter_fields(obj):
         d = getattr(owner, f.name)
         d = d.value if isinstance(d, enum.Enum) else d
         m = f.metadata
@@ -747,5 +773,7 @@ def describe() -> str:
             rng = f"[{m.get('lo', '')}, {m.get('hi', '')}]"
         elif isinstance(f.default, enum.Enum):
             rng = "|".join(x.value for x in type(f.default))
+        elif m.get("choices"):
+            rng = "|".join(map(str, m["choices"]))
         rows.append(f"{name:40s} {str(d):24s} {m.get('unit', ''):18s} {rng:22s} {m.get('doc', '')}")
     return "\n".join(rows)

@@ -60,7 +60,7 @@ def contact_sheet_tiles(inputs: dict[str, np.ndarray], intermediates: dict[str, 
 
 def write_contact_sheet(path: str | Path, tiles: list[tuple[str, np.ndarray]], cols: int = 4) -> Path:
     """Tile (label, RGBA) images (smaller ones resampled to the largest) into ``path`` with labels."""
-    from clfx.io import _resize_bilinear, check_output_path, write_image
+    from clfx.io import resize_bilinear, check_output_path, write_image
 
     if not tiles:
         raise InputError("a contact sheet needs at least one image")
@@ -73,7 +73,7 @@ def write_contact_sheet(path: str | Path, tiles: list[tuple[str, np.ndarray]], c
     sheet[..., 3] = 1
     for k, (_, t) in enumerate(tiles):
         if t.shape[:2] != (h, w):
-            t = _resize_bilinear(t, w, h)
+            t = resize_bilinear(t, w, h)
         r, c = divmod(k, cols)
         sheet[r * h:(r + 1) * h, c * w:(c + 1) * w] = t
     buf = oiio.ImageBuf(oiio.ImageSpec(sheet.shape[1], sheet.shape[0], 4, oiio.FLOAT))

@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from clfx.errors import ClfxError, SettingsError, UsageError, one_line, printable
-from clfx.settings import (QUALITY_PRESETS, DepthOfField, Effects, GraphicsSettings, _kind_of, external_settings,
-                           flag_specs, iter_fields, tomllib)
+from clfx.errors import ClfxError, InputError, SettingsError, UsageError, one_line, printable
+from clfx.config import config_tables
+from clfx.settings import (GROUPS, QUALITY_PRESETS, DepthOfField, Effects, GraphicsSettings, external_settings,
+                           flag_specs, group_of, iter_fields, kind_of)
 
 log = logging.getLogger(__name__)
 
@@ -41,9 +42,6 @@ VIEWS = ("output", "ssao", "ssgi", "ssr", "bloom", "coc", "depth", "normals")
 MAX_MESSAGE = 64 * 1024  # a WebSocket message larger than this closes the socket
 
 #: the group of a setting in the page, by name prefix (the order is the page's)
-GROUPS = (("bloom", "Bloom"), ("ssao", "SSAO"), ("ssgi", "SSGI"), ("ssr", "SSR"), ("depth_of_field", "Depth of field"),
-          ("color_grading", "Grading"), ("color_management", "Colour management"), ("effects", "Effects"),
-          ("outline", "Outline"))
 
 
 def tune_dependencies():
@@ -72,13 +70,6 @@ def flat_settings(s: GraphicsSettings) -> dict[str, Any]:
     return {dotted: _json_value(getattr(owner, f.name)) for dotted, f, owner in iter_fields(s)}
 
 
-def group_of(dotted: str) -> str:
-    for prefix, label in GROUPS:
-        if dotted == prefix or dotted.startswith(prefix + "_") or dotted.startswith(prefix + "."):
-            return label
-    return "General"
-
-
 def schema(s: GraphicsSettings, color_choices: dict[str, list[str]] | None = None) -> dict:
     """What the page builds its controls from: every setting (group, kind, range, unit, help, choices,
     default, value) and the presets."""
@@ -86,7 +77,7 @@ def schema(s: GraphicsSettings, color_choices: dict[str, list[str]] | None = Non
     values = flat_settings(s)
     fields = []
     for dotted, f, _owner in iter_fields(s):
-        kind = _kind_of(f)
+        kind = kind_of(f)
         m = f.metadata
         item = {"name": dotted, "group": group_of(dotted), "kind": kind, "doc": m.get("doc", ""),
                 "unit": m.get("unit") or "", "lo": m.get("lo"), "hi": m.get("hi"), "default": defaults[dotted],
@@ -103,30 +94,9 @@ def schema(s: GraphicsSettings, color_choices: dict[str, list[str]] | None = Non
             "views": list(VIEWS)}
 
 
-def _nested_diff(a: dict, b: dict) -> dict:
-    """The entries of ``a`` that differ from ``b`` (nested tables compared key by key)."""
-    out = {}
-    for k, v in a.items():
-        if isinstance(v, dict) and isinstance(b.get(k), dict):
-            d = _nested_diff(v, b[k])
-            if d:
-                out[k] = d
-        elif b.get(k) != v:
-            out[k] = v
-    return out
-
-
 def settings_toml(s: GraphicsSettings, everything: bool = False) -> str:
     """``clfx.toml`` text of ``s``: only what differs from the defaults, or every setting."""
-    import tomli_w
-
-    return tomli_w.dumps({"graphics": _graphics_table(s, everything)})
-
-
-def _graphics_table(s: GraphicsSettings, everything: bool) -> dict:
-    """The ``[graphics]`` table of ``s``: every setting, or only what differs from the defaults."""
-    g = s.to_dict()
-    return g if everything else _nested_diff(g, GraphicsSettings().to_dict())
+    return s.to_toml(only_changes=not everything)
 
 
 def read_only_message(dotted: str) -> str:
@@ -144,7 +114,7 @@ def merge_graphics(old_text: str, s: GraphicsSettings, everything: bool = False)
         doc = tomlkit.parse(old_text)
     except Exception as exc:  # noqa: BLE001 - tomlkit's parse errors have no common base class
         raise SettingsError(f"the save file is not valid TOML ({one_line(exc)}); not overwritten") from None
-    new = _graphics_table(s, everything)
+    new = config_tables(s, only_changes=not everything)["graphics"]
     if "graphics" not in doc:
         if new:
             doc["graphics"] = tomlkit.table()
@@ -170,13 +140,7 @@ def _merge_table(table, new: dict) -> None:
 
 def settings_from_toml(text: str) -> GraphicsSettings:
     """Settings from a config's text (its [graphics] table over the defaults); a SettingsError if it is bad."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SettingsError(f"not valid TOML: {exc}") from None
-    s = GraphicsSettings()
-    s.update(doc.get("graphics", {}))
-    return s.validate()
+    return GraphicsSettings.from_toml(text, "the loaded text")
 
 
 def flag_command(base: list[str], s: GraphicsSettings) -> list[str]:
@@ -878,3 +842,31 @@ class TuneServer:
             self._thread.join(timeout=30)
         self.sock.close()
         self.session.close()
+
+
+def tune_frame(config, inputs: list[str], frame: int):
+    """The G-buffer of the frame ``clfx tune`` works on: (graph inputs, camera, the input specs of that frame),
+    decoded by the job a ``clfx process`` run of that frame would build (so the page's image is the run's)."""
+    from clfx.batch import BatchRunner
+    from clfx.job import Job, frame_inputs
+    from clfx.sequence import has_frame_token
+
+    frames = [frame] if any(has_frame_token(s) for s in inputs) else None
+    never_written = str(Path(tempfile.gettempdir()) / "clfx-tune-frame.png")  # the job's output is not written
+    job = Job.from_config(config, list(inputs), never_written, frames=frames, frame=frame)
+    try:
+        data, cam, _ms = BatchRunner(job).decode(frame)
+    except FileNotFoundError as exc:
+        raise InputError(f"{exc.args[0]}: no such file (missing input)") from None
+    return data.graph_inputs(), cam, frame_inputs(job, frame)
+
+
+def tune_command(io, frame: int, specs: list[str] | None, size: tuple[int, int] | None = None) -> list[str]:
+    """The command the page's settings extend (``flag_command``): ``clfx demo`` of that size, or ``clfx process``
+    of the frame's inputs with the camera and preset of ``io``."""
+    if specs is None:
+        w, h = size or (1280, 720)
+        return ["clfx", "demo", "--size", f"{w}x{h}", "--frame", str(frame), "-o", "demo.png"]
+    command = ["clfx", "process", *specs, "-o", "out.png", "--frame", str(frame)]
+    command += ["--camera", io.camera] if io.camera else (["--fov", f"{io.fov:g}"] if io.fov is not None else [])
+    return command + (["--preset", io.preset] if io.preset else [])

@@ -119,4 +119,4 @@ def test_mips_are_planned_and_aliased(runtime):
     plan = g.compile(runtime, 128, 72)
     text = plan.plan_text()
     assert "internal: bloom_mip0 [64x36x4 float32]" in text and "internal: bloom_up1" in text
-    assert plan.transient_bytes < plan.transient_bytes_unaliased  # the mips' memory is reused after BloomPass
+    assert plan.plan.transient_bytes < plan.plan.transient_bytes_unaliased  # the mips' memory is reused after BloomPass

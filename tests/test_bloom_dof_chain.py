@@ -21,7 +21,7 @@ from tests.reference import bloom_dof as ref
 def test_dof_runs_before_bloom_and_postprocess_reads_its_result(runtime):
     s = GraphicsSettings(bloom_enabled=True)
     s.depth_of_field = DepthOfField.portrait()
-    text = FrameProcessor(runtime, s).plan(64, 36, None).plan_text()
+    text = FrameProcessor(runtime, s).compiled(64, 36, None).plan_text()
     dof, bloom, post = (text.index(n) for n in ("DepthOfFieldPass", "BloomPass", "PostProcessPass"))
     assert dof < bloom < post
     assert "reads:  scene_color@2" in text.split("BloomPass")[1].split("\n")[1]

@@ -158,3 +158,23 @@ def test_a_single_failed_frame_ends_with_its_error_and_no_summary(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 1 and lines[-1].startswith("clfx: error: missing.exr: no such file")
     assert not any(" frames: " in ln or " frame: " in ln for ln in lines)
+
+
+def test_process_help_is_grouped_by_what_a_user_is_doing():
+    r = clfx("process", "--help")
+    assert r.returncode == 0
+    sections = [line.rstrip(":") for line in r.stdout.splitlines() if line and not line.startswith(" ")
+                and line.endswith(":")]
+    for title in ("Renderer", "Inputs: channels and conventions", "Camera (SSAO, SSGI and SSR need one)", "Outputs",
+                  "Sequences", "Devices and threads", "Cluster (needs clfx[cluster])", "Passes: SSAO", "Passes: Bloom",
+                  "Passes: Depth of field", "Colour: grading", "Colour: management and OCIO", "Configuration"):
+        assert title in sections, (title, sections)
+    assert sections.index("Inputs: channels and conventions") < sections.index("Passes: SSAO") < sections.index(
+        "Colour: grading")
+    top = clfx("--help").stdout
+    assert "Process frames:" in top and "Look before running:" in top and "Other commands" not in top
+
+
+def test_a_bad_process_flag_of_farm_names_clfx_process(tmp_path):
+    r = clfx("farm", "--", "a.%04d.exr", "-o", "o.%04d.png", "--frames", "1-4", "--no-such-flag")
+    assert r.returncode == 2 and "Usage: clfx process" in r.stderr and "No such option" in r.stderr, r.stderr

@@ -273,7 +273,7 @@ def test_opencue_example_builds_one_chunked_layer(monkeypatch):
     assert layer.kw["range"] == "1001-1100" and layer.kw["chunk"] == ex.CHUNK
     cmd = layer.kw["command"]
     assert cmd[:2] == ["clfx", "process"] and cmd[-2:] == ["--frames", "#FRAME_START#-#FRAME_END#"]
-    from clfx.cli import process
+    from clfx.cli.process import process
 
     process.make_context("process", cmd[2:-1] + ["1001-1010"])  # the rest parses as clfx process arguments
 

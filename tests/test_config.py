@@ -51,12 +51,12 @@ def test_good_values_are_typed_and_layered(tmp_path):
     cfg = load_config(cwd=tmp_path, env={"CLFX_IO_IO_THREADS": "8", "CLFX_CLUSTER_RETRIES": "0"})
     assert cfg.io.bits == "half" and cfg.io.io_threads == 8 and cfg.io.aov == ("ssao", "bloom")
     assert cfg.cluster.chunk_size == 5 and cfg.cluster.retries == 0
-    assert cfg.io.get("camera") is None and cfg.io.get("camera", "x") == "x" and cfg.io["hash_style"] == "nuke"
+    assert cfg.io.camera is None and cfg.io.hash_style == "nuke"
     # a round trip through TOML keeps every value
     again = tmp_path / "again.toml"
     again.write_text(cfg.to_toml())
     back = load_config(str(again), cwd=tmp_path / "none", env={})
-    assert dict(back.io.items()) == dict(cfg.io.items()) and dict(back.cluster.items()) == dict(cfg.cluster.items())
+    assert back.io == cfg.io and back.cluster == cfg.cluster
 
 
 def test_defaults_are_defined_once():
@@ -75,3 +75,80 @@ def test_the_cli_exits_2_with_one_line(tmp_path):
     errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
     assert len(errors) == 1 and "clfx.toml: [io] bits must be one of" in errors[0] and "Traceback" not in r.stderr
     assert not (tmp_path / "o.png").exists()
+
+
+def _clfx(*args, cwd, env=None):
+    import os
+
+    e = dict(os.environ, CLFX_CONFIG_HOME=str(cwd / "no-user-config"), **(env or {}))
+    return subprocess.run([sys.executable, "-m", "clfx.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, env=e, timeout=600)
+
+
+def _bits_of(path) -> str:
+    import OpenImageIO as oiio
+
+    return str(oiio.ImageInput.open(str(path)).spec().format)
+
+
+def test_bits_from_the_file_the_environment_and_the_flag(tmp_path):
+    """[io] bits = 16 (a number in TOML) and CLFX_IO_BITS=8 work (they used to end in an AttributeError), and the
+    flag is the top layer."""
+    (tmp_path / "clfx.toml").write_text("[io]\nbits = 16\n")
+    r = _clfx("demo", "-o", "a.png", "--size", "32x18", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert _bits_of(tmp_path / "a.png") == "uint16"
+    r = _clfx("demo", "-o", "b.png", "--size", "32x18", cwd=tmp_path, env={"CLFX_IO_BITS": "8"})
+    assert r.returncode == 0 and _bits_of(tmp_path / "b.png") == "uint8", r.stderr
+    r = _clfx("demo", "-o", "c.png", "--size", "32x18", "--bits", "16", cwd=tmp_path, env={"CLFX_IO_BITS": "8"})
+    assert r.returncode == 0 and _bits_of(tmp_path / "c.png") == "uint16", r.stderr
+
+
+def test_one_merge_with_the_flags_on_top(tmp_path):
+    from clfx.config import Flags
+
+    (tmp_path / "clfx.toml").write_text("[graphics]\nssao_radius = 0.7\n[io]\nbits = 16\nfov = 30.0\n")
+    flags = Flags(quality="low", settings={"ssao_radius": 1.5}, set_values=("bloom_intensity=0.25",),
+                  io={"bits": 8, "fov": None}, cluster={"retries": 0})
+    cfg = load_config(cwd=tmp_path, env={"CLFX_SSAO_RADIUS": "0.9"}, flags=flags)
+    assert cfg.settings.ssao_radius == 1.5 and cfg.settings.bloom_intensity == 0.25
+    assert not cfg.settings.ssao_enabled  # --quality low, applied below the setting flags
+    assert cfg.io.bits == 8 and cfg.io.fov == 30.0 and cfg.cluster.retries == 0  # an unset flag leaves the layer
+    assert cfg.sources == ["defaults", str(tmp_path / "clfx.toml"), "env CLFX_SSAO_RADIUS", "flags"]
+    with pytest.raises(SettingsError, match=r"^--fov = 0.0 is outside its range \[0.01, 179.99\]$"):
+        load_config(cwd=tmp_path, env={}, flags=Flags(io={"fov": 0.0}))
+
+
+def test_the_old_colour_space_key_works_and_warns_once(tmp_path, caplog):
+    import logging
+
+    import clfx.config as config
+
+    config._warned.clear()
+    (tmp_path / "clfx.toml").write_text('[io]\ncolorspace = "ACEScg"\n')
+    with caplog.at_level(logging.WARNING, logger="clfx.config"):
+        first = load_config(cwd=tmp_path, env={})
+        second = load_config(cwd=tmp_path, env={"CLFX_IO_COLORSPACE": "ACEScg"})
+    assert first.settings.color_management.input_colorspace == "ACEScg" == second.settings.color_management.input_colorspace
+    warnings = [r.getMessage() for r in caplog.records if "deprecated" in r.getMessage()]
+    assert len(warnings) == 1 and "[graphics.color_management] input_colorspace" in warnings[0], warnings
+    # the new key wins wherever it is set
+    (tmp_path / "clfx.toml").write_text('[io]\ncolorspace = "ACEScg"\n[graphics.color_management]\n'
+                                        'input_colorspace = "lin_rec709_scene"\n')
+    assert load_config(cwd=tmp_path, env={}).settings.color_management.input_colorspace == "lin_rec709_scene"
+    assert "colorspace" not in config.IO_OPTIONS  # one key: the old one is only read
+
+
+def test_a_job_from_the_config_leaves_the_config_as_it_was(tmp_path):
+    """Job.from_config copies the settings: the colour space a file declares is the job's, not the config's."""
+    from clfx.config import Config, IoOptions
+    from clfx.job import Job
+    from tests.conftest import shared_file
+
+    cfg = Config(load_config(cwd=tmp_path, env={}).settings, IoOptions(preset="blender", fov=40.0,
+                                                                        normals_space="view"))
+    before = cfg.settings.to_dict()
+    job = Job.from_config(cfg, [str(shared_file("blender-small", "gbuffer_64x48.exr"))], str(tmp_path / "o.png"))
+    assert cfg.settings.to_dict() == before and job.settings is not cfg.settings
+    assert job.read_options["normals_space"] == "view" and job.read_options["color"] is None
+    assert job.camera_builder is not None and job.metadata["clfx:kernels"]

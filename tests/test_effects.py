@@ -265,10 +265,10 @@ def test_hdr_placement_runs_before_postprocess(runtime):
     s = GraphicsSettings()
     s.effects.placement = "hdr"
     s.effects.chromatic_aberration = 2.0
-    text = FrameProcessor(runtime, s).plan(48, 27, None).plan_text()
+    text = FrameProcessor(runtime, s).compiled(48, 27, None).plan_text()
     assert text.index("EffectsPass") < text.index("PostProcessPass")
     s.effects.placement = "display"
-    text = FrameProcessor(runtime, s).plan(48, 27, None).plan_text()
+    text = FrameProcessor(runtime, s).compiled(48, 27, None).plan_text()
     assert text.index("PostProcessPass") < text.index("EffectsPass")
 
 
@@ -282,7 +282,7 @@ def test_dither_comes_after_display_effects(runtime):
     s.noise_seed = 4
     dithered = FrameProcessor(runtime, s, dither_bits=8)
     plain = FrameProcessor(runtime, s, dither_bits=0)
-    text = dithered.plan(37, 23, None).plan_text()
+    text = dithered.compiled(37, 23, None).plan_text()
     assert text.index("EffectsPass") < text.index("DitherPass")
     a = dithered.demo(37, 23, frame=6).image.astype(np.float64)
     b = plain.demo(37, 23, frame=6).image.astype(np.float64)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from clfx.errors import DeviceError, GraphError
-from clfx.graph import F32, I32, Buf, Out, Pass, Read, RenderGraph, Resource, Step
+from clfx.graph import F32, I32, Buf, Out, RenderGraph, Step
 from clfx.pipeline import FrameProcessor
 from clfx.settings import GraphicsSettings
 from tests.helpers import ADD_SOURCE, AddPass
@@ -63,13 +63,13 @@ def test_a_numeric_setting_change_rebinds_without_builds_or_allocations(runtime)
     proc = FrameProcessor(runtime, s)
     first = proc.demo(64, 36).image
     builds, allocations = runtime.build_count + runtime.cache_hits, proc._pool.allocations
-    compiled = proc.plan(64, 36, None, proc_camera(64, 36))
+    compiled = proc.compiled(64, 36, None, proc_camera(64, 36))
     s.ssao_radius = 1.5
     s.bloom_intensity = 0.6
     s.color_grading.exposure = 0.75
     s.ssao_sample_count = 24  # a run-time argument and a new constant table, not a define: no build
     second = proc.demo(64, 36).image
-    assert proc.plan(64, 36, None, proc_camera(64, 36)) is compiled  # the same compiled graph, re-bound
+    assert proc.compiled(64, 36, None, proc_camera(64, 36)) is compiled  # the same compiled graph, re-bound
     assert (runtime.build_count + runtime.cache_hits, proc.rebinds, proc.loads) == (builds, 1, 1)
     assert proc._pool.allocations - allocations <= 1  # at most the new constant table
     assert np.abs(second - first).max() > 0.05

@@ -22,7 +22,7 @@ def test_custom_pass_orders_out_of_insertion_order(runtime):
     g.add_pass(AddPass("x", "x", "t1"))
     g.add_output("out")
     plan = g.compile(runtime, 5, 3)
-    assert [p.name for p in plan.passes] == ["Add:t1", "Add:out"]
+    assert [p.name for p in plan.plan.passes] == ["Add:t1", "Add:out"]
     out = plan.execute({"x": _img(5, 3, 1.5)})["out"]
     np.testing.assert_array_equal(out, 4.5)
 
@@ -34,7 +34,7 @@ def test_versioned_write_gets_its_own_buffer(runtime):
     g.add_pass(AddPass("scene_color", "scene_color", "out", name="DoubleAgain"))
     g.add_output("out")
     plan = g.compile(runtime, 3, 2, keep=["scene_color@1"])
-    v0, v1 = plan.versions["scene_color@0"], plan.versions["scene_color@1"]
+    v0, v1 = plan.plan.versions["scene_color@0"], plan.plan.versions["scene_color@1"]
     assert v0.physical != v1.physical
     out = plan.execute({"scene_color": _img(3, 2, 1.0)})
     np.testing.assert_array_equal(out["out"], 4.0)
@@ -59,7 +59,7 @@ def test_random_dags_evaluate_like_numpy(runtime, seed):
     # the results equal a NumPy evaluation of the same DAG
     x = np.random.default_rng(seed + 100).uniform(0, 1, (4, 4, 4)).astype(np.float32)
     values = {"in0": x.astype(np.float64)}
-    for p in plan.passes:
+    for p in plan.plan.passes:
         values[p.out] = values[p.a] + values[p.b]
     res = plan.execute({"in0": x})
     for o in outs:

@@ -1,6 +1,7 @@
 """The architecture, enforced: only clfx/device imports pyopencl, imports go one way
-(cli -> batch -> pipeline -> passes/configure -> graph/plan; pipeline -> device), and planning - with its
-CLI commands and its tests - works with pyopencl unimportable."""
+(cli -> cluster -> batch -> job -> pipeline -> passes/configure -> graph/plan; pipeline -> device), the CLI
+calls only what a Python user can call, and planning - with its CLI commands and its tests - works with pyopencl
+unimportable."""
 from __future__ import annotations
 
 import ast
@@ -14,9 +15,11 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "clfx"
 
-#: layer of each module (by path under clfx/); everything else is "base" (errors, images, settings, io, ...)
+#: layer of each module (by path under clfx/); everything else is "base" (errors, images, settings, config, io, ...)
 LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "batch.py": "batch", "cluster.py": "cluster",
-          "tune.py": "tune", "cli.py": "cli"}
+          "tune.py": "tune", "job.py": "job", "metadata.py": "job", "opencl.py": "job"}
+#: packages that are one layer each
+PACKAGES = ("passes", "device", "cli")
 #: what each layer may import (besides itself and the standard library / third-party packages)
 ALLOWED = {
     "base": {"base"},
@@ -25,10 +28,12 @@ ALLOWED = {
     "passes": {"base", "graph", "plan"},
     "device": {"base", "graph", "plan"},
     "pipeline": {"base", "graph", "plan", "passes", "device"},
-    "batch": {"base", "pipeline"},
-    "cluster": {"base", "batch", "device"},  # a worker runs the batch runner on its chunk, on one of its GPUs
-    "tune": {"base", "graph", "passes", "pipeline"},  # a FrameProcessor and the demo's depth
-    "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "batch", "cluster", "tune"},
+    # a run resolved from the configuration: channel options, camera, colour checks, metadata, device selectors
+    "job": {"base", "plan", "passes", "device"},
+    "batch": {"base", "pipeline", "job"},
+    "cluster": {"base", "batch", "device", "job"},  # a worker runs the batch runner on its chunk, on one of its GPUs
+    "tune": {"base", "graph", "passes", "pipeline", "job", "batch"},  # a FrameProcessor; the frame a job decodes
+    "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "job", "batch", "cluster", "tune"},
 }
 
 
@@ -39,14 +44,14 @@ def _layer_of_module(mod: str) -> str | None:
         return None
     if len(parts) == 1:
         return "base"  # clfx/__init__: version and error/settings names
-    if parts[1] in ("passes", "device"):
+    if parts[1] in PACKAGES:
         return parts[1]
     return LAYERS.get(parts[1] + ".py", "base")
 
 
 def _layer_of_file(path: Path) -> str:
     rel = path.relative_to(PKG)
-    if rel.parts[0] in ("passes", "device"):
+    if rel.parts[0] in PACKAGES:
         return rel.parts[0]
     return LAYERS.get(rel.name, "base")
 
@@ -123,3 +128,57 @@ def test_device_use_without_opencl_is_a_clear_error():
     r = _run_without_opencl("from clfx.cli import main; main(['demo', '-o', '/tmp/never-written.png'])")
     assert r.returncode == 4 and "OpenCL is not available" in r.stderr and "clfx[pocl]" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def _cli_imports() -> list[tuple[Path, int, str, str]]:
+    """(file, line, module, name) of every ``from clfx... import name`` in clfx/cli (any depth)."""
+    out = []
+    for p in sorted((PKG / "cli").glob("*.py")):
+        for node in ast.walk(ast.parse(p.read_text(), str(p))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("clfx") and node.level == 0:
+                out += [(p, node.lineno, node.module, a.name) for a in node.names]
+    return out
+
+
+def test_the_cli_calls_only_what_a_python_user_can():
+    """clfx/cli parses and calls the library: every name it imports from outside clfx/cli is public (no leading
+    underscore, in no private module), so a Python user can build any run the CLI builds."""
+    imports = [(p, line, mod, name) for p, line, mod, name in _cli_imports() if not mod.startswith("clfx.cli")]
+    assert imports, "the CLI imports nothing from the library?"
+    private = [f"{p.relative_to(ROOT)}:{line} imports {name} from {mod}" for p, line, mod, name in imports
+               if (name.startswith("_") and not name.startswith("__")) or any(part.startswith("_") for part in
+                                                                                   mod.split("."))]
+    assert not private, "the CLI reaches private names:\n" + "\n".join(private)
+    # and nothing reaches into a module's private attributes either (clfx.x._y)
+    for p in (PKG / "cli").glob("*.py"):
+        for node in ast.walk(ast.parse(p.read_text(), str(p))):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+                base = node.value
+                assert not (isinstance(base, ast.Name) and base.id in {"clfx", "config", "job", "cluster"}), \
+                    f"{p.relative_to(ROOT)}:{node.lineno} reads the private {node.attr}"
+
+
+def test_private_names_stay_in_their_module():
+    """A name with a leading underscore is used only in the module that defines it (what is shared is public)."""
+    offenders = []
+    for p in _package_files():
+        for node in ast.walk(ast.parse(p.read_text(), str(p))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("clfx"):
+                offenders += [f"{p.relative_to(ROOT)}:{node.lineno} imports {a.name} from {node.module}"
+                              for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+    assert not offenders, "\n".join(offenders)
+
+
+def test_cli_modules_are_short():
+    """The CLI is parsing: each module at most 300 lines, no function (command included) over 60; likewise
+    no function over 60 lines in the configuration, the job and the batch runner."""
+    long = []
+    files = sorted((PKG / "cli").glob("*.py")) + [PKG / "config.py", PKG / "job.py", PKG / "batch.py"]
+    for p in files:
+        src = p.read_text()
+        if p.parent.name == "cli" and len(src.splitlines()) > 300:
+            long.append(f"{p.relative_to(ROOT)}: {len(src.splitlines())} lines")
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 60:
+                long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}: {node.end_lineno - node.lineno + 1} lines")
+    assert not long, "\n".join(long)

@@ -1,5 +1,7 @@
-"""README code blocks: the Python API block runs (on the Blender test frame, on the test device), and the
-custom-pass blocks are the code of examples/custom_pass.py (which tests/test_graph.py runs)."""
+"""The code blocks of the README and of docs/*.md: the Python API blocks run (on the Blender test frame, on the
+test device), the custom-pass blocks are the code of examples/custom_pass.py (which tests/test_graph.py runs),
+the main job, the sequence and the cluster commands run as written, and every `clfx` command line of every
+block names a real command and real flags of it."""
 from __future__ import annotations
 
 import re
@@ -11,10 +13,13 @@ from tests.conftest import shared_file
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
+#: the README and the reference documentation, whose blocks are tested alike
+DOCS = {"README.md": README, **{f"docs/{p.name}": p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))}}
+ALL_TEXT = "\n".join(DOCS.values())
 
 
 def _python_blocks() -> list[str]:
-    return re.findall(r"```python\n(.*?)```", README, re.S)
+    return re.findall(r"```python\n(.*?)```", ALL_TEXT, re.S)
 
 
 def _code(line: str) -> str:
@@ -58,8 +63,8 @@ def test_python_api_block_runs(runtime, tmp_path, monkeypatch):
     assert a.shape == (48, 64, 4) and not np.array_equal(a, b)
 
 
-def _sh_blocks() -> list[str]:
-    return [b.replace("\\\n", " ") for b in re.findall(r"```sh\n(.*?)```", README, re.S)]
+def _sh_blocks(text: str = ALL_TEXT) -> list[str]:
+    return [b.replace("\\\n", " ") for b in re.findall(r"```sh\n(.*?)```", text, re.S)]
 
 
 def test_sequence_example_runs_as_written(runtime, tmp_path):
@@ -70,7 +75,7 @@ def test_sequence_example_runs_as_written(runtime, tmp_path):
     import subprocess
     import sys
 
-    make = re.search(r"`(python tools/make_demo_sequence.py [^`]*)`", README).group(1)
+    make = re.search(r"`(python tools/make_demo_sequence.py [^`]*)`", ALL_TEXT).group(1)
     block = next(b for b in _sh_blocks() if "clfx process seq/demo.%04d.exr" in b)
     cmd = shlex.split(block.strip())
     assert cmd[0] == "clfx" and "--contact-sheet" in cmd
@@ -93,7 +98,7 @@ def test_sequence_example_runs_as_written(runtime, tmp_path):
 
 
 def _blocks(lang: str) -> list[str]:
-    return re.findall(rf"```{lang}\n(.*?)```", README, re.S)
+    return re.findall(rf"```{lang}\n(.*?)```", ALL_TEXT, re.S)
 
 
 def test_command_synopsis_names_real_commands_and_flags():
@@ -132,7 +137,7 @@ def test_fresh_machine_demo_command_runs(runtime, tmp_path):
     import subprocess
     import sys
 
-    first = _sh_blocks()[0]
+    first = _sh_blocks(README)[0]
     cmd = shlex.split(first.split("&&")[-1])
     assert cmd[:2] == ["clfx", "demo"]
     env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=str(ROOT))
@@ -178,3 +183,86 @@ def test_cluster_block_runs_and_dask_commands_have_those_flags(runtime, tmp_path
                                         capture_output=True, text=True, timeout=120).stdout
         for flag in (w for w in words if w.startswith("--")):
             assert flag in helps[sub], f"dask {sub} has no {flag}"
+
+
+def test_job_block_runs_a_sequence(runtime, tmp_path, monkeypatch):
+    """The README's sequence through Job and BatchRunner, without the CLI: three copies of the Blender test frame
+    as shot.0001-0003.exr, its camera as cam.json, in a fresh working folder."""
+    import shutil
+
+    from clfx.device import Runtime
+
+    block = next(b for b in _python_blocks() if "Job.from_config(" in b)
+    for f in (1, 2, 3):
+        shutil.copy(shared_file("blender-small", "gbuffer_64x48.exr"), tmp_path / f"shot.{f:04d}.exr")
+    shutil.copy(shared_file("blender-small", "camera.json"), tmp_path / "cam.json")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("CLFX_CONFIG_HOME", str(tmp_path / "no-user-config"))
+    monkeypatch.setattr(Runtime, "create", staticmethod(lambda *a, **k: runtime))
+    scope: dict = {}
+    exec(compile(block, "README.md Job block", "exec"), scope)
+    report = scope["report"]
+    assert report.count("ok") == 3 and report.exit_code == 0
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["shot.0001.png", "shot.0002.png", "shot.0003.png"]
+
+
+def _clfx_lines() -> list[tuple[str, str]]:
+    """(document, command line) of every `clfx ...` line in the sh and text blocks of the README and docs/."""
+    out = []
+    for name, text in DOCS.items():
+        for block in re.findall(r"```(?:sh|text)\n(.*?)```", text, re.S):
+            for line in block.replace("\\\n", " ").splitlines():
+                line = line.split("  #")[0].strip()
+                if "&&" in line:
+                    line = line.split("&&")[-1].strip()
+                if line.startswith("clfx "):
+                    out.append((name, line))
+    return out
+
+
+def test_every_clfx_command_line_in_the_docs_is_real():
+    """Each `clfx` line of every block: the command exists and each --flag is one of its options (those after
+    `--` of `clfx farm` are clfx process options)."""
+    from click.testing import CliRunner
+
+    from clfx.cli import cli
+
+    lines = _clfx_lines()
+    assert len(lines) > 20
+    runner, helps = CliRunner(), {}
+    for doc, line in lines:
+        words = line.split()
+        groups = [(words[1], words[2:])]
+        if words[1] == "farm" and "--" in words:
+            k = words.index("--")
+            groups = [("farm", words[2:k]), ("process", words[k + 1:])]
+        for command, rest in groups:
+            if command not in helps:
+                r = runner.invoke(cli, [command, "--help"], terminal_width=200)
+                assert r.exit_code == 0, f"{doc}: clfx {command}: {r.output}"
+                helps[command] = r.output
+            for flag in re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", " ".join(rest)):
+                assert flag in helps[command], f"{doc}: {flag} is not an option of clfx {command} ({line!r})"
+
+
+def test_readme_is_a_short_guide_with_contents():
+    lines = README.splitlines()
+    assert len(lines) <= 300, f"README.md has {len(lines)} lines"
+    assert lines[8].startswith("Contents:")
+    for anchor in re.findall(r"\(#([a-z-]+)\)", README):
+        assert any(h.lstrip("#").strip().lower().replace(" ", "-") == anchor for h in lines if h.startswith("## ")), anchor
+    for doc in re.findall(r"\bdocs/[a-z_]+\.md\b", README):
+        assert (ROOT / doc).is_file(), doc
+
+
+def test_configuration_doc_lists_every_option():
+    """docs/configuration.md has a row for every [io] and [cluster] option, with its default."""
+    import dataclasses
+
+    from clfx.config import ClusterOptions, IoOptions
+
+    doc = DOCS["docs/configuration.md"]
+    for cls in (IoOptions, ClusterOptions):
+        defaults = cls()
+        for f in dataclasses.fields(cls):
+            assert f"| `{f.name}` | {getattr(defaults, f.name)!r} |" in doc, f.name

@@ -40,14 +40,14 @@ def test_unknown_device_lists_what_it_saw(monkeypatch):
 
 def test_all_devices_never_include_a_simulator():
     """``--devices all`` means every real device: Oclgrind (which the test extra installs) must be named."""
-    from clfx.cli import _device_list
+    from clfx.device import device_selectors
 
     infos = list_devices()
     real = [i.selector for i in infos if not i.is_oclgrind]
     if not real:
         pytest.skip("no OpenCL device but a simulator")
-    assert _device_list("all") == tuple(real)
-    assert all(not i.is_oclgrind for i in infos if i.selector in _device_list("all"))
+    assert device_selectors("all") == tuple(real)
+    assert all(not i.is_oclgrind for i in infos if i.selector in device_selectors("all"))
 
 
 def test_env_selector(monkeypatch):

@@ -38,7 +38,7 @@ def test_missing_camera_depth_or_normals_are_clear_errors():
 
 def test_disabled_passes_are_culled(runtime):
     s = GraphicsSettings(ssao_enabled=True)
-    plan = FrameProcessor(runtime, s).plan(32, 18, None)
+    plan = FrameProcessor(runtime, s).compiled(32, 18, None).plan
     culled = dict(plan.culled)
     for name in ("SsgiPass", "SsgiBlurPass", "SsrPass", "SsrBlurPass"):
         assert culled[name] == "disabled"
@@ -51,7 +51,7 @@ def test_reconstructed_normals_give_close_ssao(runtime):
     proc = FrameProcessor(runtime, s)
     with_n = proc.process({k: gb[k] for k in ("scene_color", "depth", "normals")}, camera=cam, capture=("ssao",))
     without = proc.process({k: gb[k] for k in ("scene_color", "depth")}, camera=cam, capture=("ssao", "normals"))
-    assert "NormalsFromDepthPass" in proc.plan(64, 36, ("depth", "scene_color"), cam).plan_text()
+    assert "NormalsFromDepthPass" in proc.compiled(64, 36, ("depth", "scene_color"), cam).plan_text()
     diff = np.abs(with_n.intermediates["ssao"].astype(np.float64) - without.intermediates["ssao"])
     assert np.median(diff) < 0.02 and np.mean(diff < 0.1) > 0.95
 

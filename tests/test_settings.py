@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from clfx.errors import SettingsError
-from clfx.settings import (DepthOfField, DofQuality, GraphicsSettings, TonemapAlgorithm, set_quality_high,
+from clfx.settings import (DepthOfField, DofQuality, GraphicsSettings, TonemapAlgorithm,
                            set_quality_low, set_quality_medium)
 
 
@@ -13,7 +13,7 @@ def test_defaults_follow_the_spec():
     assert (s.bloom_enabled, s.bloom_intensity, s.bloom_threshold, s.bloom_knee, s.bloom_mip_count) == (False, 0.3, 1.0, 0.5, 6)
     assert (s.ssao_radius, s.ssao_intensity, s.ssao_bias, s.ssao_sample_count, s.ssao_blur_radius) == (0.5, 1.0, 0.025, 32, 4)
     # SSGI's defaults are the ones scored against the one-bounce reference (README, Image quality), not the
-    # seed's (2.0, 0.5, 16, 8, 0.3), which found a fifth of the indirect light
+    # original design's (2.0, 0.5, 16, 8, 0.3), which found a fifth of the indirect light
     assert (s.ssgi_radius, s.ssgi_intensity, s.ssgi_max_steps, s.ssgi_ray_count, s.ssgi_thickness) == (8.0, 1.0, 32, 8, 1.0)
     assert (s.ssr_max_steps, s.ssr_thickness, s.ssr_max_distance, s.ssr_stride) == (64, 0.25, 50.0, 1.0)
     assert (s.ssr_fade_start, s.ssr_fade_end, s.ssr_intensity) == (0.7, 1.0, 1.0)
@@ -102,7 +102,7 @@ def test_toml_round_trip(tmp_path):
 def test_toml_errors(tmp_path):
     with pytest.raises(SettingsError, match=r"cfg.toml: GraphicsSettings has no setting 'bloom_intensty'"):
         GraphicsSettings.from_toml("[graphics]\nbloom_intensty = 1\n", "cfg.toml")
-    with pytest.raises(SettingsError, match="invalid TOML"):
+    with pytest.raises(SettingsError, match="not valid TOML"):
         GraphicsSettings.from_toml("[graphics\n")
     with pytest.raises(SettingsError, match="outside its range"):
         GraphicsSettings.from_toml("[graphics.color_grading]\nexposure = 99\n")

@@ -56,10 +56,11 @@ def frame_file(tmp_path_factory):
 
 
 def _session(runtime, frame_file, tmp_path, settings=None):
-    from clfx.cli import _tune_frame
+    from clfx.config import Config, IoOptions
+    from clfx.tune import tune_frame
 
     s = settings or _settings()
-    data, cam, specs = _tune_frame([str(frame_file)], 0, None, 50.0, None, s)
+    data, cam, specs = tune_frame(Config(s, IoOptions(fov=50.0)), [str(frame_file)], 0)
     return TuneSession(runtime, s, inputs=data, camera=cam, baseline=GraphicsSettings(),
                        save_path=tmp_path / "clfx.toml",
                        command=["clfx", "process", *specs, "-o", "out.png", "--frame", "0", "--fov", "50"])
@@ -95,7 +96,7 @@ def test_toml_round_trip_and_flags():
     assert settings_from_toml(diff).to_dict() == s.to_dict() == settings_from_toml(settings_toml(s, True)).to_dict()
     with pytest.raises(SettingsError, match="outside its range"):
         settings_from_toml("[graphics]\nssao_radius = -1\n")
-    from clfx.cli import process
+    from clfx.cli.process import process
 
     cmd = flag_command(["clfx", "process", "x.exr", "-o", "y.png"], s)
     assert "--ssao-radius" in cmd and "--exposure" in cmd
@@ -274,7 +275,7 @@ def test_save_keeps_the_rest_of_the_config(runtime, frame_file, tmp_path):
     from clfx.config import load_config
 
     loaded = load_config(str(cfg))
-    assert loaded.settings.ssao_radius == 0.8 and loaded.io["bits"] == 16 and loaded.cluster["retries"] == 5
+    assert loaded.settings.ssao_radius == 0.8 and loaded.io.bits == 16 and loaded.cluster.retries == 5
     assert "bloom_enabled" not in text.split("[graphics]")[1].split("[cluster]")[0]  # back to its default
     cfg.write_text("[graphics\nbroken")
     with pytest.raises(SettingsError, match="not valid TOML"):

@@ -1,4 +1,4 @@
-"""Benchmarks (guide/bench.md): per-pass device time as ratios to a same-run copy kernel, and CPU peers.
+"""Benchmarks (method: docs/benchmarks.md): per-pass device time as ratios to a same-run copy kernel, and CPU peers.
 
 Every number is measured in one run on one device: device time from OpenCL profiling events (median, p90
 over ``runs`` after a warm-up), wall time per frame including Python enqueue, compulsory bytes and GB/s,
@@ -344,7 +344,8 @@ def bench_pipeline(device: str | None, w: int, h: int, frames: int = 24, io_thre
     import tempfile
     from concurrent.futures import ThreadPoolExecutor
 
-    from clfx.batch import BatchRunner, Job
+    from clfx.batch import BatchRunner
+    from clfx.job import Job
     from clfx.io import read_frame, write_image
     from clfx.pipeline import FrameProcessor
 
@@ -420,7 +421,7 @@ def bench_memory(rt: Runtime, w: int, h: int) -> dict:
     configure_render_graph(g, GraphicsSettings(), source="demo")
     g.add_pass(ComputeGrayscalePass("output", "grey"))
     g.add_output("grey")
-    plan = g.compile(rt, w, h)
+    plan = g.compile(rt, w, h).plan
     return {"transient_bytes_aliased": plan.transient_bytes, "transient_bytes_unaliased": plan.transient_bytes_unaliased}
 
 
@@ -469,7 +470,7 @@ def bench_chain(rt: Runtime, name: str, w: int, h: int, runs: int) -> dict:
         totals.append(sum(t.values()))
         for k, v in t.items():
             per_pass.setdefault(k, []).append(v)
-    nbytes = chain_pass_bytes(plan)
+    nbytes = chain_pass_bytes(plan.plan)
     rows = []
     for k, vals in per_pass.items():
         med, p90 = _stats(vals)
@@ -478,8 +479,8 @@ def bench_chain(rt: Runtime, name: str, w: int, h: int, runs: int) -> dict:
                      "copy_ms": copy, "over_copy": med / copy if copy > 0 else None})
     med, p90 = _stats(totals)
     return {"size": name, "width": w, "height": h, "rows": rows, "chain_ms_median": med, "chain_ms_p90": p90,
-            "bind_s": bind_s, "transient_bytes_aliased": plan.transient_bytes,
-            "transient_bytes_unaliased": plan.transient_bytes_unaliased, "total_bytes": plan.total_bytes}
+            "bind_s": bind_s, "transient_bytes_aliased": plan.plan.transient_bytes,
+            "transient_bytes_unaliased": plan.plan.transient_bytes_unaliased, "total_bytes": plan.plan.total_bytes}
 
 
 _STARTUP_CHILD = """

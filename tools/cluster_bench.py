@@ -20,7 +20,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from clfx.batch import BatchRunner, Job  # noqa: E402
+from clfx.batch import BatchRunner  # noqa: E402
+from clfx.job import Job  # noqa: E402
 from clfx.camera import Camera  # noqa: E402
 from clfx.settings import GraphicsSettings  # noqa: E402
 

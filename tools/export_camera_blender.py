@@ -1,4 +1,4 @@
-"""Write clfx camera sidecars (README: "Camera sidecar") for every frame of a Blender animation.
+"""Write clfx camera sidecars (docs/processing.md: "Camera sidecar") for every frame of a Blender animation.
 
 Run inside Blender, with the scene to export open:
 

@@ -38,7 +38,8 @@ def open_fds() -> int:
 
 def soak(frames: int = 300, size: tuple[int, int] = (128, 72), device: str | None = None, leak_kib: int = 0) -> dict:
     """The soak report; ``leak_kib`` keeps that much memory per frame on purpose (checks the measurement)."""
-    from clfx.batch import BatchRunner, Job
+    from clfx.batch import BatchRunner
+    from clfx.job import Job
     from clfx.camera import Camera
     from clfx.device import Runtime
     from clfx.graph import RenderGraph

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from clfx.device.executor import CompiledGraph
 from clfx.device.memory import BufferPool, DeviceImage
-from clfx.device.runtime import DeviceInfo, Runtime, format_device_list, list_devices, select_device
+from clfx.device.runtime import (DeviceInfo, Runtime, device_selectors, format_device_list, list_devices,
+                                 select_device)
 
-__all__ = ["BufferPool", "CompiledGraph", "DeviceImage", "DeviceInfo", "Runtime", "format_device_list",
+__all__ = ["BufferPool", "CompiledGraph", "DeviceImage", "DeviceInfo", "Runtime", "device_selectors", "format_device_list",
            "list_devices", "select_device"]

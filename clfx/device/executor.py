@@ -30,10 +30,6 @@ from clfx.plan import Plan, PlannedStep, Slot, Version
 log = logging.getLogger(__name__)
 
 #: plan attributes a compiled graph answers for itself
-_PLAN_ATTRS = ("passes", "culled", "versions", "outputs", "input_versions", "transient_bytes",
-               "transient_bytes_unaliased", "total_bytes", "width", "height", "steps")
-
-
 class _Bound:
     """One step on the device: the planned step, its kernel, where FRAME goes, and the launch sizes."""
 
@@ -72,11 +68,6 @@ class CompiledGraph:
         self._zeroed = False  # the buffers were zeroed for the warm-up launches (_warm_up)
         self.plan = plan
         self._bind(plan)
-
-    def __getattr__(self, name: str) -> Any:
-        if name in _PLAN_ATTRS:
-            return getattr(self.__dict__["plan"], name)
-        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
 
     # -- binding -----------------------------------------------------------------------------------------
     def rebind(self, plan: Plan) -> None:

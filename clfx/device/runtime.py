@@ -9,7 +9,7 @@ Device selectors (``--device`` / ``CLFX_DEVICE``):
   name and differ only in their version).
 
 With no selector clfx takes the first GPU, else Intel's CPU runtime (``pip install 'clfx[cpu]'``; about twice
-PoCL's speed on our kernels, measured in the README), else a PoCL CPU device, else any device but Oclgrind
+PoCL's speed on our kernels, measured in docs/benchmarks.md), else a PoCL CPU device, else any device but Oclgrind
 (a simulator for checking kernels, never a default).
 
 Intel's CPU runtime installs with pip (``intel-opencl-rt``), but its ``.icd`` file names a path of the machine
@@ -32,7 +32,7 @@ import pyopencl as cl
 
 from clfx.device.errors import build_error, device_errors
 from clfx.errors import DeviceError, DeviceNotFoundError
-from clfx.limits import _mib, host_memory_budget
+from clfx.limits import mib_text, host_memory_budget
 from clfx.plan import KERNEL_DIR, Program
 
 log = logging.getLogger(__name__)
@@ -229,6 +229,20 @@ def _default(devices: list[tuple[DeviceInfo, cl.Device]]) -> tuple[DeviceInfo, c
             if pred(item[0]):
                 return item
     return None
+
+
+def device_selectors(spec) -> tuple[str, ...]:
+    """The selectors of ``--devices``: ``all`` (every real device; a simulator such as Oclgrind is named, never
+    "all"), or a comma list (or list) of selectors, a selector twice giving it two contexts."""
+    if isinstance(spec, (list, tuple)):
+        spec = ",".join(str(s) for s in spec)
+    if str(spec).strip().lower() == "all":
+        infos = [i for i in list_devices() if not i.is_oclgrind]
+        if not infos:
+            raise DeviceNotFoundError("no OpenCL device found (simulators such as Oclgrind are not counted in "
+                                      "'all': name one to use it)")
+        return tuple(i.selector for i in infos)
+    return tuple(s.strip() for s in str(spec).split(",") if s.strip())
 
 
 def select_device(selector: str | None = None) -> tuple[DeviceInfo, cl.Device]:
@@ -468,11 +482,11 @@ class Runtime:
         """(bytes, where the number comes from) that this device's buffers may take. A CPU device's buffers
         are host memory, so its budget is also the host's (see :func:`host_memory_budget`); ``max_memory``
         (``--max-memory``) caps any device."""
-        cands = [(self.info.global_mem_bytes, f"{self.info.short()} reports {_mib(self.info.global_mem_bytes)}")]
+        cands = [(self.info.global_mem_bytes, f"{self.info.short()} reports {mib_text(self.info.global_mem_bytes)}")]
         if self.info.type == "cpu":
             cands.append(host_memory_budget())
         if self.max_memory is not None:
-            cands.append((int(self.max_memory), f"--max-memory {_mib(self.max_memory)}"))
+            cands.append((int(self.max_memory), f"--max-memory {mib_text(self.max_memory)}"))
         return min(cands, key=lambda c: c[0])
 
     def check_total(self, nbytes: int, what: str, host_bytes: int = 0) -> None:
@@ -482,14 +496,14 @@ class Runtime:
         cpu = self.info.type == "cpu"
         need = nbytes + (host_bytes if cpu else 0)
         if need > budget:
-            parts = f"{_mib(nbytes)} of buffers" + (f" + {_mib(host_bytes)} of host arrays" if cpu and host_bytes else "")
-            raise DeviceError(f"{what} needs {_mib(need)} ({parts}) but the memory budget is {_mib(budget)} "
+            parts = f"{mib_text(nbytes)} of buffers" + (f" + {mib_text(host_bytes)} of host arrays" if cpu and host_bytes else "")
+            raise DeviceError(f"{what} needs {mib_text(need)} ({parts}) but the memory budget is {mib_text(budget)} "
                               f"({source}); use a smaller frame or a device with more memory")
         if not cpu and host_bytes:
             hb, hsource = host_memory_budget(self.max_memory)
             if host_bytes > hb:
-                raise DeviceError(f"{what} needs {_mib(host_bytes)} of host memory for its inputs and outputs but "
-                                  f"{_mib(hb)} is available ({hsource})")
+                raise DeviceError(f"{what} needs {mib_text(host_bytes)} of host memory for its inputs and outputs but "
+                                  f"{mib_text(hb)} is available ({hsource})")
 
     def buffer(self, nbytes: int, what: str) -> cl.Buffer:
         self.check_allocation(nbytes, what)

@@ -1,6 +1,6 @@
 /* clfx_view.h - view-space helpers shared by the screen-space passes (SSAO, SSGI, SSR, normals, DoF).
  *
- * Conventions (guide/passes.md section 1): view space is right-handed, the camera looks down -Z, +X right,
+ * Conventions (docs/conventions.md, section 1): view space is right-handed, the camera looks down -Z, +X right,
  * +Y up. Depth is linear view depth (positive, view z = -depth). A pinhole camera is passed as
  * float4 cam = (fx, fy, cx, cy) in pixels of the full-resolution frame (a projection matrix is converted to
  * these on the host, clfx.camera.Camera.from_projection). A view point p projects to

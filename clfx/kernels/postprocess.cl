@@ -8,7 +8,7 @@
  * each input are compile-time defines (HAS_X, X_CH, X_HALF); absent inputs are bound to a dummy buffer
  * and never read. Output: display-encoded RGBA in [0, 1], alpha passed through from scene_color; the colour
  * is unassociated (divided by alpha before the tonemap), the linear_output colour associated.
- * Order of operations (guide/passes.md section 4, PostProcessPass):
+ * Order of operations (docs/conventions.md, section 4):
  *   1 c = scene.rgb  2 += ssgi*I  3 mix to ssr by a*I*refl  4 *= ssao  5 += bloom*I  6 *= 2^exposure
  *   7 tonemap  8 saturation, contrast, brightness, clamp  9 sRGB OETF or 1/gamma  10 triangular dither.
  * With TONEMAP = CLFX_TM_LUT (an OpenColorIO display/view or a LUT file, baked by clfx.color), step 7 is the

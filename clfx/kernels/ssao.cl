@@ -3,7 +3,7 @@
  * Kernels (one work-item per ssao_raw pixel; full or half resolution):
  *   ssao_gtao     ground-truth AO (Jimenez, Wu, Pesce, Jarabo: "Practical Real-Time Strategies for Accurate
  *                 Indirect Occlusion", SIGGRAPH 2016 course; the structure follows Intel's XeGTAO), the default.
- *   ssao_compute  the seed's normal-oriented hemisphere (guide/passes.md section 4).
+ *   ssao_compute  the original design's normal-oriented hemisphere (docs/conventions.md, section 3).
  *
  * ssao_gtao. For `slices` screen directions phi_s = pi (s + r) / slices (r hashed per 4x4 tile) the slice plane
  * through the view vector V is searched on both sides for its horizon: `steps` depth samples at screen

@@ -141,3 +141,9 @@ def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, 
     for k, fx in enumerate(customs):
         graph.add_pass(CustomEffectPass(fx, settings, image=image, dtype=dtype, name=f"CustomEffect{k}:{fx.name}",
                                         display=display))
+
+
+def demo_aov_names(settings: GraphicsSettings, width: int, height: int) -> list[str]:
+    """What ``clfx demo --aov`` may name: every resource of the demo chain's plan except the display output."""
+    plan = configure_render_graph(RenderGraph(), settings, source="demo").plan(width, height)
+    return [n for n in plan.resource_names() if n != "output"]

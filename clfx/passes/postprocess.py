@@ -14,7 +14,7 @@ OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY",
 
 
 class PostProcessPass(Pass):
-    """Final tonemapping and compositing (guide/passes.md section 4, steps 1-10), one fused kernel.
+    """Final tonemapping and compositing (docs/conventions.md, section 4, steps 1-10), one fused kernel.
 
     Reads ``scene_color`` (full resolution, RGBA) and, when the graph has them, ``ssgi`` (times an optional
     ``albedo``), ``ssr`` (+ a 1-channel ``reflectivity``), ``ssao`` (visibility) and ``bloom``. When the graph

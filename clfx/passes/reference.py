@@ -86,3 +86,27 @@ class ReferencePass(Pass):
         elif self.mode == "gi":
             args.update({"spp": I32(self.spp), "seed": U32(self.seed)})
         return [Step(f"reference_{self.mode}", ctx.grid(), args, kernel_file="reference.cl")]
+
+
+def render_reference(runtime, settings: GraphicsSettings, mode: str, width: int, height: int, *, spp: int | None = None,
+                     ao_distance: float = 1.0, seed: int = 0, display: bool = False, dither_bits: int = 0):
+    """``clfx reference``: the ray-traced ``mode`` of the demo scene on ``runtime``, as (image, alpha, spp).
+    ``display``: for an 8/16-bit file - dof through PostProcess (tonemapped, encoded; alpha unassociated), the
+    other modes clamped to [0, 1] with alpha 1; else the values themselves (alpha associated)."""
+    import numpy as np
+
+    from clfx.graph import RenderGraph
+    from clfx.passes.postprocess import PostProcessPass
+
+    graph = RenderGraph()
+    ref = graph.add_pass(ReferencePass(mode, settings, spp=spp, ao_distance=ao_distance, seed=seed))
+    name = ref.output
+    if mode == "dof" and display:
+        graph.add_pass(PostProcessPass(settings, dither_bits=dither_bits))
+        name = "output"
+    graph.add_output(name)
+    image = graph.compile(runtime, width, height).execute()[name]
+    if display and name == "reference":
+        image = np.clip(image, 0.0, 1.0)
+        image[..., 3] = 1.0
+    return image, "unassociated" if name == "output" else "associated", ref.spp

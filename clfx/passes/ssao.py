@@ -1,10 +1,10 @@
-"""SsaoPass: ambient occlusion (ssao.cl) by GTAO or the seed's normal-oriented hemisphere; its blur (the
+"""SsaoPass: ambient occlusion (ssao.cl) by GTAO or the original design's normal-oriented hemisphere; its blur (the
 edge-aware denoise of both) is in bilateral.py."""
 from __future__ import annotations
 
 import numpy as np
 
-from clfx.graph import F32, I32, U32, Buf, Cam, Const, Out, Resource, Step
+from clfx.graph import F32, I32, U32, Cam, Const, Out, Resource, Step
 from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass
 from clfx.plan import PassContext
 from clfx.settings import SsaoMethod

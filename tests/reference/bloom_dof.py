@@ -1,4 +1,4 @@
-"""NumPy references of BloomPass and DepthOfFieldPass, written from guide/passes.md section 4 (float64)."""
+"""NumPy references of BloomPass and DepthOfFieldPass, written from docs/conventions.md, section 3 (float64)."""
 from __future__ import annotations
 
 import numpy as np

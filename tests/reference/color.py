@@ -1,4 +1,4 @@
-"""Tonemappers, grading and encodings in NumPy (float64), from guide/passes.md section 4."""
+"""Tonemappers, grading and encodings in NumPy (float64), from docs/conventions.md, section 4."""
 from __future__ import annotations
 
 import numpy as np

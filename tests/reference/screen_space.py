@@ -1,4 +1,4 @@
-"""NumPy references of the screen-space passes, written from guide/passes.md section 4 (float64).
+"""NumPy references of the screen-space passes, written from docs/conventions.md, section 3 (float64).
 
 Vectorised over pixels (loops over samples, rays and march steps only), so the benchmark (tools/bench.py) can also time
 them as the CPU peer of the same algorithm. Arrays: depth (H, W) linear view depth, normals (H, W, 3|4)

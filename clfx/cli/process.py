@@ -1,0 +1,166 @@
+"""``clfx process`` (frames and sequences, here or on a cluster) and ``clfx farm`` (a render farm's task list)."""
+from __future__ import annotations
+
+import json
+import logging
+import sys
+
+import click
+import cloup
+
+from clfx.cli import PROCESSING, cli
+from clfx.cli.options import (bits_option, device_option, load, max_memory_option, max_pixels_option,
+                              renderer_option, settings_options)
+from clfx.errors import SettingsError
+
+log = logging.getLogger("clfx")
+
+_INPUTS = cloup.option_group(
+    "Inputs: channels and conventions",
+    click.option("--color", default=None, help="colour layer name, e.g. ViewLayer.Combined"),
+    click.option("--depth", default=None, help="depth channel name, e.g. ViewLayer.Depth.Z"),
+    click.option("--depth-meaning", type=click.Choice(["axial", "distance", "inverse"]), default=None,
+                 help="what depth holds: axial z (default), distance from the camera, or 1/Z (Nuke)"),
+    click.option("--normals", default=None, help="normals layer name, e.g. ViewLayer.Normal"),
+    click.option("--normals-space", type=click.Choice(["auto", "view", "world"]), default=None,
+                 help="space of the normal channel (auto: Blender *.Normal and Arnold N are world, others view)"),
+    click.option("--mask", default=None, help="selection mask channel name"),
+    click.option("--reflectivity", default=None,
+                 help="per-pixel SSR strength channel (a roughness channel is used as 1 - roughness)"),
+    click.option("--albedo", default=None, help="albedo layer that multiplies SSGI light, e.g. ViewLayer.DiffCol"),
+    click.option("--ids", default=None, help="object-id channel for --outline --select, e.g. ViewLayer.IndexOB"),
+    click.option("--nonfinite", type=click.Choice(["error", "repair"]), default=None,
+                 help="NaN/Inf in colour: fail (default), or replace (NaN, -Inf -> 0; +Inf -> 65504)"),
+    click.option("--environment", default=None, metavar="SKY.exr",
+                 help="lat-long HDR (world +Y up) that SSR reflects where its march finds nothing, e.g. the render's "
+                      "world HDRI; turned into view space with the camera"),
+    max_pixels_option,
+)
+_CAMERA = cloup.option_group(
+    "Camera (SSAO, SSGI and SSR need one)",
+    click.option("--camera", default=None,
+                 help="camera JSON sidecar, one for the shot or a pattern per frame (cam_%04d.json)"),
+    click.option("--fov", type=float, default=None, help="vertical field of view in degrees"),
+    click.option("--focal-length", type=float, default=None, help="focal length in mm (with --sensor)"),
+    click.option("--sensor", default=None, help="sensor size in mm: one number (along --sensor-fit) or WxH"),
+    click.option("--sensor-fit", type=click.Choice(["auto", "horizontal", "vertical"]), default=None,
+                 help="which image side the sensor size spans (default auto: the larger)"),
+)
+_OUTPUTS = cloup.option_group(
+    "Outputs",
+    click.option("-o", "--output", required=True,
+                 help="output image or pattern (.png .jpg .tif .exr), e.g. out.%04d.png"),
+    bits_option,
+    click.option("--linear", is_flag=True, default=None,
+                 help="scene-linear output (EXR): skip tonemap and display encode"),
+    click.option("--aov", multiple=True, help="write intermediates: ssao,bloom,coc,ssr,... (comma list, repeatable)"),
+    click.option("--aov-files", type=click.Choice(["layers", "separate"]), default=None,
+                 help="layers: one OUT.aovs.exr with a layer each (default); separate: OUT.NAME.exr each"),
+    click.option("--contact-sheet", default=None,
+                 help="write a labelled grid of the first frame's inputs, AOVs and output"),
+    click.option("--json", "json_lines", is_flag=True, help="one JSON line per frame on stdout (logs stay on stderr)"),
+)
+_SEQUENCES = cloup.option_group(
+    "Sequences",
+    click.option("--frames", "frames_spec", default=None, help="frame range: 1001-1100, 1-100x2, 3,4,10-20"),
+    click.option("--frame", type=int, default=0, show_default=True, help="frame number of a single-frame run"),
+    click.option("--hash-style", type=click.Choice(["nuke", "blender", "oiio"]), default=None,
+                 help="what # means: nuke/blender one digit per # (#### = 4 digits; default), oiio 4 digits per #"),
+    click.option("--skip-missing", is_flag=True, default=None, help="skip frames whose input is missing (exit 3)"),
+    click.option("--skip-existing", is_flag=True, default=None,
+                 help="leave frames whose output exists (resume a run)"),
+    click.option("--keep-going", is_flag=True, default=None, help="after a failed frame, go on with the others"),
+    click.option("--chunk", "chunk_spec", default=None, metavar="K/N",
+                 help="process only the K-th of N near-equal parts of the frame range (one render-farm task)"),
+)
+_CLUSTER = cloup.option_group(
+    "Cluster (needs clfx[cluster])",
+    click.option("--scheduler", default=None, metavar="tcp://HOST:8786",
+                 help="run the frames on this Dask scheduler's workers (also [cluster] scheduler)"),
+    click.option("--cluster", default=None, metavar="local:N",
+                 help="run the frames on a Dask LocalCluster of N worker processes on 127.0.0.1"),
+    click.option("--chunk-size", type=click.IntRange(1, 100000), default=None,
+                 help="frames per cluster task (default: about 4 chunks a worker, 4 to 50 frames each)"),
+    click.option("--fail-fast", is_flag=True, default=None,
+                 help="stop the shot at the first frame that fails on every try"),
+    click.option("--retries", type=click.IntRange(0, 100), default=None,
+                 help="tries again for a failed frame (default 2; not for missing inputs)"),
+    click.option("--chunk-timeout", type=click.FloatRange(min=1.0), default=None, metavar="SECONDS",
+                 help="a worker that holds chunks but finishes no frame for this long is dropped from the run and "
+                      "its chunks go to other workers (default 600; also [cluster] chunk_timeout)"),
+)
+_DEVICES = cloup.option_group(
+    "Devices and threads",
+    device_option,
+    click.option("--devices", default=None, help="several OpenCL devices: all, or a comma list of selectors "
+                 "(0:0,1:0); a selector twice gives it two contexts"),
+    click.option("--streams", type=click.IntRange(1, 8), default=None,
+                 help="contexts per device (default: 2 on GPUs, so uploads overlap compute; 1 on CPUs)"),
+    click.option("--io-threads", type=click.IntRange(1, 64), default=None, help="decode/encode threads (default 2)"),
+    max_memory_option,
+)
+
+
+@cli.command(section=PROCESSING, help="Post-process G-buffer frames or sequences into finished frames. Inputs may be tagged with a "
+             "role (color=beauty.exr depth=z.exr normals=n.exr mask=sel.png ids=id.exr); untagged files are searched "
+             "by channel name. Paths may hold a frame token (%04d, ####, @@@@) with --frames. Exit codes: 0 ok, "
+             "1 a frame failed, 2 usage, 3 some frames skipped (missing input), 4 no device, 5 device error.")
+@click.argument("inputs", nargs=-1, required=True)
+@cloup.option_group("Renderer", renderer_option)
+@_INPUTS
+@_CAMERA
+@_OUTPUTS
+@_SEQUENCES
+@_DEVICES
+@_CLUSTER
+@settings_options
+def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_lines, **kwargs) -> None:
+    from clfx.cli.report import RunReporter, run_summary
+    from clfx.cluster import check_options, frames_of_chunk, run_job
+    from clfx.job import Job, prepare_output_folders
+    from clfx.sequence import parse_frames
+
+    cfg = load(kwargs)
+    frames = parse_frames(frames_spec) if frames_spec else None
+    if chunk_spec:
+        frames = frames_of_chunk(frames, chunk_spec)
+    check_options(cfg.cluster)
+    job = Job.from_config(cfg, list(inputs), output, frames=frames, frame=frame, contact_sheet=contact_sheet)
+    n = len(job.frame_numbers())
+    reporter = RunReporter(n, json_lines)
+    prepare_output_folders(job)
+    try:
+        report = run_job(job, cfg.cluster, reporter)
+    finally:
+        reporter.close()
+    first = next((r for r in report.results if r.status == "failed"), None)
+    if report.exit_code and first is not None and n == 1 and first.exc is not None:
+        raise first.exc  # one frame: its own error, message and exit code, and no summary of one frame
+    log.info("%s", run_summary(report))
+    if report.exit_code:
+        sys.exit(report.exit_code)
+
+
+@cli.command(section=PROCESSING, context_settings={"ignore_unknown_options": True, "allow_extra_args": True},
+             help="Print a render farm's task list for a shot as JSON: one task per chunk, with its frame range and "
+                  "the exact `clfx process` command to run. Give the process arguments after `--`, with --frames: "
+                  "clfx farm --chunk-size 10 -- shot.%04d.exr -o out.%04d.png --frames 1001-1100 --ssao")
+@click.option("--chunk-size", type=click.IntRange(1, 1000000), default=None, help="frames per task (default 10)")
+@click.option("--tasks", type=click.IntRange(1, 1000000), default=None,
+              help="split the range into this many near-equal tasks instead (the --chunk K/N split)")
+@click.argument("process_args", nargs=-1, type=click.UNPROCESSED)
+def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...]) -> None:
+    from clfx.cluster import farm_tasks
+
+    if chunk_size and tasks:
+        raise SettingsError("give --chunk-size or --tasks, not both")
+    args = list(process_args)
+    try:
+        params = process.make_context("clfx process", list(args), resilient_parsing=False).params
+    except click.exceptions.Exit:
+        return
+    if not params.get("frames_spec"):
+        raise SettingsError("clfx farm needs a frame range in the process arguments: --frames 1001-1100")
+    if params.get("chunk_spec") or params.get("scheduler") or params.get("cluster"):
+        raise SettingsError("the process arguments of clfx farm must not hold --chunk, --scheduler or --cluster")
+    click.echo(json.dumps(farm_tasks(args, params["frames_spec"], chunk_size, tasks), indent=1))

@@ -1,0 +1,120 @@
+"""The built-in demo scene: ``clfx demo`` (render and post-process it), ``clfx reference`` (ray-trace it) and
+``clfx graph`` (print its planned render graph)."""
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import click
+
+from clfx.cli import DEMO, cli
+from clfx.cli.options import (bits_option, device_option, load, max_memory_option, parse_size, quality_alias,
+                              settings_options)
+from clfx.errors import SettingsError
+
+log = logging.getLogger("clfx")
+
+
+@cli.command(section=DEMO, help="Render the built-in demo scene and post-process it into an image.")
+@click.option("-o", "--output", default="demo.png", show_default=True, help="output image (.png .jpg .tif .exr)")
+@click.option("--size", default="1280x720", show_default=True, help="frame size WxH")
+@click.option("--frame", type=int, default=0, show_default=True, help="frame number (seeds noise and dither)")
+@click.option("--aov", "aovs", multiple=True, help="also write a G-buffer channel (scene_color, depth, normals, "
+              "selection_mask, object_id, reflectivity, albedo) or an intermediate of an enabled pass (ssao_raw, "
+              "ssao, ssgi_raw, ssgi, ssr_raw, ssr, coc, bloom, bloom_mip0..N, bloom_up1..), next to the output as "
+              "OUT.NAME.exr; repeatable")
+@click.option("--floor-reflectivity", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True,
+              help="how strongly the demo floor mixes in SSR reflections (0 = matte)")
+@bits_option
+@max_memory_option
+@device_option
+@settings_options
+@quality_alias
+def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, **kwargs) -> None:
+    from clfx.io import check_output_path, write_image
+    from clfx.job import open_runtime
+    from clfx.metadata import check_color, output_metadata
+    from clfx.passes.configure import demo_aov_names
+
+    cfg = load(kwargs)
+    settings = cfg.settings
+    w, h = parse_size(size)
+    bitdepth = check_output_path(output, cfg.io.bits)
+    check_color(settings)
+    valid = demo_aov_names(settings, w, h)
+    for a in aovs:
+        if a not in valid:
+            raise SettingsError(f"--aov {a!r} is not a G-buffer channel or an intermediate of an enabled pass; "
+                                f"choose from {', '.join(valid)}")
+    rt = open_runtime(cfg.io, writing=output)
+    from clfx.pipeline import FrameProcessor  # (after the runtime: without OpenCL its error comes first)
+
+    proc = FrameProcessor(rt, settings, dither_bits=8 if bitdepth == 8 else 0, floor_reflectivity=floor_reflectivity)
+    t0 = time.perf_counter()
+    res = proc.demo(w, h, frame=frame, capture=tuple(aovs))
+    write_image(output, res.image, bitdepth, output_metadata(settings, device=rt.info.short()), alpha=res.alpha)
+    for a in aovs:  # named like clfx process --aov-files separate: OUT.AOV.exr beside the output
+        write_image(f"{Path(output).with_suffix('')}.{a}.exr", res.intermediates[a], "float")
+    times = ", ".join(f"{k} {v:.2f} ms" for k, v in res.pass_times_ms.items())
+    log.info("wrote %s (%dx%d) in %.2f s; device time: %s", output, w, h, time.perf_counter() - t0, times)
+
+
+@cli.command(section=DEMO, help="Ray trace a reference of the demo scene: ao (Cycles' AO pass), dof (thin lens, from the "
+             "--dof-* lens settings), dof_ao (the AO pass through that lens, sky 0: what Cycles renders with depth of "
+             "field on), reflections (mirror radiance; alpha = a screen-space march could find it) or gi "
+             "(one-bounce diffuse indirect light E; indirect = albedo * E). EXR outputs hold the values; PNG/TIFF "
+             "hold them clamped (dof: tonemapped and encoded by the PostProcess settings).")
+@click.argument("mode", type=click.Choice(["ao", "dof", "dof_ao", "reflections", "gi"]))
+@click.option("-o", "--output", required=True, help="output image (.exr keeps the values; .png .tif .jpg)")
+@click.option("--size", default="640x360", show_default=True, help="frame size WxH")
+@click.option("--spp", type=click.IntRange(1, 1 << 20), default=None,
+              help="samples per pixel (default: ao/dof/gi 512, dof_ao 2048, reflections 1)")
+@click.option("--ao-distance", type=click.FloatRange(min=0.0, min_open=True), default=1.0, show_default=True,
+              help="AO ray length [m] (Cycles: AO distance)")
+@click.option("--seed", type=int, default=0, show_default=True, help="sampling seed (same seed, same image)")
+@bits_option
+@max_memory_option
+@device_option
+@settings_options
+def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: float, seed: int, **kwargs) -> None:
+    from clfx.io import check_output_path, write_image
+    from clfx.job import open_runtime
+    from clfx.metadata import output_metadata
+    from clfx.passes.reference import render_reference
+
+    cfg = load(kwargs)
+    w, h = parse_size(size)
+    is_exr = Path(output).suffix.lower() == ".exr"
+    bitdepth = check_output_path(output, cfg.io.bits if cfg.io.bits is not None else ("float" if is_exr else None))
+    rt = open_runtime(cfg.io, writing=output)
+    t0 = time.perf_counter()
+    image, alpha, used_spp = render_reference(rt, cfg.settings, mode, w, h, spp=spp, ao_distance=ao_distance,
+                                              seed=seed, display=not is_exr, dither_bits=8 if bitdepth == 8 else 0)
+    meta = dict(output_metadata(cfg.settings, device=rt.info.short()),
+                **{"clfx:reference": mode, "clfx:spp": str(used_spp), "clfx:seed": str(seed)})
+    write_image(output, image, bitdepth, meta, alpha=alpha)
+    log.info("wrote %s reference %s (%dx%d, %d spp) in %.2f s", mode, output, w, h, used_spp, time.perf_counter() - t0)
+
+
+@cli.command(section=DEMO, help="Print the planned render graph (plan text, or Graphviz DOT) for the demo chain. Planning "
+             "needs no OpenCL; with --device the plan is also bound to that device (memory checked, kernels built).")
+@click.option("--dot", is_flag=True, help="print Graphviz DOT instead of text")
+@click.option("--size", default="1920x1080", show_default=True, help="frame size WxH")
+@click.option("--device", "-d", default=None, help="also bind the plan to this OpenCL device (see clfx devices)")
+@settings_options
+@quality_alias
+def graph(dot: bool, size: str, device: str | None, **kwargs) -> None:
+    from clfx.graph import RenderGraph
+    from clfx.job import open_runtime
+    from clfx.passes.configure import configure_render_graph
+
+    cfg = load(kwargs)
+    w, h = parse_size(size)
+    plan = configure_render_graph(RenderGraph(), cfg.settings, source="demo").plan(w, h)
+    if device is not None:
+        cfg.io.device = device
+        compiled = open_runtime(cfg.io).load(plan)
+        click.echo(compiled.to_dot() if dot else compiled.plan_text())
+    else:
+        click.echo(plan.to_dot() if dot else plan.plan_text())

@@ -1,0 +1,285 @@
+"""A run of the frame processor, resolved once: :class:`Job` says what to read, what to write and how.
+
+``Job.from_config(config, inputs, output)`` turns a merged :class:`~clfx.config.Config` (defaults, files,
+``CLFX_*``, the command line) into a job: the channel options of the renderer preset, the camera, the input
+colour space, the output metadata and every check that can fail before a frame is read. ``clfx process``,
+``clfx tune`` and a Python user build their runs through it; :class:`clfx.batch.BatchRunner` or the cluster
+(clfx.cluster) run it.
+"""
+from __future__ import annotations
+
+import copy
+import functools
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from clfx.camera import Camera
+from clfx.config import Config, IoOptions, parse_memory_size
+from clfx.errors import InputError, SettingsError
+from clfx.io import parse_input_spec
+from clfx.sequence import Pattern, has_frame_token, pattern
+from clfx.settings import GraphicsSettings
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Job:
+    """Everything a run needs, resolved: build it with :meth:`from_config` (or field by field)."""
+
+    inputs: list[str]  # role-tagged specs; paths may hold a frame token
+    output: str  # path or pattern
+    frames: list[int] | None  # None: a single frame (no tokens)
+    settings: GraphicsSettings
+    bits: Any = None
+    read_options: dict[str, Any] = field(default_factory=dict)  # read_frame keywords (channel names, spaces...)
+    camera: Camera | None = None  # one camera for the shot
+    camera_pattern: str | None = None  # a JSON sidecar per frame (cam_%04d.json)
+    camera_builder: Callable[[int, int], Camera] | None = None  # e.g. --fov, built at the frame size
+    environment: np.ndarray | None = None  # a lat-long map SSR falls back to (--environment), the same every frame
+    aovs: tuple[str, ...] = ()
+    aov_mode: str = "layers"  # layers: one <out>.aovs.exr; separate: <out>.<aov>.exr each
+    contact_sheet: str | None = None
+    skip_missing: bool = False
+    skip_existing: bool = False
+    keep_going: bool = False
+    linear_output: bool = False
+    devices: tuple[str | None, ...] = (None,)
+    streams: int | None = None  # contexts per device: None = 2 on GPUs (uploads overlap compute), 1 on CPUs
+    io_threads: int = 2
+    hash_style: str = "nuke"
+    single_frame_number: int = 0
+    metadata: dict[str, str] = field(default_factory=dict)
+    max_memory: int | None = None  # bytes per device context (--max-memory); None: the device's (and host's)
+
+    def frame_numbers(self) -> list[int]:
+        """The frames of the run: ``frames``, or the single frame's number."""
+        return self.frames if self.frames is not None else [self.single_frame_number]
+
+    def pattern(self, text: str) -> Pattern | None:
+        return pattern(text, self.hash_style) if has_frame_token(text) else None
+
+    @classmethod
+    def from_config(cls, config: Config, inputs: list[str], output: str, *, frames: list[int] | None = None,
+                    frame: int = 0, contact_sheet: str | None = None) -> "Job":
+        """The job of ``inputs`` (role-tagged specs, paths may hold a frame token) to ``output`` under ``config``:
+        its [graphics] settings (copied: the config is not changed) and [io] options. Every usage error that does
+        not need a frame's pixels is raised here (bit depth, output folder, frame tokens, outputs that are
+        inputs, colour management, camera options); the input colour space a file declares is taken when the
+        config names none."""
+        io = config.io
+        settings = copy.deepcopy(config.settings)
+        if io.linear and Path(output).suffix.lower() != ".exr":
+            raise SettingsError("--linear writes scene-linear values: the output must be .exr")
+        from clfx.io import check_output_path
+
+        bits = check_output_path(output, io.bits if io.bits is not None else ("half" if io.linear else None),
+                                 create_folder=True)
+        memory = None if io.max_memory is None else parse_memory_size(io.max_memory, "max_memory")
+        job = cls(inputs=list(inputs), output=output, frames=frames, settings=settings, bits=bits,
+                  read_options=read_options(settings, io, read_limits(io, memory)), aovs=tuple(io.aov),
+                  aov_mode=io.aov_files, contact_sheet=contact_sheet, skip_missing=io.skip_missing,
+                  skip_existing=io.skip_existing, keep_going=io.keep_going, linear_output=io.linear,
+                  devices=device_selectors(io), streams=io.streams, io_threads=io.io_threads,
+                  hash_style=io.hash_style, single_frame_number=frame, max_memory=memory)
+        check_job(job, io.camera, io.environment)
+        job.camera_pattern, job.camera_builder = camera_source(io)
+        if not settings.color_management.input_colorspace:
+            declared = declared_colorspace(job)  # the file's own declaration, else the working space
+            if declared:
+                settings.color_management.input_colorspace = declared
+                log.info("input colour space %s (from the file's metadata)", declared)
+        from clfx.metadata import check_color, output_metadata
+
+        check_color(settings)
+        job.metadata = output_metadata(settings, linear=io.linear)
+        if io.environment:
+            from clfx.io import read_environment
+
+            job.environment = read_environment(io.environment)
+        if contact_sheet:
+            check_output_path(contact_sheet, create_folder=True)
+        return job
+
+
+def read_limits(io: IoOptions, max_memory: int | None = None):
+    """The :class:`~clfx.limits.ReadLimits` of a run: [io] max_pixels (``--max-pixels``) and the memory budget."""
+    from clfx.limits import DEFAULT_MAX_PIXELS, ReadLimits, parse_max_pixels
+
+    return ReadLimits(DEFAULT_MAX_PIXELS if io.max_pixels is None else parse_max_pixels(io.max_pixels), max_memory)
+
+
+def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
+    """The G-buffer roles the configured chain cannot run without (from its passes' Read declarations)."""
+    from clfx.gbuffer import role_of
+    from clfx.passes.configure import required_inputs
+
+    return tuple(role_of(name) for name in required_inputs(settings))
+
+
+def read_options(settings: GraphicsSettings, io: IoOptions, limits=None) -> dict:
+    """The ``read_frame`` keywords of a job: the channel names and conventions of ``io``, over its renderer
+    preset's (``io.preset``, the generic one when unset)."""
+    from clfx.presets import get_preset
+
+    preset = get_preset(io.preset).with_overrides(color=io.color, depth=io.depth, normals=io.normals, mask=io.mask,
+                                                  ids=io.ids, normals_space=io.normals_space,
+                                                  depth_meaning=io.depth_meaning)
+    return dict(color=preset.color, depth=preset.depth, normals=preset.normals, mask=preset.mask,
+                reflectivity=io.reflectivity, albedo=io.albedo, ids=preset.ids, normals_space=preset.normals_space,
+                nonfinite=io.nonfinite, depth_meaning=preset.depth_meaning,
+                camera_from_header=preset.camera_from_header, require=required_roles(settings), limits=limits)
+
+
+def device_selectors(io: IoOptions) -> tuple[str | None, ...]:
+    """The device contexts of a run: [io] devices (``all`` or selectors), else the one device (None: the default)."""
+    if io.devices:
+        from clfx.opencl import device_module
+
+        return device_module().device_selectors(io.devices)
+    return (io.device,)
+
+
+def camera_source(io: IoOptions) -> tuple[str | None, Callable[[int, int], Camera] | None]:
+    """(a per-frame camera pattern, or a builder called with the frame size) from [io] camera, fov or
+    focal_length and sensor; (None, None) when none is given (a header may still hold one)."""
+    if io.camera:
+        if has_frame_token(io.camera):
+            return io.camera, None
+        return None, functools.partial(Camera.from_json, io.camera)  # picklable (clusters)
+    if io.fov is not None:
+        return None, functools.partial(Camera.from_fov, fov_y_deg=io.fov)
+    if io.focal_length is not None:
+        if io.sensor is None:
+            raise SettingsError("--focal-length needs --sensor (mm, e.g. 36 or 36x24)")
+        try:
+            parts = [float(v) for v in io.sensor.lower().split("x")]
+        except ValueError:
+            raise SettingsError(f"--sensor must be a number or WxH in mm; got {io.sensor!r}") from None
+        size = tuple(parts) if len(parts) == 2 else parts[0]
+        return None, functools.partial(Camera.from_focal_length, focal_mm=io.focal_length, sensor_mm=size,
+                                       fit=io.sensor_fit)
+    return None, None
+
+
+def declared_colorspace(job: Job) -> str | None:
+    """The colour space the first readable colour input of ``job`` declares in its header (None: none)."""
+    from clfx.color import space_from_metadata
+    from clfx.io import header_attributes
+
+    for f in job.frame_numbers()[:50]:
+        paths = [p for r, p in map(parse_input_spec, frame_inputs(job, f)) if r in (None, "color", "colour")]
+        if not paths or not Path(paths[0]).is_file():
+            continue
+        try:
+            return space_from_metadata(header_attributes(paths[0]))
+        except InputError:
+            return None  # the reader reports an unreadable file with its own message
+    return None
+
+
+def frame_inputs(job: Job, frame: int) -> list[str]:
+    """The input specs of one frame (frame tokens replaced)."""
+    out = []
+    for spec in job.inputs:
+        role, path = parse_input_spec(spec)
+        pat = job.pattern(path)
+        p = pat.path(frame) if pat else path
+        out.append(f"{role}={p}" if role else p)
+    return out
+
+
+def frame_output(job: Job, frame: int) -> str:
+    pat = job.pattern(job.output)
+    return pat.path(frame) if pat else job.output
+
+
+def aov_paths(job: Job, output: str) -> dict[str, str]:
+    """Where the AOVs of a frame go: {"*": layered exr} or {aov: file}."""
+    base = Path(output)
+    stem = base.with_suffix("")
+    if job.aov_mode == "layers":
+        return {"*": f"{stem}.aovs.exr"}
+    return {a: f"{stem}.{a}.exr" for a in job.aovs}
+
+
+def prepare_output_folders(job: Job) -> None:
+    """Before a run writes: remove temporaries that stopped clfx runs left in its output folders (as the first
+    frame, its AOV files and the contact sheet name them). Folders that do not exist yet are created by the first
+    write into them (clfx.files.ensure_folder; check_output_path made sure they can be), so a run that fails
+    at once leaves none behind."""
+    from clfx.files import remove_stale_temporaries
+
+    frames = job.frame_numbers()
+    out = frame_output(job, frames[0])
+    paths = [out] + (list(aov_paths(job, out).values()) if job.aovs else []) + [job.contact_sheet or out]
+    for folder in dict.fromkeys(Path(p).parent for p in paths):
+        if folder.is_dir():
+            remove_stale_temporaries(folder)
+
+
+def check_job(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
+    """Usage errors before any work: each role once, tokens in inputs/output agree with --frames, and no output
+    (beauty, AOV file, contact sheet) is an input of any frame."""
+    from clfx.io import check_roles
+
+    check_roles(job.inputs)
+    _check_tokens(job)
+    check_outputs_not_inputs(job, camera_path, environment)
+
+
+def check_outputs_not_inputs(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
+    """UsageError when any output of the run is one of its inputs (after links; hard links too), so that
+    ``clfx process y.exr -o y.exr`` and in-place sequences are refused before anything is read."""
+    from clfx.files import check_not_inputs
+
+    frames = job.frame_numbers()
+    seq = job.frames is not None
+    inputs: list[tuple[str, str]] = []
+    outputs: list[tuple[str, str]] = []
+    for f in frames:
+        tag = f" (frame {f})" if seq else ""
+        inputs += [(f"input{tag}", parse_input_spec(spec)[1]) for spec in frame_inputs(job, f)]
+        out = frame_output(job, f)
+        outputs.append((f"output{tag}", out))
+        if job.aovs:
+            outputs += [(f"AOV file{tag}", path) for path in aov_paths(job, out).values()]
+        cam = camera_path or job.camera_pattern
+        if cam:
+            pat = job.pattern(cam)
+            inputs.append((f"camera file{tag}", pat.path(f) if pat else cam))
+    if environment:
+        inputs.append(("environment map", environment))
+    if job.contact_sheet:
+        outputs.append(("contact sheet", job.contact_sheet))
+    check_not_inputs(outputs, inputs)
+
+
+def _check_tokens(job: Job) -> None:
+    tokens_in = [has_frame_token(parse_input_spec(s)[1]) for s in job.inputs]
+    if job.frames is None:
+        if any(tokens_in) or has_frame_token(job.output):
+            raise InputError("the inputs or output hold a frame token (%04d, ####): give --frames, e.g. 1001-1100")
+        return
+    if not has_frame_token(job.output) and len(job.frames) > 1:
+        raise InputError(f"{len(job.frames)} frames but the output {job.output!r} has no frame token: every frame "
+                         f"would overwrite it; use e.g. out.%04d.png")
+    if not any(tokens_in) and len(job.frames) > 1:
+        raise InputError("several frames but no input holds a frame token (%04d, ####)")
+
+
+def open_runtime(io: IoOptions, writing: str | None = None):
+    """The runtime of [io] ``device`` and ``max_memory`` (the one-image commands: demo, reference, graph, tune);
+    with ``writing``, once the temporaries that stopped runs left in that output's folder are gone."""
+    from clfx.opencl import device_module
+
+    if writing is not None:
+        from clfx.files import remove_stale_temporaries
+
+        remove_stale_temporaries(Path(writing).parent)
+    memory = None if io.max_memory is None else parse_memory_size(io.max_memory, "max_memory")
+    return device_module().Runtime.create(io.device, memory)
