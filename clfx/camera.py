@@ -20,6 +20,9 @@ from clfx.files import check_input_file
 
 log = logging.getLogger(__name__)
 
+#: how a user gives clfx a camera (one wording for every "needs the camera" error)
+CAMERA_WAYS = "give --camera cam.json, --fov DEGREES, or --focal-length MM with --sensor MM"
+
 
 def _wrong_shape_is_input_error(what: str, fn, *args):
     """``fn(*args)``, with a value of the wrong type or shape ("fov_y": "abc", a 3x3 matrix, a null where a

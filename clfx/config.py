@@ -1,18 +1,23 @@
-"""Configuration layers: defaults < user config < ./clfx.toml < environment (CLFX_*) < --config < flags.
+"""The configuration of a run, merged once: defaults < user config < ./clfx.toml < environment (CLFX_*) <
+--config < the command line (:class:`Flags`). docs/configuration.md lists every key.
 
 A config file is TOML with a ``[graphics]`` table (every GraphicsSettings field, nested tables for
-``color_grading``, ``depth_of_field`` and ``effects``) and an ``[io]`` table of frame-processor options
-(the ``clfx process`` option names with underscores: ``preset``, ``hash_style``, ``skip_missing``,
-``bits``, ``devices``...). The user config is ``$XDG_CONFIG_HOME/clfx/clfx.toml`` (default
-``~/.config/clfx/clfx.toml``); ``CLFX_CONFIG_HOME`` overrides its folder.
+``color_grading``, ``color_management``, ``depth_of_field`` and ``effects``), an ``[io]`` table
+(:class:`IoOptions`: the ``clfx process`` options with underscores - ``preset``, ``camera``, ``bits``,
+``io_threads``...) and a ``[cluster]`` table (:class:`ClusterOptions`: the Dask options; Dask's own
+configuration stays Dask's). The user config is ``$XDG_CONFIG_HOME/clfx/clfx.toml`` (default
+``~/.config/clfx/clfx.toml``); ``CLFX_CONFIG_HOME`` overrides its folder. :func:`read_config_text` is the one
+reader of a config's text and :func:`config_tables` the one writer.
 
 Environment: ``CLFX_<SETTING>`` sets a setting (``CLFX_SSAO_ENABLED=true``, ``CLFX_BLOOM_INTENSITY=0.5``;
 nested with a double underscore: ``CLFX_COLOR_GRADING__EXPOSURE=1``), ``CLFX_IO_<OPTION>`` an I/O option
 (``CLFX_IO_HASH_STYLE=oiio``), ``CLFX_CLUSTER_<OPTION>`` a ``[cluster]`` option (``CLFX_CLUSTER_SCHEDULER``);
-values are TOML scalars. ``CLFX_DEVICE`` picks the device as before.
+values are TOML scalars (:func:`clfx.settings.parse_scalar`). ``CLFX_DEVICE`` picks the device as before.
 
-A ``[cluster]`` table holds the Dask options of ``clfx process`` (``scheduler``, ``cluster``, ``chunk_size``,
-``retries``, ``fail_fast``); Dask's own configuration stays Dask's.
+Every value is checked when it is set; a bad one is a SettingsError (exit 2) naming the key, where it came
+from and what is allowed. ``[io] colorspace`` is the deprecated spelling of
+``[graphics.color_management] input_colorspace``: it is still read, warns once, and applies when no layer sets
+the new key.
 """
 from __future__ import annotations
 
@@ -277,7 +282,8 @@ class _Layers:
             setattr(self.io if table == "io" else self.cluster, key, value)
         except SettingsError as exc:
             if where.startswith("--"):  # a flag: the message names the flag the user typed
-                raise SettingsError(str(exc).replace(f"[{table}] {key}", where)) from None
+                text = str(exc).replace(f"[{table}] {key} = ", f"{where} ").replace(f"[{table}] {key}", where)
+                raise SettingsError(text) from None
             raise SettingsError(f"{where}: {exc}") from None
 
     def apply_env(self, env: dict[str, str]) -> None:

@@ -210,14 +210,14 @@ class Cam(Arg):
 
     def camera_for(self, width: int, height: int) -> "Camera":
         """The camera for a ``width`` x ``height`` frame (built by the function, or scaled to the frame)."""
-        from clfx.camera import Camera
+        from clfx.camera import CAMERA_WAYS, Camera
 
         cam = self.camera
         if cam is not None and not isinstance(cam, Camera):
             cam = cam(width, height)
         if cam is None:
-            raise GraphError(f"{self.who} needs the camera (field of view or focal length) to place pixels in view "
-                             f"space; pass camera= (CLI: --camera cam.json, --fov DEG, or --focal-length MM --sensor MM)")
+            raise GraphError(f"{self.who} needs the camera to place pixels in view space: pass camera= (on the "
+                             f"command line: {CAMERA_WAYS})")
         if (cam.width, cam.height) != (width, height):
             cam = cam.scaled(width, height, self.who)
         return cam

@@ -25,6 +25,8 @@ from clfx.sequence import Pattern, has_frame_token, pattern
 from clfx.settings import GraphicsSettings
 
 log = logging.getLogger(__name__)
+#: the [io] defaults, which a Job built field by field starts from (defined once, in IoOptions)
+_IO = IoOptions()
 
 
 @dataclass
@@ -42,7 +44,7 @@ class Job:
     camera_builder: Callable[[int, int], Camera] | None = None  # e.g. --fov, built at the frame size
     environment: np.ndarray | None = None  # a lat-long map SSR falls back to (--environment), the same every frame
     aovs: tuple[str, ...] = ()
-    aov_mode: str = "layers"  # layers: one <out>.aovs.exr; separate: <out>.<aov>.exr each
+    aov_mode: str = _IO.aov_files  # layers: one <out>.aovs.exr; separate: <out>.<aov>.exr each
     contact_sheet: str | None = None
     skip_missing: bool = False
     skip_existing: bool = False
@@ -50,8 +52,8 @@ class Job:
     linear_output: bool = False
     devices: tuple[str | None, ...] = (None,)
     streams: int | None = None  # contexts per device: None = 2 on GPUs (uploads overlap compute), 1 on CPUs
-    io_threads: int = 2
-    hash_style: str = "nuke"
+    io_threads: int = _IO.io_threads
+    hash_style: str = _IO.hash_style
     single_frame_number: int = 0
     metadata: dict[str, str] = field(default_factory=dict)
     max_memory: int | None = None  # bytes per device context (--max-memory); None: the device's (and host's)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from clfx.camera import Camera
+from clfx.camera import CAMERA_WAYS, Camera
 from clfx.errors import InputError, SettingsError
 
 DEPTH_MEANINGS = ("axial", "distance", "inverse")
@@ -70,8 +70,8 @@ def convert_depth(depth: np.ndarray, meaning: str, camera: Camera | None, where:
         return out.astype(np.float32)
     if meaning == "distance":
         if camera is None:
-            raise InputError(f"{where}: depth as distance from the camera needs the camera's intrinsics to convert "
-                             f"to axial depth: give --camera, --fov or --focal-length/--sensor")
+            raise InputError(f"{where}: depth as distance from the camera needs the camera to convert it to axial "
+                             f"depth: {CAMERA_WAYS}")
         h, w = d.shape
         y, x = np.mgrid[0:h, 0:w]
         ray = np.sqrt(((x + 0.5 - camera.cx) / camera.fx) ** 2 + ((y + 0.5 - camera.cy) / camera.fy) ** 2 + 1.0)

@@ -115,7 +115,7 @@ def test_one_merge_with_the_flags_on_top(tmp_path):
     assert not cfg.settings.ssao_enabled  # --quality low, applied below the setting flags
     assert cfg.io.bits == 8 and cfg.io.fov == 30.0 and cfg.cluster.retries == 0  # an unset flag leaves the layer
     assert cfg.sources == ["defaults", str(tmp_path / "clfx.toml"), "env CLFX_SSAO_RADIUS", "flags"]
-    with pytest.raises(SettingsError, match=r"^--fov = 0.0 is outside its range \[0.01, 179.99\]$"):
+    with pytest.raises(SettingsError, match=r"^--fov 0.0 is outside its range \[0.01, 179.99\]$"):
         load_config(cwd=tmp_path, env={}, flags=Flags(io={"fov": 0.0}))
 
 
@@ -152,3 +152,39 @@ def test_a_job_from_the_config_leaves_the_config_as_it_was(tmp_path):
     assert cfg.settings.to_dict() == before and job.settings is not cfg.settings
     assert job.read_options["normals_space"] == "view" and job.read_options["color"] is None
     assert job.camera_builder is not None and job.metadata["clfx:kernels"]
+
+
+@pytest.mark.parametrize("source", ["flag", "toml", "env"])
+def test_a_setting_reaches_the_kernel_argument_from_each_layer(runtime, tmp_path, source):
+    """ssao_radius traced from the command line (--ssao-radius, through the flags layer), a clfx.toml or
+    CLFX_SSAO_RADIUS, through load_config, Job.from_config and the FrameProcessor's plan, to the ``radius``
+    argument of the ssao_gtao kernel."""
+    import numpy as np
+
+    from clfx.batch import BatchRunner
+    from clfx.cli.options import flags_of
+    from clfx.cli.process import process
+    from clfx.job import Job
+    from clfx.pipeline import FrameProcessor
+    from tests.conftest import shared_file
+
+    exr, cam = str(shared_file("blender-small", "gbuffer_64x48.exr")), str(shared_file("blender-small", "camera.json"))
+    argv = [exr, "-o", str(tmp_path / "o.png"), "--preset", "blender", "--camera", cam, "--ssao"]
+    env: dict[str, str] = {}
+    if source == "flag":
+        argv += ["--ssao-radius", "0.8"]
+    elif source == "toml":
+        (tmp_path / "clfx.toml").write_text("[graphics]\nssao_radius = 0.8\n")
+    else:
+        env["CLFX_SSAO_RADIUS"] = "0.8"
+    params = process.make_context("clfx process", argv).params
+    for run_only in ("inputs", "output", "frames_spec", "frame", "chunk_spec", "contact_sheet", "json_lines"):
+        params.pop(run_only)
+    cfg = load_config(params.pop("config_path"), cwd=tmp_path, env=env, flags=flags_of(params))
+    job = Job.from_config(cfg, [exr], str(tmp_path / "o.png"))
+    data, camera, _ms = BatchRunner(job).decode(0)
+    inputs = data.graph_inputs()
+    plan = FrameProcessor(runtime, job.settings).compiled(64, 48, tuple(sorted(inputs)), camera).plan
+    (step,) = [s for s in plan.steps if s.kernel_name == "ssao_gtao"]
+    radius = dict((n, a) for n, a in step.args if n)["radius"]
+    assert np.float32(radius.value if hasattr(radius, "value") else radius) == np.float32(0.8)  # an F32 argument

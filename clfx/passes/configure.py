@@ -1,7 +1,7 @@
 """``configure_render_graph``: the default chain of passes built from ``GraphicsSettings``."""
 from __future__ import annotations
 
-from clfx.camera import Camera
+from clfx.camera import CAMERA_WAYS, Camera
 from clfx.errors import InputError, UsageError
 from clfx.gbuffer import BY_RESOURCE, RESOURCES, input_channels
 from clfx.graph import RenderGraph
@@ -11,7 +11,8 @@ from clfx.passes.colorspace import ColorSpacePass
 from clfx.passes.demo_scene import DemoEnvironmentPass, DemoScenePass, demo_camera
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
-from clfx.passes.effects import CustomEffect, CustomEffectPass, EffectsPass
+from clfx.custom_effects import CustomEffect
+from clfx.passes.effects import CustomEffectPass, EffectsPass
 from clfx.passes.normals import NormalsFromDepthPass
 from clfx.passes.outline import OutlinePass
 from clfx.passes.postprocess import PostProcessPass
@@ -107,8 +108,7 @@ def check_inputs(graph: RenderGraph, camera: Camera | None) -> None:
         outs = list(dict.fromkeys(a for p in need_camera for a in p.if_missing))
         why = (" (--quality medium and high switch SSAO on, as the original design's presets do)"
                if any(getattr(p, "switch", "") == "ssao_enabled" for p in need_camera) else "")
-        raise InputError(f"{who} needs the camera to place pixels in view space{why}: give --camera cam.json, "
-                         f"--fov DEGREES, or --focal-length MM with --sensor MM"
+        raise InputError(f"{who} needs the camera to place pixels in view space{why}: {CAMERA_WAYS}"
                          + (f"; or {', or '.join(outs)}" if outs else ""))
     for name, readers in missing_inputs(graph).items():
         who = "/".join(dict.fromkeys(p.label or p.name for p in readers))
