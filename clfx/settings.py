@@ -303,7 +303,7 @@ def _custom_effects(value: Any, label: str) -> tuple:
 
 @dataclass
 class ColorGrading(_Validated):
-    """Tonemapping and grading of PostProcessPass, in the order of passes.md section 4 steps 6-10."""
+    """Tonemapping and grading of PostProcessPass, in the order of docs/conventions.md, section 4 steps 6-10."""
 
     tonemap_algorithm: TonemapAlgorithm = _f(TonemapAlgorithm.Aces, "tonemapping curve", flag="tonemap")
     exposure: float = _f(0.0, "exposure applied before tonemapping (colour *= 2^exposure)", unit="EV",

@@ -266,3 +266,20 @@ def test_configuration_doc_lists_every_option():
         defaults = cls()
         for f in dataclasses.fields(cls):
             assert f"| `{f.name}` | {getattr(defaults, f.name)!r} |" in doc, f.name
+
+
+def test_nothing_cites_files_outside_the_repository():
+    """Comments and docs cite docs/..., never the design notes this project started from (guide/*.md, "the
+    seed") nor a folder beside the repository."""
+    pattern = re.compile(r"guide/|\bthe seed\b|seed's|(?<![\w/])(?:passes|bench|style|files)\.md\b")
+    offenders = []
+    files = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for folder in ("clfx", "tools", "tests", "examples"):
+        files += [p for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".cl", ".h", ".md", ".sh")]
+    for p in files:
+        for k, line in enumerate(p.read_text(errors="replace").splitlines(), 1):
+            if pattern.search(line) and p.name != "test_readme.py":
+                offenders.append(f"{p.relative_to(ROOT)}:{k}: {line.strip()[:100]}")
+            if "../shared" in line and p.parts[len(ROOT.parts)] in ("clfx", "docs", "README.md"):
+                offenders.append(f"{p.relative_to(ROOT)}:{k}: {line.strip()[:100]}")
+    assert not offenders, "\n".join(offenders)

@@ -78,7 +78,7 @@ def _blender_frame():
 
 def test_ssao_on_a_blender_render_follows_cycles_ao(runtime):
     """Cycles' own AO (1 m) is ground truth for where occlusion is: clfx's SSAO (radius 1 m) must be darker
-    in Cycles' creases (AO < 0.75) than in the open (AO > 0.95). The passes.md kernel gathers close to the
+    in Cycles' creases (AO < 0.75) than in the open (AO > 0.95). The docs/conventions.md kernel gathers close to the
     point, so it is much lighter than Cycles overall; only the ordering is asserted."""
     frame, cam, cycles = _blender_frame()
     s = _all_on(ssgi_enabled=False, ssr_enabled=False, ssao_radius=1.0, ssao_sample_count=64, ssao_blur_radius=2)

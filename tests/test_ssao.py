@@ -1,4 +1,4 @@
-"""SsaoPass (both methods) and SsaoBlurPass vs tests/reference/screen_space.py, plus the invariants of passes.md.
+"""SsaoPass (both methods) and SsaoBlurPass vs tests/reference/screen_space.py, plus the invariants of docs/conventions.md.
 The hemisphere tests pin ssao_method = hemisphere; the GTAO tests are at the end."""
 from __future__ import annotations
 
@@ -114,7 +114,7 @@ def test_concave_corner_is_occluded_and_convex_edge_is_not(runtime):
     assert ao[:, line].mean() < 0.75, ao[:, line].mean()
     assert ao[:, line - 2:line + 3].mean() < ao[:, :8].mean() - 0.05  # occlusion falls off away from it
     # convex: nothing occludes. A 45-degree plane changes depth by more than ssao_bias per pixel, so a
-    # sample may see its own surface one pixel over (the point-sampled depth of passes.md): allow 1-2 of 32.
+    # sample may see its own surface one pixel over (the point-sampled depth of docs/conventions.md): allow 1-2 of 32.
     assert cv.min() >= 0.9 and cv[:, line - 2:line + 3].mean() >= 0.97, (cv.min(), cv[:, line - 2:line + 3].mean())
     # both agree with the reference
     _assert_close_with_flips(concave["ssao_raw"], _ref_ssao(depth, normals, cam, s), 32, "corner")

@@ -149,7 +149,7 @@ def test_ssr_half_resolution_chain_matches_reference(runtime):
     blur = ref.bilateral(out["ssr_raw"], gb["depth"], gb["normals"], 3, depth_k=0.05, depth_hard=True, normal_pow=16,
                          mode=2)
     np.testing.assert_allclose(out["ssr"], blur, rtol=1e-5, atol=1e-5)
-    # linear output: passes.md steps 1-3 (and exposure 0): c + (r - c) a, r the depth-aware upsample of ssr
+    # linear output: docs/conventions.md steps 1-3 (and exposure 0): c + (r - c) a, r the depth-aware upsample of ssr
     r = ref.depth_aware_upsample(out["ssr"], gb["depth"], s.background_depth)
     lit = ~ref.is_sky(gb["depth"], s.background_depth)[..., None]
     a = np.where(lit, np.clip(r[..., 3:4] * s.ssr_intensity, 0.0, 1.0), 0.0)

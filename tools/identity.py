@@ -77,8 +77,8 @@ def _sequence(work: Path) -> Path:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--work", required=True, help="an empty (or new) folder for the outputs")
-    ap.add_argument("--shared", default=os.environ.get("CLFX_SHARED_DATA", str(Path(__file__).parents[1].parent
-                                                                             / "shared")))
+    beside = Path(__file__).resolve().parents[1].parent / "shared"  # where the tests find it too
+    ap.add_argument("--shared", default=os.environ.get("CLFX_SHARED_DATA", str(beside)))
     args = ap.parse_args(argv)
     work = Path(args.work).resolve()
     shutil.rmtree(work, ignore_errors=True)
@@ -103,9 +103,9 @@ def main(argv=None) -> None:
          {"CLFX_IO_FOV": "55", "CLFX_SSAO_INTENSITY": "2.0"}),
         ("blender", ["process", str(blender / "gbuffer_64x48.exr"), "--preset", "blender", "--camera",
                      str(blender / "camera.json"), "--quality", "high", "-o", "bl/b.png"]),
-        ("blender-ocio", ["process", str(blender / "gbuffer_64x48.exr"), "--preset", "blender", "--camera", str(blender / "camera.json"),
-                          "--display", "sRGB - Display", "--view", "ACES 2.0 - SDR 100 nits (Rec.709)",
-                          "-o", "bl/o.png"]),
+        ("blender-ocio", ["process", str(blender / "gbuffer_64x48.exr"), "--preset", "blender", "--camera",
+                          str(blender / "camera.json"), "--display", "sRGB - Display", "--view",
+                          "ACES 2.0 - SDR 100 nits (Rec.709)", "-o", "bl/o.png"]),
         ("reference", ["reference", "ao", "-o", "ref.exr", "--size", "64x36", "--spp", "16"]),
     ]
     for run in runs:

@@ -146,4 +146,5 @@ def main(argv: list[str] | None = None) -> None:
 from clfx.cli import inspect, process, scene, tune  # noqa: E402
 from clfx.cli.report import run_summary  # noqa: E402
 
-__all__ = ["DEMO", "EXIT_CODES_HELP", "LOOKING", "PROCESSING", "cli", "hoist_verbosity", "inspect", "main", "process", "run_summary", "scene", "tune"]
+__all__ = ["DEMO", "EXIT_CODES_HELP", "LOOKING", "PROCESSING", "cli", "hoist_verbosity", "inspect", "main", "process",
+           "run_summary", "scene", "tune"]

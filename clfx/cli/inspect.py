@@ -10,7 +10,8 @@ from clfx.cli.options import load, quality_alias, settings_options
 from clfx.errors import EXIT_FAILED, DeviceNotFoundError, InputError
 
 
-@cli.command(section=LOOKING, help="OpenColorIO: list the displays, views, looks and colour spaces of a config (--ocio-config, "
+@cli.command(section=LOOKING,
+             help="OpenColorIO: list the displays, views, looks and colour spaces of a config (--ocio-config, "
                   "else $OCIO, else the built-in CG config).")
 @click.option("--list", "list_", is_flag=True, default=True, help="list the config (the default action)")
 @click.option("--ocio-config", "config", default=None, help="a config.ocio path or ocio://NAME")
@@ -20,7 +21,8 @@ def ocio(list_: bool, config: str | None) -> None:
     click.echo(describe_config(config))
 
 
-@cli.command(section=LOOKING, help="List OpenCL platforms and devices (index, version, memory, image support, max allocation).")
+@cli.command(section=LOOKING,
+             help="List OpenCL platforms and devices (index, version, memory, image support, max allocation).")
 def devices() -> None:
     from clfx.opencl import device_module
 
@@ -66,7 +68,8 @@ def settings_cmd(as_toml: bool, **kwargs) -> None:
         click.echo(f"\n{title}\n{describe(options)}")
 
 
-@cli.command(section=LOOKING, name="config", help="Show the effective configuration: defaults < user config < ./clfx.toml < "
+@cli.command(section=LOOKING,
+             name="config", help="Show the effective configuration: defaults < user config < ./clfx.toml < "
              "CLFX_* environment < --config < flags.")
 @click.option("--dump", is_flag=True, help="print the effective [graphics], [io] and [cluster] tables as TOML")
 @click.option("--sources", is_flag=True, help="list the layers that were applied, lowest first")

@@ -101,7 +101,8 @@ _DEVICES = cloup.option_group(
 )
 
 
-@cli.command(section=PROCESSING, help="Post-process G-buffer frames or sequences into finished frames. Inputs may be tagged with a "
+@cli.command(section=PROCESSING,
+             help="Post-process G-buffer frames or sequences into finished frames. Inputs may be tagged with a "
              "role (color=beauty.exr depth=z.exr normals=n.exr mask=sel.png ids=id.exr); untagged files are searched "
              "by channel name. Paths may hold a frame token (%04d, ####, @@@@) with --frames. Exit codes: 0 ok, "
              "1 a frame failed, 2 usage, 3 some frames skipped (missing input), 4 no device, 5 device error.")

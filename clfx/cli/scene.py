@@ -60,7 +60,8 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
     log.info("wrote %s (%dx%d) in %.2f s; device time: %s", output, w, h, time.perf_counter() - t0, times)
 
 
-@cli.command(section=DEMO, help="Ray trace a reference of the demo scene: ao (Cycles' AO pass), dof (thin lens, from the "
+@cli.command(section=DEMO,
+             help="Ray trace a reference of the demo scene: ao (Cycles' AO pass), dof (thin lens, from the "
              "--dof-* lens settings), dof_ao (the AO pass through that lens, sky 0: what Cycles renders with depth of "
              "field on), reflections (mirror radiance; alpha = a screen-space march could find it) or gi "
              "(one-bounce diffuse indirect light E; indirect = albedo * E). EXR outputs hold the values; PNG/TIFF "
@@ -97,7 +98,8 @@ def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: f
     log.info("wrote %s reference %s (%dx%d, %d spp) in %.2f s", mode, output, w, h, used_spp, time.perf_counter() - t0)
 
 
-@cli.command(section=DEMO, help="Print the planned render graph (plan text, or Graphviz DOT) for the demo chain. Planning "
+@cli.command(section=DEMO,
+             help="Print the planned render graph (plan text, or Graphviz DOT) for the demo chain. Planning "
              "needs no OpenCL; with --device the plan is also bound to that device (memory checked, kernels built).")
 @click.option("--dot", is_flag=True, help="print Graphviz DOT instead of text")
 @click.option("--size", default="1920x1080", show_default=True, help="frame size WxH")

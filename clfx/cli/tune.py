@@ -17,7 +17,8 @@ def _tune_renderer(fn):
     return renderer_option(fn, with_quality=False)
 
 
-@cli.command(section=PROCESSING, help="Tune the chain live in a web page on one frame (FILES, or --demo). Serves 127.0.0.1 on a free "
+@cli.command(section=PROCESSING,
+             help="Tune the chain live in a web page on one frame (FILES, or --demo). Serves 127.0.0.1 on a free "
                   "port and opens the browser; the URL carries the session's token. Needs clfx[tune].")
 @click.argument("inputs", nargs=-1)
 @click.option("--demo", is_flag=True, help="tune on the built-in demo scene instead of files")

@@ -1,4 +1,4 @@
-/* copy.cl - the benchmark baseline: a float4 buffer copy (the memory-bandwidth reference of bench.md).
+/* copy.cl - the benchmark baseline: a float4 buffer copy (the memory-bandwidth reference of docs/benchmarks.md).
  *
  * Kernels: copy_float4 (n float4 elements, src -> dst).
  */

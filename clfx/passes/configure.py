@@ -76,7 +76,7 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
     for p in (SsaoPass, SsaoBlurPass, SsgiPass, SsgiBlurPass, SsrPass, SsrBlurPass):
         graph.add_pass(p(settings, cam))
-    # DoF blurs the lit scene colour; bloom reads the DoF result (passes.md section 2)
+    # DoF blurs the lit scene colour; bloom reads the DoF result (docs/conventions.md, section 2)
     graph.add_pass(DepthOfFieldPass(settings, camera))
     graph.add_pass(BloomPass(settings))
     hdr = settings.effects.placement is EffectsPlacement.Hdr
@@ -132,6 +132,13 @@ def required_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
         if not missing:
             return tuple(n for n in RESOURCES if n in have)
         have += missing
+
+
+def camera_needed(settings: GraphicsSettings) -> bool:
+    """Whether the chain configured from ``settings`` has an enabled pass that places pixels in view space."""
+    graph = _build(RenderGraph(), settings, "inputs", RESOURCES, _ANY_CAMERA, "output", "float32", 8, 0.5, False,
+                   check=False)
+    return any(p.enabled and p.needs_camera for p in graph.passes)
 
 
 def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, image: str, dtype: str,

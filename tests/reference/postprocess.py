@@ -1,4 +1,4 @@
-"""PostProcessPass reference: passes.md section 4 steps 1-10, in float64."""
+"""PostProcessPass reference: docs/conventions.md, section 4 steps 1-10, in float64."""
 from __future__ import annotations
 
 import numpy as np

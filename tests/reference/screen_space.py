@@ -87,7 +87,7 @@ def _guide_surface(depth, normals, out_size, background):
 
 
 def ssao(depth, normals, cam, kernel, radius, bias, intensity, background=1e9, seed=0, out_size=None):
-    """Visibility per passes.md: hemisphere samples S = P + TBN k radius, occluded when the stored depth
+    """Visibility per docs/conventions.md: hemisphere samples S = P + TBN k radius, occluded when the stored depth
     at S's pixel is in front of S by more than bias, weighted by smoothstep(0, 1, radius / |dz|)."""
     depth = np.asarray(depth, np.float64)
     h, w = depth.shape
