@@ -163,7 +163,7 @@ class BatchRunner:
         return data, cam, (time.perf_counter() - t0) * 1e3
 
     def _encode(self, res: FrameResult, image: np.ndarray, intermediates: dict[str, np.ndarray],
-                alpha: str = "unassociated") -> None:
+                alpha: str = "unassociated", windows=None) -> None:
         from clfx.io import write_image, write_layers
 
         t0 = time.perf_counter()
@@ -179,7 +179,7 @@ class BatchRunner:
                     write_image(p, intermediates[a], "half", meta)
                 res.aovs = list(paths.values())
         # the beauty last: once it exists under its final name the frame is complete (skip-existing)
-        write_image(res.output, image, self.job.bits, meta, alpha=alpha)
+        write_image(res.output, image, self.job.bits, meta, alpha=alpha, windows=_kept_windows(windows))
         res.encode_ms = (time.perf_counter() - t0) * 1e3
 
     # -- the run --------------------------------------------------------------------------------------
@@ -275,9 +275,9 @@ class BatchRunner:
             return
         self._ready.put((frame, out, data, cam, ms))
 
-    def _encode_stage(self, res: FrameResult, image, inter, sheet_inputs, alpha) -> None:
+    def _encode_stage(self, res: FrameResult, image, inter, sheet_inputs, alpha, windows=None) -> None:
         try:
-            self._encode(res, image, inter, alpha)
+            self._encode(res, image, inter, alpha, windows)
             if sheet_inputs is not None:
                 self._write_sheet(sheet_inputs, inter, image)
         except Exception as exc:  # noqa: BLE001 - as in decode
@@ -308,7 +308,7 @@ class BatchRunner:
                 continue
             # the sheet shows the first frame of the range this run processes, whichever device is first
             sheet_inputs = data if (job.contact_sheet is not None and frame == self._sheet_frame) else None
-            self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha)
+            self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha, data.windows)
 
     def _shut_down(self, threads: list[threading.Thread]) -> None:
         for _ in threads:
@@ -359,6 +359,14 @@ class BatchRunner:
         tiles = contact_sheet_tiles(data.graph_inputs(), intermediates, image)
         write_contact_sheet(self.job.contact_sheet, tiles)
         log.info("wrote contact sheet %s", self.job.contact_sheet)
+
+
+def _kept_windows(windows):
+    """An input's windows for an EXR output to keep, or None where the data window is the display window."""
+    if windows is None:
+        return None
+    (dx, dy, dw, dh), (fx, fy, fw, fh) = windows
+    return None if (dx, dy, dw, dh, fx, fy) == (0, 0, fw, fh, 0, 0) else windows
 
 
 def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> str | None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,48 @@ def _wrong_shape_is_input_error(what: str, fn, *args):
 
 
 @dataclass(frozen=True)
+class HeaderWriter:
+    """How one renderer writes its camera into an image header (docs/processing.md, "Header cameras")."""
+
+    name: str  # vray, arnold, nuke, openexr
+    label: str
+    prefix: str | None  # a header attribute prefix that names the writer (lower case)
+    view_flip: tuple[float, float, float]  # camera space -> clfx view space (x right, y up, looking down -z)
+    camera_space: str
+    intrinsics: str  # "ndc": worldToNDC ((0, 0) top-left, (1, 1) bottom-right) else CameraFov; "fov": CameraFov
+
+
+#: the writers clfx tells apart, first match wins (a file that Nuke re-saved keeps Arnold's camera attributes)
+HEADER_WRITERS: tuple[HeaderWriter, ...] = (
+    HeaderWriter("vray", "V-Ray", "vrayinfo/", (1.0, -1.0, -1.0), "right-handed, x right, y down, z forward",
+                 "fov"),
+    HeaderWriter("arnold", "Arnold", "arnold/", (1.0, 1.0, -1.0), "left-handed, x right, y up, z forward", "fov"),
+    HeaderWriter("nuke", "Nuke", "nuke/", (1.0, 1.0, -1.0), "left-handed, x right, y up, z forward (OpenEXR)",
+                 "ndc"),
+    HeaderWriter("openexr", "OpenEXR standard (RenderMan)", None, (1.0, 1.0, -1.0),
+                 "left-handed, x right, y up, z forward", "ndc"),
+)
+
+
+def header_writer(attrs: dict[str, Any]) -> HeaderWriter:
+    """The writer of a header (its attribute names compared without case)."""
+    keys = [str(k).lower() for k in attrs]
+    for w in HEADER_WRITERS:
+        if w.prefix is None or any(k.startswith(w.prefix) for k in keys):
+            return w
+    return HEADER_WRITERS[-1]
+
+
+def _world_to_view(w2c: np.ndarray, writer: HeaderWriter, source: str) -> tuple[np.ndarray, str]:
+    """A header's worldToCamera in clfx's view space, by the writer's convention; a matrix that is a proper
+    rotation only without that flip is a right-handed writer's (read with OpenGL axes)."""
+    flipped = np.diag([*writer.view_flip, 1.0]) @ w2c
+    if np.linalg.det(flipped[:3, :3]) < 0 < np.linalg.det(w2c[:3, :3]) and writer.name != "vray":
+        return w2c, "worldToCamera, right-handed (x right, y up, looking down -z: a proper rotation only so)"
+    return flipped, f"worldToCamera, {writer.camera_space}"
+
+
+@dataclass(frozen=True)
 class Camera:
     """A pinhole camera for a ``width`` x ``height`` frame."""
 
@@ -52,6 +94,8 @@ class Camera:
     sensor_height_mm: float | None = None
     f_stop: float | None = None
     focus_distance: float | None = None
+    #: where a header camera came from ("V-Ray: worldToCamera, right-handed, ..."); None for other cameras
+    header_convention: str | None = field(default=None, compare=False)
 
     # -- constructors -----------------------------------------------------------------------------------
     @classmethod
@@ -128,15 +172,16 @@ class Camera:
     def from_header(cls, attrs: dict[str, Any], width: int, height: int, source: str = "header") -> "Camera | None":
         """A camera from image header attributes (keys compared without case), or None when there is none.
 
-        * OpenEXR ``worldToCamera`` (+ ``worldToNDC``): row-vector matrices (translation in elements 12-14) into a
-          **left-handed** camera space looking down +z (RenderMan); converted to our right-handed -z view space
-          by flipping z. Intrinsics from ``worldToNDC`` (NDC (0,0) top-left, (1,1) bottom-right of the display
-          window), else from ``CameraFov`` / ``cameraFov`` (horizontal degrees, Arnold and V-Ray).
-        * V-Ray ``cameraTransform``: camera-to-world, row-vector, right-handed -z camera (inverted here).
-        * clip range from ``cameraNearClip``/``cameraFarClip`` or ``clipNear``/``clipFar``.
-
-        Matrices are validated (finite, proper rotation; worldToNDC must not equal worldToCamera, which some
-        writers emit by mistake); a bad one is an InputError naming the attribute.
+        The writer is told from the header (:func:`header_writer`: ``vrayInfo/*``, ``arnold/*``, ``nuke/*``,
+        else the OpenEXR standard attributes as RenderMan writes them) and its convention applied
+        (:data:`HEADER_WRITERS`; docs/processing.md, "Header cameras"): the camera space of its
+        ``worldToCamera`` (turned into clfx's right-handed -z view space) and where its intrinsics are
+        (``worldToNDC``, or the horizontal ``CameraFov``). A matrix that is a proper rotation only without the
+        writer's flip comes from a right-handed writer and is read as one (OpenGL axes). V-Ray's older
+        ``cameraTransform`` (camera-to-world) is inverted. Clip range from ``cameraNearClip``/``cameraFarClip`` or
+        ``clipNear``/``clipFar``. Matrices are validated (finite, proper rotation; worldToNDC must not equal
+        worldToCamera, which some writers emit by mistake); a bad one is an InputError naming the attribute.
+        ``Camera.header_convention`` says afterwards which convention was used.
         """
         return _wrong_shape_is_input_error(f"{source}: a camera attribute", cls._from_header, attrs, width, height,
                                            source)
@@ -144,6 +189,7 @@ class Camera:
     @classmethod
     def _from_header(cls, attrs: dict[str, Any], width: int, height: int, source: str) -> "Camera | None":
         a = {str(k).lower(): v for k, v in attrs.items()}
+        writer = header_writer(a)
 
         def mat(key: str) -> np.ndarray | None:
             v = a.get(key.lower())
@@ -154,43 +200,44 @@ class Camera:
                 raise InputError(f"{source}: {key} is not finite")
             return m.T  # row-vector storage -> column-vector matrix
 
-        flip = np.diag([1.0, 1.0, -1.0, 1.0])
-        w2v = None
-        w2c = mat("worldToCamera")
+        w2c, attr = mat("worldToCamera"), "worldToCamera"
         if w2c is not None:
-            w2v = flip @ w2c
+            w2v, how = _world_to_view(w2c, writer, source)
         elif (c2w := mat("cameraTransform")) is not None:
+            attr, how = "cameraTransform", "cameraTransform, camera-to-world looking down -z"
             try:
                 w2v = np.linalg.inv(c2w)
             except np.linalg.LinAlgError:
                 raise InputError(f"{source}: cameraTransform is singular") from None
-        if w2v is None:
+        else:
             return None
         if abs(w2v[3, 3]) > 1e-12:
             w2v = w2v / w2v[3, 3]
-        check_world_to_view(w2v, f"{source}: {'worldToCamera' if w2c is not None else 'cameraTransform'}")
+        check_world_to_view(w2v, f"{source}: {attr}")
         kw: dict[str, Any] = {"world_to_view": w2v}
         near = a.get("cameranearclip", a.get("clipnear"))
         far = a.get("camerafarclip", a.get("clipfar"))
-        if near is not None:
+        if near is not None and float(near) > 0.0:  # V-Ray writes 0: no near clip
             kw["near"] = float(near)
-        if far is not None:
+        if far is not None and kw.get("near", 0.0) < float(far) < 1e30:  # and 1e30: no far clip
             kw["far"] = float(far)
         ndc = mat("worldToNDC")
-        if ndc is not None and w2c is not None:
+        fov = a.get("camerafov")
+        if ndc is not None and w2c is not None and writer.intrinsics == "ndc":
             if np.allclose(ndc, w2c, atol=1e-9):
                 raise InputError(f"{source}: worldToNDC equals worldToCamera (a writer bug); give the camera with "
                                  f"--camera or --fov")
             cam = cls._from_ndc(ndc @ np.linalg.inv(w2c), width, height, source, kw)
+            how += "; intrinsics from worldToNDC"
         else:
-            fov = a.get("camerafov")
             if fov is None:
                 raise InputError(f"{source}: the header has a camera matrix but no worldToNDC or CameraFov; give "
                                  f"the field of view with --fov or --camera")
             f = 0.5 * width / math.tan(math.radians(float(fov)) / 2.0)
             cam = cls(width, height, f, f, width / 2.0, height / 2.0, **kw)
+            how += f"; CameraFov {float(fov):g} deg, horizontal"
         cam.validate()
-        return cam
+        return replace(cam, header_convention=f"{writer.label}: {how}")
 
     @classmethod
     def _from_ndc(cls, c: np.ndarray, width: int, height: int, source: str, kw: dict) -> "Camera":

@@ -40,7 +40,8 @@ class Resource:
     """A resource a pass writes (or a graph input): name, storage and size.
 
     ``scale`` is relative to the frame (1, 1/2, 1/4...; a side is ``ceil(side * scale)``, at least 1);
-    ``size`` is an absolute (width, height) and wins over ``scale``.
+    ``size`` is an absolute (width, height) and wins over ``scale``. ``planes`` > 1 stacks that many images of
+    that size one below the other (rows ``k * h .. k * h + h - 1``: the Cryptomatte ranks).
     """
 
     name: str
@@ -48,6 +49,7 @@ class Resource:
     dtype: str = "float32"
     scale: float = 1.0
     size: tuple[int, int] | None = None
+    planes: int = 1
 
     def desc(self, width: int, height: int) -> ImageDesc:
         if self.size is not None:
@@ -55,7 +57,7 @@ class Resource:
         else:
             w = max(1, int(np.ceil(width * self.scale - 1e-9)))
             h = max(1, int(np.ceil(height * self.scale - 1e-9)))
-        return ImageDesc(int(w), int(h), self.channels, self.dtype)
+        return ImageDesc(int(w), int(h) * self.planes, self.channels, self.dtype)
 
 
 @dataclass(frozen=True)
@@ -313,8 +315,8 @@ class RenderGraph:
         self.outputs: list[str] = []
 
     def add_input(self, name: str, channels: int = 4, dtype: str = "float32", scale: float = 1.0,
-                  size: tuple[int, int] | None = None) -> Resource:
-        res = Resource(name, channels, dtype, scale, size)
+                  size: tuple[int, int] | None = None, planes: int = 1) -> Resource:
+        res = Resource(name, channels, dtype, scale, size, planes)
         try:
             res.desc(1, 1)  # validates channels and dtype
         except ValueError as exc:

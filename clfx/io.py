@@ -36,12 +36,13 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import OpenImageIO as oiio
 
-from clfx.camera import Camera
-from clfx.errors import InputError, UsageError, did_you_mean, one_line
+from clfx.camera import CAMERA_WAYS, Camera, header_writer
+from clfx.errors import InputError, UsageError, did_you_mean, one_line, printable
 from clfx.files import check_input_file, check_name_length, write_through_temporary
 from clfx.gbuffer import BY_ROLE, ROLE_ALIASES
 from clfx.limits import ReadLimits
@@ -77,6 +78,7 @@ class Part:
     is_float: bool
     covered: np.ndarray | None  # bool (H, W) where the data window covers the display window; None = all
     unassociated: bool = False  # the file stores unassociated alpha (PNG; TIFF marked so): clfx premultiplies
+    float32: frozenset[str] = frozenset()  # the channels stored as 32-bit floats (Cryptomatte ids need them)
 
 
 @dataclass
@@ -87,6 +89,9 @@ class ImageFile:
     parts: list[Part]
     role: str | None = None
     attrs: dict = field(default_factory=dict)  # camera-related header attributes (first part that has them)
+    #: (data window x, y, width, height) relative to the display window's origin, and the display window
+    #: (x, y, width, height), of the first part: what an EXR output keeps
+    windows: tuple[tuple[int, int, int, int], tuple[int, int, int, int]] | None = None
 
     def find(self, names: list[str]) -> tuple[Part, list[np.ndarray]] | None:
         """The first part holding every channel in ``names`` (case-insensitive)."""
@@ -125,6 +130,7 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
         (limits or ReadLimits()).check(path, (width, height), [(s.width, s.height, s.nchannels) for s in specs])
         parts: list[Part] = []
         attrs: dict = {}
+        windows = None
         for sub, spec in enumerate(specs):
             pixels = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
             if pixels is None:
@@ -135,20 +141,28 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
             chans = {n: placed[..., k] for k, n in enumerate(spec.channelnames)}
             unassociated = spec.alpha_channel >= 0 and spec.get_int_attribute("oiio:UnassociatedAlpha", 0) == 1
             is_float = spec.format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+            formats = list(spec.channelformats) or [spec.format] * spec.nchannels
             if spec.channelformats:
                 is_float = all(f.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE) for f in spec.channelformats)
-            parts.append(Part(str(name), chans, is_float, covered, unassociated))
+            f32 = frozenset(n for n, f in zip(spec.channelnames, formats) if f.basetype in (oiio.FLOAT, oiio.DOUBLE))
+            parts.append(Part(str(name), chans, is_float, covered, unassociated, f32))
+            if sub == 0:
+                windows = ((spec.x - spec.full_x, spec.y - spec.full_y, spec.width, spec.height),
+                           (spec.full_x, spec.full_y, width, height))
             for pv in spec.extra_attribs:
-                if pv.name.lower() in _HEADER_CAMERA_ATTRS and pv.name not in attrs:
+                low = pv.name.lower()
+                if (low in _HEADER_CAMERA_ATTRS or low.startswith(_KEPT_PREFIXES)) and pv.name not in attrs:
                     attrs[pv.name] = pv.value
     finally:
         inp.close()
-    return ImageFile(path, int(width), int(height), parts, role, attrs)
+    return ImageFile(path, int(width), int(height), parts, role, attrs, windows)
 
 
 #: header attributes that describe the camera (compared without case)
 _HEADER_CAMERA_ATTRS = {"worldtocamera", "worldtondc", "worldtoscreen", "cameratransform", "camerafov",
-                 "cameranearclip", "camerafarclip", "clipnear", "clipfar"}
+                        "cameranearclip", "camerafarclip", "clipnear", "clipfar"}
+#: attributes kept by prefix: the Cryptomatte layers, and the ones that name the writer (clfx.camera.header_writer)
+_KEPT_PREFIXES = ("cryptomatte/", "vrayinfo/vrayversion", "arnold/version", "nuke/version")
 
 
 def image_size(path: str | Path) -> tuple[int, int]:
@@ -212,13 +226,19 @@ def _layer_names(f: ImageFile, pattern: str) -> list[str]:
 
 def _color_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
     if override:
-        return [[f"{override}.{c}" for c in "RGBA"], [f"{override}.{c}" for c in "RGB"]]
+        return [[f"{override}.{c}" for c in "RGBA"], [f"{override}.{c}" for c in "RGB"],
+                [f"{override}.{c}" for c in ("red", "green", "blue", "alpha")],
+                [f"{override}.{c}" for c in ("red", "green", "blue")]]
     cands = [list("RGBA"), list("RGB")]
     for layer in _layer_names(f, "R"):
         if re.search(r"combined|beauty|rgba|color|colour", layer, re.IGNORECASE):
             cands += [[f"{layer}.{c}" for c in "RGBA"], [f"{layer}.{c}" for c in "RGB"]]
     if f.role == "color":
         cands += [["Y"], ["Y", "A"]]
+    # no beauty at all: a Cryptomatte layer's preview colour (read_frame says so in a warning)
+    for layer in sorted({str(v) for k, v in f.attrs.items() if str(k).lower().endswith("/name")
+                         and str(k).lower().startswith("cryptomatte/")}):
+        cands += [[f"{layer}.{c}" for c in "RGB"], [f"{layer}.{c}" for c in ("red", "green", "blue")]]
     return cands
 
 
@@ -303,10 +323,21 @@ class Frame:
     ids: np.ndarray | None = None  # (H, W) object ids as floats
     camera: Camera | None = None
     sources: dict[str, str] = field(default_factory=dict)
+    windows: tuple | None = None  # the colour file's (data window, display window): ImageFile.windows
+    cryptomatte: np.ndarray | None = None  # (ranks, H, W, 4) float32 (id, coverage, id, coverage) of --matte
+    matte: dict[str, int] = field(default_factory=dict)  # the selected names and their ids
+    crypto_layer: Any = None  # the clfx.cryptomatte.CryptoLayer the ranks come from
 
     def graph_inputs(self) -> dict[str, np.ndarray]:
-        """The frame's channels under their graph input names (``mask`` -> ``selection_mask``...)."""
-        return {r.resource: getattr(self, r.role) for r in BY_ROLE.values() if getattr(self, r.role) is not None}
+        """The frame's channels under their graph input names (``mask`` -> ``selection_mask``...); with a
+        Cryptomatte selection, ``cryptomatte`` (the ranks stacked: (ranks * H, W, 4)) and ``cryptomatte_ids``
+        (the selected ids' bits, uint32) for :class:`clfx.passes.cryptomatte.CryptomattePass`."""
+        out = {r.resource: getattr(self, r.role) for r in BY_ROLE.values() if getattr(self, r.role) is not None}
+        if self.cryptomatte is not None:
+            n, h, w, _c = self.cryptomatte.shape
+            out["cryptomatte"] = self.cryptomatte.reshape(n * h, w, 4)
+            out["cryptomatte_ids"] = np.array(sorted(self.matte.values()), dtype=np.uint32)
+        return out
 
 
 def read_environment(path: str | Path, nonfinite: str = "error") -> np.ndarray:
@@ -350,12 +381,58 @@ def check_roles(specs: list[str]) -> None:
         seen[role] = p
 
 
+def _crypto_names(f: ImageFile) -> set[str]:
+    return {str(v) for k, v in f.attrs.items() if str(k).lower().startswith("cryptomatte/")
+            and str(k).lower().endswith("/name")}
+
+
+def _read_matte(frame: Frame, files: list[ImageFile], matte: tuple[str, ...], layer_name: str | None) -> None:
+    """The Cryptomatte ranks of the layer that ``matte`` selects in, and the selected names' ids."""
+    from clfx import cryptomatte as cm
+
+    layers = [(f, lay) for f in files for lay in cm.layers_from_header(f.attrs, f.channel_names(), f.path)]
+    layer = cm.find_layer([lay for _f, lay in layers], layer_name, "--matte")
+    f = next(f for f, lay in layers if lay is layer)
+    frame.matte = cm.select(layer, matte)
+    planes = []
+    for chans in layer.ranks:
+        part, arrays = f.find(list(chans))
+        short = [c for c in chans if c not in part.float32]
+        if short:
+            raise cm.CryptomatteError(f"{layer.where}: rank channel {short[0]} is not stored as 32-bit float, so its "
+                                      f"ids are not exact (a Cryptomatte writer stores float32)")
+        planes.append(np.stack(arrays, axis=-1))
+    ranks = np.ascontiguousarray(np.stack(planes), dtype=np.float32)
+    cm.check_ranks(layer, ranks)
+    frame.cryptomatte, frame.crypto_layer = ranks, layer
+    frame.sources["matte"] = (f"{f.path}: {layer.name} ({len(layer.ranks)} ranks), "
+                              f"{len(frame.matte)} names: {', '.join(sorted(frame.matte))[:200]}")
+
+
+def _header_camera(files: list[ImageFile], w: int, h: int, needed: bool) -> Camera | None:
+    """The camera of the first header that has one, by its writer's convention (said at -v)."""
+    for f in files:
+        if not f.attrs:
+            continue
+        try:
+            camera = Camera.from_header(f.attrs, w, h, f"{f.path} header")
+        except InputError as exc:
+            if needed:
+                raise InputError(f"{exc}; or {CAMERA_WAYS} instead") from None
+            log.warning("%s; its camera is not used (no enabled pass needs one)", exc)
+            return None
+        if camera is not None:
+            log.info("camera from the header of %s (%s)", f.path, camera.header_convention)
+            return camera
+    return None
+
+
 def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
                normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
                albedo: str | None = None, ids: str | None = None, normals_space: str = "auto",
                camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",),
-               depth_meaning: str = "axial", camera_from_header: bool = False,
-               limits: ReadLimits | None = None) -> Frame:
+               depth_meaning: str = "axial", camera_from_header: bool = False, camera_needed: bool = True,
+               limits: ReadLimits | None = None, matte: tuple[str, ...] = (), matte_layer: str | None = None) -> Frame:
     """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
 
     ``color``/``depth``/``normals``/``mask``/``reflectivity``/``albedo`` override the channel (or layer) name
@@ -363,7 +440,9 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
     ``require`` lists roles that must be found (a missing one is an :class:`InputError`).
     ``depth_meaning`` (axial, distance, inverse; :func:`clfx.presets.convert_depth`) says what the depth
     channel holds; with ``camera_from_header`` and no ``camera``, the camera comes from the first file whose
-    header has one (:meth:`Camera.from_header`). ``limits`` (:class:`~clfx.limits.ReadLimits`) is what each file's
+    header has one (:meth:`Camera.from_header`); a header camera that cannot be read is an error when
+    ``camera_needed`` (a pass places pixels in view space), else one warning and the frame goes on without it; ``matte`` names Cryptomatte objects (``matte_layer``: the layer, default the first) whose summed
+    coverage becomes the frame's selection mask (:mod:`clfx.cryptomatte`). ``limits`` (:class:`~clfx.limits.ReadLimits`) is what each file's
     header may declare.
     """
     if isinstance(paths, (str, Path)):
@@ -384,12 +463,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                 f"input sizes differ: {files[0].path} is {w}x{h} but {f.path} is {f.width}x{f.height}"
             )
     if camera is None and camera_from_header:
-        for f in files:
-            if f.attrs:
-                camera = Camera.from_header(f.attrs, w, h, f"{f.path} header")
-                if camera is not None:
-                    log.info("camera from the header of %s", f.path)
-                    break
+        camera = _header_camera(files, w, h, camera_needed)
     overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask, "reflectivity": reflectivity,
                  "albedo": albedo, "ids": ids}
     found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
@@ -425,8 +499,15 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
     if part.covered is not None:
         rgba[~part.covered] = 0.0
     rgba = _check_finite(rgba, f"{f.path} colour ({', '.join(names)})", nonfinite)
-    frame = Frame(w, h, rgba, camera=camera)
+    frame = Frame(w, h, rgba, camera=camera, windows=f.windows)
     frame.sources["color"] = f"{f.path}: {', '.join(names)}"
+    if color is None and names[0].split(".")[0] in _crypto_names(f) and len(names) == 3:
+        log.warning("%s: no colour channel; the Cryptomatte preview %s is the colour", f.path,
+                    ", ".join(names))
+    if matte:
+        if mask or any(f.role == "mask" for f in files):
+            raise UsageError("give --matte or a mask (--mask, mask=FILE), not both: the matte is the selection mask")
+        _read_matte(frame, files, matte, matte_layer)
 
     if "depth" in found:
         f, part, names, chans = found["depth"]
@@ -452,8 +533,13 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         space = normals_space
         if space == "auto":
             layer = names[0].rsplit(".", 1)[0]
-            # Blender's view-layer Normal pass and Arnold's N are world space; others are taken as view space
-            space = "world" if layer == "N" or layer.endswith(".Normal") else "view"
+            # Blender's view-layer Normal pass and Arnold's N are world space; V-Ray's normals element is in its
+            # camera space (x right, y down, z forward: clfx.camera.HEADER_WRITERS); others are view space
+            if header_writer(f.attrs).name == "vray" and layer.lower() == "normals":
+                n = n * np.asarray(header_writer(f.attrs).view_flip, np.float32)
+                space = "V-Ray camera"
+            else:
+                space = "world" if layer == "N" or layer.endswith(".Normal") else "view"
         if space == "world" and camera is None and "normals" not in require:
             log.warning("%s: world-space normals skipped: no camera with a world-to-camera matrix "
                         "(give --camera cam.json); no enabled pass needs normals", f.path)
@@ -465,7 +551,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                     f"matrix: give --camera cam.json, or --normals-space view if they are already view-space"
                 )
             n = camera.normals_to_view(n)
-        elif space not in ("view", "skipped"):
+        elif space not in ("view", "skipped", "V-Ray camera"):
             raise InputError(f"normals space must be auto, view or world; got {normals_space!r}")
         if space != "skipped":
             frame.normals = n
@@ -640,9 +726,23 @@ def _check_room_for(path: Path, data: np.ndarray) -> None:
 ASSOCIATED_FORMATS = (".exr",)
 
 
+def _data_window_pixels(a: np.ndarray, windows) -> np.ndarray:
+    """The data window's pixels from a display-window image (zero where the data window leaves it)."""
+    (dx, dy, dw, dh), (_fx, _fy, fw, fh) = windows
+    out = np.zeros((dh, dw, a.shape[2]), dtype=a.dtype)
+    x0, y0, x1, y1 = max(dx, 0), max(dy, 0), min(dx + dw, fw), min(dy + dh, fh)
+    if x1 > x0 and y1 > y0:
+        out[y0 - dy:y1 - dy, x0 - dx:x1 - dx] = a[y0:y1, x0:x1]
+    return out
+
+
 def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[str, str] | None = None,
-                channel_names: tuple[str, ...] | None = None, alpha: str = "associated") -> Path:
+                channel_names: tuple[str, ...] | None = None, alpha: str = "associated", windows=None) -> Path:
     """Write (H, W, C) float values atomically. 8/16-bit values are clamped to [0, 1] and rounded.
+
+    ``windows`` (an input's :attr:`ImageFile.windows`: the data window relative to the display window, and the
+    display window) makes an EXR keep them: the pixels of the data window are written (those outside the display
+    window, an overscan, are empty) and the header says both windows. Other formats have one window and ignore it.
 
     ``channel_names`` names the channels (e.g. EXR layers ``ssao.Y``, ``bloom.R``); default R, G, B(, A).
     ``alpha`` says how the colour of a 4-channel RGBA array relates to its alpha: ``"associated"``
@@ -668,6 +768,8 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
                 a[..., :3] = np.where(al > 0, a[..., :3] / np.where(al > 0, al, 1.0), a[..., :3])
     if path.suffix.lower() in (".jpg", ".jpeg") and a.shape[2] == 4:
         a = np.ascontiguousarray(a[..., :3])
+    if windows is not None and path.suffix.lower() == ".exr":
+        a = _data_window_pixels(a, windows)
     h, w, c = a.shape
     if bits == 8:
         data, fmt = np.round(np.clip(a, 0.0, 1.0) * 255.0).astype(np.uint8), oiio.UINT8
@@ -679,6 +781,9 @@ def write_image(path: str | Path, rgba: np.ndarray, bits=None, metadata: dict[st
     else:
         data, fmt = a, oiio.FLOAT
     spec = oiio.ImageSpec(w, h, c, fmt)
+    if windows is not None and path.suffix.lower() == ".exr":
+        (dx, dy, _dw, _dh), (fx, fy, fw, fh) = windows
+        spec.x, spec.y, spec.full_x, spec.full_y, spec.full_width, spec.full_height = fx + dx, fy + dy, fx, fy, fw, fh
     if channel_names is not None:
         if len(channel_names) != c:
             raise UsageError(f"{len(channel_names)} channel names for {c} channels")
@@ -763,7 +868,31 @@ def describe_file(path: str | Path) -> str:
             for attr in s.extra_attribs:
                 if attr.name.lower() in {a.lower() for a in _CAMERA_ATTRS} or attr.name.lower().startswith("camera"):
                     lines.append(f"    {attr.name}: {attr.value}")
+            attrs = {a.name: a.value for a in s.extra_attribs}
+            if any(k.lower().startswith(("worldtocamera", "cameratransform")) for k in attrs):
+                from clfx.camera import header_writer
+
+                w = header_writer({k.lower(): v for k, v in attrs.items()})
+                lines.append(f"    header camera convention: {w.label} ({w.camera_space})")
+            lines += _describe_cryptomatte(attrs, list(s.channelnames), path)
             sub += 1
     finally:
         inp.close()
     return "\n".join(lines)
+
+
+def _describe_cryptomatte(attrs: dict, channels: list[str], path: str) -> list[str]:
+    """``clfx info``'s lines of each Cryptomatte layer: ranks, manifest, every name with its id (or the problem)."""
+    from clfx.cryptomatte import layers_from_header
+
+    lines = []
+    for layer in layers_from_header(attrs, channels, path):
+        if layer.problem:
+            lines.append(f"    cryptomatte layer {layer.name}: cannot be used: {layer.problem}")
+            continue
+        names = layer.manifest or {}
+        where = "header" if layer.manifest_source == "header" else layer.manifest_source or "no manifest"
+        lines.append(f"    cryptomatte layer {layer.name}: {len(layer.ranks)} ranks ({2 * len(layer.ranks)} ids a "
+                     f"pixel), manifest ({where}): {len(names)} names (--matte NAME --matte-layer {layer.name})")
+        lines += [f"      {printable(n)}  {bits:08x}" for n, bits in sorted(names.items())]
+    return lines

@@ -131,10 +131,14 @@ def read_options(settings: GraphicsSettings, io: IoOptions, limits=None) -> dict
     preset = get_preset(io.preset).with_overrides(color=io.color, depth=io.depth, normals=io.normals, mask=io.mask,
                                                   ids=io.ids, normals_space=io.normals_space,
                                                   depth_meaning=io.depth_meaning)
+    from clfx.passes.configure import camera_needed
+
     return dict(color=preset.color, depth=preset.depth, normals=preset.normals, mask=preset.mask,
                 reflectivity=io.reflectivity, albedo=io.albedo, ids=preset.ids, normals_space=preset.normals_space,
                 nonfinite=io.nonfinite, depth_meaning=preset.depth_meaning,
-                camera_from_header=preset.camera_from_header, require=required_roles(settings), limits=limits)
+                camera_from_header=preset.camera_from_header, require=required_roles(settings), limits=limits,
+                camera_needed=camera_needed(settings) or preset.depth_meaning == "distance",
+                matte=settings.matte, matte_layer=settings.matte_layer)
 
 
 def device_selectors(io: IoOptions) -> tuple[str | None, ...]:

@@ -71,7 +71,8 @@ class FrameProcessor:
         return cls(Runtime.create(selector, max_memory), settings, **kwargs)
 
     def make_plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
-                  keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None) -> Plan:
+                  keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None,
+                  cryptomatte: tuple[tuple[int, ...], int] | None = None) -> Plan:
         """The device-independent plan of the chain for this layout (``inputs=None``: the demo scene)."""
         graph = RenderGraph()
         if inputs is None:
@@ -81,20 +82,22 @@ class FrameProcessor:
         else:
             configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
                                    dither_bits=self.dither_bits, linear_output=self.linear_output,
-                                   environment_size=environment_size)
+                                   environment_size=environment_size, cryptomatte=cryptomatte)
         return graph.plan(width, height, keep=keep)
 
     def compiled(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
-             keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None) -> CompiledGraph:
-        """The compiled graph for this layout and the current settings (re-bound in place when it can be)."""
+                 keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None,
+                 cryptomatte: tuple[tuple[int, ...], int] | None = None) -> CompiledGraph:
+        """The compiled graph for this layout and the current settings (re-bound in place when it can be);
+        ``cryptomatte`` = (selected ids' bits, rank planes) of a ``--matte`` selection."""
         self.settings.validate()
         key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity,
-               self.linear_output, environment_size,
+               self.linear_output, environment_size, cryptomatte,
                None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy,
                                             camera.c2w_array().tobytes()))
         if key == self._key and self._compiled is not None:
             return self._compiled
-        plan = self.make_plan(width, height, inputs, camera, keep, environment_size)
+        plan = self.make_plan(width, height, inputs, camera, keep, environment_size, cryptomatte)
         if self._compiled is not None and self._compiled.plan.layout_key() == plan.layout_key():
             self._compiled.rebind(plan)
             self.rebinds += 1
@@ -120,7 +123,15 @@ class FrameProcessor:
         h, w = np.asarray(inputs["scene_color"]).shape[:2]
         env = inputs.get("environment")
         env_size = None if env is None else (np.asarray(env).shape[1], np.asarray(env).shape[0])
-        plan = self.compiled(w, h, tuple(sorted(inputs)), camera, environment_size=env_size)
+        inputs = dict(inputs)
+        ids = inputs.pop("cryptomatte_ids", None)
+        crypto = None
+        if "cryptomatte" in inputs:
+            if ids is None or np.asarray(ids).size == 0:
+                raise InputError("a cryptomatte input needs cryptomatte_ids (the selected ids' bits)")
+            crypto = (tuple(int(i) for i in np.asarray(ids, np.uint32).reshape(-1)),
+                      np.asarray(inputs["cryptomatte"]).shape[0] // h)
+        plan = self.compiled(w, h, tuple(sorted(inputs)), camera, environment_size=env_size, cryptomatte=crypto)
         out = plan.execute(inputs, frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())
 

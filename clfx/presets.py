@@ -43,8 +43,9 @@ PRESETS = {
     "arnold": RendererPreset("arnold", "RGBA, Z (axial), N (world); camera from worldToCamera/worldToNDC or "
                              "CameraFov in the header", depth="Z", normals="N", normals_space="world",
                              camera_from_header=True),
-    "vray": RendererPreset("vray", "RGBA, Z, normals.XYZ (camera space); camera from cameraTransform and "
-                           "cameraFov in the header", normals="normals", normals_space="view", camera_from_header=True),
+    "vray": RendererPreset("vray", "RGBA, Z, normals.XYZ (V-Ray's camera space: y down, z forward); camera from "
+                           "worldtocamera (or cameraTransform) and cameraFov in the header", normals="normals",
+                           camera_from_header=True),
     "nuke": RendererPreset("nuke", "ScanlineRender: rgba, depth.Z as 1/Z, N (world) when written; camera from the "
                            "header when present", depth="depth.Z", depth_meaning="inverse", camera_from_header=True),
 }

@@ -154,6 +154,11 @@ class _Validated:
                         not isinstance(c, str) and isinstance(value, str) and value.strip() == str(c)):
                     return c  # (a number choice may come as its text: --bits 8)
             raise SettingsError(f"{label} must be one of {', '.join(map(str, m['choices']))}; got {value!r}")
+        if kind == "names":  # texts kept whole (a Cryptomatte name may hold commas; clfx.cryptomatte splits them)
+            items = [value] if isinstance(value, str) else value
+            if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) for v in items):
+                raise SettingsError(f"{label} must be a name or a list of names; got {value!r}")
+            return tuple(v for v in items if v.strip())
         if kind == "strlist":
             items = value.split(",") if isinstance(value, str) else value
             if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) for v in items):
@@ -571,6 +576,11 @@ class GraphicsSettings(_Validated):
     outline_width: int = _f(2, "outline width", unit="px", lo=0, hi=64)
     outline_select: tuple = _f((), "object ids to outline (from an object-id channel) instead of the selection mask",
                                kind="ids", flag="select")
+    # Cryptomatte
+    matte: tuple = _f((), "Cryptomatte names (wildcards * and ?) whose summed coverage is the selection mask",
+                      kind="names")
+    matte_layer: str | None = _f(None, "the Cryptomatte layer --matte selects in (default: the first)",
+                                 kind="optstr")
     # conventions
     background_depth: float = _f(1e9, "depth at or beyond which a pixel is sky", unit="scene units", lo=1e-6, hi=1e38)
     noise_seed: int = _f(0, "seed of every noise source (with pixel and frame number)", lo=0, hi=2**32 - 1)

@@ -8,6 +8,7 @@ from clfx.graph import RenderGraph
 from clfx.passes.bilateral import SsaoBlurPass, SsgiBlurPass, SsrBlurPass
 from clfx.passes.bloom import BloomPass
 from clfx.passes.colorspace import ColorSpacePass
+from clfx.passes.cryptomatte import CryptomattePass
 from clfx.passes.demo_scene import DemoEnvironmentPass, DemoScenePass, demo_camera
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
@@ -30,7 +31,8 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
                            inputs: tuple[str, ...] = ("scene_color", "depth", "normals"),
                            camera: Camera | None = None, output: str = "output", output_dtype: str = "float32",
                            dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False,
-                           environment_size: tuple[int, int] | None = None) -> RenderGraph:
+                           environment_size: tuple[int, int] | None = None,
+                           cryptomatte: tuple[tuple[int, ...], int] | None = None) -> RenderGraph:
     """Build the default chain into ``graph``: G-buffer source, screen-space lighting, DoF, bloom, PostProcess.
 
     ``source="inputs"`` declares ``inputs`` as graph inputs (uploaded from files or arrays);
@@ -43,14 +45,17 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     With ``settings.reconstruct_normals`` a NormalsFromDepthPass supplies absent normals.
     ``floor_reflectivity`` is the demo floor's (SSR mixes by it). An ``environment`` input (a lat-long map of
     ``environment_size``) is what SSR reflects where its march finds nothing; the demo has its own sky.
+    With ``settings.matte``, a CryptomattePass makes the selection mask from the ``cryptomatte`` input;
+    ``cryptomatte`` = (the selected ids' bits, the number of rank planes) of the frame.
     """
     return _build(graph, settings, source, inputs, camera, output, output_dtype, dither_bits, floor_reflectivity,
-                  linear_output, check=True, environment_size=environment_size)
+                  linear_output, check=True, environment_size=environment_size, cryptomatte=cryptomatte)
 
 
 def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: tuple[str, ...],
            camera: Camera | None, output: str, output_dtype: str, dither_bits: int, floor_reflectivity: float,
-           linear_output: bool, check: bool, environment_size: tuple[int, int] | None = None) -> RenderGraph:
+           linear_output: bool, check: bool, environment_size: tuple[int, int] | None = None,
+           cryptomatte: tuple[tuple[int, ...], int] | None = None) -> RenderGraph:
     settings.validate()
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
@@ -64,6 +69,8 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
                 if environment_size is None:
                     raise UsageError("an environment input needs environment_size=(width, height)")
                 graph.add_input(name, channels=4, size=tuple(environment_size))
+            elif name == "cryptomatte":
+                continue  # its size is the frame's times the ranks: declared with the pass below
             else:
                 graph.add_input(name, channels=input_channels(name))
         for name in ("scene_color", "albedo"):  # into the working space (culled when already in it)
@@ -71,6 +78,8 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
                 graph.add_pass(ColorSpacePass(settings, name))
         if screen_space and "normals" not in inputs and settings.reconstruct_normals:
             graph.add_pass(NormalsFromDepthPass(settings, camera))
+        if settings.matte:
+            _add_matte(graph, inputs, cryptomatte)
     else:
         raise UsageError(f"source must be 'inputs' or 'demo', got {source!r}")
     cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
@@ -132,6 +141,14 @@ def required_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
         if not missing:
             return tuple(n for n in RESOURCES if n in have)
         have += missing
+
+
+def _add_matte(graph: RenderGraph, inputs: tuple[str, ...], cryptomatte) -> None:
+    """The selection mask from the Cryptomatte ranks (CryptomattePass), replacing any mask input."""
+    ids, n_ranks = cryptomatte if cryptomatte is not None else ((0,), 1)  # (planning without a frame)
+    if "cryptomatte" in inputs:
+        graph.add_input("cryptomatte", channels=4, planes=n_ranks)
+    graph.add_pass(CryptomattePass(ids, n_ranks))
 
 
 def camera_needed(settings: GraphicsSettings) -> bool:
