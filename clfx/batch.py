@@ -29,7 +29,7 @@ import numpy as np
 from clfx.camera import Camera
 from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for, one_line
 from clfx.files import check_input_file
-from clfx.io import parse_input_spec
+from clfx.io import parse_input_spec, png_structure_problem
 from clfx.job import Job, aov_paths, frame_inputs, frame_output
 
 log = logging.getLogger(__name__)
@@ -401,30 +401,6 @@ def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> s
     finally:
         inp.close()
     return None
-
-
-def png_structure_problem(path: str) -> str | None:
-    """What is wrong with the chunk structure of a PNG file (signature, each chunk's length and CRC, up to IEND),
-    read without libpng; None when it is whole. A file cut short by a killed writer is found here, before the
-    decoder, whose library writes its complaints to the terminal itself."""
-    import zlib
-
-    with open(path, "rb") as f:
-        if f.read(8) != b"\x89PNG\r\n\x1a\n":
-            return "does not open as an image (not a PNG signature)"
-        while True:
-            head = f.read(8)
-            if len(head) < 8:
-                return "is truncated or damaged (ends before its IEND chunk)"
-            length, kind = int.from_bytes(head[:4], "big"), head[4:]
-            data = f.read(length)
-            crc = f.read(4)
-            if len(data) < length or len(crc) < 4:
-                return f"is truncated or damaged (its {kind.decode('latin-1')!r} chunk is cut short)"
-            if zlib.crc32(kind + data) & 0xFFFFFFFF != int.from_bytes(crc, "big"):
-                return f"is truncated or damaged (its {kind.decode('latin-1')!r} chunk fails its CRC)"
-            if kind == b"IEND":
-                return None
 
 
 def stderr_is_tty() -> bool:

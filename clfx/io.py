@@ -390,10 +390,22 @@ def _read_matte(frame: Frame, files: list[ImageFile], matte: tuple[str, ...], la
     """The Cryptomatte ranks of the layer that ``matte`` selects in, and the selected names' ids."""
     from clfx import cryptomatte as cm
 
-    layers = [(f, lay) for f in files for lay in cm.layers_from_header(f.attrs, f.channel_names(), f.path)]
-    layer = cm.find_layer([lay for _f, lay in layers], layer_name, "--matte")
-    f = next(f for f, lay in layers if lay is layer)
+    layer, ranks, f = read_cryptomatte(files, layer_name)
     frame.matte = cm.select(layer, matte)
+    frame.cryptomatte, frame.crypto_layer = ranks, layer
+    frame.sources["matte"] = (f"{f.path}: {layer.name} ({len(layer.ranks)} ranks), "
+                              f"{len(frame.matte)} names: {', '.join(sorted(frame.matte))[:200]}")
+
+
+def read_cryptomatte(files: list[ImageFile], layer_name: str | None = None, where: str = "--matte"):
+    """(layer, ranks (n, H, W, 4) float32, the file) of the Cryptomatte layer ``layer_name`` (default: the first)
+    of ``files``; a CryptomatteError naming the layer when it cannot be decoded."""
+    from clfx import cryptomatte as cm
+
+    layers = [(f, lay) for f in files for lay in cm.layers_from_header(f.attrs, f.channel_names(), f.path)]
+    layer = cm.find_layer([lay for _f, lay in layers], layer_name, where)
+    layer.check(need_manifest=False)
+    f = next(f for f, lay in layers if lay is layer)
     planes = []
     for chans in layer.ranks:
         part, arrays = f.find(list(chans))
@@ -404,9 +416,7 @@ def _read_matte(frame: Frame, files: list[ImageFile], matte: tuple[str, ...], la
         planes.append(np.stack(arrays, axis=-1))
     ranks = np.ascontiguousarray(np.stack(planes), dtype=np.float32)
     cm.check_ranks(layer, ranks)
-    frame.cryptomatte, frame.crypto_layer = ranks, layer
-    frame.sources["matte"] = (f"{f.path}: {layer.name} ({len(layer.ranks)} ranks), "
-                              f"{len(frame.matte)} names: {', '.join(sorted(frame.matte))[:200]}")
+    return layer, ranks, f
 
 
 def _header_camera(files: list[ImageFile], w: int, h: int, needed: bool) -> Camera | None:
@@ -683,6 +693,35 @@ def _write_checked(path: Path, tmp: Path, spec, data: np.ndarray) -> None:
             raise InputError(f"{path}: write failed: the written file's header does not match the image")
     finally:
         inp.close()
+    if path.suffix.lower() == ".png":  # libpng can report success on a full disk: the chunks must be whole
+        broken = png_structure_problem(str(tmp))
+        if broken:
+            raise InputError(f"{path}: write failed: the written file {broken}")
+
+
+def png_structure_problem(path: str) -> str | None:
+    """What is wrong with the chunk structure of a PNG file (signature, each chunk's length and CRC, up to IEND),
+    read without libpng; None when it is whole. A file cut short by a killed writer is found here, before the
+    decoder, whose library writes its complaints to the terminal itself."""
+    import zlib
+
+    with open(path, "rb") as f:
+        if f.read(8) != b"\x89PNG\r\n\x1a\n":
+            return "does not open as an image (not a PNG signature)"
+        while True:
+            head = f.read(8)
+            if len(head) < 8:
+                return "is truncated or damaged (ends before its IEND chunk)"
+            length, kind = int.from_bytes(head[:4], "big"), head[4:]
+            data = f.read(length)
+            crc = f.read(4)
+            if len(data) < length or len(crc) < 4:
+                return f"is truncated or damaged (its {kind.decode('latin-1')!r} chunk is cut short)"
+            if zlib.crc32(kind + data) & 0xFFFFFFFF != int.from_bytes(crc, "big"):
+                return f"is truncated or damaged (its {kind.decode('latin-1')!r} chunk fails its CRC)"
+            if kind == b"IEND":
+                return None
+
 
 
 #: error texts a writer leaves after a good file (OpenImageIO's TIFF writer, at every close)

@@ -21,6 +21,7 @@ import enum
 import json
 import logging
 import secrets
+import shlex
 import tempfile
 import threading
 import time
@@ -220,8 +221,10 @@ class TuneSession:
     def __init__(self, runtime, settings: GraphicsSettings, *, inputs: dict[str, np.ndarray] | None = None,
                  camera=None, size: tuple[int, int] | None = None, frame: int = 0,
                  baseline: GraphicsSettings | None = None, save_path: str | Path = "clfx.toml",
-                 command: list[str] | None = None, preview: int = PREVIEW_FACTOR) -> None:
+                 command: list[str] | None = None, preview: int = PREVIEW_FACTOR, crypto=None) -> None:
         from clfx.pipeline import FrameProcessor
+
+        self.crypto = crypto  # (CryptoLayer, ranks) of the frame, for picking objects by a click
 
         if inputs is None and size is None:
             raise UsageError("a tune session needs inputs or a demo size")
@@ -326,6 +329,22 @@ class TuneSession:
         if not np.isfinite(v) or v <= 0 or v >= self.settings.background_depth:
             raise SettingsError(f"pixel ({x}, {y}) is sky: no distance to focus on")
         return v
+
+    def pick_at(self, x: int, y: int) -> dict:
+        """The object under pixel (x, y) of the frame's Cryptomatte layer: the id of highest coverage there and
+        its manifest name (and the --matte flag that selects it)."""
+        if self.crypto is None:
+            raise SettingsError("this frame has no Cryptomatte layer to pick an object from")
+        from clfx.cryptomatte import pick
+
+        layer, ranks = self.crypto
+        if not (0 <= x < ranks.shape[2] and 0 <= y < ranks.shape[1]):
+            raise SettingsError(f"pixel ({x}, {y}) is outside the frame")
+        name, bits, cov = pick(layer, ranks, x, y)
+        if bits is None:
+            return {"type": "picked", "x": x, "y": y, "layer": layer.name, "name": None, "coverage": 0.0}
+        return {"type": "picked", "x": x, "y": y, "layer": layer.name, "name": name, "id": f"{bits:08x}",
+                "coverage": round(cov, 4), "flag": f"--matte-layer {layer.name} --matte {shlex.quote(name or '')}"}
 
     def focus_at(self, x: int, y: int) -> GraphicsSettings:
         d = self.depth_at(x, y)
@@ -666,8 +685,9 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
             if msg is not None:
                 replies.append(_handle(msg))
         errors = [r for r in replies if r["type"] == "error"]
+        answers = [r for r in replies if r["type"] not in ("error", "state")]  # e.g. a picked object
         states = [r for r in replies if r["type"] == "state"]
-        return errors + states[-1:]
+        return errors + answers + states[-1:]
 
     def _error(message: str, field: str | None = None) -> dict:
         return {"type": "error", "field": field, "message": message, "settings": flat_settings(session.settings)}
@@ -688,6 +708,8 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
                 session.set_view(str(msg.get("view")))
             elif kind == "focus":
                 session.focus_at(_pixel(msg.get("x")), _pixel(msg.get("y")))
+            elif kind == "pick":
+                return session.pick_at(_pixel(msg.get("x")), _pixel(msg.get("y")))
             else:
                 raise SettingsError(f"unknown message type {printable(repr(kind))[:80]}")
         except SettingsError as exc:
@@ -859,6 +881,23 @@ def tune_frame(config, inputs: list[str], frame: int):
     except FileNotFoundError as exc:
         raise InputError(f"{exc.args[0]}: no such file (missing input)") from None
     return data.graph_inputs(), cam, frame_inputs(job, frame)
+
+
+def tune_crypto(specs: list[str], layer: str | None = None):
+    """(CryptoLayer, ranks) of the first Cryptomatte layer (or ``layer``) of a frame's files, for picking objects
+    on the page; None when the files have none (or it cannot be decoded: a warning says why)."""
+    from clfx.cryptomatte import CryptomatteError
+    from clfx.io import parse_input_spec, read_cryptomatte, read_image_file
+
+    files = [read_image_file(parse_input_spec(spec)[1]) for spec in specs]
+    if not any(str(k).lower().startswith("cryptomatte/") for f in files for k in f.attrs):
+        return None
+    try:
+        found, ranks, _f = read_cryptomatte(files, layer, "clfx tune")
+    except CryptomatteError as exc:
+        log.warning("%s; objects cannot be picked on the page", exc)
+        return None
+    return found, ranks
 
 
 def tune_command(io, frame: int, specs: list[str] | None, size: tuple[int, int] | None = None) -> list[str]:

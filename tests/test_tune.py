@@ -609,3 +609,39 @@ def test_the_preview_frame_averages_colour_and_samples_geometry():
     assert out["depth"][1, 2] == depth[6, 10]  # the block's centre, never an average across an edge
     assert out["environment"] is env
     assert (c.width, c.height) == (4, 2) and c.fx == cam.fx / 4 and c.cy == cam.cy / 4
+
+
+def test_a_shift_click_names_the_cryptomatte_object_under_the_pixel(runtime, tmp_path):
+    """On the V-Ray sample: a pick message answers with the name of the id of highest coverage at the pixel
+    (the sphere's centre), its id and the --matte flag that selects it; a pixel with no object says so, and a
+    frame without a Cryptomatte layer refuses picking."""
+    from starlette.testclient import TestClient
+
+    from clfx.config import Config, IoOptions
+    from clfx.tune import tune_crypto, tune_frame
+    from tests.conftest import shared_file
+
+    path = str(shared_file("cryptomatte", "cornellBox_CryptoWildcard.0001.exr"))
+    data, cam, specs = tune_frame(Config(GraphicsSettings(), IoOptions()), [path], 0)
+    crypto = tune_crypto(specs)
+    assert crypto is not None and crypto[0].name == "uCryptoWildcard"
+    session = TuneSession(runtime, GraphicsSettings(), inputs=data, camera=cam, crypto=crypto,
+                          save_path=tmp_path / "clfx.toml", command=["clfx", "process", *specs, "-o", "o.png"])
+    try:
+        client = TestClient(make_app(session, "t"))
+        with client.websocket_connect("/ws?token=t") as ws:
+            ws.send_text(json.dumps({"type": "pick", "x": 370, "y": 370}))
+            got = _next(ws, "picked")
+            assert got["name"] == "sphere_?_2" and got["id"] == "86de553a" and got["coverage"] > 0.9
+            assert got["flag"] == "--matte-layer uCryptoWildcard --matte 'sphere_?_2'"
+            ws.send_text(json.dumps({"type": "pick", "x": 20, "y": 20}))  # outside the data window: nothing
+            assert _next(ws, "picked")["name"] is None
+    finally:
+        session.close()
+    plain = TuneSession(runtime, GraphicsSettings(), inputs=data, camera=cam, save_path=tmp_path / "x.toml",
+                        command=["clfx"])
+    try:
+        with pytest.raises(SettingsError, match="no Cryptomatte layer"):
+            plain.pick_at(1, 1)
+    finally:
+        plain.close()

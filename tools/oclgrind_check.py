@@ -64,7 +64,7 @@ def cases() -> dict[str, str]:
            "chain": "demo G-buffer, every pass: GTAO, SSGI, SSR (+sky fallback), bloom, DoF, outline, effects, dither",
            "hemisphere": "hemisphere SSAO at half resolution, square blurs, SSR without sky, normals from depth, physical "
                           "DoF, outline by ids",
-           "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4",
+           "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4, CryptomattePass",
            "reference": "every reference mode (ao, dof, dof_ao, reflections, gi) at 2 spp",
            "effects-hdr": "every built-in effect before PostProcess",
            "ocio": "ACEScg input (ColorSpacePass) and an OCIO view (baked 3D LUT, log2 shaper)",
@@ -167,6 +167,17 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         for o in ("half", "same", "grey"):
             g.add_output(o)
         g.compile(rt, w, h).execute()
+        from clfx.passes.cryptomatte import CryptomattePass
+
+        ranks = np.zeros((2 * h, w, 4), np.float32)  # two rank planes: ids 7 and 9 where x is odd, then even
+        ids = np.array([7, 9], np.uint32).view(np.float32)
+        ranks[:h, 1::2, 0], ranks[:h, 1::2, 1] = ids[0], 0.75
+        ranks[h:, 0::2, 2], ranks[h:, 0::2, 3] = ids[1], 0.5
+        g = RenderGraph()
+        g.add_input("cryptomatte", channels=4, planes=2)
+        g.add_pass(CryptomattePass([7, 9], 2))
+        g.add_output("selection_mask")
+        g.compile(rt, w, h).execute({"cryptomatte": ranks})
         k = rt.kernel("copy.cl", "copy_float4")
         src = cl.Buffer(rt.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
                         hostbuf=np.ones((w * h, 4), np.float32))

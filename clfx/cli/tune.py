@@ -39,7 +39,7 @@ def _tune_renderer(fn):
 def tune(inputs, demo, size, frame, save_path, host, port, no_browser, **kwargs) -> None:
     from clfx.job import open_runtime
     from clfx.metadata import check_color
-    from clfx.tune import TuneServer, TuneSession, tune_command, tune_dependencies, tune_frame
+    from clfx.tune import TuneServer, TuneSession, tune_command, tune_crypto, tune_dependencies, tune_frame
 
     tune_dependencies()
     if bool(inputs) == bool(demo):
@@ -54,7 +54,7 @@ def tune(inputs, demo, size, frame, save_path, host, port, no_browser, **kwargs)
         specs = None
     else:
         data, cam, specs = tune_frame(cfg, list(inputs), frame)
-        kw.update(inputs=data, camera=cam)
+        kw.update(inputs=data, camera=cam, crypto=tune_crypto(specs, cfg.settings.matte_layer))
     session = TuneSession(rt, cfg.settings, frame=frame, baseline=cfg.settings,
                           save_path=save_path or config_path or "clfx.toml",
                           command=tune_command(cfg.io, frame, specs, kw.get("size")), **kw)

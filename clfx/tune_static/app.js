@@ -180,6 +180,10 @@ function onMessage(ev) {
   } else if (m.type === "error") {
     if (m.settings) fill(m.settings);
     showError(m.field, m.message);
+  } else if (m.type === "picked") {
+    $("picked").textContent = m.name == null ? `(${m.x}, ${m.y}): no object of ${m.layer}` :
+      `(${m.x}, ${m.y}): ${m.name} (${m.layer} ${m.id}, coverage ${m.coverage}); ${m.flag}`;
+    showError(null, "");
   } else if (m.type === "rendered") {
     const img = m.which === "before" ? $("before") : $("current");
     img.onload = () => {
@@ -268,8 +272,12 @@ function setupViewer() {
         const [fw, fh] = frameSize();
         const x = Math.floor((e.clientX - r.left) / r.width * fw);
         const y = Math.floor((e.clientY - r.top) / r.height * fh);
-        state.t0 = performance.now();
-        send({ type: "focus", x, y });
+        if (e.shiftKey) {
+          send({ type: "pick", x, y });  // the Cryptomatte object under the pixel: its name, no new render
+        } else {
+          state.t0 = performance.now();
+          send({ type: "focus", x, y });
+        }
       }
     }
     drag = null;
