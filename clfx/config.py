@@ -21,6 +21,7 @@ the new key.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import logging
 import os
@@ -257,9 +258,10 @@ class Config:
 class _Layers:
     """The values being merged, lowest layer first; each source is applied once, in order."""
 
-    def __init__(self) -> None:
-        self.settings, self.io, self.cluster = GraphicsSettings(), IoOptions(), ClusterOptions()
-        self.sources = ["defaults"]
+    def __init__(self, base: GraphicsSettings | None = None) -> None:
+        self.settings = copy.deepcopy(base) if base is not None else GraphicsSettings()
+        self.io, self.cluster = IoOptions(), ClusterOptions()
+        self.sources = ["defaults" if base is None else "defaults of the command"]
         self.legacy_colorspace: str | None = None
 
     def apply_doc(self, doc: dict, where: str) -> None:
@@ -356,10 +358,11 @@ def _warn_deprecated(where: str, new: str) -> None:
 
 
 def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[str, str] | None = None,
-                flags: Flags | None = None) -> Config:
-    """Merge every layer once, lowest first: defaults < user config < ./clfx.toml < CLFX_* < ``explicit``
-    (--config) < ``flags`` (the command line). Nothing re-layers afterwards: the Config is what runs."""
-    layers = _Layers()
+                flags: Flags | None = None, base: GraphicsSettings | None = None) -> Config:
+    """Merge every layer once, lowest first: defaults (``base``: a command's own, e.g. ``clfx demo``'s
+    showcase) < user config < ./clfx.toml < CLFX_* < ``explicit`` (--config) < ``flags`` (the command line).
+    Nothing re-layers afterwards: the Config is what runs."""
+    layers = _Layers(base)
     for path in (user_config_path(), (cwd or Path.cwd()) / "clfx.toml"):
         if path.is_file():
             layers.apply_doc(_read(path), str(path))

@@ -546,7 +546,8 @@ class GraphicsSettings(_Validated):
     ssgi_max_steps: int = _f(32, "march steps per ray", lo=1, hi=256)
     ssgi_ray_count: int = _f(8, "cosine-weighted rays per pixel", lo=1, hi=64)
     ssgi_thickness: float = _f(1.0, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
-    ssgi_blur_radius: int = _f(6, "bilateral denoise radius at half resolution", unit="px", lo=0, hi=16)
+    ssgi_blur_radius: int = _f(16, "bilateral denoise radius at half resolution (16: SSGI's noise on flat "
+                                   "surfaces at the reference's own level)", unit="px", lo=0, hi=32)
     # ssr
     ssr_enabled: bool = _f(False, "enable screen-space reflections")
     ssr_max_steps: int = _f(64, "march steps", lo=1, hi=4096)
@@ -681,6 +682,16 @@ class GraphicsSettings(_Validated):
                 raise SettingsError(f"{dotted!r}: {part!r} is not a settings group")
             obj = sub
         setattr(obj, parts[-1], value)
+
+
+def demo_showcase() -> GraphicsSettings:
+    """What ``clfx demo`` starts from (below every config layer and flag, so each can change it; ``--plain``
+    starts from the defaults): the passes a first look at clfx should show - GTAO, bloom, a depth of field
+    focused on the near sphere (4.3 m, 3 m in focus, up to 6 px of blur behind) and SSR on the floor."""
+    s = GraphicsSettings(ssao_enabled=True, bloom_enabled=True, ssr_enabled=True)
+    dof = s.depth_of_field
+    dof.enabled, dof.focus_distance, dof.focus_range, dof.max_blur_radius = True, 4.3, 3.0, 6.0
+    return s
 
 
 def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int, ssr_steps: int,

@@ -178,3 +178,25 @@ def test_process_help_is_grouped_by_what_a_user_is_doing():
 def test_a_bad_process_flag_of_farm_names_clfx_process(tmp_path):
     r = clfx("farm", "--", "a.%04d.exr", "-o", "o.%04d.png", "--frames", "1-4", "--no-such-flag")
     assert r.returncode == 2 and "Usage: clfx process" in r.stderr and "No such option" in r.stderr, r.stderr
+
+
+def test_demo_starts_from_the_showcase_under_every_layer(tmp_path):
+    """clfx demo shows GTAO, bloom, DoF and SSR unless told otherwise: a flag or a config turns one off, and
+    --plain starts from the settings' defaults (the settings used are in the output's metadata)."""
+    import json
+
+    import OpenImageIO as oiio
+
+    def used(*args, cwd=tmp_path):
+        out = tmp_path / "d.png"
+        r = clfx("demo", "--size", "32x18", "-o", out, *args, cwd=cwd)
+        assert r.returncode == 0, r.stderr
+        return json.loads(oiio.ImageInput.open(str(out)).spec().getattribute("clfx:settings"))
+
+    s = used()
+    assert s["ssao_enabled"] and s["bloom_enabled"] and s["ssr_enabled"] and s["depth_of_field"]["enabled"]
+    assert not used("--no-ssao")["ssao_enabled"]
+    (tmp_path / "clfx.toml").write_text("[graphics]\nbloom_enabled = false\n")
+    assert not used()["bloom_enabled"]
+    plain = used("--plain")
+    assert not (plain["ssao_enabled"] or plain["ssr_enabled"] or plain["depth_of_field"]["enabled"])

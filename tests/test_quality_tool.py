@@ -24,6 +24,11 @@ def test_quality_tool_scores_every_pass(tmp_path):
     for v in demo["dof"].values():
         # at 64x36 most circles of confusion are under a pixel: DoF may only tie with the sharp image
         assert v["psnr"] >= v["baseline_psnr"] - 0.05
+    # what the eye sees: FLIP of every pass (0 = identical; the error maps are among --images) and SSGI's noise
+    for key in ("ao", "ssgi", "ssr"):
+        assert 0.0 < demo[key]["flip"]["ldr_flip"] < 1.0, key
+    assert 0.0 < demo["ssgi"]["flip"]["hdr_flip"] < 1.0 and 0.0 <= demo["dof"]["f/0.5"]["flip"]["ldr_flip"] < 1.0
+    assert "| SSGI | LDR-FLIP / HDR-FLIP |" in r.stdout and "flat-region noise" in r.stdout
     half = json.loads(out.read_text())["half_resolution"]
     assert "clfx, half resolution" in r.stdout
     # (at 64x36 half-resolution AO is a 32x18 image: worse than none, so only its presence is checked here;
@@ -34,7 +39,15 @@ def test_quality_tool_scores_every_pass(tmp_path):
 
 def test_metrics():
     sys.path.insert(0, str(ROOT))
-    from tools.quality import halo_region, pearson, psnr
+    from tools.quality import flat_noise, flip_scores, halo_region, pearson, psnr
+
+    rng = np.random.default_rng(1)
+    flat = np.full((64, 64, 3), 0.5)
+    noisy = flat * (1 + 0.2 * rng.standard_normal((64, 64, 1)))
+    ids = np.ones((64, 64))
+    n = flat_noise(noisy, flat, ids)
+    assert n["reference"] == 0.0 and 0.15 < n["clfx"] < 0.25 and n["pixels"] > 1000  # the relative std, ~0.2
+    assert flip_scores(flat, flat)["ldr_flip"] == 0.0 and flip_scores(flat, np.clip(noisy, 0, 1))["ldr_flip"] > 0.05
 
     a = np.arange(10.0)
     assert pearson(a, 2 * a + 1) == 1.0 and abs(pearson(a, -a) + 1.0) < 1e-12

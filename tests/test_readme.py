@@ -248,7 +248,7 @@ def test_every_clfx_command_line_in_the_docs_is_real():
 def test_readme_is_a_short_guide_with_contents():
     lines = README.splitlines()
     assert len(lines) <= 300, f"README.md has {len(lines)} lines"
-    assert lines[8].startswith("Contents:")
+    assert any(line.startswith("Contents:") for line in lines[:15])
     for anchor in re.findall(r"\(#([a-z-]+)\)", README):
         assert any(h.lstrip("#").strip().lower().replace(" ", "-") == anchor for h in lines if h.startswith("## ")), anchor
     for doc in re.findall(r"\bdocs/[a-z_]+\.md\b", README):

@@ -16,6 +16,13 @@ On the demo scene (``--size``, default 640x360) with the default settings, AO di
   in physical mode vs the thin-lens reference, at f/1.8 and f/0.5 (50 mm, 24 mm sensor, focus 5 m);
   baseline: no DoF.
 
+Beside these, what the eye sees: **FLIP** (NVIDIA's perceptual error, ``flip-evaluator``; mean over the frame,
+0 = identical) of each pass - LDR-FLIP of its display picture (AO as grey; SSGI and SSR light as
+``(x / (1 + x))^(1/2.2)``; DoF's display image) and HDR-FLIP of its scene-linear values (SSGI, SSR) - with the
+FLIP error maps among the ``--images``; and the **flat-region noise** of SSGI: the standard deviation, relative
+to the local mean, of the luminance minus its 31 px box blur, over pixels whose 31 px window lies on one surface
+where the reference is smooth - for clfx and for the reference's own (Monte Carlo) noise.
+
 On ``blender-small`` (``--blender DIR``): SSAO on the Cycles G-buffer against its Cycles AO pass (1 m).
 ``--convergence`` prints the reference's own error against a 8x denser render. ``--images DIR`` writes
 side-by-side pictures (reference | clfx) with ``--tag`` in their names. A second column scores the
@@ -88,6 +95,55 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0 else 10.0 * np.log10(1.0 / mse)
 
 
+def flip_scores(ref_ldr: np.ndarray, got_ldr: np.ndarray, ref_hdr: np.ndarray | None = None,
+                got_hdr: np.ndarray | None = None, error_map: Path | None = None) -> dict:
+    """Mean LDR-FLIP of two display pictures (RGB in [0, 1], sRGB-encoded) and, with the linear values, mean
+    HDR-FLIP (RGB >= 0); ``error_map``: write the LDR-FLIP error map (magma) there."""
+    import flip_evaluator as flip
+
+    rgb = lambda a: np.ascontiguousarray(np.clip(a, 0, None)[..., :3], dtype=np.float32)  # noqa: E731
+    err, mean, _p = flip.evaluate(np.clip(rgb(ref_ldr), 0, 1), np.clip(rgb(got_ldr), 0, 1), "LDR",
+                                  applyMagma=error_map is not None)
+    out = {"ldr_flip": float(mean)}
+    if error_map is not None:
+        from clfx.io import write_image
+
+        error_map.parent.mkdir(parents=True, exist_ok=True)
+        e = np.asarray(err, np.float32)
+        e = e if e.ndim == 3 else np.repeat(e[..., None], 3, -1)
+        write_image(str(error_map), np.concatenate([e[..., :3], np.ones(e.shape[:2] + (1,), np.float32)], -1), 8)
+    if ref_hdr is not None and got_hdr is not None:
+        _e, hmean, _p = flip.evaluate(rgb(ref_hdr), rgb(got_hdr), "HDR", applyMagma=False)
+        out["hdr_flip"] = float(hmean)
+    return out
+
+
+def _box(a: np.ndarray, r: int) -> np.ndarray:
+    """The mean over (2r+1)^2 windows (edges: the window clipped to the image)."""
+    pad = np.pad(a, r, mode="edge").astype(np.float64)
+    c = pad.cumsum(0).cumsum(1)
+    c = np.pad(c, ((1, 0), (1, 0)))
+    k = 2 * r + 1
+    return (c[k:, k:] - c[:-k, k:] - c[k:, :-k] + c[:-k, :-k]) / (k * k)
+
+
+def flat_noise(got: np.ndarray, ref: np.ndarray, ids: np.ndarray, r: int = 15) -> dict:
+    """Noise on flat surfaces: std of (luminance - its box blur) / local mean, over pixels whose window holds one
+    object id and where the reference varies little (its own relative residual below 0.1), for clfx and for
+    the reference itself; None where no such pixel exists."""
+    lum = lambda a: a[..., 0] * 0.2126 + a[..., 1] * 0.7152 + a[..., 2] * 0.0722  # noqa: E731
+    g, f = lum(got).astype(np.float64), lum(ref).astype(np.float64)
+    one = np.abs(_box(ids.astype(np.float64), r) - ids) < 1e-6
+    mg, mf = _box(g, r), _box(f, r)
+    ok = one & (ids > 0) & (mf > 1e-4)
+    rel_f = np.where(ok, (f - mf) / np.maximum(mf, 1e-6), 0.0)
+    flat = ok & (np.abs(_box(np.abs(rel_f), r)) < 0.1)
+    if flat.sum() < 100:
+        return {"clfx": None, "reference": None, "pixels": int(flat.sum())}
+    rel_g = (g - mg) / np.maximum(mg, 1e-6)
+    return {"clfx": float(rel_g[flat].std()), "reference": float(rel_f[flat].std()), "pixels": int(flat.sum())}
+
+
 def settings_for_scoring() -> GraphicsSettings:
     s = GraphicsSettings(ssao_enabled=True, ssgi_enabled=True, ssr_enabled=True, ssao_radius=AO_DISTANCE)
     s.color_grading.dither = False
@@ -112,13 +168,20 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
     out["ao"] = {"r": pearson(ao[m], ao_ref[m]), "mae": float(np.abs(ao[m] - ao_ref[m]).mean()),
                  "baseline_mae": float(np.abs(1.0 - ao_ref[m]).mean()), "method": s.ssao_method.value,
                  "halo_bias": float((ao_ref[halo] - ao[halo]).mean()), "halo_pixels": int(halo.sum())}
+    grey = lambda a: np.repeat(a[..., None], 3, -1)  # noqa: E731
+    tone = lambda a: np.clip(a / (1 + a), 0, 1) ** (1 / 2.2)  # noqa: E731 - a fixed display for light buffers
+    maps = (lambda name: images / f"flip_{name}_{tag}.png") if images is not None else (lambda name: None)  # noqa: E731
+    out["ao"]["flip"] = flip_scores(grey(ao_ref), grey(ao), error_map=maps("ao"))
 
     gi_ref = _run(rt, [ReferencePass("gi")], ["reference"], w, h)["reference"][..., :3]
     alb = cap["albedo"][..., :3]
     gi = s.ssgi_intensity * _up(cap["ssgi"], w, h)[..., :3] * alb
     want = gi_ref * alb
     m = surface & (cap["object_id"] != 13)  # not the emitter
-    out["ssgi"] = {"mae": float(np.abs(gi[m] - want[m]).mean()), "baseline_mae": float(np.abs(want[m]).mean())}
+    out["ssgi"] = {"mae": float(np.abs(gi[m] - want[m]).mean()), "baseline_mae": float(np.abs(want[m]).mean()),
+                   "flip": flip_scores(tone(want * m[..., None]), tone(gi * m[..., None]), want * m[..., None],
+                                       gi * m[..., None], error_map=maps("ssgi")),
+                   "flat_noise": flat_noise(gi, want, np.where(m, cap["object_id"], 0))}
 
     refl = _run(rt, [ReferencePass("reflections")], ["reference"], w, h)["reference"]
     m = cap["reflectivity"] > 0
@@ -130,6 +193,8 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
     out["ssr_march"] = _ssr_scores(_up(bare.intermediates["ssr"], w, h), refl, m, vis)
     out["ssr"] = _ssr_scores(ssr, refl, m, vis)
     found = ssr[..., 3] > 0.5
+    want_r, got_r = refl[..., :3] * m[..., None], ssr[..., :3] * (m & found)[..., None]
+    out["ssr"]["flip"] = flip_scores(tone(want_r), tone(got_r), want_r, got_r, error_map=maps("ssr"))
 
     out["dof"] = {}
     for f_stop in (1.8, 0.5):
@@ -145,14 +210,13 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
         ref = _run(rt, [ReferencePass("dof", d), PostProcessPass(d, dither_bits=0)], ["output"], w, h)["output"][..., :3]
         d.depth_of_field.enabled = False
         sharp = FrameProcessor(rt, d, dither_bits=0).demo(w, h).image[..., :3]
-        out["dof"][f"f/{f_stop:g}"] = {"psnr": psnr(clfx, ref), "baseline_psnr": psnr(sharp, ref)}
+        out["dof"][f"f/{f_stop:g}"] = {"psnr": psnr(clfx, ref), "baseline_psnr": psnr(sharp, ref),
+                                       "flip": flip_scores(ref, clfx, error_map=maps(f"dof_f{f_stop:g}"))}
         if images is not None:
             _side_by_side(images / f"dof_f{f_stop:g}_{tag}.png", ref, clfx, "thin-lens reference", f"clfx {tag}")
 
     if images is not None:
-        grey = lambda a: np.repeat(a[..., None], 3, -1)  # noqa: E731
         _side_by_side(images / f"ao_{tag}.png", grey(ao_ref), grey(ao), "reference AO (1 m)", f"clfx SSAO {tag}")
-        tone = lambda a: np.clip(a / (1 + a), 0, 1) ** (1 / 2.2)  # noqa: E731 - a fixed display for light buffers
         _side_by_side(images / f"ssgi_{tag}.png", tone(want), tone(gi), "reference indirect", f"clfx SSGI {tag}")
         _side_by_side(images / f"ssr_{tag}.png", tone(refl[..., :3] * m[..., None]),
                       tone(ssr[..., :3] * (m & found)[..., None]), "reference mirror", f"clfx SSR {tag}")
@@ -238,8 +302,15 @@ def table(demo: dict, blender: dict | None, half: dict | None = None) -> str:
               f"| SSAO ({a['method']}) | MAE | {f(a['mae'])} |{hv(lambda d: d['ao']['mae'])} {f(a['baseline_mae'])} |",
               f"| SSAO ({a['method']}) | too dark behind silhouettes (mean, {a['halo_pixels']} px) | "
               f"{f(a['halo_bias'])} |{hv(lambda d: d['ao']['halo_bias'])} - |"]
+    lines.append(f"| SSAO ({a['method']}) | LDR-FLIP (AO as grey) | {f(a['flip']['ldr_flip'])} |"
+                 f"{hv(lambda d: d['ao']['flip']['ldr_flip'])} - |")
     lines.append(f"| SSGI | indirect light MAE | {f(demo['ssgi']['mae'], '.4f')} |"
                  f"{hv(lambda d: d['ssgi']['mae'], '.4f')} {f(demo['ssgi']['baseline_mae'], '.4f')} |")
+    g = demo["ssgi"]
+    lines += [f"| SSGI | LDR-FLIP / HDR-FLIP | {f(g['flip']['ldr_flip'])} / {f(g['flip']['hdr_flip'])} |"
+              f"{hv(lambda d: d['ssgi']['flip']['ldr_flip'])} - |",
+              f"| SSGI | flat-region noise (reference's own: {f(g['flat_noise']['reference'])}) | "
+              f"{f(g['flat_noise']['clfx'])} |{hv(lambda d: d['ssgi']['flat_noise']['clfx'])} - |"]
     r, rm = demo["ssr"], demo["ssr_march"]
     lines += [f"| SSR | coverage of on-screen reflections (march) | {f(rm['coverage'])} |"
               f"{hv(lambda d: d['ssr_march']['coverage'])} 0 |",
@@ -249,10 +320,14 @@ def table(demo: dict, blender: dict | None, half: dict | None = None) -> str:
               f"| SSR | reflected radiance MAE, march only | {f(rm['radiance_mae'])} |"
               f"{hv(lambda d: d['ssr_march']['radiance_mae'])} {f(rm['baseline_radiance_mae'])} |",
               f"| SSR | reflected radiance MAE, with the environment fallback | {f(r['radiance_mae'])} |"
-              f"{hv(lambda d: d['ssr']['radiance_mae'])} {f(r['baseline_radiance_mae'])} |"]
+              f"{hv(lambda d: d['ssr']['radiance_mae'])} {f(r['baseline_radiance_mae'])} |",
+              f"| SSR | LDR-FLIP / HDR-FLIP | {f(r['flip']['ldr_flip'])} / {f(r['flip']['hdr_flip'])} |"
+              f"{hv(lambda d: d['ssr']['flip']['ldr_flip'])} - |"]
     for k, v in demo["dof"].items():
         lines.append(f"| DoF {k} | PSNR, display [dB] | {f(v['psnr'], '.2f')} |"
                      f"{hv(lambda d, k=k: d['dof'][k]['psnr'], '.2f')} {f(v['baseline_psnr'], '.2f')} |")
+        lines.append(f"| DoF {k} | LDR-FLIP | {f(v['flip']['ldr_flip'])} |"
+                     f"{hv(lambda d, k=k: d['dof'][k]['flip']['ldr_flip'])} - |")
     if blender:
         b = blender["ao"]
         gap = " - |" if half else ""

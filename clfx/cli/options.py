@@ -142,11 +142,12 @@ def flags_of(kwargs: dict[str, Any]) -> Flags:
                  effect_params=tuple(kwargs.pop("effect_params", ()) or ()), io=io, cluster=cluster)
 
 
-def load(kwargs: dict[str, Any]):
-    """The merged configuration of a command: every layer once, its flags on top (``kwargs`` holds them)."""
+def load(kwargs: dict[str, Any], base=None):
+    """The merged configuration of a command: every layer once, its flags on top (``kwargs`` holds them);
+    ``base``: the command's own defaults under every layer."""
     from clfx.config import load_config
 
-    return load_config(kwargs.pop("config_path", None), flags=flags_of(kwargs))
+    return load_config(kwargs.pop("config_path", None), flags=flags_of(kwargs), base=base)
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -16,7 +16,9 @@ from clfx.errors import SettingsError
 log = logging.getLogger("clfx")
 
 
-@cli.command(section=DEMO, help="Render the built-in demo scene and post-process it into an image.")
+@cli.command(section=DEMO, help="Render the built-in demo scene and post-process it into an image, with the "
+             "showcase settings (GTAO, bloom, depth of field, SSR on the floor) under the config and flags; --plain "
+             "starts from the defaults instead.")
 @click.option("-o", "--output", default="demo.png", show_default=True, help="output image (.png .jpg .tif .exr)")
 @click.option("--size", default="1280x720", show_default=True, help="frame size WxH")
 @click.option("--frame", type=int, default=0, show_default=True, help="frame number (seeds noise and dither)")
@@ -24,20 +26,25 @@ log = logging.getLogger("clfx")
               "selection_mask, object_id, reflectivity, albedo) or an intermediate of an enabled pass (ssao_raw, "
               "ssao, ssgi_raw, ssgi, ssr_raw, ssr, coc, bloom, bloom_mip0..N, bloom_up1..), next to the output as "
               "OUT.NAME.exr; repeatable")
-@click.option("--floor-reflectivity", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True,
+@click.option("--floor-reflectivity", type=click.FloatRange(0.0, 1.0), default=0.35, show_default=True,
               help="how strongly the demo floor mixes in SSR reflections (0 = matte)")
+@click.option("--plain", is_flag=True, help="start from the settings' defaults (passes off) instead of the showcase "
+              "(GTAO, bloom, depth of field on the middle sphere, SSR on the floor)")
 @bits_option
 @max_memory_option
 @device_option
 @settings_options
 @quality_alias
-def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, **kwargs) -> None:
+def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, plain: bool,
+         **kwargs) -> None:
     from clfx.io import check_output_path, write_image
     from clfx.job import open_runtime
     from clfx.metadata import check_color, output_metadata
     from clfx.passes.configure import demo_aov_names
 
-    cfg = load(kwargs)
+    from clfx.settings import demo_showcase
+
+    cfg = load(kwargs, base=None if plain else demo_showcase())
     settings = cfg.settings
     w, h = parse_size(size)
     bitdepth = check_output_path(output, cfg.io.bits)
