@@ -387,6 +387,7 @@ class _ClusterRun:
         self.progress: dict[str, float] = {}  # worker -> when it last started a chunk or finished a frame
         self.busy_since: dict[str, float] = {}  # worker -> since when it holds chunks of this run
         self.no_worker_since: float | None = None
+        self.last_news = time.monotonic()  # when a chunk's results last came back (or the run started)
 
     # -- submission ---------------------------------------------------------------------------------
     def job_on_cluster(self) -> bool:
@@ -452,6 +453,7 @@ class _ClusterRun:
 
     def collect(self, fut) -> None:
         chunk = self.pending.pop(fut)
+        self.last_news = time.monotonic()
         span = _span(chunk)
         if fut.status == "cancelled":
             self.retry_or_fail(chunk, f"the cluster lost the chunk of frames {span} (cancelled)")
@@ -523,6 +525,7 @@ class _ClusterRun:
                     fut.cancel()
                     self.retry_or_fail(chunk, f"frames {_span(chunk)} timed out: worker {addr} finished no frame "
                                               f"in {self.chunk_timeout:.0f} s (--chunk-timeout)")
+        self.check_stalled(now, {f.key for futs in held.values() for f in futs})
         if self.healthy_workers() or not (self.pending or self.waiting):
             self.no_worker_since = None
             return
@@ -537,6 +540,23 @@ class _ClusterRun:
             for f in lost:
                 if f not in self.final:
                     self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(_RunFailure(why, EXIT_FAILED)))
+
+    def check_stalled(self, now: float, held: set) -> None:
+        """Chunks that no worker is running while nothing has come back for twice --chunk-timeout: the
+        scheduler keeps them queued (behind a stopped worker's slot, or waiting for job data that only a
+        stopped worker holds) and would for ever. They are taken back and submitted again, after the job is
+        sent to the healthy workers anew."""
+        idle = [f for f in self.pending if f.key not in held]
+        last = max([self.last_news, *self.progress.values()])
+        if not idle or now - last <= 2 * self.chunk_timeout or not self.healthy_workers():
+            return
+        self.last_news = now
+        self.job_future = None  # its only copy may be on a stopped worker: rescatter() sends it again
+        for fut in idle:
+            chunk = self.pending.pop(fut)
+            fut.cancel()
+            self.retry_or_fail(chunk, f"frames {_span(chunk)} did not start in {2 * self.chunk_timeout:.0f} s "
+                                      f"(queued behind a worker that stopped answering)")
 
     # -- the run ------------------------------------------------------------------------------------
     def wait(self) -> set:

@@ -435,9 +435,10 @@ def test_a_stopped_worker_times_out_and_its_chunks_go_elsewhere(shot):
                 stopped.append(pids[busy[0]])
                 os.kill(stopped[0], signal.SIGSTOP)
 
-        # Watchdog: about one run in five on this 2-core machine never ends (found 2026-12-18, not yet
-        # understood: the healthy worker sits idle while the client waits). After 120 s every worker is killed,
-        # which ends the run, and the test reports the hang as an expected failure instead of blocking CI.
+        # Watchdog: about one run in five on this 2-core machine under load never ended (found 2026-12-18: the
+        # healthy worker sat idle while the client waited; _ClusterRun.check_stalled now takes back chunks that
+        # stay queued, but the hang was never reproduced on a quiet machine, so the guard stays). After 120 s
+        # every worker is killed, which ends the run, and the test reports the hang as an expected failure.
         import threading
 
         hung = threading.Event()
@@ -480,3 +481,34 @@ def test_a_stopped_worker_times_out_and_its_chunks_go_elsewhere(shot):
         p.unlink()
     _assert_outputs_complete(shot / "s", rows, range(1, FRAMES + 1))
     assert rep.retried >= 1 and took < 300
+
+
+def test_chunks_queued_for_ever_are_taken_back_and_the_job_sent_again():
+    """The stall guard of a cluster run: a chunk no worker runs while nothing came back for twice
+    --chunk-timeout (queued behind a stopped worker) is cancelled and waits for the job to be scattered to
+    the healthy workers again; while results come in, or with a worker holding it, nothing happens."""
+    import collections
+
+    from clfx.cluster import _ClusterRun
+
+    class Fut:
+        key, cancelled = "chunk-1", False
+
+        def cancel(self):
+            self.cancelled = True
+
+    class Client:
+        def scheduler_info(self):
+            return {"workers": {"tcp://127.0.0.1:1": {}}}
+
+    run = object.__new__(_ClusterRun)
+    fut = Fut()
+    run.client, run.hung, run.pending, run.waiting, run.progress = Client(), set(), {fut: [1, 2]}, [], {}
+    run.final, run.tries, run.retries, run.stop, run.retried = {}, collections.Counter(), 2, False, 0
+    run.chunk_timeout, run.job_future, run.last_news = 6.0, "the job", 100.0
+    run.check_stalled(110.0, set())  # 10 s of silence: not yet
+    run.check_stalled(120.0, {"chunk-1"})  # a worker runs it: not stalled
+    assert run.pending and not fut.cancelled and run.job_future == "the job"
+    run.check_stalled(120.0, set())
+    assert fut.cancelled and not run.pending and run.waiting == [[1, 2]] and run.job_future is None
+    assert run.tries[1] == 1 and run.retried == 2
