@@ -376,6 +376,9 @@ class DepthOfField(_Validated):
     quality: DofQuality = _f(DofQuality.Medium, "gather taps: Low 16, Medium 32, High 64", flag="dof-quality")
     half_resolution: bool = _f(False, "gather at half resolution (about 4x faster) and composite at full resolution: "
                                "pixels whose disc is within 1 px stay sharp", flag="dof-half-resolution")
+    highlight_scatter: bool = _f(True, "spread isolated highlights (a pixel over bokeh_threshold and 4x its "
+                                 "surroundings) as exact discs instead of gathering them: smooth bokeh from small "
+                                 "lights", flag="dof-highlight-scatter")
     visualize_coc: bool = _f(False, "debug: show the circle of confusion (near blue, far red)", flag="visualize-coc")
     tilt_shift_enabled: bool = _f(False, "CoC from the distance to a screen-space band instead of depth",
                                   flag="tilt-shift")

@@ -71,7 +71,7 @@ def test_gather_matches_reference(runtime, quality):
                   bokeh_intensity=2.0, quality=quality)
     s.noise_seed = 5
     out, _ = _dof(runtime, img, depth, s)
-    want = ref.dof_gather(img, out["coc"], quality.taps, 6.0, 1.5, 2.0, seed=5)
+    want = ref.dof(img, out["coc"], quality.taps, 6.0, 1.5, 2.0, seed=5)
     diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
     # taps land on the nearest pixel: a float32 offset exactly on a pixel edge may round the other way
     assert np.mean(diff > 1e-4) < 0.01, np.mean(diff > 1e-4)
@@ -177,7 +177,7 @@ def test_gather_with_mip_taps_matches_reference(runtime, quality):
     s = _settings(focus_distance=10.0, focus_range=1.0, max_blur_radius=24.0, bokeh_threshold=0.5,
                   bokeh_intensity=0.7, quality=quality)
     out, _ = _dof(runtime, img, depth, s)
-    want = ref.dof_gather(img, out["coc"], quality.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
+    want = ref.dof(img, out["coc"], quality.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
     diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
     assert np.mean(diff > 1e-4) < 0.02, np.mean(diff > 1e-4)
 
@@ -191,40 +191,76 @@ def test_half_resolution_gather_and_composite_match_reference(runtime, size):
     s = _settings(focus_distance=10.0, focus_range=1.0, max_blur_radius=24.0, bokeh_threshold=0.5,
                   bokeh_intensity=0.7, quality=DofQuality.Medium, half_resolution=True)
     out, _ = _dof(runtime, img, depth, s)
-    half = ref.dof_gather(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed,
-                          out_size=((w + 1) // 2, (h + 1) // 2))
-    want = ref.dof_composite(img, out["coc"], half.astype(np.float16).astype(np.float64))
+    want = ref.dof(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed, half=True)
     diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
     assert np.mean(diff > 1e-3 * (1 + np.abs(want).max(axis=-1))) < 0.02
     np.testing.assert_array_equal(out["scene_color"][..., 3], img[..., 3])
     sharp = np.abs(out["coc"]) <= 1.0
     blurred = np.abs(out["coc"]) >= 2.0
     assert sharp.any() and blurred.any()
-    full = ref.dof_gather(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
+    full = ref.dof(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
     # far from focus the half-resolution gather keeps the full one's light (same disc, a quarter of the pixels)
     far = np.abs(out["coc"]) >= 8.0
     got_mean, full_mean = out["scene_color"][..., :3][far].mean(), full[..., :3][far].mean()
     assert abs(got_mean - full_mean) < 0.02 * full_mean, (got_mean, full_mean)
 
 
-@pytest.mark.parametrize("intensity", [0.0, 1.0])
-def test_an_isolated_highlight_becomes_a_smooth_disc_of_the_same_energy(runtime, intensity):
-    n, r = 129, 24.0
+def _highlight(runtime, r, quality, intensity=0.0, n=129, **kw):
     img = np.zeros((n, n, 4), np.float32)
     img[..., 3] = 1
     img[..., :3] = 0.05
     img[n // 2, n // 2, :3] = 500.0
     depth = np.full((n, n), 30.0, np.float32)
-    s = _settings(focus_distance=5.0, focus_range=2.0, max_blur_radius=r, quality=DofQuality.High,
-                  bokeh_intensity=intensity, bokeh_threshold=1.0)
+    s = _settings(focus_distance=5.0, focus_range=2.0, max_blur_radius=r, quality=quality,
+                  bokeh_intensity=intensity, bokeh_threshold=1.0, **kw)
     res = _dof(runtime, img, depth, s)[0]["scene_color"]
     luma = lambda a: a[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
     extra = luma(res) - luma(img[:1, :1])[0, 0]
     assert extra.sum() == pytest.approx(luma(img).sum() - luma(img[:1, :1])[0, 0] * n * n, rel=0.01)  # energy
-    d = np.hypot(*(np.mgrid[0:n, 0:n] - n // 2))
-    inner = extra[d < r - 3]
-    assert inner.min() > 0.08 * inner.mean()  # filled: no holes
-    # smooth (the coefficient of variation was 5.5 before the mip taps: scattered dots); emphasis adds a rim
-    assert inner.std() / inner.mean() < (0.3 if intensity == 0 else 0.7)
-    # an edge about as soft as the taps' spacing (5 px here), no wider
-    assert extra[d > r + 4].sum() < 0.05 * extra.sum() and extra[d > r + 8].sum() < 0.005 * extra.sum()
+    return extra, np.hypot(*(np.mgrid[0:n, 0:n] - n // 2))
+
+
+@pytest.mark.parametrize("quality", [DofQuality.Medium, DofQuality.High])
+@pytest.mark.parametrize("r", [4.0, 8.0, 16.0, 24.0])
+def test_an_isolated_highlight_becomes_a_smooth_disc_of_the_same_energy(runtime, r, quality):
+    extra, d = _highlight(runtime, r, quality)
+    inner = extra[d < r - min(3.0, r / 4)]
+    # smooth: the coefficient of variation inside the disc was 0.15-0.66 with the gather alone (mip taps)
+    assert inner.std() / inner.mean() < 0.1, inner.std() / inner.mean()
+    assert inner.min() > 0.5 * inner.mean()  # filled: no holes
+    # the edge is the pixel grid's: nothing beyond R + 1 (the gather alone spread it about one tap spacing)
+    assert extra[d > r + 1].sum() < 1e-3 * extra.sum()
+
+
+def test_bokeh_emphasis_gives_a_highlight_a_brighter_rim_of_the_same_energy(runtime):
+    r = 16.0
+    extra, d = _highlight(runtime, r, DofQuality.Medium, intensity=1.0)
+    rho = d / r
+    # profile 1 + a (2 rho^2 - 1) with a = 1/2 (the most emphasis): centre 0.5, rim 1.4 at rho = 0.9
+    centre, rim = extra[rho < 0.25].mean(), extra[(rho > 0.85) & (rho < 0.95)].mean()
+    assert rim / centre == pytest.approx((1 + 0.5 * (2 * 0.9 ** 2 - 1)) / (1 + 0.5 * (2 * 0.125 ** 2 - 1)), rel=0.1)
+
+
+def test_without_the_highlight_layer_the_gather_alone_spreads_it(runtime):
+    """highlight_scatter off: the gather of the mips alone (the smoothness it reached before the layer)."""
+    extra, d = _highlight(runtime, 16.0, DofQuality.High, highlight_scatter=False)
+    inner = extra[d < 13]
+    assert 0.1 < inner.std() / inner.mean() < 0.3
+
+
+def test_highlights_over_a_tiles_list_stay_in_the_gather(runtime):
+    """A tile lists at most 32 highlights; the rest are gathered as before. Both against the reference."""
+    n = 48
+    img = np.zeros((n, n, 4), np.float32)
+    img[..., 3] = 1
+    img[..., :3] = 0.1
+    img[0::2, 1::3, :3] = (40.0, 20.0, 10.0)  # 40 or 48 per 16x16 tile, each 8x its ring two pixels away
+    depth = np.full((n, n), 30.0, np.float32)
+    s = _settings(focus_distance=5.0, focus_range=2.0, max_blur_radius=6.0, quality=DofQuality.Medium,
+                  bokeh_threshold=1.0, bokeh_intensity=1.0)
+    out, _ = _dof(runtime, img, depth, s)
+    base, listed = ref.dof_highlights(img, out["coc"], 1.0, 1.0, 6.0)
+    assert len(listed) == 32 * 9 and np.sum(base[..., 0] == 40.0) == 24 * 16 - 32 * 9  # every tile overflowed
+    want = ref.dof(img, out["coc"], DofQuality.Medium.taps, 6.0, 1.0, 1.0, seed=s.noise_seed)
+    diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
+    assert np.mean(diff > 1e-4 * (1 + np.abs(want).max(axis=-1))) < 0.01

@@ -40,18 +40,42 @@
  *     4. Bokeh emphasis shapes a highlight's disc without changing its energy: a tap of luma above
  *        bokeh_threshold is weighted 1 + a (2 rho^2 - m), rho = |u| its unit-disc radius and m the
  *        coverage-weighted mean of 2 rho^2 over the taps that count at this pixel (1 when all do),
- *        a = min(bokeh_intensity, 1) * clamp(luma - bokeh_threshold, 0, 1) (for a mip tap: its mean of
+ *        a = min(bokeh_intensity, 1) * clamp(luma - bokeh_threshold, 0, 1) / 2 (for a mip tap: its mean of
  *        luma * a over its mean luma, the emphasis of the light it holds), a profile that integrates to 1
  *        over the covered disc (a brighter rim, a dimmer centre), so a highlight's summed energy stays what it
  *        was: out = sum cover * (1 + a_t (2 rho_t^2 - m)) * colour_t / sum cover, the centre a tap at
  *        rho = 0 with coverage 1. A constant image stays constant.
  *     R < 0.5 px leaves the pixel exactly unchanged.
+ *
+ *   The highlight layer (depth_of_field.highlight_scatter): a gather of n taps under-samples a highlight much
+ *   smaller than the taps' spacing, and its disc comes out speckled. Such highlights are taken out of the
+ *   picture the gather reads and spread exactly, as discs, afterwards:
+ *   dof_highlight_split  scene_color, coc -> dof_base: a pixel of luma L with |coc| >= DOF_HL_MIN_R whose L
+ *               exceeds T = max(bokeh_threshold, DOF_HL_RATIO * the mean luma of the 16 pixels of the ring
+ *               two pixels away (the 5x5 square less the 3x3 one)) is scaled to luma T; every other pixel is
+ *               copied. The excess scene - base is the highlight.
+ *   dof_highlight_list  per 16x16 tile, in raster order: the first DOF_HL_CAP highlights go on the tile's
+ *               list (centre, signed CoC, emphasis a; excess / its disc's weight sum); any further one is put
+ *               back into dof_base whole (the gather blurs it as before). hlcount holds minus the count, so
+ *               that dof_tile_near gives minus the most any tile within reach holds.
+ *   The gather (and the mips) then read dof_base, and
+ *   dof_scatter  adds to each output pixel p, for every listed highlight q within reach,
+ *               excess_q * cover * (1 + a (2 rho^2 - 1)) / N(R, a): cover = clamp(e - |p - q| + 0.5, 0, 1) with
+ *               R = |coc_q| and e the gather's rule (R where q is in front of p, else min(R, |coc_p|)),
+ *               rho = |p - q| / R, and N the sum of the same weights over the whole disc (the host's table of
+ *               A0(R) = sum cover, A2(R) = sum cover 2 rho^2 at 1/8 px steps: N = A0 + a (A2 - A0)), so an
+ *               unoccluded highlight keeps its energy exactly and its disc is as smooth as the pixel grid.
  *     visualize 1: CoC as colour (far red, near blue, in focus black); 2: tilt-shift band (blur fraction
  *     as a red tint over the image).
  */
 #include "clfx_image.h"
 #include "clfx_color.h"
 #include "clfx_view.h"
+
+#ifndef SRC_CH  /* what the gather reads: scene_color itself, or dof_base (float4) with the highlight layer */
+#define SRC_CH SCENE_CH
+#define SRC_HALF SCENE_HALF
+#endif
 
 /* depth -> coc */
 __kernel void dof_coc(__global const float* restrict depth, int w, int h, __global float* restrict coc,
@@ -84,10 +108,11 @@ __kernel void dof_coc(__global const float* restrict depth, int w, int h, __glob
 
 #define DOF_MIPS 5
 
-/* The bokeh emphasis a of a colour: min(intensity, 1) * clamp(luma - threshold, 0, 1). */
+/* The bokeh emphasis a of a colour: min(intensity, 1) * clamp(luma - threshold, 0, 1) / 2 (at most a rim three
+ * times as bright as the centre: a = 1 would leave a ring with a black centre). */
 inline float dof_emphasis(float3 c, float threshold, float intensity)
 {
-    return fmin(intensity, 1.0f) * clamp(clfx_luma(c) - threshold, 0.0f, 1.0f);
+    return 0.5f * fmin(intensity, 1.0f) * clamp(clfx_luma(c) - threshold, 0.0f, 1.0f);
 }
 
 /* Width of level l (1..DOF_MIPS) of the mip chain of a w-wide frame: repeated ceil halving. */
@@ -123,7 +148,7 @@ __kernel void dof_downsample(__global const uchar* restrict scene, __global cons
             float4 c;
             float2 m;
             if (level == 1) {
-                c = clfx_load(scene, sy * w + sx, SCENE_CH, SCENE_HALF);
+                c = clfx_load(scene, sy * w + sx, SRC_CH, SRC_HALF);
                 c.w = clfx_luma(c.xyz) * dof_emphasis(c.xyz, bokeh_threshold, bokeh_intensity);
                 m = (float2)(coc[sy * w + sx]);
             } else {
@@ -223,7 +248,7 @@ inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, 
     float4 px = (float4)(0.0f), lo, hi;
     int have_px = 0;  /* the full-res pixel is read only when a level needs it */
     if (l0 == 0 || !dof_mip_sample(mips, mipquad, L0, q, tol, &lo)) {
-        px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
+        px = clfx_load(scene, qi, SRC_CH, SRC_HALF);
         px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
         have_px = 1;
         lo = px;
@@ -231,7 +256,7 @@ inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, 
     hi = lo;
     if (t > 0.0f && l0 + 1 <= DOF_MIPS && !dof_mip_sample(mips, mipquad, L1, q, tol, &hi)) {
         if (!have_px) {
-            px = clfx_load(scene, qi, SCENE_CH, SCENE_HALF);
+            px = clfx_load(scene, qi, SRC_CH, SRC_HALF);
             px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
         }
         hi = px;
@@ -267,7 +292,7 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
     int oi = y * ow + x;
     float2 pos = clfx_full_pos(x, y, ow, oh, w, h);  /* (x + 0.5, y + 0.5) at full resolution */
     int i = clfx_pixel_index(pos, w, h);
-    float4 centre = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
+    float4 centre = clfx_load(scene, i, SRC_CH, SRC_HALF);
     float cc = coc[i];
     if (visualize == 1) {
         float t = clamp(fabs(cc) / fmax(max_r, 1e-6f), 0.0f, 1.0f);
@@ -359,7 +384,7 @@ __kernel void dof_composite(__global const uchar* restrict scene, __global const
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
     int i = y * w + x;
-    float4 centre = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
+    float4 centre = clfx_load(scene, i, SRC_CH, SRC_HALF);
     float sx = ((float)x + 0.5f) * (float)hw / (float)w - 0.5f, sy = ((float)y + 0.5f) * (float)hh / (float)h - 0.5f;
     float x0f = floor(sx), y0f = floor(sy);
     float fx = sx - x0f, fy = sy - y0f;
@@ -371,4 +396,107 @@ __kernel void dof_composite(__global const uchar* restrict scene, __global const
     float r = fmax(fabs(coc[i]), fmin(fmin(a.w, b.w), fmin(c.w, d.w)));
     float t = clamp(r - 1.0f, 0.0f, 1.0f);
     clfx_store(out, i, (float4)(mix(centre.xyz, up.xyz, t), centre.w), OUT_CH, OUT_HALF);
+}
+
+#define DOF_HL_CAP 32
+#define DOF_HL_RATIO 2.0f
+#define DOF_HL_MIN_R 1.5f
+#define DOF_HL_TABLE_STEP 8.0f  /* entries per px of the disc-weight table */
+
+/* scene_color, coc -> dof_base: isolated highlights scaled down to the level T of their surroundings */
+__kernel void dof_highlight_split(__global const uchar* restrict scene, __global const float* restrict coc,
+                                  int w, int h, __global uchar* restrict base, float threshold)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    int i = y * w + x;
+    float4 c = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
+    float l = clfx_luma(c.xyz);
+    if (fabs(coc[i]) >= DOF_HL_MIN_R && l > threshold) {
+        float ring = 0.0f;
+        for (int dy = -2; dy <= 2; ++dy) {
+            int qy = clamp(y + dy, 0, h - 1);
+            for (int dx = -2; dx <= 2; dx += (dy == -2 || dy == 2) ? 1 : 4) {
+                int qx = clamp(x + dx, 0, w - 1);
+                ring += clfx_luma(clfx_load(scene, qy * w + qx, SCENE_CH, SCENE_HALF).xyz);
+            }
+        }
+        float t = fmax(threshold, DOF_HL_RATIO * ring / 16.0f);
+        if (l > t) c.xyz *= t / l;
+    }
+    clfx_store(base, i, c, SRC_CH, SRC_HALF);
+}
+
+/* A0 + a (A2 - A0) for a disc of radius r: the sum of the scatter's weights over it (table by the host) */
+inline float dof_disc_weight(__constant float2* table, int n, float r, float a)
+{
+    float u = clamp(r * DOF_HL_TABLE_STEP, 0.0f, (float)(n - 1));
+    int k = min((int)u, n - 2);
+    float2 v = mix(table[k], table[k + 1], u - (float)k);
+    return v.x + a * (v.y - v.x);
+}
+
+/* per tile: the list of its highlights (two float4 each: centre x, y, signed CoC, emphasis; excess / weight) */
+__kernel void dof_highlight_list(__global const uchar* restrict scene, __global const float* restrict coc,
+                                 int w, int h, __global uchar* restrict base, __global float4* restrict hl,
+                                 __global float* restrict hlcount, int tw, int th, __constant float2* table,
+                                 int table_n, float bokeh_threshold, float bokeh_intensity)
+{
+    int tx = get_global_id(0), ty = get_global_id(1);
+    if (tx >= tw || ty >= th) return;
+    int t = ty * tw + tx, n = 0;
+    for (int y = ty * DOF_TILE; y < min((ty + 1) * DOF_TILE, h); ++y) {
+        for (int x = tx * DOF_TILE; x < min((tx + 1) * DOF_TILE, w); ++x) {
+            int i = y * w + x;
+            float4 b = clfx_load(base, i, SRC_CH, SRC_HALF);
+            float4 c = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
+            if (all(c.xyz == b.xyz)) continue;
+            if (n == DOF_HL_CAP) {  /* the list is full: this one stays in the picture the gather reads */
+                clfx_store(base, i, c, SRC_CH, SRC_HALF);
+                continue;
+            }
+            float ct = coc[i];
+            float a = dof_emphasis(c.xyz, bokeh_threshold, bokeh_intensity);
+            float norm = dof_disc_weight(table, table_n, fabs(ct), a);
+            int k = 2 * (t * DOF_HL_CAP + n);
+            hl[k] = (float4)((float)x + 0.5f, (float)y + 0.5f, ct, a);
+            hl[k + 1] = (float4)((c.xyz - b.xyz) / norm, 0.0f);
+            ++n;
+        }
+    }
+    hlcount[t] = -(float)n;
+}
+
+/* out (in place) += the listed highlights' discs (see the top of the file) */
+__kernel void dof_scatter(__global uchar* restrict out, __global const float* restrict coc, int w, int h,
+                          __global const float4* restrict hl, __global const float* restrict hlcount,
+                          __global const float* restrict hlnear, int tw, int th, int reach_px)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    if (hlnear[(y / DOF_TILE) * tw + x / DOF_TILE] > -0.5f) return;  /* no highlight within reach */
+    int i = y * w + x;
+    float2 p = (float2)((float)x + 0.5f, (float)y + 0.5f);
+    float cc = coc[i];
+    float3 sum = (float3)(0.0f);
+    int tx0 = max(x - reach_px, 0) / DOF_TILE, tx1 = min(x + reach_px, w - 1) / DOF_TILE;
+    int ty0 = max(y - reach_px, 0) / DOF_TILE, ty1 = min(y + reach_px, h - 1) / DOF_TILE;
+    for (int ty = ty0; ty <= ty1; ++ty) {
+        for (int tx = tx0; tx <= tx1; ++tx) {
+            int t = ty * tw + tx, n = (int)(-hlcount[t]);
+            for (int k = 0; k < n; ++k) {
+                float4 q = hl[2 * (t * DOF_HL_CAP + k)];
+                float r = fabs(q.z);
+                float d = distance(p, q.xy);
+                float e = q.z < cc ? r : fmin(r, fabs(cc));
+                float cover = clamp(e - d + 0.5f, 0.0f, 1.0f);
+                if (cover <= 0.0f) continue;
+                float rho2 = d * d / (r * r);
+                sum += (cover * (1.0f + q.w * (2.0f * rho2 - 1.0f))) * hl[2 * (t * DOF_HL_CAP + k) + 1].xyz;
+            }
+        }
+    }
+    float4 v = clfx_load(out, i, OUT_CH, OUT_HALF);
+    v.xyz += sum;
+    clfx_store(out, i, v, OUT_CH, OUT_HALF);
 }

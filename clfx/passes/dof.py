@@ -36,6 +36,27 @@ def _tiles(width: int, height: int) -> tuple[int, int]:
     return -(-width // DOF_TILE), -(-height // DOF_TILE)
 
 
+#: highlights each tile lists for the exact scatter (dof.cl DOF_HL_CAP); entries of the disc-weight table per px
+DOF_HL_CAP = 32
+DOF_HL_TABLE_STEP = 8
+
+
+def disc_weights(max_r: float) -> np.ndarray:
+    """dof.cl's table for the highlight scatter: for R = k / 8 px (k = 0 .. 8 ceil(max_r) + 8), the sums over the
+    pixel grid around a highlight of cover = clamp(R - d + 0.5, 0, 1) (A0) and of cover 2 (d / R)^2 (A2), d the
+    distance between pixel centres (float2)."""
+    n = DOF_HL_TABLE_STEP * (int(np.ceil(max_r)) + 1) + 1
+    radii = np.arange(n, dtype=np.float64) / DOF_HL_TABLE_STEP
+    m = int(np.ceil(radii[-1])) + 1
+    o = np.arange(-m, m + 1, dtype=np.float64)
+    d = np.hypot(*np.meshgrid(o, o)).ravel()
+    cover = np.clip(radii[:, None] - d[None, :] + 0.5, 0, 1)
+    a0 = cover.sum(axis=1)
+    rho2 = d[None, :] ** 2 / np.maximum(radii[:, None], 1e-9) ** 2
+    a2 = (cover * 2 * rho2).sum(axis=1)
+    return np.stack([a0, a2], axis=-1).astype(np.float32)
+
+
 def golden_disc(n: int) -> np.ndarray:
     """``n`` unit-disc taps: angle ``i * golden angle``, radius ``sqrt((i + 0.5) / n)`` (float2)."""
     i = np.arange(n, dtype=np.float64)
@@ -98,7 +119,17 @@ class DepthOfFieldPass(Pass):
         res += (Resource("dof_tilemin", 1, "float32", size=tiles), Resource("dof_tilenear", 1, "float32", size=tiles))
         if self.half_resolution:
             res += (Resource("dof_half", 4, "float16", 0.5),)
+        if self.highlight_scatter:
+            tw, th = tiles
+            res += (Resource("dof_base", 4, "float32"), Resource("dof_hl", 4, "float32", size=(2 * DOF_HL_CAP * tw * th, 1)),
+                    Resource("dof_hlcount", 1, "float32", size=tiles), Resource("dof_hlnear", 1, "float32", size=tiles))
         return res
+
+    @property
+    def highlight_scatter(self) -> bool:
+        """Isolated highlights spread as exact discs (``depth_of_field.highlight_scatter``; not in the debug views)."""
+        d = self.settings.depth_of_field
+        return bool(d.highlight_scatter) and not (d.visualize_coc or d.visualize_tilt_shift)
 
     @property
     def half_resolution(self) -> bool:
@@ -128,8 +159,12 @@ class DepthOfFieldPass(Pass):
         out = ctx.output_desc("scene_color")
         disc = golden_disc(d.quality.taps)
         opts = scene.build_defines("SCENE") + out.build_defines("OUT")
+        hl = self.highlight_scatter
+        src = Out("dof_base") if hl else Buf("scene_color")  # the picture the gather reads
+        if hl:
+            opts += ("-DSRC_CH=4", "-DSRC_HALF=0")
         levels = mip_sizes(ctx.width, ctx.height)
-        mips = [Step("dof_downsample", size, {"scene": Buf("scene_color"), "coc": Out("coc"), "mips": Out("dof_mips"),
+        mips = [Step("dof_downsample", size, {"scene": src, "coc": Out("coc"), "mips": Out("dof_mips"),
                                               "mipcoc": Out("dof_mipcoc"), "w": I32(ctx.width), "h": I32(ctx.height),
                                               "level": I32(level), "bokeh_threshold": F32(d.bokeh_threshold),
                                               "bokeh_intensity": F32(d.bokeh_intensity)},
@@ -148,17 +183,41 @@ class DepthOfFieldPass(Pass):
                            kernel_file="dof.cl", options=opts)]
         half = self.half_resolution
         hw, hh = (ctx.width + 1) // 2, (ctx.height + 1) // 2  # dof_half: scale 0.5, sides rounded up
-        gather = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
+        gather = {"scene": src, "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
                   "mips": Out("dof_mips"), "mipquad": Out("dof_mipquad"), "tilenear": Out("dof_tilenear"),
                   "out": Out("dof_half" if half else "scene_color"), "ow": I32(hw if half else ctx.width),
                   "oh": I32(hh if half else ctx.height), "half_out": I32(int(half)),
                   "disc": Const(disc, "bokeh disc"), "n_taps": I32(len(disc)),
                   "max_r": F32(d.max_blur_radius), "bokeh_threshold": F32(d.bokeh_threshold),
                   "bokeh_intensity": F32(d.bokeh_intensity), "visualize": I32(visualize), "seed": U32(s.noise_seed)}
-        steps = [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *mips, *quads, *tile_steps,
+        hl_steps, scatter = [], []
+        if hl:
+            common = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
+                      "base": Out("dof_base")}
+            table = disc_weights(d.max_blur_radius)
+            hl_steps = [
+                Step("dof_highlight_split", ctx.grid(), {**common, "threshold": F32(d.bokeh_threshold)},
+                     kernel_file="dof.cl", options=opts),
+                Step("dof_highlight_list", (tw, th), {**common, "hl": Out("dof_hl"), "hlcount": Out("dof_hlcount"),
+                                                      "tw": I32(tw), "th": I32(th),
+                                                      "table": Const(table, "highlight disc weights"),
+                                                      "table_n": I32(len(table)),
+                                                      "bokeh_threshold": F32(d.bokeh_threshold),
+                                                      "bokeh_intensity": F32(d.bokeh_intensity)},
+                     kernel_file="dof.cl", options=opts),
+                Step("dof_tile_near", (tw, th), {"tilemin": Out("dof_hlcount"), "tw": I32(tw), "th": I32(th),
+                                                 "reach": I32(reach), "tilenear": Out("dof_hlnear")},
+                     kernel_file="dof.cl", options=opts)]
+            scatter = [Step("dof_scatter", ctx.grid(), {"out": Out("scene_color"), "coc": Out("coc"), "w": I32(ctx.width),
+                                                        "h": I32(ctx.height), "hl": Out("dof_hl"),
+                                                        "hlcount": Out("dof_hlcount"), "hlnear": Out("dof_hlnear"),
+                                                        "tw": I32(tw), "th": I32(th),
+                                                        "reach_px": I32(int(np.ceil(d.max_blur_radius + 1.0)))},
+                            kernel_file="dof.cl", options=opts)]
+        steps = [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *hl_steps, *mips, *quads, *tile_steps,
                  Step("dof_gather", (hw, hh) if half else ctx.grid(), gather, kernel_file="dof.cl", options=opts)]
         if half:
-            comp = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
+            comp = {"scene": src, "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
                     "half_img": Out("dof_half"), "hw": I32(hw), "hh": I32(hh), "out": Out("scene_color")}
             steps.append(Step("dof_composite", ctx.grid(), comp, kernel_file="dof.cl", options=opts))
-        return steps
+        return steps + scatter

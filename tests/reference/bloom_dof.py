@@ -129,7 +129,7 @@ DOF_MIPS = 5
 
 
 def emphasis(c, threshold, intensity):
-    return min(intensity, 1.0) * np.clip(c[..., :3] @ LUMA - threshold, 0, 1)
+    return 0.5 * min(intensity, 1.0) * np.clip(c[..., :3] @ LUMA - threshold, 0, 1)
 
 
 def dof_mips(scene, coc, threshold, intensity, levels=DOF_MIPS):
@@ -265,3 +265,80 @@ def dof_composite(scene, coc, half):
     out = scene.copy()
     out[..., :3] = scene[..., :3] + (up[..., :3] - scene[..., :3]) * t
     return out
+
+
+HL_CAP, HL_RATIO, HL_MIN_R, HL_TILE, HL_TABLE_STEP = 32, 2.0, 1.5, 16, 8
+
+
+def disc_weight_table(max_r):
+    """A0(R) = sum of clamp(R - d + 0.5, 0, 1) and A2(R) = the same weights times 2 (d / R)^2 over the pixel
+    grid around a pixel centre, for R = k / 8 px up to ceil(max_r) + 1."""
+    n = HL_TABLE_STEP * (int(np.ceil(max_r)) + 1) + 1
+    out = np.zeros((n, 2))
+    m = int(np.ceil((n - 1) / HL_TABLE_STEP)) + 1
+    yy, xx = np.mgrid[-m:m + 1, -m:m + 1]
+    d = np.hypot(xx, yy)
+    for k in range(n):
+        r = k / HL_TABLE_STEP
+        cover = np.clip(r - d + 0.5, 0, 1)
+        out[k] = cover.sum(), (cover * 2 * d * d / r / r).sum() if r > 0 else 0.0
+    return out
+
+
+def dof_highlights(scene, coc, threshold, intensity, max_r):
+    """The highlight layer: (dof_base, the listed highlights as (x + 0.5, y + 0.5, coc, a, excess / N))."""
+    scene = np.asarray(scene, np.float64)
+    coc = np.asarray(coc, np.float64)
+    h, w = coc.shape
+    luma = scene[..., :3] @ LUMA
+    pad = np.pad(luma, 2, mode="edge")
+    square = lambda k: sum(pad[2 + dy:2 + dy + h, 2 + dx:2 + dx + w]  # noqa: E731
+                           for dy in range(-k, k + 1) for dx in range(-k, k + 1))
+    ring = square(2) - square(1)
+    t = np.maximum(threshold, HL_RATIO * ring / 16)
+    is_hl = (np.abs(coc) >= HL_MIN_R) & (luma > threshold) & (luma > t)
+    base = scene.copy()
+    base[is_hl, :3] *= (t[is_hl] / luma[is_hl])[:, None]
+    table = disc_weight_table(max_r)
+    listed = []
+    for ty in range(0, h, HL_TILE):
+        for tx in range(0, w, HL_TILE):
+            ys, xs = np.nonzero(is_hl[ty:ty + HL_TILE, tx:tx + HL_TILE])  # raster order
+            for k, (y, x) in enumerate(zip(ys + ty, xs + tx)):
+                if k >= HL_CAP:
+                    base[y, x] = scene[y, x]
+                    continue
+                a = emphasis(scene[y, x], threshold, intensity)
+                u = min(abs(coc[y, x]) * HL_TABLE_STEP, len(table) - 1)
+                j = min(int(u), len(table) - 2)
+                a0, a2 = table[j] + (table[j + 1] - table[j]) * (u - j)
+                listed.append((x + 0.5, y + 0.5, coc[y, x], a, (scene[y, x, :3] - base[y, x, :3]) / (a0 + a * (a2 - a0))))
+    return base, listed
+
+
+def dof_scatter(image, coc, listed):
+    """Adds each listed highlight's disc: cover (the gather's occlusion rule) times 1 + a (2 rho^2 - 1)."""
+    out = np.array(image, np.float64)
+    coc = np.asarray(coc, np.float64)
+    h, w = coc.shape
+    y, x = np.mgrid[0:h, 0:w]
+    for hx, hy, ct, a, excess in listed:
+        r = abs(ct)
+        d = np.hypot(x + 0.5 - hx, y + 0.5 - hy)
+        e = np.where(ct < coc, r, np.minimum(r, np.abs(coc)))
+        weight = np.clip(e - d + 0.5, 0, 1) * (1 + a * (2 * d * d / r / r - 1))
+        out[..., :3] += weight[..., None] * excess
+    return out
+
+
+def dof(scene, coc, n_taps, max_r, threshold, intensity, seed=0, half=False, highlights=True):
+    """The whole DoF gather: the highlight layer split off (``highlights``), the gather (or the half-resolution
+    gather and composite, with float16 storage of the half image), then the highlights' discs."""
+    base, listed = dof_highlights(scene, coc, threshold, intensity, max_r) if highlights else (scene, [])
+    if half:
+        hh, hw = (coc.shape[0] + 1) // 2, (coc.shape[1] + 1) // 2
+        g = dof_gather(base, coc, n_taps, max_r, threshold, intensity, seed=seed, out_size=(hw, hh))
+        out = dof_composite(base, coc, g.astype(np.float16).astype(np.float64))
+    else:
+        out = dof_gather(base, coc, n_taps, max_r, threshold, intensity, seed=seed)
+    return dof_scatter(out, coc, listed)
