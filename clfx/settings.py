@@ -554,7 +554,7 @@ class GraphicsSettings(_Validated):
     # ssr
     ssr_enabled: bool = _f(False, "enable screen-space reflections")
     ssr_max_steps: int = _f(64, "march steps", lo=1, hi=4096)
-    ssr_thickness: float = _f(0.25, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
+    ssr_thickness: float = _f(0.15, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
     ssr_max_distance: float = _f(50.0, "longest reflection ray", unit="view units", lo=1e-6, hi=1e7)
     ssr_stride: float = _f(1.0, "screen-space step (the shortest; longer rays take longer steps so that "
                            "ssr_max_steps reach the end)", unit="px", lo=0.1, hi=64)

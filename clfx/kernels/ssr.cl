@@ -8,10 +8,16 @@
  * min(max_distance, what stays in front of the camera) is projected and clipped to the frame, then marched
  * in screen space every max(stride, clipped length / max_steps) px - at least `stride`, and longer where the
  * segment needs it so that max_steps always reach its end - with the ray depth interpolated
- * perspective-correctly (1/z linear in screen space). A hit is the first step whose ray depth is behind
- * the stored depth (by more than 0.1 %) by less than thickness; 6 bisection steps refine it. The ray's own
- * pixel never counts as a hit (its stored depth is that of the pixel centre, not of the ray). Hits on
- * surfaces facing away from the ray (dot(n_hit, r) >= 0) are rejected. Only pixels inside the frame are
+ * perspective-correctly (1/z linear in screen space). "Behind" means the ray depth exceeds the stored depth
+ * by more than 0.1 %. A step behind after one in front: the ray crossed the depth buffer in between, and 6
+ * bisection steps find where; there, behind by thickness or more, it passed behind an object (march on);
+ * else, if the stored depth just before the crossing is sky or farther by more than thickness, it went in
+ * at a silhouette and hits the object's hidden side (no hit: the march ends); else it is the hit. A step
+ * behind after one behind: a hit there if behind by less than thickness, else march on. (The thickness
+ * test at the crossing instead of the step keeps long steps from skipping surfaces they hit - dotted streaks
+ * on the demo's floor - and the silhouette rule keeps rays that go under an object from picking up what
+ * lies beyond it.) The ray's own pixel never counts as behind (its stored depth is that of the pixel centre,
+ * not of the ray). Hits on surfaces facing away from the ray (dot(n_hit, r) >= 0) are rejected. Only pixels inside the frame are
  * read (the segment is clipped before marching).
  * Confidence = edge fade x length fade: edge e = max(|2u/W - 1|, |2v/H - 1|) at the hit,
  * 1 - smoothstep(fade_start, fade_end, e); length 1 - smoothstep(max_distance / 2, max_distance, dist).
@@ -21,6 +27,7 @@
  * reflections of what is off screen (the sky) are no longer missing.
  */
 #include "clfx_view.h"
+
 
 inline float ssr_ray_depth(float inv0, float inv1, float t)
 {
@@ -66,19 +73,48 @@ inline float4 ssr_march(__global const uchar* scene, __global const float* depth
     int steps = min(max_steps, (int)ceil(tmax / dt));
     float rd, sd;
     int idx;
-    for (int s = 1; s <= steps; ++s) {
-        float t = fmin((float)s * dt, tmax);
-        if (!ssr_behind(depth, p0, dp, inv0, inv1, t, fw, fh, background, i, &rd, &sd, &idx)) continue;
-        if (rd - sd >= thickness) continue;  /* passed behind a thick object: keep marching */
-        float lo = fmax(t - dt, 0.0f), hi = t;
-        for (int k = 0; k < 6; ++k) {
-            float mid = 0.5f * (lo + hi);
-            float rm, sm;
-            int im;
-            if (ssr_behind(depth, p0, dp, inv0, inv1, mid, fw, fh, background, i, &rm, &sm, &im)) hi = mid;
-            else lo = mid;
+    int front = 1;  /* the previous step was in front of the depth buffer */
+    int s = 1;
+    /* The march stops at a candidate step and resumes after it where the candidate is refused: the
+     * bisections then run for all work-items at once (SIMD-friendly) rather than inside the step loop. */
+    while (s <= steps) {
+        int found = 0, from_front = 0;
+        float t = 0.0f;
+        for (; s <= steps; ++s) {
+            t = fmin((float)s * dt, tmax);
+            from_front = front;
+            front = !ssr_behind(depth, p0, dp, inv0, inv1, t, fw, fh, background, i, &rd, &sd, &idx);
+            /* behind: from in front, the ray crossed the depth buffer between the two steps (tested below,
+             * where it crossed: a long step can land deep behind a surface it really hit); from behind,
+             * within thickness here or still behind a thick object */
+            if (!front && (from_front || rd - sd < thickness)) {
+                found = 1;
+                break;
+            }
         }
-        ssr_behind(depth, p0, dp, inv0, inv1, hi, fw, fh, background, i, &rd, &sd, &idx);
+        if (!found) break;
+        ++s;
+        float hi = t;
+        if (from_front) {
+            float lo = fmax(t - dt, 0.0f);
+            for (int k = 0; k < 6; ++k) {
+                float mid = 0.5f * (lo + hi);
+                float rm, sm;
+                int im;
+                if (ssr_behind(depth, p0, dp, inv0, inv1, mid, fw, fh, background, i, &rm, &sm, &im)) hi = mid;
+                else lo = mid;
+            }
+            float rl, sl;  /* the depth buffer just before the crossing */
+            int il;
+            ssr_behind(depth, p0, dp, inv0, inv1, lo, fw, fh, background, i, &rl, &sl, &il);
+            ssr_behind(depth, p0, dp, inv0, inv1, hi, fw, fh, background, i, &rd, &sd, &idx);
+            if (rd - sd >= thickness) continue;  /* it passed behind an object: march on */
+            /* it went in at a silhouette (the surface just before the crossing is farther by more than
+             * thickness, or sky) and is now inside the object, within thickness of its front: it hits the
+             * object's hidden side, whose colour is not on screen - no hit (marching on would find whatever
+             * lies beyond the object) */
+            if (clfx_is_sky(sl, background) || sl - sd > thickness) break;
+        }
         float3 nh = clfx_decode_normal(clfx_load(normals, idx, NORMALS_CH, NORMALS_HALF));
         if (dot(nh, r) >= 0.0f) break;  /* back face or sky normal: no reflection */
         float2 hp = p0 + dp * hi;

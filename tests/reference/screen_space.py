@@ -378,6 +378,7 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
 
     active = valid.copy()
     found = np.zeros((h, w), bool)
+    front = np.ones((h, w), bool)  # the previous step was in front of the depth buffer
     t_hit = np.zeros((h, w))
     for s in range(1, int(steps.max(initial=0)) + 1):
         active &= s <= steps
@@ -385,16 +386,28 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
             break
         t = np.minimum(s * dt, tmax)
         bh, rd, sd, _, _ = behind(t)
-        hit = active & bh & (rd - sd < thickness)
+        from_front = front.copy()
+        front = np.where(active, ~bh, front)
+        # from behind the thickness is tested at the step (the hit); from in front, at the bisected crossing
+        cand = active & bh & (from_front | (rd - sd < thickness))
         lo, hi = np.maximum(t - dt, 0.0), t.copy()
         for _ in range(6):
             mid = 0.5 * (lo + hi)
             bm = behind(mid)[0]
             hi = np.where(bm, mid, hi)
             lo = np.where(bm, lo, mid)
+        hi = np.where(from_front, hi, t)  # from behind: the step itself
+        sl = behind(lo)[2]
+        _, rdh, sdh, _, _ = behind(hi)
+        with np.errstate(invalid="ignore"):
+            cand &= ~from_front | (rdh - sdh < thickness)  # else it passed behind: marching on
+            # in at a silhouette (the depth before the crossing farther by more than thickness, or sky): it hits
+            # the object's hidden side - the march stops with no hit
+            silhouette = from_front & (is_sky(sl, background) | (sl - sdh > thickness))
+        hit = cand & ~silhouette
         t_hit = np.where(hit, hi, t_hit)
         found |= hit
-        active &= ~hit
+        active &= ~cand
     _, rd, sd, sx, sy = behind(t_hit)
     nh = _lookup(n_full, sx, sy)
     found &= np.sum(nh * r, axis=-1) < 0
