@@ -310,7 +310,8 @@ def _custom_effects(value: Any, label: str) -> tuple:
 class ColorGrading(_Validated):
     """Tonemapping and grading of PostProcessPass, in the order of docs/conventions.md, section 4 steps 6-10."""
 
-    tonemap_algorithm: TonemapAlgorithm = _f(TonemapAlgorithm.Aces, "tonemapping curve", flag="tonemap")
+    tonemap_algorithm: TonemapAlgorithm = _f(TonemapAlgorithm.AgX, "tonemapping curve (AgX: Blender's default "
+                                             "view; Aces: Narkowicz's fit)", flag="tonemap")
     exposure: float = _f(0.0, "exposure applied before tonemapping (colour *= 2^exposure)", unit="EV",
                          lo=-20, hi=20, flag="exposure")
     saturation: float = _f(1.0, "saturation around Rec.709 luma after tonemapping (0 = grey)", lo=0, hi=4,
@@ -322,6 +323,8 @@ class ColorGrading(_Validated):
     white_point: float = _f(4.0, "scene value that maps to white in ReinhardExtended", lo=1e-3, hi=1e4,
                             flag="white-point")
     agx_look: AgxLook = _f(AgxLook.NONE, "AgX look (only with tonemap_algorithm = AgX)", flag="agx-look")
+    agx_exact: bool = _f(False, "AgX from its formula per pixel instead of its baked 65^3 lattice (within 3.3 "
+                         "8-bit code values of it; several times the cost)", flag="agx-exact")
     dither: bool = _f(True, "triangular +-0.5 LSB dither before 8-bit quantisation (8-bit outputs only)",
                       flag="dither")
     lut_file: str | None = _f(None, "LUT file for tonemap_algorithm = Lut (.cube 1D/3D, .spi1d, .spi3d, .csp...; "

@@ -30,6 +30,7 @@ def _settings():
     s.ssgi_intensity, s.ssr_intensity, s.bloom_intensity = 0.7, 0.8, 0.4
     s.color_grading.exposure = -0.5
     s.color_grading.dither = False
+    s.color_grading.tonemap_algorithm = "Aces"  # the reference's default curve: these tests are of the composite
     return s
 
 
@@ -184,11 +185,12 @@ def test_display_colour_is_unassociated_whatever_the_alpha(runtime):
     img[0, :, 3] = alphas
     s = GraphicsSettings()
     s.color_grading.dither = False
+    s.color_grading.agx_exact = True  # the default AgX, from its formula: the reference's to 1e-5
     out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0)], {"scene_color": img})
     got = out["output"][0]
     np.testing.assert_allclose(got[:, :3], np.broadcast_to(got[0, :3], got[:, :3].shape), atol=2e-6)
     np.testing.assert_array_equal(got[:, 3], alphas)
-    np.testing.assert_allclose(got, postprocess(img)[0], atol=1e-5)
+    np.testing.assert_allclose(got, postprocess(img, tonemap="AgX")[0], atol=1e-5)
     lin, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0, linear=True)], {"scene_color": img})
     np.testing.assert_allclose(lin["output"], img * np.array([2.0**s.color_grading.exposure] * 3 + [1.0], np.float32),
                                rtol=1e-6)  # scene-linear output stays associated

@@ -21,7 +21,8 @@ def test_defaults_follow_the_spec():
     assert (d.enabled, d.focus_distance, d.focus_range, d.max_blur_radius, d.quality) == (False, 10.0, 5.0, 10.0, DofQuality.Medium)
     g = s.color_grading
     assert (g.tonemap_algorithm, g.exposure, g.saturation, g.contrast, g.brightness, g.gamma, g.white_point, g.dither) == (
-        TonemapAlgorithm.Aces, 0.0, 1.0, 1.0, 0.0, None, 4.0, True)
+        TonemapAlgorithm.AgX, 0.0, 1.0, 1.0, 0.0, None, 4.0, True)  # AgX: the original design said Aces
+    assert not g.agx_exact  # AgX through its baked lattice
     assert s.outline_color == (1.0, 0.45, 0.0, 1.0) and s.outline_width == 2 and s.background_depth == 1e9
     assert DofQuality.Low.taps == 16 and DofQuality.High.taps == 64
 

@@ -38,7 +38,7 @@ def _run(runtime, img, s):
 @pytest.mark.parametrize("algo", ALGOS)
 def test_tonemapper_matches_formula(runtime, algo):
     img = ramp_image(61, 13)
-    got = _run(runtime, img, _settings(algo))
+    got = _run(runtime, img, _settings(algo, agx_exact=True))  # AgX per pixel; its lattice: below
     want = np.clip(color.tonemap(img[..., :3], algo), 0.0, 1.0)  # step 8 clamps (ReinhardExtended, Hable > 1)
     np.testing.assert_allclose(got[..., :3], want, atol=TOL.get(algo, 2e-6), rtol=0)
     np.testing.assert_array_equal(got[..., 3], img[..., 3])  # alpha passes through
@@ -67,8 +67,30 @@ def test_tonemapper_is_monotonic_and_bounded(runtime, algo):
 def test_agx_looks_match_reference(runtime):
     img = ramp_image(31, 9)
     for look in ("Golden", "Punchy"):
-        got = _run(runtime, img, _settings("AgX", agx_look=look))
+        got = _run(runtime, img, _settings("AgX", agx_look=look, agx_exact=True))
         np.testing.assert_allclose(got[..., :3], color.tonemap(img[..., :3], "AgX", look=look), atol=2e-4)
+
+
+def _srgb(x):
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.maximum(x, 0) ** (1 / 2.4) - 0.055)
+
+
+@pytest.mark.parametrize("look", ["None", "Golden", "Punchy"])
+def test_baked_agx_is_within_a_few_code_values_of_the_formula(runtime, look):
+    """The default AgX: the formation baked on a 65^3 lattice behind a log2 shaper (clfx/agx.py), the guard rail
+    and clamp exact after it. Against the formula over 2^-14 .. 2^9, greys, saturated and pure primaries: on
+    average within 0.3 and at most 4 8-bit code values of the display encoding."""
+    rng = np.random.default_rng(7)
+    rgb = np.concatenate([2.0 ** rng.uniform(-14, 9, (3000, 3)), rng.uniform(0, 1, (1000, 3)),
+                          2.0 ** rng.uniform(-8, 8, (600, 1)) * np.eye(3)[rng.integers(0, 3, 600)],
+                          2.0 ** rng.uniform(-14, 9, (400, 1)) * np.ones((1, 3))]).astype(np.float32)
+    img = np.concatenate([rgb, np.ones((len(rgb), 1), np.float32)], -1).reshape(50, 100, 4)
+    got = _run(runtime, img, _settings("AgX", agx_look=look))[..., :3]
+    want = color.tonemap(img[..., :3].astype(np.float64), "AgX", look=look)
+    err = np.abs(_srgb(got) - _srgb(np.clip(want, 0, 1))).max(-1) * 255
+    assert err.mean() < 0.3 and err.max() < 4.0, (err.mean(), err.max())
+    exact = _run(runtime, img, _settings("AgX", agx_look=look, agx_exact=True))[..., :3]
+    assert np.abs(exact - got).max() > 1e-4  # the default really is the lattice, not the formula
 
 
 @pytest.mark.parametrize("look", ["None", "Punchy"])

@@ -65,6 +65,9 @@
 #ifndef LUT_SHAPER
 #define LUT_SHAPER 0
 #endif
+#ifndef AGX_BAKED  /* AgX through the lattice of clfx/agx.py (1) or per pixel from its formula (0) */
+#define AGX_BAKED 0
+#endif
 #ifndef HAS_BLOOM
 #define HAS_BLOOM 0
 #define BLOOM_CH 4
@@ -151,6 +154,10 @@ __kernel CLFX_VECTORIZE void postprocess_composite(
 #if TONEMAP == CLFX_TM_LUT
         /* an OpenColorIO display/view or a LUT file: display code values (tonemap and encoding in one) */
         t = clfx_lut_apply(c, lut_params, LUT_SHAPER, lut1d, lut1d_n, lut3d, lut3d_n);
+#elif TONEMAP == CLFX_TM_AGX && AGX_BAKED
+        /* AgX from its baked lattice (clfx/agx.py): the formed colour, then the guard rail and clamp exactly */
+        t = clfx_lut_apply(fmax(c, 0.0f), lut_params, LUT_SHAPER, lut1d, lut1d_n, lut3d, lut3d_n);
+        t = clamp(clfx_agx_guard_low(t, (float3)(0.2126f, 0.7152f, 0.0722f)), 0.0f, 1.0f);
 #else
         t = clfx_tonemap(c, TONEMAP, white_point, AGX_LOOK, agx_lut, agx_lut_n);
 #endif

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from clfx.agx import agx_bake
 from clfx.agx_data import PUNCHY_LOG_CURVE
 from clfx.graph import F32, FRAME, I32, U32, Buf, Const, Out, Pass, Read, Resource, Step
 from clfx.plan import PassContext
@@ -61,10 +62,12 @@ class PostProcessPass(Pass):
                      "background": F32(s.background_depth)})
         dither = g.dither and self.dither_bits == 8 and not self.linear
         bake = None if self.linear or s.ssao_visualization else color_bake(s)
+        agx_baked = bake is None and g.tonemap_algorithm is TonemapAlgorithm.AgX and not g.agx_exact
+        lut = agx_bake(g.agx_look.value) if agx_baked else bake
         args.update({
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
             "bloom_intensity": F32(s.bloom_intensity), "exposure_scale": F32(2.0 ** g.exposure),
-            "white_point": F32(g.white_point), **_agx_lut(g.agx_look), **_lut_args(bake),
+            "white_point": F32(g.white_point), **_agx_lut(g.agx_look), **_lut_args(lut),
             "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
             "dither_levels": F32(255.0 if dither else 0.0), "frame": FRAME, "seed": U32(s.noise_seed),
@@ -73,7 +76,8 @@ class PostProcessPass(Pass):
         output = 2 if s.ssao_visualization else 1 if self.linear else 0
         tonemap = TonemapAlgorithm.Lut if bake is not None else g.tonemap_algorithm
         opts += (f"-DTONEMAP={tonemap.kernel_id}", f"-DAGX_LOOK={g.agx_look.kernel_id}",
-                 f"-DPP_OUTPUT={output}", f"-DLUT_SHAPER={0 if bake is None else bake.shaper}")
+                 f"-DPP_OUTPUT={output}", f"-DLUT_SHAPER={0 if lut is None else lut.shaper}",
+                 f"-DAGX_BAKED={int(agx_baked)}")
         return [Step("postprocess_composite", ctx.grid(), args, kernel_file="postprocess.cl", options=opts)]
 
 
