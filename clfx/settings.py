@@ -531,7 +531,7 @@ class GraphicsSettings(_Validated):
     # ssao
     ssao_enabled: bool = _f(False, "enable screen-space ambient occlusion")
     ssao_method: SsaoMethod = _f(SsaoMethod.Gtao, "AO estimator: gtao (horizon-based, ground-truth AO) or hemisphere")
-    ssao_radius: float = _f(0.5, "AO distance: occluders within it darken (gtao), hemisphere radius (hemisphere)",
+    ssao_radius: float = _f(1.0, "AO distance: occluders within it darken (gtao), hemisphere radius (hemisphere)",
                             unit="world units", lo=1e-6, hi=1e6)
     ssao_intensity: float = _f(1.0, "multiplier on the occlusion factor", lo=0, hi=10)
     ssao_bias: float = _f(0.025, "depth offset against self-occlusion", unit="world units", lo=0, hi=1e6)

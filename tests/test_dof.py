@@ -127,6 +127,24 @@ def test_blurred_foreground_spreads_over_a_sharp_background(runtime):
     np.testing.assert_allclose(res[:, 24 + 10:], img[:, 24 + 10:], atol=1e-6)  # beyond the CoC: untouched
 
 
+@pytest.mark.parametrize("quality", [DofQuality.Medium, DofQuality.High])
+def test_a_blurred_foreground_edge_spreads_smoothly_both_ways(runtime, quality):
+    """A blurred foreground (CoC 8 px) over a sharp background: its share of the colour falls from 1 inside
+    to about 1/2 at its edge and on to 0 at 8 px outside, as an edge blurred by a disc does - not a hard,
+    stippled edge (the front taps used to outweigh the sharp centre: 94 % foreground right outside the edge)."""
+    img, depth = _edge_scene()
+    s = _settings(focus_distance=50.0, focus_range=2.0, max_blur_radius=8.0, quality=quality)
+    out, _ = _dof(runtime, img, depth, s)
+    share = (out["scene_color"][:, 14:36, 0] - 0.1) / 0.9  # red: 1.0 in front, 0.1 behind
+    profile = share.mean(axis=0)
+    inside, outside = profile[:10], profile[10:]
+    assert inside[0] > 0.99 and 0.45 < inside[-1] < 0.6 and 0.35 < outside[0] < 0.5
+    assert np.all(np.diff(profile[2:]) < 0.005) and outside[8:].max() < 0.01  # falling, and gone beyond R
+    # smooth along the edge: rows of this scene are alike, so their spread is the gather's noise
+    spread = share.std(axis=0)[10:18]
+    assert spread.max() < (0.03 if quality is DofQuality.Medium else 0.02), spread
+
+
 def test_bokeh_of_a_bright_pixel_is_a_disc_of_the_coc_radius(runtime):
     n, r = 41, 8.0
     img = np.zeros((n, n, 4), np.float32)

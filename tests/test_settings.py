@@ -11,7 +11,8 @@ from clfx.settings import (DepthOfField, DofQuality, GraphicsSettings, TonemapAl
 def test_defaults_follow_the_spec():
     s = GraphicsSettings()
     assert (s.bloom_enabled, s.bloom_intensity, s.bloom_threshold, s.bloom_knee, s.bloom_mip_count) == (False, 0.3, 1.0, 0.5, 6)
-    assert (s.ssao_radius, s.ssao_intensity, s.ssao_bias, s.ssao_sample_count, s.ssao_blur_radius) == (0.5, 1.0, 0.025, 32, 4)
+    assert (s.ssao_radius, s.ssao_intensity, s.ssao_bias, s.ssao_sample_count, s.ssao_blur_radius) == (1.0, 1.0, 0.025, 32, 4)
+    # ssao_radius: the original design's 0.5 m; 1 m is the AO distance renders are scored with (docs/passes.md)
     # SSGI's defaults are the ones scored against the one-bounce reference (README, Image quality), not the
     # original design's (2.0, 0.5, 16, 8, 0.3), which found a fifth of the indirect light
     assert (s.ssgi_radius, s.ssgi_intensity, s.ssgi_max_steps, s.ssgi_ray_count, s.ssgi_thickness) == (8.0, 1.0, 32, 8, 1.0)

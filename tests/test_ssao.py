@@ -233,8 +233,9 @@ def test_gtao_is_visible_on_the_demo(runtime):
     for method in SsaoMethod:
         s = GraphicsSettings(ssao_enabled=True, ssao_method=method)
         change[method] = np.abs(FrameProcessor(runtime, s).demo(320, 180).image - off)[..., :3].mean()
-    # the hemisphere barely shows at its defaults (a mean of 0.002 of the display range); GTAO does
-    assert change[SsaoMethod.Gtao] > 0.006 and change[SsaoMethod.Gtao] > 3 * change[SsaoMethod.Hemisphere]
+    # the hemisphere barely shows at its defaults (a mean of 0.005 of the display range at the 1 m radius, 0.002
+    # at the original 0.5 m); GTAO does (0.014)
+    assert change[SsaoMethod.Gtao] > 0.006 and change[SsaoMethod.Gtao] > 2.5 * change[SsaoMethod.Hemisphere]
 
 
 def test_gtao_acos_polynomial_error(runtime):

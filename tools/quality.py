@@ -23,7 +23,8 @@ FLIP error maps among the ``--images``; and the **flat-region noise** of SSGI: t
 to the local mean, of the luminance minus its 31 px box blur, over pixels whose 31 px window lies on one surface
 where the reference is smooth - for clfx and for the reference's own (Monte Carlo) noise.
 
-On ``blender-small`` (``--blender DIR``): SSAO on the Cycles G-buffer against its Cycles AO pass (1 m).
+On ``blender-small`` (``--blender DIR``): SSAO on the Cycles G-buffer against its Cycles AO pass (1 m);
+``--cycles-exr FILE`` scores another Cycles render of the same scene and camera instead (any size).
 ``--convergence`` prints the reference's own error against a 8x denser render. ``--images DIR`` writes
 side-by-side pictures (reference | clfx) with ``--tag`` in their names. A second column scores the
 half-resolution options (``ssao_half_resolution``, ``ssr_half_resolution``, ``depth_of_field.half_resolution``;
@@ -33,6 +34,7 @@ half-resolution options (``ssao_half_resolution``, ``ssr_half_resolution``, ``de
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -144,16 +146,20 @@ def flat_noise(got: np.ndarray, ref: np.ndarray, ids: np.ndarray, r: int = 15) -
     return {"clfx": float(rel_g[flat].std()), "reference": float(rel_f[flat].std()), "pixels": int(flat.sum())}
 
 
-def settings_for_scoring() -> GraphicsSettings:
-    s = GraphicsSettings(ssao_enabled=True, ssgi_enabled=True, ssr_enabled=True, ssao_radius=AO_DISTANCE)
+def settings_for_scoring(quality: str | None = None) -> GraphicsSettings:
+    """The defaults (or the ``quality`` preset: low, medium, high) with SSAO, SSGI and SSR on, AO distance 1 m."""
+    s = GraphicsSettings.preset(quality) if quality else GraphicsSettings()
+    s.ssao_enabled = s.ssgi_enabled = s.ssr_enabled = True
+    s.ssao_radius = AO_DISTANCE
     s.color_grading.dither = False
     return s
 
 
-def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: bool = False) -> dict:
-    """Every score at the default settings; with ``half``, at the half-resolution options (SSAO, SSR, the DoF
-    gather) instead."""
-    s = settings_for_scoring()
+def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: bool = False,
+               quality: str | None = None) -> dict:
+    """Every score at the default settings (or at the ``quality`` preset's); with ``half``, at the
+    half-resolution options (SSAO, SSR, the DoF gather) instead."""
+    s = settings_for_scoring(quality)
     s.ssao_half_resolution = s.ssr_half_resolution = half
     proc = FrameProcessor(rt, s, dither_bits=0)
     res = proc.demo(w, h, capture=("ssao", "ssgi", "ssr", "albedo", "reflectivity", "object_id", "depth"))
@@ -198,7 +204,9 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
 
     out["dof"] = {}
     for f_stop in (1.8, 0.5):
-        d = GraphicsSettings()
+        d = GraphicsSettings()  # only the preset's depth of field: no SSAO or bloom, which the reference lacks
+        if quality:
+            d.depth_of_field = dataclasses.replace(GraphicsSettings.preset(quality).depth_of_field)
         d.color_grading.dither = False
         d.depth_of_field.enabled = True
         d.depth_of_field.physical = True
@@ -238,13 +246,16 @@ def _ssr_scores(ssr: np.ndarray, refl: np.ndarray, m: np.ndarray, vis: np.ndarra
             "reference_visible_share": float(vis.sum() / max(m.sum(), 1))}
 
 
-def score_blender(rt: Runtime, folder: Path) -> dict:
+def score_blender(rt: Runtime, folder: Path, exr: Path | None = None, quality: str | None = None) -> dict:
     import OpenImageIO as oiio
 
     from clfx.io import read_frame
 
-    exr, cam_path = folder / "gbuffer_64x48.exr", folder / "camera.json"
-    cam = Camera.from_json(str(cam_path), 64, 48)
+    exr, cam_path = exr or folder / "gbuffer_64x48.exr", folder / "camera.json"
+    spec = oiio.ImageInput.open(str(exr))
+    w, h = spec.spec().width, spec.spec().height
+    spec.close()
+    cam = Camera.from_json(str(cam_path), w, h)
     frame = read_frame([str(exr)], camera=cam, require=("color", "depth", "normals"))
     inp = oiio.ImageInput.open(str(exr))
     ao_ref = None
@@ -256,10 +267,10 @@ def score_blender(rt: Runtime, folder: Path) -> dict:
             ao_ref = px[..., names.index(next(n for n in names if n.endswith("Ambient Occlusion.R")))]
         k += 1
     inp.close()
-    s = settings_for_scoring()
+    s = settings_for_scoring(quality)
     s.ssgi_enabled = s.ssr_enabled = False
     res = FrameProcessor(rt, s, dither_bits=0).process(frame.graph_inputs(), camera=cam, capture=("ssao",))
-    ao = _up(res.intermediates["ssao"].astype(np.float32), 64, 48)
+    ao = _up(res.intermediates["ssao"].astype(np.float32), w, h)
     m = np.isfinite(frame.depth) & (frame.depth < 1e9) & (ao_ref > 0)  # Cycles: sky is 1e10 deep, AO 0
     return {"ao": {"r": pearson(ao[m], ao_ref[m]), "mae": float(np.abs(ao[m] - ao_ref[m]).mean()),
                    "baseline_mae": float(np.abs(1.0 - ao_ref[m]).mean())}}
@@ -341,20 +352,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default=None, help="OpenCL device selector")
     ap.add_argument("--size", default="640x360", help="demo frame size WxH")
     ap.add_argument("--blender", default=None, help="folder of the blender-small frame (gbuffer_64x48.exr, camera.json)")
+    ap.add_argument("--cycles-exr", default=None,
+                    help="with --blender: another Cycles render of that scene and camera (e.g. larger) to score SSAO on")
     ap.add_argument("--convergence", action="store_true", help="also measure the reference's own error vs spp")
     ap.add_argument("--images", default=None, help="write side-by-side pictures into this folder")
     ap.add_argument("--tag", default="clfx", help="name part of the pictures (e.g. before, after)")
     ap.add_argument("--json", default=None, help="also write the scores as JSON")
+    ap.add_argument("--quality", default=None, choices=("low", "medium", "high"),
+                    help="score a quality preset's settings instead of the defaults")
     ap.add_argument("--no-half", action="store_true",
                     help="skip the column of the half-resolution options (SSAO, SSR, DoF gather)")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
     rt = Runtime.create(a.device)
     t0 = time.perf_counter()
-    demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag)
-    half = None if a.no_half else score_demo(rt, w, h, None, a.tag, half=True)
-    blender = score_blender(rt, Path(a.blender)) if a.blender else None
-    print(f"clfx quality on {rt.info.short()}, demo {w}x{h}, AO distance {AO_DISTANCE} m ({time.perf_counter() - t0:.1f} s)")
+    demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag, quality=a.quality)
+    half = None if a.no_half else score_demo(rt, w, h, None, a.tag, half=True, quality=a.quality)
+    blender = score_blender(rt, Path(a.blender), Path(a.cycles_exr) if a.cycles_exr else None,
+                            a.quality) if a.blender else None
+    print(f"clfx quality on {rt.info.short()}, demo {w}x{h}, {a.quality or 'default'} settings, AO distance "
+          f"{AO_DISTANCE} m ({time.perf_counter() - t0:.1f} s)")
     print(table(demo, blender, half))
     conv = None
     if a.convergence:

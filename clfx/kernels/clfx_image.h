@@ -23,6 +23,13 @@
 #else
 #define CLFX_VECTORIZE
 #endif
+/* CLFX_SCALAR: the opposite, for a kernel whose work-items diverge so much that SIMD loses (dof_gather: its
+ * heuristic started to widen it 16 ways once the gather kept a near layer apart, 1.3-1.5x slower) */
+#ifdef cl_intel_vec_len_hint
+#define CLFX_SCALAR __attribute__((intel_vec_len_hint(1)))
+#else
+#define CLFX_SCALAR
+#endif
 
 inline float4 clfx_load(__global const uchar* buf, int i, const int ch, const int is_half)
 {

@@ -32,11 +32,19 @@
  *        A tap counts with coverage clamp(e - dist + 0.5, 0, 1), where e = |coc_t| for taps in front of
  *        the centre and min(|coc_t|, |coc_c|) for taps behind it (so a sharp foreground never takes in
  *        blurred background, and background never takes in sharp foreground: no halos either way).
+ *        The near layer is kept apart: the taps in front of the centre (for a blurred near-field centre,
+ *        coc < -0.5: the centre and every near-field tap, while taps in focus or far count whole, as what shows
+ *        through) cover the share alpha = min(their coverage / (n + 1), 1) of the disc; the result is
+ *        alpha * near + (1 - alpha) * rest, each averaged over its own taps with its own emphasis normalisation
+ *        (where every tap counts fully this is the plain average). A blurred foreground's edge over a sharp
+ *        background so falls from 1 inside to 1/2 at the edge and 0 at R outside, as a lens blurs it.
  *     3. Taps are about s = R sqrt(pi / n) px apart, so a tap stands for that much area: it reads its colour
  *        between the mip levels floor(log2 s) and the next (bilinear in each, linear between them by the
  *        fraction of log2 s; level 0 is the full-res pixel), which integrates small highlights into smooth,
  *        filled discs instead of scattered dots - where the four texels hold one CoC (max - min <=
  *        max(1, R / 4)); a level that does not gives way to the full-res pixel (depth edges: no mixing).
+ *        The centre tap is read at the levels of its own |coc|'s spacing (a sharp pixel under a blurred
+ *        foreground's spread stays sharp).
  *     4. Bokeh emphasis shapes a highlight's disc without changing its energy: a tap of luma above
  *        bokeh_threshold is weighted 1 + a (2 rho^2 - m), rho = |u| its unit-disc radius and m the
  *        coverage-weighted mean of 2 rho^2 over the taps that count at this pixel (1 when all do),
@@ -280,7 +288,7 @@ inline void dof_store(__global uchar* out, int oi, float4 v, int half_out)
 
 /* scene_color, coc, mips -> scene_color (full resolution, ow = w), or -> dof_half (half_out: pixel (x, y) of
  * the (ow, oh) image gathers around its centre's full-res position, clfx_full_pos, and stores R in .w) */
-__kernel void dof_gather(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
+__kernel CLFX_SCALAR void dof_gather(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
                          __global const float4* restrict mips, __global const float2* restrict mipquad,
                          __global const float* restrict tilenear, __global uchar* restrict out, int ow, int oh,
                          int half_out, __constant float2* disc,
@@ -339,11 +347,25 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
     int l0 = (int)floor(lf);
     float lt = lf - (float)l0;
     dof_level L0 = dof_level_of(w, h, max(l0, 1)), L1 = dof_level_of(w, h, min(l0 + 1, DOF_MIPS));
+    /* the centre stands for its own disc: read at the level of its own CoC's spacing (a sharp pixel under a
+     * blurred foreground's spread stays sharp) */
+    float lfc = clamp(log2(fmax(fabs(cc) * sqrt(3.14159265f / (float)n_taps), 1.0f)), 0.0f, (float)DOF_MIPS);
+    int l0c = (int)floor(lfc);
     float a0;
-    float3 s0 = dof_tap(scene, mips, mipquad, L0, L1, l0, lt, pos, i, tol,
-                        bokeh_threshold, bokeh_intensity, &a0);
+    float3 s0 = dof_tap(scene, mips, mipquad, dof_level_of(w, h, max(l0c, 1)), dof_level_of(w, h, min(l0c + 1, DOF_MIPS)),
+                        l0c, lfc - (float)l0c, pos, i, fmax(1.0f, 0.25f * fabs(cc)), bokeh_threshold,
+                        bokeh_intensity, &a0);
     float3 s2 = s0 * a0, s1 = (float3)(0.0f);
     float c0 = 1.0f, c1 = 0.0f;
+    /* the same sums over the taps in front of the centre alone (the near layer spreading over it) */
+    float3 f0 = (float3)(0.0f), f1 = (float3)(0.0f), f2 = (float3)(0.0f);
+    float fc0 = 0.0f, fc1 = 0.0f;
+    int near_field = cc < -0.5f;  /* the centre is blurred and nearer than the focus: it is in the near layer */
+    if (near_field) {
+        f0 = s0;
+        f2 = s2;
+        fc0 = 1.0f;
+    }
     for (int k = 0; k < n_taps; ++k) {
         float2 u = disc[k];
         float rho = length(u);
@@ -354,7 +376,10 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         int qy = clamp((int)floor(q.y), 0, h - 1);
         float ct = coc[qy * w + qx];
         float e = ct < cc ? fabs(ct) : fmin(fabs(ct), fabs(cc));
-        float cover = clamp(e - r + 0.5f, 0.0f, 1.0f);
+        /* a blurred near-field centre: what lies behind the near field (in focus or far) shows through where the
+         * near field does not cover the disc - those taps count whole, as the layer behind */
+        int behind_near = near_field && ct >= 0.0f;
+        float cover = behind_near ? 1.0f : clamp(e - r + 0.5f, 0.0f, 1.0f);
         if (cover <= 0.0f) continue;
         float a;
         float3 c = dof_tap(scene, mips, mipquad, L0, L1, l0, lt, q, qy * w + qx, tol, bokeh_threshold,
@@ -365,11 +390,29 @@ __kernel void dof_gather(__global const uchar* restrict scene, __global const fl
         s2 += c * (cover * a);
         c0 += cover;
         c1 += cover * r2;
+        float fw = (near_field ? ct < 0.0f : ct < cc) ? cover : 0.0f;  /* branch-free: SIMD-friendly */
+        f0 += c * fw;
+        f1 += c * (fw * a * r2);
+        f2 += c * (fw * a);
+        fc0 += fw;
+        fc1 += fw * r2;
     }
     /* profile 1 + a (2 rho^2 - m) with m = c1 / c0: it averages 1 over exactly the taps that count here */
-    float3 acc = s0 + s1 - (c1 / c0) * s2;
-    float wsum = c0;
-    dof_store(out, oi, (float4)(acc / wsum, half_out ? radius : centre.w), half_out);
+    float3 res = (s0 + s1 - (c1 / c0) * s2) / c0;
+    if (fc0 > 0.0f) {
+        /* Taps in front of the centre cover the share alpha = (their coverage) / (n + 1) of its disc - what a
+         * lens spreads over it - and the rest of the disc shows the layer behind (the centre's own and what lies
+         * behind it), each averaged over its own taps with its own profile normalisation. (Normalising all taps
+         * together let a few front taps outweigh a sharp centre whose own disc is one tap: a hard, stippled
+         * edge where a blurred foreground spreads over a sharp background.) Where every tap counts, this is
+         * the same as averaging them all. */
+        float bc0 = c0 - fc0;
+        float3 near = (f0 + f1 - (fc1 / fc0) * f2) / fc0;
+        float alpha = bc0 > 0.0f ? fmin(fc0 / (float)(n_taps + 1), 1.0f) : 1.0f;
+        float3 far = bc0 > 0.0f ? (s0 - f0 + (s1 - f1) - ((c1 - fc1) / bc0) * (s2 - f2)) / bc0 : near;
+        res = alpha * near + (1.0f - alpha) * far;
+    }
+    dof_store(out, oi, (float4)(res, half_out ? radius : centre.w), half_out);
 }
 
 /* scene_color, coc, dof_half -> scene_color: the half-resolution gather where the picture is blurred, the

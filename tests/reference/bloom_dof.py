@@ -202,7 +202,7 @@ def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed
     frac = lf - l0
     tol = np.maximum(1.0, 0.25 * radius)
 
-    def read(qx, qy, point):
+    def read(qx, qy, point, l0=l0, frac=frac, tol=tol):
         """Per pixel: colour and emphasis between mip levels l0 and l0 + 1 (level 0: the full-res pixel);
         a level whose texels do not hold one CoC gives way to the full-res pixel."""
         px = np.concatenate([point[..., :3], ((point[..., :3] @ LUMA)
@@ -217,9 +217,17 @@ def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed
         c = lo + (hi - lo) * frac[..., None]
         return c[..., :3], c[..., 3] / np.maximum(c[..., :3] @ LUMA, 1e-20)
 
-    s0, a0 = read(cx, cy, centre)
+    # the centre is read at the level of its own CoC's spacing
+    lfc = np.clip(np.log2(np.maximum(np.abs(coc) * np.sqrt(np.pi / n_taps), 1.0)), 0, DOF_MIPS)
+    l0c = np.floor(lfc).astype(int)
+    s0, a0 = read(cx, cy, centre, l0c, lfc - l0c, np.maximum(1.0, 0.25 * np.abs(coc)))
     s2, s1 = s0 * a0[..., None], np.zeros_like(s0)
     c0, c1 = np.ones((oh, ow)), np.zeros((oh, ow))
+    # the near layer: taps in front of the centre, or, for a blurred near-field centre (coc < -0.5), the centre
+    # and every near-field tap (the taps in focus or far then count whole, as what shows through)
+    near_field = coc < -0.5
+    f0, f1, f2 = np.where(near_field[..., None], s0, 0.0), np.zeros_like(s0), np.where(near_field[..., None], s2, 0.0)
+    fc0, fc1 = near_field.astype(np.float64), np.zeros((oh, ow))
     for ux, uy in disc:
         rho = np.hypot(ux, uy)
         r = radius * rho
@@ -228,18 +236,31 @@ def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed
         qy = np.clip(np.floor(qyf).astype(int), 0, h - 1)
         ct = coc_full[qy, qx]
         e = np.where(ct < coc, np.abs(ct), np.minimum(np.abs(ct), np.abs(coc)))
-        cover = np.clip(e - r + 0.5, 0, 1)
+        cover = np.where(near_field & (ct >= 0), 1.0, np.clip(e - r + 0.5, 0, 1))
         c, a = read(qxf, qyf, scene[qy, qx])
         s0 += c * cover[..., None]
         s1 += c * (cover * a * 2 * rho * rho)[..., None]
         s2 += c * (cover * a)[..., None]
         c0 += cover
         c1 += cover * 2 * rho * rho
-    acc = s0 + s1 - (c1 / c0)[..., None] * s2
-    wsum = c0
+        front = np.where(near_field, ct < 0, ct < coc) & (cover > 0)
+        fw = np.where(front, cover, 0.0)
+        f0 += c * fw[..., None]
+        f1 += c * (fw * a * 2 * rho * rho)[..., None]
+        f2 += c * (fw * a)[..., None]
+        fc0 += fw
+        fc1 += fw * 2 * rho * rho
+    res = (s0 + s1 - (c1 / c0)[..., None] * s2) / c0[..., None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        bc0 = c0 - fc0
+        near = (f0 + f1 - (fc1 / fc0)[..., None] * f2) / fc0[..., None]
+        far = (s0 - f0 + (s1 - f1) - ((c1 - fc1) / bc0)[..., None] * (s2 - f2)) / bc0[..., None]
+        alpha = np.where(bc0 > 0, np.minimum(fc0 / (n_taps + 1), 1.0), 1.0)[..., None]
+        layered = alpha * near + (1 - alpha) * np.where((bc0 > 0)[..., None], far, near)
+    res = np.where((fc0 > 0)[..., None], layered, res)
     out = centre.copy()
     blur = radius >= 0.5
-    out[..., :3] = np.where(blur[..., None], acc / wsum[..., None], centre[..., :3])
+    out[..., :3] = np.where(blur[..., None], res, centre[..., :3])
     if out_size is not None:
         out[..., 3] = radius
     return out
