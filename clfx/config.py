@@ -33,8 +33,8 @@ from typing import Any
 import tomli_w
 
 from clfx.errors import SettingsError
-from clfx.settings import (QUALITY_PRESETS, Effects, GraphicsSettings, Validated, iter_fields, parse_scalar, setting,
-                           tomllib)
+from clfx.settings import (QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, Validated, iter_fields,
+                           parse_scalar, setting, tomllib)
 
 log = logging.getLogger(__name__)
 
@@ -263,8 +263,11 @@ class _Layers:
         self.io, self.cluster = IoOptions(), ClusterOptions()
         self.sources = ["defaults" if base is None else "defaults of the command"]
         self.legacy_colorspace: str | None = None
+        self.tonemap_chosen = False  # some layer named a tonemap (then a config alone does not pick its view)
 
     def apply_doc(self, doc: dict, where: str) -> None:
+        grading = doc.get("graphics", {}).get("color_grading", {})
+        self.tonemap_chosen |= isinstance(grading, dict) and "tonemap_algorithm" in grading
         try:
             self.settings.update(doc.get("graphics", {}))
         except SettingsError as exc:
@@ -304,6 +307,7 @@ class _Layers:
                 self.set_option(table, opt, parse_scalar(raw), f"environment {key}")
             elif name in names:
                 self.settings.set_path(names[name], parse_scalar(raw))
+                self.tonemap_chosen |= names[name] == "color_grading.tonemap_algorithm"
             else:
                 log.warning("environment %s is not a clfx setting (settings: CLFX_SSAO_ENABLED, "
                             "CLFX_COLOR_GRADING__EXPOSURE...; I/O options: CLFX_IO_...); ignored", key)
@@ -322,11 +326,13 @@ class _Layers:
         for dotted, value in flags.settings.items():
             if value is not None:
                 s.set_path(dotted, value)
+                self.tonemap_chosen |= dotted == "color_grading.tonemap_algorithm"
         for item in flags.set_values:
             if "=" not in item:
                 raise SettingsError(f"--set needs KEY=VALUE; got {item!r}")
             key, raw = item.split("=", 1)
             s.set_path(key.strip(), parse_scalar(raw))
+            self.tonemap_chosen |= key.strip() == "color_grading.tonemap_algorithm"
         if flags.effect_paths or flags.effect_params:
             _apply_custom_effects(s, flags.effect_paths, flags.effect_params)
         if ocio_looks:
@@ -342,8 +348,24 @@ class _Layers:
     def finish(self) -> Config:
         if self.legacy_colorspace and not self.settings.color_management.input_colorspace:
             self.settings.color_management.input_colorspace = self.legacy_colorspace
+        self._view_of_the_config()
         self.settings.validate()
         return Config(self.settings, self.io, self.sources, self.cluster)
+
+
+    def _view_of_the_config(self) -> None:
+        """An OCIO config given (file, environment or --ocio-config) with no display, view or tonemap named: the
+        config's default display and its default view replace the analytic tonemap, as in any OCIO application."""
+        s = self.settings
+        cm = s.color_management
+        if not cm.config or cm.uses_view or self.tonemap_chosen or s.color_grading.tonemap_algorithm is TonemapAlgorithm.Lut:
+            return
+        from clfx.color import config_name, load_config as load_ocio_config
+
+        cfg = load_ocio_config(cm.config)
+        cm.display = cfg.getDefaultDisplay()
+        log.info("OCIO config %s: its default view, %r on %r, replaces the tonemap (name --view, or --tonemap for "
+                 "clfx's own curve)", config_name(cm.config), cfg.getDefaultView(cm.display), cm.display)
 
 
 _warned: set[str] = set()

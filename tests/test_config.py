@@ -188,3 +188,23 @@ def test_a_setting_reaches_the_kernel_argument_from_each_layer(runtime, tmp_path
     (step,) = [s for s in plan.steps if s.kernel_name == "ssao_gtao"]
     radius = dict((n, a) for n, a in step.args if n)["radius"]
     assert np.float32(radius.value if hasattr(radius, "value") else radius) == np.float32(0.8)  # an F32 argument
+
+
+def test_an_ocio_config_alone_brings_its_default_view(tmp_path):
+    """--ocio-config with no display, view or tonemap: the config's default display/view replaces the tonemap
+    (as OCIO applications do); naming a tonemap or a view keeps what was named."""
+    from clfx.config import Flags
+
+    cfg = load_config(cwd=tmp_path, env={}, flags=Flags(settings={"color_management.config": "ocio://cg-config-latest"}))
+    cm = cfg.settings.color_management
+    assert cm.uses_view and cm.display == "sRGB - Display" and cm.view is None
+    chosen = load_config(cwd=tmp_path, env={}, flags=Flags(settings={"color_management.config": "ocio://cg-config-latest",
+                                                                     "color_grading.tonemap_algorithm": "AgX"}))
+    assert not chosen.settings.color_management.uses_view
+    (tmp_path / "clfx.toml").write_text('[graphics.color_grading]\ntonemap_algorithm = "Aces"\n')
+    from_file = load_config(cwd=tmp_path, env={"CLFX_COLOR_MANAGEMENT__CONFIG": "ocio://cg-config-latest"})
+    assert not from_file.settings.color_management.uses_view
+    named = load_config(cwd=tmp_path / "nowhere", env={}, flags=Flags(
+        settings={"color_management.config": "ocio://cg-config-latest", "color_management.view": "Un-tone-mapped"}))
+    assert named.settings.color_management.display is None and named.settings.color_management.view == "Un-tone-mapped"
+    assert load_config(cwd=tmp_path / "nowhere", env={}).settings.color_management.uses_view is False
