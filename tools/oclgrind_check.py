@@ -64,7 +64,8 @@ def cases() -> dict[str, str]:
            "chain": "demo G-buffer, every pass: GTAO, SSGI, SSR (+sky fallback), bloom, DoF, outline, effects, dither",
            "hemisphere": "hemisphere SSAO at half resolution, square blurs, SSR without sky, normals from depth, physical "
                           "DoF, outline by ids",
-           "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4, CryptomattePass",
+           "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4, CryptomattePass, "
+                                  "the shot analysis's luminance histogram",
            "reference": "every reference mode (ao, dof, dof_ao, reflections, gi) at 2 spp",
            "effects-hdr": "every built-in effect before PostProcess",
            "ocio": "ACEScg input (ColorSpacePass) and an OCIO view (baked 3D LUT, log2 shaper)",
@@ -81,7 +82,7 @@ def cases() -> dict[str, str]:
 def all_kernels() -> set[str]:
     names = set()
     for p in KERNEL_DIR.glob("*.cl"):
-        names.update(re.findall(r"__kernel\s+void\s+(\w+)", p.read_text()))
+        names.update(re.findall(r"__kernel\s+(?:\w+\s+)*?void\s+(\w+)", p.read_text()))  # CLFX_* hints too
     return names
 
 
@@ -186,6 +187,9 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         k.set_args(src, dst, np.int32(n))
         recording(rt.queue, k, (((n + 63) // 64) * 64,), (64,))
         rt.queue.finish()
+        from clfx.shot import luminance_histogram
+
+        luminance_histogram(rt, gbuffer["scene_color"] if gbuffer else np.ones((h, w, 4), np.float32))
     elif name == "reference":
         for mode in MODES:
             g = RenderGraph()

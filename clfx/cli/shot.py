@@ -1,0 +1,83 @@
+"""``clfx analyze``: meter a shot (per-frame luminance histograms, scene cuts, the exposure curve) into JSON."""
+from __future__ import annotations
+
+import logging
+
+import click
+
+from clfx.cli import PROCESSING, cli
+from clfx.cli.options import device_option
+
+log = logging.getLogger("clfx")
+
+
+@cli.command(section=PROCESSING, help="Meter a shot: each frame's luminance histogram (on the device), the scene "
+             "cuts (histogram, depth and camera jumps) and the exposure curve that follows the shot and resets at "
+             "cuts, written as JSON (clfx/shot.py says how each is computed). Exit codes: 0 ok, 1 a frame could not "
+             "be read, 2 usage, 4 no device.")
+@click.argument("shot")
+@click.option("-o", "--output", required=True, help="the analysis JSON to write (written whole or not at all)")
+@click.option("--frames", default=None, help="frame set, e.g. 1001-1100 (default: the frames on disk)")
+@click.option("--camera", default=None, help="a camera JSON per frame (a pattern with a frame token): camera jumps "
+              "count as cuts")
+@click.option("--low-percentile", type=click.FloatRange(0, 1), default=0.1, show_default=True,
+              help="metering ignores the darkest share of pixels")
+@click.option("--high-percentile", type=click.FloatRange(0, 1), default=0.9, show_default=True,
+              help="and the brightest above this share")
+@click.option("--compensation", type=float, default=0.0, show_default=True, help="EV added to the metered exposure")
+@click.option("--min-ev", type=float, default=-10.0, show_default=True, help="the lowest exposure (EV)")
+@click.option("--max-ev", type=float, default=10.0, show_default=True, help="the highest exposure (EV)")
+@click.option("--speed-up", type=click.FloatRange(min=0, min_open=True), default=3.0, show_default=True,
+              help="EV per second the exposure may rise")
+@click.option("--speed-down", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+              help="EV per second the exposure may fall")
+@click.option("--look-ahead", type=click.IntRange(min=0), default=0, show_default=True,
+              help="frames of the shot ahead that the exposure's goal averages over")
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=24.0, show_default=True,
+              help="frames per second (for the speeds)")
+@click.option("--cut-histogram", type=click.FloatRange(0, 1), default=0.5, show_default=True,
+              help="a cut where two frames' histograms differ by more (total variation, 0..1)")
+@click.option("--cut-depth", type=click.FloatRange(min=0), default=1.0, show_default=True,
+              help="a cut where the median depth changes by more stops (|log2 ratio|)")
+@click.option("--cut-camera", type=click.FloatRange(min=0), default=1.0, show_default=True,
+              help="a cut where the camera moves farther (scene units)")
+@device_option
+def analyze(shot: str, output: str, frames: str | None, camera: str | None, device: str | None, **metering) -> None:
+    from clfx.camera import Camera
+    from clfx.device import Runtime
+    from clfx.errors import InputError, SettingsError
+    from clfx.io import read_frame
+    from clfx.sequence import has_frame_token, parse_frames, pattern
+    from clfx.shot import MeteringSettings, analyze as run_analysis
+
+    if not has_frame_token(shot):
+        raise SettingsError(f"{shot!r}: a shot is a sequence pattern with a frame token (%04d, ####, @@@@)")
+    pat = pattern(shot)
+    numbers = parse_frames(frames) if frames else pat.frames_on_disk()
+    if not numbers:
+        raise InputError(f"no frames of {shot} on disk (give --frames)")
+    cams = pattern(camera) if camera else None
+    m = MeteringSettings(**metering)
+    try:
+        m.check()
+    except InputError as exc:
+        raise SettingsError(str(exc)) from None
+    rt = Runtime.create(device)
+
+    def read(f: int):
+        fr = read_frame([pat.path(f)], require=("color",), camera_needed=False)
+        c2w = None
+        if cams is not None:
+            cam = Camera.from_json(cams.path(f), fr.color.shape[1], fr.color.shape[0])
+            c2w = cam.c2w_array().reshape(4, 4)
+        return fr.color, fr.depth, c2w
+
+    def progress(i: int, n: int) -> None:
+        if i == n or i % 25 == 0:
+            log.info("clfx analyze: %d/%d frames", i, n)
+
+    res = run_analysis(rt, numbers, read, m, progress)
+    res.save(output)
+    ev = res.exposure
+    click.echo(f"clfx: {len(numbers)} frames metered -> {output}; cuts at {', '.join(map(str, res.cuts)) or 'none'}; "
+               f"exposure {min(ev):+.2f} .. {max(ev):+.2f} EV", err=True)

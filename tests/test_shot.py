@@ -1,0 +1,168 @@
+"""Shot analysis (clfx/shot.py, histogram.cl): the histogram kernel vs NumPy, metering, cuts, the exposure curve."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from clfx.errors import InputError
+from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, MeteringSettings, ShotAnalysis, analyze, detect_cuts,
+                       exposure_curve, histogram_distance, luminance_histogram, metered_ev)
+
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _np_histogram(img, bins=HIST_BINS, lo=HIST_LO, hi=HIST_HI):
+    """Independent count in float64: bin floor((log2 L - lo) / (hi - lo) * bins), clamped; L <= 0 or not finite: 0."""
+    lum = img[..., :3].astype(np.float64) @ LUMA
+    ok = np.isfinite(lum) & (lum > 0)
+    b = np.zeros(lum.shape, int)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b[ok] = np.clip(np.floor((np.log2(lum[ok]) - lo) / (hi - lo) * bins), 0, bins - 1)
+    return np.bincount(b.ravel(), minlength=bins)
+
+
+def test_histogram_kernel_matches_numpy(runtime):
+    rng = np.random.default_rng(5)
+    img = (2.0 ** rng.uniform(-20, 20, (37, 53, 4))).astype(np.float32)
+    for k, v in enumerate((0.0, -1.0, np.inf, np.nan, -2.0, 1e-30)):
+        img[0, k, :3] = v  # black, negative, infinite, not a number, negative, below the range
+    got = luminance_histogram(runtime, img)
+    want = _np_histogram(img)
+    assert got.sum() == img.shape[0] * img.shape[1]  # every pixel counted once
+    # float32 log2 against float64 at a bin edge may move a pixel to the next bin: a handful at most
+    assert np.abs(got - want).sum() <= 4, np.nonzero(got != want)
+    assert got[0] >= 6 and want[0] >= 6  # black, negative, not-finite and too-dark pixels count in bin 0
+
+
+def test_histogram_is_deterministic_and_needs_no_alpha(runtime):
+    rng = np.random.default_rng(6)
+    img = rng.uniform(0, 4, (64, 96, 3)).astype(np.float32)
+    a, b = luminance_histogram(runtime, img), luminance_histogram(runtime, img)
+    np.testing.assert_array_equal(a, b)  # integer atomics: the same counts whatever order the work-items ran in
+    assert a.sum() == 64 * 96 and np.abs(a - _np_histogram(img)).sum() <= 4
+
+
+def test_metering_of_one_grey_is_its_ev():
+    img_ev = -1.0
+    h = np.zeros(HIST_BINS, np.int64)
+    width = (HIST_HI - HIST_LO) / HIST_BINS
+    h[int((img_ev - HIST_LO) / width)] = 1000
+    centre = HIST_LO + (int((img_ev - HIST_LO) / width) + 0.5) * width
+    assert metered_ev(h, 0.1, 0.9) == pytest.approx(centre)
+
+
+def test_metering_ignores_what_lies_outside_the_percentiles():
+    h = np.zeros(HIST_BINS, np.int64)
+    h[10], h[64], h[120] = 50, 900, 50  # 5 % very dark, 5 % very bright, 90 % at one level
+    centre = HIST_LO + 64.5 * (HIST_HI - HIST_LO) / HIST_BINS
+    assert metered_ev(h, 0.1, 0.9) == pytest.approx(centre)
+    assert metered_ev(h, 0.0, 1.0) != pytest.approx(centre)
+
+
+def test_histogram_distance():
+    a = np.array([1, 0, 0, 3])
+    assert histogram_distance(a, 2 * a) == 0.0
+    assert histogram_distance(np.array([1, 0]), np.array([0, 1])) == 1.0
+
+
+def test_cuts_from_histogram_depth_and_camera():
+    m = MeteringSettings()
+    dark, bright = np.zeros(HIST_BINS), np.zeros(HIST_BINS)
+    dark[40], bright[80] = 100, 100
+    hist = np.stack([dark, dark, bright, bright, bright, bright])
+    cam = [np.eye(4) for _ in range(6)]
+    cam[5] = np.eye(4)
+    cam[5][:3, 3] = (0.0, 0.0, 5.0)  # the camera jumps 5 m
+    depth = [10.0, 10.0, 10.0, 10.0, 2.0, 2.0]  # and the depth halves twice before
+    assert detect_cuts(hist, depth, cam, m) == [2, 4, 5]
+    assert detect_cuts(hist, [None] * 6, [None] * 6, m) == [2]
+
+
+def test_exposure_settles_at_its_speed_without_overshoot():
+    m = MeteringSettings(speed_up=2.0, speed_down=1.0, fps=10.0)
+    metered = [0.0] * 10 + [-4.0] * 40  # the scene darkens by 4 stops: exposure must rise by 4 EV
+    e = exposure_curve(metered, [], m)
+    start = _target(0.0, m)
+    assert e[:10] == [pytest.approx(start)] * 10  # constant brightness: one exposure
+    rise = np.diff(e[9:])
+    assert np.all(rise <= 2.0 / 10.0 + 1e-12) and np.all(rise >= -1e-12)  # at most speed_up / fps per frame
+    assert max(e) <= start + 4.0 + 1e-12  # no overshoot
+    settled = next(i for i, v in enumerate(e) if abs(v - (start + 4.0)) < 1e-9)
+    assert settled == 10 + 19  # 4 EV at 2 EV/s and 10 fps: 20 frames after the step
+    down = exposure_curve([0.0] * 5 + [3.0] * 40, [], m)
+    assert np.all(np.diff(down) >= -1.0 / 10.0 - 1e-12) and min(down) >= _target(3.0, m) - 1e-12
+
+
+def test_a_cut_resets_the_exposure():
+    m = MeteringSettings(fps=24.0)
+    metered = [0.0] * 5 + [-5.0] * 5
+    slow = exposure_curve(metered, [], m)
+    cut = exposure_curve(metered, [5], m)
+    assert slow[5] < _target(-5.0, m) - 1.0  # across no cut it adapts gradually
+    assert cut[5] == pytest.approx(_target(-5.0, m))  # a new shot starts at its own level
+
+
+def test_look_ahead_starts_adapting_before_the_change():
+    m = MeteringSettings(look_ahead=6)
+    e = exposure_curve([0.0] * 12 + [-3.0] * 12, [], m)
+    assert e[8] > e[0]  # it rises before frame 12
+
+
+def test_exposure_is_clamped():
+    m = MeteringSettings(min_ev=-2.0, max_ev=2.0)
+    assert exposure_curve([-20.0], [], m) == [2.0] and exposure_curve([20.0], [], m) == [-2.0]
+
+
+def _target(metered, m):
+    return min(max(m.compensation + math.log2(0.18) - metered, m.min_ev), m.max_ev)
+
+
+def test_analyze_a_shot_with_a_cut_and_its_json_round_trip(runtime, tmp_path):
+    rng = np.random.default_rng(2)
+    base = rng.uniform(0.05, 0.5, (24, 32, 3)).astype(np.float32)
+    shots = {f: (base * (1.0 if f < 1005 else 12.0), None, None) for f in range(1001, 1010)}
+    res = analyze(runtime, list(shots), lambda f: shots[f])
+    assert res.cuts == [1005]
+    assert res.exposure[:4] == [pytest.approx(res.exposure[0])] * 4  # constant brightness, constant exposure
+    assert res.exposure_of(1005) == pytest.approx(res.exposure[0] - math.log2(12.0), abs=0.3)  # reset, 1 bin
+    path = tmp_path / "shot.json"
+    res.save(path)
+    back = ShotAnalysis.load(path)
+    assert back.frames == res.frames and back.cuts == res.cuts and back.exposure == res.exposure
+    np.testing.assert_array_equal(back.histograms, res.histograms)
+    with pytest.raises(InputError, match="not in the shot analysis"):
+        back.exposure_of(999)
+
+
+def test_analyze_refuses_frames_of_another_size_and_bad_files(runtime, tmp_path):
+    frames = {1: (np.ones((8, 8, 3), np.float32), None, None), 2: (np.ones((8, 9, 3), np.float32), None, None)}
+    with pytest.raises(InputError, match="frame 2 is 9x8; the shot's first frame is 8x8"):
+        analyze(runtime, [1, 2], lambda f: frames[f])
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"schema": "something else"}')
+    with pytest.raises(InputError, match="not a clfx-shot-analysis/1 file"):
+        ShotAnalysis.load(bad)
+    with pytest.raises(InputError, match="percentiles"):
+        MeteringSettings(low_percentile=0.9, high_percentile=0.1).check()
+
+
+def test_clfx_analyze_meters_a_sequence_with_a_cut(tmp_path):
+    from clfx.io import write_image
+    from tests.test_cli import clfx
+
+    rng = np.random.default_rng(3)
+    base = rng.uniform(0.02, 0.3, (18, 24, 3)).astype(np.float32)
+    for f in range(1, 7):
+        write_image(str(tmp_path / f"shot.{f:04d}.exr"), base * (1.0 if f <= 3 else 16.0), "half")
+    r = clfx("analyze", tmp_path / "shot.####.exr", "-o", tmp_path / "shot.json", "--speed-up", "2")
+    assert r.returncode == 0, r.stderr
+    assert "6 frames metered" in r.stderr and "cuts at 4" in r.stderr
+    res = ShotAnalysis.load(tmp_path / "shot.json")
+    assert res.frames == [1, 2, 3, 4, 5, 6] and res.cuts == [4] and res.metering.speed_up == 2.0
+    assert res.exposure[3] == pytest.approx(res.exposure[0] - 4.0, abs=0.3)
+    bad = clfx("analyze", tmp_path / "shot.0001.exr", "-o", tmp_path / "x.json")
+    assert bad.returncode == 2 and "frame token" in bad.stderr and not (tmp_path / "x.json").exists()
+    none = clfx("analyze", tmp_path / "other.####.exr", "-o", tmp_path / "x.json")
+    assert none.returncode != 0 and "no frames" in none.stderr and len(none.stderr.strip().splitlines()) == 1
