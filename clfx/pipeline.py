@@ -131,12 +131,22 @@ class FrameProcessor:
                 raise InputError("a cryptomatte input needs cryptomatte_ids (the selected ids' bits)")
             crypto = (tuple(int(i) for i in np.asarray(ids, np.uint32).reshape(-1)),
                       np.asarray(inputs["cryptomatte"]).shape[0] // h)
+        self._check_exposure(frame)
         plan = self.compiled(w, h, tuple(sorted(inputs)), camera, environment_size=env_size, cryptomatte=crypto)
         out = plan.execute(inputs, frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())
 
+    def _check_exposure(self, frame: int) -> None:
+        """With auto-exposure, the frame must be one the shot analysis metered (never a guessed exposure)."""
+        ae = self.settings.auto_exposure
+        if ae.enabled and ae.shot_analysis:
+            from clfx.shot import ShotAnalysis
+
+            ShotAnalysis.load_cached(ae.shot_analysis).exposure_of(frame)
+
     def demo(self, width: int, height: int, frame: int = 0, capture: tuple[str, ...] = ()) -> Result:
         """Render the built-in demo scene on the device and process it."""
+        self._check_exposure(frame)
         plan = self.compiled(width, height, None, demo_camera(width, height))
         out = plan.execute(frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())

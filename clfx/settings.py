@@ -307,6 +307,45 @@ def _custom_effects(value: Any, label: str) -> tuple:
 
 
 @dataclass
+class AutoExposure(_Validated):
+    """Exposure that follows the shot (clfx.shot): metered from each frame's luminance histogram, adapting at
+    a set speed, reset at scene cuts; applied by PostProcessPass before the tonemap, on top of
+    color_grading.exposure. A run takes the per-frame exposure from a shot analysis (``clfx analyze``)."""
+
+    enabled: bool = _f(False, "apply the shot analysis's exposure curve (needs shot_analysis)", flag="auto-exposure")
+    shot_analysis: str | None = _f(None, "the shot analysis JSON (clfx analyze) whose exposure curve is applied",
+                                   kind="optstr", flag="shot-analysis", external=True)
+    low_percentile: float = _f(0.1, "metering ignores the darkest share of the pixels", lo=0, hi=1,
+                               flag="ae-low-percentile")
+    high_percentile: float = _f(0.9, "and the brightest above this share", lo=0, hi=1, flag="ae-high-percentile")
+    compensation: float = _f(0.0, "EV added to the metered exposure", unit="EV", lo=-20, hi=20,
+                             flag="ae-compensation")
+    min_ev: float = _f(-10.0, "the lowest exposure", unit="EV", lo=-40, hi=40, flag="ae-min-ev")
+    max_ev: float = _f(10.0, "the highest exposure", unit="EV", lo=-40, hi=40, flag="ae-max-ev")
+    speed_up: float = _f(3.0, "how fast the exposure may rise", unit="EV/s", lo=1e-3, hi=1e3, flag="ae-speed-up")
+    speed_down: float = _f(1.0, "how fast the exposure may fall", unit="EV/s", lo=1e-3, hi=1e3,
+                           flag="ae-speed-down")
+    look_ahead: int = _f(0, "frames of the shot ahead that the exposure's goal averages over", lo=0, hi=10000,
+                         flag="ae-look-ahead")
+    fps: float = _f(24.0, "frames per second of the shot (for the speeds)", lo=1e-3, hi=1e4, flag="ae-fps")
+    cut_histogram: float = _f(0.5, "a cut where two frames' luminance histograms differ by more (total "
+                              "variation, 0..1)", lo=0, hi=1, flag="cut-histogram")
+    cut_depth: float = _f(1.0, "a cut where the median depth changes by more stops (|log2 ratio|)", lo=0, hi=100,
+                          flag="cut-depth")
+    cut_camera: float = _f(1.0, "a cut where the camera moves farther", unit="scene units", lo=0, hi=1e9,
+                           flag="cut-camera")
+
+    def check(self) -> "AutoExposure":
+        """The checks that span fields."""
+        if not self.low_percentile < self.high_percentile:
+            raise SettingsError(f"auto_exposure.low_percentile ({self.low_percentile}) must be below "
+                                f"high_percentile ({self.high_percentile})")
+        if self.min_ev > self.max_ev:
+            raise SettingsError(f"auto_exposure.min_ev ({self.min_ev}) must not exceed max_ev ({self.max_ev})")
+        return self
+
+
+@dataclass
 class ColorGrading(_Validated):
     """Tonemapping and grading of PostProcessPass, in the order of docs/conventions.md, section 4 steps 6-10."""
 
@@ -576,6 +615,8 @@ class GraphicsSettings(_Validated):
     color_grading: ColorGrading = field(default_factory=ColorGrading, metadata={"kind": "nested", "doc": "tonemapping and grading"})
     color_management: ColorManagement = field(default_factory=ColorManagement,
                                               metadata={"kind": "nested", "doc": "OpenColorIO colour management"})
+    auto_exposure: AutoExposure = field(default_factory=AutoExposure,
+                                        metadata={"kind": "nested", "doc": "exposure that follows the shot"})
     # outline
     outline_enabled: bool = _f(False, "draw an outline around the selection mask")
     outline_color: tuple[float, float, float, float] = _f((1.0, 0.45, 0.0, 1.0), "outline RGBA (display values)",
@@ -602,6 +643,10 @@ class GraphicsSettings(_Validated):
             raise SettingsError("tonemap_algorithm = Lut needs color_grading.lut_file (--lut FILE.cube)")
         if g.tonemap_algorithm is TonemapAlgorithm.Lut and cm.uses_view:
             raise SettingsError("choose one of an OCIO display/view and tonemap_algorithm = Lut, not both")
+        self.auto_exposure.check()
+        if self.auto_exposure.enabled and not self.auto_exposure.shot_analysis:
+            raise SettingsError("auto_exposure.enabled needs auto_exposure.shot_analysis (--shot-analysis "
+                                "shot.json, written by clfx analyze)")
         if self.ssr_fade_start > self.ssr_fade_end:
             raise SettingsError(
                 f"ssr_fade_start ({self.ssr_fade_start}) must not exceed ssr_fade_end ({self.ssr_fade_end})"

@@ -1,7 +1,7 @@
 """Shot analysis: per-frame luminance histograms, scene cuts and the exposure curve of a shot.
 
 A shot is known whole before it is processed, so exposure can adapt looking ahead and behind, and a cut can
-reset it instead of pumping across it. :func:`analyze` reads what it needs of each frame - the histogram of
+reset it instead of pumping across it. :func:`clfx.analysis.analyze` reads what it needs of each frame - the histogram of
 its luminance (an OpenCL kernel, ``histogram.cl``; a small readback), the median depth and the camera where
 they exist - and :class:`ShotAnalysis` holds the result; its JSON (``clfx analyze SHOT -o shot.json``) is
 the source of truth for a run, so every chunking of the shot meters it alike.
@@ -21,7 +21,7 @@ the source of truth for a run, so every chunking of the shot meters it alike.
 """
 from __future__ import annotations
 
-import dataclasses
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -29,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from clfx.errors import InputError
+from clfx.errors import InputError, SettingsError
+from clfx.settings import AutoExposure
 
 HIST_BINS = 128
 HIST_LO, HIST_HI = -16.0, 16.0
@@ -37,60 +38,10 @@ SCHEMA = "clfx-shot-analysis/1"
 _MIDDLE_GREY_EV = math.log2(0.18)
 
 
-@dataclass
-class MeteringSettings:
-    """How a shot is metered, cut and exposed (the auto-exposure settings it was analysed with)."""
-
-    low_percentile: float = 0.1
-    high_percentile: float = 0.9
-    compensation: float = 0.0
-    min_ev: float = -10.0
-    max_ev: float = 10.0
-    speed_up: float = 3.0
-    speed_down: float = 1.0
-    look_ahead: int = 0
-    fps: float = 24.0
-    cut_histogram: float = 0.5
-    cut_depth: float = 1.0
-    cut_camera: float = 1.0
-
-    def check(self) -> "MeteringSettings":
-        if not 0.0 <= self.low_percentile < self.high_percentile <= 1.0:
-            raise InputError(f"metering percentiles must satisfy 0 <= low < high <= 1; got {self.low_percentile}, "
-                             f"{self.high_percentile}")
-        if self.min_ev > self.max_ev:
-            raise InputError(f"min_ev ({self.min_ev}) must not exceed max_ev ({self.max_ev})")
-        if self.speed_up <= 0 or self.speed_down <= 0 or self.fps <= 0 or self.look_ahead < 0:
-            raise InputError("speed_up, speed_down and fps must be positive and look_ahead not negative")
-        return self
-
-
-_PLANS: dict = {}
-
-
-def luminance_histogram(runtime, colour: np.ndarray, bins: int = HIST_BINS, lo: float = HIST_LO,
-                        hi: float = HIST_HI) -> np.ndarray:
-    """The histogram (``bins`` int64 counts) of the log2 Rec.709 luminance of an (H, W, C>=3) float image,
-    counted on ``runtime``'s device by :class:`~clfx.passes.histogram.LuminanceHistogramPass` (one plan per
-    runtime and size, kept for the next frame)."""
-    from clfx.graph import RenderGraph
-    from clfx.passes.histogram import LuminanceHistogramPass
-
-    img = np.asarray(colour, np.float32)
-    if img.ndim != 3 or img.shape[2] < 3:
-        raise ValueError(f"a colour image (H, W, 3 or 4) is needed; got shape {img.shape}")
-    h, w = img.shape[:2]
-    rgba = img[..., :4] if img.shape[2] >= 4 else np.concatenate([img, np.ones((h, w, 1), np.float32)], -1)
-    key = (id(runtime), w, h, bins, lo, hi)
-    plan = _PLANS.get(key)
-    if plan is None:
-        g = RenderGraph()
-        g.add_input("scene_color", channels=4)
-        g.add_pass(LuminanceHistogramPass(bins, lo, hi))
-        g.add_output("luma_histogram")
-        plan = _PLANS[key] = g.compile(runtime, w, h)
-    out = plan.execute({"scene_color": np.ascontiguousarray(rgba)})["luma_histogram"]
-    return np.ascontiguousarray(out, np.float32).reshape(-1)[:bins].view(np.uint32).astype(np.int64)
+#: the auto-exposure settings that meter a shot (clfx.settings.AutoExposure; its switch and file aside)
+MeteringSettings = AutoExposure
+METERING_FIELDS = ("low_percentile", "high_percentile", "compensation", "min_ev", "max_ev", "speed_up", "speed_down",
+                   "look_ahead", "fps", "cut_histogram", "cut_depth", "cut_camera")
 
 
 def metered_ev(hist: np.ndarray, low: float, high: float, lo: float = HIST_LO, hi: float = HIST_HI) -> float:
@@ -168,7 +119,7 @@ class ShotAnalysis:
     def to_dict(self) -> dict:
         return {"schema": SCHEMA, "frames": self.frames, "cuts": self.cuts, "exposure_ev": self.exposure,
                 "metered_ev": self.metered, "median_depth": self.median_depth,
-                "metering": dataclasses.asdict(self.metering),
+                "metering": {k: getattr(self.metering, k) for k in METERING_FIELDS},
                 "histogram": {"bins": int(self.histograms.shape[1]), "lo": HIST_LO, "hi": HIST_HI,
                               "counts": self.histograms.astype(int).tolist()}}
 
@@ -176,6 +127,15 @@ class ShotAnalysis:
         from clfx.files import write_file_atomically
 
         write_file_atomically(Path(path), (json.dumps(self.to_dict(), indent=1) + "\n").encode())
+
+    @classmethod
+    def load_cached(cls, path: str | Path) -> "ShotAnalysis":
+        """:meth:`load`, kept while the file's modification time and size stay the same."""
+        try:
+            st = Path(path).stat()
+        except OSError as exc:
+            raise InputError(f"shot analysis {path}: cannot be read ({exc.strerror or exc})") from None
+        return _load_cached(str(path), st.st_mtime_ns, st.st_size)
 
     @classmethod
     def load(cls, path: str | Path) -> "ShotAnalysis":
@@ -190,41 +150,14 @@ class ShotAnalysis:
             hist = np.asarray(doc["histogram"]["counts"], np.int64)
             out = cls(frames, hist, [float(v) for v in doc["metered_ev"]], [int(c) for c in doc["cuts"]],
                       [float(v) for v in doc["exposure_ev"]], list(doc.get("median_depth", [])),
-                      MeteringSettings(**doc.get("metering", {})))
-        except (KeyError, TypeError, ValueError) as exc:
+                      MeteringSettings(**{k: v for k, v in doc.get("metering", {}).items() if k in METERING_FIELDS}))
+        except (KeyError, TypeError, ValueError, SettingsError) as exc:
             raise InputError(f"shot analysis {path}: malformed ({exc})") from None
         if not (len(out.frames) == len(out.exposure) == len(out.metered) == len(hist)):
             raise InputError(f"shot analysis {path}: its per-frame lists differ in length")
         return out
 
 
-def analyze(runtime, frames: list[int], read, m: MeteringSettings | None = None, progress=None) -> ShotAnalysis:
-    """Meter a shot: ``read(frame)`` gives (colour (H, W, C), depth (H, W) or None, camera-to-world 4x4 or None)
-    for each frame number; ``progress(i, n)`` is told after each frame."""
-    m = (m or MeteringSettings()).check()
-    if not frames:
-        raise InputError("a shot analysis needs at least one frame")
-    hists, depths, cams = [], [], []
-    size = None
-    for i, f in enumerate(frames):
-        colour, depth, cam = read(f)
-        if size is None:
-            size = colour.shape[:2]
-        elif colour.shape[:2] != size:
-            raise InputError(f"frame {f} is {colour.shape[1]}x{colour.shape[0]}; the shot's first frame is "
-                             f"{size[1]}x{size[0]}")
-        hists.append(luminance_histogram(runtime, colour))
-        if depth is not None:
-            d = np.asarray(depth, np.float64)
-            d = d[np.isfinite(d) & (d > 0) & (d < 1e9)]
-            depths.append(float(np.median(d)) if d.size else None)
-        else:
-            depths.append(None)
-        cams.append(None if cam is None else np.asarray(cam, np.float64))
-        if progress is not None:
-            progress(i + 1, len(frames))
-    hist = np.stack(hists)
-    metered = [metered_ev(h, m.low_percentile, m.high_percentile) for h in hist]
-    cut_idx = detect_cuts(hist, depths, cams, m)
-    return ShotAnalysis(list(frames), hist, metered, [frames[t] for t in cut_idx],
-                        exposure_curve(metered, cut_idx, m), depths, m)
+@functools.lru_cache(maxsize=8)
+def _load_cached(path: str, _mtime: int, _size: int) -> ShotAnalysis:
+    return ShotAnalysis.load(path)

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "clfx"
 
 #: layer of each module (by path under clfx/); everything else is "base" (errors, images, settings, config, io, ...)
-LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "shot.py": "pipeline", "batch.py": "batch",
+LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "analysis.py": "pipeline", "batch.py": "batch",
           "cluster.py": "cluster",
           "tune.py": "tune", "job.py": "job", "metadata.py": "job", "opencl.py": "job"}
 #: packages that are one layer each

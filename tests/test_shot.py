@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from clfx.errors import InputError
-from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, MeteringSettings, ShotAnalysis, analyze, detect_cuts,
-                       exposure_curve, histogram_distance, luminance_histogram, metered_ev)
+from clfx.errors import InputError, SettingsError
+from clfx.analysis import analyze, luminance_histogram
+from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, MeteringSettings, ShotAnalysis, detect_cuts,
+                       exposure_curve, histogram_distance, metered_ev)
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 
@@ -144,7 +145,7 @@ def test_analyze_refuses_frames_of_another_size_and_bad_files(runtime, tmp_path)
     bad.write_text('{"schema": "something else"}')
     with pytest.raises(InputError, match="not a clfx-shot-analysis/1 file"):
         ShotAnalysis.load(bad)
-    with pytest.raises(InputError, match="percentiles"):
+    with pytest.raises(SettingsError, match="low_percentile"):
         MeteringSettings(low_percentile=0.9, high_percentile=0.1).check()
 
 
@@ -166,3 +167,71 @@ def test_clfx_analyze_meters_a_sequence_with_a_cut(tmp_path):
     assert bad.returncode == 2 and "frame token" in bad.stderr and not (tmp_path / "x.json").exists()
     none = clfx("analyze", tmp_path / "other.####.exr", "-o", tmp_path / "x.json")
     assert none.returncode != 0 and "no frames" in none.stderr and len(none.stderr.strip().splitlines()) == 1
+
+
+def _analysis(tmp_path, frames, exposure):
+    res = ShotAnalysis(list(frames), np.zeros((len(frames), HIST_BINS), np.int64), [0.0] * len(frames), [],
+                       list(exposure))
+    path = tmp_path / "shot.json"
+    res.save(path)
+    return path
+
+
+def test_postprocess_applies_the_frames_exposure_from_the_analysis(runtime, tmp_path):
+    from clfx.passes import PostProcessPass
+    from clfx.settings import GraphicsSettings
+    from tests.helpers import run_passes
+
+    s = GraphicsSettings()
+    s.auto_exposure.shot_analysis = str(_analysis(tmp_path, [10, 11, 12], [0.0, 1.0, -1.5]))
+    s.auto_exposure.enabled = True
+    s.color_grading.exposure = 0.5  # manual exposure adds on top
+    img = np.full((4, 5, 4), 0.25, np.float32)
+    img[..., 3] = 1.0
+    for frame, ev in ((10, 0.0), (11, 1.0), (12, -1.5)):
+        out, _ = run_passes(runtime, [PostProcessPass(s, dither_bits=0, linear=True)], {"scene_color": img},
+                            frame=frame)
+        np.testing.assert_allclose(out["output"][..., :3], 0.25 * 2.0 ** (ev + 0.5), rtol=1e-6)
+
+
+def test_a_frame_the_analysis_lacks_is_refused(runtime, tmp_path):
+    from clfx.pipeline import FrameProcessor
+    from clfx.settings import GraphicsSettings
+
+    s = GraphicsSettings()
+    s.auto_exposure.shot_analysis = str(_analysis(tmp_path, [1, 2], [0.0, 0.0]))
+    s.auto_exposure.enabled = True
+    proc = FrameProcessor(runtime, s)
+    proc.demo(16, 9, frame=2)
+    with pytest.raises(InputError, match="frame 3 is not in the shot analysis"):
+        proc.demo(16, 9, frame=3)
+    on = GraphicsSettings()
+    on.auto_exposure.enabled = True
+    with pytest.raises(SettingsError, match="needs auto_exposure.shot_analysis"):
+        on.validate()
+
+
+def test_auto_exposure_follows_a_shot_across_its_cut_and_chunks_alike(tmp_path):
+    from clfx.io import read_image_file, write_image
+    from tests.test_cli import clfx
+
+    def rgb(path):
+        ch = read_image_file(str(path)).parts[0].channels
+        return np.stack([ch["R"], ch["G"], ch["B"]], -1)
+
+    rng = np.random.default_rng(4)
+    base = rng.uniform(0.02, 0.3, (12, 16, 3)).astype(np.float32)
+    for f in range(1, 7):
+        write_image(str(tmp_path / f"in.{f:04d}.exr"), base * (1.0 if f <= 3 else 16.0), "half")
+    assert clfx("analyze", tmp_path / "in.####.exr", "-o", tmp_path / "shot.json").returncode == 0
+    common = ["--auto-exposure", "--shot-analysis", tmp_path / "shot.json", "--linear", "--bits", "float"]
+    r = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "all.####.exr", "--frames", "1-6", *common)
+    assert r.returncode == 0, r.stderr
+    r = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "part.####.exr", "--frames", "4-6", *common)
+    assert r.returncode == 0, r.stderr
+    mean = {f: rgb(tmp_path / f"all.{f:04d}.exr").mean() for f in range(1, 7)}
+    assert mean[1] == pytest.approx(mean[4], rel=0.15)  # the cut resets: both sides metered to one level
+    for f in range(4, 7):  # a chunk of the shot gets the same exposure as the whole run
+        np.testing.assert_array_equal(rgb(tmp_path / f"part.{f:04d}.exr"), rgb(tmp_path / f"all.{f:04d}.exr"))
+    bad = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "x.####.exr", "--frames", "1-7", *common)
+    assert bad.returncode != 0 and "frame 7" in bad.stderr

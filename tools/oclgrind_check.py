@@ -187,7 +187,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         k.set_args(src, dst, np.int32(n))
         recording(rt.queue, k, (((n + 63) // 64) * 64,), (64,))
         rt.queue.finish()
-        from clfx.shot import luminance_histogram
+        from clfx.analysis import luminance_histogram
 
         luminance_histogram(rt, gbuffer["scene_color"] if gbuffer else np.ones((h, w, 4), np.float32))
     elif name == "reference":

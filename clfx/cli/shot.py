@@ -48,7 +48,8 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
     from clfx.errors import InputError, SettingsError
     from clfx.io import read_frame
     from clfx.sequence import has_frame_token, parse_frames, pattern
-    from clfx.shot import MeteringSettings, analyze as run_analysis
+    from clfx.analysis import analyze as run_analysis
+    from clfx.shot import MeteringSettings
 
     if not has_frame_token(shot):
         raise SettingsError(f"{shot!r}: a shot is a sequence pattern with a frame token (%04d, ####, @@@@)")
@@ -57,11 +58,7 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
     if not numbers:
         raise InputError(f"no frames of {shot} on disk (give --frames)")
     cams = pattern(camera) if camera else None
-    m = MeteringSettings(**metering)
-    try:
-        m.check()
-    except InputError as exc:
-        raise SettingsError(str(exc)) from None
+    m = MeteringSettings(**metering).check()
     rt = Runtime.create(device)
 
     def read(f: int):

@@ -86,6 +86,7 @@ __kernel CLFX_VECTORIZE void postprocess_composite(
     __global const float* restrict depth, int depth_w, int depth_h, float background,
     __global uchar* restrict out,
     float ssgi_intensity, float ssr_intensity, float bloom_intensity, float exposure_scale,
+    __global const float* restrict exposure_table, int exposure_first, int exposure_n,
     float white_point, __global const float* restrict agx_lut, int agx_lut_n,
     __global const float* restrict lut_params, __global const float* restrict lut1d, int lut1d_n,
     __global const float* restrict lut3d, int lut3d_n,
@@ -143,6 +144,7 @@ __kernel CLFX_VECTORIZE void postprocess_composite(
 #elif PP_OUTPUT == PP_OUTPUT_LINEAR
     /* Scene-linear output (EXR for compositing): lighting and exposure, no tonemap, grading or encoding. */
     t = c * exposure_scale;
+    if (exposure_n > 0) t *= exposure_table[clamp((int)frame - exposure_first, 0, exposure_n - 1)];
 #else
     {
         /* Steps 1-6 work on associated (premultiplied) colour, which is what light adds up as. The tonemap,
@@ -151,6 +153,8 @@ __kernel CLFX_VECTORIZE void postprocess_composite(
          * unassociated; the writer associates it again for formats that store associated alpha (EXR). */
         if (src.w > 0.0f) c /= src.w;
         c *= exposure_scale;
+        /* auto-exposure: 2^EV of this frame from the shot analysis (the host checks the frame is in it) */
+        if (exposure_n > 0) c *= exposure_table[clamp((int)frame - exposure_first, 0, exposure_n - 1)];
 #if TONEMAP == CLFX_TM_LUT
         /* an OpenColorIO display/view or a LUT file: display code values (tonemap and encoding in one) */
         t = clfx_lut_apply(c, lut_params, LUT_SHAPER, lut1d, lut1d_n, lut3d, lut3d_n);

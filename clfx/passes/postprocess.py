@@ -67,6 +67,7 @@ class PostProcessPass(Pass):
         args.update({
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
             "bloom_intensity": F32(s.bloom_intensity), "exposure_scale": F32(2.0 ** g.exposure),
+            **_exposure_table(s),
             "white_point": F32(g.white_point), **_agx_lut(g.agx_look), **_lut_args(lut),
             "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
@@ -102,6 +103,24 @@ def _lut_args(bake) -> dict:
         data = np.zeros(1, np.float32) if table is None else np.ascontiguousarray(table, np.float32).ravel()
         out.update({key: Const(data, what), f"{key}_n": I32(0 if table is None else len(table))})
     return out
+
+
+def _exposure_table(s: GraphicsSettings) -> dict:
+    """auto_exposure: 2^EV per frame from first to last of the shot analysis (frames it lacks: 1, and the
+    FrameProcessor refuses them before they run); off: an empty table."""
+    ae = s.auto_exposure
+    if not (ae.enabled and ae.shot_analysis):
+        return {"exposure_table": Const(np.ones(1, np.float32), "auto-exposure"), "exposure_first": I32(0),
+                "exposure_n": I32(0)}
+    from clfx.shot import ShotAnalysis
+
+    shot = ShotAnalysis.load_cached(ae.shot_analysis)
+    first, last = min(shot.frames), max(shot.frames)
+    table = np.ones(last - first + 1, np.float32)
+    for f, ev in zip(shot.frames, shot.exposure):
+        table[f - first] = 2.0 ** ev
+    return {"exposure_table": Const(table, "auto-exposure"), "exposure_first": I32(first),
+            "exposure_n": I32(len(table))}
 
 
 def _agx_lut(look: AgxLook) -> dict:
