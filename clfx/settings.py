@@ -328,8 +328,9 @@ class AutoExposure(_Validated):
     look_ahead: int = _f(0, "frames of the shot ahead that the exposure's goal averages over", lo=0, hi=10000,
                          flag="ae-look-ahead")
     fps: float = _f(24.0, "frames per second of the shot (for the speeds)", lo=1e-3, hi=1e4, flag="ae-fps")
-    cut_histogram: float = _f(0.5, "a cut where two frames' luminance histograms differ by more (total "
-                              "variation, 0..1)", lo=0, hi=1, flag="cut-histogram")
+    cut_histogram: float = _f(0.2, "a cut where two frames' luminance histograms differ in shape by more (earth "
+                              "mover's distance after aligning their brightness)", unit="EV", lo=0, hi=32,
+                              flag="cut-histogram")
     cut_depth: float = _f(1.0, "a cut where the median depth changes by more stops (|log2 ratio|)", lo=0, hi=100,
                           flag="cut-depth")
     cut_camera: float = _f(1.0, "a cut where the camera moves farther", unit="scene units", lo=0, hi=1e9,

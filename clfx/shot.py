@@ -10,9 +10,10 @@ the source of truth for a run, so every chunking of the shot meters it alike.
   holds black, negative and non-finite pixels).
 * **Metering**: the mean log2 luminance of the pixels between the ``low_percentile`` and ``high_percentile``
   of the histogram (bin centres; a straddled bin counts with the share inside), as the metered EV.
-* **Cuts**: frame t starts a new shot when the histograms of t - 1 and t differ by more than ``cut_histogram``
-  (total variation of the normalised histograms, 0 .. 1), or the median depth changes by more than
-  ``cut_depth`` stops (|log2 ratio|), or the camera moves more than ``cut_camera`` scene units.
+* **Cuts**: frame t starts a new shot when the histograms of t - 1 and t differ in shape by more than
+  ``cut_histogram`` EV (:func:`histogram_distance`: brightness aligned, so a light change is no cut), or the
+  median depth changes by more than ``cut_depth`` stops (|log2 ratio|), or the camera moves more than
+  ``cut_camera`` scene units.
 * **Exposure**: per frame the target ``compensation + log2(0.18) - metered``, clamped to [min_ev, max_ev];
   the goal is the mean target over the frame and the next ``look_ahead`` frames of its shot; the exposure
   starts each shot at its first goal and then moves towards the goal by at most ``speed_up`` (brighter) or
@@ -56,12 +57,23 @@ def metered_ev(hist: np.ndarray, low: float, high: float, lo: float = HIST_LO, h
     return float((inside * centres).sum() / inside.sum()) if inside.sum() > 0 else _MIDDLE_GREY_EV
 
 
-def histogram_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Total variation between two histograms normalised to 1: 0 the same, 1 nothing in common."""
+def histogram_distance(a: np.ndarray, b: np.ndarray, lo: float = HIST_LO, hi: float = HIST_HI) -> float:
+    """How differently two frames' luminance is distributed, whatever their brightness: the earth mover's
+    distance, in EV, between the two histograms after the first is moved to the second's mean log luminance.
+    0 for the same picture under another exposure or light level (a light change is no cut); an exposure that
+    changes alone moves every pixel alike."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     if a.sum() <= 0 or b.sum() <= 0:
-        return 0.0 if a.sum() == b.sum() else 1.0
-    return float(0.5 * np.abs(a / a.sum() - b / b.sum()).sum())
+        return 0.0 if a.sum() == b.sum() else float(hi - lo)
+    a, b = a / a.sum(), b / b.sum()
+    n = len(a)
+    centres = np.arange(n) + 0.5
+    shift = float((b * centres).sum() - (a * centres).sum())  # in bins
+    edges = np.arange(n + 1, dtype=np.float64)
+    ca, cb = np.concatenate([[0.0], np.cumsum(a)]), np.concatenate([[0.0], np.cumsum(b)])
+    x = np.linspace(0.0, n, 8 * n + 1)  # the two distribution functions compared on a finer grid
+    gap = np.abs(np.interp(x - shift, edges, ca) - np.interp(x, edges, cb))
+    return float(gap.mean() * (hi - lo))
 
 
 def detect_cuts(histograms: np.ndarray, depths: list[float | None], cameras: list[np.ndarray | None],

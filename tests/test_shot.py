@@ -62,23 +62,34 @@ def test_metering_ignores_what_lies_outside_the_percentiles():
     assert metered_ev(h, 0.0, 1.0) != pytest.approx(centre)
 
 
-def test_histogram_distance():
-    a = np.array([1, 0, 0, 3])
-    assert histogram_distance(a, 2 * a) == 0.0
-    assert histogram_distance(np.array([1, 0]), np.array([0, 1])) == 1.0
+def test_histogram_distance_sees_shape_not_brightness():
+    rng = np.random.default_rng(8)
+    lum = 2.0 ** rng.normal(-2.0, 1.5, 20000)
+    h = lambda v: np.histogram(np.log2(v), bins=HIST_BINS, range=(HIST_LO, HIST_HI))[0]  # noqa: E731
+    assert histogram_distance(h(lum), 2 * h(lum)) == 0.0  # the counts' scale does not matter
+    assert histogram_distance(h(lum), h(lum * 8.0)) < 0.02  # 3 stops brighter: the same shape
+    other = 2.0 ** np.concatenate([rng.normal(-5.0, 0.3, 10000), rng.normal(1.0, 0.3, 10000)])  # two levels
+    assert histogram_distance(h(lum), h(other)) > 0.5  # another picture
+
+
+def _spikes(*levels):
+    out = np.zeros(HIST_BINS)
+    for bin_, n in levels:
+        out[bin_] += n
+    return out
 
 
 def test_cuts_from_histogram_depth_and_camera():
     m = MeteringSettings()
-    dark, bright = np.zeros(HIST_BINS), np.zeros(HIST_BINS)
-    dark[40], bright[80] = 100, 100
-    hist = np.stack([dark, dark, bright, bright, bright, bright])
-    cam = [np.eye(4) for _ in range(6)]
-    cam[5] = np.eye(4)
-    cam[5][:3, 3] = (0.0, 0.0, 5.0)  # the camera jumps 5 m
-    depth = [10.0, 10.0, 10.0, 10.0, 2.0, 2.0]  # and the depth halves twice before
-    assert detect_cuts(hist, depth, cam, m) == [2, 4, 5]
-    assert detect_cuts(hist, [None] * 6, [None] * 6, m) == [2]
+    one, two = _spikes((60, 100)), _spikes((40, 50), (90, 50))  # one level; two far apart
+    bright = _spikes((80, 100))  # one level, 5 stops brighter: a light change, not a cut
+    hist = np.stack([one, one, bright, two, two, two, two])
+    cam = [np.eye(4) for _ in range(7)]
+    cam[6] = np.eye(4)
+    cam[6][:3, 3] = (0.0, 0.0, 5.0)  # the camera jumps 5 m
+    depth = [10.0, 10.0, 10.0, 10.0, 10.0, 2.0, 2.0]  # the depth drops 2.3 stops at 5
+    assert detect_cuts(hist, depth, cam, m) == [3, 5, 6]
+    assert detect_cuts(hist, [None] * 7, [None] * 7, m) == [3]
 
 
 def test_exposure_settles_at_its_speed_without_overshoot():
@@ -123,11 +134,16 @@ def _target(metered, m):
 def test_analyze_a_shot_with_a_cut_and_its_json_round_trip(runtime, tmp_path):
     rng = np.random.default_rng(2)
     base = rng.uniform(0.05, 0.5, (24, 32, 3)).astype(np.float32)
-    shots = {f: (base * (1.0 if f < 1005 else 12.0), None, None) for f in range(1001, 1010)}
+    other = np.where(rng.uniform(size=(24, 32, 1)) < 0.5, 0.01, 6.0).astype(np.float32) * np.ones(3, np.float32)
+    shots = {f: (base if f < 1005 else other, None, None) for f in range(1001, 1010)}
     res = analyze(runtime, list(shots), lambda f: shots[f])
-    assert res.cuts == [1005]
+    assert res.cuts == [1005]  # another picture
     assert res.exposure[:4] == [pytest.approx(res.exposure[0])] * 4  # constant brightness, constant exposure
-    assert res.exposure_of(1005) == pytest.approx(res.exposure[0] - math.log2(12.0), abs=0.3)  # reset, 1 bin
+    assert res.exposure_of(1005) == pytest.approx(_target(res.metered[4], res.metering))  # reset at the cut
+    brighter = {f: (base * (1.0 if f < 1005 else 12.0), None, None) for f in range(1001, 1010)}
+    light = analyze(runtime, list(brighter), lambda f: brighter[f])
+    assert light.cuts == []  # the same picture, brighter: a light change, which the exposure follows at its speed
+    assert light.exposure_of(1005) == pytest.approx(light.exposure[0] - light.metering.speed_down / 24.0)
     path = tmp_path / "shot.json"
     res.save(path)
     back = ShotAnalysis.load(path)
@@ -155,14 +171,16 @@ def test_clfx_analyze_meters_a_sequence_with_a_cut(tmp_path):
 
     rng = np.random.default_rng(3)
     base = rng.uniform(0.02, 0.3, (18, 24, 3)).astype(np.float32)
+    other = 16.0 * np.where(rng.uniform(size=(18, 24, 1)) < 0.5, 0.002, 0.3).astype(np.float32) * np.ones(3, np.float32)
     for f in range(1, 7):
-        write_image(str(tmp_path / f"shot.{f:04d}.exr"), base * (1.0 if f <= 3 else 16.0), "half")
+        write_image(str(tmp_path / f"shot.{f:04d}.exr"), base if f <= 3 else other, "half")
     r = clfx("analyze", tmp_path / "shot.####.exr", "-o", tmp_path / "shot.json", "--speed-up", "2")
     assert r.returncode == 0, r.stderr
     assert "6 frames metered" in r.stderr and "cuts at 4" in r.stderr
     res = ShotAnalysis.load(tmp_path / "shot.json")
     assert res.frames == [1, 2, 3, 4, 5, 6] and res.cuts == [4] and res.metering.speed_up == 2.0
-    assert res.exposure[3] == pytest.approx(res.exposure[0] - 4.0, abs=0.3)
+    assert res.exposure[3] == pytest.approx(math.log2(0.18) - res.metered[3])  # reset to its own level at once
+    assert abs(res.exposure[3] - res.exposure[2]) > 1.0
     bad = clfx("analyze", tmp_path / "shot.0001.exr", "-o", tmp_path / "x.json")
     assert bad.returncode == 2 and "frame token" in bad.stderr and not (tmp_path / "x.json").exists()
     none = clfx("analyze", tmp_path / "other.####.exr", "-o", tmp_path / "x.json")
@@ -221,17 +239,41 @@ def test_auto_exposure_follows_a_shot_across_its_cut_and_chunks_alike(tmp_path):
 
     rng = np.random.default_rng(4)
     base = rng.uniform(0.02, 0.3, (12, 16, 3)).astype(np.float32)
+    other = 16.0 * np.where(rng.uniform(size=(12, 16, 1)) < 0.5, 0.005, 0.3).astype(np.float32) * np.ones(3, np.float32)
     for f in range(1, 7):
-        write_image(str(tmp_path / f"in.{f:04d}.exr"), base * (1.0 if f <= 3 else 16.0), "half")
+        write_image(str(tmp_path / f"in.{f:04d}.exr"), base if f <= 3 else other, "half")
     assert clfx("analyze", tmp_path / "in.####.exr", "-o", tmp_path / "shot.json").returncode == 0
     common = ["--auto-exposure", "--shot-analysis", tmp_path / "shot.json", "--linear", "--bits", "float"]
     r = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "all.####.exr", "--frames", "1-6", *common)
     assert r.returncode == 0, r.stderr
     r = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "part.####.exr", "--frames", "4-6", *common)
     assert r.returncode == 0, r.stderr
-    mean = {f: rgb(tmp_path / f"all.{f:04d}.exr").mean() for f in range(1, 7)}
-    assert mean[1] == pytest.approx(mean[4], rel=0.15)  # the cut resets: both sides metered to one level
+    shot = ShotAnalysis.load(tmp_path / "shot.json")
+    assert shot.cuts == [4]
+    for f in range(1, 7):  # each frame scaled by its own exposure: the whole step at the cut, at once
+        np.testing.assert_allclose(rgb(tmp_path / f"all.{f:04d}.exr"),
+                                   rgb(tmp_path / f"in.{f:04d}.exr") * 2.0 ** shot.exposure_of(f), rtol=2e-3)
     for f in range(4, 7):  # a chunk of the shot gets the same exposure as the whole run
         np.testing.assert_array_equal(rgb(tmp_path / f"part.{f:04d}.exr"), rgb(tmp_path / f"all.{f:04d}.exr"))
     bad = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "x.####.exr", "--frames", "1-7", *common)
     assert bad.returncode != 0 and "frame 7" in bad.stderr
+
+
+def test_the_exposure_plot_tool(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from clfx.io import read_image_file
+
+    path = _analysis(tmp_path, [1, 2, 3, 4], [0.0, 0.5, 1.0, -1.0])
+    root = Path(__file__).resolve().parent.parent
+    r = subprocess.run([sys.executable, "-m", "tools.exposure_plot", str(path), "-o", str(tmp_path / "p.png"),
+                        "--size", "300x120"], capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0, r.stderr
+    img = read_image_file(str(tmp_path / "p.png"))
+    assert (img.width, img.height) == (300, 120)
+    (tmp_path / "bad.json").write_text("{}")
+    r = subprocess.run([sys.executable, "-m", "tools.exposure_plot", str(tmp_path / "bad.json"), "-o",
+                        str(tmp_path / "q.png")], capture_output=True, text=True, cwd=root)
+    assert r.returncode == 1 and "not a clfx-shot-analysis/1 file" in r.stderr and not (tmp_path / "q.png").exists()

@@ -35,8 +35,9 @@ log = logging.getLogger("clfx")
               help="frames of the shot ahead that the exposure's goal averages over")
 @click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=24.0, show_default=True,
               help="frames per second (for the speeds)")
-@click.option("--cut-histogram", type=click.FloatRange(0, 1), default=0.5, show_default=True,
-              help="a cut where two frames' histograms differ by more (total variation, 0..1)")
+@click.option("--cut-histogram", type=click.FloatRange(0, 32), default=0.2, show_default=True,
+              help="a cut where two frames' histograms differ in shape by more EV (brightness aligned: a light "
+              "change is no cut)")
 @click.option("--cut-depth", type=click.FloatRange(min=0), default=1.0, show_default=True,
               help="a cut where the median depth changes by more stops (|log2 ratio|)")
 @click.option("--cut-camera", type=click.FloatRange(min=0), default=1.0, show_default=True,
