@@ -72,7 +72,7 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
 
     def progress(i: int, n: int) -> None:
         if i == n or i % 25 == 0:
-            log.info("clfx analyze: %d/%d frames", i, n)
+            log.info("analyze: %d/%d frames", i, n)
 
     res = run_analysis(rt, numbers, read, m, progress)
     res.save(output)
