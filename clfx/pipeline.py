@@ -16,7 +16,7 @@ import numpy as np
 
 from clfx.camera import Camera
 from clfx.device import BufferPool, CompiledGraph, Runtime
-from clfx.errors import InputError
+from clfx.errors import InputError, SettingsError
 from clfx.graph import RenderGraph
 from clfx.passes.configure import configure_render_graph
 from clfx.passes.demo_scene import demo_camera
@@ -139,9 +139,12 @@ class FrameProcessor:
     def _check_exposure(self, frame: int) -> None:
         """With auto-exposure, the frame must be one the shot analysis metered (never a guessed exposure)."""
         ae = self.settings.auto_exposure
-        if ae.enabled and ae.shot_analysis:
+        if ae.enabled:
             from clfx.shot import ShotAnalysis
 
+            if not ae.shot_analysis:
+                raise SettingsError("auto_exposure.enabled needs auto_exposure.shot_analysis (a shot analysis "
+                                    "JSON, written by clfx analyze; clfx process writes one itself)")
             ShotAnalysis.load_cached(ae.shot_analysis).exposure_of(frame)
 
     def demo(self, width: int, height: int, frame: int = 0, capture: tuple[str, ...] = ()) -> Result:

@@ -645,9 +645,6 @@ class GraphicsSettings(_Validated):
         if g.tonemap_algorithm is TonemapAlgorithm.Lut and cm.uses_view:
             raise SettingsError("choose one of an OCIO display/view and tonemap_algorithm = Lut, not both")
         self.auto_exposure.check()
-        if self.auto_exposure.enabled and not self.auto_exposure.shot_analysis:
-            raise SettingsError("auto_exposure.enabled needs auto_exposure.shot_analysis (--shot-analysis "
-                                "shot.json, written by clfx analyze)")
         if self.ssr_fade_start > self.ssr_fade_end:
             raise SettingsError(
                 f"ssr_fade_start ({self.ssr_fade_start}) must not exceed ssr_fade_end ({self.ssr_fade_end})"

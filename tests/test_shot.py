@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -226,7 +227,7 @@ def test_a_frame_the_analysis_lacks_is_refused(runtime, tmp_path):
     on = GraphicsSettings()
     on.auto_exposure.enabled = True
     with pytest.raises(SettingsError, match="needs auto_exposure.shot_analysis"):
-        on.validate()
+        FrameProcessor(runtime, on).demo(16, 9)
 
 
 def test_auto_exposure_follows_a_shot_across_its_cut_and_chunks_alike(tmp_path):
@@ -277,3 +278,35 @@ def test_the_exposure_plot_tool(tmp_path):
     r = subprocess.run([sys.executable, "-m", "tools.exposure_plot", str(tmp_path / "bad.json"), "-o",
                         str(tmp_path / "q.png")], capture_output=True, text=True, cwd=root)
     assert r.returncode == 1 and "not a clfx-shot-analysis/1 file" in r.stderr and not (tmp_path / "q.png").exists()
+
+
+def test_clfx_process_meters_the_shot_itself_and_a_resumed_run_keeps_it(tmp_path):
+    from clfx.cli.shot import analysis_path
+    from clfx.io import write_image
+    from tests.test_cli import clfx
+
+    assert analysis_path("out/shot.%04d.exr") == Path("out/shot.analysis.json")
+    assert analysis_path("out/####.png") == Path("out/shot.analysis.json")
+    rng = np.random.default_rng(9)
+    base = rng.uniform(0.02, 0.3, (10, 14, 3)).astype(np.float32)
+    for f in range(1, 6):
+        write_image(str(tmp_path / f"in.{f:04d}.exr"), base * 2.0 ** (f - 1), "half")  # a light change
+    out = tmp_path / "out" / "o.####.exr"
+    r = clfx("process", tmp_path / "in.####.exr", "-o", out, "--frames", "1-5", "--auto-exposure", "--linear")
+    assert r.returncode == 0, r.stderr
+    made = tmp_path / "out" / "o.analysis.json"
+    shot = ShotAnalysis.load(made)
+    assert shot.frames == [1, 2, 3, 4, 5] and shot.cuts == [] and shot.exposure[4] < shot.exposure[0]
+    stamp = made.stat().st_mtime_ns
+    (tmp_path / "out" / "o.0005.exr").unlink()
+    r = clfx("process", tmp_path / "in.####.exr", "-o", out, "--frames", "1-5", "--auto-exposure", "--linear",
+             "--skip-existing")
+    assert r.returncode == 0, r.stderr
+    assert made.stat().st_mtime_ns == stamp  # the resumed run took the analysis of the first one
+    chunk = clfx("process", tmp_path / "in.####.exr", "-o", out, "--frames", "1-5", "--auto-exposure", "--chunk", "1/2")
+    assert chunk.returncode == 2 and "needs --shot-analysis" in chunk.stderr
+    farm = clfx("farm", "--", tmp_path / "in.####.exr", "-o", out, "--frames", "1-5", "--auto-exposure")
+    assert farm.returncode == 2 and "needs --shot-analysis" in farm.stderr
+    ok = clfx("farm", "--", tmp_path / "in.####.exr", "-o", out, "--frames", "1-5", "--auto-exposure",
+              "--shot-analysis", made)
+    assert ok.returncode == 0, ok.stderr

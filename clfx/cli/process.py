@@ -117,6 +117,7 @@ _DEVICES = cloup.option_group(
 @settings_options
 def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_lines, **kwargs) -> None:
     from clfx.cli.report import RunReporter, run_summary
+    from clfx.cli.shot import implicit_analysis
     from clfx.cluster import check_options, frames_of_chunk, run_job
     from clfx.job import Job, prepare_output_folders
     from clfx.sequence import parse_frames
@@ -127,6 +128,7 @@ def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_
         frames = frames_of_chunk(frames, chunk_spec)
     check_options(cfg.cluster)
     job = Job.from_config(cfg, list(inputs), output, frames=frames, frame=frame, contact_sheet=contact_sheet)
+    implicit_analysis(job, cfg.io, chunked=bool(chunk_spec))
     n = len(job.frame_numbers())
     reporter = RunReporter(n, json_lines)
     prepare_output_folders(job)
@@ -164,4 +166,10 @@ def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...
         raise SettingsError("clfx farm needs a frame range in the process arguments: --frames 1001-1100")
     if params.get("chunk_spec") or params.get("scheduler") or params.get("cluster"):
         raise SettingsError("the process arguments of clfx farm must not hold --chunk, --scheduler or --cluster")
+    kw = {k: v for k, v in params.items() if k not in ("inputs", "output", "frames_spec", "frame", "chunk_spec",
+                                                        "contact_sheet", "json_lines")}
+    ae = load(kw).settings.auto_exposure
+    if ae.enabled and not ae.shot_analysis:  # each task would meter only its own frames
+        raise SettingsError("--auto-exposure on a farm needs --shot-analysis: run clfx analyze on the whole shot "
+                            "first, so that every task meters it alike")
     click.echo(json.dumps(farm_tasks(args, params["frames_spec"], chunk_size, tasks), indent=1))

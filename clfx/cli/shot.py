@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import logging
+import re
+from pathlib import Path
 
 import click
 
@@ -79,3 +81,50 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
     ev = res.exposure
     click.echo(f"clfx: {len(numbers)} frames metered -> {output}; cuts at {', '.join(map(str, res.cuts)) or 'none'}; "
                f"exposure {min(ev):+.2f} .. {max(ev):+.2f} EV", err=True)
+
+
+def analysis_path(output: str) -> Path:
+    """Where ``clfx process --auto-exposure`` keeps the shot analysis it makes: beside the output, named after
+    the output's name up to its frame token (out/shot.%04d.exr -> out/shot.analysis.json)."""
+    name = re.split(r"%0?\d*d|#+|@+", Path(output).name)[0].rstrip("._-") or "shot"
+    return Path(output).parent / f"{name}.analysis.json"
+
+
+def implicit_analysis(job, io, chunked: bool) -> None:
+    """``--auto-exposure`` without ``--shot-analysis``: meter the run's frames first (all of them, before any
+    is processed) into analysis_path(job.output), or take that file as it is with --skip-existing when it
+    covers every frame (a resumed run keeps its exposure); the job then reads it like a given one."""
+    from clfx.analysis import analyze as run_analysis
+    from clfx.batch import BatchRunner
+    from clfx.errors import InputError, SettingsError
+    from clfx.job import open_runtime
+    from clfx.shot import ShotAnalysis
+
+    ae = job.settings.auto_exposure
+    if not ae.enabled or ae.shot_analysis:
+        return
+    if chunked:
+        raise SettingsError("--auto-exposure with --chunk needs --shot-analysis: run clfx analyze on the whole shot "
+                            "first, so that every task meters it alike")
+    path = analysis_path(job.output)
+    frames = job.frame_numbers()
+    if job.skip_existing and path.exists():
+        shot = ShotAnalysis.load(path)
+        missing = [f for f in frames if f not in shot.frames]
+        if missing:
+            raise InputError(f"{path} (the run's shot analysis) lacks frame {missing[0]}: remove it to meter the "
+                             f"shot again")
+        log.info("auto-exposure: the shot analysis %s (from the earlier run)", path)
+    else:
+        runner = BatchRunner(job)
+
+        def read(f: int):
+            data, cam, _ms = runner.decode(f)
+            return data.color, data.depth, None if cam is None else cam.view_to_world()
+
+        rt = open_runtime(io)
+        res = run_analysis(rt, frames, read, ae, lambda i, n: i % 25 == 0 and log.info("analyze: %d/%d frames", i, n))
+        res.save(path)
+        log.info("auto-exposure: %d frames metered into %s; cuts at %s", len(frames), path,
+                 ", ".join(map(str, res.cuts)) or "none")
+    ae.shot_analysis = str(path)
