@@ -256,6 +256,11 @@ def test_auto_exposure_follows_a_shot_across_its_cut_and_chunks_alike(tmp_path):
                                    rgb(tmp_path / f"in.{f:04d}.exr") * 2.0 ** shot.exposure_of(f), rtol=2e-3)
     for f in range(4, 7):  # a chunk of the shot gets the same exposure as the whole run
         np.testing.assert_array_equal(rgb(tmp_path / f"part.{f:04d}.exr"), rgb(tmp_path / f"all.{f:04d}.exr"))
+    r = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "dask.####.exr", "--frames", "1-6", *common,
+             "--cluster", "local:2", "--chunk-size", "1")
+    assert r.returncode == 0, r.stderr
+    for f in range(1, 7):  # and so does every frame on a cluster, one frame a chunk
+        np.testing.assert_array_equal(rgb(tmp_path / f"dask.{f:04d}.exr"), rgb(tmp_path / f"all.{f:04d}.exr"))
     bad = clfx("process", tmp_path / "in.####.exr", "-o", tmp_path / "x.####.exr", "--frames", "1-7", *common)
     assert bad.returncode != 0 and "frame 7" in bad.stderr
 
