@@ -229,6 +229,23 @@ inline dof_level dof_level_of(int w, int h, int l)
     return v;
 }
 
+/* How the taps of a disc of radius r are read (step 3): n taps lie about r sqrt(pi / n) apart, so between the
+ * two mip levels whose texels bracket that spacing (l0 and l0 + 1, t between them; level 0 is the full-res
+ * pixel), where the texels' CoC range is within tol = max(1, r / 4). */
+typedef struct { dof_level L0, L1; int l0; float t, tol; } dof_reading;
+
+inline dof_reading dof_reading_of(int w, int h, float r, int n)
+{
+    dof_reading v;
+    float lf = clamp(log2(fmax(r * sqrt(3.14159265f / (float)n), 1.0f)), 0.0f, (float)DOF_MIPS);
+    v.l0 = (int)floor(lf);
+    v.t = lf - (float)v.l0;
+    v.L0 = dof_level_of(w, h, max(v.l0, 1));
+    v.L1 = dof_level_of(w, h, min(v.l0 + 1, DOF_MIPS));
+    v.tol = fmax(1.0f, 0.25f * r);
+    return v;
+}
+
 inline int dof_mip_sample(__global const float4* mips, __global const float2* mipquad, dof_level L, float2 q,
                           float tol, float4* c)
 {
@@ -337,23 +354,14 @@ __kernel CLFX_SCALAR void dof_gather(__global const uchar* restrict scene, __glo
         dof_store(out, oi, half_out ? (float4)(centre.xyz, radius) : centre, half_out);
         return;
     }
-    /* taps lie about radius * sqrt(pi / n) apart: read them between the two mips whose texels bracket that */
-    float spacing = radius * sqrt(3.14159265f / (float)n_taps);
-    float lf = clamp(log2(fmax(spacing, 1.0f)), 0.0f, (float)DOF_MIPS);
-    float tol = fmax(1.0f, 0.25f * radius);
-    /* The centre is one more tap (rho = 0, coverage 1), read like the others: an isolated highlight must not
-     * keep a bright dot of itself in the middle of its disc. Sums: s0 = sum cover c, s1 = sum cover c a 2 rho^2,
-     * s2 = sum cover c a, c0 = sum cover, c1 = sum cover 2 rho^2. */
-    int l0 = (int)floor(lf);
-    float lt = lf - (float)l0;
-    dof_level L0 = dof_level_of(w, h, max(l0, 1)), L1 = dof_level_of(w, h, min(l0 + 1, DOF_MIPS));
-    /* the centre stands for its own disc: read at the level of its own CoC's spacing (a sharp pixel under a
-     * blurred foreground's spread stays sharp) */
-    float lfc = clamp(log2(fmax(fabs(cc) * sqrt(3.14159265f / (float)n_taps), 1.0f)), 0.0f, (float)DOF_MIPS);
-    int l0c = (int)floor(lfc);
+    /* The taps are read at the levels of the disc's spacing; the centre is one more tap (rho = 0, coverage 1),
+     * read at the levels of its own CoC's (the same where the disc is its own; a sharp pixel under a blurred
+     * foreground's spread stays sharp), so that an isolated highlight keeps no bright dot of itself in the
+     * middle of its disc. Sums: s0 = sum cover c, s1 = sum cover c a 2 rho^2, s2 = sum cover c a, c0 = sum
+     * cover, c1 = sum cover 2 rho^2. */
+    dof_reading rd = dof_reading_of(w, h, radius, n_taps), rc = dof_reading_of(w, h, fabs(cc), n_taps);
     float a0;
-    float3 s0 = dof_tap(scene, mips, mipquad, dof_level_of(w, h, max(l0c, 1)), dof_level_of(w, h, min(l0c + 1, DOF_MIPS)),
-                        l0c, lfc - (float)l0c, pos, i, fmax(1.0f, 0.25f * fabs(cc)), bokeh_threshold,
+    float3 s0 = dof_tap(scene, mips, mipquad, rc.L0, rc.L1, rc.l0, rc.t, pos, i, rc.tol, bokeh_threshold,
                         bokeh_intensity, &a0);
     float3 s2 = s0 * a0, s1 = (float3)(0.0f);
     float c0 = 1.0f, c1 = 0.0f;
@@ -382,7 +390,7 @@ __kernel CLFX_SCALAR void dof_gather(__global const uchar* restrict scene, __glo
         float cover = behind_near ? 1.0f : clamp(e - r + 0.5f, 0.0f, 1.0f);
         if (cover <= 0.0f) continue;
         float a;
-        float3 c = dof_tap(scene, mips, mipquad, L0, L1, l0, lt, q, qy * w + qx, tol, bokeh_threshold,
+        float3 c = dof_tap(scene, mips, mipquad, rd.L0, rd.L1, rd.l0, rd.t, q, qy * w + qx, rd.tol, bokeh_threshold,
                            bokeh_intensity, &a);
         float r2 = 2.0f * rho * rho;
         s0 += c * cover;
@@ -513,7 +521,7 @@ __kernel void dof_highlight_list(__global const uchar* restrict scene, __global 
 /* out (in place) += the listed highlights' discs (see the top of the file) */
 __kernel void dof_scatter(__global uchar* restrict out, __global const float* restrict coc, int w, int h,
                           __global const float4* restrict hl, __global const float* restrict hlcount,
-                          __global const float* restrict hlnear, int tw, int th, int reach_px)
+                          __global const float* restrict hlnear, int tw, int reach_px)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;

@@ -1,6 +1,8 @@
 """DepthOfFieldPass: signed circle of confusion and a scatter-as-gather bokeh blur (dof.cl)."""
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from clfx.camera import Camera
@@ -44,17 +46,25 @@ DOF_HL_TABLE_STEP = 8
 def disc_weights(max_r: float) -> np.ndarray:
     """dof.cl's table for the highlight scatter: for R = k / 8 px (k = 0 .. 8 ceil(max_r) + 8), the sums over the
     pixel grid around a highlight of cover = clamp(R - d + 0.5, 0, 1) (A0) and of cover 2 (d / R)^2 (A2), d the
-    distance between pixel centres (float2)."""
-    n = DOF_HL_TABLE_STEP * (int(np.ceil(max_r)) + 1) + 1
-    radii = np.arange(n, dtype=np.float64) / DOF_HL_TABLE_STEP
-    m = int(np.ceil(radii[-1])) + 1
+    distance between pixel centres (float2). Built once per ceil(max_r)."""
+    return _disc_weights(int(np.ceil(max_r)))
+
+
+@functools.lru_cache(maxsize=8)
+def _disc_weights(reach: int) -> np.ndarray:
+    n = DOF_HL_TABLE_STEP * (reach + 1) + 1
+    m = reach + 2
     o = np.arange(-m, m + 1, dtype=np.float64)
     d = np.hypot(*np.meshgrid(o, o)).ravel()
-    cover = np.clip(radii[:, None] - d[None, :] + 0.5, 0, 1)
-    a0 = cover.sum(axis=1)
-    rho2 = d[None, :] ** 2 / np.maximum(radii[:, None], 1e-9) ** 2
-    a2 = (cover * 2 * rho2).sum(axis=1)
-    return np.stack([a0, a2], axis=-1).astype(np.float32)
+    d = d[d < reach + 1.5]  # beyond the largest R + 0.5 every cover is 0
+    out = np.zeros((n, 2))
+    for k in range(n):  # one radius at a time: no (radii x pixels) array (max_r 64 would make it 70 MB)
+        r = k / DOF_HL_TABLE_STEP
+        cover = np.clip(r - d + 0.5, 0, 1)
+        out[k] = cover.sum(), (cover * 2 * d * d).sum() / max(r, 1e-9) ** 2
+    table = out.astype(np.float32)
+    table.flags.writeable = False  # shared by every plan that asks
+    return table
 
 
 def golden_disc(n: int) -> np.ndarray:
@@ -211,8 +221,7 @@ class DepthOfFieldPass(Pass):
             scatter = [Step("dof_scatter", ctx.grid(), {"out": Out("scene_color"), "coc": Out("coc"), "w": I32(ctx.width),
                                                         "h": I32(ctx.height), "hl": Out("dof_hl"),
                                                         "hlcount": Out("dof_hlcount"), "hlnear": Out("dof_hlnear"),
-                                                        "tw": I32(tw), "th": I32(th),
-                                                        "reach_px": I32(int(np.ceil(d.max_blur_radius + 1.0)))},
+                                                        "tw": I32(tw), "reach_px": I32(int(np.ceil(d.max_blur_radius + 1.0)))},
                             kernel_file="dof.cl", options=opts)]
         steps = [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *hl_steps, *mips, *quads, *tile_steps,
                  Step("dof_gather", (hw, hh) if half else ctx.grid(), gather, kernel_file="dof.cl", options=opts)]
