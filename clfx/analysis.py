@@ -6,43 +6,52 @@ from __future__ import annotations
 import numpy as np
 
 from clfx.errors import InputError
-from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, MeteringSettings, ShotAnalysis, detect_cuts, exposure_curve,
+from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, AutoExposure, ShotAnalysis, detect_cuts, exposure_curve,
                        metered_ev)
 
-_PLANS: dict = {}
+class HistogramCounter:
+    """Counts luminance histograms on ``runtime``'s device with
+    :class:`~clfx.passes.histogram.LuminanceHistogramPass`, one plan per frame size, kept for the next frame
+    of that size (a shot's frames share one)."""
+
+    def __init__(self, runtime, bins: int = HIST_BINS, lo: float = HIST_LO, hi: float = HIST_HI) -> None:
+        self.runtime, self.bins, self.lo, self.hi = runtime, bins, lo, hi
+        self._plans: dict[tuple[int, int], object] = {}
+
+    def __call__(self, colour: np.ndarray) -> np.ndarray:
+        """The histogram (``bins`` int64 counts) of the log2 Rec.709 luminance of an (H, W, C>=3) float image."""
+        from clfx.graph import RenderGraph
+        from clfx.passes.histogram import LuminanceHistogramPass
+
+        img = np.asarray(colour, np.float32)
+        if img.ndim != 3 or img.shape[2] < 3:
+            raise ValueError(f"a colour image (H, W, 3 or 4) is needed; got shape {img.shape}")
+        h, w = img.shape[:2]
+        rgba = img[..., :4] if img.shape[2] >= 4 else np.concatenate([img, np.ones((h, w, 1), np.float32)], -1)
+        plan = self._plans.get((w, h))
+        if plan is None:
+            g = RenderGraph()
+            g.add_input("scene_color", channels=4)
+            g.add_pass(LuminanceHistogramPass(self.bins, self.lo, self.hi))
+            g.add_output("luma_histogram")
+            plan = self._plans[(w, h)] = g.compile(self.runtime, w, h)
+        out = plan.execute({"scene_color": np.ascontiguousarray(rgba)})["luma_histogram"]
+        return np.ascontiguousarray(out, np.float32).reshape(-1)[:self.bins].view(np.uint32).astype(np.int64)
 
 
 def luminance_histogram(runtime, colour: np.ndarray, bins: int = HIST_BINS, lo: float = HIST_LO,
                         hi: float = HIST_HI) -> np.ndarray:
-    """The histogram (``bins`` int64 counts) of the log2 Rec.709 luminance of an (H, W, C>=3) float image,
-    counted on ``runtime``'s device by :class:`~clfx.passes.histogram.LuminanceHistogramPass` (one plan per
-    runtime and size, kept for the next frame)."""
-    from clfx.graph import RenderGraph
-    from clfx.passes.histogram import LuminanceHistogramPass
-
-    img = np.asarray(colour, np.float32)
-    if img.ndim != 3 or img.shape[2] < 3:
-        raise ValueError(f"a colour image (H, W, 3 or 4) is needed; got shape {img.shape}")
-    h, w = img.shape[:2]
-    rgba = img[..., :4] if img.shape[2] >= 4 else np.concatenate([img, np.ones((h, w, 1), np.float32)], -1)
-    key = (id(runtime), w, h, bins, lo, hi)
-    plan = _PLANS.get(key)
-    if plan is None:
-        g = RenderGraph()
-        g.add_input("scene_color", channels=4)
-        g.add_pass(LuminanceHistogramPass(bins, lo, hi))
-        g.add_output("luma_histogram")
-        plan = _PLANS[key] = g.compile(runtime, w, h)
-    out = plan.execute({"scene_color": np.ascontiguousarray(rgba)})["luma_histogram"]
-    return np.ascontiguousarray(out, np.float32).reshape(-1)[:bins].view(np.uint32).astype(np.int64)
+    """One image's histogram (see :class:`HistogramCounter`, which a shot's frames share)."""
+    return HistogramCounter(runtime, bins, lo, hi)(colour)
 
 
-def analyze(runtime, frames: list[int], read, m: MeteringSettings | None = None, progress=None) -> ShotAnalysis:
+def analyze(runtime, frames: list[int], read, m: AutoExposure | None = None, progress=None) -> ShotAnalysis:
     """Meter a shot: ``read(frame)`` gives (colour (H, W, C), depth (H, W) or None, camera-to-world 4x4 or None)
     for each frame number; ``progress(i, n)`` is told after each frame."""
-    m = (m or MeteringSettings()).check()
+    m = (m or AutoExposure()).check()
     if not frames:
         raise InputError("a shot analysis needs at least one frame")
+    count = HistogramCounter(runtime)
     hists, depths, cams = [], [], []
     size = None
     for i, f in enumerate(frames):
@@ -52,7 +61,7 @@ def analyze(runtime, frames: list[int], read, m: MeteringSettings | None = None,
         elif colour.shape[:2] != size:
             raise InputError(f"frame {f} is {colour.shape[1]}x{colour.shape[0]}; the shot's first frame is "
                              f"{size[1]}x{size[0]}")
-        hists.append(luminance_histogram(runtime, colour))
+        hists.append(count(colour))
         if depth is not None:
             d = np.asarray(depth, np.float64)
             d = d[np.isfinite(d) & (d > 0) & (d < 1e9)]

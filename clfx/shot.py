@@ -22,6 +22,7 @@ the source of truth for a run, so every chunking of the shot meters it alike.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -39,10 +40,9 @@ SCHEMA = "clfx-shot-analysis/1"
 _MIDDLE_GREY_EV = math.log2(0.18)
 
 
-#: the auto-exposure settings that meter a shot (clfx.settings.AutoExposure; its switch and file aside)
-MeteringSettings = AutoExposure
-METERING_FIELDS = ("low_percentile", "high_percentile", "compensation", "min_ev", "max_ev", "speed_up", "speed_down",
-                   "look_ahead", "fps", "cut_histogram", "cut_depth", "cut_camera")
+#: the auto-exposure settings that meter a shot (all of clfx.settings.AutoExposure but its switch and file): what
+#: an analysis records
+METERING_FIELDS = tuple(f.name for f in dataclasses.fields(AutoExposure) if f.name not in ("enabled", "shot_analysis"))
 
 
 def metered_ev(hist: np.ndarray, low: float, high: float, lo: float = HIST_LO, hi: float = HIST_HI) -> float:
@@ -77,7 +77,7 @@ def histogram_distance(a: np.ndarray, b: np.ndarray, lo: float = HIST_LO, hi: fl
 
 
 def detect_cuts(histograms: np.ndarray, depths: list[float | None], cameras: list[np.ndarray | None],
-                m: MeteringSettings) -> list[int]:
+                m: AutoExposure) -> list[int]:
     """Indices (into the frame list) of the frames that start a new shot, after the first: see the module text."""
     cuts = []
     for t in range(1, len(histograms)):
@@ -93,7 +93,7 @@ def detect_cuts(histograms: np.ndarray, depths: list[float | None], cameras: lis
     return cuts
 
 
-def exposure_curve(metered: list[float], cuts: list[int], m: MeteringSettings) -> list[float]:
+def exposure_curve(metered: list[float], cuts: list[int], m: AutoExposure) -> list[float]:
     """The exposure (EV added before the tonemap) of every frame: see the module text."""
     n = len(metered)
     target = np.clip(m.compensation + _MIDDLE_GREY_EV - np.asarray(metered, np.float64), m.min_ev, m.max_ev)
@@ -120,7 +120,7 @@ class ShotAnalysis:
     cuts: list[int]  # frame numbers that start a new shot (the first frame does implicitly)
     exposure: list[float]
     median_depth: list[float | None] = field(default_factory=list)
-    metering: MeteringSettings = field(default_factory=MeteringSettings)
+    metering: AutoExposure = field(default_factory=AutoExposure)
 
     def exposure_of(self, frame: int) -> float:
         try:
@@ -162,7 +162,7 @@ class ShotAnalysis:
             hist = np.asarray(doc["histogram"]["counts"], np.int64)
             out = cls(frames, hist, [float(v) for v in doc["metered_ev"]], [int(c) for c in doc["cuts"]],
                       [float(v) for v in doc["exposure_ev"]], list(doc.get("median_depth", [])),
-                      MeteringSettings(**{k: v for k, v in doc.get("metering", {}).items() if k in METERING_FIELDS}))
+                      AutoExposure(**{k: v for k, v in doc.get("metering", {}).items() if k in METERING_FIELDS}))
         except (KeyError, TypeError, ValueError, SettingsError) as exc:
             raise InputError(f"shot analysis {path}: malformed ({exc})") from None
         if not (len(out.frames) == len(out.exposure) == len(out.metered) == len(hist)):

@@ -9,7 +9,7 @@ import pytest
 
 from clfx.errors import InputError, SettingsError
 from clfx.analysis import analyze, luminance_histogram
-from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, MeteringSettings, ShotAnalysis, detect_cuts,
+from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, AutoExposure, ShotAnalysis, detect_cuts,
                        exposure_curve, histogram_distance, metered_ev)
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])
@@ -81,7 +81,7 @@ def _spikes(*levels):
 
 
 def test_cuts_from_histogram_depth_and_camera():
-    m = MeteringSettings()
+    m = AutoExposure()
     one, two = _spikes((60, 100)), _spikes((40, 50), (90, 50))  # one level; two far apart
     bright = _spikes((80, 100))  # one level, 5 stops brighter: a light change, not a cut
     hist = np.stack([one, one, bright, two, two, two, two])
@@ -94,7 +94,7 @@ def test_cuts_from_histogram_depth_and_camera():
 
 
 def test_exposure_settles_at_its_speed_without_overshoot():
-    m = MeteringSettings(speed_up=2.0, speed_down=1.0, fps=10.0)
+    m = AutoExposure(speed_up=2.0, speed_down=1.0, fps=10.0)
     metered = [0.0] * 10 + [-4.0] * 40  # the scene darkens by 4 stops: exposure must rise by 4 EV
     e = exposure_curve(metered, [], m)
     start = _target(0.0, m)
@@ -109,7 +109,7 @@ def test_exposure_settles_at_its_speed_without_overshoot():
 
 
 def test_a_cut_resets_the_exposure():
-    m = MeteringSettings(fps=24.0)
+    m = AutoExposure(fps=24.0)
     metered = [0.0] * 5 + [-5.0] * 5
     slow = exposure_curve(metered, [], m)
     cut = exposure_curve(metered, [5], m)
@@ -118,13 +118,13 @@ def test_a_cut_resets_the_exposure():
 
 
 def test_look_ahead_starts_adapting_before_the_change():
-    m = MeteringSettings(look_ahead=6)
+    m = AutoExposure(look_ahead=6)
     e = exposure_curve([0.0] * 12 + [-3.0] * 12, [], m)
     assert e[8] > e[0]  # it rises before frame 12
 
 
 def test_exposure_is_clamped():
-    m = MeteringSettings(min_ev=-2.0, max_ev=2.0)
+    m = AutoExposure(min_ev=-2.0, max_ev=2.0)
     assert exposure_curve([-20.0], [], m) == [2.0] and exposure_curve([20.0], [], m) == [-2.0]
 
 
@@ -163,7 +163,7 @@ def test_analyze_refuses_frames_of_another_size_and_bad_files(runtime, tmp_path)
     with pytest.raises(InputError, match="not a clfx-shot-analysis/1 file"):
         ShotAnalysis.load(bad)
     with pytest.raises(SettingsError, match="low_percentile"):
-        MeteringSettings(low_percentile=0.9, high_percentile=0.1).check()
+        AutoExposure(low_percentile=0.9, high_percentile=0.1).check()
 
 
 def test_clfx_analyze_meters_a_sequence_with_a_cut(tmp_path):

@@ -1,6 +1,7 @@
 """``clfx analyze``: meter a shot (per-frame luminance histograms, scene cuts, the exposure curve) into JSON."""
 from __future__ import annotations
 
+import dataclasses
 import logging
 import re
 from pathlib import Path
@@ -13,6 +14,22 @@ from clfx.cli.options import device_option
 log = logging.getLogger("clfx")
 
 
+def _metering_options(fn):
+    """One option per metering setting (clfx.settings.AutoExposure, its switch and file aside): the field's name
+    with dashes, its default, range, unit and text - defined once, in the settings."""
+    from clfx.settings import AutoExposure
+    from clfx.shot import METERING_FIELDS
+
+    fields = {f.name: f for f in dataclasses.fields(AutoExposure)}
+    for name in reversed(METERING_FIELDS):  # decorators apply inside out: keep the settings' order in --help
+        f = fields[name]
+        lo, hi, unit = f.metadata.get("lo"), f.metadata.get("hi"), f.metadata.get("unit")
+        kind = click.IntRange(lo, hi) if isinstance(f.default, int) else click.FloatRange(lo, hi)
+        fn = click.option(f"--{name.replace('_', '-')}", name, type=kind, default=f.default, show_default=True,
+                          help=f.metadata["doc"] + (f" [{unit}]" if unit else ""))(fn)
+    return fn
+
+
 @cli.command(section=PROCESSING, help="Meter a shot: each frame's luminance histogram (on the device), the scene "
              "cuts (histogram, depth and camera jumps) and the exposure curve that follows the shot and resets at "
              "cuts, written as JSON (clfx/shot.py says how each is computed). Exit codes: 0 ok, 1 a frame could not "
@@ -22,28 +39,7 @@ log = logging.getLogger("clfx")
 @click.option("--frames", default=None, help="frame set, e.g. 1001-1100 (default: the frames on disk)")
 @click.option("--camera", default=None, help="a camera JSON per frame (a pattern with a frame token): camera jumps "
               "count as cuts")
-@click.option("--low-percentile", type=click.FloatRange(0, 1), default=0.1, show_default=True,
-              help="metering ignores the darkest share of pixels")
-@click.option("--high-percentile", type=click.FloatRange(0, 1), default=0.9, show_default=True,
-              help="and the brightest above this share")
-@click.option("--compensation", type=float, default=0.0, show_default=True, help="EV added to the metered exposure")
-@click.option("--min-ev", type=float, default=-10.0, show_default=True, help="the lowest exposure (EV)")
-@click.option("--max-ev", type=float, default=10.0, show_default=True, help="the highest exposure (EV)")
-@click.option("--speed-up", type=click.FloatRange(min=0, min_open=True), default=3.0, show_default=True,
-              help="EV per second the exposure may rise")
-@click.option("--speed-down", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
-              help="EV per second the exposure may fall")
-@click.option("--look-ahead", type=click.IntRange(min=0), default=0, show_default=True,
-              help="frames of the shot ahead that the exposure's goal averages over")
-@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=24.0, show_default=True,
-              help="frames per second (for the speeds)")
-@click.option("--cut-histogram", type=click.FloatRange(0, 32), default=0.2, show_default=True,
-              help="a cut where two frames' histograms differ in shape by more EV (brightness aligned: a light "
-              "change is no cut)")
-@click.option("--cut-depth", type=click.FloatRange(min=0), default=1.0, show_default=True,
-              help="a cut where the median depth changes by more stops (|log2 ratio|)")
-@click.option("--cut-camera", type=click.FloatRange(min=0), default=1.0, show_default=True,
-              help="a cut where the camera moves farther (scene units)")
+@_metering_options
 @device_option
 def analyze(shot: str, output: str, frames: str | None, camera: str | None, device: str | None, **metering) -> None:
     from clfx.camera import Camera
@@ -52,7 +48,7 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
     from clfx.io import read_frame
     from clfx.sequence import has_frame_token, parse_frames, pattern
     from clfx.analysis import analyze as run_analysis
-    from clfx.shot import MeteringSettings
+    from clfx.shot import AutoExposure
 
     if not has_frame_token(shot):
         raise SettingsError(f"{shot!r}: a shot is a sequence pattern with a frame token (%04d, ####, @@@@)")
@@ -61,7 +57,7 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
     if not numbers:
         raise InputError(f"no frames of {shot} on disk (give --frames)")
     cams = pattern(camera) if camera else None
-    m = MeteringSettings(**metering).check()
+    m = AutoExposure(**metering).check()
     rt = Runtime.create(device)
 
     def read(f: int):

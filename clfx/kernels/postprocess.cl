@@ -137,6 +137,8 @@ __kernel CLFX_VECTORIZE void postprocess_composite(
 #endif
 
     float3 t;
+    /* auto-exposure: 2^EV of this frame from the shot analysis (the host checks the frame is in it); 1 without */
+    float frame_scale = exposure_n > 0 ? exposure_table[clamp((int)frame - exposure_first, 0, exposure_n - 1)] : 1.0f;
 #if PP_OUTPUT == PP_OUTPUT_SSAO
     /* Debug view: the AO visibility itself as grey, no tonemap, grading or encoding. */
     t = (float3)(clamp(visibility, 0.0f, 1.0f));
@@ -144,7 +146,7 @@ __kernel CLFX_VECTORIZE void postprocess_composite(
 #elif PP_OUTPUT == PP_OUTPUT_LINEAR
     /* Scene-linear output (EXR for compositing): lighting and exposure, no tonemap, grading or encoding. */
     t = c * exposure_scale;
-    if (exposure_n > 0) t *= exposure_table[clamp((int)frame - exposure_first, 0, exposure_n - 1)];
+    t *= frame_scale;
 #else
     {
         /* Steps 1-6 work on associated (premultiplied) colour, which is what light adds up as. The tonemap,
@@ -153,8 +155,7 @@ __kernel CLFX_VECTORIZE void postprocess_composite(
          * unassociated; the writer associates it again for formats that store associated alpha (EXR). */
         if (src.w > 0.0f) c /= src.w;
         c *= exposure_scale;
-        /* auto-exposure: 2^EV of this frame from the shot analysis (the host checks the frame is in it) */
-        if (exposure_n > 0) c *= exposure_table[clamp((int)frame - exposure_first, 0, exposure_n - 1)];
+        c *= frame_scale;
 #if TONEMAP == CLFX_TM_LUT
         /* an OpenColorIO display/view or a LUT file: display code values (tonemap and encoding in one) */
         t = clfx_lut_apply(c, lut_params, LUT_SHAPER, lut1d, lut1d_n, lut3d, lut3d_n);
