@@ -65,18 +65,20 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
         c2w = None
         if cams is not None:
             cam = Camera.from_json(cams.path(f), fr.color.shape[1], fr.color.shape[0])
-            c2w = cam.c2w_array().reshape(4, 4)
+            c2w = cam.view_to_world()
         return fr.color, fr.depth, c2w
 
-    def progress(i: int, n: int) -> None:
-        if i == n or i % 25 == 0:
-            log.info("analyze: %d/%d frames", i, n)
-
-    res = run_analysis(rt, numbers, read, m, progress)
+    res = run_analysis(rt, numbers, read, m, _progress)
     res.save(output)
     ev = res.exposure
     click.echo(f"clfx: {len(numbers)} frames metered -> {output}; cuts at {', '.join(map(str, res.cuts)) or 'none'}; "
                f"exposure {min(ev):+.2f} .. {max(ev):+.2f} EV", err=True)
+
+
+def _progress(i: int, n: int) -> None:
+    """A line every 25 frames of an analysis, and at its end."""
+    if i == n or i % 25 == 0:
+        log.info("analyze: %d/%d frames", i, n)
 
 
 def analysis_path(output: str) -> Path:
@@ -106,7 +108,8 @@ def implicit_analysis(job, io, chunked: bool) -> None:
     frames = job.frame_numbers()
     if job.skip_existing and path.exists():
         shot = ShotAnalysis.load(path)
-        missing = [f for f in frames if f not in shot.frames]
+        metered = set(shot.frames)
+        missing = [f for f in frames if f not in metered]
         if missing:
             raise InputError(f"{path} (the run's shot analysis) lacks frame {missing[0]}: remove it to meter the "
                              f"shot again")
@@ -119,7 +122,7 @@ def implicit_analysis(job, io, chunked: bool) -> None:
             return data.color, data.depth, None if cam is None else cam.view_to_world()
 
         rt = open_runtime(io)
-        res = run_analysis(rt, frames, read, ae, lambda i, n: i % 25 == 0 and log.info("analyze: %d/%d frames", i, n))
+        res = run_analysis(rt, frames, read, ae, _progress)
         res.save(path)
         log.info("auto-exposure: %d frames metered into %s; cuts at %s", len(frames), path,
                  ", ".join(map(str, res.cuts)) or "none")
