@@ -249,12 +249,10 @@ def _ssr_scores(ssr: np.ndarray, refl: np.ndarray, m: np.ndarray, vis: np.ndarra
 def score_blender(rt: Runtime, folder: Path, exr: Path | None = None, quality: str | None = None) -> dict:
     import OpenImageIO as oiio
 
-    from clfx.io import read_frame
+    from clfx.io import image_size, read_frame
 
     exr, cam_path = exr or folder / "gbuffer_64x48.exr", folder / "camera.json"
-    spec = oiio.ImageInput.open(str(exr))
-    w, h = spec.spec().width, spec.spec().height
-    spec.close()
+    w, h = image_size(exr)
     cam = Camera.from_json(str(cam_path), w, h)
     frame = read_frame([str(exr)], camera=cam, require=("color", "depth", "normals"))
     inp = oiio.ImageInput.open(str(exr))
