@@ -9,7 +9,11 @@ device gets one (its cores are the host's). At most ``2 * contexts + io_threads`
 memory stays bounded whatever the sequence length.
 
 Frames are independent and every noise source is a hash of (pixel, frame, seed), so the result of a frame
-does not depend on which device processed it or in which order.
+does not depend on which device processed it or in which order. With temporal accumulation on
+(``temporal.enabled``, :mod:`clfx.temporal`) they are not: the shot runs in order on one device context, and
+each frame to write is preceded by the up to ``temporal.frames`` earlier frames of the shot it averages
+(processed, not written, when this run does not write them: a chunk, a resumed run), so every chunking of a
+shot writes the same pixels.
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ import queue
 import sys
 import threading
 import time
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
@@ -202,7 +207,10 @@ class BatchRunner:
         for t in threads:
             t.start()
         try:
-            self._submit_all(frames)
+            if temporal_on(job.settings):
+                self._run_shot(frames, devices[0], len(devices))
+            else:
+                self._submit_all(frames)
         except BaseException:
             # SIGINT/SIGTERM (clfx.errors.Interrupted) or an error of the run itself: decode nothing more,
             # write nothing new; encodes already running finish (a complete file, renamed) or fail cleanly
@@ -255,6 +263,114 @@ class BatchRunner:
             self._drain(self._finished, results)
         while sum(1 for r in results if r.status != "exists") < submitted:
             self._drain(self._finished, results, block=True)
+
+    def _run_shot(self, frames: list[int], dev: _Device, n_devices: int) -> None:
+        """Temporal accumulation: the frames in the shot's order through one FrameSequence on ``dev``, each
+        preceded by the earlier frames it averages (clfx.temporal.run_order); decodes run ahead on the I/O
+        threads and encodes behind, as in the parallel path. A frame that is missing or fails starts a new
+        history for the next (the sequence's gap)."""
+        job, results = self.job, self._results
+        if n_devices > 1:
+            log.info("temporal accumulation: the shot runs in order on %s alone", dev.name)
+        cuts = shot_cuts(job)
+        seq = dev.proc.sequence(cuts)
+        steps = iter(self._shot_order(frames, cuts))
+        pending: deque = deque()
+
+        def read_ahead() -> None:
+            step = next(steps, None)
+            if step is not None:
+                pending.append((step, self._io.submit(self.decode, step[0])))
+
+        for _ in range(2 + job.io_threads):
+            read_ahead()
+        reported = 0
+        while pending and not self._stop.is_set():
+            (frame, written), decoded = pending.popleft()
+            read_ahead()
+            if written and self._sheet_frame is None:
+                self._sheet_frame = frame
+            reported += self._shot_frame(seq, dev, frame, written, decoded)
+        while sum(1 for r in results if r.status != "exists") < reported:
+            self._drain(self._finished, results, block=True)
+
+    def _shot_order(self, frames: list[int], cuts) -> list[tuple[int, bool]]:
+        """The shot path's frames in order, each with whether it is written (finished outputs are reported
+        as there at once, with --skip-existing, and become history-only frames)."""
+        from clfx.temporal import run_order
+
+        job, write = self.job, []
+        for frame in frames:
+            out = frame_output(job, frame)
+            if job.skip_existing and os.path.lexists(out):
+                why = self._incomplete(frame, out)
+                if why is None:
+                    self._results.append(FrameResult(frame, "exists", out))
+                    self.on_result(self._results[-1])
+                    continue
+                log.warning("frame %d: %s exists but %s; processing the frame again", frame, out, why)
+            write.append(frame)
+        order = run_order(job.shot_frames or frames, write, job.settings.temporal.frames, tuple(cuts or ()))
+        early = [f for f, w in order if not w]
+        if early:
+            log.info("temporal accumulation: %d earlier frame(s) processed as history only (%s)", len(early),
+                     ", ".join(map(str, early[:8])) + (" ..." if len(early) > 8 else ""))
+        return order
+
+    def _shot_frame(self, seq, dev: _Device, frame: int, written: bool, decoded) -> int:
+        """One frame of the shot path; 1 when it was reported (or queued for its encode), else 0."""
+        job = self.job
+        out = frame_output(job, frame)
+        try:
+            data, cam, decode_ms = decoded.result()
+        except Exception as exc:  # noqa: BLE001 - reported like the parallel path's decode failures
+            seq.gap()
+            if isinstance(exc, FileNotFoundError):
+                exc = InputError(f"{exc.args[0]}: no such file (missing input)")
+            if not written:
+                log.warning("temporal accumulation: earlier frame %d cannot be read (%s); the next frame starts a "
+                            "new history", frame, one_line(str(exc)))
+                return 0
+            res = FrameResult(frame, "failed", out).fail(exc)
+            if job.skip_missing and "missing input" in str(exc):
+                res.status = "skipped"
+            self._report(res)
+            return 1
+        res = FrameResult(frame, "ok", out, device=dev.name, decode_ms=decode_ms)
+        try:
+            t0 = time.perf_counter()
+            inputs = data.graph_inputs()
+            if job.environment is not None:
+                inputs["environment"] = job.environment
+            r = seq.process(inputs, frame=frame, camera=cam, capture=tuple(job.aovs) if written else ())
+            res.process_ms = (time.perf_counter() - t0) * 1e3
+            res.timings_ms = r.pass_times_ms
+        except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
+            if not written:
+                log.warning("temporal accumulation: earlier frame %d failed (%s); the next frame starts a new "
+                            "history", frame, one_line(str(exc)))
+                return 0
+            self._report(res.fail(exc))
+            return 1
+        if not written:
+            return 0
+        if self._interrupted.is_set():
+            self._report(res.fail(InputError("not written: the run was interrupted")))
+            return 1
+        self._acquire_slot()
+        sheet_inputs = data if (job.contact_sheet is not None and frame == self._sheet_frame) else None
+        self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha, data.windows)
+        return 1
+
+    def _acquire_slot(self) -> None:
+        while not self._slots.acquire(blocking=False):
+            self._drain(self._finished, self._results, block=True)
+
+    def _report(self, res: FrameResult) -> None:
+        """A frame's result that needs no encode (the shot path): through the same queue as the rest."""
+        self._acquire_slot()
+        self._finish(res)
+        self._drain(self._finished, self._results)
 
     def _finish(self, res: FrameResult) -> None:
         self._slots.release()
@@ -359,6 +475,23 @@ class BatchRunner:
         tiles = contact_sheet_tiles(data.graph_inputs(), intermediates, image)
         write_contact_sheet(self.job.contact_sheet, tiles)
         log.info("wrote contact sheet %s", self.job.contact_sheet)
+
+
+def temporal_on(settings) -> bool:
+    """Whether a run accumulates over the shot (temporal on, and SSAO or SSGI with it)."""
+    t = settings.temporal
+    return t.enabled and ((settings.ssao_enabled and t.ssao) or (settings.ssgi_enabled and t.ssgi))
+
+
+def shot_cuts(job: Job) -> tuple[int, ...] | None:
+    """The cuts of the job's shot analysis (``auto_exposure.shot_analysis``), or None without one (then a
+    camera jump starts a new history)."""
+    path = job.settings.auto_exposure.shot_analysis
+    if not path:
+        return None
+    from clfx.shot import ShotAnalysis
+
+    return tuple(ShotAnalysis.load_cached(path).cuts)
 
 
 def _kept_windows(windows):

@@ -288,6 +288,8 @@ def run_job(job: Job, options: ClusterOptions, on_result: Callable[[FrameResult]
 
         device_module()  # a clear error (exit 4) before any work when OpenCL is missing
         return BatchRunner(job, on_result).run()
+    if job.shot_frames is None and job.frames is not None:  # each chunk is a part of this shot (temporal history)
+        job = dataclasses.replace(job, shot_frames=list(job.frames))
     client, local = open_client(options.scheduler, local_workers(options.cluster) if options.cluster else None)
     try:
         report = run_on_cluster(job, client, chunk_size=options.chunk_size, retries=options.retries,

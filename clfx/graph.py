@@ -125,6 +125,18 @@ class Const(Arg):
         return hash(self.data.tobytes())
 
 
+@dataclass(frozen=True)
+class Ring(Arg):
+    """A device buffer of ``nbytes`` that outlives the frame (temporal history): the executor allocates it
+    zero-filled when it binds the plan and keeps it, with its contents, across frames and re-binds of the same
+    layout; every step that names it gets the same buffer. It is never aliased and no input or output: the
+    steps that use it decide what they read and write in it (temporal.cl)."""
+
+    name: str
+    nbytes: int
+    space = "global"
+
+
 #: OpenCL scalar and vector types a :class:`Scalar` can carry, with their numpy storage
 SCALAR_TYPES: dict[str, tuple[np.dtype, int]] = {
     "int": (np.dtype(np.int32), 1),

@@ -57,6 +57,9 @@ class Job:
     single_frame_number: int = 0
     metadata: dict[str, str] = field(default_factory=dict)
     max_memory: int | None = None  # bytes per device context (--max-memory); None: the device's (and host's)
+    #: the whole shot's frames when this job is a part of it (--chunk, a cluster's chunk): temporal
+    #: accumulation processes the earlier frames a part's first frames average (None: ``frames`` is the shot)
+    shot_frames: list[int] | None = None
 
     def frame_numbers(self) -> list[int]:
         """The frames of the run: ``frames``, or the single frame's number."""

@@ -22,6 +22,7 @@ from clfx.passes.configure import configure_render_graph
 from clfx.passes.demo_scene import demo_camera
 from clfx.plan import Plan
 from clfx.settings import GraphicsSettings
+from clfx.temporal import History, TemporalFrame
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +63,8 @@ class FrameProcessor:
         self._pool = BufferPool(runtime)
         self.rebinds = 0
         self.loads = 0
+        #: set by a process call whose frame had to drop its temporal history (a new graph: empty rings)
+        self.history_lost = False
 
     @classmethod
     def create(cls, selector: str | None = None, settings: GraphicsSettings | None = None,
@@ -72,32 +75,47 @@ class FrameProcessor:
 
     def make_plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
                   keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None,
-                  cryptomatte: tuple[tuple[int, ...], int] | None = None) -> Plan:
+                  cryptomatte: tuple[tuple[int, ...], int] | None = None,
+                  temporal: TemporalFrame | None = None) -> Plan:
         """The device-independent plan of the chain for this layout (``inputs=None``: the demo scene)."""
         graph = RenderGraph()
         if inputs is None:
             configure_render_graph(graph, self.settings, source="demo", camera=camera,
                                    dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity,
-                                   linear_output=self.linear_output)
+                                   linear_output=self.linear_output, temporal=temporal)
         else:
             configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
                                    dither_bits=self.dither_bits, linear_output=self.linear_output,
-                                   environment_size=environment_size, cryptomatte=cryptomatte)
+                                   environment_size=environment_size, cryptomatte=cryptomatte, temporal=temporal)
         return graph.plan(width, height, keep=keep)
 
     def compiled(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
                  keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None,
-                 cryptomatte: tuple[tuple[int, ...], int] | None = None) -> CompiledGraph:
+                 cryptomatte: tuple[tuple[int, ...], int] | None = None,
+                 temporal: TemporalFrame | None = None) -> CompiledGraph:
         """The compiled graph for this layout and the current settings (re-bound in place when it can be);
-        ``cryptomatte`` = (selected ids' bits, rank planes) of a ``--matte`` selection."""
+        ``cryptomatte`` = (selected ids' bits, rank planes) of a ``--matte`` selection; ``temporal`` the frame's
+        place in its shot (a :class:`FrameSequence` gives it). A frame whose graph had to be made anew (its
+        temporal rings are empty) is planned without its history, and :attr:`history_lost` says so."""
         self.settings.validate()
+        self.history_lost = False
+        loads = self.loads
+        compiled = self._compiled_for(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)
+        if self.loads != loads and temporal is not None and temporal.history:
+            self.history_lost = True
+            compiled = self._compiled_for(width, height, inputs, camera, keep, environment_size, cryptomatte,
+                                          temporal.without_history())
+        return compiled
+
+    def _compiled_for(self, width, height, inputs, camera, keep, environment_size, cryptomatte, temporal):
         key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity,
                self.linear_output, environment_size, cryptomatte,
                None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy,
-                                            camera.c2w_array().tobytes()))
+                                            camera.c2w_array().tobytes()),
+               None if temporal is None else temporal.key())
         if key == self._key and self._compiled is not None:
             return self._compiled
-        plan = self.make_plan(width, height, inputs, camera, keep, environment_size, cryptomatte)
+        plan = self.make_plan(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)
         if self._compiled is not None and self._compiled.plan.layout_key() == plan.layout_key():
             self._compiled.rebind(plan)
             self.rebinds += 1
@@ -112,7 +130,7 @@ class FrameProcessor:
         return self._compiled
 
     def process(self, inputs: dict[str, np.ndarray], frame: int = 0, capture: tuple[str, ...] = (),
-                camera: Camera | None = None) -> Result:
+                camera: Camera | None = None, temporal: TemporalFrame | None = None) -> Result:
         """Process one frame given as graph inputs (``scene_color`` required; ``depth``, ``normals``...).
 
         ``camera`` is needed by SSAO, SSGI and SSR (and world-space normals are converted before this). An
@@ -132,9 +150,14 @@ class FrameProcessor:
             crypto = (tuple(int(i) for i in np.asarray(ids, np.uint32).reshape(-1)),
                       np.asarray(inputs["cryptomatte"]).shape[0] // h)
         self._check_exposure(frame)
-        plan = self.compiled(w, h, tuple(sorted(inputs)), camera, environment_size=env_size, cryptomatte=crypto)
+        plan = self.compiled(w, h, tuple(sorted(inputs)), camera, environment_size=env_size, cryptomatte=crypto,
+                             temporal=temporal)
         out = plan.execute(inputs, frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())
+
+    def sequence(self, cuts: tuple[int, ...] | None = None) -> "FrameSequence":
+        """A :class:`FrameSequence` of this processor: the frames of one shot, given in order."""
+        return FrameSequence(self, cuts)
 
     def _check_exposure(self, frame: int) -> None:
         """With auto-exposure, the frame must be one the shot analysis metered (never a guessed exposure)."""
@@ -147,9 +170,84 @@ class FrameProcessor:
                                     "JSON, written by clfx analyze; clfx process writes one itself)")
             ShotAnalysis.load_cached(ae.shot_analysis).exposure_of(frame)
 
-    def demo(self, width: int, height: int, frame: int = 0, capture: tuple[str, ...] = ()) -> Result:
-        """Render the built-in demo scene on the device and process it."""
+    def demo(self, width: int, height: int, frame: int = 0, capture: tuple[str, ...] = (),
+             camera: Camera | None = None, temporal: TemporalFrame | None = None) -> Result:
+        """Render the built-in demo scene (seen by ``camera``, default its own) on the device and process it."""
         self._check_exposure(frame)
-        plan = self.compiled(width, height, None, demo_camera(width, height))
+        plan = self.compiled(width, height, None, camera or demo_camera(width, height), temporal=temporal)
         out = plan.execute(frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())
+
+
+class FrameSequence:
+    """The frames of one shot through one :class:`FrameProcessor`, given in the shot's order: it owns the temporal
+    history (``settings.temporal``; :mod:`clfx.temporal`). With temporal accumulation off it is the processor
+    itself, frame by frame.
+
+    ``cuts``: the frames that start a new shot (a shot analysis's ``cuts``); None: a camera that jumps farther than
+    ``auto_exposure.cut_camera`` starts one. :meth:`gap` says that a frame of the shot is missing (or failed):
+    the next frame starts a new history, never one with a hole in it. A frame of another size, a frame whose
+    graph had to be made anew (other inputs) and a cut do the same. :attr:`history` is the host's record.
+    """
+
+    def __init__(self, processor: FrameProcessor, cuts: tuple[int, ...] | None = None) -> None:
+        s = processor.settings
+        self.processor = processor
+        self.cuts = frozenset(cuts or ())
+        self.history = History(s.temporal.frames, cut_camera=0.0 if cuts is not None else s.auto_exposure.cut_camera)
+        self._loads = processor.loads
+        self._warned_pose = False
+
+    @property
+    def active(self) -> bool:
+        s = self.processor.settings
+        return s.temporal.enabled and ((s.ssao_enabled and s.temporal.ssao) or (s.ssgi_enabled and s.temporal.ssgi))
+
+    def gap(self) -> None:
+        """A frame of the shot is missing: the next frame starts a new history."""
+        self.history.reset()
+
+    def _state(self, frame: int, camera: Camera | None) -> TemporalFrame | None:
+        if not self.active or camera is None:
+            if self.active:
+                self.history.reset()  # no camera: nothing to reproject with (the passes that need one say so)
+            return None
+        if camera.world_to_view is None and not self._warned_pose:
+            log.warning("temporal accumulation: the camera has no pose (world_to_camera); the shot is taken as "
+                        "locked off")
+            self._warned_pose = True
+        if self.processor.loads != self._loads:  # the processor bound another graph meanwhile: empty rings
+            self.history.reset()
+        return self.history.advance(frame, camera, self.processor.settings.noise_seed, cut=frame in self.cuts)
+
+    def _after(self) -> None:
+        if self.processor.history_lost:  # the frame was processed alone, into a new graph's rings
+            last = self.history.entries[-1:]
+            self.history.reset()
+            self.history.entries = last
+        self._loads = self.processor.loads
+
+    def process(self, inputs: dict[str, np.ndarray], frame: int, capture: tuple[str, ...] = (),
+                camera: Camera | None = None) -> Result:
+        """:meth:`FrameProcessor.process` of the shot's next frame."""
+        state = self._state(frame, camera)
+        try:
+            return self.processor.process(inputs, frame=frame, capture=capture, camera=camera, temporal=state)
+        except BaseException:
+            self.gap()  # what the rings hold for this frame is unknown
+            raise
+        finally:
+            self._after()
+
+    def demo(self, width: int, height: int, frame: int, camera: Camera | None = None,
+             capture: tuple[str, ...] = ()) -> Result:
+        """:meth:`FrameProcessor.demo` of the shot's next frame (the demo scene seen by ``camera``)."""
+        camera = camera or demo_camera(width, height)
+        state = self._state(frame, camera)
+        try:
+            return self.processor.demo(width, height, frame=frame, capture=capture, camera=camera, temporal=state)
+        except BaseException:
+            self.gap()
+            raise
+        finally:
+            self._after()

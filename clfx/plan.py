@@ -19,7 +19,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from clfx.errors import GraphError
-from clfx.graph import FRAME, Arg, Buf, Cam, Const, Out, Pass, Read, RenderGraph, Resource, Scalar, Step, U32, F32, I32
+from clfx.graph import FRAME, Arg, Buf, Cam, Const, Out, Pass, Read, RenderGraph, Resource, Ring, Scalar, Step, U32, F32, I32
 from clfx.images import ImageDesc
 
 #: where the shipped kernels live (the executor adds it to every build's include path)
@@ -349,12 +349,15 @@ class Plan:
         self.sizes = sizes
 
     def _declare_steps(self) -> list[PlannedStep]:
-        """Ask each pass for its steps and resolve their symbolic arguments."""
+        """Ask each pass for its steps and resolve their symbolic arguments (rings: :class:`Ring`, counted in
+        :attr:`total_bytes` and the layout)."""
+        self.rings: dict[str, int] = {}
         steps = []
         for k, p in enumerate(self.passes):
             ctx = PassContext(p, self.width, self.height, self._bindings[k], self._write_bindings[k])
             for step in p.steps(ctx):
                 steps.append(self._resolve_step(k, p, step))
+        self.total_bytes += sum(self.rings.values())
         return steps
 
     # -- helpers ---------------------------------------------------------------------------------------
@@ -399,6 +402,11 @@ class Plan:
 
     def _resolve_arg(self, k: int, a: Any, label: str) -> Any:
         if a is FRAME or isinstance(a, (Const, Scalar)):
+            return a
+        if isinstance(a, Ring):
+            have = self.rings.setdefault(a.name, a.nbytes)
+            if have != a.nbytes:
+                raise GraphError(f"{label}: ring {a.name!r} is {a.nbytes} bytes here but {have} bytes in another step")
             return a
         if isinstance(a, np.generic):
             kinds = {np.dtype(np.int32): I32, np.dtype(np.uint32): U32, np.dtype(np.float32): F32}
@@ -451,7 +459,7 @@ class Plan:
 
     def layout_key(self) -> tuple:
         """What the executor's buffers depend on: a plan with the same key can be re-bound in place."""
-        return (self.width, self.height, tuple(self.sizes),
+        return (self.width, self.height, tuple(self.sizes), tuple(sorted(self.rings.items())),
                 tuple((key, v.kind, v.physical, str(v.desc)) for key, v in self.versions.items()))
 
     # -- description -----------------------------------------------------------------------------------

@@ -347,6 +347,26 @@ class AutoExposure(_Validated):
 
 
 @dataclass
+class Temporal(_Validated):
+    """Temporal accumulation of SSAO and SSGI over a shot (clfx.temporal, temporal.cl): with it on, the noise of
+    both turns per frame and each frame averages its raw result with the raw results of up to ``frames`` earlier
+    frames of the shot, reprojected with the cameras and depth and rejected where depth or normal disagree.
+    A frame's output depends on that window only, so a chunk that starts ``frames`` frames early reproduces a
+    sequential run bit for bit; a cut, a missing frame or a change of frame size starts a new history."""
+
+    enabled: bool = _f(False, "accumulate SSAO and SSGI over the earlier frames of the shot (needs a camera per "
+                       "frame)", flag="temporal")
+    frames: int = _f(7, "earlier frames each frame averages with its own (the window: a chunk starts this many "
+                     "frames early)", lo=1, hi=15, flag="temporal-frames")
+    ssao: bool = _f(True, "accumulate SSAO (when temporal is on)", flag="temporal-ssao")
+    ssgi: bool = _f(True, "accumulate SSGI (when temporal is on)", flag="temporal-ssgi")
+    depth_tolerance: float = _f(0.02, "an earlier frame's pixel is rejected when it lies farther than this share "
+                                "of the depth off the surface's plane", lo=1e-4, hi=1, flag="temporal-depth-tolerance")
+    normal_tolerance: float = _f(25.0, "and when its normal differs by more", unit="degrees", lo=0, hi=180,
+                                 flag="temporal-normal-tolerance")
+
+
+@dataclass
 class ColorGrading(_Validated):
     """Tonemapping and grading of PostProcessPass, in the order of docs/conventions.md, section 4 steps 6-10."""
 
@@ -618,6 +638,8 @@ class GraphicsSettings(_Validated):
                                               metadata={"kind": "nested", "doc": "OpenColorIO colour management"})
     auto_exposure: AutoExposure = field(default_factory=AutoExposure,
                                         metadata={"kind": "nested", "doc": "exposure that follows the shot"})
+    temporal: Temporal = field(default_factory=Temporal,
+                               metadata={"kind": "nested", "doc": "temporal accumulation of SSAO and SSGI"})
     # outline
     outline_enabled: bool = _f(False, "draw an outline around the selection mask")
     outline_color: tuple[float, float, float, float] = _f((1.0, 0.45, 0.0, 1.0), "outline RGBA (display values)",

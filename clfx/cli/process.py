@@ -123,11 +123,12 @@ def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_
     from clfx.sequence import parse_frames
 
     cfg = load(kwargs)
-    frames = parse_frames(frames_spec) if frames_spec else None
+    frames = shot = parse_frames(frames_spec) if frames_spec else None
     if chunk_spec:
         frames = frames_of_chunk(frames, chunk_spec)
     check_options(cfg.cluster)
     job = Job.from_config(cfg, list(inputs), output, frames=frames, frame=frame, contact_sheet=contact_sheet)
+    job.shot_frames = shot if chunk_spec else None
     implicit_analysis(job, cfg.io, chunked=bool(chunk_spec))
     n = len(job.frame_numbers())
     reporter = RunReporter(n, json_lines)
@@ -168,8 +169,9 @@ def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...
         raise SettingsError("the process arguments of clfx farm must not hold --chunk, --scheduler or --cluster")
     kw = {k: v for k, v in params.items() if k not in ("inputs", "output", "frames_spec", "frame", "chunk_spec",
                                                         "contact_sheet", "json_lines")}
-    ae = load(kw).settings.auto_exposure
-    if ae.enabled and not ae.shot_analysis:  # each task would meter only its own frames
-        raise SettingsError("--auto-exposure on a farm needs --shot-analysis: run clfx analyze on the whole shot "
-                            "first, so that every task meters it alike")
+    settings = load(kw).settings
+    ae = settings.auto_exposure
+    if (ae.enabled or settings.temporal.enabled) and not ae.shot_analysis:  # each task would meter its own frames
+        raise SettingsError(f"--{'auto-exposure' if ae.enabled else 'temporal'} on a farm needs --shot-analysis: run "
+                            "clfx analyze on the whole shot first, so that every task meters it alike")
     click.echo(json.dumps(farm_tasks(args, params["frames_spec"], chunk_size, tasks), indent=1))

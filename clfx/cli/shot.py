@@ -89,20 +89,25 @@ def analysis_path(output: str) -> Path:
 
 
 def implicit_analysis(job, io, chunked: bool) -> None:
-    """``--auto-exposure`` without ``--shot-analysis``: meter the run's frames first (all of them, before any
-    is processed) into analysis_path(job.output), or take that file as it is with --skip-existing when it
-    covers every frame (a resumed run keeps its exposure); the job then reads it like a given one."""
+    """``--auto-exposure`` or ``--temporal`` without ``--shot-analysis``: meter the run's frames first (all of
+    them, before any is processed) into analysis_path(job.output), or take that file as it is with
+    --skip-existing when it covers every frame (a resumed run keeps its exposure and cuts); the job then reads
+    it like a given one (temporal accumulation takes its cuts)."""
     from clfx.analysis import analyze as run_analysis
     from clfx.batch import BatchRunner
     from clfx.errors import InputError, SettingsError
     from clfx.job import open_runtime
     from clfx.shot import ShotAnalysis
 
+    from clfx.batch import temporal_on
+
     ae = job.settings.auto_exposure
-    if not ae.enabled or ae.shot_analysis:
+    temporal = temporal_on(job.settings)
+    if not (ae.enabled or temporal) or ae.shot_analysis:
         return
+    what = "--auto-exposure" if ae.enabled else "--temporal"
     if chunked:
-        raise SettingsError("--auto-exposure with --chunk needs --shot-analysis: run clfx analyze on the whole shot "
+        raise SettingsError(f"{what} with --chunk needs --shot-analysis: run clfx analyze on the whole shot "
                             "first, so that every task meters it alike")
     path = analysis_path(job.output)
     frames = job.frame_numbers()
@@ -113,7 +118,7 @@ def implicit_analysis(job, io, chunked: bool) -> None:
         if missing:
             raise InputError(f"{path} (the run's shot analysis) lacks frame {missing[0]}: remove it to meter the "
                              f"shot again")
-        log.info("auto-exposure: the shot analysis %s (from the earlier run)", path)
+        log.info("%s: the shot analysis %s (from the earlier run)", what, path)
     else:
         runner = BatchRunner(job)
 
@@ -124,6 +129,6 @@ def implicit_analysis(job, io, chunked: bool) -> None:
         rt = open_runtime(io)
         res = run_analysis(rt, frames, read, ae, _progress)
         res.save(path)
-        log.info("auto-exposure: %d frames metered into %s; cuts at %s", len(frames), path,
+        log.info("%s: %d frames metered into %s; cuts at %s", what, len(frames), path,
                  ", ".join(map(str, res.cuts)) or "none")
     ae.shot_analysis = str(path)

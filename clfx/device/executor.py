@@ -23,7 +23,7 @@ import pyopencl as cl
 from clfx.device.errors import device_errors
 from clfx.device.memory import BufferPool, ConstTables
 from clfx.errors import GraphError, InputError, KernelBuildError
-from clfx.graph import FRAME, Const
+from clfx.graph import FRAME, Const, Ring
 from clfx.images import as_channels
 from clfx.plan import Plan, PlannedStep, Slot, Version
 
@@ -59,6 +59,8 @@ class CompiledGraph:
                             host_bytes=getattr(plan, "host_bytes", 0))
         self._buffers = [self._pool.acquire(n, f"graph buffer {i}") for i, n in enumerate(plan.sizes)]
         self._dummy = self._pool.acquire(16, "dummy")
+        self._rings = {name: self._pool.acquire(n, f"ring {name}") for name, n in getattr(plan, "rings", {}).items()}
+        self._rings_zeroed = False
         self._consts = ConstTables(runtime, self._pool)
         self._bound: list[_Bound] = []
         self._events: list[tuple[int, cl.Event]] = []
@@ -102,8 +104,19 @@ class CompiledGraph:
             if prev is None or prev.kernel is not kern:
                 fresh.append(bound[-1])
         self._bound = bound
+        self._zero_rings()
         self._consts.sync([a for s in plan.steps for _, a in s.args if isinstance(a, Const)])
         self._warm_up(fresh)
+
+    def _zero_rings(self) -> None:
+        """Rings start zero-filled (once: a re-bind keeps what the frames wrote into them)."""
+        if self._rings_zeroed or not self._rings:
+            return
+        with device_errors("clearing the temporal rings"):
+            for buf in self._rings.values():
+                cl.enqueue_fill_buffer(self.runtime.queue, buf, np.zeros(1, np.uint8), 0, buf.size)
+            self.runtime.queue.finish()
+        self._rings_zeroed = True
 
     def _warm_up(self, fresh: list[_Bound]) -> None:
         """Launch each newly bound kernel once on one work-group, at bind time: drivers that finish compiling at
@@ -117,7 +130,7 @@ class CompiledGraph:
         q = self.runtime.queue
         with device_errors("warming up the graph's kernels"):
             if not self._zeroed:
-                for buf in (*self._buffers, self._dummy):
+                for buf in (*self._buffers, self._dummy):  # (not the rings: a warm-up launch may write them)
                     if buf.size:
                         cl.enqueue_fill_buffer(q, buf, np.zeros(1, np.uint8), 0, buf.size)
                 self._zeroed = True
@@ -143,6 +156,8 @@ class CompiledGraph:
                 value = self._dummy if a.index is None else self._buffers[a.index]
             elif isinstance(a, Const):
                 value = self._consts.buffer(a)
+            elif isinstance(a, Ring):
+                value = self._rings[a.name]
             else:
                 value = a.value
             try:
@@ -158,7 +173,7 @@ class CompiledGraph:
         if name is not None and name != pname:
             raise GraphError(f"{label}: the pass names this argument {name!r}; the kernel's parameter {i} is "
                              f"{pname!r} (arguments are in the kernel's order)")
-        is_buffer = isinstance(a, (Slot, Const))
+        is_buffer = isinstance(a, (Slot, Const, Ring))
         if is_buffer and space not in ("global", "constant"):
             raise GraphError(f"{label}: a buffer ({a!r}) given for a {space} {ptype} parameter")
         if not is_buffer and space != "private":
@@ -270,8 +285,9 @@ class CompiledGraph:
 
     def release(self) -> None:
         """Hand this graph's buffers and tables back to its pool (for a recompile with other settings)."""
-        for b in self._buffers + [self._dummy]:
+        for b in self._buffers + [self._dummy] + list(self._rings.values()):
             self._pool.release(b)
+        self._rings = {}
         self._consts.release()
         self._buffers = []
 

@@ -20,8 +20,10 @@ from clfx.passes.postprocess import PostProcessPass
 from clfx.passes.ssao import SsaoPass
 from clfx.passes.ssgi import SsgiPass
 from clfx.passes.ssr import SsrPass
+from clfx.passes.temporal import SsaoTemporalPass, SsgiTemporalPass
 from clfx.plan import missing_inputs
 from clfx.settings import EffectsPlacement, GraphicsSettings
+from clfx.temporal import TemporalFrame
 
 #: a stand-in camera for deriving the needed inputs (what a chain reads does not depend on the camera)
 _ANY_CAMERA = Camera.from_fov(16, 16, 50.0)
@@ -32,7 +34,8 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
                            camera: Camera | None = None, output: str = "output", output_dtype: str = "float32",
                            dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False,
                            environment_size: tuple[int, int] | None = None,
-                           cryptomatte: tuple[tuple[int, ...], int] | None = None) -> RenderGraph:
+                           cryptomatte: tuple[tuple[int, ...], int] | None = None,
+                           temporal: TemporalFrame | None = None) -> RenderGraph:
     """Build the default chain into ``graph``: G-buffer source, screen-space lighting, DoF, bloom, PostProcess.
 
     ``source="inputs"`` declares ``inputs`` as graph inputs (uploaded from files or arrays);
@@ -46,16 +49,20 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     ``floor_reflectivity`` is the demo floor's (SSR mixes by it). An ``environment`` input (a lat-long map of
     ``environment_size``) is what SSR reflects where its march finds nothing; the demo has its own sky.
     With ``settings.matte``, a CryptomattePass makes the selection mask from the ``cryptomatte`` input;
-    ``cryptomatte`` = (the selected ids' bits, the number of rank planes) of the frame.
+    ``cryptomatte`` = (the selected ids' bits, the number of rank planes) of the frame. ``temporal`` is the
+    frame's place in a shot (:class:`clfx.temporal.TemporalFrame`): with ``settings.temporal`` on, SSAO and SSGI
+    take the frame's own noise and are accumulated over the earlier frames it names.
     """
     return _build(graph, settings, source, inputs, camera, output, output_dtype, dither_bits, floor_reflectivity,
-                  linear_output, check=True, environment_size=environment_size, cryptomatte=cryptomatte)
+                  linear_output, check=True, environment_size=environment_size, cryptomatte=cryptomatte,
+                  temporal=temporal)
 
 
 def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: tuple[str, ...],
            camera: Camera | None, output: str, output_dtype: str, dither_bits: int, floor_reflectivity: float,
            linear_output: bool, check: bool, environment_size: tuple[int, int] | None = None,
-           cryptomatte: tuple[tuple[int, ...], int] | None = None) -> RenderGraph:
+           cryptomatte: tuple[tuple[int, ...], int] | None = None, temporal: TemporalFrame | None = None
+           ) -> RenderGraph:
     settings.validate()
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
@@ -83,8 +90,10 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     else:
         raise UsageError(f"source must be 'inputs' or 'demo', got {source!r}")
     cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
-    for p in (SsaoPass, SsaoBlurPass, SsgiPass, SsgiBlurPass, SsrPass, SsrBlurPass):
-        graph.add_pass(p(settings, cam))
+    for p in (SsaoPass, SsaoTemporalPass, SsaoBlurPass, SsgiPass, SsgiTemporalPass, SsgiBlurPass, SsrPass,
+              SsrBlurPass):
+        added = graph.add_pass(p(settings, cam))
+        added.temporal = temporal
     # DoF blurs the lit scene colour; bloom reads the DoF result (docs/conventions.md, section 2)
     graph.add_pass(DepthOfFieldPass(settings, camera))
     graph.add_pass(BloomPass(settings))

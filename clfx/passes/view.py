@@ -13,6 +13,7 @@ from clfx.camera import Camera
 from clfx.graph import I32, Buf, Pass, Read
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
+from clfx.temporal import TemporalFrame
 
 #: the depth guide: linear view depth, float32, one channel, at the frame size
 DEPTH = Read("depth", scale=1.0, channels=(1,), dtype="float32")
@@ -22,10 +23,25 @@ NORMALS = Read("normals", scale=1.0, channels=(4,))
 SCENE = Read("scene_color", scale=1.0)
 
 
+def temporal_active(settings: GraphicsSettings, state: TemporalFrame | None, effect: str) -> bool:
+    """Whether ``effect`` ("ssao" or "ssgi") is accumulated over the shot: temporal on, that effect on and chosen,
+    and the frame's temporal state given (a :class:`clfx.pipeline.FrameSequence` gives it)."""
+    t = settings.temporal
+    return state is not None and t.enabled and bool(getattr(t, effect)) and bool(getattr(settings, f"{effect}_enabled"))
+
+
 class ScreenSpacePass(Pass):
-    """Common part: the settings object (read when the graph is planned), the camera and the on switch."""
+    """Common part: the settings object (read when the graph is planned), the camera and the on switch;
+    :attr:`temporal` is the frame's temporal state, when the frame is part of a sequence."""
 
     switch = ""  # the GraphicsSettings flag that enables the pass
+    temporal: TemporalFrame | None = None
+
+    def noise_seed(self, effect: str) -> int:
+        """The seed of ``effect``'s noise: ``noise_seed``, or the frame's own under temporal accumulation."""
+        if temporal_active(self.settings, self.temporal, effect):
+            return self.temporal.seed
+        return self.settings.noise_seed
 
     def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, name: str | None = None) -> None:
         super().__init__(name)

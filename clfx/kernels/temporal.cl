@@ -1,0 +1,121 @@
+/* temporal.cl - temporal accumulation of SSAO and SSGI (SsaoTemporalPass, SsgiTemporalPass; clfx/temporal.py).
+ *
+ * Kernels: temporal_store_guide (one work-item per full-res pixel), temporal_accumulate (one per pixel of the
+ * raw buffer, ow x oh).
+ * Rings (device buffers that outlive the frame, `slots` slots each, half floats):
+ *   guide ring: per full-res pixel (depth, n.x, n.y, n.z) of the frame that wrote the slot (its view space);
+ *   value ring: per raw pixel the frame's raw result (SRC_CH channels: 1 for SSAO, 4 for SSGI).
+ * The history table holds n entries, newest first (ENTRY_FLOATS = 20 floats each): rows 0-2 of the 4x4
+ * transform M from this frame's view space to the earlier frame's, that frame's (fx, fy, cx, cy), its slot.
+ *
+ * temporal_accumulate, for raw pixel (x, y) standing for full-res position pos with depth d and normal n:
+ *   p = view position of (pos, d); for each entry: q = M p, m = M n (rotation only); uv = the full-res pixel
+ *   position of q in the earlier camera. The four bilinear taps of uv in the (ow, oh) grid (tap centres as in
+ *   clfx_full_pos) each read the earlier frame's guide at the full-res pixel the tap stands for (depth g,
+ *   normal gn) and count when the tap lies on this surface:
+ *     tap inside the frame, g not sky, |dot(P_tap - q, m)| <= depth_tol * |q.z| (P_tap = the tap's view point
+ *     at depth g in the earlier camera: the distance to the surface's plane) and dot(gn, m) >= cos_tol.
+ *   The entry adds sum_taps w_b v_tap to the numerator and sum_taps w_b to the weight (w_b: bilinear weights
+ *   of the counted taps); out = (raw + sum over entries) / (1 + sum of weights). A sky pixel keeps its raw
+ *   value. Entries are summed newest first, so the same window gives the same bits whatever slots it sits in.
+ * Both kernels write this frame's slot `slot` (guide and raw value), which no entry reads.
+ */
+#include "clfx_view.h"
+
+#define ENTRY_FLOATS 20
+
+/* Four-channel slots are stored as four planes of n values each (channel c of value i at c * n + i): Intel's
+ * CPU compiler does not vectorise a kernel with vload_half4/vstore_half4, nor one whose four adjacent
+ * vstore_half it merges into one. */
+inline float4 temporal_load4(__global const half* p, int i, int n)
+{
+    return (float4)(vload_half(i, p), vload_half(n + i, p), vload_half(2 * n + i, p), vload_half(3 * n + i, p));
+}
+
+inline void temporal_store4(__global half* p, int i, int n, float4 v)
+{
+    vstore_half(v.x, i, p);
+    vstore_half(v.y, n + i, p);
+    vstore_half(v.z, 2 * n + i, p);
+    vstore_half(v.w, 3 * n + i, p);
+}
+
+/* depth, normals -> guide ring slot `slot` */
+__kernel void temporal_store_guide(__global const float* restrict depth, __global const uchar* restrict normals,
+                                   int fw, int fh, __global half* restrict guide_ring, int slot)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= fw || y >= fh) return;
+    int i = y * fw + x;
+    float3 n = clfx_decode_normal(clfx_load(normals, i, NORMALS_CH, NORMALS_HALF));
+    float d = depth[i];
+    if (!isfinite(d)) d = 0.0f;  /* sky however it was written: 0 is sky for every reader */
+    int plane = fw * fh;
+    temporal_store4(guide_ring + 4 * slot * plane, i, plane, (float4)(d, n));
+}
+
+/* value i of a ring slot (SRC_CH planes of n values from base) */
+inline float4 temporal_ring_load(__global const half* base, int i, int n)
+{
+#if SRC_CH == 1
+    return (float4)(vload_half(i, base), 0.0f, 0.0f, 0.0f);
+#else
+    return temporal_load4(base, i, n);
+#endif
+}
+
+inline void temporal_ring_store(__global half* base, int i, int n, float4 v)
+{
+#if SRC_CH == 1
+    vstore_half(v.x, i, base);
+#else
+    temporal_store4(base, i, n, v);
+#endif
+}
+
+/* raw (this frame), depth, normals, rings, table -> out; this frame's raw -> value ring slot `slot` */
+__kernel void temporal_accumulate(__global const uchar* restrict src, __global const float* restrict depth,
+                                  __global const uchar* restrict normals, int fw, int fh,
+                                  __global uchar* restrict out, int ow, int oh, float4 cam,
+                                  __global half* restrict ring, __global const half* restrict guide_ring,
+                                  __global const float* restrict table, int n_entries, int slot,
+                                  float depth_tol, float cos_tol, float background)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= ow || y >= oh) return;
+    int i = y * ow + x;
+    float4 raw = clfx_load(src, i, SRC_CH, SRC_HALF);
+    int plane = ow * oh, gplane = fw * fh;
+    temporal_ring_store(ring + SRC_CH * slot * plane, i, plane, raw);
+    float2 pos;
+    float d;
+    float3 n;
+    float4 acc = raw;
+    float wsum = 1.0f;
+    if (clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n)) {
+        float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
+        float sx_scale = (float)ow / (float)fw, sy_scale = (float)oh / (float)fh;
+        for (int e = 0; e < n_entries; ++e) {
+            __global const float* t = table + e * ENTRY_FLOATS;
+            float3 r0 = (float3)(t[0], t[1], t[2]), r1 = (float3)(t[4], t[5], t[6]), r2 = (float3)(t[8], t[9], t[10]);
+            float3 q = (float3)(dot(r0, p) + t[3], dot(r1, p) + t[7], dot(r2, p) + t[11]);
+            if (q.z >= -1e-6f) continue;
+            float3 m = (float3)(dot(r0, n), dot(r1, n), dot(r2, n));
+            float4 cs = (float4)(t[12], t[13], t[14], t[15]);
+            int es = (int)t[16];
+            float2 uv = clfx_project(q, cs);
+            int tx = (int)floor(uv.x * sx_scale), ty = (int)floor(uv.y * sy_scale);
+            if (tx < 0 || ty < 0 || tx >= ow || ty >= oh) continue;
+            float2 tp = clfx_full_pos(tx, ty, ow, oh, fw, fh);
+            float4 g = temporal_load4(guide_ring + 4 * es * gplane, clfx_pixel_index(tp, fw, fh), gplane);
+            float3 pt = clfx_view_pos(tp.x, tp.y, g.x, cs);
+            if (clfx_is_sky(g.x, background) || fabs(dot(pt - q, m)) > depth_tol * -q.z || dot(g.yzw, m) < cos_tol)
+                continue;
+            float4 num = temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
+            float wgt = 1.0f;
+            acc += num;
+            wsum += wgt;
+        }
+    }
+    clfx_store(out, i, acc / wsum, SRC_CH, OUT_HALF);
+}

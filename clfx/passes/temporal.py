@@ -1,0 +1,94 @@
+"""SsaoTemporalPass and SsgiTemporalPass: temporal accumulation of the raw SSAO / SSGI results (temporal.cl).
+
+Each reads its pass's raw buffer (``ssao_raw``, ``ssgi_raw``) and writes the accumulated one under the same
+name (the blur after it reads that), averaging the frame's raw result with those of the earlier frames in
+its ring; the frame's own raw result goes into the ring. What a frame may average - which earlier frames, in
+which ring slots, with which cameras - is a :class:`clfx.temporal.TemporalFrame` the caller gives (a
+:class:`clfx.pipeline.FrameSequence` keeps it); without one (a single frame) the passes are culled.
+"""
+from __future__ import annotations
+
+import math
+
+from clfx.graph import F32, I32, Buf, Cam, Const, Out, Read, Resource, Ring, Step
+from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass, temporal_active
+from clfx.plan import PassContext
+
+
+class TemporalPass(ScreenSpacePass):
+    """Accumulate ``src`` over the ring (see the module docstring); the first enabled one also stores the
+    frame's guide (depth and normal) into the shared guide ring."""
+
+    effect = ""
+    src = ""
+    stores_guide = True
+
+    @property
+    def enabled(self) -> bool:
+        return temporal_active(self.settings, self.temporal, self.effect)
+
+    @property
+    def reads(self) -> tuple[Read, ...]:
+        return (Read(self.src), DEPTH, NORMALS)
+
+    def out_resource(self) -> Resource:
+        raise NotImplementedError
+
+    @property
+    def writes(self) -> tuple[Resource, ...]:
+        return (self.out_resource(),)
+
+    def steps(self, ctx: PassContext) -> list[Step]:
+        s, st = self.settings, self.temporal
+        guides, opts = self.guides(ctx)
+        src = ctx.desc(self.src)
+        out = ctx.output_desc(self.src)
+        slots = st.slots
+        guide_ring = Ring("temporal_guide", slots * ctx.width * ctx.height * 8)
+        ring = Ring(f"temporal_{self.effect}", slots * src.width * src.height * src.channels * 2)
+        steps = []
+        if self.stores_guide:
+            steps.append(Step("temporal_store_guide", (ctx.width, ctx.height),
+                              {"depth": guides["depth"], "normals": guides["normals"], "fw": guides["fw"],
+                               "fh": guides["fh"], "guide_ring": guide_ring, "slot": I32(st.slot)},
+                              kernel_file="temporal.cl", options=opts + src.build_defines("SRC") +
+                              out.build_defines("OUT")))
+        cam = Cam(self.camera, self.name).camera_for(ctx.width, ctx.height)
+        t = s.temporal
+        args = {"src": Buf(self.src), **guides, "out": Out(self.src), "ow": I32(out.width), "oh": I32(out.height),
+                "cam": Cam(cam, self.name), "ring": ring, "guide_ring": guide_ring,
+                "table": Const(st.table(cam), "temporal history"), "n_entries": I32(len(st.history)),
+                "slot": I32(st.slot), "depth_tol": F32(t.depth_tolerance),
+                "cos_tol": F32(math.cos(math.radians(t.normal_tolerance))), "background": F32(s.background_depth)}
+        steps.append(Step("temporal_accumulate", (out.width, out.height), args, kernel_file="temporal.cl",
+                          options=opts + src.build_defines("SRC") + out.build_defines("OUT")))
+        return steps
+
+
+class SsaoTemporalPass(TemporalPass):
+    """``ssao_raw`` accumulated over the shot (1 channel float16, SSAO's resolution)."""
+
+    switch = "ssao_enabled"
+    label = "SSAO"
+    needs_camera = True
+    effect, src = "ssao", "ssao_raw"
+
+    def out_resource(self) -> Resource:
+        return Resource("ssao_raw", 1, "float16", 0.5 if self.settings.ssao_half_resolution else 1.0)
+
+
+class SsgiTemporalPass(TemporalPass):
+    """``ssgi_raw`` accumulated over the shot (4 channels float32, half resolution); it stores the guide when
+    SSAO is not accumulated."""
+
+    switch = "ssgi_enabled"
+    label = "SSGI"
+    needs_camera = True
+    effect, src = "ssgi", "ssgi_raw"
+
+    @property
+    def stores_guide(self) -> bool:  # type: ignore[override]
+        return not temporal_active(self.settings, self.temporal, "ssao")
+
+    def out_resource(self) -> Resource:
+        return Resource("ssgi_raw", 4, "float32", 0.5)

@@ -1,0 +1,165 @@
+"""Temporal accumulation of SSAO and SSGI: the host's side (what temporal.cl reads, and which frames it may).
+
+A frame ``t`` of a shot averages its own raw SSAO / SSGI result with the raw results of up to ``W`` =
+``temporal.frames`` earlier frames, each reprojected into ``t`` with the two cameras and ``t``'s depth and
+taken only where the earlier frame saw the same surface (temporal.cl has the tests). The earlier frames'
+*raw* results are kept (a ring of ``W + 1`` slots on the device), never their accumulated ones, so what a
+frame writes depends on the inputs of frames ``t - W .. t`` alone: a chunk of a shot that starts ``W`` frames
+early (processing those frames without writing them, :func:`run_order`) reproduces a sequential run bit for
+bit. Each frame's noise is its own (:func:`frame_seed` of the frame number), which is what lets the average
+converge; with temporal accumulation off the noise is the same on every frame, as before.
+
+A history is a run of consecutive frames of the shot's frame list within one shot: it starts again at a
+scene cut (the shot analysis's cuts, or a camera jump of more than ``auto_exposure.cut_camera`` when there
+is no analysis), after a frame that is missing or failed, and where the frame size changes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from clfx.camera import Camera
+
+#: floats per history entry in the table temporal.cl reads: the 3x4 transform from the frame's view space to
+#: the earlier frame's (rows), that frame's (fx, fy, cx, cy), and (ring slot, 0, 0, 0)
+ENTRY_FLOATS = 20
+
+
+def frame_seed(seed: int, frame: int) -> int:
+    """The noise seed of ``frame`` under temporal accumulation: ``seed`` and the frame number mixed by a
+    32-bit integer hash (the same on every host: chunks and workers agree)."""
+    x = (int(seed) ^ ((int(frame) * 0x9E3779B9) & 0xFFFFFFFF)) & 0xFFFFFFFF
+    x = ((x ^ (x >> 16)) * 0x7FEB352D) & 0xFFFFFFFF
+    x = ((x ^ (x >> 15)) * 0x846CA68B) & 0xFFFFFFFF
+    return (x ^ (x >> 16)) & 0xFFFFFFFF
+
+
+@dataclass(frozen=True)
+class Entry:
+    """An earlier frame held in the ring: its number, ring slot and camera."""
+
+    frame: int
+    slot: int
+    camera: Camera
+
+
+@dataclass(frozen=True)
+class TemporalFrame:
+    """What the temporal passes of one frame need: the frame's noise seed, the ring slot its raw results go to,
+    the ring's size, and the earlier frames to average, newest first."""
+
+    frame: int
+    seed: int
+    slot: int
+    slots: int
+    history: tuple[Entry, ...] = ()
+
+    def without_history(self) -> "TemporalFrame":
+        """The same frame starting a new history."""
+        return TemporalFrame(self.frame, self.seed, self.slot, self.slots)
+
+    def key(self) -> tuple:
+        """What a compiled graph's arguments depend on (the cameras' matrices included)."""
+        return (self.frame, self.seed, self.slot, self.slots,
+                tuple((e.frame, e.slot, _camera_key(e.camera)) for e in self.history))
+
+    def table(self, camera: Camera) -> np.ndarray:
+        """The history table (float32, one row of :data:`ENTRY_FLOATS` per earlier frame, at least one row) for
+        the frame seen by ``camera``: each entry maps this frame's view space into the earlier frame's (computed
+        in float64: world coordinates far from the origin keep their precision)."""
+        rows = np.zeros((max(1, len(self.history)), ENTRY_FLOATS), np.float64)
+        v2w = camera.view_to_world()
+        for k, e in enumerate(self.history):
+            cam = e.camera.scaled(camera.width, camera.height) if (e.camera.width, e.camera.height) != (
+                camera.width, camera.height) else e.camera
+            w2v = np.asarray(cam.world_to_view, np.float64) if cam.world_to_view is not None else np.eye(4)
+            m = w2v @ v2w
+            rows[k, :12] = m[:3, :4].reshape(12)
+            rows[k, 12:16] = (cam.fx, cam.fy, cam.cx, cam.cy)
+            rows[k, 16] = e.slot
+        return rows.astype(np.float32)
+
+
+def _camera_key(c: Camera) -> tuple:
+    return (c.width, c.height, c.fx, c.fy, c.cx, c.cy,
+            None if c.world_to_view is None else np.asarray(c.world_to_view, np.float64).tobytes())
+
+
+def camera_jump(a: Camera, b: Camera) -> float:
+    """How far the camera moved between two frames (scene units; 0 when either has no pose)."""
+    if a.world_to_view is None or b.world_to_view is None:
+        return 0.0
+    pa, pb = a.view_to_world()[:3, 3], b.view_to_world()[:3, 3]
+    return float(np.linalg.norm(pa - pb))
+
+
+@dataclass
+class History:
+    """The host's record of the ring: which earlier frames it holds, in which slots (newest last).
+
+    :meth:`advance` is called once per processed frame, in the shot's order; it decides whether the frame
+    continues the history (and which earlier frames it may average) or starts a new one, and returns the
+    frame's :class:`TemporalFrame`. ``cut_camera``: a camera jump farther than this starts a new history
+    (used when no shot analysis gives the cuts; 0 turns it off).
+    """
+
+    window: int
+    cut_camera: float = 0.0
+    entries: list[Entry] = field(default_factory=list)
+    size: tuple[int, int] | None = None
+    resets: int = 0  # how often a history was started again (cuts, gaps, size changes)
+    _next_slot: int = 0
+
+    @property
+    def slots(self) -> int:
+        return self.window + 1
+
+    def reset(self) -> None:
+        """Start a new history: the next frame averages nothing earlier."""
+        if self.entries:
+            self.resets += 1
+        self.entries = []
+
+    def advance(self, frame: int, camera: Camera, seed: int, *, cut: bool = False) -> TemporalFrame:
+        """The temporal inputs of ``frame`` (seen by ``camera``, noise ``seed``), and record it as the newest
+        entry. ``cut``: the frame starts a new shot."""
+        size = (camera.width, camera.height)
+        if cut or size != self.size:
+            self.reset()
+        elif self.entries and self.cut_camera > 0 and camera_jump(self.entries[-1].camera, camera) > self.cut_camera:
+            self.reset()
+        self.size = size
+        history = tuple(reversed(self.entries[-self.window:]))
+        used = {e.slot for e in history}
+        slot = self._next_slot
+        while slot in used:  # never the slot of a frame this one reads
+            slot = (slot + 1) % self.slots
+        self._next_slot = (slot + 1) % self.slots
+        tf = TemporalFrame(frame, frame_seed(seed, frame), slot, self.slots, history)
+        self.entries = (self.entries + [Entry(frame, slot, camera)])[-self.window:]
+        return tf
+
+
+def run_order(shot: list[int], write: list[int], window: int, cuts: tuple[int, ...] = ()) -> list[tuple[int, bool]]:
+    """The frames a run processes, in the shot's order, each with whether it is written: every frame of
+    ``write`` and, before each, the up to ``window`` frames of ``shot`` that precede it within its shot (not
+    across a cut: a frame in ``cuts`` starts a shot). The frames read only as history are processed but not
+    written - what makes a chunk's first frames identical to a sequential run's."""
+    pos = {f: k for k, f in enumerate(shot)}
+    cut_set = set(cuts)
+    need: set[int] = set()
+    wanted = set(write)
+    for f in write:
+        k = pos.get(f)
+        if k is None:
+            need.add(f)
+            continue
+        need.add(f)
+        j = k
+        while j > 0 and k - j < window and shot[j] not in cut_set:
+            j -= 1
+            need.add(shot[j])
+    ordered = sorted(need, key=lambda f: (pos.get(f, math.inf), f))
+    return [(f, f in wanted) for f in ordered]
