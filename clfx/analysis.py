@@ -45,17 +45,27 @@ def luminance_histogram(runtime, colour: np.ndarray, bins: int = HIST_BINS, lo: 
     return HistogramCounter(runtime, bins, lo, hi)(colour)
 
 
-def analyze(runtime, frames: list[int], read, m: AutoExposure | None = None, progress=None) -> ShotAnalysis:
+def analyze(runtime, frames: list[int], read, m: AutoExposure | None = None, progress=None,
+            skip_missing: bool = False) -> ShotAnalysis:
     """Meter a shot: ``read(frame)`` gives (colour (H, W, C), depth (H, W) or None, camera-to-world 4x4 or None)
-    for each frame number; ``progress(i, n)`` is told after each frame."""
+    for each frame number; ``progress(i, n)`` is told after each frame. A frame whose file is missing
+    (``read`` raises FileNotFoundError) is an InputError, or with ``skip_missing`` listed as missing."""
     m = (m or AutoExposure()).check()
     if not frames:
         raise InputError("a shot analysis needs at least one frame")
     count = HistogramCounter(runtime)
-    hists, depths, cams = [], [], []
+    hists, depths, cams, present, missing = [], [], [], [], []
     size = None
     for i, f in enumerate(frames):
-        colour, depth, cam = read(f)
+        try:
+            colour, depth, cam = read(f)
+        except FileNotFoundError as exc:
+            if not skip_missing:
+                raise InputError(f"frame {f}: {exc.args[0] if exc.args else exc}: no such file (missing input; "
+                                 "--skip-missing skips it)") from None
+            missing.append(f)
+            continue
+        present.append(f)
         if size is None:
             size = colour.shape[:2]
         elif colour.shape[:2] != size:
@@ -71,8 +81,10 @@ def analyze(runtime, frames: list[int], read, m: AutoExposure | None = None, pro
         cams.append(None if cam is None else np.asarray(cam, np.float64))
         if progress is not None:
             progress(i + 1, len(frames))
+    if not present:
+        raise InputError(f"no frame of the shot could be read ({len(missing)} missing)")
     hist = np.stack(hists)
     metered = [metered_ev(h, m.low_percentile, m.high_percentile) for h in hist]
     cut_idx = detect_cuts(hist, depths, cams, m)
-    return ShotAnalysis(list(frames), hist, metered, [frames[t] for t in cut_idx],
-                        exposure_curve(metered, cut_idx, m), depths, m)
+    return ShotAnalysis(present, hist, metered, [present[t] for t in cut_idx],
+                        exposure_curve(metered, cut_idx, m), depths, m, missing)

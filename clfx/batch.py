@@ -272,9 +272,9 @@ class BatchRunner:
         job, results = self.job, self._results
         if n_devices > 1:
             log.info("temporal accumulation: the shot runs in order on %s alone", dev.name)
-        cuts = shot_cuts(job)
+        shot, cuts = shot_of(job)
         seq = dev.proc.sequence(cuts)
-        steps = iter(self._shot_order(frames, cuts))
+        steps = iter(self._shot_order(frames, job.shot_frames or shot or frames, cuts))
         pending: deque = deque()
 
         def read_ahead() -> None:
@@ -294,12 +294,19 @@ class BatchRunner:
         while sum(1 for r in results if r.status != "exists") < reported:
             self._drain(self._finished, results, block=True)
 
-    def _shot_order(self, frames: list[int], cuts) -> list[tuple[int, bool]]:
+    def _shot_order(self, frames: list[int], shot: list[int], cuts) -> list[tuple[int, bool]]:
         """The shot path's frames in order, each with whether it is written (finished outputs are reported
-        as there at once, with --skip-existing, and become history-only frames)."""
+        as there at once, with --skip-existing, and become history-only frames). ``shot``: the whole shot's
+        frames (the job's, its shot analysis's, or its own), which the history frames come from."""
         from clfx.temporal import run_order
 
         job, write = self.job, []
+        in_shot = set(shot)
+        outside = [f for f in frames if f not in in_shot]
+        if outside:
+            raise InputError(f"frame {outside[0]} is not in the shot analysis "
+                             f"{job.settings.auto_exposure.shot_analysis} (temporal accumulation takes the shot's "
+                             "frames and cuts from it): analyze the whole shot")
         for frame in frames:
             out = frame_output(job, frame)
             if job.skip_existing and os.path.lexists(out):
@@ -310,7 +317,7 @@ class BatchRunner:
                     continue
                 log.warning("frame %d: %s exists but %s; processing the frame again", frame, out, why)
             write.append(frame)
-        order = run_order(job.shot_frames or frames, write, job.settings.temporal.frames, tuple(cuts or ()))
+        order = run_order(shot, write, job.settings.temporal.frames, tuple(cuts or ()))
         early = [f for f, w in order if not w]
         if early:
             log.info("temporal accumulation: %d earlier frame(s) processed as history only (%s)", len(early),
@@ -483,15 +490,16 @@ def temporal_on(settings) -> bool:
     return t.enabled and ((settings.ssao_enabled and t.ssao) or (settings.ssgi_enabled and t.ssgi))
 
 
-def shot_cuts(job: Job) -> tuple[int, ...] | None:
-    """The cuts of the job's shot analysis (``auto_exposure.shot_analysis``), or None without one (then a
-    camera jump starts a new history)."""
+def shot_of(job: Job) -> tuple[list[int] | None, tuple[int, ...] | None]:
+    """The frames and cuts of the job's shot analysis (``auto_exposure.shot_analysis``: the whole shot, whatever
+    part of it this run writes), or (None, None) without one (then a camera jump starts a new history)."""
     path = job.settings.auto_exposure.shot_analysis
     if not path:
-        return None
+        return None, None
     from clfx.shot import ShotAnalysis
 
-    return tuple(ShotAnalysis.load_cached(path).cuts)
+    shot = ShotAnalysis.load_cached(path)
+    return shot.shot_frames, tuple(shot.cuts)
 
 
 def _kept_windows(windows):

@@ -218,7 +218,7 @@ class FrameSequence:
             self._warned_pose = True
         if self.processor.loads != self._loads:  # the processor bound another graph meanwhile: empty rings
             self.history.reset()
-        return self.history.advance(frame, camera, self.processor.settings.noise_seed, cut=frame in self.cuts)
+        return self.history.advance(frame, camera, cut=frame in self.cuts)
 
     def _after(self) -> None:
         if self.processor.history_lost:  # the frame was processed alone, into a new graph's rings

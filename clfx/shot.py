@@ -121,6 +121,13 @@ class ShotAnalysis:
     exposure: list[float]
     median_depth: list[float | None] = field(default_factory=list)
     metering: AutoExposure = field(default_factory=AutoExposure)
+    #: frames of the shot that could not be read (skipped): temporal accumulation starts a new history after each
+    missing: list[int] = field(default_factory=list)
+
+    @property
+    def shot_frames(self) -> list[int]:
+        """Every frame of the shot in order, the missing ones included."""
+        return sorted(set(self.frames) | set(self.missing))
 
     def exposure_of(self, frame: int) -> float:
         try:
@@ -129,7 +136,8 @@ class ShotAnalysis:
             raise InputError(f"frame {frame} is not in the shot analysis (frames {self.frames[0]}-{self.frames[-1]})") from None
 
     def to_dict(self) -> dict:
-        return {"schema": SCHEMA, "frames": self.frames, "cuts": self.cuts, "exposure_ev": self.exposure,
+        return {"schema": SCHEMA, "frames": self.frames, "missing": self.missing, "cuts": self.cuts,
+                "exposure_ev": self.exposure,
                 "metered_ev": self.metered, "median_depth": self.median_depth,
                 "metering": {k: getattr(self.metering, k) for k in METERING_FIELDS},
                 "histogram": {"bins": int(self.histograms.shape[1]), "lo": HIST_LO, "hi": HIST_HI,
@@ -162,7 +170,8 @@ class ShotAnalysis:
             hist = np.asarray(doc["histogram"]["counts"], np.int64)
             out = cls(frames, hist, [float(v) for v in doc["metered_ev"]], [int(c) for c in doc["cuts"]],
                       [float(v) for v in doc["exposure_ev"]], list(doc.get("median_depth", [])),
-                      AutoExposure(**{k: v for k, v in doc.get("metering", {}).items() if k in METERING_FIELDS}))
+                      AutoExposure(**{k: v for k, v in doc.get("metering", {}).items() if k in METERING_FIELDS}),
+                      [int(f) for f in doc.get("missing", [])])
         except (KeyError, TypeError, ValueError, SettingsError) as exc:
             raise InputError(f"shot analysis {path}: malformed ({exc})") from None
         if not (len(out.frames) == len(out.exposure) == len(out.metered) == len(hist)):

@@ -6,8 +6,8 @@ taken only where the earlier frame saw the same surface (temporal.cl has the tes
 *raw* results are kept (a ring of ``W + 1`` slots on the device), never their accumulated ones, so what a
 frame writes depends on the inputs of frames ``t - W .. t`` alone: a chunk of a shot that starts ``W`` frames
 early (processing those frames without writing them, :func:`run_order`) reproduces a sequential run bit for
-bit. Each frame's noise is its own (:func:`frame_seed` of the frame number), which is what lets the average
-converge; with temporal accumulation off the noise is the same on every frame, as before.
+bit. Each frame's noise is its own (turned by :func:`frame_offset` of the frame number), which is what lets
+the average converge; with temporal accumulation off the noise is the same on every frame, as before.
 
 A history is a run of consecutive frames of the shot's frame list within one shot: it starts again at a
 scene cut (the shot analysis's cuts, or a camera jump of more than ``auto_exposure.cut_camera`` when there
@@ -27,13 +27,16 @@ from clfx.camera import Camera
 ENTRY_FLOATS = 20
 
 
-def frame_seed(seed: int, frame: int) -> int:
-    """The noise seed of ``frame`` under temporal accumulation: ``seed`` and the frame number mixed by a
-    32-bit integer hash (the same on every host: chunks and workers agree)."""
-    x = (int(seed) ^ ((int(frame) * 0x9E3779B9) & 0xFFFFFFFF)) & 0xFFFFFFFF
-    x = ((x ^ (x >> 16)) * 0x7FEB352D) & 0xFFFFFFFF
-    x = ((x ^ (x >> 15)) * 0x846CA68B) & 0xFFFFFFFF
-    return (x ^ (x >> 16)) & 0xFFFFFFFF
+#: the R2 sequence's steps (Roberts 2018: the plastic number's 1 / g and 1 / g^2), frame to frame
+R2_STEP = (0.7548776662466927, 0.5698402909980532)
+
+
+def frame_offset(frame: int) -> tuple[float, float]:
+    """The offset that turns a frame's noise under temporal accumulation: frame ``frame``'s point of the R2
+    sequence, (0.5 + frame * R2_STEP) mod 1, computed in float64 (the same on every host). Consecutive frames'
+    offsets spread evenly over the unit square, so a window of frames samples the noise's rotations and
+    jitters evenly - random per-frame seeds leave some windows badly stratified."""
+    return tuple(math.fmod(0.5 + frame * step, 1.0) for step in R2_STEP)
 
 
 @dataclass(frozen=True)
@@ -47,22 +50,22 @@ class Entry:
 
 @dataclass(frozen=True)
 class TemporalFrame:
-    """What the temporal passes of one frame need: the frame's noise seed, the ring slot its raw results go to,
-    the ring's size, and the earlier frames to average, newest first."""
+    """What the temporal passes of one frame need: the frame's noise offset, the ring slot its raw results go
+    to, the ring's size, and the earlier frames to average, newest first."""
 
     frame: int
-    seed: int
+    offset: tuple[float, float]
     slot: int
     slots: int
     history: tuple[Entry, ...] = ()
 
     def without_history(self) -> "TemporalFrame":
         """The same frame starting a new history."""
-        return TemporalFrame(self.frame, self.seed, self.slot, self.slots)
+        return TemporalFrame(self.frame, self.offset, self.slot, self.slots)
 
     def key(self) -> tuple:
         """What a compiled graph's arguments depend on (the cameras' matrices included)."""
-        return (self.frame, self.seed, self.slot, self.slots,
+        return (self.frame, self.offset, self.slot, self.slots,
                 tuple((e.frame, e.slot, _camera_key(e.camera)) for e in self.history))
 
     def table(self, camera: Camera) -> np.ndarray:
@@ -122,9 +125,9 @@ class History:
             self.resets += 1
         self.entries = []
 
-    def advance(self, frame: int, camera: Camera, seed: int, *, cut: bool = False) -> TemporalFrame:
-        """The temporal inputs of ``frame`` (seen by ``camera``, noise ``seed``), and record it as the newest
-        entry. ``cut``: the frame starts a new shot."""
+    def advance(self, frame: int, camera: Camera, *, cut: bool = False) -> TemporalFrame:
+        """The temporal inputs of ``frame`` (seen by ``camera``), and record it as the newest entry. ``cut``:
+        the frame starts a new shot."""
         size = (camera.width, camera.height)
         if cut or size != self.size:
             self.reset()
@@ -137,7 +140,7 @@ class History:
         while slot in used:  # never the slot of a frame this one reads
             slot = (slot + 1) % self.slots
         self._next_slot = (slot + 1) % self.slots
-        tf = TemporalFrame(frame, frame_seed(seed, frame), slot, self.slots, history)
+        tf = TemporalFrame(frame, frame_offset(frame), slot, self.slots, history)
         self.entries = (self.entries + [Entry(frame, slot, camera)])[-self.window:]
         return tf
 

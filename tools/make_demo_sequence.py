@@ -4,7 +4,7 @@
     python tools/make_demo_sequence.py OUTDIR [--frames 24] [--size 640x360]
 
 Each frame OUTDIR/demo.%04d.exr holds R G B A (scene-linear colour; the camera dollies forward 5 cm per
-frame), Z (axial depth, sky 1e10), normals.X/Y/Z (view space) and mask; OUTDIR/demo.%04d.json is each frame's
+frame; ``--pan D`` moves it D m right a frame too), Z (axial depth, sky 1e10), normals.X/Y/Z (view space) and mask; OUTDIR/demo.%04d.json is each frame's
 camera and OUTDIR/demo.json the first frame's (a fixed field of view: --fov 50 works for every frame).
 
 A test shot for shot analysis: ``--light-frame N --light-stops S`` dims the light by S stops over the 8 frames
@@ -30,6 +30,15 @@ from clfx.passes.demo_scene import DemoScenePass
 from clfx.device import Runtime
 
 
+def shot_camera(f: int, w: int, h: int, pan: float = 0.0, cut_frame: int | None = None) -> Camera:
+    """Frame ``f``'s camera: a dolly forward of 5 cm a frame (and ``pan`` m a frame to the right, the target
+    with it), or from ``cut_frame`` on the other view: low, from the side, looking across."""
+    if cut_frame is not None and f >= cut_frame:
+        return Camera.look_at(w, h, 50.0, eye=(2.6, 0.6, -1.0 - 0.05 * (f - cut_frame)), target=(-1.5, 0.7, -5.0))
+    x = pan * (f - 1)
+    return Camera.look_at(w, h, 50.0, eye=(x, 1.5, 5.5 - 0.05 * (f - 1)), target=(x, 0.9, -4.0))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("outdir")
@@ -39,6 +48,7 @@ def main(argv=None) -> int:
     ap.add_argument("--light-frame", type=int, default=None, help="the light starts to dim at this frame")
     ap.add_argument("--light-stops", type=float, default=3.0, help="by this many stops over 8 frames")
     ap.add_argument("--cut-frame", type=int, default=None, help="the camera cuts to another view at this frame")
+    ap.add_argument("--pan", type=float, default=0.0, help="the camera also moves this far right each frame [m]")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
     out = Path(a.outdir)
@@ -46,11 +56,7 @@ def main(argv=None) -> int:
     rt = Runtime.create(a.device)
     names = ("R", "G", "B", "A", "Z", "normals.X", "normals.Y", "normals.Z", "mask")
     for f in range(1, a.frames + 1):
-        z = 5.5 - 0.05 * (f - 1)
-        if a.cut_frame is not None and f >= a.cut_frame:  # the other view: low, from the side, looking across
-            cam = Camera.look_at(w, h, 50.0, eye=(2.6, 0.6, -1.0 - 0.05 * (f - a.cut_frame)), target=(-1.5, 0.7, -5.0))
-        else:
-            cam = Camera.look_at(w, h, 50.0, eye=(0.0, 1.5, z), target=(0.0, 0.9, -4.0))
+        cam = shot_camera(f, w, h, a.pan, a.cut_frame)
         light = 1.0
         if a.light_frame is not None and f > a.light_frame:
             light = 2.0 ** (-a.light_stops * min(f - a.light_frame, 8) / 8.0)

@@ -39,9 +39,13 @@ def _metering_options(fn):
 @click.option("--frames", default=None, help="frame set, e.g. 1001-1100 (default: the frames on disk)")
 @click.option("--camera", default=None, help="a camera JSON per frame (a pattern with a frame token): camera jumps "
               "count as cuts")
+@click.option("--skip-missing", is_flag=True, help="list frames whose file is missing as missing instead of failing "
+              "(without --frames: the holes in the frame numbers on disk); temporal accumulation starts a new history "
+              "after each")
 @_metering_options
 @device_option
-def analyze(shot: str, output: str, frames: str | None, camera: str | None, device: str | None, **metering) -> None:
+def analyze(shot: str, output: str, frames: str | None, camera: str | None, skip_missing: bool, device: str | None,
+            **metering) -> None:
     from clfx.camera import Camera
     from clfx.device import Runtime
     from clfx.errors import InputError, SettingsError
@@ -56,11 +60,16 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
     numbers = parse_frames(frames) if frames else pat.frames_on_disk()
     if not numbers:
         raise InputError(f"no frames of {shot} on disk (give --frames)")
+    if not frames and skip_missing and len(numbers) > 1:  # the holes of the sequence on disk are its missing frames
+        step = min(b - a for a, b in zip(numbers, numbers[1:]))
+        numbers = list(range(numbers[0], numbers[-1] + 1, step))
     cams = pattern(camera) if camera else None
     m = AutoExposure(**metering).check()
     rt = Runtime.create(device)
 
     def read(f: int):
+        if not Path(pat.path(f)).exists():
+            raise FileNotFoundError(pat.path(f))
         fr = read_frame([pat.path(f)], require=("color",), camera_needed=False)
         c2w = None
         if cams is not None:
@@ -68,7 +77,7 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, devi
             c2w = cam.view_to_world()
         return fr.color, fr.depth, c2w
 
-    res = run_analysis(rt, numbers, read, m, _progress)
+    res = run_analysis(rt, numbers, read, m, _progress, skip_missing=skip_missing)
     res.save(output)
     ev = res.exposure
     click.echo(f"clfx: {len(numbers)} frames metered -> {output}; cuts at {', '.join(map(str, res.cuts)) or 'none'}; "
@@ -127,7 +136,7 @@ def implicit_analysis(job, io, chunked: bool) -> None:
             return data.color, data.depth, None if cam is None else cam.view_to_world()
 
         rt = open_runtime(io)
-        res = run_analysis(rt, frames, read, ae, _progress)
+        res = run_analysis(rt, frames, read, ae, _progress, skip_missing=job.skip_missing)
         res.save(path)
         log.info("%s: %d frames metered into %s; cuts at %s", what, len(frames), path,
                  ", ".join(map(str, res.cuts)) or "none")

@@ -34,7 +34,12 @@
  * by the range check smoothstep(0, 1, radius / |P.z - scene.z|). Samples projecting outside the frame or
  * onto sky count as unoccluded. occlusion = weighted count / n.
  * The TBN basis is rotated per pixel by an angle hashed from (x mod 4, y mod 4, seed): a 4x4 tile the blur
- * pass removes. The rotation does not depend on the frame number, so a still camera gives still AO.
+ * pass removes.
+ *
+ * Both: every hashed number u in [0, 1) (GTAO's r and u, the hemisphere's turn) is taken as fract(u + o) with
+ * the frame's offset o = frame_offset (.x for r and the turn, .y for u). Without temporal accumulation o = 0,
+ * so the noise does not depend on the frame and a still camera gives still AO; with it, o is the frame's point
+ * of the R2 sequence (clfx.temporal.frame_offset), so consecutive frames turn the pattern evenly.
  */
 #include "clfx_view.h"
 
@@ -102,7 +107,7 @@ inline float gtao_horizon(__global const float* restrict depth, int fw, int fh, 
 __kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __global const uchar* restrict normals,
                         int fw, int fh, __global uchar* restrict out, int ow, int oh, float4 cam, float radius,
                         float falloff, float thickness, int slices, int steps, float intensity, float background,
-                        uint seed)
+                        uint seed, float2 frame_offset)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
@@ -116,7 +121,9 @@ __kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __g
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         float3 v = normalize(-p);
         uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), 1u, seed);
-        float rot = clfx_u01(hsh), jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U));
+        float rot = clfx_u01(hsh) + frame_offset.x, jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U)) + frame_offset.y;
+        rot -= floor(rot);
+        jitter -= floor(jitter);
         float z_stretch = 1.0f + radius / thickness;
         float fade = falloff * radius;
         float sum = 0.0f, open = 0.0f;
@@ -162,7 +169,7 @@ __kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __g
 __kernel void ssao_compute(__global const float* restrict depth, __global const uchar* restrict normals,
                            int fw, int fh, __global const float4* restrict kernel_vectors, int n_samples,
                            __global uchar* restrict out, int ow, int oh, float4 cam, float radius,
-                           float bias, float intensity, float background, uint seed)
+                           float bias, float intensity, float background, uint seed, float2 frame_offset)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
@@ -173,7 +180,8 @@ __kernel void ssao_compute(__global const float* restrict depth, __global const 
     float visibility = 1.0f;
     if (surface) {
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
-        float angle = 6.2831853f * clfx_u01(clfx_hash4((uint)(x & 3), (uint)(y & 3), 0u, seed));
+        float turn = clfx_u01(clfx_hash4((uint)(x & 3), (uint)(y & 3), 0u, seed)) + frame_offset.x;
+        float angle = 6.2831853f * (turn - floor(turn));
         float3 t, b;
         clfx_basis(n, (float3)(cos(angle), sin(angle), 0.0f), &t, &b);
         float occlusion = 0.0f;

@@ -5,7 +5,8 @@
  * Output: ssgi_raw (4 ch) = (average incoming light over the rays, 1); sky pixels write 0.
  * Per pixel, ray_count cosine-weighted directions in the normal hemisphere:
  *   u1 = (k + h1) / ray_count (stratified), u2 = fract(h2 + k * 0.618034), with h1, h2 hashed from
- *   (x, y, seed); local direction (sqrt(u1) cos 2pi u2, sqrt(u1) sin 2pi u2, sqrt(1 - u1)) in the basis
+ *   (x, y, seed) and turned by the frame's offset o (h = fract(h + o); o = 0 without temporal accumulation,
+ *   see ssao.cl); local direction (sqrt(u1) cos 2pi u2, sqrt(u1) sin 2pi u2, sqrt(1 - u1)) in the basis
  *   (t, b, n) built from n and the view +X axis (clfx_basis).
  * Each ray is marched max_steps equal steps up to radius (view units) and projected; a hit is a step
  * that lands behind the stored depth (by more than 0.1 % of it, against self-hits) by less than
@@ -19,7 +20,8 @@
 __kernel void ssgi_compute(__global const uchar* restrict scene, __global const float* restrict depth,
                            __global const uchar* restrict normals, int fw, int fh,
                            __global uchar* restrict out, int ow, int oh, float4 cam, float radius,
-                           float thickness, int ray_count, int max_steps, float background, uint seed)
+                           float thickness, int ray_count, int max_steps, float background, uint seed,
+                           float2 frame_offset)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
@@ -35,7 +37,9 @@ __kernel void ssgi_compute(__global const uchar* restrict scene, __global const 
         float3 t, b;
         clfx_basis(n, (float3)(1.0f, 0.0f, 0.0f), &t, &b);
         uint h = clfx_hash4((uint)x, (uint)y, 0u, seed);
-        float h1 = clfx_u01(h), h2 = clfx_u01(clfx_hash_u32(h ^ 0x68e31da4U));
+        float h1 = clfx_u01(h) + frame_offset.x, h2 = clfx_u01(clfx_hash_u32(h ^ 0x68e31da4U)) + frame_offset.y;
+        h1 -= floor(h1);
+        h2 -= floor(h2);
         float step = radius / (float)max_steps;
         for (int k = 0; k < ray_count; ++k) {
             float u1 = ((float)k + h1) / (float)ray_count;

@@ -58,7 +58,7 @@ class SsaoPass(ScreenSpacePass):
                     "cam": Cam(self.camera, self.name), "radius": F32(s.ssao_radius), "falloff": F32(s.ssao_falloff),
                     "thickness": F32(s.ssao_thickness), "slices": I32(s.ssao_slices), "steps": I32(s.ssao_steps),
                     "intensity": F32(s.ssao_intensity), "background": F32(s.background_depth),
-                    "seed": U32(self.noise_seed("ssao"))}
+                    "seed": U32(s.noise_seed), "frame_offset": self.frame_offset("ssao")}
             return [Step("ssao_gtao", (out.width, out.height), args, kernel_file="ssao.cl",
                          options=opts + out.build_defines("OUT") + ("-DSSAO_GTAO=1",))]
         kv = ssao_kernel(s.ssao_sample_count)
@@ -66,6 +66,6 @@ class SsaoPass(ScreenSpacePass):
                 "out": Out("ssao_raw"), "ow": I32(out.width), "oh": I32(out.height),
                 "cam": Cam(self.camera, self.name), "radius": F32(s.ssao_radius), "bias": F32(s.ssao_bias),
                 "intensity": F32(s.ssao_intensity), "background": F32(s.background_depth),
-                "seed": U32(self.noise_seed("ssao"))}
+                "seed": U32(s.noise_seed), "frame_offset": self.frame_offset("ssao")}
         return [Step("ssao_compute", (out.width, out.height), args, kernel_file="ssao.cl",
                      options=opts + out.build_defines("OUT") + ("-DSSAO_GTAO=0",))]

@@ -29,6 +29,6 @@ class SsgiPass(ScreenSpacePass):
                 "oh": I32(out.height), "cam": Cam(self.camera, self.name), "radius": F32(s.ssgi_radius),
                 "thickness": F32(s.ssgi_thickness), "ray_count": I32(s.ssgi_ray_count),
                 "max_steps": I32(s.ssgi_max_steps), "background": F32(s.background_depth),
-                "seed": U32(self.noise_seed("ssgi"))}
+                "seed": U32(s.noise_seed), "frame_offset": self.frame_offset("ssgi")}
         return [Step("ssgi_compute", (out.width, out.height), args, kernel_file="ssgi.cl",
                      options=opts + out.build_defines("OUT"))]

@@ -10,7 +10,7 @@ for another size of the same aspect) as a :class:`clfx.graph.Cam` argument.
 from __future__ import annotations
 
 from clfx.camera import Camera
-from clfx.graph import I32, Buf, Pass, Read
+from clfx.graph import F2, I32, Buf, Pass, Read, Scalar
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 from clfx.temporal import TemporalFrame
@@ -37,11 +37,12 @@ class ScreenSpacePass(Pass):
     switch = ""  # the GraphicsSettings flag that enables the pass
     temporal: TemporalFrame | None = None
 
-    def noise_seed(self, effect: str) -> int:
-        """The seed of ``effect``'s noise: ``noise_seed``, or the frame's own under temporal accumulation."""
+    def frame_offset(self, effect: str) -> Scalar:
+        """What turns ``effect``'s noise this frame (a float2): 0, or the frame's own under temporal
+        accumulation (clfx.temporal.frame_offset)."""
         if temporal_active(self.settings, self.temporal, effect):
-            return self.temporal.seed
-        return self.settings.noise_seed
+            return F2(*self.temporal.offset)
+        return F2(0.0, 0.0)
 
     def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, name: str | None = None) -> None:
         super().__init__(name)

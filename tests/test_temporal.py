@@ -1,0 +1,252 @@
+"""Temporal accumulation (clfx/temporal.py, temporal.cl, FrameSequence, the batch runner's shot path): the kernel
+against its NumPy reference, the host's history rules, chunk identity and bad shots."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clfx.camera import Camera
+from clfx.pipeline import FrameProcessor
+from clfx.settings import GraphicsSettings
+from clfx.temporal import R2_STEP, History, frame_offset, run_order
+from tests.reference.temporal import temporal_accumulate
+
+ROOT = Path(__file__).resolve().parent.parent
+W, H = 96, 54
+
+
+def _settings(temporal=True, **kw) -> GraphicsSettings:
+    s = GraphicsSettings()
+    s.ssao_enabled = s.ssgi_enabled = True
+    s.temporal.enabled = temporal
+    s.color_grading.dither = False
+    for k, v in kw.items():
+        setattr(s.temporal, k, v)
+    return s
+
+
+def _camera(f: int, w: int = W, h: int = H) -> Camera:
+    x = 0.05 * f  # a pan and a dolly: every pixel moves, some by more than one pixel a frame
+    return Camera.look_at(w, h, 50.0, eye=(x, 1.5, 5.5 - 0.08 * f), target=(x, 0.9, -4.0))
+
+
+CAPTURE = ("ssao_raw@1", "ssao_raw", "ssgi_raw@1", "ssgi_raw", "depth", "normals")
+
+
+def _gbuf(cam, c):
+    return (c["depth"], c["normals"], cam.world_to_view, (cam.fx, cam.fy, cam.cx, cam.cy))
+
+
+def test_accumulation_matches_the_numpy_reference(runtime):
+    """Each frame's accumulated SSAO (full res, 1 ch half) and SSGI (half res, 4 ch) against temporal_accumulate
+    over the same window of raw results, on a moving camera; and the history grows to the window."""
+    s = _settings(frames=3)
+    seq = FrameProcessor(runtime, s, dither_bits=0).sequence(())
+    done = {}
+    cos_tol = math.cos(math.radians(s.temporal.normal_tolerance))
+    for f in range(1, 6):
+        cam = _camera(f)
+        window = list(reversed(seq.history.entries[-3:]))
+        c = seq.demo(W, H, f, camera=cam, capture=CAPTURE).intermediates
+        done[f] = (cam, c)
+        assert [e.frame for e in window] == list(range(f - 1, max(0, f - 4), -1))
+        for raw, acc, tol in (("ssao_raw@1", "ssao_raw", 1e-3), ("ssgi_raw@1", "ssgi_raw", 2e-3)):
+            hist = [(done[e.frame][1][raw],) + _gbuf(done[e.frame][0], done[e.frame][1]) for e in window]
+            want, n = temporal_accumulate(c[raw], c["depth"], c["normals"], (cam.fx, cam.fy, cam.cx, cam.cy),
+                                          cam.world_to_view, hist, s.temporal.depth_tolerance, cos_tol,
+                                          weights=True)
+            got = c[acc].astype(np.float64)
+            err = np.abs(got - want)
+            scale = np.maximum(np.abs(want), 1.0)
+            # half output (AO) / float32 (GI); a pixel whose nearest earlier pixel or test sits on an edge in
+            # float32 against float64 may take another sample: at most 0.5 % of the pixels
+            assert np.mean(err > tol * scale) <= 0.005, (f, raw, float(err.max()))
+            if f > 1:
+                assert n[c["depth"][::c["depth"].shape[0] // n.shape[0], ::c["depth"].shape[1] // n.shape[1]]
+                         < 1e9].mean() > 1.0 + 0.8 * min(f - 1, 3)  # most pixels average nearly every frame
+
+
+def test_still_frames_average_their_raw_results_and_noise_turns(runtime):
+    """Three identical frames: without temporal accumulation three identical outputs (as before); with it each
+    frame's raw noise differs and the third frame's result is the mean of the three raw results."""
+    cam = _camera(0)
+    off = FrameProcessor(runtime, _settings(False), dither_bits=0).sequence(())
+    outs = [off.demo(W, H, f, camera=cam, capture=("ssao",)).intermediates["ssao"] for f in (1, 2, 3)]
+    assert all(np.array_equal(outs[0], o) for o in outs[1:])
+    on = FrameProcessor(runtime, _settings(), dither_bits=0).sequence(())
+    raws = []
+    for f in (1, 2, 3):
+        c = on.demo(W, H, f, camera=cam, capture=("ssao_raw@1", "ssao_raw")).intermediates
+        raws.append(c["ssao_raw@1"].astype(np.float64))
+    assert not np.array_equal(raws[0], raws[1]) and not np.array_equal(raws[1], raws[2])
+    np.testing.assert_allclose(c["ssao_raw"].astype(np.float64), np.mean(raws, axis=0), atol=5e-4)
+    # and the average is less noisy than one frame: its high-frequency part (pixel minus its 4 neighbours) falls
+    hf = lambda a: np.abs(4 * a[1:-1, 1:-1] - a[:-2, 1:-1] - a[2:, 1:-1] - a[1:-1, :-2] - a[1:-1, 2:]).mean()  # noqa: E731
+    assert hf(c["ssao_raw"].astype(np.float64)) < 0.75 * hf(raws[2])
+
+
+def test_a_single_frame_is_processed_as_before(runtime):
+    """FrameProcessor.process without a sequence (the Python API's single frame) ignores temporal settings."""
+    s = _settings()
+    plain = FrameProcessor(runtime, _settings(False), dither_bits=0).demo(W, H, camera=_camera(1))
+    alone = FrameProcessor(runtime, s, dither_bits=0).demo(W, H, camera=_camera(1))
+    np.testing.assert_array_equal(plain.image, alone.image)
+    assert "SsaoTemporalPass" not in alone.pass_times_ms
+
+
+def test_frame_offsets_follow_r2():
+    assert frame_offset(0) == (0.5, 0.5)
+    for f in (1, 7, 1001, 123456):
+        for k in (0, 1):
+            want = (0.5 + f * R2_STEP[k]) % 1.0
+            assert frame_offset(f)[k] == pytest.approx(want, abs=1e-9) and 0.0 <= frame_offset(f)[k] < 1.0
+    # eight consecutive frames cover each quarter of the unit square
+    pts = np.array([frame_offset(f) for f in range(10, 18)])
+    quads = {(int(x * 2), int(y * 2)) for x, y in pts}
+    assert len(quads) == 4
+
+
+def test_history_window_cuts_and_size_changes():
+    h = History(window=3)
+    cam = _camera(1)
+    seen = []
+    for f in range(1, 7):
+        tf = h.advance(f, cam)
+        seen.append(tf)
+        assert tf.slot not in {e.slot for e in tf.history} and 0 <= tf.slot < 4
+    assert [e.frame for e in seen[-1].history] == [5, 4, 3]
+    assert h.advance(7, cam, cut=True).history == ()  # a cut starts over
+    assert [e.frame for e in h.advance(8, cam).history] == [7]
+    assert h.advance(9, _camera(1, 48, 27)).history == ()  # another frame size starts over
+    h.reset()
+    assert h.advance(10, _camera(1, 48, 27)).history == ()
+    jumpy = History(window=3, cut_camera=1.0)
+    jumpy.advance(1, _camera(1))
+    assert len(jumpy.advance(2, _camera(2)).history) == 1
+    far = Camera.look_at(W, H, 50.0, eye=(5.0, 1.5, 0.0), target=(0.0, 0.9, -4.0))
+    assert jumpy.advance(3, far).history == ()  # a camera jump farther than cut_camera: a cut
+    table = seen[-1].table(cam)
+    assert table.shape == (3, 20) and table.dtype == np.float32
+    np.testing.assert_allclose(table[0, :12].reshape(3, 4), np.eye(4)[:3], atol=1e-6)  # the same camera: identity
+
+
+def test_run_order_brings_the_earlier_frames_of_a_chunk():
+    shot = list(range(1, 21))
+    assert run_order(shot, [1, 2, 3], 4) == [(1, True), (2, True), (3, True)]
+    assert run_order(shot, [10, 11], 4) == [(6, False), (7, False), (8, False), (9, False), (10, True), (11, True)]
+    assert run_order(shot, [15, 16], 4, cuts=(14,)) == [(14, False), (15, True), (16, True)]  # not across a cut
+    assert run_order(shot, [14], 4, cuts=(14,)) == [(14, True)]
+    assert run_order([1, 3, 5, 7, 9], [7], 2) == [(3, False), (5, False), (7, True)]  # the shot's own frames
+
+
+def _shot(tmp_path, frames=13, cut=9, size="48x27"):
+    r = subprocess.run([sys.executable, "-m", "tools.make_demo_sequence", str(tmp_path / "shot"), "--frames", str(frames),
+                        "--size", size, "--cut-frame", str(cut), "--pan", "0.04"], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    return tmp_path / "shot"
+
+
+def _exr(path):
+    from clfx.io import read_image_file
+
+    part = read_image_file(str(path)).parts[0]
+    return np.stack([part.channels[c] for c in sorted(part.channels)], -1)
+
+
+def test_every_chunking_writes_the_same_pixels(tmp_path):
+    """A sequential run against --chunk K/N (N = 13, 3 and 2: parts of 1, 4-5 and 6-7 frames), farm tasks'
+    --frame ranges of 1, 5 and 12 frames with the shot analysis, and a local Dask cluster with --chunk-size 1, 5
+    and 12: pixel-identical outputs and AOVs (EXR float), across a cut."""
+    from tests.test_cli import clfx
+
+    shot = _shot(tmp_path)
+    common = [shot / "demo.%04d.exr", "--camera", shot / "demo.%04d.json", "--ssao", "--ssgi", "--temporal",
+              "--temporal-frames", "4", "--bits", "float", "--linear", "--aov", "ssao,ssgi", "--aov-files", "layers"]
+    r = clfx("process", *common, "-o", tmp_path / "all" / "o.%04d.exr", "--frames", "1-13")
+    assert r.returncode == 0, r.stderr
+    analysis = tmp_path / "all" / "o.analysis.json"
+    assert analysis.exists() and "cuts at 9" in r.stderr
+    ref = {f: (_exr(tmp_path / "all" / f"o.{f:04d}.exr"), _exr(tmp_path / "all" / f"o.{f:04d}.aovs.exr"))
+           for f in range(1, 14)}
+    runs = {"chunk": [], "farm": [], "cluster": []}
+    for size in (1, 5, 12):
+        n = math.ceil(13 / size)
+        for k in range(1, n + 1) if size != 1 else (4, 10):  # size 1: a frame after the history fills, one after the cut
+            out = tmp_path / f"chunk{size}" / "o.%04d.exr"
+            r = clfx("process", *common, "-o", out, "--frames", "1-13", "--chunk", f"{k}/{n}", "--shot-analysis",
+                     analysis)
+            assert r.returncode == 0, r.stderr
+        runs["chunk"].append(tmp_path / f"chunk{size}")
+        first = 6 if size != 12 else 2  # a farm task: a frame range; the shot comes from the analysis
+        out = tmp_path / f"farm{size}" / "o.%04d.exr"
+        r = clfx("process", *common, "-o", out, "--frames", f"{first}-{min(13, first + size - 1)}", "--shot-analysis",
+                 analysis)
+        assert r.returncode == 0, r.stderr
+        runs["farm"].append(tmp_path / f"farm{size}")
+    for size in (1, 5, 12):
+        out = tmp_path / f"cluster{size}" / "o.%04d.exr"
+        r = clfx("process", *common, "-o", out, "--frames", "1-13", "--shot-analysis", analysis, "--cluster",
+                 "local:2", "--chunk-size", str(size))
+        assert r.returncode == 0, r.stderr
+        runs["cluster"].append(tmp_path / f"cluster{size}")
+    checked = 0
+    for kind, folders in runs.items():
+        for folder in folders:
+            for f in range(1, 14):
+                p = folder / f"o.{f:04d}.exr"
+                if p.exists():
+                    np.testing.assert_array_equal(_exr(p), ref[f][0], err_msg=f"{kind} {folder.name} frame {f}")
+                    np.testing.assert_array_equal(_exr(folder / f"o.{f:04d}.aovs.exr"), ref[f][1])
+                    checked += 1
+    assert checked == (2 + 13 + 13) + (1 + 5 + 12) + 3 * 13  # --chunk; farm ranges; cluster
+
+
+def test_bad_shots_reset_the_history_or_fail_in_one_line(tmp_path):
+    """A missing frame: skipped, and the next frame starts a new history (the same pixels as a run that starts
+    there); a missing camera: that frame fails in one line; a frame of another size: its own history."""
+    from tests.test_cli import clfx
+
+    shot = _shot(tmp_path, frames=8, cut=99)
+    common = ["--camera", shot / "demo.%04d.json", "--ssao", "--temporal", "--temporal-frames", "3", "--bits",
+              "float", "--linear"]
+    (shot / "demo.0004.exr").rename(tmp_path / "away.exr")
+    r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "gap" / "o.%04d.exr", "--frames", "1-8",
+             "--skip-missing")
+    assert r.returncode != 0 and "demo.0004.exr: no such file" in r.stderr, r.stderr
+    r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "from5" / "o.%04d.exr", "--frames", "5-8")
+    assert r.returncode == 0, r.stderr
+    for f in range(5, 9):  # after the gap the history holds frames 5.. only
+        np.testing.assert_array_equal(_exr(tmp_path / "gap" / f"o.{f:04d}.exr"),
+                                      _exr(tmp_path / "from5" / f"o.{f:04d}.exr"))
+    r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "part" / "o.%04d.exr", "--frames", "6-8",
+             "--shot-analysis", tmp_path / "gap" / "o.analysis.json")
+    assert r.returncode == 0, r.stderr
+    for f in range(6, 9):  # a chunk's earlier frames meet the same gap (the analysis lists frame 4 as missing)
+        np.testing.assert_array_equal(_exr(tmp_path / "part" / f"o.{f:04d}.exr"),
+                                      _exr(tmp_path / "gap" / f"o.{f:04d}.exr"))
+    (tmp_path / "away.exr").rename(shot / "demo.0004.exr")
+    r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "full" / "o.%04d.exr", "--frames", "1-8")
+    assert r.returncode == 0, r.stderr
+    (shot / "demo.0006.json").rename(tmp_path / "away.json")
+    r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "nocam" / "o.%04d.exr", "--frames", "1-8")
+    assert r.returncode != 0 and "demo.0006.json" in r.stderr.strip().splitlines()[-1], r.stderr
+    assert not (tmp_path / "nocam").exists()  # the shot is metered first: nothing is written
+    r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "nocam" / "o.%04d.exr", "--frames", "1-8",
+             "--keep-going", "--shot-analysis", tmp_path / "full" / "o.analysis.json")
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.splitlines() if "frame 6" in ln and "demo.0006.json" in ln]
+    assert len(lines) == 1, r.stderr
+    assert not (tmp_path / "nocam" / "o.0006.exr").exists()
+    for f in (1, 2, 3, 4, 5):
+        np.testing.assert_array_equal(_exr(tmp_path / "nocam" / f"o.{f:04d}.exr"),
+                                      _exr(tmp_path / "full" / f"o.{f:04d}.exr"))
+    # after the frame without a camera the history starts again: frame 7 as a run that starts at 7
+    r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "from7" / "o.%04d.exr", "--frames", "7-8")
+    assert r.returncode == 0, r.stderr
+    np.testing.assert_array_equal(_exr(tmp_path / "nocam" / "o.0007.exr"), _exr(tmp_path / "from7" / "o.0007.exr"))

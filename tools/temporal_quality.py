@@ -1,0 +1,191 @@
+#!/usr/bin/env python3
+"""Temporal accumulation against the converged reference, on a moving shot of the demo scene.
+
+The shot: ``--frames`` frames of ``--size`` whose camera dollies forward 5 cm and pans 3 cm a frame (the test
+shot of tools/make_demo_sequence.py with ``--pan 0.03``), cut to another view at ``--cut``. Per frame, the
+ray-traced reference (AO at 1 m; GI's indirect light albedo x E) at ``--spp`` samples, and three runs of the
+chain (SSAO, SSGI at their defaults otherwise):
+
+* ``single``: each frame alone (temporal off: the same noise every frame, as before);
+* ``single 4x``: each frame alone at four times the samples (``ssao_slices`` x4, ``ssgi_ray_count`` x4);
+* ``temporal``: ``temporal.enabled`` at the default samples, the shot in order through one FrameSequence.
+
+Scores (surface pixels; SSGI without the emitter), each the mean over the shot's frames and the mean over its
+last frames (``--settled``: those with a full history; the frames right after the cut build theirs):
+
+* ``mae``: mean |out - reference| (AO visibility; GI indirect RGB);
+* ``noise``: mean |out - the estimator's own converged result| (the same settings averaged over ``--seeds``
+  noise seeds at 4x samples): the part of the error that more samples remove - the screen-space method's own
+  bias is common to all three and stays;
+* ``flicker``: mean |out_t - out_(t-1)| over pixels where the reference changes by less than ``--still``
+  between the two frames (not across the cut).
+
+A fourth row scores that converged estimator itself: its flicker is what the surfaces' own change (the view
+moves) leaves when there is no noise at all.
+
+Device time: each pass's mean over the shot (OpenCL profiling), for each run. ``--json`` writes everything.
+Run from the repository root: ``python -m tools.temporal_quality [--device 1:0] [--json t.json]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from clfx.camera import Camera
+from clfx.device import Runtime
+from clfx.graph import RenderGraph
+from clfx.passes.reference import ReferencePass
+from clfx.pipeline import FrameProcessor
+from clfx.settings import GraphicsSettings
+from tools.make_demo_sequence import shot_camera
+
+AO_DISTANCE = 1.0
+
+
+def settings(temporal: bool = False, samples: int = 1, seed: int = 0) -> GraphicsSettings:
+    s = GraphicsSettings()
+    s.ssao_enabled = s.ssgi_enabled = True
+    s.ssao_radius = AO_DISTANCE
+    s.ssao_slices *= samples
+    s.ssgi_ray_count *= samples
+    s.noise_seed = seed
+    s.temporal.enabled = temporal
+    s.color_grading.dither = False
+    return s
+
+
+def reference(rt: Runtime, mode: str, cam: Camera, spp: int) -> np.ndarray:
+    g = RenderGraph()
+    g.add_pass(ReferencePass(mode, camera=cam, spp=spp, ao_distance=AO_DISTANCE))
+    g.add_output("reference")
+    return g.compile(rt, cam.width, cam.height).execute()["reference"]
+
+
+def _up(a: np.ndarray, w: int, h: int) -> np.ndarray:
+    """A half-resolution buffer at full resolution (each full pixel takes the low-res pixel it lies in)."""
+    ys = (np.arange(h) * a.shape[0]) // h
+    xs = (np.arange(w) * a.shape[1]) // w
+    return a[ys][:, xs]
+
+
+def run_shot(rt: Runtime, s: GraphicsSettings, cams: list[Camera], cut: int | None):
+    """Each frame's (AO, GI indirect, albedo, ids) and the per-pass device times, the shot run in order."""
+    proc = FrameProcessor(rt, s, dither_bits=0)
+    seq = proc.sequence(cuts=(cut,) if cut else ())
+    out, times = [], []
+    for f, cam in enumerate(cams, start=1):
+        r = seq.demo(cam.width, cam.height, f, camera=cam, capture=("ssao", "ssgi", "albedo", "object_id"))
+        c = r.intermediates
+        w, h = cam.width, cam.height
+        alb = c["albedo"][..., :3]
+        out.append((_up(c["ssao"].astype(np.float32), w, h),
+                    s.ssgi_intensity * _up(c["ssgi"], w, h)[..., :3] * alb, alb, c["object_id"]))
+        times.append(r.pass_times_ms)
+    mean_t = {k: float(np.mean([t.get(k, 0.0) for t in times[1:] or times])) for k in times[0]}
+    return out, mean_t
+
+
+def scores(runs, refs, converged, cut: int | None, still: float, settled: list[int]) -> dict:
+    res = {}
+    for name, frames in runs.items():
+        per = {"ao": {"mae": [], "noise": [], "flicker": []}, "gi": {"mae": [], "noise": [], "flicker": []}}
+        for k, (ao, gi, alb, ids) in enumerate(frames):
+            surf = ids > 0
+            gsurf = surf & (ids != 13)
+            ao_ref, gi_ref = refs[k]
+            per["ao"]["mae"].append(float(np.abs(ao - ao_ref)[surf].mean()))
+            per["gi"]["mae"].append(float(np.abs(gi - gi_ref)[gsurf].mean()))
+            per["ao"]["noise"].append(float(np.abs(ao - converged[k][0])[surf].mean()))
+            per["gi"]["noise"].append(float(np.abs(gi - converged[k][1])[gsurf].mean()))
+            if k == 0 or (cut and k + 1 == cut):
+                per["ao"]["flicker"].append(np.nan)
+                per["gi"]["flicker"].append(np.nan)
+                continue
+            pao, pgi, _, pids = frames[k - 1]
+            both = surf & (pids > 0)
+            m = both & (np.abs(ao_ref - refs[k - 1][0]) < still)
+            per["ao"]["flicker"].append(float(np.abs(ao - pao)[m].mean()) if m.any() else np.nan)
+            gboth = both & (ids != 13) & (pids != 13)
+            gm = gboth & (np.abs(gi_ref - refs[k - 1][1]).max(axis=-1) < still)
+            per["gi"]["flicker"].append(float(np.abs(gi - pgi).max(axis=-1)[gm].mean()) if gm.any() else np.nan)
+        res[name] = {eff: {metric: {"all": float(np.nanmean(v)), "settled": float(np.nanmean([v[i] for i in settled])),
+                                    "per_frame": v}
+                           for metric, v in d.items()} for eff, d in per.items()}
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--size", default="320x180")
+    ap.add_argument("--frames", type=int, default=24)
+    ap.add_argument("--cut", type=int, default=17, help="the frame that cuts to another view (0: none)")
+    ap.add_argument("--spp", type=int, default=1024, help="reference samples per pixel")
+    ap.add_argument("--seeds", type=int, default=16, help="noise seeds of the converged estimator")
+    ap.add_argument("--converged-samples", type=int, default=4, help="its samples (times the defaults)")
+    ap.add_argument("--still", type=float, default=0.001, help="the flicker mask's largest reference change")
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    w, h = (int(v) for v in a.size.lower().split("x"))
+    rt = Runtime.create(a.device)
+    cut = a.cut or None
+    cams = [shot_camera(f, w, h, pan=0.03, cut_frame=cut) for f in range(1, a.frames + 1)]
+    t0 = time.perf_counter()
+    refs = []
+    for cam in cams:
+        ao = reference(rt, "ao", cam, a.spp)[..., 0]
+        e = reference(rt, "gi", cam, a.spp)[..., :3]
+        refs.append([ao, e])
+    print(f"references: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    runs, times = {}, {}
+    for name, s in (("single", settings()), ("single 4x", settings(samples=4)), ("temporal", settings(True))):
+        runs[name], times[name] = run_shot(rt, s, cams, cut)
+    for k, (_, _, alb, _) in enumerate(runs["single"]):
+        refs[k][1] = refs[k][1] * alb
+    conv = None
+    for seed in range(a.seeds):
+        frames, _ = run_shot(rt, settings(samples=a.converged_samples, seed=seed + 1), cams, cut)
+        if conv is None:
+            conv = [[ao.astype(np.float64), gi.astype(np.float64)] for ao, gi, _, _ in frames]
+        else:
+            for c, (ao, gi, _, _) in zip(conv, frames):
+                c[0] += ao
+                c[1] += gi
+    conv = [[c[0] / a.seeds, c[1] / a.seeds] for c in conv]
+    runs["converged"] = [(c[0], c[1], f[2], f[3]) for c, f in zip(conv, runs["single"])]
+    window = GraphicsSettings().temporal.frames
+    settled = [k for k in range(a.frames) if k >= window and (not cut or not (cut - 1 <= k < cut - 1 + window))]
+    res = {"device": rt.info.short(), "size": [w, h], "frames": a.frames, "cut": cut, "spp": a.spp,
+           "seeds": a.seeds, "settled_frames": [k + 1 for k in settled],
+           "scores": scores(runs, refs, conv, cut, a.still, settled), "device_ms": times}
+    print(table(res))
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(res, fh, indent=1)
+    return 0
+
+
+def table(res: dict) -> str:
+    lines = [f"{res['device']}, {res['size'][0]}x{res['size'][1]}, {res['frames']} frames (cut at {res['cut']}), "
+             f"reference {res['spp']} spp; all frames / settled frames",
+             "", "| run | AO MAE | AO noise | AO flicker | GI MAE | GI noise | GI flicker |", "|---|---|---|---|---|---|---|"]
+    for name, d in res["scores"].items():
+        if name == "converged":
+            name = f"converged ({res['seeds']} seeds)"
+        cells = [f"{d[e][m]['all']:.4f} / {d[e][m]['settled']:.4f}" for e in ("ao", "gi")
+                 for m in ("mae", "noise", "flicker")]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    passes = [p for p in res["device_ms"]["temporal"] if p.startswith(("Ssao", "Ssgi"))]
+    lines += ["", "| run | " + " | ".join(passes) + " | sum | chain |", "|---|" + "---|" * (len(passes) + 2)]
+    for name, t in res["device_ms"].items():  # (the converged estimator is not timed)
+        lines.append(f"| {name} | " + " | ".join(f"{t.get(p, 0.0):.1f}" for p in passes) +
+                     f" | {sum(t.get(p, 0.0) for p in passes):.1f} | {sum(t.values()):.1f} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
