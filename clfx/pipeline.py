@@ -194,7 +194,8 @@ class FrameSequence:
         s = processor.settings
         self.processor = processor
         self.cuts = frozenset(cuts or ())
-        self.history = History(s.temporal.frames, cut_camera=0.0 if cuts is not None else s.auto_exposure.cut_camera)
+        self.history = History(s.temporal.frames, cut_camera=0.0 if cuts is not None else s.auto_exposure.cut_camera,
+                               tapered=s.temporal.weights == "tapered")
         self._loads = processor.loads
         self._warned_pose = False
 

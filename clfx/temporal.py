@@ -23,7 +23,7 @@ import numpy as np
 from clfx.camera import Camera
 
 #: floats per history entry in the table temporal.cl reads: the 3x4 transform from the frame's view space to
-#: the earlier frame's (rows), that frame's (fx, fy, cx, cy), and (ring slot, 0, 0, 0)
+#: the earlier frame's (rows), that frame's (fx, fy, cx, cy), and (ring slot, weight, 0, 0)
 ENTRY_FLOATS = 20
 
 
@@ -58,14 +58,21 @@ class TemporalFrame:
     slot: int
     slots: int
     history: tuple[Entry, ...] = ()
+    tapered: bool = True  # weights falling with age (temporal.weights = tapered), else all 1 (box)
+
+    def weight(self, age: int) -> float:
+        """The weight of the earlier frame ``age`` frames back (the frame's own weighs 1): tapered,
+        (W + 1 - age) / (W + 1) for the window W = slots - 1, so that a frame leaving the window has nearly no
+        weight left and the average changes smoothly from frame to frame; box, 1."""
+        return (self.slots - age) / self.slots if self.tapered else 1.0
 
     def without_history(self) -> "TemporalFrame":
         """The same frame starting a new history."""
-        return TemporalFrame(self.frame, self.offset, self.slot, self.slots)
+        return TemporalFrame(self.frame, self.offset, self.slot, self.slots, (), self.tapered)
 
     def key(self) -> tuple:
         """What a compiled graph's arguments depend on (the cameras' matrices included)."""
-        return (self.frame, self.offset, self.slot, self.slots,
+        return (self.frame, self.offset, self.slot, self.slots, self.tapered,
                 tuple((e.frame, e.slot, _camera_key(e.camera)) for e in self.history))
 
     def table(self, camera: Camera) -> np.ndarray:
@@ -82,6 +89,7 @@ class TemporalFrame:
             rows[k, :12] = m[:3, :4].reshape(12)
             rows[k, 12:16] = (cam.fx, cam.fy, cam.cx, cam.cy)
             rows[k, 16] = e.slot
+            rows[k, 17] = self.weight(k + 1)
         return rows.astype(np.float32)
 
 
@@ -110,6 +118,7 @@ class History:
 
     window: int
     cut_camera: float = 0.0
+    tapered: bool = True
     entries: list[Entry] = field(default_factory=list)
     size: tuple[int, int] | None = None
     resets: int = 0  # how often a history was started again (cuts, gaps, size changes)
@@ -140,7 +149,7 @@ class History:
         while slot in used:  # never the slot of a frame this one reads
             slot = (slot + 1) % self.slots
         self._next_slot = (slot + 1) % self.slots
-        tf = TemporalFrame(frame, frame_offset(frame), slot, self.slots, history)
+        tf = TemporalFrame(frame, frame_offset(frame), slot, self.slots, history, self.tapered)
         self.entries = (self.entries + [Entry(frame, slot, camera)])[-self.window:]
         return tf
 

@@ -315,3 +315,28 @@ def test_clfx_process_meters_the_shot_itself_and_a_resumed_run_keeps_it(tmp_path
     ok = clfx("farm", "--", tmp_path / "in.####.exr", "-o", out, "--frames", "1-5", "--auto-exposure",
               "--shot-analysis", made)
     assert ok.returncode == 0, ok.stderr
+
+
+def test_analyze_takes_its_metering_from_the_configuration(tmp_path):
+    """clfx analyze reads auto_exposure.* from a config (as clfx process does); an option overrides it."""
+    from clfx.io import write_image
+    from tests.test_cli import clfx
+
+    rng = np.random.default_rng(8)
+    for f in range(1, 5):  # a step of 4 stops at frame 3: a cut at the default histogram threshold
+        write_image(str(tmp_path / f"in.{f:04d}.exr"), rng.uniform(0.1, 0.2, (8, 8, 3)).astype(np.float32) *
+                    (16.0 * rng.uniform(0.5, 1.5, (8, 8, 1)).astype(np.float32) if f >= 3 else 1.0), "half")
+    (tmp_path / "c.toml").write_text("[graphics.auto_exposure]\ncut_histogram = 30.0\ncompensation = 1.5\n")
+    runs = {"plain": [], "config": ["--config", tmp_path / "c.toml"],
+            "option": ["--config", tmp_path / "c.toml", "--compensation", "-1", "--cut-histogram", "0.2"]}
+    got = {}
+    for name, extra in runs.items():
+        r = clfx("analyze", tmp_path / "in.####.exr", "-o", tmp_path / f"{name}.json", *extra)
+        assert r.returncode == 0, r.stderr
+        got[name] = ShotAnalysis.load(tmp_path / f"{name}.json")
+    assert got["plain"].cuts == [3] and got["config"].cuts == [] and got["option"].cuts == [3]
+    assert got["config"].metering.compensation == 1.5 and got["option"].metering.compensation == -1.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[graphics.auto_exposure]\nlow_percentile = 2\n")
+    r = clfx("analyze", tmp_path / "in.####.exr", "-o", tmp_path / "x.json", "--config", bad)
+    assert r.returncode == 2 and "low_percentile" in r.stderr and not (tmp_path / "x.json").exists()

@@ -250,3 +250,24 @@ def test_bad_shots_reset_the_history_or_fail_in_one_line(tmp_path):
     r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "from7" / "o.%04d.exr", "--frames", "7-8")
     assert r.returncode == 0, r.stderr
     np.testing.assert_array_equal(_exr(tmp_path / "nocam" / "o.0007.exr"), _exr(tmp_path / "from7" / "o.0007.exr"))
+
+
+def test_reference_of_a_shot_renders_each_frame_through_its_camera(tmp_path, runtime):
+    from clfx.graph import RenderGraph
+    from clfx.passes.reference import ReferencePass
+    from tests.test_cli import clfx
+
+    shot = _shot(tmp_path, frames=3, cut=3)
+    r = clfx("reference", "ao", "-o", tmp_path / "ref" / "ao.%04d.exr", "--camera", shot / "demo.%04d.json",
+             "--frames", "1-3", "--size", "48x27", "--spp", "16")
+    assert r.returncode == 0, r.stderr
+    imgs = [_exr(tmp_path / "ref" / f"ao.{f:04d}.exr") for f in (1, 2, 3)]
+    for f, img in zip((1, 2, 3), imgs):
+        g = RenderGraph()
+        g.add_pass(ReferencePass("ao", camera=Camera.from_json(shot / f"demo.{f:04d}.json", 48, 27), spp=16))
+        g.add_output("reference")
+        want = g.compile(runtime, 48, 27).execute()["reference"]
+        np.testing.assert_allclose(img, want[..., [3, 2, 1, 0]], atol=1e-6)  # (channels A, B, G, R)
+    assert np.abs(imgs[2] - imgs[1]).mean() > 10 * np.abs(imgs[1] - imgs[0]).mean()  # the cut: another view
+    bad = clfx("reference", "ao", "-o", tmp_path / "x.%04d.exr", "--camera", shot / "demo.%04d.json", "--size", "48x27")
+    assert bad.returncode == 2 and "needs --frames" in bad.stderr

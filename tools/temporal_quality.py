@@ -32,6 +32,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -129,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--still", type=float, default=0.001, help="the flicker mask's largest reference change")
     ap.add_argument("--device", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--cache", default=None, help="keep the references in this .npz (reused when it matches)")
+    ap.add_argument("--runs", default="single,single 4x,temporal", help="which runs (comma-separated)")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
     rt = Runtime.create(a.device)
@@ -136,14 +139,23 @@ def main(argv: list[str] | None = None) -> int:
     cams = [shot_camera(f, w, h, pan=0.03, cut_frame=cut) for f in range(1, a.frames + 1)]
     t0 = time.perf_counter()
     refs = []
-    for cam in cams:
-        ao = reference(rt, "ao", cam, a.spp)[..., 0]
-        e = reference(rt, "gi", cam, a.spp)[..., :3]
-        refs.append([ao, e])
+    key = f"{w}x{h}-{a.frames}-{cut}-{a.spp}"
+    if a.cache and Path(a.cache).exists() and str(np.load(a.cache)["key"]) == key:
+        z = np.load(a.cache)
+        refs = [[z["ao"][k], z["e"][k]] for k in range(a.frames)]
+    else:
+        for cam in cams:
+            ao = reference(rt, "ao", cam, a.spp)[..., 0]
+            e = reference(rt, "gi", cam, a.spp)[..., :3]
+            refs.append([ao, e])
+        if a.cache:
+            np.savez(a.cache, key=key, ao=np.stack([r[0] for r in refs]), e=np.stack([r[1] for r in refs]))
     print(f"references: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     runs, times = {}, {}
+    chosen = a.runs.split(",")
     for name, s in (("single", settings()), ("single 4x", settings(samples=4)), ("temporal", settings(True))):
-        runs[name], times[name] = run_shot(rt, s, cams, cut)
+        if name in chosen or name == "single":
+            runs[name], times[name] = run_shot(rt, s, cams, cut)
     for k, (_, _, alb, _) in enumerate(runs["single"]):
         refs[k][1] = refs[k][1] * alb
     conv = None

@@ -81,28 +81,51 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
 @click.option("--ao-distance", type=click.FloatRange(min=0.0, min_open=True), default=1.0, show_default=True,
               help="AO ray length [m] (Cycles: AO distance)")
 @click.option("--seed", type=int, default=0, show_default=True, help="sampling seed (same seed, same image)")
+@click.option("--camera", default=None, help="the camera JSON to see the scene through (a pattern with a frame token: "
+              "one per frame, e.g. the test shot's demo.%04d.json from tools/make_demo_sequence.py)")
+@click.option("--frames", "frames_spec", default=None, help="with a frame token in --camera and -o: the frames to "
+              "render, e.g. 1-40 (each a converged reference of that frame of the shot)")
 @bits_option
 @max_memory_option
 @device_option
 @settings_options
-def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: float, seed: int, **kwargs) -> None:
+def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: float, seed: int, camera: str | None,
+              frames_spec: str | None, **kwargs) -> None:
+    from clfx.camera import Camera
     from clfx.io import check_output_path, write_image
     from clfx.job import open_runtime
     from clfx.metadata import output_metadata
     from clfx.passes.reference import render_reference
+    from clfx.sequence import has_frame_token, parse_frames, pattern
 
     cfg = load(kwargs)
     w, h = parse_size(size)
+    if bool(frames_spec) != has_frame_token(output) or (frames_spec and not (camera and has_frame_token(camera))):
+        raise SettingsError("a reference of a shot needs --frames, and a frame token in both -o and --camera "
+                            "(e.g. -o ref/ao.%04d.exr --camera shot/demo.%04d.json --frames 1-40)")
+    frames = parse_frames(frames_spec) if frames_spec else [None]
+    out_pat = pattern(output) if frames_spec else None
+    cam_pat = pattern(camera) if frames_spec else None
     is_exr = Path(output).suffix.lower() == ".exr"
-    bitdepth = check_output_path(output, cfg.io.bits if cfg.io.bits is not None else ("float" if is_exr else None))
-    rt = open_runtime(cfg.io, writing=output)
-    t0 = time.perf_counter()
-    image, alpha, used_spp = render_reference(rt, cfg.settings, mode, w, h, spp=spp, ao_distance=ao_distance,
-                                              seed=seed, display=not is_exr, dither_bits=8 if bitdepth == 8 else 0)
-    meta = dict(output_metadata(cfg.settings, device=rt.info.short()),
-                **{"clfx:reference": mode, "clfx:spp": str(used_spp), "clfx:seed": str(seed)})
-    write_image(output, image, bitdepth, meta, alpha=alpha)
-    log.info("wrote %s reference %s (%dx%d, %d spp) in %.2f s", mode, output, w, h, used_spp, time.perf_counter() - t0)
+    rt = None
+    for n, f in enumerate(frames, 1):
+        path = out_pat.path(f) if out_pat else output
+        cam = Camera.from_json(cam_pat.path(f) if cam_pat else camera, w, h) if camera else None
+        if f is not None:  # a shot's references go into a folder of their own, made as the first one is written
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+        bitdepth = check_output_path(path, cfg.io.bits if cfg.io.bits is not None else ("float" if is_exr else None))
+        rt = rt or open_runtime(cfg.io, writing=path)
+        t0 = time.perf_counter()
+        image, alpha, used_spp = render_reference(rt, cfg.settings, mode, w, h, spp=spp, ao_distance=ao_distance,
+                                                  seed=seed, display=not is_exr, dither_bits=8 if bitdepth == 8 else 0,
+                                                  camera=cam)
+        meta = dict(output_metadata(cfg.settings, device=rt.info.short()),
+                    **{"clfx:reference": mode, "clfx:spp": str(used_spp), "clfx:seed": str(seed)})
+        if f is not None:
+            meta["clfx:frame"] = str(f)
+        write_image(path, image, bitdepth, meta, alpha=alpha)
+        log.info("wrote %s reference %s (%dx%d, %d spp%s) in %.2f s", mode, path, w, h, used_spp,
+                 f", frame {n}/{len(frames)}" if f is not None else "", time.perf_counter() - t0)
 
 
 @cli.command(section=DEMO,

@@ -16,7 +16,8 @@ log = logging.getLogger("clfx")
 
 def _metering_options(fn):
     """One option per metering setting (clfx.settings.AutoExposure, its switch and file aside): the field's name
-    with dashes, its default, range, unit and text - defined once, in the settings."""
+    with dashes, its range, unit and text - defined once, in the settings. An option not given leaves the
+    setting to the configuration's layers (its default, the user config, ./clfx.toml, CLFX_*, --config)."""
     from clfx.settings import AutoExposure
     from clfx.shot import METERING_FIELDS
 
@@ -25,14 +26,17 @@ def _metering_options(fn):
         f = fields[name]
         lo, hi, unit = f.metadata.get("lo"), f.metadata.get("hi"), f.metadata.get("unit")
         kind = click.IntRange(lo, hi) if isinstance(f.default, int) else click.FloatRange(lo, hi)
-        fn = click.option(f"--{name.replace('_', '-')}", name, type=kind, default=f.default, show_default=True,
-                          help=f.metadata["doc"] + (f" [{unit}]" if unit else ""))(fn)
-    return fn
+        fn = click.option(f"--{name.replace('_', '-')}", name, type=kind, default=None,
+                          help=f.metadata["doc"] + (f" [{unit}]" if unit else "") + f" (default {f.default})")(fn)
+    return click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
+                        help="settings file (TOML): its [graphics.auto_exposure] table, above ./clfx.toml and "
+                        "CLFX_*")(fn)
 
 
 @cli.command(section=PROCESSING, help="Meter a shot: each frame's luminance histogram (on the device), the scene "
              "cuts (histogram, depth and camera jumps) and the exposure curve that follows the shot and resets at "
-             "cuts, written as JSON (clfx/shot.py says how each is computed). Exit codes: 0 ok, 1 a frame could not "
+             "cuts, written as JSON (clfx/shot.py says how each is computed). The metering settings come from the "
+             "configuration (auto_exposure.* in a config file or CLFX_AUTO_EXPOSURE__*) unless an option sets them. Exit codes: 0 ok, 1 a frame could not "
              "be read, 2 usage, 4 no device.")
 @click.argument("shot")
 @click.option("-o", "--output", required=True, help="the analysis JSON to write (written whole or not at all)")
@@ -45,14 +49,14 @@ def _metering_options(fn):
 @_metering_options
 @device_option
 def analyze(shot: str, output: str, frames: str | None, camera: str | None, skip_missing: bool, device: str | None,
-            **metering) -> None:
+            config_path: str | None, **metering) -> None:
     from clfx.camera import Camera
     from clfx.device import Runtime
     from clfx.errors import InputError, SettingsError
     from clfx.io import read_frame
     from clfx.sequence import has_frame_token, parse_frames, pattern
     from clfx.analysis import analyze as run_analysis
-    from clfx.shot import AutoExposure
+    from clfx.config import Flags, load_config
 
     if not has_frame_token(shot):
         raise SettingsError(f"{shot!r}: a shot is a sequence pattern with a frame token (%04d, ####, @@@@)")
@@ -64,8 +68,10 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, skip
         step = min(b - a for a, b in zip(numbers, numbers[1:]))
         numbers = list(range(numbers[0], numbers[-1] + 1, step))
     cams = pattern(camera) if camera else None
-    m = AutoExposure(**metering).check()
-    rt = Runtime.create(device)
+    given = {f"auto_exposure.{k}": v for k, v in metering.items() if v is not None}
+    cfg = load_config(config_path, flags=Flags(settings=given))
+    m = cfg.settings.auto_exposure.check()
+    rt = Runtime.create(device or cfg.io.device)
 
     def read(f: int):
         if not Path(pat.path(f)).exists():

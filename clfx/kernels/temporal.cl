@@ -2,22 +2,26 @@
  *
  * Kernels: temporal_store_guide (one work-item per full-res pixel), temporal_accumulate (one per pixel of the
  * raw buffer, ow x oh).
- * Rings (device buffers that outlive the frame, `slots` slots each, half floats):
- *   guide ring: per full-res pixel (depth, n.x, n.y, n.z) of the frame that wrote the slot (its view space);
+ * Rings (device buffers that outlive the frame, `slots` slots each, half floats, a slot's channels stored as
+ * planes: channel c of value i at c * n + i):
+ *   guide ring: per full-res pixel (depth, n.x, n.y, n.z) of the frame that wrote the slot (its view space;
+ *   a depth that is not finite is stored as 0, sky);
  *   value ring: per raw pixel the frame's raw result (SRC_CH channels: 1 for SSAO, 4 for SSGI).
  * The history table holds n entries, newest first (ENTRY_FLOATS = 20 floats each): rows 0-2 of the 4x4
- * transform M from this frame's view space to the earlier frame's, that frame's (fx, fy, cx, cy), its slot.
+ * transform M from this frame's view space to the earlier frame's, that frame's (fx, fy, cx, cy), its slot and
+ * its weight w_e (the frame's own raw result weighs 1; temporal.weights, clfx/temporal.py).
  *
  * temporal_accumulate, for raw pixel (x, y) standing for full-res position pos with depth d and normal n:
- *   p = view position of (pos, d); for each entry: q = M p, m = M n (rotation only); uv = the full-res pixel
- *   position of q in the earlier camera. The four bilinear taps of uv in the (ow, oh) grid (tap centres as in
- *   clfx_full_pos) each read the earlier frame's guide at the full-res pixel the tap stands for (depth g,
- *   normal gn) and count when the tap lies on this surface:
- *     tap inside the frame, g not sky, |dot(P_tap - q, m)| <= depth_tol * |q.z| (P_tap = the tap's view point
- *     at depth g in the earlier camera: the distance to the surface's plane) and dot(gn, m) >= cos_tol.
- *   The entry adds sum_taps w_b v_tap to the numerator and sum_taps w_b to the weight (w_b: bilinear weights
- *   of the counted taps); out = (raw + sum over entries) / (1 + sum of weights). A sky pixel keeps its raw
- *   value. Entries are summed newest first, so the same window gives the same bits whatever slots it sits in.
+ *   p = view position of (pos, d); for each entry: q = M p, m = M n (rotation only), uv = the full-res pixel
+ *   position of q in the earlier camera, and t = the raw pixel of the (ow, oh) grid holding uv (nearest: no
+ *   blur of the history). The earlier frame's guide at the full-res pixel t stands for (depth g, normal gn)
+ *   counts when it lies on this surface:
+ *     q in front of the camera, t inside the frame, g not sky, |dot(P_t - q, m)| <= depth_tol * |q.z| (P_t =
+ *     t's view point at depth g in the earlier camera: the distance to the surface's plane, which holds on a
+ *     surface seen at a grazing angle too) and dot(gn, m) >= cos_tol.
+ *   out = (raw + sum w_e v_e) / (1 + sum w_e) over the entries that count (v_e: the earlier raw value at t).
+ *   A sky pixel keeps its raw value. Entries are summed newest first, so the same window gives the same bits
+ *   whatever slots it sits in.
  * Both kernels write this frame's slot `slot` (guide and raw value), which no entry reads.
  */
 #include "clfx_view.h"
@@ -111,8 +115,8 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
             float3 pt = clfx_view_pos(tp.x, tp.y, g.x, cs);
             if (clfx_is_sky(g.x, background) || fabs(dot(pt - q, m)) > depth_tol * -q.z || dot(g.yzw, m) < cos_tol)
                 continue;
-            float4 num = temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
-            float wgt = 1.0f;
+            float wgt = t[17];
+            float4 num = wgt * temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
             acc += num;
             wsum += wgt;
         }

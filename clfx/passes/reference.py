@@ -89,8 +89,10 @@ class ReferencePass(Pass):
 
 
 def render_reference(runtime, settings: GraphicsSettings, mode: str, width: int, height: int, *, spp: int | None = None,
-                     ao_distance: float = 1.0, seed: int = 0, display: bool = False, dither_bits: int = 0):
-    """``clfx reference``: the ray-traced ``mode`` of the demo scene on ``runtime``, as (image, alpha, spp).
+                     ao_distance: float = 1.0, seed: int = 0, display: bool = False, dither_bits: int = 0,
+                     camera: Camera | None = None):
+    """``clfx reference``: the ray-traced ``mode`` of the demo scene on ``runtime`` (seen by ``camera``, default the
+    demo's own), as (image, alpha, spp).
     ``display``: for an 8/16-bit file - dof through PostProcess (tonemapped, encoded; alpha unassociated), the
     other modes clamped to [0, 1] with alpha 1; else the values themselves (alpha associated)."""
     import numpy as np
@@ -99,7 +101,7 @@ def render_reference(runtime, settings: GraphicsSettings, mode: str, width: int,
     from clfx.passes.postprocess import PostProcessPass
 
     graph = RenderGraph()
-    ref = graph.add_pass(ReferencePass(mode, settings, spp=spp, ao_distance=ao_distance, seed=seed))
+    ref = graph.add_pass(ReferencePass(mode, settings, camera=camera, spp=spp, ao_distance=ao_distance, seed=seed))
     name = ref.output
     if mode == "dof" and display:
         graph.add_pass(PostProcessPass(settings, dither_bits=dither_bits))
