@@ -97,6 +97,11 @@ class IoOptions(Validated):
     reflectivity: str | None = setting(None, "per-pixel SSR strength channel", kind="optstr")
     albedo: str | None = setting(None, "albedo layer that multiplies SSGI light", kind="optstr")
     ids: str | None = setting(None, "object-id channel (outline selection)", kind="optstr")
+    motion: str | None = setting(None, "motion-vector layer temporal accumulation follows, e.g. ViewLayer.Vector",
+                                 kind="optstr")
+    motion_convention: str | None = setting(None, "what the motion vectors hold: y-up (Blender's Vector, Arnold's "
+                                            "motionvector: now minus before, y up) or y-down", kind="choice",
+                                            choices=("y-up", "y-down"))
     focal_length: float | None = setting(None, "focal length (with sensor)", unit="mm", lo=0.01, hi=1e5,
                                          kind="optfloat")
     sensor: str | None = setting(None, "sensor size in mm: one number or WxH", kind="optstr")

@@ -304,7 +304,27 @@ def _ids_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
     return cands
 
 
-_CANDIDATES = {"ids": _ids_candidates, "color": _color_candidates, "depth": _depth_candidates, "normals": _normal_candidates,
+def _motion_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
+    """Blender's Vector pass (``*.Vector.X/Y``), Arnold's ``motionvector`` AOV (``.R/G`` or ``.X/Y``), or the
+    two first channels of a file given as ``motion=``."""
+    if override:
+        return [[f"{override}.{a}", f"{override}.{b}"] for a, b in ("XY", "RG", "xy", "UV")]
+    cands = [[f"{layer}.X", f"{layer}.Y"] for layer in _layer_names(f, "X")
+             if re.search(r"(^|\.)vector$", layer, re.IGNORECASE)]
+    for layer in ("motionvector", "motion_vector", "MotionVector", "motion"):
+        cands += [[f"{layer}.{a}", f"{layer}.{b}"] for a, b in ("RG", "XY", "xy")]
+    if f.role == "motion":
+        cands += [["R", "G"], ["X", "Y"], ["u", "v"]] + ([f.channel_names()[:2]] if len(f.channel_names()) >= 2 else [])
+    return cands
+
+
+#: what each renderer's motion vectors hold (see docs/processing.md): y-up: (x, y) = where the pixel is now minus
+#: where it was in the previous frame, y pointing up (Blender's Vector pass: its first two channels); y-down: the
+#: same with y pointing down (clfx's own axes)
+MOTION_CONVENTIONS = ("y-up", "y-down")
+
+
+_CANDIDATES = {"motion": _motion_candidates, "ids": _ids_candidates, "color": _color_candidates, "depth": _depth_candidates, "normals": _normal_candidates,
                "mask": _mask_candidates, "reflectivity": _reflectivity_candidates, "albedo": _albedo_candidates}
 
 
@@ -321,6 +341,7 @@ class Frame:
     reflectivity: np.ndarray | None = None  # (H, W) in [0, 1]
     albedo: np.ndarray | None = None  # (H, W, 3)
     ids: np.ndarray | None = None  # (H, W) object ids as floats
+    motion: np.ndarray | None = None  # (H, W, 2) pixels from the previous frame's position, x right, y down
     camera: Camera | None = None
     sources: dict[str, str] = field(default_factory=dict)
     windows: tuple | None = None  # the colour file's (data window, display window): ImageFile.windows
@@ -439,7 +460,8 @@ def _header_camera(files: list[ImageFile], w: int, h: int, needed: bool) -> Came
 
 def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
                normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
-               albedo: str | None = None, ids: str | None = None, normals_space: str = "auto",
+               albedo: str | None = None, ids: str | None = None, motion: str | None = None,
+               motion_convention: str | None = None, normals_space: str = "auto",
                camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",),
                depth_meaning: str = "axial", camera_from_header: bool = False, camera_needed: bool = True,
                limits: ReadLimits | None = None, matte: tuple[str, ...] = (), matte_layer: str | None = None) -> Frame:
@@ -475,7 +497,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
     if camera is None and camera_from_header:
         camera = _header_camera(files, w, h, camera_needed)
     overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask, "reflectivity": reflectivity,
-                 "albedo": albedo, "ids": ids}
+                 "albedo": albedo, "ids": ids, "motion": motion}
     found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
     for r in ROLES:
         ordered = [f for f in files if f.role == r] + [f for f in files if f.role is None]
@@ -592,6 +614,16 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         f, part, names, chans = found["ids"]
         frame.ids = np.nan_to_num(chans[0].astype(np.float32), nan=-1.0)
         frame.sources["ids"] = f"{f.path}: {names[0]}"
+
+    if "motion" in found:
+        f, part, names, chans = found["motion"]
+        conv = motion_convention or "y-up"  # Blender's Vector and Arnold's motionvector alike (docs/processing.md)
+        if conv not in MOTION_CONVENTIONS:
+            raise InputError(f"motion convention must be one of {', '.join(MOTION_CONVENTIONS)}; got {conv!r}")
+        mx = np.nan_to_num(chans[0].astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        my = np.nan_to_num(chans[1].astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        frame.motion = np.stack([mx, -my if conv == "y-up" else my], axis=-1)
+        frame.sources["motion"] = f"{f.path}: {', '.join(names)} ({conv})"
     for r, src in frame.sources.items():
         log.debug("%s <- %s", r, src)
     return frame

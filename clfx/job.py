@@ -137,7 +137,8 @@ def read_options(settings: GraphicsSettings, io: IoOptions, limits=None) -> dict
     from clfx.passes.configure import camera_needed
 
     return dict(color=preset.color, depth=preset.depth, normals=preset.normals, mask=preset.mask,
-                reflectivity=io.reflectivity, albedo=io.albedo, ids=preset.ids, normals_space=preset.normals_space,
+                reflectivity=io.reflectivity, albedo=io.albedo, ids=preset.ids, motion=io.motion,
+                motion_convention=io.motion_convention, normals_space=preset.normals_space,
                 nonfinite=io.nonfinite, depth_meaning=preset.depth_meaning,
                 camera_from_header=preset.camera_from_header, require=required_roles(settings), limits=limits,
                 camera_needed=camera_needed(settings) or preset.depth_meaning == "distance",

@@ -367,6 +367,9 @@ class Temporal(_Validated):
                                 "of the depth off the surface's plane", lo=1e-4, hi=1, flag="temporal-depth-tolerance")
     normal_tolerance: float = _f(25.0, "and when its normal differs by more", unit="degrees", lo=0, hi=180,
                                  flag="temporal-normal-tolerance")
+    motion_depth_tolerance: float = _f(0.1, "with motion vectors: the largest change of depth from one frame to the "
+                                       "next along a pixel's trail (a share of the depth; more ends the trail)",
+                                       lo=1e-4, hi=1, flag="temporal-motion-depth-tolerance")
 
 
 @dataclass

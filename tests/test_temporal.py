@@ -35,6 +35,8 @@ def _camera(f: int, w: int = W, h: int = H) -> Camera:
     return Camera.look_at(w, h, 50.0, eye=(x, 1.5, 5.5 - 0.08 * f), target=(x, 0.9, -4.0))
 
 
+#: the tapered weights of a window of 3: (W + 1 - age) / (W + 1)
+TAPER = (0.75, 0.5, 0.25)
 CAPTURE = ("ssao_raw@1", "ssao_raw", "ssgi_raw@1", "ssgi_raw", "depth", "normals")
 
 
@@ -59,7 +61,7 @@ def test_accumulation_matches_the_numpy_reference(runtime):
             hist = [(done[e.frame][1][raw],) + _gbuf(done[e.frame][0], done[e.frame][1]) for e in window]
             want, n = temporal_accumulate(c[raw], c["depth"], c["normals"], (cam.fx, cam.fy, cam.cx, cam.cy),
                                           cam.world_to_view, hist, s.temporal.depth_tolerance, cos_tol,
-                                          weights=True)
+                                          weights=True, taper=TAPER)
             got = c[acc].astype(np.float64)
             err = np.abs(got - want)
             scale = np.maximum(np.abs(want), 1.0)
@@ -78,13 +80,16 @@ def test_still_frames_average_their_raw_results_and_noise_turns(runtime):
     off = FrameProcessor(runtime, _settings(False), dither_bits=0).sequence(())
     outs = [off.demo(W, H, f, camera=cam, capture=("ssao",)).intermediates["ssao"] for f in (1, 2, 3)]
     assert all(np.array_equal(outs[0], o) for o in outs[1:])
-    on = FrameProcessor(runtime, _settings(), dither_bits=0).sequence(())
-    raws = []
-    for f in (1, 2, 3):
-        c = on.demo(W, H, f, camera=cam, capture=("ssao_raw@1", "ssao_raw")).intermediates
-        raws.append(c["ssao_raw@1"].astype(np.float64))
-    assert not np.array_equal(raws[0], raws[1]) and not np.array_equal(raws[1], raws[2])
-    np.testing.assert_allclose(c["ssao_raw"].astype(np.float64), np.mean(raws, axis=0), atol=5e-4)
+    for weights in ("box", "tapered"):
+        on = FrameProcessor(runtime, _settings(weights=weights), dither_bits=0).sequence(())
+        raws = []
+        for f in (1, 2, 3):
+            c = on.demo(W, H, f, camera=cam, capture=("ssao_raw@1", "ssao_raw")).intermediates
+            raws.append(c["ssao_raw@1"].astype(np.float64))
+        assert not np.array_equal(raws[0], raws[1]) and not np.array_equal(raws[1], raws[2])
+        w = [1.0, 1.0, 1.0] if weights == "box" else [6 / 8, 7 / 8, 1.0]  # window 7: (8 - age) / 8
+        want = sum(wk * r for wk, r in zip(w, raws)) / sum(w)
+        np.testing.assert_allclose(c["ssao_raw"].astype(np.float64), want, atol=5e-4)
     # and the average is less noisy than one frame: its high-frequency part (pixel minus its 4 neighbours) falls
     hf = lambda a: np.abs(4 * a[1:-1, 1:-1] - a[:-2, 1:-1] - a[2:, 1:-1] - a[1:-1, :-2] - a[1:-1, 2:]).mean()  # noqa: E731
     assert hf(c["ssao_raw"].astype(np.float64)) < 0.75 * hf(raws[2])
@@ -271,3 +276,81 @@ def test_reference_of_a_shot_renders_each_frame_through_its_camera(tmp_path, run
     assert np.abs(imgs[2] - imgs[1]).mean() > 10 * np.abs(imgs[1] - imgs[0]).mean()  # the cut: another view
     bad = clfx("reference", "ao", "-o", tmp_path / "x.%04d.exr", "--camera", shot / "demo.%04d.json", "--size", "48x27")
     assert bad.returncode == 2 and "needs --frames" in bad.stderr
+
+
+def _demo_gbuffer(runtime, cam):
+    from clfx.graph import RenderGraph
+    from clfx.passes.demo_scene import DemoScenePass
+
+    g = RenderGraph()
+    g.add_pass(DemoScenePass(cam))
+    for n in ("scene_color", "depth", "normals"):
+        g.add_output(n)
+    return g.compile(runtime, cam.width, cam.height).execute()
+
+
+def _motion_from_cameras(depth, cam, prev):
+    """Exact motion vectors of a still scene: this pixel's centre minus where its surface was in ``prev``."""
+    from tests.reference.screen_space import project, view_pos
+
+    y, x = np.mgrid[0:depth.shape[0], 0:depth.shape[1]] + 0.5
+    d = np.where(np.isfinite(depth) & (depth < 1e9), depth, 1.0)
+    p = view_pos(x, y, d, (cam.fx, cam.fy, cam.cx, cam.cy))
+    world = p @ np.linalg.inv(cam.world_to_view)[:3, :3].T + np.linalg.inv(cam.world_to_view)[:3, 3]
+    q = world @ np.asarray(prev.world_to_view)[:3, :3].T + np.asarray(prev.world_to_view)[:3, 3]
+    u, v = project(q, (prev.fx, prev.fy, prev.cx, prev.cy))
+    return np.stack([x - u, y - v], -1).astype(np.float32)
+
+
+def test_motion_vectors_are_followed_back_and_match_the_cameras(runtime):
+    """With a motion input the pixels are followed back along the vectors (against the NumPy reference); on a
+    still scene with exact vectors the result is the cameras' reprojection's, nearly everywhere."""
+    from tests.reference.temporal import temporal_accumulate_motion
+
+    s = _settings(frames=3)
+    s.ssgi_enabled = False
+    cos_tol = math.cos(math.radians(s.temporal.normal_tolerance))
+    by_motion = FrameProcessor(runtime, s, dither_bits=0).sequence(())
+    by_camera = FrameProcessor(runtime, s, dither_bits=0).sequence(())
+    done = []
+    for f in range(1, 6):
+        cam = _camera(f)
+        gb = _demo_gbuffer(runtime, cam)
+        mv = _motion_from_cameras(gb["depth"], cam, _camera(f - 1))
+        inputs = {"scene_color": gb["scene_color"], "depth": gb["depth"], "normals": gb["normals"]}
+        a = by_motion.process({**inputs, "motion": mv}, frame=f, camera=cam, capture=("ssao_raw@1", "ssao_raw"))
+        b = by_camera.process(inputs, frame=f, camera=cam, capture=("ssao_raw",))
+        assert "SsaoTemporalPass" in a.pass_times_ms
+        c = a.intermediates
+        hist = [(r, g["depth"], g["normals"], m) for r, g, m in reversed(done[-3:])]
+        want = temporal_accumulate_motion(c["ssao_raw@1"], gb["depth"], gb["normals"], mv, hist,
+                                          s.temporal.motion_depth_tolerance, cos_tol, taper=TAPER)
+        err = np.abs(c["ssao_raw"].astype(np.float64) - want)
+        assert np.mean(err > 1e-3) <= 0.005, (f, float(err.max()))
+        close = np.abs(c["ssao_raw"].astype(np.float64) - b.intermediates["ssao_raw"].astype(np.float64)) < 2e-3
+        assert close.mean() > 0.95, (f, float(close.mean()))
+        done.append((c["ssao_raw@1"], gb, mv))
+
+
+def test_motion_vectors_are_read_from_blender_and_arnold_files(tmp_path):
+    from clfx.errors import InputError
+    from clfx.io import read_frame, write_image
+
+    rng = np.random.default_rng(3)
+    rgb = rng.uniform(0, 1, (6, 8, 3)).astype(np.float32)
+    mv = rng.uniform(-3, 3, (6, 8, 2)).astype(np.float32)
+    blender = np.concatenate([rgb, np.ones((6, 8, 1), np.float32), mv, -mv], -1)  # Vector: (now - before), y up
+    write_image(str(tmp_path / "b.exr"), blender, "float", channel_names=(
+        "ViewLayer.Combined.R", "ViewLayer.Combined.G", "ViewLayer.Combined.B", "ViewLayer.Combined.A",
+        "ViewLayer.Vector.X", "ViewLayer.Vector.Y", "ViewLayer.Vector.Z", "ViewLayer.Vector.W"))
+    fr = read_frame([str(tmp_path / "b.exr")])
+    np.testing.assert_array_equal(fr.motion, np.stack([mv[..., 0], -mv[..., 1]], -1))  # clfx: y down
+    assert "ViewLayer.Vector.X" in fr.sources["motion"] and "y-up" in fr.sources["motion"]
+    arnold = np.concatenate([rgb, np.ones((6, 8, 1), np.float32), mv, np.zeros((6, 8, 1), np.float32)], -1)
+    write_image(str(tmp_path / "a.exr"), arnold, "float",
+                channel_names=("R", "G", "B", "A", "motionvector.R", "motionvector.G", "motionvector.B"))
+    fr = read_frame([str(tmp_path / "a.exr")], motion_convention="y-down")
+    np.testing.assert_array_equal(fr.motion, mv)
+    assert read_frame([str(tmp_path / "a.exr")]).motion[..., 1].tolist() == (-mv[..., 1]).tolist()
+    with pytest.raises(InputError, match="no channel 'Speed' found for motion"):
+        read_frame([str(tmp_path / "a.exr")], motion="Speed")

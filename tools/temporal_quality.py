@@ -191,7 +191,8 @@ def table(res: dict) -> str:
         cells = [f"{d[e][m]['all']:.4f} / {d[e][m]['settled']:.4f}" for e in ("ao", "gi")
                  for m in ("mae", "noise", "flicker")]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    passes = [p for p in res["device_ms"]["temporal"] if p.startswith(("Ssao", "Ssgi"))]
+    last = list(res["device_ms"].values())[-1]
+    passes = [p for p in last if p.startswith(("Ssao", "Ssgi"))]
     lines += ["", "| run | " + " | ".join(passes) + " | sum | chain |", "|---|" + "---|" * (len(passes) + 2)]
     for name, t in res["device_ms"].items():  # (the converged estimator is not timed)
         lines.append(f"| {name} | " + " | ".join(f"{t.get(p, 0.0):.1f}" for p in passes) +

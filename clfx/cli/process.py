@@ -29,6 +29,11 @@ _INPUTS = cloup.option_group(
                  help="per-pixel SSR strength channel (a roughness channel is used as 1 - roughness)"),
     click.option("--albedo", default=None, help="albedo layer that multiplies SSGI light, e.g. ViewLayer.DiffCol"),
     click.option("--ids", default=None, help="object-id channel for --outline --select, e.g. ViewLayer.IndexOB"),
+    click.option("--motion", default=None, help="motion-vector layer that --temporal follows instead of the cameras, "
+                 "e.g. ViewLayer.Vector (found by itself: Blender's Vector pass, Arnold's motionvector AOV)"),
+    click.option("--motion-convention", type=click.Choice(["y-up", "y-down"]), default=None,
+                 help="what the motion vectors hold: now minus before in pixels, y up (Blender, Arnold: the default) "
+                 "or y down"),
     click.option("--nonfinite", type=click.Choice(["error", "repair"]), default=None,
                  help="NaN/Inf in colour: fail (default), or replace (NaN, -Inf -> 0; +Inf -> 65504)"),
     click.option("--environment", default=None, metavar="SKY.exr",

@@ -22,7 +22,15 @@
  *   out = (raw + sum w_e v_e) / (1 + sum w_e) over the entries that count (v_e: the earlier raw value at t).
  *   A sky pixel keeps its raw value. Entries are summed newest first, so the same window gives the same bits
  *   whatever slots it sits in.
- * Both kernels write this frame's slot `slot` (guide and raw value), which no entry reads.
+ * With MOTION (a renderer's motion vectors, the graph input `motion`: per full-res pixel the offset from where
+ * the surface was in the previous frame to where it is now, in pixels, clfx's axes: x right, y down; see
+ * docs/processing.md for the renderers' conventions) the cameras are not used: the pixel is followed back
+ * frame by frame, pos_k+1 = pos_k - motion_k(pos_k) (motion_0 this frame's, the others from the motion ring,
+ * nearest pixel), the earlier raw pixel t holding pos_k+1 as above; each step counts when the earlier guide
+ * there is not sky, its depth is within depth_tol (temporal.motion_depth_tolerance) of the step before's
+ * (|g - d_k| <= depth_tol * d_k: a surface's depth changes from frame to frame as it or the camera moves) and its
+ * normal within the angle of the step before's, and the first step that does not count ends the trail.
+ * Both kernels write this frame's slot `slot` (guide, motion and raw value), which no entry reads.
  */
 #include "clfx_view.h"
 
@@ -46,7 +54,11 @@ inline void temporal_store4(__global half* p, int i, int n, float4 v)
 
 /* depth, normals -> guide ring slot `slot` */
 __kernel void temporal_store_guide(__global const float* restrict depth, __global const uchar* restrict normals,
-                                   int fw, int fh, __global half* restrict guide_ring, int slot)
+                                   int fw, int fh, __global half* restrict guide_ring, int slot
+#if MOTION
+                                   , __global const uchar* restrict motion, __global half* restrict motion_ring
+#endif
+                                   )
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= fw || y >= fh) return;
@@ -56,6 +68,11 @@ __kernel void temporal_store_guide(__global const float* restrict depth, __globa
     if (!isfinite(d)) d = 0.0f;  /* sky however it was written: 0 is sky for every reader */
     int plane = fw * fh;
     temporal_store4(guide_ring + 4 * slot * plane, i, plane, (float4)(d, n));
+#if MOTION
+    float4 mv = clfx_load(motion, i, MOTION_CH, MOTION_HALF);
+    vstore_half(isfinite(mv.x) ? mv.x : 0.0f, 2 * slot * plane + i, motion_ring);
+    vstore_half(isfinite(mv.y) ? mv.y : 0.0f, 2 * slot * plane + plane + i, motion_ring);
+#endif
 }
 
 /* value i of a ring slot (SRC_CH planes of n values from base) */
@@ -83,7 +100,11 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
                                   __global uchar* restrict out, int ow, int oh, float4 cam,
                                   __global half* restrict ring, __global const half* restrict guide_ring,
                                   __global const float* restrict table, int n_entries, int slot,
-                                  float depth_tol, float cos_tol, float background)
+                                  float depth_tol, float cos_tol, float background
+#if MOTION
+                                  , __global const uchar* restrict motion, __global const half* restrict motion_ring
+#endif
+                                  )
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
@@ -97,8 +118,35 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
     float4 acc = raw;
     float wsum = 1.0f;
     if (clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n)) {
-        float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         float sx_scale = (float)ow / (float)fw, sy_scale = (float)oh / (float)fh;
+#if MOTION
+        /* motion vectors: follow the pixel back frame by frame, pos_(k+1) = pos_k - motion_k(pos_k), each step
+         * tested against the step before it (depth within depth_tol, normal within the angle); the first step
+         * that fails ends the trail (what lies behind an occlusion is another surface) */
+        float2 cpos = pos;
+        float cd = d;
+        float3 cn = n;
+        float2 mv = clfx_load(motion, clfx_pixel_index(pos, fw, fh), MOTION_CH, MOTION_HALF).xy;
+        for (int e = 0; e < n_entries; ++e) {
+            __global const float* t = table + e * ENTRY_FLOATS;
+            int es = (int)t[16];
+            float2 uv = cpos - (isfinite(mv.x) && isfinite(mv.y) ? mv : (float2)(0.0f));
+            int tx = (int)floor(uv.x * sx_scale), ty = (int)floor(uv.y * sy_scale);
+            if (tx < 0 || ty < 0 || tx >= ow || ty >= oh) break;
+            int gi = clfx_pixel_index(clfx_full_pos(tx, ty, ow, oh, fw, fh), fw, fh);
+            float4 g = temporal_load4(guide_ring + 4 * es * gplane, gi, gplane);
+            if (clfx_is_sky(g.x, background) || fabs(g.x - cd) > depth_tol * cd || dot(g.yzw, cn) < cos_tol) break;
+            float wgt = t[17];
+            acc += wgt * temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
+            wsum += wgt;
+            int mi = clfx_pixel_index(uv, fw, fh);
+            mv = (float2)(vload_half(2 * es * gplane + mi, motion_ring), vload_half(2 * es * gplane + gplane + mi, motion_ring));
+            cpos = uv;
+            cd = g.x;
+            cn = g.yzw;
+        }
+#else
+        float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         for (int e = 0; e < n_entries; ++e) {
             __global const float* t = table + e * ENTRY_FLOATS;
             float3 r0 = (float3)(t[0], t[1], t[2]), r1 = (float3)(t[4], t[5], t[6]), r2 = (float3)(t[8], t[9], t[10]);
@@ -120,6 +168,7 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
             acc += num;
             wsum += wgt;
         }
+#endif
     }
     clfx_store(out, i, acc / wsum, SRC_CH, OUT_HALF);
 }

@@ -7,9 +7,10 @@ from clfx.gbuffer import RESOURCES
 from clfx.graph import F32, I32, Cam, Const, Out, Pass, Resource, Step
 from clfx.plan import PassContext
 
-#: resources the demo scene writes: the whole G-buffer, in the order of demo_scene_render's parameters
+#: resources the demo scene writes: the whole G-buffer (a still scene: no motion vectors, the cameras say it all),
+#: in the order of demo_scene_render's parameters
 DEMO_OUTPUTS = ("scene_color", "depth", "normals", "selection_mask", "object_id", "reflectivity", "albedo")
-assert set(DEMO_OUTPUTS) == set(RESOURCES)
+assert set(DEMO_OUTPUTS) == set(RESOURCES) - {"motion"}
 
 #: the selected object (the near blue sphere) has this id in ``object_id``
 DEMO_SELECTED_ID = 10

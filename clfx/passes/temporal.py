@@ -4,7 +4,8 @@ Each reads its pass's raw buffer (``ssao_raw``, ``ssgi_raw``) and writes the acc
 name (the blur after it reads that), averaging the frame's raw result with those of the earlier frames in
 its ring; the frame's own raw result goes into the ring. What a frame may average - which earlier frames, in
 which ring slots, with which cameras - is a :class:`clfx.temporal.TemporalFrame` the caller gives (a
-:class:`clfx.pipeline.FrameSequence` keeps it); without one (a single frame) the passes are culled.
+:class:`clfx.pipeline.FrameSequence` keeps it); without one (a single frame) the passes are culled. With a
+``motion`` input (a renderer's motion vectors) the pixels are followed back along them instead of the cameras.
 """
 from __future__ import annotations
 
@@ -12,6 +13,9 @@ import math
 
 from clfx.graph import F32, I32, Buf, Cam, Const, Out, Read, Resource, Ring, Step
 from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass, temporal_active
+
+#: a renderer's motion vectors (2 channels: pixels from the previous frame's position, x right, y down), optional
+MOTION = Read("motion", optional=True, scale=1.0, channels=(2,))
 from clfx.plan import PassContext
 
 
@@ -29,7 +33,7 @@ class TemporalPass(ScreenSpacePass):
 
     @property
     def reads(self) -> tuple[Read, ...]:
-        return (Read(self.src), DEPTH, NORMALS)
+        return (Read(self.src), DEPTH, NORMALS, MOTION)
 
     def out_resource(self) -> Resource:
         raise NotImplementedError
@@ -46,11 +50,17 @@ class TemporalPass(ScreenSpacePass):
         slots = st.slots
         guide_ring = Ring("temporal_guide", slots * ctx.width * ctx.height * 8)
         ring = Ring(f"temporal_{self.effect}", slots * src.width * src.height * src.channels * 2)
+        motion = {}
+        if ctx.has("motion"):  # a renderer's motion vectors: follow them instead of the cameras
+            motion = {"motion": Buf("motion"), "motion_ring": Ring("temporal_motion", slots * ctx.width * ctx.height * 4)}
+            opts += ("-DMOTION=1",) + ctx.desc("motion").build_defines("MOTION")
+        else:
+            opts += ("-DMOTION=0",)
         steps = []
         if self.stores_guide:
             steps.append(Step("temporal_store_guide", (ctx.width, ctx.height),
                               {"depth": guides["depth"], "normals": guides["normals"], "fw": guides["fw"],
-                               "fh": guides["fh"], "guide_ring": guide_ring, "slot": I32(st.slot)},
+                               "fh": guides["fh"], "guide_ring": guide_ring, "slot": I32(st.slot), **motion},
                               kernel_file="temporal.cl", options=opts + src.build_defines("SRC") +
                               out.build_defines("OUT")))
         cam = Cam(self.camera, self.name).camera_for(ctx.width, ctx.height)
@@ -58,8 +68,10 @@ class TemporalPass(ScreenSpacePass):
         args = {"src": Buf(self.src), **guides, "out": Out(self.src), "ow": I32(out.width), "oh": I32(out.height),
                 "cam": Cam(cam, self.name), "ring": ring, "guide_ring": guide_ring,
                 "table": Const(st.table(cam), "temporal history"), "n_entries": I32(len(st.history)),
-                "slot": I32(st.slot), "depth_tol": F32(t.depth_tolerance),
-                "cos_tol": F32(math.cos(math.radians(t.normal_tolerance))), "background": F32(s.background_depth)}
+                "slot": I32(st.slot),
+                "depth_tol": F32(t.motion_depth_tolerance if motion else t.depth_tolerance),
+                "cos_tol": F32(math.cos(math.radians(t.normal_tolerance))), "background": F32(s.background_depth),
+                **({"motion": motion["motion"], "motion_ring": motion["motion_ring"]} if motion else {})}
         steps.append(Step("temporal_accumulate", (out.width, out.height), args, kernel_file="temporal.cl",
                           options=opts + src.build_defines("SRC") + out.build_defines("OUT")))
         return steps
