@@ -358,8 +358,8 @@ class Temporal(_Validated):
                        "frame)", flag="temporal")
     frames: int = _f(7, "earlier frames each frame averages with its own (the window: a chunk starts this many "
                      "frames early)", lo=1, hi=15, flag="temporal-frames")
-    weights: str = _f("tapered", "how the earlier frames weigh: tapered (less with age, so a frame leaving the window "
-                      "changes the average little: less flicker) or box (all alike: the least noise)",
+    weights: str = _f("box", "how the earlier frames weigh: box (all alike: the least noise and flicker) or tapered "
+                      "(less with age: the recent frames count more, so the result lags the moving view less)",
                       kind="choice", choices=("tapered", "box"), flag="temporal-weights")
     ssao: bool = _f(True, "accumulate SSAO (when temporal is on)", flag="temporal-ssao")
     ssgi: bool = _f(True, "accumulate SSGI (when temporal is on)", flag="temporal-ssgi")

@@ -1,9 +1,10 @@
 """Temporal accumulation of SSAO and SSGI: the host's side (what temporal.cl reads, and which frames it may).
 
-A frame ``t`` of a shot averages its own raw SSAO / SSGI result with the raw results of up to ``W`` =
+A frame ``t`` of a shot averages its own SSAO / SSGI result (after the pass's spatial blur) with the results of
+up to ``W`` =
 ``temporal.frames`` earlier frames, each reprojected into ``t`` with the two cameras and ``t``'s depth and
 taken only where the earlier frame saw the same surface (temporal.cl has the tests). The earlier frames'
-*raw* results are kept (a ring of ``W + 1`` slots on the device), never their accumulated ones, so what a
+*own* results are kept (a ring of ``W + 1`` slots on the device), never their accumulated ones, so what a
 frame writes depends on the inputs of frames ``t - W .. t`` alone: a chunk of a shot that starts ``W`` frames
 early (processing those frames without writing them, :func:`run_order`) reproduces a sequential run bit for
 bit. Each frame's noise is its own (turned by :func:`frame_offset` of the frame number), which is what lets
@@ -50,7 +51,7 @@ class Entry:
 
 @dataclass(frozen=True)
 class TemporalFrame:
-    """What the temporal passes of one frame need: the frame's noise offset, the ring slot its raw results go
+    """What the temporal passes of one frame need: the frame's noise offset, the ring slot its own results go
     to, the ring's size, and the earlier frames to average, newest first."""
 
     frame: int

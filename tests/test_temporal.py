@@ -22,6 +22,7 @@ W, H = 96, 54
 
 def _settings(temporal=True, **kw) -> GraphicsSettings:
     s = GraphicsSettings()
+    kw.setdefault("weights", "tapered")  # (the references below take the tapered weights)
     s.ssao_enabled = s.ssgi_enabled = True
     s.temporal.enabled = temporal
     s.color_grading.dither = False
@@ -37,7 +38,7 @@ def _camera(f: int, w: int = W, h: int = H) -> Camera:
 
 #: the tapered weights of a window of 3: (W + 1 - age) / (W + 1)
 TAPER = (0.75, 0.5, 0.25)
-CAPTURE = ("ssao_raw@1", "ssao_raw", "ssgi_raw@1", "ssgi_raw", "depth", "normals")
+CAPTURE = ("ssao@1", "ssao", "ssgi@1", "ssgi", "depth", "normals")
 
 
 def _gbuf(cam, c):
@@ -57,7 +58,7 @@ def test_accumulation_matches_the_numpy_reference(runtime):
         c = seq.demo(W, H, f, camera=cam, capture=CAPTURE).intermediates
         done[f] = (cam, c)
         assert [e.frame for e in window] == list(range(f - 1, max(0, f - 4), -1))
-        for raw, acc, tol in (("ssao_raw@1", "ssao_raw", 1e-3), ("ssgi_raw@1", "ssgi_raw", 2e-3)):
+        for raw, acc, tol in (("ssao@1", "ssao", 1e-3), ("ssgi@1", "ssgi", 2e-3)):
             hist = [(done[e.frame][1][raw],) + _gbuf(done[e.frame][0], done[e.frame][1]) for e in window]
             want, n = temporal_accumulate(c[raw], c["depth"], c["normals"], (cam.fx, cam.fy, cam.cx, cam.cy),
                                           cam.world_to_view, hist, s.temporal.depth_tolerance, cos_tol,
@@ -84,15 +85,22 @@ def test_still_frames_average_their_raw_results_and_noise_turns(runtime):
         on = FrameProcessor(runtime, _settings(weights=weights), dither_bits=0).sequence(())
         raws = []
         for f in (1, 2, 3):
-            c = on.demo(W, H, f, camera=cam, capture=("ssao_raw@1", "ssao_raw")).intermediates
-            raws.append(c["ssao_raw@1"].astype(np.float64))
+            c = on.demo(W, H, f, camera=cam, capture=("ssao@1", "ssao")).intermediates
+            raws.append(c["ssao@1"].astype(np.float64))
         assert not np.array_equal(raws[0], raws[1]) and not np.array_equal(raws[1], raws[2])
         w = [1.0, 1.0, 1.0] if weights == "box" else [6 / 8, 7 / 8, 1.0]  # window 7: (8 - age) / 8
         want = sum(wk * r for wk, r in zip(w, raws)) / sum(w)
-        np.testing.assert_allclose(c["ssao_raw"].astype(np.float64), want, atol=5e-4)
-    # and the average is less noisy than one frame: its high-frequency part (pixel minus its 4 neighbours) falls
-    hf = lambda a: np.abs(4 * a[1:-1, 1:-1] - a[:-2, 1:-1] - a[2:, 1:-1] - a[1:-1, :-2] - a[1:-1, 2:]).mean()  # noqa: E731
-    assert hf(c["ssao_raw"].astype(np.float64)) < 0.75 * hf(raws[2])
+        np.testing.assert_allclose(c["ssao"].astype(np.float64), want, atol=5e-4)
+    # and the average is less noisy than one frame: closer to the estimator's own converged result (the mean over
+    # 16 noise seeds of single frames)
+    conv = []
+    for seed in range(1, 17):
+        one = _settings(False)
+        one.noise_seed = seed
+        conv.append(FrameProcessor(runtime, one, dither_bits=0).demo(W, H, camera=cam, capture=("ssao",))
+                    .intermediates["ssao"].astype(np.float64))
+    conv = np.mean(conv, axis=0)
+    assert np.abs(c["ssao"] - conv).mean() < 0.75 * np.abs(raws[2] - conv).mean()
 
 
 def test_a_single_frame_is_processed_as_before(runtime):
@@ -318,18 +326,18 @@ def test_motion_vectors_are_followed_back_and_match_the_cameras(runtime):
         gb = _demo_gbuffer(runtime, cam)
         mv = _motion_from_cameras(gb["depth"], cam, _camera(f - 1))
         inputs = {"scene_color": gb["scene_color"], "depth": gb["depth"], "normals": gb["normals"]}
-        a = by_motion.process({**inputs, "motion": mv}, frame=f, camera=cam, capture=("ssao_raw@1", "ssao_raw"))
-        b = by_camera.process(inputs, frame=f, camera=cam, capture=("ssao_raw",))
+        a = by_motion.process({**inputs, "motion": mv}, frame=f, camera=cam, capture=("ssao@1", "ssao"))
+        b = by_camera.process(inputs, frame=f, camera=cam, capture=("ssao",))
         assert "SsaoTemporalPass" in a.pass_times_ms
         c = a.intermediates
         hist = [(r, g["depth"], g["normals"], m) for r, g, m in reversed(done[-3:])]
-        want = temporal_accumulate_motion(c["ssao_raw@1"], gb["depth"], gb["normals"], mv, hist,
+        want = temporal_accumulate_motion(c["ssao@1"], gb["depth"], gb["normals"], mv, hist,
                                           s.temporal.motion_depth_tolerance, cos_tol, taper=TAPER)
-        err = np.abs(c["ssao_raw"].astype(np.float64) - want)
+        err = np.abs(c["ssao"].astype(np.float64) - want)
         assert np.mean(err > 1e-3) <= 0.005, (f, float(err.max()))
-        close = np.abs(c["ssao_raw"].astype(np.float64) - b.intermediates["ssao_raw"].astype(np.float64)) < 2e-3
+        close = np.abs(c["ssao"].astype(np.float64) - b.intermediates["ssao"].astype(np.float64)) < 2e-3
         assert close.mean() > 0.95, (f, float(close.mean()))
-        done.append((c["ssao_raw@1"], gb, mv))
+        done.append((c["ssao@1"], gb, mv))
 
 
 def test_motion_vectors_are_read_from_blender_and_arnold_files(tmp_path):

@@ -67,6 +67,8 @@ def cases() -> dict[str, str]:
            "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4, CryptomattePass, "
                                   "the shot analysis's luminance histogram",
            "reference": "every reference mode (ao, dof, dof_ao, reflections, gi) at 2 spp",
+           "temporal": "temporal accumulation of SSAO and SSGI over three frames of a moving camera, then over three "
+                       "frames with motion vectors",
            "effects-hdr": "every built-in effect before PostProcess",
            "ocio": "ACEScg input (ColorSpacePass) and an OCIO view (baked 3D LUT, log2 shaper)",
            "lut-file": "a 1D+3D LUT bake (matrix, 1D tables, tetrahedral lattice)"}
@@ -197,6 +199,19 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
             ref = g.add_pass(ReferencePass(mode, spp=2))
             g.add_output(ref.output)
             g.compile(rt, w, h).execute()
+    elif name == "temporal":
+        from clfx.camera import Camera
+
+        s.ssao_enabled = s.ssgi_enabled = s.temporal.enabled = True
+        s.temporal.frames = 2
+        for motion in (False, True):
+            seq = FrameProcessor(rt, s, dither_bits=8).sequence(())
+            for f in range(1, 4):
+                cam = Camera.look_at(w, h, 50.0, eye=(0.1 * f, 1.5, 5.5 - 0.1 * f), target=(0.0, 0.9, -4.0))
+                inputs = {k: gbuffer[k] for k in ("scene_color", "depth", "normals")}
+                if motion:
+                    inputs["motion"] = np.full((h, w, 2), 0.7, np.float32)
+                seq.process(inputs, frame=f, camera=cam)
     elif name == "effects-hdr":
         s.effects.placement = "hdr"
         for k, v in EFFECTS.items():

@@ -47,8 +47,14 @@ from tools.make_demo_sequence import shot_camera
 AO_DISTANCE = 1.0
 
 
+#: temporal.* values the runs take (--window, --weights)
+TEMPORAL: dict = {}
+
+
 def settings(temporal: bool = False, samples: int = 1, seed: int = 0) -> GraphicsSettings:
     s = GraphicsSettings()
+    for k, v in TEMPORAL.items():
+        setattr(s.temporal, k, v)
     s.ssao_enabled = s.ssgi_enabled = True
     s.ssao_radius = AO_DISTANCE
     s.ssao_slices *= samples
@@ -132,9 +138,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--cache", default=None, help="keep the references in this .npz (reused when it matches)")
     ap.add_argument("--runs", default="single,single 4x,temporal", help="which runs (comma-separated)")
+    ap.add_argument("--window", type=int, default=None, help="temporal.frames of the temporal run")
+    ap.add_argument("--weights", default=None, help="temporal.weights of the temporal run")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
     rt = Runtime.create(a.device)
+    if a.window:
+        TEMPORAL["frames"] = a.window
+    if a.weights:
+        TEMPORAL["weights"] = a.weights
     cut = a.cut or None
     cams = [shot_camera(f, w, h, pan=0.03, cut_frame=cut) for f in range(1, a.frames + 1)]
     t0 = time.perf_counter()
@@ -169,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
                 c[1] += gi
     conv = [[c[0] / a.seeds, c[1] / a.seeds] for c in conv]
     runs["converged"] = [(c[0], c[1], f[2], f[3]) for c, f in zip(conv, runs["single"])]
-    window = GraphicsSettings().temporal.frames
+    window = settings().temporal.frames
     settled = [k for k in range(a.frames) if k >= window and (not cut or not (cut - 1 <= k < cut - 1 + window))]
     res = {"device": rt.info.short(), "size": [w, h], "frames": a.frames, "cut": cut, "spp": a.spp,
            "seeds": a.seeds, "settled_frames": [k + 1 for k in settled],

@@ -90,7 +90,7 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     else:
         raise UsageError(f"source must be 'inputs' or 'demo', got {source!r}")
     cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
-    for p in (SsaoPass, SsaoTemporalPass, SsaoBlurPass, SsgiPass, SsgiTemporalPass, SsgiBlurPass, SsrPass,
+    for p in (SsaoPass, SsaoBlurPass, SsaoTemporalPass, SsgiPass, SsgiBlurPass, SsgiTemporalPass, SsrPass,
               SsrBlurPass):
         added = graph.add_pass(p(settings, cam))
         added.temporal = temporal

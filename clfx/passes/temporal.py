@@ -1,8 +1,11 @@
-"""SsaoTemporalPass and SsgiTemporalPass: temporal accumulation of the raw SSAO / SSGI results (temporal.cl).
+"""SsaoTemporalPass and SsgiTemporalPass: temporal accumulation of the SSAO / SSGI results (temporal.cl).
 
-Each reads its pass's raw buffer (``ssao_raw``, ``ssgi_raw``) and writes the accumulated one under the same
-name (the blur after it reads that), averaging the frame's raw result with those of the earlier frames in
-its ring; the frame's own raw result goes into the ring. What a frame may average - which earlier frames, in
+Each comes after its pass's blur: it reads the frame's denoised buffer (``ssao``, ``ssgi``: still the frame's
+own result, a function of its inputs alone) and writes the accumulated one under the same name (what
+PostProcess reads), averaging it with the results of the earlier frames in its ring; the frame's own result
+goes into the ring. (Accumulating after the spatial denoise, as XeGTAO does, flickers less than before it: a
+reprojected pixel that lands on the neighbour of last frame's does not bring that neighbour's raw noise.)
+What a frame may average - which earlier frames, in
 which ring slots, with which cameras - is a :class:`clfx.temporal.TemporalFrame` the caller gives (a
 :class:`clfx.pipeline.FrameSequence` keeps it); without one (a single frame) the passes are culled. With a
 ``motion`` input (a renderer's motion vectors) the pixels are followed back along them instead of the cameras.
@@ -78,29 +81,29 @@ class TemporalPass(ScreenSpacePass):
 
 
 class SsaoTemporalPass(TemporalPass):
-    """``ssao_raw`` accumulated over the shot (1 channel float16, SSAO's resolution)."""
+    """``ssao`` accumulated over the shot (1 channel float16, SSAO's resolution)."""
 
     switch = "ssao_enabled"
     label = "SSAO"
     needs_camera = True
-    effect, src = "ssao", "ssao_raw"
+    effect, src = "ssao", "ssao"
 
     def out_resource(self) -> Resource:
-        return Resource("ssao_raw", 1, "float16", 0.5 if self.settings.ssao_half_resolution else 1.0)
+        return Resource("ssao", 1, "float16", 0.5 if self.settings.ssao_half_resolution else 1.0)
 
 
 class SsgiTemporalPass(TemporalPass):
-    """``ssgi_raw`` accumulated over the shot (4 channels float32, half resolution); it stores the guide when
-    SSAO is not accumulated."""
+    """``ssgi`` accumulated over the shot (4 channels float32, half resolution); it stores the guide when SSAO is
+    not accumulated."""
 
     switch = "ssgi_enabled"
     label = "SSGI"
     needs_camera = True
-    effect, src = "ssgi", "ssgi_raw"
+    effect, src = "ssgi", "ssgi"
 
     @property
     def stores_guide(self) -> bool:  # type: ignore[override]
         return not temporal_active(self.settings, self.temporal, "ssao")
 
     def out_resource(self) -> Resource:
-        return Resource("ssgi_raw", 4, "float32", 0.5)
+        return Resource("ssgi", 4, "float32", 0.5)
