@@ -362,3 +362,50 @@ def test_motion_vectors_are_read_from_blender_and_arnold_files(tmp_path):
     assert read_frame([str(tmp_path / "a.exr")]).motion[..., 1].tolist() == (-mv[..., 1]).tolist()
     with pytest.raises(InputError, match="no channel 'Speed' found for motion"):
         read_frame([str(tmp_path / "a.exr")], motion="Speed")
+
+
+def test_the_kernels_half_conversions_are_exact(runtime):
+    """temporal.cl converts half floats by integer operations (Intel's CPU compiler vectorises no kernel with two
+    of OpenCL's own): bit for bit numpy's float16 (round to nearest even), over every half and many floats."""
+    import pyopencl as cl
+
+    src = (ROOT / "clfx" / "kernels" / "temporal.cl").read_text() + """
+__kernel void roundtrip(__global const float* f, __global ushort* h, __global const ushort* hs, __global float* back)
+{
+    int i = get_global_id(0);
+    h[i] = temporal_f2h(f[i]);
+    back[i] = temporal_h2f(hs[i]);
+}"""
+    opts = ["-I", str(ROOT / "clfx" / "kernels"), "-DNORMALS_CH=4", "-DNORMALS_HALF=0", "-DSRC_CH=1", "-DSRC_HALF=1",
+            "-DOUT_CH=1", "-DOUT_HALF=1", "-DMOTION=0"]
+    prg = cl.Program(runtime.context, src).build(options=opts)
+    rng = np.random.default_rng(0)
+    halves = np.arange(65536, dtype=np.uint16)
+    np.seterr_state = np.seterr(all="ignore")  # (NaN halves and overflowing floats are the point)
+    floats = np.concatenate([halves.view(np.float16).astype(np.float32),  # every half exactly
+                             rng.uniform(-70000, 70000, 20000), 2.0 ** rng.uniform(-30, 17, 20000),
+                             -(2.0 ** rng.uniform(-30, 17, 20000)), [np.inf, -np.inf, np.nan, 65519.99, 65520.0,
+                                                                    2.0 ** -25, 2.0 ** -24 * 1.5, 1e-8]]).astype(np.float32)
+    n = max(len(floats), len(halves))
+    f = np.zeros(n, np.float32)
+    f[:len(floats)] = floats
+    hs = np.zeros(n, np.uint16)
+    hs[:len(halves)] = halves
+    mf = cl.mem_flags
+    q = cl.CommandQueue(runtime.context)
+    bf = cl.Buffer(runtime.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=f)
+    bhs = cl.Buffer(runtime.context, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=hs)
+    bh = cl.Buffer(runtime.context, mf.WRITE_ONLY, n * 2)
+    bb = cl.Buffer(runtime.context, mf.WRITE_ONLY, n * 4)
+    prg.roundtrip(q, (n,), None, bf, bh, bhs, bb)
+    h, back = np.empty(n, np.uint16), np.empty(n, np.float32)
+    cl.enqueue_copy(q, h, bh)
+    cl.enqueue_copy(q, back, bb)
+    want_h = f.astype(np.float16).view(np.uint16)
+    nan = np.isnan(f)
+    np.testing.assert_array_equal(h[~nan], want_h[~nan])
+    assert np.all((h[nan] & 0x7C00) == 0x7C00) and np.all(h[nan] & 0x3FF)  # a NaN stays a NaN
+    want_back = hs.view(np.float16).astype(np.float32)
+    same = (back == want_back) | (np.isnan(back) & np.isnan(want_back))
+    np.seterr(**np.seterr_state)
+    assert same.all()

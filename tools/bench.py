@@ -545,6 +545,47 @@ def environment(rt: Runtime) -> dict:
             "cpu_count": os.cpu_count(), "python": sys.version.split()[0], "packages": pkgs}
 
 
+def bench_temporal(rt: Runtime, w: int, h: int, frames: int = 16) -> dict:
+    """Temporal accumulation's device time: the demo scene through a FrameSequence on a moving camera (5 cm
+    dolly and 3 cm pan a frame), SSAO and SSGI on, each frame alone (temporal off), alone at 4x the samples,
+    and accumulated (temporal on), the three interleaved frame by frame: per-pass medians over the frames after
+    the window has filled (the passes' cost does not depend on the frame otherwise), and the ratios to the
+    single frame."""
+    from clfx.camera import Camera
+    from clfx.pipeline import FrameProcessor
+
+    def cams(f):
+        return Camera.look_at(w, h, 50.0, eye=(0.03 * f, 1.5, 5.5 - 0.05 * f), target=(0.03 * f, 0.9, -4.0))
+
+    out = {"size": [w, h], "frames": frames, "runs": {}}
+    runs = {}
+    for name, temporal, samples in (("single", False, 1), ("temporal", True, 1), ("single 4x", False, 4)):
+        s = GraphicsSettings()
+        s.ssao_enabled = s.ssgi_enabled = True
+        s.ssao_slices *= samples
+        s.ssgi_ray_count *= samples
+        s.temporal.enabled = temporal
+        runs[name] = (FrameProcessor(rt, s, dither_bits=0).sequence(()), [])
+    for f in range(1, frames + 1):  # the three runs frame by frame, interleaved: the machine's drift is shared
+        for seq, times in runs.values():
+            times.append(seq.demo(w, h, f, camera=cams(f)).pass_times_ms)
+    first = min(GraphicsSettings().temporal.frames + 1, frames - 1)
+    for name, (seq, times) in runs.items():
+        out["runs"][name] = {p: statistics.median(t.get(p, 0.0) for t in times[first:]) for p in times[-1]}
+    single, temporal = out["runs"]["single"], out["runs"]["temporal"]
+
+    def group(run, prefix):
+        return sum(v for p, v in run.items() if p.startswith(prefix))
+
+    out["ratios"] = {"ssao": group(temporal, "Ssao") / group(single, "Ssao"),
+                     "ssgi": group(temporal, "Ssgi") / group(single, "Ssgi"),
+                     "ssao+ssgi": (group(temporal, "Ssao") + group(temporal, "Ssgi")) /
+                                  (group(single, "Ssao") + group(single, "Ssgi")),
+                     "chain": sum(temporal.values()) / sum(single.values()),
+                     "single 4x chain": sum(out["runs"]["single 4x"].values()) / sum(single.values())}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--device", default=None, help="OpenCL device selector (see clfx devices)")
@@ -559,10 +600,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--chain", action="store_true",
                     help="time the whole High chain per pass with its copy baseline and write JSON to docs/bench/")
     ap.add_argument("--out-dir", default="docs/bench", help="where --chain writes its JSON")
+    ap.add_argument("--temporal", default=None, metavar="WxH",
+                    help="time temporal accumulation instead: a moving shot of this size, each frame alone, alone at "
+                    "4x the samples, and accumulated (per-pass device time and ratios)")
     a = ap.parse_args(argv)
     rt = Runtime.create(a.device)
     if a.chain:
         return main_chain(rt, a)
+    if a.temporal:
+        tw, th = (int(v) for v in a.temporal.lower().split("x"))
+        r = bench_temporal(rt, tw, th, frames=10 if a.smoke else 16)
+        passes = list(r["runs"]["temporal"])
+        print(f"clfx bench --temporal on {rt.info.short()}, {tw}x{th}, {r['frames']} frames (device ms, median)")
+        print(f"{'pass':22s}" + "".join(f"{n:>12s}" for n in r["runs"]))
+        for p in passes:
+            print(f"{p:22s}" + "".join(f"{run.get(p, 0.0):12.2f}" for run in r["runs"].values()))
+        print(f"{'chain':22s}" + "".join(f"{sum(run.values()):12.2f}" for run in r["runs"].values()))
+        print("temporal / single: " + ", ".join(f"{k} {v:.2f}x" for k, v in r["ratios"].items()))
+        if a.json:
+            with open(a.json, "w") as fh:
+                json.dump({"environment": environment(rt), "temporal": r}, fh, indent=2)
+        return 0
     sizes = [("smoke", (64, 36))] if a.smoke else [
         (s, SIZES[s] if s in SIZES else tuple(int(v) for v in s.split("x"))) for s in a.sizes.split(",")]
     runs = 3 if a.smoke else max(a.runs, 20)

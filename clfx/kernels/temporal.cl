@@ -36,27 +36,87 @@
 
 #define ENTRY_FLOATS 20
 
-/* Four-channel slots are stored as four planes of n values each (channel c of value i at c * n + i): Intel's
- * CPU compiler does not vectorise a kernel with vload_half4/vstore_half4, nor one whose four adjacent
- * vstore_half it merges into one. */
-inline float4 temporal_load4(__global const half* p, int i, int n)
+/* Half floats by integer operations: bit for bit what vload_half and vstore_half_rte give (round to nearest
+ * even, overflow to infinity, NaN kept, subnormals), written out because Intel's CPU compiler vectorises no
+ * kernel with two of OpenCL's own half conversions in it - and this one has a dozen. */
+inline float temporal_h2f(uint h)
 {
-    return (float4)(vload_half(i, p), vload_half(n + i, p), vload_half(2 * n + i, p), vload_half(3 * n + i, p));
+    uint sign = (h & 0x8000u) << 16, e = (h >> 10) & 0x1fu, m = h & 0x3ffu;
+    uint normal = ((e + 112u) << 23) | (m << 13);
+    uint special = 0x7f800000u | (m << 13);
+    float sub = (float)m * 5.9604645e-8f; /* m * 2^-24, exact */
+    uint bits = e == 0u ? as_uint(sub) : (e == 31u ? special : normal);
+    return as_float(sign | bits);
 }
 
-inline void temporal_store4(__global half* p, int i, int n, float4 v)
+inline ushort temporal_f2h(float x)
 {
-    vstore_half(v.x, i, p);
-    vstore_half(v.y, n + i, p);
-    vstore_half(v.z, 2 * n + i, p);
-    vstore_half(v.w, 3 * n + i, p);
+    uint f = as_uint(x), sign = f & 0x80000000u;
+    f ^= sign;
+    uint big = f > 0x7f800000u ? 0x7e00u : 0x7c00u;              /* NaN, or infinity for what overflows */
+    uint small = as_uint(as_float(f) + 0.5f) - 0x3f000000u;      /* below 2^-14: the FPU rounds into place */
+    uint normal = (f + 0xc8000fffu + ((f >> 13) & 1u)) >> 13;    /* rebias by -112 << 23, round half to even */
+    uint o = f >= 0x47800000u ? big : (f < 0x38800000u ? small : normal);
+    return (ushort)(o | (sign >> 16));
+}
+
+/* Four-channel slots are stored as four planes of n values each (channel c of value i at c * n + i). */
+inline float4 temporal_load4(__global const ushort* p, int i, int n)
+{
+    return (float4)(temporal_h2f(p[i]), temporal_h2f(p[n + i]), temporal_h2f(p[2 * n + i]), temporal_h2f(p[3 * n + i]));
+}
+
+inline void temporal_store4(__global ushort* p, int i, int n, float4 v)
+{
+    p[i] = temporal_f2h(v.x);
+    p[n + i] = temporal_f2h(v.y);
+    p[2 * n + i] = temporal_f2h(v.z);
+    p[3 * n + i] = temporal_f2h(v.w);
+}
+
+/* the frame's own result (SRC_CH, SRC_HALF) and the accumulated one (OUT_*), through the same conversions */
+inline float4 temporal_load_src(__global const uchar* src, int i)
+{
+#if SRC_HALF
+    __global const ushort* p = (__global const ushort*)src;
+#if SRC_CH == 1
+    return (float4)(temporal_h2f(p[i]), 0.0f, 0.0f, 1.0f);
+#else
+    return (float4)(temporal_h2f(p[4 * i]), temporal_h2f(p[4 * i + 1]), temporal_h2f(p[4 * i + 2]), temporal_h2f(p[4 * i + 3]));
+#endif
+#else
+    return clfx_load(src, i, SRC_CH, 0);
+#endif
+}
+
+inline void temporal_store_out(__global uchar* out, int i, float4 v)
+{
+#if OUT_HALF
+    __global ushort* p = (__global ushort*)out;
+#if OUT_CH == 1
+    p[i] = temporal_f2h(v.x);
+#else
+    p[4 * i] = temporal_f2h(v.x);
+    p[4 * i + 1] = temporal_f2h(v.y);
+    p[4 * i + 2] = temporal_f2h(v.z);
+    p[4 * i + 3] = temporal_f2h(v.w);
+#endif
+#else
+    clfx_store(out, i, v, OUT_CH, 0);
+#endif
+}
+
+/* a dot product written out: Intel's CPU compiler vectorises no kernel whose loop calls dot() on a float3 */
+inline float temporal_dot(float3 a, float3 b)
+{
+    return a.x * b.x + a.y * b.y + a.z * b.z;
 }
 
 /* depth, normals -> guide ring slot `slot` */
 __kernel void temporal_store_guide(__global const float* restrict depth, __global const uchar* restrict normals,
-                                   int fw, int fh, __global half* restrict guide_ring, int slot
+                                   int fw, int fh, __global ushort* restrict guide_ring, int slot
 #if MOTION
-                                   , __global const uchar* restrict motion, __global half* restrict motion_ring
+                                   , __global const uchar* restrict motion, __global ushort* restrict motion_ring
 #endif
                                    )
 {
@@ -70,25 +130,25 @@ __kernel void temporal_store_guide(__global const float* restrict depth, __globa
     temporal_store4(guide_ring + 4 * slot * plane, i, plane, (float4)(d, n));
 #if MOTION
     float4 mv = clfx_load(motion, i, MOTION_CH, MOTION_HALF);
-    vstore_half(isfinite(mv.x) ? mv.x : 0.0f, 2 * slot * plane + i, motion_ring);
-    vstore_half(isfinite(mv.y) ? mv.y : 0.0f, 2 * slot * plane + plane + i, motion_ring);
+    motion_ring[2 * slot * plane + i] = temporal_f2h(isfinite(mv.x) ? mv.x : 0.0f);
+    motion_ring[2 * slot * plane + plane + i] = temporal_f2h(isfinite(mv.y) ? mv.y : 0.0f);
 #endif
 }
 
 /* value i of a ring slot (SRC_CH planes of n values from base) */
-inline float4 temporal_ring_load(__global const half* base, int i, int n)
+inline float4 temporal_ring_load(__global const ushort* base, int i, int n)
 {
 #if SRC_CH == 1
-    return (float4)(vload_half(i, base), 0.0f, 0.0f, 0.0f);
+    return (float4)(temporal_h2f(base[i]), 0.0f, 0.0f, 0.0f);
 #else
     return temporal_load4(base, i, n);
 #endif
 }
 
-inline void temporal_ring_store(__global half* base, int i, int n, float4 v)
+inline void temporal_ring_store(__global ushort* base, int i, int n, float4 v)
 {
 #if SRC_CH == 1
-    vstore_half(v.x, i, base);
+    base[i] = temporal_f2h(v.x);
 #else
     temporal_store4(base, i, n, v);
 #endif
@@ -98,18 +158,18 @@ inline void temporal_ring_store(__global half* base, int i, int n, float4 v)
 __kernel void temporal_accumulate(__global const uchar* restrict src, __global const float* restrict depth,
                                   __global const uchar* restrict normals, int fw, int fh,
                                   __global uchar* restrict out, int ow, int oh, float4 cam,
-                                  __global half* restrict ring, __global const half* restrict guide_ring,
+                                  __global ushort* restrict ring, __global const ushort* restrict guide_ring,
                                   __global const float* restrict table, int n_entries, int slot,
                                   float depth_tol, float cos_tol, float background
 #if MOTION
-                                  , __global const uchar* restrict motion, __global const half* restrict motion_ring
+                                  , __global const uchar* restrict motion, __global const ushort* restrict motion_ring
 #endif
                                   )
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= ow || y >= oh) return;
     int i = y * ow + x;
-    float4 raw = clfx_load(src, i, SRC_CH, SRC_HALF);
+    float4 raw = temporal_load_src(src, i);
     int plane = ow * oh, gplane = fw * fh;
     temporal_ring_store(ring + SRC_CH * slot * plane, i, plane, raw);
     float2 pos;
@@ -135,12 +195,13 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
             if (tx < 0 || ty < 0 || tx >= ow || ty >= oh) break;
             int gi = clfx_pixel_index(clfx_full_pos(tx, ty, ow, oh, fw, fh), fw, fh);
             float4 g = temporal_load4(guide_ring + 4 * es * gplane, gi, gplane);
-            if (clfx_is_sky(g.x, background) || fabs(g.x - cd) > depth_tol * cd || dot(g.yzw, cn) < cos_tol) break;
+            if (clfx_is_sky(g.x, background) || fabs(g.x - cd) > depth_tol * cd || temporal_dot(g.yzw, cn) < cos_tol) break;
             float wgt = t[17];
             acc += wgt * temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
             wsum += wgt;
             int mi = clfx_pixel_index(uv, fw, fh);
-            mv = (float2)(vload_half(2 * es * gplane + mi, motion_ring), vload_half(2 * es * gplane + gplane + mi, motion_ring));
+            mv = (float2)(temporal_h2f(motion_ring[2 * es * gplane + mi]),
+                          temporal_h2f(motion_ring[2 * es * gplane + gplane + mi]));
             cpos = uv;
             cd = g.x;
             cn = g.yzw;
@@ -150,25 +211,27 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
         for (int e = 0; e < n_entries; ++e) {
             __global const float* t = table + e * ENTRY_FLOATS;
             float3 r0 = (float3)(t[0], t[1], t[2]), r1 = (float3)(t[4], t[5], t[6]), r2 = (float3)(t[8], t[9], t[10]);
-            float3 q = (float3)(dot(r0, p) + t[3], dot(r1, p) + t[7], dot(r2, p) + t[11]);
-            if (q.z >= -1e-6f) continue;
-            float3 m = (float3)(dot(r0, n), dot(r1, n), dot(r2, n));
+            float3 q = (float3)(temporal_dot(r0, p) + t[3], temporal_dot(r1, p) + t[7], temporal_dot(r2, p) + t[11]);
+            float3 m = (float3)(temporal_dot(r0, n), temporal_dot(r1, n), temporal_dot(r2, n));
             float4 cs = (float4)(t[12], t[13], t[14], t[15]);
             int es = (int)t[16];
-            float2 uv = clfx_project(q, cs);
+            int front = q.z < -1e-6f;
+            float2 uv = clfx_project((float3)(q.xy, front ? q.z : -1.0f), cs);
             int tx = (int)floor(uv.x * sx_scale), ty = (int)floor(uv.y * sy_scale);
-            if (tx < 0 || ty < 0 || tx >= ow || ty >= oh) continue;
+            int inside = front && tx >= 0 && ty >= 0 && tx < ow && ty < oh;
+            tx = clamp(tx, 0, ow - 1);  /* (every lane reads something: the tests below decide) */
+            ty = clamp(ty, 0, oh - 1);
             float2 tp = clfx_full_pos(tx, ty, ow, oh, fw, fh);
             float4 g = temporal_load4(guide_ring + 4 * es * gplane, clfx_pixel_index(tp, fw, fh), gplane);
             float3 pt = clfx_view_pos(tp.x, tp.y, g.x, cs);
-            if (clfx_is_sky(g.x, background) || fabs(dot(pt - q, m)) > depth_tol * -q.z || dot(g.yzw, m) < cos_tol)
-                continue;
-            float wgt = t[17];
-            float4 num = wgt * temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
-            acc += num;
+            int ok = inside && !clfx_is_sky(g.x, background) && fabs(temporal_dot(pt - q, m)) <= depth_tol * -q.z &&
+                     temporal_dot(g.yzw, m) >= cos_tol;
+            float wgt = ok ? t[17] : 0.0f;
+            float4 v = temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
+            acc += ok ? wgt * v : (float4)(0.0f);
             wsum += wgt;
         }
 #endif
     }
-    clfx_store(out, i, acc / wsum, SRC_CH, OUT_HALF);
+    temporal_store_out(out, i, acc / wsum);
 }
