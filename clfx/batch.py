@@ -345,13 +345,7 @@ class BatchRunner:
             return 1
         res = FrameResult(frame, "ok", out, device=dev.name, decode_ms=decode_ms)
         try:
-            t0 = time.perf_counter()
-            inputs = data.graph_inputs()
-            if job.environment is not None:
-                inputs["environment"] = job.environment
-            r = seq.process(inputs, frame=frame, camera=cam, capture=tuple(job.aovs) if written else ())
-            res.process_ms = (time.perf_counter() - t0) * 1e3
-            res.timings_ms = r.pass_times_ms
+            r = self._process(seq, res, data, cam, tuple(job.aovs) if written else ())
         except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
             if not written:
                 log.warning("temporal accumulation: earlier frame %d failed (%s); the next frame starts a new "
@@ -368,6 +362,17 @@ class BatchRunner:
         sheet_inputs = data if (job.contact_sheet is not None and frame == self._sheet_frame) else None
         self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha, data.windows)
         return 1
+
+    def _process(self, processor, res: FrameResult, data, cam, capture: tuple[str, ...]):
+        """One decoded frame through ``processor`` (a FrameProcessor or a FrameSequence), its times into ``res``."""
+        t0 = time.perf_counter()
+        inputs = data.graph_inputs()
+        if self.job.environment is not None:
+            inputs["environment"] = self.job.environment
+        r = processor.process(inputs, frame=res.frame, camera=cam, capture=capture)
+        res.process_ms = (time.perf_counter() - t0) * 1e3
+        res.timings_ms = r.pass_times_ms
+        return r
 
     def _acquire_slot(self) -> None:
         while not self._slots.acquire(blocking=False):
@@ -416,13 +421,7 @@ class BatchRunner:
             frame, out, data, cam, decode_ms = item
             res = FrameResult(frame, "ok", out, device=dev.name, decode_ms=decode_ms)
             try:
-                t0 = time.perf_counter()
-                inputs = data.graph_inputs()
-                if job.environment is not None:
-                    inputs["environment"] = job.environment
-                r = dev.proc.process(inputs, frame=frame, camera=cam, capture=tuple(job.aovs))
-                res.process_ms = (time.perf_counter() - t0) * 1e3
-                res.timings_ms = r.pass_times_ms
+                r = self._process(dev.proc, res, data, cam, tuple(job.aovs))
             except Exception as exc:  # noqa: BLE001 - a device or input error fails this frame only
                 self._finish(res.fail(exc))
                 continue

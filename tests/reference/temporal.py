@@ -17,12 +17,9 @@ def _half(a):
         return np.asarray(a, np.float64).astype(np.float16).astype(np.float64)
 
 
-def temporal_accumulate(raw, depth, normals, cam, w2v, history, depth_tol, cos_tol, background=1e9, weights=False,
-                        taper=None):
-    """``raw`` (oh, ow) or (oh, ow, C) of the frame with G-buffer ``depth``/``normals`` (H, W), pinhole ``cam``
-    (fx, fy, cx, cy) and ``w2v`` (4x4 world to view, None = identity); ``history`` newest first: (raw, depth,
-    normals, w2v, cam) of each earlier frame; ``taper``: each earlier frame's weight (default 1). Returns the
-    accumulated raw (float64), and with ``weights`` the number of earlier frames each pixel took too."""
+def _frame(raw, depth, normals, background):
+    """The frame's raw result as (oh, ow, C), whether it was 2-D, the full-res size, each raw pixel's full-res
+    position, depth and unit normal, and whether it is a surface."""
     raw = np.asarray(raw, np.float64)
     flat = raw.ndim == 2
     r = raw[..., None] if flat else raw
@@ -32,6 +29,17 @@ def temporal_accumulate(raw, depth, normals, cam, w2v, history, depth_tol, cos_t
     d = np.asarray(depth, np.float64)[gy, gx]
     n = unit_normals(normals)[gy, gx]
     surf = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0)
+    return r, flat, (w, h), px, py, d, n, surf
+
+
+def temporal_accumulate(raw, depth, normals, cam, w2v, history, depth_tol, cos_tol, background=1e9, weights=False,
+                        taper=None):
+    """``raw`` (oh, ow) or (oh, ow, C) of the frame with G-buffer ``depth``/``normals`` (H, W), pinhole ``cam``
+    (fx, fy, cx, cy) and ``w2v`` (4x4 world to view, None = identity); ``history`` newest first: (raw, depth,
+    normals, w2v, cam) of each earlier frame; ``taper``: each earlier frame's weight (default 1). Returns the
+    accumulated raw (float64), and with ``weights`` the number of earlier frames each pixel took too."""
+    r, flat, (w, h), px, py, d, n, surf = _frame(raw, depth, normals, background)
+    oh, ow = r.shape[:2]
     p = view_pos(px, py, np.where(surf, d, 1.0), cam)
     v2w = np.linalg.inv(w2v) if w2v is not None else np.eye(4)
     acc = r.copy()
@@ -76,17 +84,12 @@ def temporal_accumulate_motion(raw, depth, normals, motion, history, depth_tol, 
     down); ``history`` newest first: (raw, depth, normals, motion) of each earlier frame. The pixel is followed
     back along the motion vectors, each step tested against the step before; the first failed step ends it.
     ``taper``: each earlier frame's weight (default 1)."""
-    raw = np.asarray(raw, np.float64)
-    flat = raw.ndim == 2
-    r = raw[..., None] if flat else raw
+    r, flat, (w, h), px, py, d, n, alive = _frame(raw, depth, normals, background)
     oh, ow = r.shape[:2]
-    h, w = depth.shape
-    _, _, px, py, gx, gy = guide_pixels(ow, oh, w, h)
-    d = np.asarray(depth, np.float64)[gy, gx]
-    n = unit_normals(normals)[gy, gx]
-    alive = ~is_sky(d, background) & (np.sum(n * n, axis=-1) > 0)
     acc, wsum = r.copy(), np.ones((oh, ow))
     cx, cy, cd, cn = px, py, d, n
+    gx = np.clip(np.floor(px).astype(int), 0, w - 1)
+    gy = np.clip(np.floor(py).astype(int), 0, h - 1)
     mv = np.asarray(motion, np.float64)[gy, gx]
     for k, (raw_s, depth_s, normals_s, motion_s) in enumerate(history):
         wk = 1.0 if taper is None else taper[k]
