@@ -360,7 +360,7 @@ class Temporal(_Validated):
                      "frames early)", lo=1, hi=15, flag="temporal-frames")
     weights: str = _f("box", "how the earlier frames weigh: box (all alike: the least noise and flicker) or tapered "
                       "(less with age: the recent frames count more, so the result lags the moving view less)",
-                      kind="choice", choices=("tapered", "box"), flag="temporal-weights")
+                      kind="choice", choices=("box", "tapered"), flag="temporal-weights")
     ssao: bool = _f(True, "accumulate SSAO (when temporal is on)", flag="temporal-ssao")
     ssgi: bool = _f(True, "accumulate SSGI (when temporal is on)", flag="temporal-ssgi")
     depth_tolerance: float = _f(0.02, "an earlier frame's pixel is rejected when it lies farther than this share "

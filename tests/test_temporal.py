@@ -226,8 +226,8 @@ def test_bad_shots_reset_the_history_or_fail_in_one_line(tmp_path):
     from tests.test_cli import clfx
 
     shot = _shot(tmp_path, frames=8, cut=99)
-    common = ["--camera", shot / "demo.%04d.json", "--ssao", "--temporal", "--temporal-frames", "3", "--bits",
-              "float", "--linear"]
+    common = ["--camera", shot / "demo.%04d.json", "--ssao", "--temporal", "--temporal-frames", "3",
+              "--temporal-weights", "tapered", "--bits", "float", "--linear"]
     (shot / "demo.0004.exr").rename(tmp_path / "away.exr")
     r = clfx("process", shot / "demo.%04d.exr", *common, "-o", tmp_path / "gap" / "o.%04d.exr", "--frames", "1-8",
              "--skip-missing")

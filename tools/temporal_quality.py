@@ -3,11 +3,12 @@
 
 The shot: ``--frames`` frames of ``--size`` whose camera dollies forward 5 cm and pans 3 cm a frame (the test
 shot of tools/make_demo_sequence.py with ``--pan 0.03``), cut to another view at ``--cut``. Per frame, the
-ray-traced reference (AO at 1 m; GI's indirect light albedo x E) at ``--spp`` samples, and three runs of the
+ray-traced reference (AO at 1 m; GI's indirect light albedo x E) at ``--spp`` samples, and these runs of the
 chain (SSAO, SSGI at their defaults otherwise):
 
 * ``single``: each frame alone (temporal off: the same noise every frame, as before);
-* ``single 4x``: each frame alone at four times the samples (``ssao_slices`` x4, ``ssgi_ray_count`` x4);
+* ``single 2x``, ``single 4x``: each frame alone at two and four times the samples (``ssao_slices`` and
+  ``ssgi_ray_count`` x2, x4);
 * ``temporal``: ``temporal.enabled`` at the default samples, the shot in order through one FrameSequence.
 
 Scores (surface pixels; SSGI without the emitter), each the mean over the shot's frames and the mean over its
@@ -22,6 +23,10 @@ last frames (``--settled``: those with a full history; the frames right after th
 
 A fourth row scores that converged estimator itself: its flicker is what the surfaces' own change (the view
 moves) leaves when there is no noise at all.
+
+``--locked-off`` holds the first frame's camera for the whole shot: then the noise column is the noise alone
+(the view does not change, so the average over frames converges to the estimator's own converged result) and
+the flicker is what the turning noise leaves (a still camera with the old fixed noise does not flicker at all).
 
 Device time: each pass's mean over the shot (OpenCL profiling), for each run. ``--json`` writes everything.
 Run from the repository root: ``python -m tools.temporal_quality [--device 1:0] [--json t.json]``.
@@ -137,8 +142,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default=None)
     ap.add_argument("--json", default=None)
     ap.add_argument("--cache", default=None, help="keep the references in this .npz (reused when it matches)")
-    ap.add_argument("--runs", default="single,single 4x,temporal", help="which runs (comma-separated)")
+    ap.add_argument("--runs", default="single,single 2x,single 4x,temporal", help="which runs (comma-separated)")
     ap.add_argument("--window", type=int, default=None, help="temporal.frames of the temporal run")
+    ap.add_argument("--locked-off", action="store_true", help="a still camera (the first frame's) for every frame: "
+                    "the noise alone, no view change")
     ap.add_argument("--weights", default=None, help="temporal.weights of the temporal run")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
@@ -148,15 +155,20 @@ def main(argv: list[str] | None = None) -> int:
     if a.weights:
         TEMPORAL["weights"] = a.weights
     cut = a.cut or None
-    cams = [shot_camera(f, w, h, pan=0.03, cut_frame=cut) for f in range(1, a.frames + 1)]
+    if a.locked_off:
+        cut = None
+    cams = [shot_camera(1 if a.locked_off else f, w, h, pan=0.03, cut_frame=cut) for f in range(1, a.frames + 1)]
     t0 = time.perf_counter()
     refs = []
-    key = f"{w}x{h}-{a.frames}-{cut}-{a.spp}"
+    key = f"{w}x{h}-{a.frames}-{cut}-{a.spp}-{a.locked_off}"
     if a.cache and Path(a.cache).exists() and str(np.load(a.cache)["key"]) == key:
         z = np.load(a.cache)
         refs = [[z["ao"][k], z["e"][k]] for k in range(a.frames)]
     else:
-        for cam in cams:
+        for k, cam in enumerate(cams):
+            if a.locked_off and k:  # the same view: the same reference
+                refs.append([refs[0][0], refs[0][1]])
+                continue
             ao = reference(rt, "ao", cam, a.spp)[..., 0]
             e = reference(rt, "gi", cam, a.spp)[..., :3]
             refs.append([ao, e])
@@ -165,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"references: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     runs, times = {}, {}
     chosen = a.runs.split(",")
-    for name, s in (("single", settings()), ("single 4x", settings(samples=4)), ("temporal", settings(True))):
+    for name, s in (("single", settings()), ("single 2x", settings(samples=2)), ("single 4x", settings(samples=4)),
+                    ("temporal", settings(True))):
         if name in chosen or name == "single":
             runs[name], times[name] = run_shot(rt, s, cams, cut)
     for k, (_, _, alb, _) in enumerate(runs["single"]):
@@ -184,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     window = settings().temporal.frames
     settled = [k for k in range(a.frames) if k >= window and (not cut or not (cut - 1 <= k < cut - 1 + window))]
     res = {"device": rt.info.short(), "size": [w, h], "frames": a.frames, "cut": cut, "spp": a.spp,
+           "locked_off": a.locked_off,
            "seeds": a.seeds, "settled_frames": [k + 1 for k in settled],
            "scores": scores(runs, refs, conv, cut, a.still, settled), "device_ms": times}
     print(table(res))

@@ -29,6 +29,9 @@ def _setting_option(dotted: str, flag: str, f) -> Any:
     if isinstance(default, enum.Enum):
         return click.option(f"--{flag}", param, type=click.Choice([m.value for m in type(default)],
                                                                   case_sensitive=False), default=None, help=help_text)
+    if kind == "choice":
+        return click.option(f"--{flag}", param, type=click.Choice([str(c) for c in f.metadata["choices"]],
+                                                                  case_sensitive=False), default=None, help=help_text)
     metavar = {"color": "R,G,B,A", "ids": "ID,ID,...", "names": "NAME[,NAME...]"}.get(kind)
     if metavar or kind in ("str", "optstr"):
         return click.option(f"--{flag}", param, metavar=metavar, type=str, default=None, help=help_text)
