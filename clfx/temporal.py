@@ -1,9 +1,9 @@
 """Temporal accumulation of SSAO and SSGI: the host's side (what temporal.cl reads, and which frames it may).
 
 A frame ``t`` of a shot averages its own SSAO / SSGI result (after the pass's spatial blur) with the results of
-up to ``W`` =
-``temporal.frames`` earlier frames, each reprojected into ``t`` with the two cameras and ``t``'s depth and
-taken only where the earlier frame saw the same surface (temporal.cl has the tests). The earlier frames'
+up to ``W`` = ``temporal.frames`` earlier frames, each reprojected into ``t`` with the two cameras and ``t``'s
+depth (or followed back along a renderer's motion vectors) and taken only where the earlier frame saw the same
+surface (temporal.cl has the tests). The earlier frames'
 *own* results are kept (a ring of ``W + 1`` slots on the device), never their accumulated ones, so what a
 frame writes depends on the inputs of frames ``t - W .. t`` alone: a chunk of a shot that starts ``W`` frames
 early (processing those frames without writing them, :func:`run_order`) reproduces a sequential run bit for

@@ -381,11 +381,14 @@ __kernel void roundtrip(__global const float* f, __global ushort* h, __global co
     prg = cl.Program(runtime.context, src).build(options=opts)
     rng = np.random.default_rng(0)
     halves = np.arange(65536, dtype=np.uint16)
-    np.seterr_state = np.seterr(all="ignore")  # (NaN halves and overflowing floats are the point)
-    floats = np.concatenate([halves.view(np.float16).astype(np.float32),  # every half exactly
-                             rng.uniform(-70000, 70000, 20000), 2.0 ** rng.uniform(-30, 17, 20000),
-                             -(2.0 ** rng.uniform(-30, 17, 20000)), [np.inf, -np.inf, np.nan, 65519.99, 65520.0,
-                                                                    2.0 ** -25, 2.0 ** -24 * 1.5, 1e-8]]).astype(np.float32)
+    with np.errstate(all="ignore"):  # (NaN halves and overflowing floats are the point)
+        floats = np.concatenate([halves.view(np.float16).astype(np.float32),  # every half exactly
+                                 rng.uniform(-70000, 70000, 20000), 2.0 ** rng.uniform(-30, 17, 20000),
+                                 -(2.0 ** rng.uniform(-30, 17, 20000)),
+                                 [np.inf, -np.inf, np.nan, 65519.99, 65520.0, 2.0 ** -25, 2.0 ** -24 * 1.5, 1e-8]]
+                                ).astype(np.float32)
+        want_h = floats.astype(np.float16).view(np.uint16)
+        want_back = halves.view(np.float16).astype(np.float32)
     n = max(len(floats), len(halves))
     f = np.zeros(n, np.float32)
     f[:len(floats)] = floats
@@ -401,11 +404,9 @@ __kernel void roundtrip(__global const float* f, __global ushort* h, __global co
     h, back = np.empty(n, np.uint16), np.empty(n, np.float32)
     cl.enqueue_copy(q, h, bh)
     cl.enqueue_copy(q, back, bb)
-    want_h = f.astype(np.float16).view(np.uint16)
-    nan = np.isnan(f)
+    h, back = h[:len(floats)], back[:len(halves)]
+    nan = np.isnan(floats)
     np.testing.assert_array_equal(h[~nan], want_h[~nan])
     assert np.all((h[nan] & 0x7C00) == 0x7C00) and np.all(h[nan] & 0x3FF)  # a NaN stays a NaN
-    want_back = hs.view(np.float16).astype(np.float32)
     same = (back == want_back) | (np.isnan(back) & np.isnan(want_back))
-    np.seterr(**np.seterr_state)
     assert same.all()
