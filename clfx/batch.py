@@ -36,6 +36,7 @@ from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_c
 from clfx.files import check_input_file
 from clfx.io import parse_input_spec, png_structure_problem
 from clfx.job import Job, aov_paths, frame_inputs, frame_output
+from clfx.temporal import accumulates
 
 log = logging.getLogger(__name__)
 
@@ -207,7 +208,7 @@ class BatchRunner:
         for t in threads:
             t.start()
         try:
-            if temporal_on(job.settings):
+            if accumulates(job.settings):
                 self._run_shot(frames, devices[0], len(devices))
             else:
                 self._submit_all(frames)
@@ -481,12 +482,6 @@ class BatchRunner:
         tiles = contact_sheet_tiles(data.graph_inputs(), intermediates, image)
         write_contact_sheet(self.job.contact_sheet, tiles)
         log.info("wrote contact sheet %s", self.job.contact_sheet)
-
-
-def temporal_on(settings) -> bool:
-    """Whether a run accumulates over the shot (temporal on, and SSAO or SSGI with it)."""
-    t = settings.temporal
-    return t.enabled and ((settings.ssao_enabled and t.ssao) or (settings.ssgi_enabled and t.ssgi))
 
 
 def shot_of(job: Job) -> tuple[list[int] | None, tuple[int, ...] | None]:

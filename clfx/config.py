@@ -33,6 +33,7 @@ from typing import Any
 import tomli_w
 
 from clfx.errors import SettingsError
+from clfx.gbuffer import MOTION_CONVENTIONS
 from clfx.settings import (QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, Validated, iter_fields,
                            parse_scalar, setting, tomllib)
 
@@ -101,7 +102,7 @@ class IoOptions(Validated):
                                  kind="optstr")
     motion_convention: str | None = setting(None, "what the motion vectors hold: y-up (Blender's Vector, Arnold's "
                                             "motionvector: now minus before, y up) or y-down", kind="choice",
-                                            choices=("y-up", "y-down"))
+                                            choices=MOTION_CONVENTIONS)
     focal_length: float | None = setting(None, "focal length (with sensor)", unit="mm", lo=0.01, hi=1e5,
                                          kind="optfloat")
     sensor: str | None = setting(None, "sensor size in mm: one number or WxH", kind="optstr")

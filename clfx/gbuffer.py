@@ -34,6 +34,11 @@ ROLES: tuple[Role, ...] = (
          "--motion LAYER or motion=file.exr"),
 )
 
+#: what a motion-vector pass holds (docs/processing.md): y-up: (x, y) = where the pixel is now minus where it was
+#: in the previous frame, in pixels, y pointing up (Blender's Vector pass: its first two channels; Arnold's
+#: motionvector is read alike); y-down: the same with y pointing down (clfx's own axes)
+MOTION_CONVENTIONS = ("y-up", "y-down")
+
 BY_ROLE: dict[str, Role] = {r.role: r for r in ROLES}
 BY_RESOURCE: dict[str, Role] = {r.resource: r for r in ROLES}
 

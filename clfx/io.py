@@ -44,7 +44,7 @@ import OpenImageIO as oiio
 from clfx.camera import CAMERA_WAYS, Camera, header_writer
 from clfx.errors import InputError, UsageError, did_you_mean, one_line, printable
 from clfx.files import check_input_file, check_name_length, write_through_temporary
-from clfx.gbuffer import BY_ROLE, ROLE_ALIASES
+from clfx.gbuffer import BY_ROLE, MOTION_CONVENTIONS, ROLE_ALIASES
 from clfx.limits import ReadLimits
 
 log = logging.getLogger(__name__)
@@ -316,12 +316,6 @@ def _motion_candidates(f: ImageFile, override: str | None) -> list[list[str]]:
     if f.role == "motion":
         cands += [["R", "G"], ["X", "Y"], ["u", "v"]] + ([f.channel_names()[:2]] if len(f.channel_names()) >= 2 else [])
     return cands
-
-
-#: what each renderer's motion vectors hold (see docs/processing.md): y-up: (x, y) = where the pixel is now minus
-#: where it was in the previous frame, y pointing up (Blender's Vector pass: its first two channels); y-down: the
-#: same with y pointing down (clfx's own axes)
-MOTION_CONVENTIONS = ("y-up", "y-down")
 
 
 _CANDIDATES = {"motion": _motion_candidates, "ids": _ids_candidates, "color": _color_candidates, "depth": _depth_candidates, "normals": _normal_candidates,

@@ -22,7 +22,7 @@ from clfx.passes.configure import configure_render_graph
 from clfx.passes.demo_scene import demo_camera
 from clfx.plan import Plan
 from clfx.settings import GraphicsSettings
-from clfx.temporal import History, TemporalFrame
+from clfx.temporal import History, TemporalFrame, accumulates
 
 log = logging.getLogger(__name__)
 
@@ -201,17 +201,17 @@ class FrameSequence:
 
     @property
     def active(self) -> bool:
-        s = self.processor.settings
-        return s.temporal.enabled and ((s.ssao_enabled and s.temporal.ssao) or (s.ssgi_enabled and s.temporal.ssgi))
+        return accumulates(self.processor.settings)
 
     def gap(self) -> None:
         """A frame of the shot is missing: the next frame starts a new history."""
         self.history.reset()
 
     def _state(self, frame: int, camera: Camera | None) -> TemporalFrame | None:
-        if not self.active or camera is None:
-            if self.active:
-                self.history.reset()  # no camera: nothing to reproject with (the passes that need one say so)
+        if not self.active:
+            return None
+        if camera is None:
+            self.history.reset()  # nothing to reproject with (the passes that need a camera say so)
             return None
         if camera.world_to_view is None and not self._warned_pose:
             log.warning("temporal accumulation: the camera has no pose (world_to_camera); the shot is taken as "
@@ -221,34 +221,27 @@ class FrameSequence:
             self.history.reset()
         return self.history.advance(frame, camera, cut=frame in self.cuts)
 
-    def _after(self) -> None:
-        if self.processor.history_lost:  # the frame was processed alone, into a new graph's rings
-            last = self.history.entries[-1:]
-            self.history.reset()
-            self.history.entries = last
-        self._loads = self.processor.loads
-
-    def process(self, inputs: dict[str, np.ndarray], frame: int, capture: tuple[str, ...] = (),
-                camera: Camera | None = None) -> Result:
-        """:meth:`FrameProcessor.process` of the shot's next frame."""
-        state = self._state(frame, camera)
+    def _run(self, call, frame: int, camera: Camera | None) -> Result:
+        """``call(temporal_state)`` for the shot's next frame, keeping the history in step with the rings."""
         try:
-            return self.processor.process(inputs, frame=frame, capture=capture, camera=camera, temporal=state)
+            return call(self._state(frame, camera))
         except BaseException:
             self.gap()  # what the rings hold for this frame is unknown
             raise
         finally:
-            self._after()
+            if self.processor.history_lost:  # the frame was processed alone, into a new graph's rings
+                self.history.entries = self.history.entries[-1:]
+            self._loads = self.processor.loads
+
+    def process(self, inputs: dict[str, np.ndarray], frame: int, capture: tuple[str, ...] = (),
+                camera: Camera | None = None) -> Result:
+        """:meth:`FrameProcessor.process` of the shot's next frame."""
+        return self._run(lambda state: self.processor.process(inputs, frame=frame, capture=capture, camera=camera,
+                                                              temporal=state), frame, camera)
 
     def demo(self, width: int, height: int, frame: int, camera: Camera | None = None,
              capture: tuple[str, ...] = ()) -> Result:
         """:meth:`FrameProcessor.demo` of the shot's next frame (the demo scene seen by ``camera``)."""
         camera = camera or demo_camera(width, height)
-        state = self._state(frame, camera)
-        try:
-            return self.processor.demo(width, height, frame=frame, capture=capture, camera=camera, temporal=state)
-        except BaseException:
-            self.gap()
-            raise
-        finally:
-            self._after()
+        return self._run(lambda state: self.processor.demo(width, height, frame=frame, capture=capture, camera=camera,
+                                                           temporal=state), frame, camera)

@@ -32,6 +32,14 @@ ENTRY_FLOATS = 20
 R2_STEP = (0.7548776662466927, 0.5698402909980532)
 
 
+def accumulates(settings, effect: str | None = None) -> bool:
+    """Whether ``settings`` accumulate ``effect`` ("ssao" or "ssgi"; None: either) over a shot: temporal
+    accumulation on, and the effect both on and chosen (``temporal.ssao``, ``temporal.ssgi``)."""
+    t = settings.temporal
+    return t.enabled and any(getattr(t, e) and getattr(settings, f"{e}_enabled") for e in
+                             ((effect,) if effect else ("ssao", "ssgi")))
+
+
 def frame_offset(frame: int) -> tuple[float, float]:
     """The offset that turns a frame's noise under temporal accumulation: frame ``frame``'s point of the R2
     sequence, (0.5 + frame * R2_STEP) mod 1, computed in float64 (the same on every host). Consecutive frames'
@@ -82,9 +90,8 @@ class TemporalFrame:
         in float64: world coordinates far from the origin keep their precision)."""
         rows = np.zeros((max(1, len(self.history)), ENTRY_FLOATS), np.float64)
         v2w = camera.view_to_world()
-        for k, e in enumerate(self.history):
-            cam = e.camera.scaled(camera.width, camera.height) if (e.camera.width, e.camera.height) != (
-                camera.width, camera.height) else e.camera
+        for k, e in enumerate(self.history):  # (a history holds frames of one size: History starts anew otherwise)
+            cam = e.camera
             w2v = np.asarray(cam.world_to_view, np.float64) if cam.world_to_view is not None else np.eye(4)
             m = w2v @ v2w
             rows[k, :12] = m[:3, :4].reshape(12)
@@ -122,7 +129,6 @@ class History:
     tapered: bool = True
     entries: list[Entry] = field(default_factory=list)
     size: tuple[int, int] | None = None
-    resets: int = 0  # how often a history was started again (cuts, gaps, size changes)
     _next_slot: int = 0
 
     @property
@@ -131,8 +137,6 @@ class History:
 
     def reset(self) -> None:
         """Start a new history: the next frame averages nothing earlier."""
-        if self.entries:
-            self.resets += 1
         self.entries = []
 
     def advance(self, frame: int, camera: Camera, *, cut: bool = False) -> TemporalFrame:
@@ -165,11 +169,10 @@ def run_order(shot: list[int], write: list[int], window: int, cuts: tuple[int, .
     need: set[int] = set()
     wanted = set(write)
     for f in write:
+        need.add(f)
         k = pos.get(f)
         if k is None:
-            need.add(f)
             continue
-        need.add(f)
         j = k
         while j > 0 and k - j < window and shot[j] not in cut_set:
             j -= 1

@@ -551,11 +551,8 @@ def bench_temporal(rt: Runtime, w: int, h: int, frames: int = 16) -> dict:
     and accumulated (temporal on), the three interleaved frame by frame: per-pass medians over the frames after
     the window has filled (the passes' cost does not depend on the frame otherwise), and the ratios to the
     single frame."""
-    from clfx.camera import Camera
     from clfx.pipeline import FrameProcessor
-
-    def cams(f):
-        return Camera.look_at(w, h, 50.0, eye=(0.03 * f, 1.5, 5.5 - 0.05 * f), target=(0.03 * f, 0.9, -4.0))
+    from tools.make_demo_sequence import shot_camera
 
     out = {"size": [w, h], "frames": frames, "runs": {}}
     runs = {}
@@ -568,7 +565,7 @@ def bench_temporal(rt: Runtime, w: int, h: int, frames: int = 16) -> dict:
         runs[name] = (FrameProcessor(rt, s, dither_bits=0).sequence(()), [])
     for f in range(1, frames + 1):  # the three runs frame by frame, interleaved: the machine's drift is shared
         for seq, times in runs.values():
-            times.append(seq.demo(w, h, f, camera=cams(f)).pass_times_ms)
+            times.append(seq.demo(w, h, f, camera=shot_camera(f, w, h, pan=0.03)).pass_times_ms)
     first = min(GraphicsSettings().temporal.frames + 1, frames - 1)
     for name, (seq, times) in runs.items():
         out["runs"][name] = {p: statistics.median(t.get(p, 0.0) for t in times[first:]) for p in times[-1]}

@@ -43,13 +43,12 @@ import numpy as np
 
 from clfx.camera import Camera
 from clfx.device import Runtime
-from clfx.graph import RenderGraph
 from clfx.passes.reference import ReferencePass
 from clfx.pipeline import FrameProcessor
 from clfx.settings import GraphicsSettings
 from tools.make_demo_sequence import shot_camera
+from tools.quality import AO_DISTANCE, _run, _up
 
-AO_DISTANCE = 1.0
 
 
 #: temporal.* values the runs take (--window, --weights)
@@ -71,17 +70,8 @@ def settings(temporal: bool = False, samples: int = 1, seed: int = 0) -> Graphic
 
 
 def reference(rt: Runtime, mode: str, cam: Camera, spp: int) -> np.ndarray:
-    g = RenderGraph()
-    g.add_pass(ReferencePass(mode, camera=cam, spp=spp, ao_distance=AO_DISTANCE))
-    g.add_output("reference")
-    return g.compile(rt, cam.width, cam.height).execute()["reference"]
-
-
-def _up(a: np.ndarray, w: int, h: int) -> np.ndarray:
-    """A half-resolution buffer at full resolution (each full pixel takes the low-res pixel it lies in)."""
-    ys = (np.arange(h) * a.shape[0]) // h
-    xs = (np.arange(w) * a.shape[1]) // w
-    return a[ys][:, xs]
+    passes = [ReferencePass(mode, camera=cam, spp=spp, ao_distance=AO_DISTANCE)]
+    return _run(rt, passes, ["reference"], cam.width, cam.height)["reference"]
 
 
 def run_shot(rt: Runtime, s: GraphicsSettings, cams: list[Camera], cut: int | None):

@@ -12,6 +12,7 @@ from clfx.cli import PROCESSING, cli
 from clfx.cli.options import (bits_option, device_option, load, max_memory_option, max_pixels_option,
                               renderer_option, settings_options)
 from clfx.errors import SettingsError
+from clfx.gbuffer import MOTION_CONVENTIONS
 
 log = logging.getLogger("clfx")
 
@@ -31,7 +32,7 @@ _INPUTS = cloup.option_group(
     click.option("--ids", default=None, help="object-id channel for --outline --select, e.g. ViewLayer.IndexOB"),
     click.option("--motion", default=None, help="motion-vector layer that --temporal follows instead of the cameras, "
                  "e.g. ViewLayer.Vector (found by itself: Blender's Vector pass, Arnold's motionvector AOV)"),
-    click.option("--motion-convention", type=click.Choice(["y-up", "y-down"]), default=None,
+    click.option("--motion-convention", type=click.Choice(MOTION_CONVENTIONS), default=None,
                  help="what the motion vectors hold: now minus before in pixels, y up (Blender, Arnold: the default) "
                  "or y down"),
     click.option("--nonfinite", type=click.Choice(["error", "repair"]), default=None,

@@ -114,10 +114,10 @@ def implicit_analysis(job, io, chunked: bool) -> None:
     from clfx.job import open_runtime
     from clfx.shot import ShotAnalysis
 
-    from clfx.batch import temporal_on
+    from clfx.temporal import accumulates
 
     ae = job.settings.auto_exposure
-    temporal = temporal_on(job.settings)
+    temporal = accumulates(job.settings)
     if not (ae.enabled or temporal) or ae.shot_analysis:
         return
     what = "--auto-exposure" if ae.enabled else "--temporal"

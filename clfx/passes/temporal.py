@@ -16,10 +16,10 @@ import math
 
 from clfx.graph import F32, I32, Buf, Cam, Const, Out, Read, Resource, Ring, Step
 from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass, temporal_active
+from clfx.plan import PassContext
 
 #: a renderer's motion vectors (2 channels: pixels from the previous frame's position, x right, y down), optional
 MOTION = Read("motion", optional=True, scale=1.0, channels=(2,))
-from clfx.plan import PassContext
 
 
 class TemporalPass(ScreenSpacePass):

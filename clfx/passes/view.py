@@ -13,7 +13,7 @@ from clfx.camera import Camera
 from clfx.graph import F2, I32, Buf, Pass, Read, Scalar
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
-from clfx.temporal import TemporalFrame
+from clfx.temporal import TemporalFrame, accumulates
 
 #: the depth guide: linear view depth, float32, one channel, at the frame size
 DEPTH = Read("depth", scale=1.0, channels=(1,), dtype="float32")
@@ -26,8 +26,7 @@ SCENE = Read("scene_color", scale=1.0)
 def temporal_active(settings: GraphicsSettings, state: TemporalFrame | None, effect: str) -> bool:
     """Whether ``effect`` ("ssao" or "ssgi") is accumulated over the shot: temporal on, that effect on and chosen,
     and the frame's temporal state given (a :class:`clfx.pipeline.FrameSequence` gives it)."""
-    t = settings.temporal
-    return state is not None and t.enabled and bool(getattr(t, effect)) and bool(getattr(settings, f"{effect}_enabled"))
+    return state is not None and accumulates(settings, effect)
 
 
 class ScreenSpacePass(Pass):
