@@ -32,7 +32,7 @@ from typing import Callable
 import numpy as np
 
 from clfx.camera import Camera
-from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, InputError, exit_code_for, one_line
+from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, DeviceError, InputError, exit_code_for, one_line, shown
 from clfx.files import check_input_file
 from clfx.io import parse_input_spec, png_structure_problem
 from clfx.job import Job, aov_paths, frame_inputs, frame_output
@@ -120,6 +120,33 @@ class _Device:
         self.name = f"{self.runtime.info.short()} #{index}"  # #k: the context, when a device has several
 
 
+def _with_chain_cost(job: Job, devices: list[_Device], in_flight: int) -> dict:
+    """The job's read options with :attr:`~clfx.limits.ReadLimits.chain_bytes_per_pixel` set from the plan of its
+    chain (made at 128x128, pure Python): the host arrays of every frame in flight (inputs, download, encode)
+    and, on a CPU device, the graph's buffers of every device. Unchanged where no plan can be made."""
+    import dataclasses
+
+    from clfx.camera import Camera
+    from clfx.passes.configure import required_inputs
+
+    opts = dict(job.read_options)
+    limits = opts.get("limits")
+    if limits is None or not devices:
+        return opts
+    size = 128
+    try:
+        inputs = tuple(dict.fromkeys(("scene_color", *required_inputs(job.settings))))
+        plan = devices[0].proc.make_plan(size, size, inputs, Camera.from_fov(size, size, 40.0))
+    except ClfxError as exc:
+        log.debug("no chain estimate for the memory check: %s", exc)
+        return opts
+    px = size * size
+    host = plan.host_bytes / px + 2 * 16  # inputs and outputs, then the float RGBA result and its encoded copy
+    device = plan.total_bytes / px if devices[0].runtime.info.type == "cpu" else 0.0
+    opts["limits"] = dataclasses.replace(limits, chain_bytes_per_pixel=host * in_flight + device * len(devices))
+    return opts
+
+
 class BatchRunner:
     """Runs a :class:`Job`; ``on_result`` is called (from the main thread) as each frame finishes."""
 
@@ -158,7 +185,7 @@ class BatchRunner:
         cam = None
         if self.job.camera_pattern or self.job.camera_builder or self.job.camera is not None:
             cam = self._camera(frame, *image_size(parse_input_spec(specs[0])[1]))
-        data = read_frame(specs, camera=cam, **self.job.read_options)
+        data = read_frame(specs, camera=cam, **getattr(self, "_read_options", self.job.read_options))
         with self._log_lock:  # decodes run in parallel: only the first frame logs its sources at INFO
             level = logging.DEBUG if self._sources_logged.is_set() else logging.INFO
             self._sources_logged.set()
@@ -195,12 +222,14 @@ class BatchRunner:
         frames = job.frame_numbers()
         t_start = time.perf_counter()
         devices = self._open_devices()
+        in_flight = 2 * len(devices) + job.io_threads
+        self._read_options = _with_chain_cost(job, devices, in_flight)
         setup = time.perf_counter() - t_start
         t_start = time.perf_counter()
         self._results: list[FrameResult] = []
         self._finished: queue.Queue = queue.Queue()
         self._ready: queue.Queue = queue.Queue()
-        self._slots = threading.BoundedSemaphore(2 * len(devices) + job.io_threads)
+        self._slots = threading.BoundedSemaphore(in_flight)
         self._io = ThreadPoolExecutor(max(1, job.io_threads), thread_name_prefix="clfx-io")
         self._sheet_frame: int | None = None  # set before the frame is submitted, read by the workers
         threads = [threading.Thread(target=self._worker, args=(d,), name=f"clfx-dev{k}", daemon=True)
@@ -334,7 +363,7 @@ class BatchRunner:
         except Exception as exc:  # noqa: BLE001 - reported like the parallel path's decode failures
             seq.gap()
             if isinstance(exc, FileNotFoundError):
-                exc = InputError(f"{exc.args[0]}: no such file (missing input)")
+                exc = InputError(f"{shown(exc.args[0])}: no such file (missing input)")
             if not written:
                 log.warning("temporal accumulation: earlier frame %d cannot be read (%s); the next frame starts a "
                             "new history", frame, one_line(str(exc)))
@@ -393,11 +422,17 @@ class BatchRunner:
         try:
             data, cam, ms = self.decode(frame)
         except FileNotFoundError as exc:
-            missing = InputError(f"{exc.args[0]}: no such file (missing input)")
+            missing = InputError(f"{shown(exc.args[0])}: no such file (missing input)")
             res = FrameResult(frame, "failed", out).fail(missing)
             if self.job.skip_missing:
                 res.status = "skipped"
             self._finish(res)
+            return
+        except MemoryError as exc:  # the estimate was passed but the host ran out: one line naming the frame
+            first = parse_input_spec(frame_inputs(self.job, frame)[0])[1]
+            self._finish(FrameResult(frame, "failed", out).fail(DeviceError(
+                f"{shown(first)}: the host ran out of memory while decoding it ({exc}); lower --max-memory or "
+                f"--io-threads, or free memory")))
             return
         except Exception as exc:  # noqa: BLE001 - every frame must report, or the run would wait forever
             self._finish(FrameResult(frame, "failed", out).fail(exc))

@@ -15,8 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from clfx.errors import ClfxError, InputError
-from clfx.files import check_input_file
+from clfx.errors import ClfxError, InputError, shown
+from clfx.files import read_input_text
+
+#: the largest camera file read (one camera is a few hundred bytes)
+MAX_CAMERA_BYTES = 4 << 20
 
 log = logging.getLogger(__name__)
 
@@ -269,13 +272,8 @@ class Camera:
         (camera looks down -Z, +Y up; the default) or ``opencv`` (+Z forward, +Y down). Optional: clip range,
         ``f_stop`` and ``focus_distance`` (also inside a ``dof`` table) for physical depth of field.
         """
-        check_input_file(path, "camera file")
         try:
-            data = json.loads(Path(path).read_bytes().decode("utf-8"))
-        except OSError as exc:
-            raise InputError(f"cannot read camera file {path}: {exc.strerror or exc}") from exc
-        except UnicodeDecodeError as exc:
-            raise InputError(f"camera file {path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
+            data = json.loads(read_input_text(path, "camera file", MAX_CAMERA_BYTES))
         except json.JSONDecodeError as exc:
             raise InputError(f"camera file {path} is not valid JSON: {exc}") from exc
         except RecursionError:
@@ -443,9 +441,9 @@ def _matrix(m: Any, path: Any, name: str) -> np.ndarray:
     try:
         a = np.asarray(m, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InputError(f"{path}: {name} is not a matrix of numbers") from exc
+        raise InputError(f"{shown(path)}: {name} is not a matrix of numbers") from exc
     if a.shape == (16,):
         a = a.reshape(4, 4)
     if a.shape != (4, 4):
-        raise InputError(f"{path}: {name} must be 4x4; got shape {a.shape}")
+        raise InputError(f"{shown(path)}: {name} must be 4x4; got shape {a.shape}")
     return a

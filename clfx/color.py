@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clfx.errors import InputError, UsageError, did_you_mean, one_line
+from clfx.errors import InputError, UsageError, did_you_mean, one_line, shown
 
 #: OCIO's built-in CG config: used when neither the setting nor $OCIO names a config
 DEFAULT_CONFIG = "ocio://cg-config-latest"
@@ -294,8 +294,8 @@ def _lut_file_error(path: str, exc: Exception) -> ColorFileError:
     text = str(exc)
     m = _LINE.search(text)
     if m:
-        return ColorFileError(f"{path} line {m.group(1)}: {m.group(2).strip().rstrip('.')} (not a LUT OCIO can read)")
-    return ColorFileError(f"{path}: {one_line(text)}")
+        return ColorFileError(f"{shown(path)} line {m.group(1)}: {m.group(2).strip().rstrip('.')} (not a LUT OCIO can read)")
+    return ColorFileError(f"{shown(path)}: {one_line(text)}")
 
 
 def bake_file(path: str | Path, size: int = 65) -> LutBake:

@@ -32,10 +32,10 @@ from typing import Any
 
 import tomli_w
 
-from clfx.errors import SettingsError
+from clfx.errors import SettingsError, shown
 from clfx.gbuffer import MOTION_CONVENTIONS
 from clfx.settings import (QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, Validated, iter_fields,
-                           parse_scalar, setting, tomllib)
+                           parse_scalar, setting, toml_loads)
 
 log = logging.getLogger(__name__)
 
@@ -171,12 +171,7 @@ def parse_memory_size(value: Any, what: str = "--max-memory") -> int:
 def read_config_text(text: str, source: str) -> dict:
     """The tables of a config's TOML text, checked for shape: only [graphics], [io] and [cluster], known [io]
     and [cluster] keys. The one reader of a clfx.toml (files, the tune page, GraphicsSettings.from_toml)."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SettingsError(f"config {source} is not valid TOML: {exc}") from exc
-    except RecursionError:
-        raise SettingsError(f"config {source} is nested too deeply to be a clfx config") from None
+    doc = toml_loads(text, f"config {source}")
     for table in TABLES:
         if table in doc and not isinstance(doc[table], dict):
             raise SettingsError(f"config {source}: [{table}] must be a table; got {type(doc[table]).__name__}")
@@ -191,14 +186,15 @@ def read_config_text(text: str, source: str) -> dict:
     return doc
 
 
+#: the largest configuration file read (a clfx.toml is a few KiB)
+MAX_CONFIG_BYTES = 4 << 20
+
+
 def _read(path: Path) -> dict:
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise SettingsError(f"cannot read config {path}: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise SettingsError(f"config {path} is not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
-    return read_config_text(text, str(path))
+    from clfx.files import read_input_text
+
+    text = read_input_text(path, "config file", MAX_CONFIG_BYTES, error=SettingsError)
+    return read_config_text(text, shown(path))
 
 
 def config_tables(settings: GraphicsSettings, io: IoOptions | None = None, cluster: ClusterOptions | None = None,
@@ -310,9 +306,13 @@ class _Layers:
                 if opt not in known:
                     raise SettingsError(f"environment {key}: unknown {'cluster' if table == 'cluster' else 'I/O'} "
                                         f"option {opt!r}; known: {', '.join(known)}")
-                self.set_option(table, opt, parse_scalar(raw), f"environment {key}")
+                self.set_option(table, opt, parse_scalar(raw, f"environment {key}"), f"environment {key}")
             elif name in names:
-                self.settings.set_path(names[name], parse_scalar(raw))
+                value = parse_scalar(raw, f"environment {key}")
+                try:
+                    self.settings.set_path(names[name], value)
+                except SettingsError as exc:
+                    raise SettingsError(f"environment {key}: {exc}") from None
                 self.tonemap_chosen |= names[name] == "color_grading.tonemap_algorithm"
             else:
                 log.warning("environment %s is not a clfx setting (settings: CLFX_SSAO_ENABLED, "

@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from clfx.errors import InputError, did_you_mean
+from clfx.errors import InputError, did_you_mean, shown
+from clfx.files import read_input_text
 
 #: what the specification allows (and all clfx reads)
 HASH = "MurmurHash3_32"
@@ -100,15 +101,42 @@ def _problem(layer: CryptoLayer, meta: dict[str, Any], channels: list[str]) -> s
         if "manifest" in meta:
             layer.manifest, layer.manifest_source = parse_manifest(str(meta["manifest"])), "header"
         elif "manif_file" in meta:
-            side = Path(layer.path).parent / str(meta["manif_file"])
+            side, problem = _sidecar(Path(layer.path), str(meta["manif_file"]))
+            if problem:
+                return problem
             try:
-                text = side.read_bytes().decode("utf-8")
-            except (OSError, UnicodeDecodeError) as exc:
-                return f"manifest sidecar {side}: {getattr(exc, 'strerror', None) or exc}"
+                text = read_input_text(side, "manifest sidecar", MAX_MANIFEST_BYTES)
+            except InputError as exc:
+                return str(exc)
             layer.manifest, layer.manifest_source = parse_manifest(text), str(side)
     except ValueError as exc:
         return f"manifest: {exc}"
     return None
+
+
+#: the largest manifest sidecar read, and the longest name a manifest may hold
+MAX_MANIFEST_BYTES = 64 << 20
+MAX_NAME_CHARS = 4096
+#: the longest --matte pattern
+MAX_PATTERN_CHARS = 1024
+
+
+def _sidecar(image: Path, name: str) -> tuple[Path, str | None]:
+    """The manifest sidecar a header's ``manif_file`` names, and why it is refused: the specification puts it
+    beside the image, so the name must be relative and resolve (links followed) inside the image's own folder;
+    a hostile file cannot make clfx read ``/dev/zero`` or ``../../secret.json``."""
+    folder = image.parent.resolve()
+    if not name or "\0" in name or Path(name).is_absolute():
+        return image, f"manifest sidecar {shown(name)!s}: not a file name relative to the image's folder; refused"
+    side = (image.parent / name)
+    try:
+        real = side.resolve()
+    except (OSError, RuntimeError):
+        return side, f"manifest sidecar {shown(side)}: cannot be resolved; refused"
+    if not real.is_relative_to(folder):
+        return side, (f"manifest sidecar {shown(name)}: outside the image's folder {shown(folder)}; refused "
+                      f"(a manifest file lies beside its image)")
+    return side, None
 
 
 def rank_channels(name: str, channels: list[str]) -> list[tuple[str, str, str, str]]:
@@ -137,9 +165,11 @@ def parse_manifest(text: str) -> dict[str, int]:
     if not isinstance(doc, dict):
         raise ValueError("not a JSON object of names")
     out = {}
-    for name, hexid in doc.items():
+    for k, (name, hexid) in enumerate(doc.items()):
+        if len(name) > MAX_NAME_CHARS:
+            raise ValueError(f"entry {k + 1}: a name of {len(name)} characters (at most {MAX_NAME_CHARS})")
         if not isinstance(hexid, str) or not re.fullmatch(r"[0-9a-fA-F]{1,8}", hexid):
-            raise ValueError(f"{name!r}: {hexid!r} is not an id in hex")
+            raise ValueError(f"entry {k + 1} of {len(doc)}: its id is not 1-8 hex digits")
         out[str(name)] = int(hexid, 16)
     return out
 
@@ -158,17 +188,46 @@ def find_layer(layers: list[CryptoLayer], wanted: str | None, where: str) -> Cry
                            f"{', '.join(names)}")
 
 
-def _pattern_regex(pattern: str) -> re.Pattern:
-    out, k = [], 0
-    while k < len(pattern):
-        c = pattern[k]
-        if c == "\\" and k + 1 < len(pattern):
-            out.append(re.escape(pattern[k + 1]))
-            k += 2
-            continue
-        out.append(".*" if c == "*" else "." if c == "?" else re.escape(c))
-        k += 1
-    return re.compile("".join(out), re.S)
+class Wildcard:
+    """A ``*``/``?`` pattern (``\\`` escapes the next character) matched in time linear in the name times the
+    pattern, never by backtracking: the pattern is cut at its stars into fixed-length pieces; the first must
+    start the name, the last must end it, and each one between is found at its leftmost place after the one
+    before (greedy leftmost is exact for globs). ``*a*a*a*b`` on 4096 ``a`` takes milliseconds."""
+
+    def __init__(self, pattern: str) -> None:
+        if len(pattern) > MAX_PATTERN_CHARS:
+            raise CryptomatteError(f"a --matte pattern of {len(pattern)} characters; at most {MAX_PATTERN_CHARS}")
+        pieces, cur, k = [], [], 0
+        while k < len(pattern):
+            c = pattern[k]
+            if c == "\\" and k + 1 < len(pattern):
+                cur.append(re.escape(pattern[k + 1]))
+                k += 2
+                continue
+            if c == "*":
+                pieces.append(cur)
+                cur = []
+            else:
+                cur.append("." if c == "?" else re.escape(c))
+            k += 1
+        pieces.append(cur)
+        self.star = len(pieces) > 1
+        self.sizes = [len(p) for p in pieces]
+        self.rx = [re.compile("".join(p), re.S) for p in pieces]
+
+    def fullmatch(self, name: str) -> bool:
+        if not self.star:
+            return len(name) == self.sizes[0] and self.rx[0].fullmatch(name) is not None
+        first, last = self.sizes[0], self.sizes[-1]
+        if len(name) < first + last or not self.rx[0].match(name):
+            return False
+        pos, end = first, len(name) - last
+        for rx, size in zip(self.rx[1:-1], self.sizes[1:-1]):
+            m = rx.search(name, pos, end)
+            if m is None:
+                return False
+            pos = m.start() + size
+        return self.rx[-1].fullmatch(name, end) is not None
 
 
 def _split_unescaped(text: str) -> list[str]:
@@ -200,7 +259,7 @@ def select(layer: CryptoLayer, texts: tuple[str, ...] | list[str]) -> dict[str, 
             if literal in manifest:
                 chosen[literal] = manifest[literal]
                 continue
-            rx = _pattern_regex(item)
+            rx = Wildcard(item)
             hits = [n for n in manifest if rx.fullmatch(n)]
             if not hits:
                 raise CryptomatteError(f"{layer.where}: {item!r} matches no name of the manifest"

@@ -94,10 +94,9 @@ class CustomEffect:
         if (path is None) == (source is None):
             raise SettingsError("a custom effect needs a path or a source string (one of them)")
         if path is not None:
-            try:
-                source = Path(path).read_text()
-            except OSError as exc:
-                raise SettingsError(f"cannot read custom effect {path}: {exc}") from exc
+            from clfx.files import read_input_text
+
+            source = read_input_text(path, "custom effect", 4 << 20, error=SettingsError)
             self.filename = str(path)
         else:
             self.filename = f"<custom effect {name or 'effect'}>"

@@ -86,7 +86,10 @@ def did_you_mean(name: str, choices) -> str:
     """' (did you mean X?)' for the choice that holds ``name`` or is closest to it; '' when none is close."""
     import difflib
 
-    choices = list(choices)
+    if len(name) > 256:
+        return ""
+    # bounded work: difflib is quadratic in a name's length, and a manifest can hold many long names
+    choices = [c for c in choices if len(c) <= 256][:20000]
     low = name.lower()
     close = [c for c in choices if c.lower().startswith(low) or low in c.lower()][:1]
     close = close or difflib.get_close_matches(name, choices, n=1, cutoff=0.4)
@@ -97,6 +100,15 @@ def printable(text: str) -> str:
     """``text`` with control characters (ESC, BEL, CR... and C1) written as escapes (``\x1b``), so that a
     hostile file name cannot move the cursor, retitle the terminal or hide a line."""
     return "".join(ch if ch.isprintable() or ch == " " else ascii(ch)[1:-1] for ch in str(text))
+
+
+def shown(name) -> str:
+    """How clfx shows a file name or path anywhere (messages, logs, ``clfx info``): :func:`printable`, so that a
+    newline in a name cannot forge a log line (``nl\\nFAKE: frame 9 ok``) and an escape sequence cannot reach
+    the terminal. The one escaping function every shown name goes through."""
+    import os
+
+    return printable(os.fsdecode(name) if isinstance(name, bytes) else str(name))
 
 
 def exit_code_for(exc: BaseException) -> int:

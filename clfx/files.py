@@ -5,31 +5,33 @@ its temporaries never outlive it.
   (``/dev/zero``) or a socket, before anything opens it (a FIFO would block ``open`` for ever).
 * :func:`check_not_inputs` - an output that is one of the inputs (the same file after
   resolving links, or the same inode through a hard link) is refused before anything is read.
-* Temporaries: every file is written as ``.<stem>.clfx-tmp-<pid>-<n>-<host><ext>`` beside its final name and
-  renamed when complete. ``<host>`` is a hash of the full host name (16 hex digits), so two farm hosts whose
-  names share a long prefix never share a tag; ``<stem>`` is shortened (on a character boundary) where the
-  whole name would pass the file system's name limit. :func:`temporary_path` names one and registers it,
-  :func:`publish` makes it durable and renames it (file synced, renamed, folder synced),
-  :func:`release_temporary` forgets it, :func:`remove_live_temporaries` deletes the ones still registered (on
-  SIGINT or SIGTERM), and :func:`remove_stale_temporaries` deletes those of processes that no longer run (left
-  by a SIGKILL or a power cut) on this host from a folder before a run writes there.
+* Temporaries: every file is written into a new file ``.<stem>.clfx-tmp-<host>-<nonce><mac><ext>`` beside its
+  final name and renamed when complete (:func:`write_through_temporary`). The temporary is created with
+  ``O_CREAT|O_EXCL|O_NOFOLLOW`` under a random nonce, written through its own descriptor (``/proc/self/fd/N``),
+  checked to still be that file before the rename, and ``flock``-ed while its writer lives. ``<host>`` is a hash
+  of the full host name; ``<mac>`` is a MAC of the name's parts under a per-user secret, the marker that makes
+  it ours. :func:`remove_live_temporaries` deletes this process's (on SIGINT or SIGTERM), and
+  :func:`remove_stale_temporaries` deletes, before a run writes into a folder, only temporaries that are
+  provably dead and ours: this user's, this host's, a verified MAC, unlocked, older than a few seconds.
 * :func:`check_name_length` refuses, before any work, an output name the file system cannot hold.
 """
 from __future__ import annotations
 
 import errno
+import fcntl
 import hashlib
-import itertools
+import hmac
 import logging
 import os
 import re
+import secrets
 import socket
 import stat
 import threading
 from pathlib import Path
 from typing import Callable
 
-from clfx.errors import InputError, UsageError
+from clfx.errors import InputError, UsageError, shown
 
 log = logging.getLogger(__name__)
 
@@ -37,21 +39,78 @@ _KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
           (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
 
 
+def _stat_problem(path, st: os.stat_result, what: str) -> str | None:
+    if stat.S_ISREG(st.st_mode):
+        return None
+    kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
+    return f"{shown(path)}: is {kind}, not a file; the {what} must be a regular file"
+
+
 def check_input_file(path: str | Path, what: str = "input") -> None:
     """Raise InputError unless ``path`` is an existing regular file (links are followed)."""
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
+        raise InputError(f"{shown(path)}: no such file") from None
     except NotADirectoryError:
-        raise InputError(f"{path}: no such file (a parent is not a directory)") from None
+        raise InputError(f"{shown(path)}: no such file (a parent is not a directory)") from None
     except PermissionError:
-        raise InputError(f"{path}: permission denied") from None
+        raise InputError(f"{shown(path)}: permission denied") from None
     except OSError as exc:
-        raise InputError(f"{path}: cannot be read: {exc.strerror or exc}") from None
-    if not stat.S_ISREG(st.st_mode):
-        kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
-        raise InputError(f"{path}: is {kind}, not a file; the {what} must be a regular file")
+        raise InputError(f"{shown(path)}: cannot be read: {exc.strerror or exc}") from None
+    problem = _stat_problem(path, st, what)
+    if problem:
+        raise InputError(problem)
+
+
+#: the largest small file clfx reads whole (a configuration, a camera, a manifest, an analysis, a LUT)
+MAX_TEXT_BYTES = 64 << 20
+
+
+def read_input_file(path: str | Path, what: str, max_bytes: int = MAX_TEXT_BYTES, error=InputError) -> bytes:
+    """The bytes of ``path``, read only if it is a regular file of at most ``max_bytes``: opened non-blocking (a
+    FIFO never blocks), checked on the open descriptor (no swap between check and read), read up to the cap.
+    Anything else is one ``error`` (InputError by default) naming the file and what is wrong, never its
+    content."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        try:
+            check_input_file(path, what)  # says why: missing, a parent not a folder, permission
+        except InputError as why:
+            raise error(f"the {what} {why}") from None
+        raise error(f"cannot read the {what} {shown(path)}: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)
+        problem = _stat_problem(path, st, what)
+        if problem:
+            raise error(problem)
+        if st.st_size > max_bytes:
+            raise error(f"{shown(path)}: the {what} is {st.st_size / 2**20:.1f} MiB; at most "
+                        f"{max_bytes / 2**20:.0f} MiB is read")
+        chunks, total = [], 0
+        while total <= max_bytes:
+            block = os.read(fd, min(1 << 20, max_bytes + 1 - total))
+            if not block:
+                break
+            chunks.append(block)
+            total += len(block)
+        if total > max_bytes:
+            raise error(f"{shown(path)}: the {what} is over {max_bytes / 2**20:.0f} MiB; it is not read")
+        return b"".join(chunks)
+    except OSError as exc:
+        raise error(f"cannot read the {what} {shown(path)}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+
+
+def read_input_text(path: str | Path, what: str, max_bytes: int = MAX_TEXT_BYTES, error=InputError) -> str:
+    """:func:`read_input_file` decoded as UTF-8 (the error says at which byte it is not)."""
+    data = read_input_file(path, what, max_bytes, error)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"the {what} {shown(path)} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
 
 
 def _identities(path: str | Path) -> tuple[tuple, ...]:
@@ -88,14 +147,16 @@ def check_not_inputs(outputs: list[tuple[str, str]], inputs: list[tuple[str, str
 # ---------------------------------------------------------------------------------------------------
 # temporaries
 # ---------------------------------------------------------------------------------------------------
-#: this host, in temporary names: on a folder shared by several hosts (a render farm's NFS), only the temporaries
-#: of this host's dead processes are stale; another host's pid means nothing here. A hash of the whole name:
-#: farm hosts are often named alike up to a long common prefix (gke-render-farm-default-pool-8c2f1a9d-wxyz)
+#: this host, in temporary names: on a folder shared by several hosts (a render farm's NFS), a sweep looks only at
+#: this host's temporaries. A hash of the whole name: farm hosts are often named alike up to a long common prefix
+#: (gke-render-farm-default-pool-8c2f1a9d-wxyz)
 _HOST = hashlib.sha256(socket.gethostname().encode("utf-8", "surrogateescape")).hexdigest()[:16]
-_TMP_RE = re.compile(r"^\..+\.clfx-tmp-(\d+)(?:-\d+)?(?:-([A-Za-z0-9]+))?(\.[^.]*)?$")
-_live: set[Path] = set()
+_TMP_RE = re.compile(r"^\.(?P<stem>.+)\.clfx-tmp-(?P<host>[0-9a-f]{16})-(?P<nonce>[0-9a-f]{16})(?P<mac>[0-9a-f]{16})"
+                     r"(?P<ext>\.[^.]*)?$")
+#: a temporary younger than this is never swept: it covers the instant between its creation and its lock
+STALE_AFTER_S = 10.0
+_live: dict[Path, "Temporary"] = {}
 _lock = threading.Lock()
-_counter = itertools.count()
 #: the longest file name when the folder's own limit cannot be asked (255 bytes on every common file system)
 NAME_MAX = 255
 
@@ -116,32 +177,118 @@ def check_name_length(path: str | Path) -> None:
     path = Path(path)
     n, limit = len(os.fsencode(path.name)), name_max(path.parent)
     if n > limit:
-        raise InputError(f"{path}: the file name is {n} bytes long; the file system allows at most {limit}")
+        raise InputError(f"{shown(path)}: the file name is {n} bytes long; the file system allows at most {limit}")
 
 
-def temporary_path(path: str | Path) -> Path:
-    """A registered temporary name for ``path`` in its folder (unique per process and call), within the file
-    system's name limit: a long stem is shortened, never the parts that identify the temporary."""
-    path = Path(path)
-    tail = f".clfx-tmp-{os.getpid()}-{next(_counter)}-{_HOST}{path.suffix}"
-    room = name_max(path.parent) - 1 - len(os.fsencode(tail))
-    stem = os.fsencode(path.stem)[:max(room, 1)].decode("utf-8", "ignore") or "x"
-    tmp = path.with_name(f".{stem}{tail}")
-    with _lock:
-        _live.add(tmp)
-    return tmp
+_KEY: bytes | None = None
 
 
-def publish(tmp: Path, path: str | Path) -> None:
-    """Make the complete temporary ``tmp`` the file ``path``: its data synced to the disk, the rename, then the
-    folder synced so that the rename itself survives a power cut. OSError (a full disk, a failed sync) is
-    raised as it is; the caller removes ``tmp``."""
-    fd = os.open(tmp, os.O_RDONLY)
+def _marker_key() -> bytes:
+    """The secret that marks this user's temporaries (``~/.cache/clfx/temporaries.key``, 32 random bytes, mode
+    0600, made on first use). A temporary's name carries a MAC of its own parts under it, so the sweep removes
+    only names this user's clfx made: a user's own ``.notes.clfx-tmp-1-2.txt`` never verifies. Where the key
+    cannot be kept, a key of this process: its temporaries are still marked, and earlier ones are left alone."""
+    global _KEY
+    if _KEY is not None:
+        return _KEY
+    folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "clfx"
+    key_file = folder / "temporaries.key"
+    key = b""
     try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        try:
+            fd = os.open(key_file, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+        except FileExistsError:
+            fd = os.open(key_file, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK)
+            try:
+                st = os.fstat(fd)
+                if stat.S_ISREG(st.st_mode) and st.st_uid == os.geteuid() and st.st_size == 32:
+                    key = os.read(fd, 32)
+            finally:
+                os.close(fd)
+        else:
+            try:
+                key = secrets.token_bytes(32)
+                os.write(fd, key)
+            finally:
+                os.close(fd)
+    except OSError as exc:
+        log.debug("no temporary-marker key file (%s): this process's own key marks its temporaries", exc)
+    _KEY = key if len(key) == 32 else secrets.token_bytes(32)
+    return _KEY
+
+
+def _mac(stem: str, host: str, nonce: str, ext: str) -> str:
+    msg = "\0".join((stem, host, nonce, ext)).encode("utf-8", "surrogateescape")
+    return hmac.new(_marker_key(), msg, hashlib.sha256).hexdigest()[:16]
+
+
+class Temporary:
+    """One file being written beside its final name, created by :func:`create_temporary`: ``path`` (its name in
+    the folder), ``fd`` (the file clfx created, held open and ``flock``-ed for the whole write) and ``target``
+    (the name a library opens to write into it: ``/proc/self/fd/N`` where the system has it, which reopens that
+    very file even if someone swaps the name for a link)."""
+
+    def __init__(self, path: Path, fd: int) -> None:
+        self.path, self.fd = path, fd
+        proc = f"/proc/self/fd/{fd}"
+        self.target = Path(proc) if os.path.exists(proc) else path
+
+    def is_ours(self) -> bool:
+        """True while the name in the folder is still the file clfx created (not replaced, not a link)."""
+        try:
+            a, b = os.lstat(self.path), os.fstat(self.fd)
+        except OSError:
+            return False
+        return stat.S_ISREG(a.st_mode) and (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+    def close(self) -> None:
+        if self.fd >= 0:
+            try:
+                os.close(self.fd)
+            finally:
+                self.fd = -1
+
+
+def create_temporary(path: str | Path) -> Temporary:
+    """Create a new empty temporary beside ``path`` (``.<stem>.clfx-tmp-<host>-<nonce><mac><ext>``), within the
+    file system's name limit (a long stem is shortened, never the parts that identify the temporary): opened
+    with ``O_CREAT|O_EXCL|O_NOFOLLOW``, so a planted file or link of that name is never followed or reused; the
+    nonce is random (64 bits), so no name can be planted ahead; it is locked (``flock``) while this process
+    lives, which is what tells a sweep, in any PID namespace, that it is not stale."""
+    path = Path(path)
+    ext = path.suffix
+    for _ in range(16):
+        nonce = secrets.token_hex(8)
+        tail_len = len(f".clfx-tmp-{_HOST}-{nonce}{'0' * 16}{ext}".encode())
+        room = name_max(path.parent) - 1 - tail_len
+        stem = os.fsencode(path.stem)[:max(room, 1)].decode("utf-8", "ignore") or "x"
+        tmp = path.with_name(f".{stem}.clfx-tmp-{_HOST}-{nonce}{_mac(stem, _HOST, nonce, ext)}{ext}")
+        try:
+            fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+        except FileExistsError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError:  # a file system without locks: the name's age and MAC still guard the sweep
+            pass
+        t = Temporary(tmp, fd)
+        with _lock:
+            _live[tmp] = t
+        return t
+    raise InputError(f"{shown(path)}: cannot create a temporary file beside it (every random name was taken)")
+
+
+def publish(tmp: Temporary, path: str | Path) -> None:
+    """Make the complete temporary ``tmp`` the file ``path``: its data synced to the disk, the rename (which
+    replaces ``path`` itself, never what a link there points at), then the folder synced so that the rename
+    survives a power cut. A temporary whose name no longer is the file clfx created is not published
+    (InputError). OSError (a full disk, a failed sync) is raised as it is; the caller removes ``tmp``."""
+    os.fsync(tmp.fd)
+    if not tmp.is_ours():
+        raise InputError(f"{shown(path)}: not written: its temporary {shown(tmp.path.name)} was replaced or removed "
+                         f"by another process while it was written")
+    os.replace(tmp.path, path)
     try:
         dfd = os.open(Path(path).parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError:
@@ -175,18 +322,22 @@ def ensure_folder(folder: str | Path) -> None:
 
 
 def write_through_temporary(path: str | Path, write: Callable[[Path], None]) -> Path:
-    """``write(tmp)`` fills a registered temporary beside ``path``; then :func:`publish`. Either the whole new file
-    is there, or the old one is untouched and the temporary gone. An OSError (a full disk, a failed sync) becomes
-    an InputError naming ``path`` (exit 1). A missing output folder is created first (:func:`ensure_folder`)."""
+    """``write(target)`` fills a new temporary beside ``path`` (:func:`create_temporary`; ``target`` is the name
+    to open it by); then :func:`publish`. Either the whole new file is there, or the old one is untouched and the
+    temporary gone. An OSError (a full disk, a failed sync) becomes an InputError naming ``path`` (exit 1). A
+    missing output folder is created first (:func:`ensure_folder`)."""
     path = Path(path)
     ensure_folder(path.parent)
-    tmp = temporary_path(path)
+    try:
+        tmp = create_temporary(path)
+    except OSError as exc:
+        raise InputError(f"{shown(path)}: write failed: {exc.strerror or exc}") from None
     try:
         try:
-            write(tmp)
+            write(tmp.target)
             publish(tmp, path)
         except OSError as exc:
-            raise InputError(f"{path}: write failed: {exc.strerror or exc}") from None
+            raise InputError(f"{shown(path)}: write failed: {exc.strerror or exc}") from None
     finally:
         remove_temporary(tmp)
     return path
@@ -194,75 +345,95 @@ def write_through_temporary(path: str | Path, write: Callable[[Path], None]) -> 
 
 def write_file_atomically(path: str | Path, data: bytes | str) -> Path:
     """Write ``data`` (text as UTF-8) to ``path`` through :func:`write_through_temporary`."""
-    return write_through_temporary(path, lambda tmp: tmp.write_bytes(data.encode("utf-8") if isinstance(data, str)
-                                                                      else data))
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+
+    def write(target: Path) -> None:
+        with open(target, "wb") as f:
+            f.write(raw)
+
+    return write_through_temporary(path, write)
 
 
-def remove_temporary(tmp: Path) -> None:
-    """Delete ``tmp`` if it is still there (a failed write) and forget it."""
+def remove_temporary(tmp: Temporary) -> None:
+    """Delete ``tmp`` if its name is still the file clfx created (a failed write), close it and forget it."""
     try:
-        tmp.unlink()
+        if tmp.is_ours():
+            tmp.path.unlink()
     except FileNotFoundError:
         pass
     except OSError as exc:
-        log.warning("could not remove the temporary %s: %s", tmp, exc)
-    release_temporary(tmp)
-
-
-def release_temporary(tmp: Path) -> None:
-    with _lock:
-        _live.discard(tmp)
+        log.warning("could not remove the temporary %s: %s", shown(tmp.path), exc)
+    finally:
+        with _lock:
+            _live.pop(tmp.path, None)
+        tmp.close()
 
 
 def remove_live_temporaries() -> int:
     """Delete every temporary this process still has open (an interrupted write); returns how many."""
     with _lock:
-        paths = list(_live)
-        _live.clear()
+        temps = list(_live.values())
     removed = 0
-    for p in paths:
-        try:
-            p.unlink()
-            removed += 1
-        except FileNotFoundError:
-            pass
-        except OSError as exc:
-            log.warning("could not remove the temporary %s: %s", p, exc)
+    for t in temps:
+        was = t.is_ours()
+        remove_temporary(t)
+        removed += was
     return removed
 
 
-def _pid_alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+def _is_stale(folder: Path, entry: os.DirEntry, now: float) -> bool:
+    """True when ``entry`` is provably a dead temporary of this user's clfx on this host: its name verifies (host,
+    nonce and MAC under this user's key), it is a regular file of this user with one link, older than
+    :data:`STALE_AFTER_S`, and no process holds its lock. Anything else - another host's, another user's, a
+    live one in another PID namespace, a user's file that merely looks like one - is not touched."""
+    m = _TMP_RE.match(entry.name)
+    if not m or m["host"] != _HOST:
         return False
-    except PermissionError:
-        return True  # another user's live process
-    return True
+    if not hmac.compare_digest(m["mac"], _mac(m["stem"], m["host"], m["nonce"], m["ext"] or "")):
+        return False
+    try:
+        st = entry.stat(follow_symlinks=False)
+    except OSError:
+        return False
+    if not stat.S_ISREG(st.st_mode) or st.st_uid != os.geteuid() or st.st_nlink != 1 or now - st.st_mtime < STALE_AFTER_S:
+        return False
+    try:
+        fd = os.open(entry.path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError:
+        return False
+    try:
+        again = os.fstat(fd)
+        if (again.st_dev, again.st_ino) != (st.st_dev, st.st_ino):
+            return False
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return False  # held: its writer is alive (in whatever PID namespace), or locks cannot be asked
+        return True
+    finally:
+        os.close(fd)
 
 
 def remove_stale_temporaries(folder: str | Path) -> int:
-    """Delete clfx temporaries in ``folder`` whose writing process no longer runs; returns how many."""
+    """Delete the temporaries in ``folder`` that stopped clfx runs of this user on this host left (a SIGKILL, a
+    power cut); returns how many. Only :func:`_is_stale` ones."""
+    import time
+
     folder = Path(folder) if str(folder) else Path(".")
     try:
         entries = list(os.scandir(folder))
     except OSError:
         return 0
-    removed = 0
+    removed, now = 0, time.time()
     for e in entries:
-        m = _TMP_RE.match(e.name)
-        if not m or not e.is_file(follow_symlinks=False) or _pid_alive(int(m.group(1))):
+        if not _is_stale(folder, e, now):
             continue
-        if m.group(2) is not None and m.group(2) != _HOST:
-            continue  # another host's: its process may well be running
         try:
             os.unlink(e.path)
             removed += 1
         except OSError as exc:
-            log.warning("could not remove the stale temporary %s: %s", e.path, exc)
+            log.warning("could not remove the stale temporary %s: %s", shown(e.path), exc)
     if removed:
         log.info("removed %d stale temporar%s of stopped clfx runs from %s", removed, "y" if removed == 1 else "ies",
-                 folder)
+                 shown(folder))
     return removed

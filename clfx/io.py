@@ -42,7 +42,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from clfx.camera import CAMERA_WAYS, Camera, header_writer
-from clfx.errors import InputError, UsageError, did_you_mean, one_line, printable
+from clfx.errors import InputError, UsageError, did_you_mean, one_line, printable, shown
 from clfx.files import check_input_file, check_name_length, write_through_temporary
 from clfx.gbuffer import BY_ROLE, MOTION_CONVENTIONS, ROLE_ALIASES
 from clfx.limits import ReadLimits
@@ -115,17 +115,17 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
     config.attribute("oiio:UnassociatedAlpha", 1)  # raw values; clfx premultiplies integer colour itself
     inp = oiio.ImageInput.open(path, config)
     if inp is None:
-        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
+        raise InputError(f"{shown(path)}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
     try:
         specs = []
         while inp.seek_subimage(len(specs), 0):
             spec = inp.spec()
             if spec.deep:
-                raise InputError(f"{path}: subimage {len(specs)} is a deep image; flatten it first "
+                raise InputError(f"{shown(path)}: subimage {len(specs)} is a deep image; flatten it first "
                                  f"(e.g. oiiotool --flatten)")
             specs.append(spec)
         if not specs:
-            raise InputError(f"{path}: no readable subimage: {oiio_error(inp)}")
+            raise InputError(f"{shown(path)}: no readable subimage: {oiio_error(inp)}")
         width, height = display_size(specs[0])
         (limits or ReadLimits()).check(path, (width, height), [(s.width, s.height, s.nchannels) for s in specs])
         parts: list[Part] = []
@@ -134,7 +134,7 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
         for sub, spec in enumerate(specs):
             pixels = inp.read_image(sub, 0, 0, spec.nchannels, oiio.FLOAT)
             if pixels is None:
-                raise InputError(f"{path}: cannot read pixels of subimage {sub}: {oiio_error(inp) or 'read failed'}")
+                raise InputError(f"{shown(path)}: cannot read pixels of subimage {sub}: {oiio_error(inp) or 'read failed'}")
             pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
             placed, covered = _place(pixels, spec, width, height)
             name = spec.getattribute("name") or (f"part{sub}" if sub else "")
@@ -170,7 +170,7 @@ def image_size(path: str | Path) -> tuple[int, int]:
     check_input_file(path)
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
+        raise InputError(f"{shown(path)}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
     try:
         return display_size(inp.spec())
     finally:
@@ -182,7 +182,7 @@ def header_attributes(path: str | Path) -> dict:
     check_input_file(path)
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
+        raise InputError(f"{shown(path)}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
     try:
         return {a.name: a.value for a in inp.spec().extra_attribs}
     finally:
@@ -361,7 +361,7 @@ def read_environment(path: str | Path, nonfinite: str = "error") -> np.ndarray:
     env = read_frame([f"color={path}"], nonfinite=nonfinite).color
     h, w = env.shape[:2]
     if w < 2 or h < 1:
-        raise InputError(f"{path}: an environment map needs at least 2x1 pixels; it is {w}x{h}")
+        raise InputError(f"{shown(path)}: an environment map needs at least 2x1 pixels; it is {w}x{h}")
     if abs(w - 2 * h) > max(2, h // 8):
         log.warning("%s: %dx%d is not a 2:1 lat-long map; it is read as one anyway", path, w, h)
     return env
@@ -663,66 +663,67 @@ def check_output_path(path: str | Path, bits=None, create_folder: bool = False):
     nearest existing ancestor is a folder."""
     ext = Path(path).suffix.lower()
     if os.path.isdir(path):  # (os.path: a name too long for the system is not a folder, not an error)
-        raise UsageError(f"{path}: is a folder; give an output file inside it (e.g. {Path(path) / 'out.png'}, or "
+        raise UsageError(f"{shown(path)}: is a folder; give an output file inside it (e.g. {Path(path) / 'out.png'}, or "
                          f"{Path(path) / 'out.####.exr'} for a sequence)")
     if ext not in _FORMATS:  # asked for before anything is read: a usage error (exit 2)
-        raise UsageError(f"{path}: unsupported output format {ext or '(no extension)'}; use {', '.join(_FORMATS)}")
+        raise UsageError(f"{shown(path)}: unsupported output format {ext or '(no extension)'}; use {', '.join(_FORMATS)}")
     bits = _FORMATS[ext][0] if bits is None else bits
     if isinstance(bits, str) and bits.isdigit():
         bits = int(bits)
     if bits not in _FORMATS[ext]:
-        raise UsageError(f"{path}: {ext} cannot be written with bit depth {bits}; choose {_FORMATS[ext]}")
+        raise UsageError(f"{shown(path)}: {ext} cannot be written with bit depth {bits}; choose {_FORMATS[ext]}")
     check_name_length(path)
     parent = Path(path).resolve().parent
     if not parent.is_dir():
         if not create_folder:
-            raise InputError(f"{path}: output folder {parent} does not exist")
+            raise InputError(f"{shown(path)}: output folder {parent} does not exist")
         ancestor = parent
         while not ancestor.exists():
             ancestor = ancestor.parent
         if not ancestor.is_dir():
-            raise InputError(f"{path}: cannot create the output folder {parent}: {ancestor} is not a folder")
+            raise InputError(f"{shown(path)}: cannot create the output folder {parent}: {ancestor} is not a folder")
     return bits
 
 
 def _write_checked(path: Path, tmp: Path, spec, data: np.ndarray) -> None:
-    """Write ``data`` to ``tmp`` with OpenImageIO, checking every step. A step's return value is not enough:
+    """Write ``data`` to ``tmp`` (the temporary's target, :class:`clfx.files.Temporary`; its format is
+    ``path``'s) with OpenImageIO, checking every step. A step's return value is not enough:
     the PNG writer returns True from a short write and keeps the error text, the TIFF writer returns True from
     ``close()`` after a failed directory write; so an error text after any step fails the write too (except the
     one the TIFF writer leaves after every good file, :data:`_BENIGN`), and the finished temporary must open
     with the size it was given."""
-    out = oiio.ImageOutput.create(str(tmp))
+    out = oiio.ImageOutput.create(str(path))  # the writer of the final name's format; it opens the temporary
     if out is None:
-        raise InputError(f"{path}: no writer for this format: {oiio_error()}")
+        raise InputError(f"{shown(path)}: no writer for this format: {oiio_error()}")
     err_of = lambda: _writer_error(out).replace(str(tmp), str(path))  # noqa: E731 - name the file the user asked for
     closed = False
     try:
         if not out.open(str(tmp), spec):
-            raise InputError(f"{path}: cannot open for writing: {err_of() or 'open failed'}")
+            raise InputError(f"{shown(path)}: cannot open for writing: {err_of() or 'open failed'}")
         ok = out.write_image(data)
         err = err_of()
         if not ok or err:
-            raise InputError(f"{path}: write failed: {err or 'the writer reported a failure'}")
+            raise InputError(f"{shown(path)}: write failed: {err or 'the writer reported a failure'}")
         closed = True
         ok = out.close()
         err = err_of()
         if not ok or err:
-            raise InputError(f"{path}: write failed when closing the file: {err or 'close failed'}")
+            raise InputError(f"{shown(path)}: write failed when closing the file: {err or 'close failed'}")
     finally:
         if not closed:
             out.close()
     inp = oiio.ImageInput.open(str(tmp))
     if inp is None:
-        raise InputError(f"{path}: write failed: the written file does not open ({oiio_error() or 'no header'})")
+        raise InputError(f"{shown(path)}: write failed: the written file does not open ({oiio_error() or 'no header'})")
     try:
         if (inp.spec().width, inp.spec().height, inp.spec().nchannels) != (spec.width, spec.height, spec.nchannels):
-            raise InputError(f"{path}: write failed: the written file's header does not match the image")
+            raise InputError(f"{shown(path)}: write failed: the written file's header does not match the image")
     finally:
         inp.close()
     if path.suffix.lower() == ".png":  # libpng can report success on a full disk: the chunks must be whole
         broken = png_structure_problem(str(tmp))
         if broken:
-            raise InputError(f"{path}: write failed: the written file {broken}")
+            raise InputError(f"{shown(path)}: write failed: the written file {broken}")
 
 
 def png_structure_problem(path: str) -> str | None:
@@ -782,7 +783,7 @@ def _check_room_for(path: Path, data: np.ndarray) -> None:
         return  # the write itself reports a folder that cannot be asked
     free = st.f_bavail * st.f_frsize
     if free < data.nbytes + _ROOM_MARGIN:
-        raise InputError(f"{path}: not written: the output folder has {free / 2**20:.1f} MiB free; a JPEG of this "
+        raise InputError(f"{shown(path)}: not written: the output folder has {free / 2**20:.1f} MiB free; a JPEG of this "
                          f"size needs up to {(data.nbytes + _ROOM_MARGIN) / 2**20:.1f} MiB")
 
 
@@ -879,7 +880,7 @@ def write_layers(path: str | Path, layers: dict[str, np.ndarray], bits="half",
     """Write named images as the layers of one EXR (``ssao.Y``, ``bloom.R/G/B/A``...), atomically. Layers
     smaller than the largest (half-resolution buffers) are resampled bilinearly to its size."""
     if Path(path).suffix.lower() != ".exr":
-        raise InputError(f"{path}: layered AOVs need an .exr file")
+        raise InputError(f"{shown(path)}: layered AOVs need an .exr file")
     h = max(a.shape[0] for a in layers.values())
     w = max(a.shape[1] for a in layers.values())
     chans, names = [], []
@@ -915,8 +916,8 @@ def describe_file(path: str | Path) -> str:
     check_input_file(path)
     inp = oiio.ImageInput.open(path)
     if inp is None:
-        raise InputError(f"{path}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
-    lines = [f"{path}: format {inp.format_name()}"]
+        raise InputError(f"{shown(path)}: cannot open: {oiio_error() or 'unknown format or unreadable header'}")
+    lines = [f"{shown(path)}: format {inp.format_name()}"]
     try:
         sub = 0
         while inp.seek_subimage(sub, 0):

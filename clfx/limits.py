@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from clfx.errors import DeviceError, InputError
+from clfx.errors import DeviceError, InputError, shown
 
 #: the default cap on an image's pixels: 2^27, e.g. 16384x8192 (16K), far beyond any frame a GPU chain fits
 DEFAULT_MAX_PIXELS = 1 << 27
@@ -83,6 +83,10 @@ class ReadLimits:
 
     max_pixels: int = DEFAULT_MAX_PIXELS
     max_bytes: int | None = None
+    #: host bytes the rest of the run takes per display-window pixel once the frame is decoded (its input
+    #: arrays, the graph's buffers on a CPU device, the download and the encode, for every frame in flight);
+    #: the batch runner sets it from its plan, so a bomb under the pixel cap is refused before any allocation
+    chain_bytes_per_pixel: float = 0.0
 
     def check(self, path: str | Path, display: tuple[int, int], windows: list[tuple[int, int, int]]) -> None:
         """``display`` (width, height) and each subimage's data window (width, height, channels), from the
@@ -90,17 +94,20 @@ class ReadLimits:
         dw, dh = display
         cap = self.max_pixels
         if cap and dw * dh > cap:
-            raise InputError(f"{path}: the display window is {dw}x{dh} pixels ({dw * dh:,}), over the limit of "
+            raise InputError(f"{shown(path)}: the display window is {dw}x{dh} pixels ({dw * dh:,}), over the limit of "
                              f"{cap:,} (--max-pixels); raise --max-pixels (or [io] max_pixels) if the image is real")
         for w, h, _c in windows:
             if cap and w * h > cap:
-                raise InputError(f"{path}: a data window is {w}x{h} pixels ({w * h:,}), over the limit of {cap:,} "
+                raise InputError(f"{shown(path)}: a data window is {w}x{h} pixels ({w * h:,}), over the limit of {cap:,} "
                                  f"(--max-pixels); raise --max-pixels (or [io] max_pixels) if the image is real")
-        need = sum(w * h * c * 4 + ((dw * dh * (c * 4 + 1)) if (w, h) != (dw, dh) else 0) for w, h, c in windows)
+        decode = sum(w * h * c * 4 + ((dw * dh * (c * 4 + 1)) if (w, h) != (dw, dh) else 0) for w, h, c in windows)
+        chain = int(dw * dh * self.chain_bytes_per_pixel)
+        need = decode + chain
         budget, source = host_memory_budget(self.max_bytes)
         if need > budget:
-            raise DeviceError(f"{path}: decoding its {dw}x{dh} image needs {mib_text(need)} but the memory budget is "
-                              f"{mib_text(budget)} ({source})")
+            parts = f" ({mib_text(decode)} to decode, {mib_text(chain)} for the chain)" if chain else ""
+            raise DeviceError(f"{shown(path)}: its {dw}x{dh} image needs {mib_text(need)}{parts} but the memory "
+                              f"budget is {mib_text(budget)} ({source})")
 
 
 def parse_max_pixels(value, what: str = "--max-pixels") -> int:

@@ -26,7 +26,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-from clfx.errors import SettingsError
+from clfx.errors import SettingsError, shown
 
 
 class _KernelEnum(enum.Enum):
@@ -270,13 +270,54 @@ def group_of(dotted: str) -> str:
     return "General"
 
 
-def parse_scalar(raw: str) -> Any:
-    """A value typed as text (``--set``, ``--effect-param``, ``CLFX_*``): a TOML scalar or array when it reads as
-    one (``0.5``, ``true``, ``[1, 2]``, ``"x"``), else the text itself."""
+#: the deepest key path a configuration may name (``[a.b.c]`` is 3): clfx's tables are 3 deep; a 100,000-part
+#: dotted header would take the TOML reader half a minute
+MAX_KEY_PARTS = 16
+
+
+def _key_parts(line: str) -> int:
+    """How many dotted parts the table header or key of one TOML line names (quoted parts may over-count:
+    harmless against a bound of 16)."""
+    line = line.strip()
+    if line.startswith("["):
+        head = line.lstrip("[").split("]", 1)[0]
+    elif "=" in line:
+        head = line.split("=", 1)[0]
+    else:
+        return 1
+    return head.count(".") + 1
+
+
+def toml_loads(text: str, source: str) -> dict:
+    """``tomllib.loads`` with every way a hostile text breaks it made one SettingsError naming ``source``: invalid
+    TOML, nesting deeper than Python's stack (a 50,000-deep array), a number of a million digits, a key path of
+    more than :data:`MAX_KEY_PARTS` parts."""
+    deep = next((k for k, line in enumerate(text.splitlines()) if _key_parts(line) > MAX_KEY_PARTS), None)
+    if deep is not None:
+        raise SettingsError(f"{source}: line {deep + 1} names a key path of more than {MAX_KEY_PARTS} parts; clfx's "
+                            f"tables are at most 3 deep")
     try:
-        return tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(f"{source} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SettingsError(f"{source} is nested too deeply to be a clfx setting") from None
+    except ValueError as exc:  # a number too long to convert (Python's 4300-digit limit)
+        raise SettingsError(f"{source}: {str(exc).split(':')[0]}") from None
+
+
+def parse_scalar(raw: str, source: str = "a value") -> Any:
+    """A value typed as text (``--set``, ``--effect-param``, ``CLFX_*``): a TOML scalar or array when it reads as
+    one (``0.5``, ``true``, ``[1, 2]``, ``"x"``), else the text itself. A value that breaks the reader (nested
+    too deeply, a number too long) is a SettingsError naming ``source``."""
+    if "\n" in raw or "\r" in raw:
         return raw
+    try:
+        return toml_loads(f"v = {raw}", source)["v"]
+    except SettingsError as exc:
+        if "is not valid TOML" in str(exc):
+            return raw
+        raise
 
 
 #: the public names of the machinery, for the other typed tables (clfx.config's [io] and [cluster])
@@ -729,11 +770,10 @@ class GraphicsSettings(_Validated):
 
     @classmethod
     def load(cls, path: str | Path) -> "GraphicsSettings":
-        try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise SettingsError(f"cannot read settings file {path}: {exc}") from exc
-        return cls.from_toml(text, str(path))
+        from clfx.files import read_input_text
+
+        text = read_input_text(path, "settings file", 4 << 20, error=SettingsError)
+        return cls.from_toml(text, shown(path))
 
     def save(self, path: str | Path) -> None:
         from clfx.files import write_file_atomically

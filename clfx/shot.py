@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clfx.errors import InputError, SettingsError
+from clfx.errors import InputError, SettingsError, shown
 from clfx.settings import AutoExposure
 
 HIST_BINS = 128
@@ -154,17 +154,20 @@ class ShotAnalysis:
         try:
             st = Path(path).stat()
         except OSError as exc:
-            raise InputError(f"shot analysis {path}: cannot be read ({exc.strerror or exc})") from None
+            raise InputError(f"shot analysis {shown(path)}: cannot be read ({exc.strerror or exc})") from None
         return _load_cached(str(path), st.st_mtime_ns, st.st_size)
 
     @classmethod
     def load(cls, path: str | Path) -> "ShotAnalysis":
+        from clfx.files import read_input_text
+
+        text = read_input_text(path, "shot analysis")
         try:
-            doc = json.loads(Path(path).read_text())
-        except (OSError, ValueError) as exc:
-            raise InputError(f"shot analysis {path}: cannot be read ({exc})") from None
+            doc = json.loads(text, parse_constant=_no_constant)
+        except (ValueError, RecursionError) as exc:
+            raise InputError(f"shot analysis {shown(path)}: not valid JSON ({type(exc).__name__})") from None
         if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-            raise InputError(f"shot analysis {path}: not a {SCHEMA} file")
+            raise InputError(f"shot analysis {shown(path)}: not a {SCHEMA} file")
         try:
             frames = [int(f) for f in doc["frames"]]
             hist = np.asarray(doc["histogram"]["counts"], np.int64)
@@ -173,10 +176,47 @@ class ShotAnalysis:
                       AutoExposure(**{k: v for k, v in doc.get("metering", {}).items() if k in METERING_FIELDS}),
                       [int(f) for f in doc.get("missing", [])])
         except (KeyError, TypeError, ValueError, SettingsError) as exc:
-            raise InputError(f"shot analysis {path}: malformed ({exc})") from None
-        if not (len(out.frames) == len(out.exposure) == len(out.metered) == len(hist)):
-            raise InputError(f"shot analysis {path}: its per-frame lists differ in length")
+            raise InputError(f"shot analysis {shown(path)}: malformed ({type(exc).__name__}: "
+                             f"{str(exc)[:120]})") from None
+        problem = out.problem()
+        if problem:
+            raise InputError(f"shot analysis {shown(path)}: {problem}; run clfx analyze again")
         return out
+
+    def problem(self) -> str | None:
+        """What makes this analysis unusable, or None: an analysis is data from a file, checked like any input
+        (finite numbers in range, frames and cuts consistent), so a bad value fails the run in one line before
+        any frame is written instead of giving a black frame."""
+        n = len(self.frames)
+        if n == 0:
+            return "it lists no frames"
+        if not (len(self.exposure) == len(self.metered) == len(self.histograms) == n):
+            return "its per-frame lists differ in length"
+        if self.median_depth and len(self.median_depth) != n:
+            return "its median_depth list differs in length from its frames"
+        if any(b <= a for a, b in zip(self.frames, self.frames[1:])):
+            return "its frames are not in increasing order without repeats"
+        if set(self.missing) & set(self.frames):
+            return "a frame is both metered and missing"
+        if not set(self.cuts) <= set(self.frames) or self.frames[0] in self.cuts:
+            return "a cut is not one of its frames after the first"
+        if self.histograms.ndim != 2 or self.histograms.shape[1] != HIST_BINS or (self.histograms < 0).any():
+            return f"its histogram is not {HIST_BINS} counts of zero or more per frame"
+        m = self.metering
+        for name, values, lo, hi in (("exposure_ev", self.exposure, m.min_ev - 1e-6, m.max_ev + 1e-6),
+                                     ("metered_ev", self.metered, HIST_LO, HIST_HI)):
+            bad = next((k for k, v in enumerate(values) if not (math.isfinite(v) and lo <= v <= hi)), None)
+            if bad is not None:
+                return (f"{name} of frame {self.frames[bad]} is {values[bad]!r}, not a finite number in "
+                        f"[{lo:g}, {hi:g}]")
+        depths = [d for d in self.median_depth if d is not None]
+        if any(not isinstance(d, (int, float)) or not (math.isfinite(d) and d >= 0) for d in depths):
+            return "a median_depth is not a finite distance"
+        return None
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows")
 
 
 @functools.lru_cache(maxsize=8)

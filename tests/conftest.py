@@ -19,7 +19,7 @@ import pytest
 os.environ.setdefault("CLFX_CACHE_DIR", tempfile.mkdtemp(prefix="clfx-test-cache-"))
 
 try:
-    from clfx.device.runtime import Runtime, _devices, _match
+    from clfx.device.runtime import Runtime, _devices, _match, build_problem
 except ImportError:  # no pyopencl: only the planning tests can run
     Runtime = None
 
@@ -44,8 +44,10 @@ def _test_devices():
                 raise pytest.UsageError(f"CLFX_TEST_DEVICES: no device matches {sel!r}")
             chosen.extend(x for x in m[:1] if x not in chosen)
         return chosen
-    pocl = [x for x in devices if x[0].is_pocl and x[0].type == "cpu"]
-    return pocl[:1] or [x for x in devices if x[0].type == "cpu"][:1]
+    # PoCL's CPU device that can build here (the pip PoCL's LLVM 14 cannot on CPUs it does not know, e.g. AMD
+    # Zen 5; Debian's pocl-opencl-icd, which .ci/run installs, can)
+    pocl = [x for x in devices if x[0].is_pocl and x[0].type == "cpu" and build_problem(*x) is None]
+    return pocl[:1] or [x for x in devices if x[0].type == "cpu" and build_problem(*x) is None][:1]
 
 
 _DEVICES = _test_devices()

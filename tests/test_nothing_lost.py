@@ -238,23 +238,27 @@ def test_hosts_with_a_long_common_name_get_different_temporary_tags():
 
 
 def test_another_hosts_temporary_is_never_removed(tmp_path):
-    from clfx.files import remove_stale_temporaries
+    from clfx.files import _HOST, remove_stale_temporaries
+    from tests.test_reliability import _dead_temporaries
 
-    dead = int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
-                              text=True).stdout)
-    other = tmp_path / f".o.0001.clfx-tmp-{dead}-0-0123456789abcdef.png"
-    other.write_bytes(b"another host is writing this")
+    (mine,) = _dead_temporaries(tmp_path, ["o.0001.png"])
+    other = mine.with_name(mine.name.replace(_HOST, "0123456789abcdef"))  # the same name but another host's tag
+    mine.rename(other)
     assert remove_stale_temporaries(tmp_path) == 0 and other.exists()
 
 
 def test_a_long_output_name_is_written_and_a_too_long_one_refused_up_front(tmp_path):
-    from clfx.files import temporary_path
+    from clfx.files import create_temporary, remove_temporary
     from clfx.io import write_image
 
     name = "a" * 248 + ".png"  # 252 bytes: its temporary must still fit in 255
-    assert len(temporary_path(tmp_path / name).name.encode()) <= 255
+    t = create_temporary(tmp_path / name)
+    assert len(t.path.name.encode()) <= 255
+    remove_temporary(t)
     uni = "é" * 124 + ".png"  # 252 bytes of two-byte characters: shortened on a character boundary
-    assert temporary_path(tmp_path / uni).name.encode().decode("utf-8")
+    t = create_temporary(tmp_path / uni)
+    assert t.path.name.encode().decode("utf-8")
+    remove_temporary(t)
     src = _gbuffer(tmp_path / "in.exr")
     r = clfx("process", src, "-o", tmp_path / name, "--frame", "1")
     assert r.returncode == 0, r.stderr

@@ -16,7 +16,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from clfx.files import remove_stale_temporaries, temporary_path
+from clfx.files import create_temporary, remove_stale_temporaries
 from clfx.io import read_image_file, write_image
 from tests.conftest import _DEVICES, SHARED_DATA
 
@@ -299,20 +299,31 @@ def test_alpha_is_associated_in_exr_and_unassociated_in_png(tmp_path):
 
 
 # -- signals and temporaries ----------------------------------------------------------------------------------
+def _dead_temporaries(folder, names, age=3600.0):
+    """Temporaries of ``names`` made by a clfx process that then died (os._exit without cleaning up), aged by
+    ``age`` seconds: what a SIGKILLed run leaves."""
+    code = ("import os, sys, time; from clfx.files import create_temporary\n"
+            "for n in sys.argv[2:]:\n"
+            "    t = create_temporary(os.path.join(sys.argv[1], n)); os.write(t.fd, b'partial')\n"
+            "    past = time.time() - float(os.environ['AGE']); os.utime(t.path, (past, past)); print(t.path)\n"
+            "os._exit(0)")
+    r = subprocess.run([sys.executable, "-c", code, str(folder), *names], capture_output=True, text=True,
+                       env={**os.environ, "AGE": str(age)}, check=True)
+    return [type(folder)(p) for p in r.stdout.split()]
+
+
 def test_stale_temporaries_of_dead_processes_are_removed(tmp_path):
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    pid = int(dead.stdout)
-    stale = [tmp_path / f".o.0005.clfx-tmp-{pid}.png", tmp_path / f".o.0023.aovs.clfx-tmp-{pid}-3.exr"]
-    for p in stale:
-        p.write_bytes(b"partial")
-    mine = temporary_path(tmp_path / "o.0001.png")
-    mine.write_bytes(b"being written")
+    stale = _dead_temporaries(tmp_path, ["o.0005.png", "o.0023.aovs.exr"])
+    young = _dead_temporaries(tmp_path, ["o.0007.png"], age=0.0)  # just made: may be between creation and lock
+    mine = create_temporary(tmp_path / "o.0001.png")
+    past = time.time() - 3600
+    os.utime(mine.path, (past, past))
     (tmp_path / ".notours.png").write_bytes(b"x")
     assert remove_stale_temporaries(tmp_path) == 2
-    assert not any(p.exists() for p in stale) and mine.exists() and (tmp_path / ".notours.png").exists()
+    assert not any(p.exists() for p in stale) and mine.path.exists() and (tmp_path / ".notours.png").exists()
+    assert young[0].exists()
     # and a run in that folder does it by itself
-    for p in stale:
-        p.write_bytes(b"partial")
+    stale = _dead_temporaries(tmp_path, ["o.0005.png", "o.0023.aovs.exr"])
     pattern = _sequence(tmp_path / "seq", 1)
     r = clfx("process", pattern, "-o", tmp_path / "o.%04d.png", "--frames", "1")
     assert r.returncode == 0 and "removed 2 stale temporaries" in r.stderr

@@ -36,11 +36,16 @@ EXIT_CODES_HELP = (
 
 
 class _PrintableFormatter(logging.Formatter):
-    """Log lines with control characters escaped (a file name may hold an escape sequence); newlines kept for
-    -v tracebacks."""
+    """Log lines with control characters escaped: the message is one line whatever it holds (a newline in a file
+    name cannot forge a log line, an escape sequence never reaches the terminal); only a -v traceback below it
+    keeps its own lines."""
 
-    def format(self, record: logging.LogRecord) -> str:
-        return "\n".join(printable(line) for line in super().format(record).split("\n"))
+    def formatMessage(self, record: logging.LogRecord) -> str:  # noqa: N802 - logging's name
+        record.message = printable(record.message)
+        return super().formatMessage(record)
+
+    def formatException(self, ei) -> str:  # noqa: N802 - logging's name
+        return "\n".join(printable(line) for line in super().formatException(ei).split("\n"))
 
 
 @cloup.group(help="clfx: GPU post-processing of rendered frames (OpenCL). " + EXIT_CODES_HELP)

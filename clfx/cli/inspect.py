@@ -7,7 +7,7 @@ import click
 
 from clfx.cli import LOOKING, cli
 from clfx.cli.options import load, quality_alias, settings_options
-from clfx.errors import EXIT_FAILED, DeviceNotFoundError, InputError
+from clfx.errors import EXIT_FAILED, DeviceNotFoundError, InputError, one_line, printable
 
 
 @cli.command(section=LOOKING,
@@ -41,10 +41,11 @@ def info(files) -> None:
     failed = 0
     for f in files:
         try:
-            click.echo(describe_file(f))
+            # every line escaped: names, channels and attributes come from the file
+            click.echo("\n".join(printable(line) for line in describe_file(f).splitlines()))
         except InputError as exc:  # one line per file that cannot be described; the others are still listed
             failed += 1
-            click.echo(f"clfx: error: {exc}", err=True)
+            click.echo(f"clfx: error: {one_line(exc)}", err=True)
     if failed:
         sys.exit(EXIT_FAILED)
 

@@ -110,7 +110,7 @@ def implicit_analysis(job, io, chunked: bool) -> None:
     it like a given one (temporal accumulation takes its cuts)."""
     from clfx.analysis import analyze as run_analysis
     from clfx.batch import BatchRunner
-    from clfx.errors import InputError, SettingsError
+    from clfx.errors import InputError, SettingsError, shown
     from clfx.job import open_runtime
     from clfx.shot import ShotAnalysis
 
@@ -131,7 +131,7 @@ def implicit_analysis(job, io, chunked: bool) -> None:
         metered = set(shot.frames)
         missing = [f for f in frames if f not in metered]
         if missing:
-            raise InputError(f"{path} (the run's shot analysis) lacks frame {missing[0]}: remove it to meter the "
+            raise InputError(f"{shown(path)} (the run's shot analysis) lacks frame {missing[0]}: remove it to meter the "
                              f"shot again")
         log.info("%s: the shot analysis %s (from the earlier run)", what, path)
     else:

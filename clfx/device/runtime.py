@@ -217,6 +217,31 @@ def _match(selector: str, devices: list[tuple[DeviceInfo, cl.Device]]) -> list[t
     return [x for x in devices if sel in x[0].search_text]
 
 
+_BUILD_PROBE = "__kernel void clfx_probe(__global float* a) { a[0] = sqrt(a[1]); }"
+_probed: dict[str, str | None] = {}
+_probe_lock = threading.Lock()
+
+
+def build_problem(info: DeviceInfo, dev: cl.Device) -> str | None:
+    """Why ``dev`` cannot build an OpenCL C program (the first line of its build log), or None when it can: a
+    one-line kernel built once per device and process. PoCL's pip build (3.0-rc2, LLVM 14) fails on CPUs its
+    LLVM does not know (``unknown target CPU 'generic'`` on AMD Zen 5), so a default choice that would be PoCL
+    asks first."""
+    key = f"{info.selector}|{info.search_text}"
+    with _probe_lock:
+        if key not in _probed:
+            try:
+                cl.Program(cl.Context([dev]), _BUILD_PROBE).build()
+                _probed[key] = None
+            except cl.Error as exc:
+                text = str(exc)
+                lines = [ln.strip() for ln in text.splitlines() if ln.strip().startswith("error")]
+                _probed[key] = (lines[0] if lines else text.splitlines()[0] if text else "build failed")[:200]
+                log.warning("%s cannot build OpenCL programs here (%s); it is skipped by the default choice "
+                            "(a newer PoCL, e.g. Debian's pocl-opencl-icd, builds)", info.short(), _probed[key])
+        return _probed[key]
+
+
 def _default(devices: list[tuple[DeviceInfo, cl.Device]]) -> tuple[DeviceInfo, cl.Device] | None:
     for pred in (
         lambda i: i.type == "gpu",
@@ -226,7 +251,7 @@ def _default(devices: list[tuple[DeviceInfo, cl.Device]]) -> tuple[DeviceInfo, c
         lambda i: True,
     ):
         for item in devices:
-            if pred(item[0]):
+            if pred(item[0]) and (not item[0].is_pocl or build_problem(*item) is None):
                 return item
     return None
 
