@@ -8,7 +8,10 @@ renders only the last value. A numeric change re-binds the plan's arguments, and
 pass on or off, another tonemap curve) builds a new plan.
 
 Safety: the server binds 127.0.0.1 by default. Every request (page, assets, images, API, WebSocket) must carry
-the session's token: the printed URL holds it, and the page keeps it in a same-site cookie. The server serves
+the session's token: the printed URL holds it, the page keeps it in itself and sends it as the ``X-Clfx-Token``
+header and as the WebSocket's first message (never a cookie: a browser sends a cookie of 127.0.0.1 to every port
+of it, another local server's included). Every state-changing request (the WebSocket, POSTs) must also carry
+the page's own ``Origin``. The server serves
 only its own three assets and the images it rendered, and opens no path a client names. Saving writes the
 one config file given at start. Memory stays bounded under a flood of updates: one pending render, the latest
 image of each kind, and small per-socket queues that drop stale messages.
@@ -470,14 +473,15 @@ class TuneSession:
 # ---------------------------------------------------------------------------------------------------
 # the web app
 # ---------------------------------------------------------------------------------------------------
-def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, cookie: str = "clfx_token"):
-    """The Starlette app of a session; every request must carry ``token`` (query, header or cookie).
+def make_app(session: TuneSession, token: str, hosts: set[str] | None = None):
+    """The Starlette app of a session. The page (``/``) needs ``?token=``; its three static assets need nothing
+    (they are the same for everyone); the API and images need the ``X-Clfx-Token`` header; a WebSocket sends
+    ``{"type": "auth", "token": ...}`` as its first message within :data:`AUTH_SECONDS`.
 
     ``hosts`` is the set of ``Host`` values the server answers (``127.0.0.1:PORT``...; None: any, for test
-    clients): another name is a DNS-rebinding page and gets 403. A WebSocket or POST whose ``Origin`` is not the
-    page's own (``http://`` + its Host) comes from another page, another port of the same machine included, and
-    gets 403 too (browsers always send Origin on these; tools that send none authenticate with the token).
-    ``cookie`` is the token cookie's name: it carries the port, so two sessions in one browser keep their own.
+    clients): another name is a DNS-rebinding page and gets 403. A WebSocket or POST must carry an ``Origin``,
+    and it must be the page's own (``http://`` + its Host): another page, another port of the same machine
+    included, and a client that sends none get 403.
     """
     tune_dependencies()
     from starlette.applications import Starlette
@@ -486,11 +490,13 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
 
     want = token.encode("utf-8")
 
-    def authorised(conn) -> bool:
-        got = conn.query_params.get("token") or conn.headers.get("x-clfx-token") or conn.cookies.get(cookie)
-        if not got:
+    def token_ok(got) -> bool:
+        if not got or not isinstance(got, str):
             return False
-        return secrets.compare_digest(str(got).encode("utf-8", "surrogateescape"), want)  # bytes: never a 500
+        return secrets.compare_digest(got.encode("utf-8", "surrogateescape"), want)  # bytes: never a 500
+
+    def authorised(conn, query: bool = False) -> bool:
+        return token_ok(conn.query_params.get("token") if query else conn.headers.get("x-clfx-token"))
 
     def foreign(conn, check_origin: bool) -> str:
         """Why ``conn`` comes from somewhere else ("" when it is the page's own)."""
@@ -498,20 +504,22 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
         if hosts is not None and host not in hosts:
             return f"Host {host!r} is not this server's"
         origin = conn.headers.get("origin")
-        if check_origin and origin is not None and origin != f"http://{host}":
+        if check_origin and origin is None:
+            return "no Origin: a state-changing request must come from the page"
+        if check_origin and origin != f"http://{host}":
             return f"Origin {origin!r} is not this page's"
         return ""
 
     def refuse(why: str = "") -> Response:
         return PlainTextResponse(f"clfx tune: {why or 'missing or wrong token (use the URL clfx tune printed)'}", 403)
 
-    def guard(fn, check_origin: bool = False):
+    def guard(fn, check_origin: bool = False, query: bool = False, public: bool = False):
         async def route(request):
             why = foreign(request, check_origin)
             if why:
                 log.warning("clfx tune refused a request: %s", printable(why))
                 return refuse(why)
-            if not authorised(request):
+            if not public and not authorised(request, query):
                 return refuse()
             return await fn(request)
         return route
@@ -528,9 +536,9 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
             return {}
 
     async def index(request):
-        resp = HTMLResponse((STATIC / "index.html").read_text())
-        resp.set_cookie(cookie, token, httponly=True, samesite="strict", path="/")
-        return resp
+        # the URL holds the token: no page it links to may learn it from a Referer
+        return HTMLResponse((STATIC / "index.html").read_text(),
+                            headers={"Referrer-Policy": "no-referrer", "Cache-Control": "no-store"})
 
     async def asset(request):
         name = request.path_params["name"]
@@ -598,6 +606,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
         return v if isinstance(v, dict) else {}
 
     sockets: set = set()
+    pending = [0]  # bytes of messages received and not yet handled, all sockets together
 
     def listener(kind: str, r: Rendered) -> None:
         msg = {"type": "rendered", "which": kind, "version": r.version, "view": r.view, "ms": round(r.ms, 2),
@@ -610,12 +619,22 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
 
     async def ws(websocket):
         why = foreign(websocket, check_origin=True)
-        if why or not authorised(websocket):
-            if why:
-                log.warning("clfx tune refused a WebSocket: %s", printable(why))
+        if why:
+            log.warning("clfx tune refused a WebSocket: %s", printable(why))
             await websocket.close(code=4403)
             return
+        if len(sockets) >= MAX_SOCKETS:
+            await websocket.close(code=1013)  # try again later
+            return
         await websocket.accept()
+        try:  # the token is the socket's first message: never in the URL or a cookie
+            first = await asyncio.wait_for(websocket.receive_text(), AUTH_SECONDS)
+            msg = parse_message(first) if len(first) <= 4096 else None
+        except Exception:  # noqa: BLE001 - a timeout, a binary or broken first message: not authorised
+            msg = None
+        if not (isinstance(msg, dict) and msg.get("type") == "auth" and token_ok(msg.get("token"))):
+            await websocket.close(code=4403)
+            return
         q: asyncio.Queue = asyncio.Queue(maxsize=8)
         entry = (q, asyncio.get_running_loop())
         sockets.add(entry)
@@ -639,10 +658,12 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
                 if text is None:
                     _offer(q, _error("binary messages are not part of the protocol; send JSON text"))
                     continue
-                if len(inbox) >= MAX_INBOX:  # a flood faster than even coalescing keeps up with
-                    _offer(q, _error(f"more than {MAX_INBOX} messages waiting; slow down"))
+                if len(inbox) >= MAX_INBOX or pending[0] + size > MAX_PENDING_BYTES:
+                    # a flood faster than even coalescing keeps up with: memory stays bounded across all sockets
+                    _offer(q, _error(f"too many messages waiting; slow down"))
                     continue
                 inbox.append(text)
+                pending[0] += size
                 ready.set()
         except Exception:  # noqa: BLE001 - a broken connection ends this socket only
             log.debug("tune socket ended", exc_info=True)
@@ -659,6 +680,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
             ready.clear()
             batch = inbox[:]
             inbox.clear()
+            pending[0] -= sum(len(t) for t in batch)
             for reply in await asyncio.to_thread(_handle_batch, batch):
                 _offer(q, reply)
 
@@ -719,7 +741,8 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
             return _error(f"bad message: {one_line(f'{type(exc).__name__}: {exc}')[:200]}")
         return {"type": "state", "settings": flat_settings(session.settings), "version": session.version}
 
-    routes = [Route("/", guard(index)), Route("/static/{name}", guard(asset)), Route("/api/schema", guard(api_schema)),
+    routes = [Route("/", guard(index, query=True)), Route("/static/{name}", guard(asset, public=True)),
+              Route("/api/schema", guard(api_schema)),
               Route("/image/{which}", guard(image)), Route("/api/save", guard(save, True), methods=["POST"]),
               Route("/api/load", guard(load, True), methods=["POST"]), WebSocketRoute("/ws", ws)]
     return Starlette(routes=routes)
@@ -727,6 +750,12 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None, co
 
 #: messages a socket may have waiting before the server answers "slow down" (a burst is coalesced anyway)
 MAX_INBOX = 4096
+#: bytes of received, unhandled messages of all sockets together (a flood of 8 sockets stays within this)
+MAX_PENDING_BYTES = 8 << 20
+#: sockets open at once (a page has one; a few tabs more)
+MAX_SOCKETS = 16
+#: seconds a new WebSocket has to send its token
+AUTH_SECONDS = 5.0
 #: the deepest JSON nesting and the longest integer a message may hold
 MAX_DEPTH, MAX_DIGITS = 16, 20
 
@@ -818,8 +847,9 @@ class TuneServer:
         except OSError as exc:
             raise UsageError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
         self.host, self.port = host.strip("[]"), self.sock.getsockname()[1]
-        config = uvicorn.Config(make_app(session, self.token, self.allowed_hosts(), f"clfx_token_{self.port}"),
-                                log_level="warning", ws_max_size=MAX_MESSAGE, lifespan="off")
+        config = uvicorn.Config(make_app(session, self.token, self.allowed_hosts()), log_level="warning",
+                                ws_max_size=MAX_MESSAGE, lifespan="off", timeout_graceful_shutdown=1,
+                                limit_concurrency=64)
         self.server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
 

@@ -6,6 +6,7 @@ with the reason where either is absent.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -27,6 +28,16 @@ from clfx.tune import (TuneServer, TuneSession, flag_command, make_app, schema, 
 
 ROOT = Path(__file__).resolve().parent.parent
 W, H = 96, 54
+#: what the page sends on a state-changing request to the test client's server (Host "testserver")
+PAGE = {"origin": "http://testserver", "x-clfx-token": "t"}
+
+
+@contextlib.contextmanager
+def _socket(client, token="t", headers=None):
+    """A WebSocket as the page opens one: its own Origin, then the token as the first message."""
+    with client.websocket_connect("/ws", headers=headers or {"origin": "http://testserver"}) as ws:
+        ws.send_text(json.dumps({"type": "auth", "token": token}))
+        yield ws
 
 
 def _settings() -> GraphicsSettings:
@@ -144,17 +155,25 @@ def test_every_route_needs_the_token_and_no_client_path_is_opened(sess):
 
     assert sess.wait_idle()
     client = TestClient(make_app(sess, "s3cret"))
-    for method, path in (("get", "/"), ("get", "/static/app.js"), ("get", "/api/schema"),
-                         ("get", "/image/current"), ("post", "/api/save"), ("post", "/api/load")):
+    for method, path in (("get", "/"), ("get", "/api/schema"), ("get", "/image/current"), ("post", "/api/save"),
+                         ("post", "/api/load")):
         assert getattr(client, method)(path).status_code == 403, path
         assert getattr(client, method)(path + "?token=wrong").status_code == 403, path
+        # the page's own origin without the token, or the token in the URL (only the page takes it there)
+        assert getattr(client, method)(path, headers={"origin": "http://testserver"}).status_code == 403, path
+        if path != "/":
+            assert getattr(client, method)(path + "?token=s3cret").status_code == 403, path
     assert not sess.save_path.exists()  # the refused save wrote nothing
-    with pytest.raises(Exception):
-        with client.websocket_connect("/ws?token=wrong") as ws:
+    for token in ("wrong", ""):
+        with pytest.raises(Exception):
+            with _socket(client, token) as ws:
+                ws.receive_text()
+    with pytest.raises(Exception):  # the token in the URL is not the protocol
+        with client.websocket_connect("/ws?token=s3cret", headers={"origin": "http://testserver"}) as ws:
             ws.receive_text()
     ok = {"x-clfx-token": "s3cret"}
     r = client.get("/?token=s3cret")
-    assert r.status_code == 200 and "clfx_token" in r.headers.get("set-cookie", "")
+    assert r.status_code == 200 and "set-cookie" not in r.headers and r.headers["referrer-policy"] == "no-referrer"
     for bad in ("/static/..%2F..%2Fsetup.cfg", "/static/index.html", "/static/%2Fetc%2Fpasswd"):
         assert client.get(bad, headers=ok).status_code == 404, bad
     assert client.get("/image/..%2Fclfx.toml", headers=ok).status_code == 404
@@ -165,7 +184,7 @@ def test_websocket_protocol_errors_and_size_limit(sess):
     from starlette.testclient import TestClient
 
     client = TestClient(make_app(sess, "t"))
-    with client.websocket_connect("/ws?token=t") as ws:
+    with _socket(client) as ws:
         ws.send_text(json.dumps({"type": "set", "changes": {"ssao_radius": -2}}))
         msg = _next(ws, "error")
         assert msg["field"] == "ssao_radius" and "outside its range" in msg["message"]
@@ -195,26 +214,26 @@ def test_foreign_origins_and_hosts_are_refused_and_tokens_never_give_500(sess):
 
     port = 36897
     own = {"host": f"127.0.0.1:{port}"}
-    client = TestClient(make_app(sess, "t", hosts={f"127.0.0.1:{port}", f"localhost:{port}"},
-                                 cookie=f"clfx_token_{port}"))
+    client = TestClient(make_app(sess, "t", hosts={f"127.0.0.1:{port}", f"localhost:{port}"}))
     ok = dict(own, **{"x-clfx-token": "t"})
     assert client.get("/api/schema", headers=ok).status_code == 200
     assert client.get("/api/schema", headers=dict(ok, host=f"localhost:{port}")).status_code == 200
     r = client.get("/api/schema", headers=dict(ok, host=f"evil.example:{port}"))  # DNS rebinding
     assert r.status_code == 403 and "Host" in r.text
-    for origin in ("http://127.0.0.1:18777", "http://evil.example", "null"):
-        r = client.post("/api/save", headers=dict(ok, origin=origin), json={})
+    for origin in ("http://127.0.0.1:18777", "http://evil.example", "null", None):  # None: a tool with the token
+        headers = ok if origin is None else dict(ok, origin=origin)
+        r = client.post("/api/save", headers=headers, json={})
         assert r.status_code == 403 and "Origin" in r.text, origin
-        assert client.post("/api/load", headers=dict(ok, origin=origin), content=b"").status_code == 403
+        assert client.post("/api/load", headers=headers, content=b"").status_code == 403
         with pytest.raises(Exception):
-            with client.websocket_connect("/ws?token=t", headers=dict(own, origin=origin)) as ws:
+            with _socket(client, headers=dict(own) if origin is None else dict(own, origin=origin)) as ws:
                 ws.receive_text()
     assert not sess.save_path.exists()
-    with client.websocket_connect("/ws?token=t", headers=dict(own, origin=f"http://127.0.0.1:{port}")) as ws:
+    with _socket(client, headers=dict(own, origin=f"http://127.0.0.1:{port}")) as ws:
         ws.send_text(json.dumps({"type": "view", "view": "output"}))
         assert _next(ws, "state")
     r = client.get("/?token=t", headers=own)
-    assert r.status_code == 200 and f"clfx_token_{port}=t" in r.headers["set-cookie"]
+    assert r.status_code == 200 and "set-cookie" not in r.headers
     for bad in ("%C3%A9", "%FF", "\u00e9"):
         assert client.get(f"/api/schema?token={bad}", headers=own).status_code == 403
     assert client.get("/api/schema", headers=dict(own, **{"x-clfx-token": "é".encode()})).status_code == 403
@@ -227,7 +246,7 @@ def test_settings_that_name_files_or_code_are_read_only_on_the_page(sess, tmp_pa
     fields = {f["name"]: f for f in schema(sess.settings)["fields"]}
     assert {n for n, f in fields.items() if f["readonly"]} == \
         {"effects.custom", "color_grading.lut_file", "color_management.config", "auto_exposure.shot_analysis"}
-    with client.websocket_connect("/ws?token=t") as ws:
+    with _socket(client) as ws:
         for name, value in (("color_grading.lut_file", "/etc/passwd"), ("color_management.config", "/etc/hosts"),
                             ("effects.custom", [{"path": "/tmp/evil.cl"}])):
             ws.send_text(json.dumps({"type": "set", "changes": {name: value}}))
@@ -236,9 +255,9 @@ def test_settings_that_name_files_or_code_are_read_only_on_the_page(sess, tmp_pa
         ws.send_text(json.dumps({"type": "preset", "kind": "reset", "name": "defaults"}))
         _next(ws, "state")
     assert sess.settings.color_grading.lut_file is None and sess.settings.effects.custom == ()
-    r = client.post("/api/load?token=t", content=b'[graphics.color_grading]\nlut_file = "/etc/passwd"\n')
+    r = client.post("/api/load", headers=PAGE, content=b'[graphics.color_grading]\nlut_file = "/etc/passwd"\n')
     assert r.status_code == 400 and "color_grading.lut_file" in r.json()["error"]
-    r = client.post("/api/load?token=t", content=b'[graphics]\nssao_radius = 0.75\n')
+    r = client.post("/api/load", headers=PAGE, content=b'[graphics]\nssao_radius = 0.75\n')
     assert r.status_code == 200 and sess.settings.ssao_radius == 0.75
 
 
@@ -289,7 +308,7 @@ def test_hostile_messages_get_answers_and_the_socket_stays_open(sess):
     from starlette.testclient import TestClient
 
     client = TestClient(make_app(sess, "t"))
-    with client.websocket_connect("/ws?token=t") as ws:
+    with _socket(client) as ws:
         for raw, message in (("[" * 30000, "nested deeper"), ('{"type": "set", "changes": {"ssao_radius": ' + "9" * 400
                                                                 + "}}", "digits"),
                              ('{"type": "focus", "x": Infinity, "y": 0}', "Infinity"),
@@ -317,7 +336,9 @@ def test_a_flood_of_changes_is_coalesced_and_the_last_value_wins(sess):
     try:
         v0 = sess.version
         last = 0.5 + 999 / 1000
-        with connect(f"ws://127.0.0.1:{server.port}/ws?token={server.token}", max_size=None) as ws:
+        with connect(f"ws://127.0.0.1:{server.port}/ws", max_size=None,
+                     origin=f"http://127.0.0.1:{server.port}") as ws:
+            ws.send(json.dumps({"type": "auth", "token": server.token}))
             t0 = time.monotonic()
             for k in range(1000):
                 ws.send(json.dumps({"type": "set", "changes": {"ssao_radius": 0.5 + k / 1000}}))
@@ -353,14 +374,14 @@ def test_request_bodies_are_read_only_up_to_the_limit(sess):
     from starlette.testclient import TestClient
 
     client = TestClient(make_app(sess, "t"))
-    r = client.post("/api/load?token=t", content=b"x", headers={"content-length": str(1 << 30)})
+    r = client.post("/api/load", content=b"x", headers=dict(PAGE, **{"content-length": str(1 << 30)}))
     assert r.status_code == 413
 
     def chunks():  # no length given: the server stops reading past the limit
         for _ in range(100):
             yield b"#" * 4096
 
-    r = client.post("/api/load?token=t", content=chunks())
+    r = client.post("/api/load", headers=PAGE, content=chunks())
     assert r.status_code == 413
 
 
@@ -463,7 +484,12 @@ def test_page_slider_error_split_aov_save_and_token(browser_page, frame_file, tm
     page.wait_for_function("document.getElementById('error').textContent.includes('outside its range')")
     assert "ssao_radius" in page.locator("#err-ctl-ssao_radius").text_content()
     assert sess.settings.ssao_radius > 0
+    # the refused value does not stay in its box (before: "-3" stayed, though the session kept its value)
+    page.wait_for_function(f"Number(document.getElementById('ctl-ssao_radius').value) === {sess.settings.ssao_radius}",
+                           timeout=30000)
 
+    # before the split is asked for, only the current image shows (before: "#canvas img" made #before show too)
+    assert not page.locator("#before").is_visible() and not page.locator("#divider").is_visible()
     # the split view: the saved/default image under a draggable divider
     page.check("#split")
     assert page.locator("#before").is_visible() and page.locator("#divider").is_visible()
@@ -508,7 +534,8 @@ def test_page_slider_error_split_aov_save_and_token(browser_page, frame_file, tm
 
 def test_a_page_on_another_loopback_port_can_neither_open_the_socket_nor_save(browser_page, tmp_path):
     """Before: a page served by `python -m http.server --bind 127.0.0.1` on another port, opened in the same
-    browser, opened the WebSocket with the session's cookie, changed the exposure and rewrote clfx.toml."""
+    browser, opened the WebSocket with the session's cookie, changed the exposure and rewrote clfx.toml. Then a
+    cookie for 127.0.0.1 reached every port of it (a logging server received it): now there is no cookie."""
     import http.server
     import threading
 
@@ -540,16 +567,87 @@ fetch("http://{target}/api/load", {{method: "POST", mode: "no-cors", credentials
         page.wait_for_function("window.result.ws !== 'pending' && window.result.save !== 'pending' && "
                                "window.result.load !== 'pending'", timeout=30000)
         result = page.evaluate("window.result")
+        cookies = page.context.cookies()
     finally:
         httpd.shutdown()
     assert result["ws"] == "refused", result
+    assert not [c for c in cookies if "token" in c["name"] or c["value"] == server.token], cookies
     sess.wait_idle()
     assert sess.settings.color_grading.exposure == exposure
     assert not sess.save_path.exists()
-    # the page itself still works, with its own port-named cookie
-    page.goto(f"http://127.0.0.1:{server.port}/")  # no token in the URL: the cookie carries it
+    # the page itself still works from its URL (the token stays in the page)
+    page.goto(server.url)
     page.wait_for_function("window.clfx && window.clfx.renders >= 1", timeout=60000)
     _type_radius(page, sess, 0.9)
+
+
+def test_after_a_reload_the_view_menu_shows_the_view_that_streams(browser_page):
+    """Before: the menu said "output" after a reload while the session streamed its ssao view."""
+    page, server, sess = browser_page
+    v = page.evaluate("window.clfx.version")
+    page.select_option("#view", "ssao")
+    _wait_version(page, v)
+    page.reload()
+    page.wait_for_function("window.clfx && window.clfx.renders >= 1", timeout=60000)
+    assert page.locator("#view").input_value() == "ssao" == sess.view
+
+
+def test_a_flood_of_sockets_stays_bounded_and_sigterm_ends_the_server_within_a_second(tmp_path, frame_file):
+    """Before: 8 sockets x 4,096 x 60 KiB took the server to 929 MiB and SIGTERM 129 s to stop it."""
+    import signal
+    import threading
+    import time
+    import urllib.request
+
+    from websockets.sync.client import connect
+
+    proc = subprocess.Popen([sys.executable, "-m", "clfx.cli", "tune", str(frame_file), "--fov", "50",
+                             "--no-browser", "--port", "0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ), cwd=tmp_path)
+    try:
+        url = None
+        t0 = time.monotonic()
+        while url is None and time.monotonic() - t0 < 120:
+            line = proc.stdout.readline()
+            if "http://127.0.0.1:" in line:
+                url = line[line.index("http://"):].split()[0]
+        assert url, "clfx tune printed no URL"
+        port, token = int(url.split(":")[2].split("/")[0]), url.split("token=")[1]
+        origin = f"http://127.0.0.1:{port}"
+        big = json.dumps({"type": "set", "changes": {"ssao_radius": 1.0}, "pad": "x" * 60000})
+        stop = time.monotonic() + 8
+
+        def flood():
+            try:
+                with connect(f"ws://127.0.0.1:{port}/ws", origin=origin, max_size=None, open_timeout=10) as ws:
+                    ws.send(json.dumps({"type": "auth", "token": token}))
+                    for _ in range(4096):
+                        if time.monotonic() > stop:
+                            break
+                        ws.send(big)
+            except Exception:  # noqa: BLE001 - the server may close a flooding socket
+                pass
+
+        import psutil
+
+        threads = [threading.Thread(target=flood, daemon=True) for _ in range(8)]
+        for t in threads:
+            t.start()
+        peak = 0
+        while any(t.is_alive() for t in threads) and time.monotonic() < stop + 5:
+            peak = max(peak, psutil.Process(proc.pid).memory_info().rss)
+            time.sleep(0.1)
+        req = urllib.request.Request(f"{origin}/api/schema", headers={"x-clfx-token": token})
+        assert urllib.request.urlopen(req, timeout=30).status == 200  # still serving
+        assert peak < 600 << 20, f"peak RSS {peak / 2**20:.0f} MiB"
+        t_term = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+        assert time.monotonic() - t_term < 3.0, time.monotonic() - t_term
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def test_the_page_reconnects_after_the_socket_drops(browser_page):
@@ -629,7 +727,7 @@ def test_a_shift_click_names_the_cryptomatte_object_under_the_pixel(runtime, tmp
                           save_path=tmp_path / "clfx.toml", command=["clfx", "process", *specs, "-o", "o.png"])
     try:
         client = TestClient(make_app(session, "t"))
-        with client.websocket_connect("/ws?token=t") as ws:
+        with _socket(client) as ws:
             ws.send_text(json.dumps({"type": "pick", "x": 370, "y": 370}))
             got = _next(ws, "picked")
             assert got["name"] == "sphere_?_2" and got["id"] == "86de553a" and got["coverage"] > 0.9

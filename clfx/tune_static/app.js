@@ -10,6 +10,15 @@ window.clfx = state;  // for tests and the curious
 
 const idOf = (name) => "ctl-" + name.replace(/\./g, "__");
 
+// the session's token lives in this page only: read from its URL, sent as a header on every request and as the
+// WebSocket's first message; never in a cookie, which every other port of this host would receive
+const TOKEN = new URLSearchParams(location.search).get("token") || "";
+
+function api(path, options = {}) {
+  return fetch(path, { ...options, headers: { ...(options.headers || {}), "X-Clfx-Token": TOKEN },
+                       credentials: "omit", cache: "no-store" });
+}
+
 function send(msg) {
   if (state.ws && state.ws.readyState === 1) state.ws.send(JSON.stringify(msg));
 }
@@ -98,7 +107,8 @@ function control(f) {
   return row;
 }
 
-function fill(settings) {
+function fill(settings, force) {
+  // a box being typed in keeps its text, except the one whose value the server refused (``force``)
   state.settings = settings;
   for (const f of state.schema.fields) {
     const el = $(idOf(f.name));
@@ -106,9 +116,9 @@ function fill(settings) {
     const v = settings[f.name];
     if (el.type === "checkbox") el.checked = !!v;
     else if (el.tagName === "SPAN") continue;
-    else if (document.activeElement !== el) el.value = v == null ? "" : Array.isArray(v) ? v.join(",") : v;
+    else if (document.activeElement !== el || f.name === force) el.value = v == null ? "" : Array.isArray(v) ? v.join(",") : v;
     const slider = $(idOf(f.name) + "-slider");
-    if (slider && document.activeElement !== slider) slider.value = v;
+    if (slider && (document.activeElement !== slider || f.name === force)) slider.value = v;
   }
 }
 
@@ -153,6 +163,7 @@ function buildControls() {
   add("reset to", "reset", ["saved", "defaults"]);
   const view = $("view");
   for (const v of state.schema.views) view.add(new Option(v, v));
+  view.value = state.schema.view;  // the session's view, not the first in the list
   view.addEventListener("change", () => { state.t0 = performance.now(); send({ type: "view", view: view.value }); });
 }
 
@@ -178,18 +189,34 @@ function onMessage(ev) {
     fill(m.settings);
     showError(null, "");
   } else if (m.type === "error") {
-    if (m.settings) fill(m.settings);
+    if (m.settings) fill(m.settings, m.field);
     showError(m.field, m.message);
   } else if (m.type === "picked") {
     $("picked").textContent = m.name == null ? `(${m.x}, ${m.y}): no object of ${m.layer}` :
       `(${m.x}, ${m.y}): ${m.name} (${m.layer} ${m.id}, coverage ${m.coverage}); ${m.flag}`;
     showError(null, "");
   } else if (m.type === "rendered") {
+    showRendered(m);
+  }
+}
+
+async function showRendered(m) {
+  // the image is fetched with the token header (an <img src> cannot send one) and shown from a blob URL
+  state.seq = state.seq || {};
+  const seq = (state.seq[m.which] = (state.seq[m.which] || 0) + 1);
+  const r = await api(m.url);
+  if (!r.ok) return;
+  const blob = await r.blob();
+  if (seq !== state.seq[m.which]) return;  // a newer render of this image arrived first
+  {
     const img = m.which === "before" ? $("before") : $("current");
+    const old = img.dataset.blob;
     img.onload = () => {
+      if (old) URL.revokeObjectURL(old);
       if (m.which === "current") {
         state.version = m.version;
         state.view = m.view;
+        if ($("view").value !== m.view) $("view").value = m.view;  // the menu shows what streams (after a reload too)
         state.renders += 1;
         // the first new image (a preview where there is one) answers the change; the full frame follows
         if (state.t0 != null) { state.lastLatencyMs = performance.now() - state.t0; state.tFull = state.t0; state.t0 = null; }
@@ -203,7 +230,8 @@ function onMessage(ev) {
       }
       layout();
     };
-    img.src = m.url;
+    img.dataset.blob = URL.createObjectURL(blob);
+    img.src = img.dataset.blob;
   }
 }
 
@@ -212,7 +240,7 @@ function connect() {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
   const ws = new WebSocket(`${proto}//${location.host}/ws`);
   ws.onmessage = onMessage;
-  ws.onopen = () => { state.retry = 0; state.reconnects = (state.reconnects || 0) + (state.everOpen ? 1 : 0);
+  ws.onopen = () => { ws.send(JSON.stringify({ type: "auth", token: TOKEN })); state.retry = 0; state.reconnects = (state.reconnects || 0) + (state.everOpen ? 1 : 0);
                       state.everOpen = true; $("status").textContent = "connected"; };
   ws.onclose = () => {
     const wait = Math.min(10000, 250 * 2 ** (state.retry || 0));
@@ -285,7 +313,7 @@ function setupViewer() {
 }
 
 async function save(all) {
-  const r = await fetch("/api/save", { method: "POST", body: JSON.stringify({ all }) });
+  const r = await api("/api/save", { method: "POST", body: JSON.stringify({ all }) });
   const j = await r.json();
   $("saved").textContent = j.error ? j.error :
     `wrote ${j.path}\n\n${j.toml}\nthe same image:\n${j.command}\n\nor with flags:\n${j.flags}`;
@@ -297,7 +325,7 @@ function setupSaving() {
   $("load").addEventListener("change", async (e) => {
     const file = e.target.files[0];
     if (!file) return;
-    const r = await fetch("/api/load", { method: "POST", body: await file.text() });
+    const r = await api("/api/load", { method: "POST", body: await file.text() });
     const j = await r.json();
     if (j.error) showError(null, `${file.name}: ${j.error}`);
     else { fill(j.settings); showError(null, ""); }
@@ -305,7 +333,7 @@ function setupSaving() {
 }
 
 async function main() {
-  const r = await fetch("/api/schema");
+  const r = await api("/api/schema");
   if (!r.ok) { $("status").textContent = await r.text(); return; }
   state.schema = await r.json();
   buildControls();
