@@ -18,8 +18,11 @@ Nothing lost, nothing done twice:
   within ``retries`` (each frame counts a try), then its frames are reported as failed (exit 1).
 * A worker that stops making progress (no frame finished and no chunk started for ``chunk_timeout`` seconds
   while it holds chunks of this run: a hung GPU, a SIGSTOP, a network partition) is dropped from the run: its
-  chunks go to the other workers, as a try of each frame. With no worker at all for that long, the frames left
-  fail.
+  chunks go to the other workers, as a try of each frame; a chunk that the scheduler had queued on a dropped
+  worker is taken back at once. A chunk's start (opening the device, building kernels cold) never counts: the
+  worker says it is alive every second until its first frame is done (at most :data:`COLD_START_LIMIT`). With no
+  worker at all for ``chunk_timeout``, or no sign of life from any worker for :data:`DEADLINE_FACTOR` times it
+  (the run-level deadline), the frames left fail: a cluster run always ends.
 * Frames are independent and every noise source hashes (pixel, frame, seed), so the pixels do not depend on
   the worker, the chunk size or the order.
 
@@ -34,6 +37,7 @@ import asyncio
 import dataclasses
 import logging
 import math
+import threading
 import time
 import uuid
 from typing import Callable
@@ -52,6 +56,11 @@ MIN_CHUNK, MAX_CHUNK, CHUNKS_PER_WORKER = 4, 50, 4
 #: seconds a worker holding chunks of a run may go without finishing a frame before it counts as hung (a frame
 #: takes seconds on a CPU at 720p, well under a second on a GPU; --chunk-timeout raises it for huge frames)
 DEFAULT_CHUNK_TIMEOUT = 600.0
+#: the longest a chunk's start (device, kernel builds) may take before its first frame is done, in seconds
+COLD_START_LIMIT = 600.0
+#: the run-level deadline: with frames left and no worker showing a sign of life (a frame done, a chunk started, a
+#: heartbeat) for this many times --chunk-timeout, the frames left fail
+DEADLINE_FACTOR = 5
 #: how often the client looks at the cluster (results, lost chunks, hung workers), in seconds
 _POLL = 0.5
 #: the longest wait for a finished chunk's results (a few hundred bytes) from its worker
@@ -194,7 +203,6 @@ def process_chunk(job: Job, frames: list[int]) -> list[dict]:
     """Run on a worker: ``frames`` of ``job`` through BatchRunner, as a local run would; the results as dicts,
     each with the worker's address (``worker``). Progress (the chunk's start, each frame) goes to the client as
     Dask events on :func:`progress_topic`, so that it can tell a slow worker from a hung one."""
-    import os
 
     run_id = job.metadata.get("clfx:run", "")
     try:
@@ -210,6 +218,32 @@ def process_chunk(job: Job, frames: list[int]) -> list[dict]:
             worker.log_event(progress_topic(run_id), {"worker": address, "frame": frame})
 
     progress(None)
+    # until the chunk's first frame is done (the device opened, its kernels built: many seconds cold), the worker
+    # says it is alive every second, so a cold build never counts against --chunk-timeout; bounded, and silent
+    # under SIGSTOP like the rest of the process
+    started = threading.Event()
+
+    def heartbeat() -> None:
+        end = time.monotonic() + COLD_START_LIMIT
+        while not started.wait(1.0) and time.monotonic() < end:
+            progress(None)
+
+    threading.Thread(target=heartbeat, name="clfx-chunk-heartbeat", daemon=True).start()
+
+    def frame_done(frame: int) -> None:
+        started.set()
+        progress(frame)
+
+    try:
+        return _process_chunk(job, frames, worker, address, frame_done)
+    finally:
+        started.set()
+
+
+def _process_chunk(job: Job, frames: list[int], worker, address: str, frame_done) -> list[dict]:
+    import os
+
+    run_id = job.metadata.get("clfx:run", "")
     todo, out = [], []
     for f in frames:
         path = frame_output(job, f)
@@ -226,7 +260,7 @@ def process_chunk(job: Job, frames: list[int]) -> list[dict]:
         first = job.frame_numbers()[0]  # the chunk holding the shot's first frame writes the contact sheet
         sheet = job.contact_sheet if todo[0] == first else None
         sub = dataclasses.replace(job, frames=todo, keep_going=True, contact_sheet=sheet)
-        for r in BatchRunner(sub, on_result=lambda r: progress(r.frame)).run().results:
+        for r in BatchRunner(sub, on_result=lambda r: frame_done(r.frame)).run().results:
             d = dataclasses.asdict(dataclasses.replace(r, exc=None, device=where + r.device if r.device else ""))
             d["exit_code"] = r.exit_code if r.status == "failed" else 0
             d["worker"] = address
@@ -515,8 +549,17 @@ class _ClusterRun:
             if addr not in held:
                 del self.busy_since[addr]
         for addr, futs in held.items():
+            if addr in self.hung:  # a chunk the scheduler queued on a worker this run dropped: take it back
+                for fut in futs:
+                    chunk = self.pending.pop(fut, None)
+                    if chunk is not None:
+                        fut.cancel()
+                        log.info("frames %s were queued on the dropped worker %s; sent to the others", _span(chunk),
+                                 addr)
+                        self.submit(chunk)
+                continue
             since = max(self.busy_since.setdefault(addr, now), self.progress.get(addr, 0.0))
-            if now - since <= self.chunk_timeout or addr in self.hung:
+            if now - since <= self.chunk_timeout:
                 continue
             self.drop_workers({addr})
             log.warning("worker %s finished no frame in %.0f s (--chunk-timeout); its chunks go to other workers",
@@ -528,20 +571,37 @@ class _ClusterRun:
                     self.retry_or_fail(chunk, f"frames {_span(chunk)} timed out: worker {addr} finished no frame "
                                               f"in {self.chunk_timeout:.0f} s (--chunk-timeout)")
         self.check_stalled(now, {f.key for futs in held.values() for f in futs})
+        self.check_deadline(now)
         if self.healthy_workers() or not (self.pending or self.waiting):
             self.no_worker_since = None
             return
         self.no_worker_since = self.no_worker_since or now
         if now - self.no_worker_since > self.chunk_timeout:
-            why = (f"no usable Dask worker for {self.chunk_timeout:.0f} s (--chunk-timeout)"
-                   + (f"; {len(self.hung)} dropped as hung" if self.hung else ""))
-            lost = [f for c in list(self.pending.values()) + self.waiting for f in c]
-            self.client.cancel(list(self.pending))
-            self.pending.clear()
-            self.waiting.clear()
-            for f in lost:
-                if f not in self.final:
-                    self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(_RunFailure(why, EXIT_FAILED)))
+            self.fail_the_rest(f"no usable Dask worker for {self.chunk_timeout:.0f} s (--chunk-timeout)"
+                               + (f"; {len(self.hung)} dropped as hung" if self.hung else ""))
+
+    def fail_the_rest(self, why: str) -> None:
+        """Every frame without a result fails with ``why``: the pending chunks are cancelled."""
+        lost = [f for c in list(self.pending.values()) + self.waiting for f in c]
+        self.client.cancel(list(self.pending))
+        self.pending.clear()
+        self.waiting.clear()
+        for f in lost:
+            if f not in self.final:
+                self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(_RunFailure(why, EXIT_FAILED)))
+
+    def check_deadline(self, now: float) -> None:
+        """The run-level deadline: frames left, and no sign of life from a healthy worker (a frame, a chunk's
+        start, a heartbeat) nor a result for DEADLINE_FACTOR x --chunk-timeout: whatever holds them (a scheduler
+        that cannot place them, workers that all stopped) will not give them back; they fail."""
+        if not (self.pending or self.waiting):
+            return
+        alive = [t for w, t in self.progress.items() if w not in self.hung]
+        last = max([self.last_news, *alive])
+        limit = DEADLINE_FACTOR * self.chunk_timeout
+        if now - last > limit:
+            self.fail_the_rest(f"no worker of the cluster showed progress in {limit:.0f} s ({DEADLINE_FACTOR}x "
+                               f"--chunk-timeout)" + (f"; {len(self.hung)} dropped as hung" if self.hung else ""))
 
     def check_stalled(self, now: float, held: set) -> None:
         """Chunks that no worker is running while nothing has come back for twice --chunk-timeout: the

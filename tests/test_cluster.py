@@ -435,10 +435,9 @@ def test_a_stopped_worker_times_out_and_its_chunks_go_elsewhere(shot):
                 stopped.append(pids[busy[0]])
                 os.kill(stopped[0], signal.SIGSTOP)
 
-        # Watchdog: about one run in five on this 2-core machine under load never ended (found 2026-12-18: the
-        # healthy worker sat idle while the client waited; _ClusterRun.check_stalled now takes back chunks that
-        # stay queued, but the hang was never reproduced on a quiet machine, so the guard stays). After 120 s
-        # every worker is killed, which ends the run, and the test reports the hang as an expected failure.
+        # Watchdog: before, 2 runs in 9 never ended (a chunk queued on the dropped worker was never taken back) and
+        # cold kernel builds got both workers dropped. Now the run must end by itself; if it has not after 150 s,
+        # every worker is killed (which ends it) and the test fails.
         import threading
 
         hung = threading.Event()
@@ -451,7 +450,7 @@ def test_a_stopped_worker_times_out_and_its_chunks_go_elsewhere(shot):
                 except ProcessLookupError:
                     pass
 
-        watchdog = threading.Timer(120.0, kill_all)
+        watchdog = threading.Timer(150.0, kill_all)
         watchdog.start()
         t0 = time.monotonic()
         try:
@@ -468,9 +467,7 @@ def test_a_stopped_worker_times_out_and_its_chunks_go_elsewhere(shot):
                 pass
         client.close()
         cluster.close()
-    if hung.is_set():
-        pytest.xfail("known issue: the run with a SIGSTOPped worker did not end within 120 s (see the closing note "
-                     "of issue 24's first stop)")
+    assert not hung.is_set(), "the run with a SIGSTOPped worker did not end within 150 s"
     assert stopped
     rows = _rows(rep)
     assert rep.exit_code == 0 and all(x["status"] == "ok" for x in rows), rows
