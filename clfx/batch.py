@@ -87,6 +87,14 @@ class Report:
     results: list[FrameResult]
     seconds: float  # from the first frame's decode to the last frame's write
     setup_seconds: float = 0.0  # opening the devices (contexts, queues)
+    #: why the contact sheet asked for was not written (its frame is still complete and reported "ok")
+    sheet_error: str | None = None
+    #: the frames the run was asked for; those beyond ``results`` were never tried (a failure stopped the run)
+    requested: int = 0
+
+    @property
+    def untried(self) -> int:
+        return max(0, self.requested - len(self.results))
 
     def count(self, status: str) -> int:
         return sum(1 for r in self.results if r.status == status)
@@ -98,6 +106,8 @@ class Report:
         failed = [r for r in self.results if r.status == "failed"]
         if failed:
             return failed[0].exit_code
+        if self.sheet_error:
+            return EXIT_FAILED  # an output asked for is not there
         if self.count("skipped"):
             return EXIT_SKIPPED
         return 0
@@ -127,7 +137,7 @@ def _with_chain_cost(job: Job, devices: list[_Device], in_flight: int) -> dict:
     import dataclasses
 
     from clfx.camera import Camera
-    from clfx.passes.configure import required_inputs
+    from clfx.job import graph_inputs
 
     opts = dict(job.read_options)
     limits = opts.get("limits")
@@ -135,7 +145,7 @@ def _with_chain_cost(job: Job, devices: list[_Device], in_flight: int) -> dict:
         return opts
     size = 128
     try:
-        inputs = tuple(dict.fromkeys(("scene_color", *required_inputs(job.settings))))
+        inputs = graph_inputs(job.settings)
         plan = devices[0].proc.make_plan(size, size, inputs, Camera.from_fov(size, size, 40.0))
     except ClfxError as exc:
         log.debug("no chain estimate for the memory check: %s", exc)
@@ -220,6 +230,7 @@ class BatchRunner:
         """Process every frame of the job; the report lists each frame's result in the job's frame order."""
         job = self.job
         frames = job.frame_numbers()
+        check_shot_analysis(job, frames)
         t_start = time.perf_counter()
         devices = self._open_devices()
         in_flight = 2 * len(devices) + job.io_threads
@@ -232,6 +243,7 @@ class BatchRunner:
         self._slots = threading.BoundedSemaphore(in_flight)
         self._io = ThreadPoolExecutor(max(1, job.io_threads), thread_name_prefix="clfx-io")
         self._sheet_frame: int | None = None  # set before the frame is submitted, read by the workers
+        self._sheet_error: str | None = None
         threads = [threading.Thread(target=self._worker, args=(d,), name=f"clfx-dev{k}", daemon=True)
                    for k, d in enumerate(devices)]
         for t in threads:
@@ -256,7 +268,8 @@ class BatchRunner:
             self._shut_down(threads)
         self._check_sheet()
         order = {f: k for k, f in enumerate(frames)}
-        return Report(sorted(self._results, key=lambda r: order[r.frame]), time.perf_counter() - t_start, setup)
+        return Report(sorted(self._results, key=lambda r: order[r.frame]), time.perf_counter() - t_start, setup,
+                      sheet_error=self._sheet_error, requested=len(frames))
 
     def _open_devices(self) -> list[_Device]:
         devices: list[_Device] = []
@@ -442,10 +455,14 @@ class BatchRunner:
     def _encode_stage(self, res: FrameResult, image, inter, sheet_inputs, alpha, windows=None) -> None:
         try:
             self._encode(res, image, inter, alpha, windows)
-            if sheet_inputs is not None:
-                self._write_sheet(sheet_inputs, inter, image)
         except Exception as exc:  # noqa: BLE001 - as in decode
             res.fail(exc)
+        if sheet_inputs is not None and res.status != "failed":
+            try:  # the frame is complete on disk whatever happens to the sheet: only the sheet fails
+                self._write_sheet(sheet_inputs, inter, image)
+            except Exception as exc:  # noqa: BLE001 - a full disk, a bad sheet path
+                self._sheet_error = one_line(str(exc) if isinstance(exc, ClfxError) else f"{type(exc).__name__}: {exc}")
+                log.error("contact sheet %s not written: %s", shown(self.job.contact_sheet), self._sheet_error)
         self._finish(res)
 
     def _worker(self, dev: _Device) -> None:
@@ -497,6 +514,13 @@ class BatchRunner:
             expected = image_size(parse_input_spec(frame_inputs(self.job, frame)[0])[1])
         except ClfxError:
             pass  # a missing or bad input is reported when the frame is decoded
+        if self.job.aovs:  # the AOV files are written before the beauty: each must be there and whole too
+            for aov in aov_paths(self.job, out).values():
+                if not os.path.lexists(aov):
+                    return f"its AOV file {shown(aov)} is missing"
+                problem = output_problem(aov)  # whole, at its own size (an AOV may be a half-resolution layer)
+                if problem:
+                    return f"its AOV file {shown(aov)} {problem}"
         return output_problem(out, expected)
 
     def _drain(self, finished: queue.Queue, results: list[FrameResult], block: bool = False) -> None:
@@ -517,6 +541,23 @@ class BatchRunner:
         tiles = contact_sheet_tiles(data.graph_inputs(), intermediates, image)
         write_contact_sheet(self.job.contact_sheet, tiles)
         log.info("wrote contact sheet %s", self.job.contact_sheet)
+
+
+def check_shot_analysis(job: Job, frames: list[int]) -> None:
+    """The job's shot analysis, read and checked as data before any device opens or frame is read: a NaN, an
+    exposure out of range or a frame the analysis lacks fails the run in one line and writes nothing."""
+    ae = job.settings.auto_exposure
+    if not ae.shot_analysis or not (ae.enabled or accumulates(job.settings)):
+        return
+    from clfx.shot import ShotAnalysis
+
+    shot = ShotAnalysis.load_cached(ae.shot_analysis)
+    if ae.enabled:
+        known = set(shot.frames) | set(shot.missing)
+        outside = [f for f in frames if f not in known]
+        if outside:
+            raise InputError(f"frame {outside[0]} is not in the shot analysis {shown(ae.shot_analysis)} (frames "
+                             f"{shot.frames[0]}-{shot.frames[-1]}): analyze the frames this run writes")
 
 
 def shot_of(job: Job) -> tuple[list[int] | None, tuple[int, ...] | None]:

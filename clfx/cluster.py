@@ -37,14 +37,16 @@ import asyncio
 import dataclasses
 import logging
 import math
+import os
 import threading
 import time
 import uuid
+import warnings
 from typing import Callable
 
 from clfx.batch import BatchRunner, FrameResult, Report
 from clfx.config import ClusterOptions
-from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, UsageError, one_line
+from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, UsageError, one_line, shown
 from clfx.job import Job, frame_output, prepare_output_folders
 
 log = logging.getLogger(__name__)
@@ -205,6 +207,9 @@ def process_chunk(job: Job, frames: list[int]) -> list[dict]:
     Dask events on :func:`progress_topic`, so that it can tell a slow worker from a hung one."""
 
     run_id = job.metadata.get("clfx:run", "")
+    # as the CLI does for a local run: a library's Python warning (pyopencl's CompilerWarning on a build log)
+    # is not clfx's message, and a worker's stderr reaches the user's terminal
+    warnings.filterwarnings("ignore", module=r"pyopencl(\.|$)")
     try:
         from distributed import get_worker
 
@@ -241,8 +246,6 @@ def process_chunk(job: Job, frames: list[int]) -> list[dict]:
 
 
 def _process_chunk(job: Job, frames: list[int], worker, address: str, frame_done) -> list[dict]:
-    import os
-
     run_id = job.metadata.get("clfx:run", "")
     todo, out = [], []
     for f in frames:
@@ -260,10 +263,13 @@ def _process_chunk(job: Job, frames: list[int], worker, address: str, frame_done
         first = job.frame_numbers()[0]  # the chunk holding the shot's first frame writes the contact sheet
         sheet = job.contact_sheet if todo[0] == first else None
         sub = dataclasses.replace(job, frames=todo, keep_going=True, contact_sheet=sheet)
-        for r in BatchRunner(sub, on_result=lambda r: frame_done(r.frame)).run().results:
+        report = BatchRunner(sub, on_result=lambda r: frame_done(r.frame)).run()
+        for r in report.results:
             d = dataclasses.asdict(dataclasses.replace(r, exc=None, device=where + r.device if r.device else ""))
             d["exit_code"] = r.exit_code if r.status == "failed" else 0
             d["worker"] = address
+            if report.sheet_error and r.frame == first:  # the contact sheet's failure travels with its frame
+                d["sheet_error"] = report.sheet_error
             out.append(d)
     return out
 
@@ -419,6 +425,7 @@ class _ClusterRun:
         self.final: dict[int, FrameResult] = {}
         self.retried = 0
         self.stop = False
+        self.sheet_error: str | None = None  # the contact sheet's failure, from the worker that wrote it
         self.hung: set[str] = set()  # workers dropped from this run for making no progress
         self.progress: dict[str, float] = {}  # worker -> when it last started a chunk or finished a frame
         self.busy_since: dict[str, float] = {}  # worker -> since when it holds chunks of this run
@@ -470,6 +477,15 @@ class _ClusterRun:
         if r.status == "failed" and self.fail_fast:
             self.stop = True
 
+    def give_up(self, f: int, why: str, exit_code: int = EXIT_FAILED) -> None:
+        """Frame ``f`` has no try left: failed with ``why``, unless a try of this run finished it on disk after
+        all (a worker that wrote the frame and then stopped before its results came back)."""
+        path = frame_output(self.job, f)
+        if os.path.lexists(path) and _done_by_this_run(path, self.run_id):
+            self.finish(FrameResult(f, "ok", path, device="a try of this run whose results were lost"))
+            return
+        self.finish(FrameResult(f, "failed", path).fail(_RunFailure(why, exit_code)))
+
     def retry_or_fail(self, frames: list[int], why: str, exit_code: int = EXIT_FAILED) -> None:
         """A chunk lost as a whole (cancelled, lost data, dead or hung workers): each frame counts a try; those
         with tries left go again as one chunk, the others fail with ``why``."""
@@ -481,7 +497,7 @@ class _ClusterRun:
             if self.tries[f] <= self.retries and not self.stop:
                 again.append(f)
             else:
-                self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(_RunFailure(why, exit_code)))
+                self.give_up(f, why, exit_code)
         if again:
             self.retried += len(again)
             log.warning("%s; trying %s again", why, "it" if len(again) == 1 else "them")
@@ -516,6 +532,9 @@ class _ClusterRun:
         for d in rows:
             if d.get("worker"):
                 self.progress[d["worker"]] = time.monotonic()
+            if d.get("sheet_error"):
+                self.sheet_error = d["sheet_error"]
+                log.error("contact sheet %s not written: %s", shown(self.job.contact_sheet), self.sheet_error)
             r = _result(d)
             if r.frame in self.final:
                 continue
@@ -526,6 +545,9 @@ class _ClusterRun:
                 log.warning("frame %d failed (%s); trying it again (%d of %d)", r.frame, r.error, self.tries[r.frame],
                             self.retries)
                 self.submit([r.frame])
+                continue
+            if r.status == "failed" and not missing:
+                self.give_up(r.frame, r.error, r.exit_code)
                 continue
             self.finish(r)
 
@@ -588,7 +610,7 @@ class _ClusterRun:
         self.waiting.clear()
         for f in lost:
             if f not in self.final:
-                self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(_RunFailure(why, EXIT_FAILED)))
+                self.give_up(f, why)
 
     def check_deadline(self, now: float) -> None:
         """The run-level deadline: frames left, and no sign of life from a healthy worker (a frame, a chunk's
@@ -666,12 +688,12 @@ class _ClusterRun:
         else:
             for f in self.frames:  # the guarantee: no frame is absent from the report
                 if f not in self.final:
-                    self.finish(FrameResult(f, "failed", frame_output(self.job, f)).fail(
-                        _RunFailure("no result came back from the cluster", EXIT_FAILED)))
+                    self.give_up(f, "no result came back from the cluster")
         order = {f: k for k, f in enumerate(self.frames)}
         results = sorted(self.final.values(), key=lambda r: order[r.frame])
-        return ClusterReport(results, time.perf_counter() - t0, self.setup, chunks=len(self.chunks),
-                             chunk_size=self.size, workers=self.n_workers, retried=self.retried)
+        return ClusterReport(results, time.perf_counter() - t0, self.setup, sheet_error=self.sheet_error,
+                             requested=len(self.frames), chunks=len(self.chunks), chunk_size=self.size,
+                             workers=self.n_workers, retried=self.retried)
 
 
 def _span(frames: list[int]) -> str:

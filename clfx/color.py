@@ -84,11 +84,31 @@ def config_name(name: str | None) -> str:
     return name or os.environ.get("OCIO") or DEFAULT_CONFIG
 
 
+#: the largest OCIO config or LUT file handed to OpenColorIO (a 65^3 .cube is about 7 MB)
+MAX_COLOR_FILE_BYTES = 256 << 20
+
+
+def check_color_file(path: str, what: str) -> None:
+    """ColorFileError unless ``path`` is a regular file of at most :data:`MAX_COLOR_FILE_BYTES` (OpenColorIO
+    opens it by name: a FIFO would block it, /dev/zero fill the memory)."""
+    from clfx.files import check_input_file
+
+    try:
+        check_input_file(path, what)
+    except InputError as exc:
+        hint = " (give a config.ocio path or ocio://cg-config-latest)" if what == "OCIO config" else ""
+        raise ColorFileError(f"{what} {exc}{hint}") from None
+    size = Path(path).stat().st_size
+    if size > MAX_COLOR_FILE_BYTES:
+        raise ColorFileError(f"{what} {shown(path)}: {size / 2**20:.0f} MiB; at most "
+                             f"{MAX_COLOR_FILE_BYTES >> 20} MiB is read")
+
+
 @functools.lru_cache(maxsize=8)
 def _load(name: str, mtime: float):
     ocio = _ocio()
-    if not name.startswith("ocio://") and not Path(name).is_file():
-        raise ColorFileError(f"OCIO config {name}: no such file (give a config.ocio path or ocio://cg-config-latest)")
+    if not name.startswith("ocio://"):
+        check_color_file(name, "OCIO config")
     try:
         return ocio.Config.CreateFromFile(name)
     except Exception as exc:
@@ -301,8 +321,7 @@ def _lut_file_error(path: str, exc: Exception) -> ColorFileError:
 def bake_file(path: str | Path, size: int = 65) -> LutBake:
     """A LUT file read through OCIO, kept in its own structure where it can be (see the module docstring)."""
     path = str(path)
-    if not Path(path).is_file():
-        raise ColorFileError(f"LUT file {path}: no such file")
+    check_color_file(path, "LUT file")
     st = Path(path).stat()
     return _bake_file(path, st.st_mtime_ns, st.st_size, size)
 

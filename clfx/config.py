@@ -252,6 +252,13 @@ class Config:
     io: IoOptions = field(default_factory=IoOptions)
     sources: list[str] = field(default_factory=list)
     cluster: ClusterOptions = field(default_factory=ClusterOptions)
+    #: the layer that last set each [graphics] setting (dotted name -> "./clfx.toml", "environment CLFX_X",
+    #: "the command line"...); a setting at its default is absent
+    origins: dict[str, str] = field(default_factory=dict)
+
+    def origin(self, dotted: str) -> str:
+        """Which layer set ``dotted`` ("the defaults" when none did)."""
+        return self.origins.get(dotted, "the defaults")
 
     def to_toml(self) -> str:
         return config_toml(self.settings, self.io, self.cluster)
@@ -265,6 +272,7 @@ class _Layers:
         self.io, self.cluster = IoOptions(), ClusterOptions()
         self.sources = ["defaults" if base is None else "defaults of the command"]
         self.legacy_colorspace: str | None = None
+        self.origins: dict[str, str] = {}
         self.tonemap_chosen = False  # some layer named a tonemap (then a config alone does not pick its view)
 
     def apply_doc(self, doc: dict, where: str) -> None:
@@ -274,6 +282,7 @@ class _Layers:
             self.settings.update(doc.get("graphics", {}))
         except SettingsError as exc:
             raise SettingsError(f"{where}: {exc}") from None
+        self.origins.update(dict.fromkeys(_dotted_keys(doc.get("graphics", {})), where))
         for key, value in doc.get("io", {}).items():
             self.set_option("io", key, value, where)
         for key, value in doc.get("cluster", {}).items():
@@ -287,6 +296,10 @@ class _Layers:
             return
         try:
             setattr(self.io if table == "io" else self.cluster, key, value)
+            if table == "io" and key == "preset" and value is not None and str(value).lower() not in QUALITY_PRESETS:
+                from clfx.presets import get_preset
+
+                get_preset(str(value))  # a renderer preset that does not exist: named with its layer now
         except SettingsError as exc:
             if where.startswith("--"):  # a flag: the message names the flag the user typed
                 text = str(exc).replace(f"[{table}] {key} = ", f"{where} ").replace(f"[{table}] {key}", where)
@@ -313,6 +326,7 @@ class _Layers:
                     self.settings.set_path(names[name], value)
                 except SettingsError as exc:
                     raise SettingsError(f"environment {key}: {exc}") from None
+                self.origins[names[name]] = f"environment {key}"
                 self.tonemap_chosen |= names[name] == "color_grading.tonemap_algorithm"
             else:
                 log.warning("environment %s is not a clfx setting (settings: CLFX_SSAO_ENABLED, "
@@ -323,15 +337,21 @@ class _Layers:
     def apply_flags(self, flags: Flags) -> None:
         """--quality < --look < per-setting flags < --set < --effect/--effect-param; the I/O and cluster flags."""
         s = self.settings
+        before = copy.deepcopy(s)
         if flags.quality:
             QUALITY_PRESETS[flags.quality.lower()](s)
         ocio_looks = [lk for lk in flags.looks if lk not in Effects.LOOKS]
         for look in flags.looks:
             if look in Effects.LOOKS:
                 s.effects.look(look)
+        if flags.quality or flags.looks:
+            what = " ".join(([f"--quality {flags.quality}"] if flags.quality else []) +
+                            [f"--look {lk}" for lk in flags.looks])
+            self.origins.update(dict.fromkeys(_changed(before, s), what))
         for dotted, value in flags.settings.items():
             if value is not None:
                 s.set_path(dotted, value)
+                self.origins[dotted] = "the command line"
                 self.tonemap_chosen |= dotted == "color_grading.tonemap_algorithm"
         for item in flags.set_values:
             if "=" not in item:
@@ -356,7 +376,7 @@ class _Layers:
             self.settings.color_management.input_colorspace = self.legacy_colorspace
         self._view_of_the_config()
         self.settings.validate()
-        return Config(self.settings, self.io, self.sources, self.cluster)
+        return Config(self.settings, self.io, self.sources, self.cluster, self.origins)
 
 
     def _view_of_the_config(self) -> None:
@@ -375,6 +395,16 @@ class _Layers:
 
 
 _warned: set[str] = set()
+_said: set[tuple[str, ...]] = set()
+
+
+def _say_files(files: list[str]) -> None:
+    """Name the configuration files a run applies, once per process (a ./clfx.toml that tune's Save wrote turns
+    passes on unseen otherwise); relative paths inside them resolve against the working folder."""
+    key = tuple(files)
+    if files and key not in _said:
+        _said.add(key)
+        log.info("configuration files applied (lowest first): %s", ", ".join(shown(f) for f in files))
 
 
 def _warn_deprecated(where: str, new: str) -> None:
@@ -391,12 +421,16 @@ def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[
     showcase) < user config < ./clfx.toml < CLFX_* < ``explicit`` (--config) < ``flags`` (the command line).
     Nothing re-layers afterwards: the Config is what runs."""
     layers = _Layers(base)
+    files = []
     for path in (user_config_path(), (cwd or Path.cwd()) / "clfx.toml"):
         if path.is_file():
             layers.apply_doc(_read(path), str(path))
+            files.append(str(path))
     layers.apply_env(os.environ if env is None else env)
     if explicit:
         layers.apply_doc(_read(Path(explicit)), explicit)
+        files.append(explicit)
+    _say_files(files)
     flags = _quality_from_preset(layers.io, flags)
     if flags is not None:
         layers.apply_flags(flags)
@@ -454,3 +488,17 @@ def _apply_custom_effects(s: GraphicsSettings, paths: tuple[str, ...], params: t
         effects[k].set(name, parse_scalar(raw))
         specs[k]["params"][name] = list(effects[k].values[name])
     s.effects.custom = tuple(specs)
+
+
+def _dotted_keys(table: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out += _dotted_keys(v, f"{prefix}{k}.")
+        else:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def _changed(before: GraphicsSettings, after: GraphicsSettings) -> list[str]:
+    return [d for d, _f, _o in iter_fields() if before.get_path(d) != after.get_path(d)]

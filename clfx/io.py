@@ -458,7 +458,8 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                motion_convention: str | None = None, normals_space: str = "auto",
                camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",),
                depth_meaning: str = "axial", camera_from_header: bool = False, camera_needed: bool = True,
-               limits: ReadLimits | None = None, matte: tuple[str, ...] = (), matte_layer: str | None = None) -> Frame:
+               limits: ReadLimits | None = None, matte: tuple[str, ...] = (), matte_layer: str | None = None,
+               require_why: dict[str, str] | None = None) -> Frame:
     """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
 
     ``color``/``depth``/``normals``/``mask``/``reflectivity``/``albedo`` override the channel (or layer) name
@@ -507,7 +508,10 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
             avail = "; ".join(f"{f.path}: {', '.join(f.channel_names())}" for f in files)
             what = f"channel {overrides[r]!r} found for {r}" if overrides[r] else f"{r} channel found"
             fix = f" ({BY_ROLE[r].give})" if r in BY_ROLE else ""  # the way out, e.g. --reconstruct-normals
-            raise InputError(f"no {what}{fix}; channels available: {avail}")
+            why = f"; the chain needs it for {require_why[r]}" if r in (require_why or {}) else ""
+            tagged = [f"{f.path} is tagged {f.role}=" for f in files if f.role is not None and f.role != r]
+            only = (f" ({'; '.join(tagged)}: a tagged file gives only its own role)") if tagged else ""
+            raise InputError(f"no {what}{fix}{why}{only}; channels available: {avail}")
 
     f, part, names, chans = found["color"]
     rgba = np.ones((h, w, 4), dtype=np.float32)

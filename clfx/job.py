@@ -19,7 +19,7 @@ import numpy as np
 
 from clfx.camera import Camera
 from clfx.config import Config, IoOptions, parse_memory_size
-from clfx.errors import InputError, SettingsError
+from clfx.errors import ClfxError, InputError, SettingsError, UsageError
 from clfx.io import parse_input_spec
 from clfx.sequence import Pattern, has_frame_token, pattern
 from clfx.settings import GraphicsSettings
@@ -86,11 +86,13 @@ class Job:
                                  create_folder=True)
         memory = None if io.max_memory is None else parse_memory_size(io.max_memory, "max_memory")
         job = cls(inputs=list(inputs), output=output, frames=frames, settings=settings, bits=bits,
-                  read_options=read_options(settings, io, read_limits(io, memory)), aovs=tuple(io.aov),
+                  read_options=read_options(settings, io, read_limits(io, memory), config.origins),
+                  aovs=tuple(io.aov),
                   aov_mode=io.aov_files, contact_sheet=contact_sheet, skip_missing=io.skip_missing,
                   skip_existing=io.skip_existing, keep_going=io.keep_going, linear_output=io.linear,
                   devices=device_selectors(io), streams=io.streams, io_threads=io.io_threads,
                   hash_style=io.hash_style, single_frame_number=frame, max_memory=memory)
+        check_aovs(settings, job.aovs)
         check_job(job, io.camera, io.environment)
         job.camera_pattern, job.camera_builder = camera_source(io)
         if not settings.color_management.input_colorspace:
@@ -118,6 +120,13 @@ def read_limits(io: IoOptions, max_memory: int | None = None):
     return ReadLimits(DEFAULT_MAX_PIXELS if io.max_pixels is None else parse_max_pixels(io.max_pixels), max_memory)
 
 
+def graph_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
+    """The graph inputs the configured chain reads: the colour, then what its passes require."""
+    from clfx.passes.configure import required_inputs
+
+    return tuple(dict.fromkeys(("scene_color", *required_inputs(settings))))
+
+
 def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     """The G-buffer roles the configured chain cannot run without (from its passes' Read declarations)."""
     from clfx.gbuffer import role_of
@@ -126,7 +135,73 @@ def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     return tuple(role_of(name) for name in required_inputs(settings))
 
 
-def read_options(settings: GraphicsSettings, io: IoOptions, limits=None) -> dict:
+def check_aovs(settings: GraphicsSettings, aovs: tuple[str, ...]) -> None:
+    """UsageError, before any frame is read, for an ``--aov`` that is neither a G-buffer input nor written by the
+    configured chain: the names that are, a did-you-mean, and the switch that would produce it."""
+    if not aovs:
+        return
+    import copy
+
+    from clfx.errors import did_you_mean
+    from clfx.gbuffer import RESOURCES
+    from clfx.passes.configure import chain_resources
+    from clfx.settings import flag_specs
+
+    written = chain_resources(settings)
+    have = tuple(dict.fromkeys((*RESOURCES, *written)))
+    switched: dict[str, str] = {}  # what another pass would write -> the flag that turns that pass on
+    for dotted, flag, _f in flag_specs():
+        if dotted.endswith("enabled") and settings.get_path(dotted) is False:
+            trial = copy.deepcopy(settings)
+            trial.set_path(dotted, True)
+            try:
+                for name in chain_resources(trial):
+                    if name not in have:
+                        switched.setdefault(name, flag)
+            except ClfxError:
+                continue
+    for a in aovs:
+        if a in have:
+            continue
+        if a in switched:
+            hint = f"; --{switched[a]} turns on the pass that writes it"
+        else:
+            near = did_you_mean(a, [*have, *switched])
+            name = near.split("'")[1] if near else ""
+            hint = near + (f" (--{switched[name]} turns on the pass that writes it)" if name in switched else "")
+        raise UsageError(f"--aov {a}: neither a G-buffer input nor written by this chain{hint}; G-buffer inputs: "
+                         f"{', '.join(RESOURCES)}; this chain writes: {', '.join(written)}")
+
+
+def role_reasons(settings: GraphicsSettings, origins: dict[str, str] | None = None) -> dict[str, str]:
+    """For each G-buffer role the chain requires beyond colour, what asks for it: the switch that turns the pass
+    on, the configuration layer that set it and the flag that turns it off (``SSAO (ssao_enabled = true from
+    ./clfx.toml; --no-ssao turns it off)``), so that "no depth channel" says why a depth channel was wanted."""
+    import copy
+
+    from clfx.settings import flag_specs
+
+    need = [r for r in required_roles(settings) if r != "color"]
+    out: dict[str, str] = {}
+    if not need:
+        return out
+    for dotted, flag, _f in flag_specs():
+        if not dotted.endswith("enabled") or settings.get_path(dotted) is not True:
+            continue
+        trial = copy.deepcopy(settings)
+        trial.set_path(dotted, False)
+        try:
+            without = set(required_roles(trial))
+        except ClfxError:
+            continue
+        for r in need:
+            if r not in without and r not in out:
+                where = (origins or {}).get(dotted, "the defaults")
+                out[r] = f"{dotted} = true, set by {where}; --no-{flag} turns it off"
+    return out
+
+
+def read_options(settings: GraphicsSettings, io: IoOptions, limits=None, origins: dict[str, str] | None = None) -> dict:
     """The ``read_frame`` keywords of a job: the channel names and conventions of ``io``, over its renderer
     preset's (``io.preset``, the generic one when unset)."""
     from clfx.presets import get_preset
@@ -141,6 +216,7 @@ def read_options(settings: GraphicsSettings, io: IoOptions, limits=None) -> dict
                 motion_convention=io.motion_convention, normals_space=preset.normals_space,
                 nonfinite=io.nonfinite, depth_meaning=preset.depth_meaning,
                 camera_from_header=preset.camera_from_header, require=required_roles(settings), limits=limits,
+                require_why=role_reasons(settings, origins),
                 camera_needed=camera_needed(settings) or preset.depth_meaning == "distance",
                 matte=settings.matte, matte_layer=settings.matte_layer)
 
@@ -273,13 +349,13 @@ def _check_tokens(job: Job) -> None:
     tokens_in = [has_frame_token(parse_input_spec(s)[1]) for s in job.inputs]
     if job.frames is None:
         if any(tokens_in) or has_frame_token(job.output):
-            raise InputError("the inputs or output hold a frame token (%04d, ####): give --frames, e.g. 1001-1100")
+            raise UsageError("the inputs or output hold a frame token (%04d, ####): give --frames, e.g. 1001-1100")
         return
     if not has_frame_token(job.output) and len(job.frames) > 1:
-        raise InputError(f"{len(job.frames)} frames but the output {job.output!r} has no frame token: every frame "
+        raise UsageError(f"{len(job.frames)} frames but the output {job.output!r} has no frame token: every frame "
                          f"would overwrite it; use e.g. out.%04d.png")
     if not any(tokens_in) and len(job.frames) > 1:
-        raise InputError("several frames but no input holds a frame token (%04d, ####)")
+        raise UsageError("several frames but no input holds a frame token (%04d, ####)")
 
 
 def open_runtime(io: IoOptions, writing: str | None = None):

@@ -9,10 +9,14 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import logging
 
 from clfx import __version__
+from clfx.errors import shown
 from clfx.plan import KERNEL_DIR
 from clfx.settings import GraphicsSettings, TonemapAlgorithm
+
+log = logging.getLogger(__name__)
 
 
 @functools.lru_cache(maxsize=1)
@@ -84,4 +88,11 @@ def check_color(settings: GraphicsSettings) -> None:
         load_config(settings.color_management.config)
     if settings.color_management.input_colorspace:
         ColorSpacePass(settings).matrix()
+    g = settings.color_grading
+    if g.lut_file and g.tonemap_algorithm is not TonemapAlgorithm.Lut:
+        from clfx.color import check_color_file
+
+        check_color_file(str(g.lut_file), "LUT file")  # named on purpose: a missing one fails, used or not
+        log.warning("the LUT file %s is not used: the tonemap is %s (--tonemap Lut applies it)",
+                    shown(g.lut_file), g.tonemap_algorithm.value)
     color_bake(settings)

@@ -57,7 +57,10 @@ def get_preset(name: str | None) -> RendererPreset:
     try:
         return PRESETS[name.lower()]
     except KeyError:
-        raise SettingsError(f"unknown renderer preset {name!r}; choose from {', '.join(PRESETS)}") from None
+        from clfx.errors import did_you_mean
+
+        raise SettingsError(f"unknown renderer preset {name!r}{did_you_mean(name, list(PRESETS))}; choose from "
+                            f"{', '.join(PRESETS)}") from None
 
 
 def convert_depth(depth: np.ndarray, meaning: str, camera: Camera | None, where: str = "depth") -> np.ndarray:

@@ -8,6 +8,8 @@ each ``#`` is one digit, so ``####`` is 4 digits; with ``hash_style="oiio"`` (oi
 """
 from __future__ import annotations
 
+import os
+
 import functools
 import re
 from dataclasses import dataclass
@@ -62,7 +64,9 @@ class Pattern:
         seq = self._seq
         pad = seq.padding()
         try:
-            found = fileseq.findSequencesOnDisk(str(Path(self.text).parent / "*"), pad_style=HASH_STYLES[self.hash_style])
+            # "shot.%04d.exr" has the parent ".", which Path turns into the bare pattern "*": fileseq needs "./*"
+            folder = os.path.dirname(self.text) or "."
+            found = fileseq.findSequencesOnDisk(os.path.join(folder, "*"), pad_style=HASH_STYLES[self.hash_style])
         except fileseq.FileSeqException:
             return []
         frames: set[int] = set()

@@ -26,7 +26,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-from clfx.errors import SettingsError, shown
+from clfx.errors import SettingsError, did_you_mean, shown
 
 
 class _KernelEnum(enum.Enum):
@@ -90,7 +90,8 @@ def _parse_enum(cls: type[enum.Enum], value: Any, name: str) -> enum.Enum:
     if value is None and "NONE" in cls.__members__:
         return cls.NONE
     choices = ", ".join(m.value for m in cls)
-    raise SettingsError(f"{name} must be one of {choices}; got {value!r}")
+    near = did_you_mean(value, [m.value for m in cls]) if isinstance(value, str) else ""
+    raise SettingsError(f"{name} must be one of {choices}; got {value!r}{near}")
 
 
 def _f(default: Any, doc: str, *, unit: str = "", lo: float | None = None, hi: float | None = None,
@@ -153,7 +154,8 @@ class _Validated:
                         not isinstance(c, str) and not isinstance(value, bool) and value == c) or (
                         not isinstance(c, str) and isinstance(value, str) and value.strip() == str(c)):
                     return c  # (a number choice may come as its text: --bits 8)
-            raise SettingsError(f"{label} must be one of {', '.join(map(str, m['choices']))}; got {value!r}")
+            near = did_you_mean(value, [str(c) for c in m["choices"]]) if isinstance(value, str) else ""
+            raise SettingsError(f"{label} must be one of {', '.join(map(str, m['choices']))}; got {value!r}{near}")
         if kind == "names":  # texts kept whole (a Cryptomatte name may hold commas; clfx.cryptomatte splits them)
             items = [value] if isinstance(value, str) else value
             if not isinstance(items, (list, tuple)) or not all(isinstance(v, str) for v in items):
@@ -486,9 +488,9 @@ class DepthOfField(_Validated):
     quality: DofQuality = _f(DofQuality.Medium, "gather taps: Low 16, Medium 32, High 64", flag="dof-quality")
     half_resolution: bool = _f(False, "gather at half resolution (about 4x faster) and composite at full resolution: "
                                "pixels whose disc is within 1 px stay sharp", flag="dof-half-resolution")
-    highlight_scatter: bool = _f(True, "spread isolated highlights (a pixel over bokeh_threshold and 4x its "
-                                 "surroundings) as exact discs instead of gathering them: smooth bokeh from small "
-                                 "lights", flag="dof-highlight-scatter")
+    highlight_scatter: bool = _f(True, "spread isolated highlights (a pixel over bokeh_threshold and twice the mean "
+                                 "of the ring 2 px around it) as exact discs instead of gathering them: smooth bokeh "
+                                 "from small lights", flag="dof-highlight-scatter")
     visualize_coc: bool = _f(False, "debug: show the circle of confusion (near blue, far red)", flag="visualize-coc")
     tilt_shift_enabled: bool = _f(False, "CoC from the distance to a screen-space band instead of depth",
                                   flag="tilt-shift")

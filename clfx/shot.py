@@ -164,8 +164,11 @@ class ShotAnalysis:
         text = read_input_text(path, "shot analysis")
         try:
             doc = json.loads(text, parse_constant=_no_constant)
-        except (ValueError, RecursionError) as exc:
-            raise InputError(f"shot analysis {shown(path)}: not valid JSON ({type(exc).__name__})") from None
+        except RecursionError:
+            raise InputError(f"shot analysis {shown(path)}: not valid JSON (nested too deeply)") from None
+        except ValueError as exc:  # json's own message says where; _no_constant's names NaN or Infinity
+            why = str(exc) if "JSON allows" in str(exc) else f"{str(exc)[:80]}"
+            raise InputError(f"shot analysis {shown(path)}: not valid JSON ({why})") from None
         if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
             raise InputError(f"shot analysis {shown(path)}: not a {SCHEMA} file")
         try:

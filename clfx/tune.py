@@ -660,7 +660,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None):
                     continue
                 if len(inbox) >= MAX_INBOX or pending[0] + size > MAX_PENDING_BYTES:
                     # a flood faster than even coalescing keeps up with: memory stays bounded across all sockets
-                    _offer(q, _error(f"too many messages waiting; slow down"))
+                    _offer(q, _error("too many messages waiting; slow down"))
                     continue
                 inbox.append(text)
                 pending[0] += size
@@ -849,6 +849,9 @@ class TuneServer:
         self.host, self.port = host.strip("[]"), self.sock.getsockname()[1]
         config = uvicorn.Config(make_app(session, self.token, self.allowed_hosts()), log_level="warning",
                                 ws_max_size=MAX_MESSAGE, lifespan="off", timeout_graceful_shutdown=1,
+                                # no compression on loopback: a compressed flood packs thousands of 60 KiB
+                                # messages into one read, which the server would decode and queue at once
+                                ws_per_message_deflate=False,
                                 limit_concurrency=64)
         self.server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None

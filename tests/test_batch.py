@@ -126,9 +126,9 @@ def test_missing_frames_fail_or_are_skipped_with_exit_3(sequence):
 
 def test_usage_errors_for_tokens_and_frames(sequence):
     r = clfx("process", sequence / "in/shot.%04d.exr", "-o", sequence / "out/x.png", "--frames", "1-3")
-    assert r.returncode == 1 and "no frame token" in r.stderr
+    assert r.returncode == 2 and "no frame token" in r.stderr  # usage errors, as the README's exit codes say
     r = clfx("process", sequence / "in/shot.%04d.exr", "-o", sequence / "out/x.%04d.png")
-    assert r.returncode == 1 and "give --frames" in r.stderr
+    assert r.returncode == 2 and "give --frames" in r.stderr
 
 
 def test_killed_run_leaves_no_partial_file_under_a_final_name(sequence, gbuffer):
@@ -187,7 +187,8 @@ def test_aov_layers_contact_sheet_and_linear_output(sequence):
              "--ssao", "--aov", "ssao", "--aov-files", "separate")
     assert r.returncode == 0 and (out / "sep.0001.ssao.exr").is_file()
     r = clfx("process", sequence / "in/shot.%04d.exr", "-o", out / "x.%04d.png", "--frames", "1", "--aov", "bogus")
-    assert r.returncode == 1 and "bogus" in r.stderr
+    assert r.returncode == 2 and "--aov bogus: neither a G-buffer input nor written by this chain" in r.stderr
+    assert not (out / "x.0001.png").exists()  # refused before the frame is read
 
 
 def test_metadata_records_version_settings_device_and_kernel_hash(sequence):

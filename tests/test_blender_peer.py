@@ -28,13 +28,18 @@ def _run(args, tmp_path):
 
 def test_ratios_are_blender_time_over_clfx_device_time(tmp_path):
     # the stand-in checks it was handed the frame Blender would read, then reports fixed times (ms)
+    calls = tmp_path / "calls"
     exe = _stub(tmp_path, 'test -s "$3/color.exr" && test -s "$3/depth.exr" || exit 3\n'
+                          f'echo round >> {calls}\n'
                           'echo \'CLFX_BLENDER {"version": "stub", "none": 10.0, "bloom": 110.0, "dof": 1010.0}\'\n')
     out = tmp_path / "peer.json"
-    r = _run(["--sizes", "48x32", "--runs", "2", "--dof-quality", "Low", "--blender-python", str(exe),
+    r = _run(["--sizes", "48x32", "--runs", "2", "--rounds", "2", "--dof-quality", "Low", "--blender-python", str(exe),
               "--json", str(out)], tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
+    assert calls.read_text().split() == ["round", "round"]  # Blender once a round, clfx after it, alternating
+    assert "2 alternating rounds of 2 runs" in r.stdout
     rows = json.loads(out.read_text())["rows"]
+    assert all(row["rounds"] == 2 for row in rows)
     assert [row["pass"] for row in rows] == ["bloom", "DoF Low", "DoF Low half-res"]
     for row in rows:
         want = 100.0 if row["pass"] == "bloom" else 1000.0  # the stand-in's time minus its empty tree

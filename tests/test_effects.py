@@ -187,6 +187,25 @@ def test_syntax_error_names_the_users_file_and_line(runtime, tmp_path):
     assert f"{bad}:5:" in str(info.value)
 
 
+def test_a_compiler_that_ignores_line_directives_still_names_the_users_file_and_line(tmp_path):
+    """NVIDIA's OpenCL compiler (CUDA 13.0, H100) reports ``<kernel>:LINE:COL:`` in the text's own lines and
+    ignores ``#line``: the log is rewritten to the user's file and line, as PoCL and Intel's compilers give it."""
+    from clfx.device.errors import readable_log
+
+    bad = tmp_path / "broken_fx.cl"
+    bad.write_text("// clfx-effect: broken\n\nfloat4 broken(const clfx_fx* fx, float4 c)\n{\n    return c +* 2;\n}\n")
+    source = f'#line 1 "{CustomEffect(bad).filename}"\n' + CustomEffect(bad).kernel_source()
+    physical = next(k for k, line in enumerate(source.splitlines(), 1) if "c +* 2" in line)
+    assert physical != 5  # the wrapper's lines come first: the compiler's number is not the user's
+    log = (f"Build on <pyopencl.Device 'NVIDIA H100 80GB HBM3'>:\n\n<kernel>:{physical}:15: error: indirection "
+           "requires pointer operand ('int' invalid)\n    return c +* 2;\n")
+    text = readable_log(log, source, "fx")
+    assert f"{bad}:5:15: error: indirection" in text and "<kernel>:" not in text
+    wrapper = next(k for k, line in enumerate(source.splitlines(), 1) if "__kernel void clfx_custom_effect" in line)
+    assert f"<clfx wrapper of {bad}>:1:1:" in readable_log(f"<kernel>:{wrapper}:1: error: x", source, "fx")
+    assert readable_log("<kernel>:3:1: error", None, "fx") == "<kernel>:3:1: error"  # no source: as given
+
+
 # --------------------------------------------------------------------------------------------- outline
 def test_one_pixel_object_gets_a_ring_of_the_outline_width(runtime):
     w, h, r = 31, 25, 3

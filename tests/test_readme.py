@@ -145,6 +145,17 @@ def test_fresh_machine_demo_command_runs(runtime, tmp_path):
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "demo.png").stat().st_size > 10000
+    # the README's picture is what that command renders today (tools/docs_pictures.sh regenerates it): devices
+    # differ by a code value at most where the kernels agree, and a kernel change shows as tens of levels
+    import OpenImageIO as oiio
+
+    now = oiio.ImageBuf(str(tmp_path / "demo.png")).get_pixels(oiio.UINT8).astype(np.int16)
+    committed = oiio.ImageBuf(str(ROOT / "docs" / "demo.png")).get_pixels(oiio.UINT8).astype(np.int16)
+    assert now.shape == committed.shape
+    off = np.abs(now - committed)
+    assert (off > 2).mean() < 1e-3 and off.max() <= 8, (
+        f"docs/demo.png is out of date ({(off > 2).mean():.2%} of values off by more than 2, at most {off.max()}): "
+        "run tools/docs_pictures.sh")
 
 
 def test_cluster_block_runs_and_dask_commands_have_those_flags(runtime, tmp_path):

@@ -108,7 +108,7 @@ def test_toml_errors(tmp_path):
         GraphicsSettings.from_toml("[graphics\n")
     with pytest.raises(SettingsError, match="outside its range"):
         GraphicsSettings.from_toml("[graphics.color_grading]\nexposure = 99\n")
-    with pytest.raises(SettingsError, match="cannot read settings file"):
+    with pytest.raises(SettingsError, match="settings file .*missing.toml: no such file"):
         GraphicsSettings.load(tmp_path / "missing.toml")
 
 

@@ -584,9 +584,8 @@ fetch("http://{target}/api/load", {{method: "POST", mode: "no-cors", credentials
 def test_after_a_reload_the_view_menu_shows_the_view_that_streams(browser_page):
     """Before: the menu said "output" after a reload while the session streamed its ssao view."""
     page, server, sess = browser_page
-    v = page.evaluate("window.clfx.version")
     page.select_option("#view", "ssao")
-    _wait_version(page, v)
+    page.wait_for_function("window.clfx.view === 'ssao'", timeout=60000)  # a view is no new version
     page.reload()
     page.wait_for_function("window.clfx && window.clfx.renders >= 1", timeout=60000)
     assert page.locator("#view").input_value() == "ssao" == sess.view
@@ -630,6 +629,8 @@ def test_a_flood_of_sockets_stays_bounded_and_sigterm_ends_the_server_within_a_s
 
         import psutil
 
+        time.sleep(2)  # the first frame rendered: the baseline holds the device's and the plan's memory
+        idle = psutil.Process(proc.pid).memory_info().rss
         threads = [threading.Thread(target=flood, daemon=True) for _ in range(8)]
         for t in threads:
             t.start()
@@ -639,7 +640,8 @@ def test_a_flood_of_sockets_stays_bounded_and_sigterm_ends_the_server_within_a_s
             time.sleep(0.1)
         req = urllib.request.Request(f"{origin}/api/schema", headers={"x-clfx-token": token})
         assert urllib.request.urlopen(req, timeout=30).status == 200  # still serving
-        assert peak < 600 << 20, f"peak RSS {peak / 2**20:.0f} MiB"
+        # before: +550-650 MiB here (compressed 60 KiB messages, thousands decoded and queued from one read)
+        assert peak - idle < 150 << 20, f"peak RSS {peak / 2**20:.0f} MiB over an idle {idle / 2**20:.0f} MiB"
         t_term = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)

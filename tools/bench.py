@@ -620,7 +620,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     sizes = [("smoke", (64, 36))] if a.smoke else [
         (s, SIZES[s] if s in SIZES else tuple(int(v) for v in s.split("x"))) for s in a.sizes.split(",")]
-    runs = 3 if a.smoke else max(a.runs, 20)
+    runs = 3 if a.smoke else max(1, a.runs)  # what --runs says (default 20); printed with the results
     rows = []
     for name, (w, h) in sizes:
         rows += bench_size(rt, name, w, h, runs)
@@ -661,7 +661,7 @@ def main(argv: list[str] | None = None) -> int:
 def main_chain(rt: Runtime, a) -> int:
     sizes = [("smoke", (64, 36))] if a.smoke else [
         (s, SIZES[s] if s in SIZES else tuple(int(v) for v in s.split("x"))) for s in a.sizes.split(",")]
-    runs = 3 if a.smoke else max(a.runs, 20)
+    runs = 3 if a.smoke else max(1, a.runs)  # what --runs says (default 20); printed with the results
     env = dict(environment(rt), kernel_hash=kernel_hash())
     print(f"clfx bench --chain on {rt.info.short()} ({runs} runs; device ms from profiling events; High chain: "
           f"GTAO, SSGI, SSR, bloom, DoF, PostProcess and their blurs, on the demo G-buffer)")

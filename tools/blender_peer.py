@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -106,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default=None, help="OpenCL device selector (see clfx devices)")
     ap.add_argument("--sizes", default="1280x720", help="comma list of WxH")
     ap.add_argument("--threads", type=int, default=None, help="Blender's threads (default: the device's compute units)")
-    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--runs", type=int, default=5, help="timed runs per round, each side (median)")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds: Blender then clfx, alternating")
     ap.add_argument("--blur-max", type=float, default=16.0, help="largest blur radius of both, px")
     ap.add_argument("--dof-quality", default="Medium,High", help="clfx DoF qualities to time")
     ap.add_argument("--blender-python", default=os.environ.get("CLFX_BPY_PYTHON", "python3"),
@@ -124,33 +126,45 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for size in a.sizes.split(","):
         w, h = (int(v) for v in size.lower().split("x"))
+        s = GraphicsSettings(bloom_enabled=True)
+        dofs = []
+        for q in a.dof_quality.split(","):
+            for half in (False, True):
+                d = GraphicsSettings()
+                dof = d.depth_of_field
+                dof.enabled = dof.physical = True
+                dof.f_stop, dof.focal_length, dof.sensor_height, dof.focus_distance = 1.8, 50.0, 24.0, 5.0
+                dof.max_blur_radius, dof.quality, dof.half_resolution = a.blur_max, DofQuality(q), half
+                dofs.append((f"DoF {q}" + (" half-res" if half else ""), d))
+        # Blender and clfx alternate, round by round, so that a change of the machine's load or clock during
+        # the run falls on both alike; each figure is the median of its rounds' medians
+        bl_rounds: list[dict] = []
+        clfx_rounds: dict[str, list[float]] = {}
         with tempfile.TemporaryDirectory(prefix="clfx-blender-peer-") as tmp:
             frame = _demo_frame(rt, w, h, Path(tmp))
-            r = subprocess.run([a.blender_python, "-c", _BLENDER, tmp, str(w), str(h), str(threads), str(a.runs),
-                                str(a.blur_max)], capture_output=True, text=True, timeout=3600)
-        line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CLFX_BLENDER ")), None)
-        if line is None:
-            print(f"clfx blender_peer: Blender did not run ({a.blender_python}): {r.stderr.strip()[-300:]}",
-                  file=sys.stderr)
-            return 2
-        bl = json.loads(line.split(" ", 1)[1])
-        s = GraphicsSettings(bloom_enabled=True)
-        dev = _clfx_ms(rt, frame, w, h, [BloomPass(s)], "bloom", a.runs)
-        rows.append({"size": f"{w}x{h}", "pass": "bloom", "clfx_device_ms": dev,
-                     "blender_ms": bl["bloom"] - bl["none"], "blender": "Glare (Bloom, High)"})
-        for q in a.dof_quality.split(","):
-            d = GraphicsSettings()
-            dof = d.depth_of_field
-            dof.enabled = dof.physical = True
-            dof.f_stop, dof.focal_length, dof.sensor_height, dof.focus_distance = 1.8, 50.0, 24.0, 5.0
-            dof.max_blur_radius, dof.quality = a.blur_max, DofQuality(q)
-            for half in (False, True):
-                dof.half_resolution = half
-                dev = _clfx_ms(rt, frame, w, h, [DepthOfFieldPass(d)], "scene_color", a.runs)
-                rows.append({"size": f"{w}x{h}", "pass": f"DoF {q}" + (" half-res" if half else ""),
-                             "clfx_device_ms": dev, "blender_ms": bl["dof"] - bl["none"],
-                             "blender": "Defocus (Z buffer)"})
-        print(f"Blender {bl['version']} compositor, {threads} threads; clfx on {rt.info.short()}; {w}x{h}")
+            for _round in range(a.rounds):
+                r = subprocess.run([a.blender_python, "-c", _BLENDER, tmp, str(w), str(h), str(threads),
+                                    str(a.runs), str(a.blur_max)], capture_output=True, text=True, timeout=3600)
+                line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CLFX_BLENDER ")), None)
+                if line is None:
+                    print(f"clfx blender_peer: Blender did not run ({a.blender_python}): {r.stderr.strip()[-300:]}",
+                          file=sys.stderr)
+                    return 2
+                bl_rounds.append(json.loads(line.split(" ", 1)[1]))
+                clfx_rounds.setdefault("bloom", []).append(
+                    _clfx_ms(rt, frame, w, h, [BloomPass(s)], "bloom", a.runs))
+                for label, d in dofs:
+                    clfx_rounds.setdefault(label, []).append(
+                        _clfx_ms(rt, frame, w, h, [DepthOfFieldPass(d)], "scene_color", a.runs))
+        bl = {k: statistics.median(b[k] for b in bl_rounds) for k in ("none", "bloom", "dof")}
+        bl["version"] = bl_rounds[0]["version"]
+        rows.append({"size": f"{w}x{h}", "pass": "bloom", "clfx_device_ms": statistics.median(clfx_rounds["bloom"]),
+                     "blender_ms": bl["bloom"] - bl["none"], "blender": "Glare (Bloom, High)", "rounds": a.rounds})
+        for label, _d in dofs:
+            rows.append({"size": f"{w}x{h}", "pass": label, "clfx_device_ms": statistics.median(clfx_rounds[label]),
+                         "blender_ms": bl["dof"] - bl["none"], "blender": "Defocus (Z buffer)", "rounds": a.rounds})
+        print(f"Blender {bl['version']} compositor, {threads} threads; clfx on {rt.info.short()}; {w}x{h}; "
+              f"{a.rounds} alternating rounds of {a.runs} runs")
     print(f"{'size':10s} {'pass':20s} {'clfx dev ms':>12s} {'Blender ms':>11s} {'Blender/clfx':>13s}")
     for row in rows:
         row["blender_over_clfx"] = row["blender_ms"] / row["clfx_device_ms"]

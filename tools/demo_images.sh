@@ -6,7 +6,7 @@ set -euo pipefail
 out=${1:-docs/screen_space}
 size=${2:-640x360}
 mkdir -p "$out"
-run() { name=$1; shift; ${CLFX:-clfx} -q demo --size "$size" -o "$out/$name.png" ${CLFX_FLAGS:-} "$@"; echo "$out/$name.png"; }
+run() { name=$1; shift; ${CLFX:-clfx} -q demo --plain --size "$size" -o "$out/$name.png" ${CLFX_FLAGS:-} "$@"; echo "$out/$name.png"; }
 run base
 run ssao --ssao
 run ssao_buffer --ssao --ssao-visualization

@@ -9,7 +9,7 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 tiles="$out/tiles"
 mkdir -p "$tiles"
 names=()
-run() { name=$1; shift; ${CLFX:-clfx} -q demo --size "$size" -o "$tiles/$name.png" ${CLFX_FLAGS:-} "$@"; names+=("$tiles/$name.png"); }
+run() { name=$1; shift; ${CLFX:-clfx} -q demo --plain --size "$size" -o "$tiles/$name.png" ${CLFX_FLAGS:-} "$@"; names+=("$tiles/$name.png"); }
 run none
 run screen_shake --screen-shake 6 --frame 3
 run mirror --mirror-mode Horizontal

@@ -48,6 +48,23 @@ class _PrintableFormatter(logging.Formatter):
         return "\n".join(printable(line) for line in super().formatException(ei).split("\n"))
 
 
+class _OwnOptionsFirst(cloup.Command):
+    """A command whose own options (those in no named group: ``-o``, ``--size``, ``--plain``...) come first in its
+    --help, before the generated settings sections, instead of last as cloup's "Other options" do."""
+
+    def format_params(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        formatter = cloup.formatting.ensure_is_cloup_formatter(formatter)
+        sections = []
+        arguments = self.get_arguments_help_section(ctx)
+        if arguments:
+            sections.append(arguments)
+        own = self.get_default_option_group(ctx, is_the_only_visible_option_group=True)
+        own.title = f"Options of clfx {self.name}"
+        groups = [self.make_option_group_help_section(g, ctx) for g in self.option_groups if not g.hidden]
+        sections += [self.make_option_group_help_section(own, ctx)] + groups
+        formatter.write_many_sections(sections, aligned=self.must_align_option_groups(ctx))
+
+
 @cloup.group(help="clfx: GPU post-processing of rendered frames (OpenCL). " + EXIT_CODES_HELP)
 @click.version_option(__version__, prog_name="clfx")
 @click.option("-v", "--verbose", count=True, help="more detail (-vv for debug); errors show tracebacks")
@@ -65,6 +82,8 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     logging.getLogger("distributed").setLevel(level if verbose > 1 else max(level, logging.WARNING))
     ctx.obj = {"verbose": verbose}
 
+
+cli.command_class = _OwnOptionsFirst  # every subcommand
 
 #: the sections of ``clfx --help``, by what a user is doing (each command names its own)
 PROCESSING = cloup.Section("Process frames")

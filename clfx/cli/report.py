@@ -75,8 +75,13 @@ class RunReporter:
 def run_summary(report) -> str:
     """The last line of a run: frames by outcome and the time ("1 frame", "24 frames"; fps only when a frame was
     written and the run took measurable time)."""
-    n = len(report.results)
+    untried = getattr(report, "untried", 0)
+    n = len(report.results) + untried
     parts = [f"{report.count(status)} {words}" for status, words in
              (("ok", "written"), ("exists", "already there"), ("skipped", "skipped"), ("failed", "failed"))]
+    if untried:
+        parts.append(f"{untried} not tried (the run stops at a failure; --keep-going goes on)")
+    if getattr(report, "sheet_error", None):
+        parts.append("the contact sheet not written")
     rate = f" ({report.fps:.2f} fps)" if report.count("ok") and report.seconds >= 0.005 else ""
     return f"{n} frame{'' if n == 1 else 's'}: {', '.join(parts)} in {report.seconds:.2f} s{rate}"

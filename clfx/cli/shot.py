@@ -41,8 +41,8 @@ def _metering_options(fn):
 @click.argument("shot")
 @click.option("-o", "--output", required=True, help="the analysis JSON to write (written whole or not at all)")
 @click.option("--frames", default=None, help="frame set, e.g. 1001-1100 (default: the frames on disk)")
-@click.option("--camera", default=None, help="a camera JSON per frame (a pattern with a frame token): camera jumps "
-              "count as cuts")
+@click.option("--camera", default=None, help="a camera JSON per frame (a pattern with a frame token: camera "
+              "jumps count as cuts), or one file for a still camera")
 @click.option("--skip-missing", is_flag=True, help="list frames whose file is missing as missing instead of failing "
               "(without --frames: the holes in the frame numbers on disk); temporal accumulation starts a new history "
               "after each")
@@ -67,7 +67,8 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, skip
     if not frames and skip_missing and len(numbers) > 1:  # the holes of the sequence on disk are its missing frames
         step = min(b - a for a, b in zip(numbers, numbers[1:]))
         numbers = list(range(numbers[0], numbers[-1] + 1, step))
-    cams = pattern(camera) if camera else None
+    # one camera file for every frame (a still camera: no camera cuts) or a pattern with a frame token
+    cams = (pattern(camera) if has_frame_token(camera) else _Still(camera)) if camera else None
     given = {f"auto_exposure.{k}": v for k, v in metering.items() if v is not None}
     cfg = load_config(config_path, flags=Flags(settings=given))
     m = cfg.settings.auto_exposure.check()
@@ -86,8 +87,23 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, skip
     res = run_analysis(rt, numbers, read, m, _progress, skip_missing=skip_missing)
     res.save(output)
     ev = res.exposure
-    click.echo(f"clfx: {len(numbers)} frames metered -> {output}; cuts at {', '.join(map(str, res.cuts)) or 'none'}; "
+    holes = f", {len(res.missing)} missing ({_listed(res.missing)})" if res.missing else ""
+    click.echo(f"clfx: {len(res.frames)} frames metered{holes} -> {output}; cuts at {', '.join(map(str, res.cuts)) or 'none'}; "
                f"exposure {min(ev):+.2f} .. {max(ev):+.2f} EV", err=True)
+
+
+class _Still:
+    """A camera file that holds for every frame (the ``path`` of a pattern)."""
+
+    def __init__(self, path: str) -> None:
+        self.text = path
+
+    def path(self, _frame: int) -> str:
+        return self.text
+
+
+def _listed(frames: list[int], most: int = 8) -> str:
+    return ", ".join(map(str, frames[:most])) + (f" and {len(frames) - most} more" if len(frames) > most else "")
 
 
 def _progress(i: int, n: int) -> None:

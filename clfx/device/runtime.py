@@ -286,7 +286,8 @@ def select_device(selector: str | None = None) -> tuple[DeviceInfo, cl.Device]:
         item = matches[0] if matches else None
         how = f"selector {selector!r}"
     if item is None:
-        wanted = f"no OpenCL device matches {selector!r}" if selector else "no OpenCL device found"
+        source = f" (from {ENV_DEVICE})" if selector and selector == os.environ.get(ENV_DEVICE) else ""
+        wanted = f"no OpenCL device matches {selector!r}{source}" if selector else "no OpenCL device found"
         raise DeviceNotFoundError(f"{wanted} (`clfx devices` lists them; the devices seen are below)",
                                   detail=format_device_list([i for i, _ in devices]))
     log.info("device %s (by %s)", item[0].short(), how)
@@ -438,7 +439,7 @@ class Runtime:
             # pyopencl's own source cache is off: clfx's cache (keyed by the includes too) is the one
             prg = cl.Program(self.context, source).build(options=opts, cache_dir=False)
         except cl.Error as exc:
-            raise build_error(exc, filename, self.info.short(), options) from exc
+            raise build_error(exc, filename, self.info.short(), options, source) from exc
         with self._lock:
             self.build_count += 1
         return prg

@@ -124,7 +124,7 @@ def check_inputs(graph: RenderGraph, camera: Camera | None) -> None:
     if need_camera and camera is None:
         who = "/".join(dict.fromkeys(p.label or p.name for p in need_camera))
         outs = list(dict.fromkeys(a for p in need_camera for a in p.if_missing))
-        why = (" (--quality medium and high switch SSAO on, as the original design's presets do)"
+        why = (" (--quality medium and high switch SSAO on)"
                if any(getattr(p, "switch", "") == "ssao_enabled" for p in need_camera) else "")
         raise InputError(f"{who} needs the camera to place pixels in view space{why}: {CAMERA_WAYS}"
                          + (f"; or {', or '.join(outs)}" if outs else ""))
@@ -150,6 +150,18 @@ def required_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
         if not missing:
             return tuple(n for n in RESOURCES if n in have)
         have += missing
+
+
+def chain_resources(settings: GraphicsSettings) -> tuple[str, ...]:
+    """The resources the passes of the chain configured from ``settings`` write (what ``--aov`` can write), in
+    the order the passes are added; pure planning, no device."""
+    graph = _build(RenderGraph(), settings, "inputs", required_inputs(settings), _ANY_CAMERA, "output", "float32", 8,
+                   0.5, False, check=False)
+    names: list[str] = []
+    for p in graph.passes:
+        if p.enabled:
+            names += [r.name for r in p.writes if r.name not in names]
+    return tuple(names)
 
 
 def _add_matte(graph: RenderGraph, inputs: tuple[str, ...], cryptomatte) -> None:
