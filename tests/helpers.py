@@ -128,3 +128,12 @@ def chain_graph(n: int) -> RenderGraph:
         prev = f"t{k}"
     g.add_output(prev)
     return g
+
+
+def pythonpath(root) -> str:
+    """``PYTHONPATH`` for a subprocess that must import this checkout: ``root`` first, then whatever the test run
+    itself was given (packages installed with ``--target``, as on a machine without an index)."""
+    import os
+
+    rest = os.environ.get("PYTHONPATH", "")
+    return str(root) + (os.pathsep + rest if rest else "")

@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from tests.helpers import pythonpath
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -21,7 +23,7 @@ def _stub(tmp_path: Path, body: str) -> Path:
 
 
 def _run(args, tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, PYTHONPATH=pythonpath(ROOT))
     return subprocess.run([sys.executable, "-m", "tools.blender_peer", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=600)
 

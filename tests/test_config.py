@@ -11,6 +11,7 @@ import pytest
 
 from clfx.config import ClusterOptions, IoOptions, load_config
 from clfx.errors import EXIT_USAGE, SettingsError
+from tests.helpers import pythonpath
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -70,7 +71,7 @@ def test_the_cli_exits_2_with_one_line(tmp_path):
     (tmp_path / "clfx.toml").write_text("[io]\nbits = 7\n")
     r = subprocess.run([sys.executable, "-m", "clfx.cli", "demo", "--size", "16x16", "-o", str(tmp_path / "o.png")],
                        cwd=tmp_path, capture_output=True, text=True, timeout=300,
-                       env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT), "HOME": str(tmp_path)})
+                       env={"PATH": "/usr/bin:/bin", "PYTHONPATH": pythonpath(ROOT), "HOME": str(tmp_path)})
     assert r.returncode == 2, r.stderr
     errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
     assert len(errors) == 1 and "clfx.toml: [io] bits must be one of" in errors[0] and "Traceback" not in r.stderr

@@ -45,7 +45,9 @@ def test_a_runtime_that_does_not_load_is_one_line_and_pocl_is_used(tmp_path):
     assert r.returncode == 0, r.stderr
     warn = [ln for ln in r.stderr.splitlines() if "did not load" in ln]
     assert len(warn) == 1 and str(bogus) in warn[0]
-    assert "Portable Computing Language" in r.stderr and "(by default)" in r.stderr
+    assert "(by default)" in r.stderr and "Intel(R) OpenCL" not in r.stderr.split("did not load")[1]
+    if not _clfx("devices", env={"CLFX_INTEL_CPU": "0"}).stdout.count("type=gpu"):  # a GPU is the default where one is
+        assert "Portable Computing Language" in r.stderr
 
 
 def test_the_intel_runtime_is_registered_listed_and_the_default_cpu_device(tmp_path):

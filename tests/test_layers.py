@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import pythonpath
+
 ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "clfx"
 
@@ -101,7 +103,7 @@ _NO_OPENCL = "import sys; sys.modules['pyopencl'] = None; "
 
 
 def _run_without_opencl(code: str) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, PYTHONPATH=pythonpath(ROOT))
     return subprocess.run([sys.executable, "-c", _NO_OPENCL + code], capture_output=True, text=True, cwd=ROOT,
                           env=env, timeout=300)
 

@@ -7,11 +7,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_quality_tool_scores_every_pass(tmp_path):
+    pytest.importorskip("flip_evaluator", reason="FLIP needs clfx[quality] (in clfx[test])")
     out = tmp_path / "q.json"
     r = subprocess.run([sys.executable, "-m", "tools.quality", "--size", "64x36", "--json", str(out)], cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
@@ -38,6 +40,7 @@ def test_quality_tool_scores_every_pass(tmp_path):
 
 
 def test_metrics():
+    pytest.importorskip("flip_evaluator", reason="FLIP needs clfx[quality] (in clfx[test])")
     sys.path.insert(0, str(ROOT))
     from tools.quality import flat_noise, flip_scores, halo_region, pearson, psnr
 

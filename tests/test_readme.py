@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from tests.conftest import shared_file
+from tests.helpers import pythonpath
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
@@ -80,7 +81,7 @@ def test_sequence_example_runs_as_written(runtime, tmp_path):
     cmd = shlex.split(block.strip())
     assert cmd[0] == "clfx" and "--contact-sheet" in cmd
     cmd[cmd.index("--frames") + 1] = "1-2"
-    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=pythonpath(ROOT))
     mk = shlex.split(make)
     mk[1] = str(ROOT / mk[1])
     mk[mk.index("--frames") + 1] = "2"
@@ -140,7 +141,7 @@ def test_fresh_machine_demo_command_runs(runtime, tmp_path):
     first = _sh_blocks(README)[0]
     cmd = shlex.split(first.split("&&")[-1])
     assert cmd[:2] == ["clfx", "demo"]
-    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=pythonpath(ROOT))
     r = subprocess.run([sys.executable, "-m", "clfx.cli", *cmd[1:]], cwd=tmp_path, env=env, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -175,7 +176,7 @@ def test_cluster_block_runs_and_dask_commands_have_those_flags(runtime, tmp_path
     cmd[cmd.index("--frames") + 1] = "1-2"
     cmd[cmd.index("--cluster") + 1] = "local:2"
     mk = [sys.executable, str(ROOT / "tools" / "make_demo_sequence.py"), "seq", "--frames", "2", "--size", "64x36"]
-    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=str(ROOT))
+    env = dict(os.environ, CLFX_DEVICE=runtime.info.selector, PYTHONPATH=pythonpath(ROOT))
     assert subprocess.run(mk, cwd=tmp_path, env=env, capture_output=True, timeout=300).returncode == 0
     for k in (1, 2):
         os.rename(tmp_path / "seq" / f"demo.{k:04d}.exr", tmp_path / f"shot.{k:04d}.exr")

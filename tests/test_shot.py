@@ -231,6 +231,7 @@ def test_a_frame_the_analysis_lacks_is_refused(runtime, tmp_path):
 
 
 def test_auto_exposure_follows_a_shot_across_its_cut_and_chunks_alike(tmp_path):
+    pytest.importorskip("distributed", reason="the cluster part needs clfx[cluster] (in clfx[test])")
     from clfx.io import read_image_file, write_image
     from tests.test_cli import clfx
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import _DEVICES
+from tests.helpers import pythonpath
 
 pytestmark = pytest.mark.skipif(not _DEVICES, reason="no OpenCL test device")
 ROOT = Path(__file__).resolve().parent.parent
@@ -21,7 +22,7 @@ def _soak(tmp_path, *args) -> tuple[int, dict]:
     out = tmp_path / "soak.json"
     r = subprocess.run([sys.executable, "-m", "tools.soak", "--device", _DEVICES[0][0].selector, "--json", str(out),
                         *map(str, args)], cwd=ROOT, capture_output=True, text=True, timeout=600,
-                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+                       env=dict(os.environ, PYTHONPATH=pythonpath(ROOT)))
     assert out.exists(), r.stderr
     return r.returncode, json.loads(out.read_text())
 

@@ -176,6 +176,7 @@ def test_every_chunking_writes_the_same_pixels(tmp_path):
     """A sequential run against --chunk K/N (N = 13, 3 and 2: parts of 1, 4-5 and 6-7 frames), farm tasks'
     --frame ranges of 1, 5 and 12 frames with the shot analysis, and a local Dask cluster with --chunk-size 1, 5
     and 12: pixel-identical outputs and AOVs (EXR float), across a cut."""
+    pytest.importorskip("distributed", reason="the cluster part needs clfx[cluster] (in clfx[test])")
     from tests.test_cli import clfx
 
     shot = _shot(tmp_path)

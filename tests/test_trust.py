@@ -449,7 +449,7 @@ def test_a_run_stopped_by_a_failure_says_which_frames_it_never_tried(tmp_path):
 
 
 @pytest.mark.parametrize("env, args, words", [
-    ({"CLFX_DEVICE": "cuda"}, [], "no OpenCL device matches 'cuda' (from CLFX_DEVICE)"),
+    ({"CLFX_DEVICE": "tpu"}, [], "no OpenCL device matches 'tpu' (from CLFX_DEVICE)"),
     ({}, ["--config", "p.toml"], "p.toml: unknown renderer preset 'blendr' (did you mean 'blender'?)"),
     ({}, ["--config", "t.toml"], "t.toml: ColorGrading.tonemap_algorithm must be one of"),
     ({"CLFX_SSAO_ENABLED": "yes"}, [], "environment CLFX_SSAO_ENABLED: "),

@@ -182,8 +182,9 @@ def _devices() -> list[tuple[DeviceInfo, cl.Device]]:
             found.append((info, dev))
     if _INTEL_CPU_LIB and not any(i.is_intel_cpu for i, _ in found) and not _intel_warned.is_set():
         _intel_warned.set()
-        log.warning("Intel's CPU OpenCL runtime is installed (%s) but did not load; using the other devices "
-                    "(PoCL on the CPU)", _INTEL_CPU_LIB)
+        others = "PoCL on the CPU" if not any(i.type == "gpu" for i, _ in found) else "a GPU first, PoCL on the CPU"
+        log.warning("Intel's CPU OpenCL runtime is installed (%s) but did not load; using the other devices (%s)",
+                    _INTEL_CPU_LIB, others)
     return found
 
 
@@ -290,8 +291,14 @@ def select_device(selector: str | None = None) -> tuple[DeviceInfo, cl.Device]:
         wanted = f"no OpenCL device matches {selector!r}{source}" if selector else "no OpenCL device found"
         raise DeviceNotFoundError(f"{wanted} (`clfx devices` lists them; the devices seen are below)",
                                   detail=format_device_list([i for i, _ in devices]))
-    log.info("device %s (by %s)", item[0].short(), how)
+    said = (item[0].selector, how)
+    if said not in _SAID:  # a device given two contexts (--streams 2 on a GPU) is said once
+        _SAID.add(said)
+        log.info("device %s (by %s)", item[0].short(), how)
     return item
+
+
+_SAID: set[tuple[str, str]] = set()
 
 
 class Runtime:
