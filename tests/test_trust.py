@@ -54,7 +54,7 @@ def test_planted_links_redirect_no_write_and_nothing_else_changes(tmp_path):
     victim.write_bytes(b"precious")
     shared = tmp_path / "shared"
     shared.mkdir()
-    host = socket.gethostname()
+    host = hashlib.sha256(socket.gethostname().encode("utf-8", "surrogateescape")).hexdigest()[:16]  # as it was
     base = os.getpid()
     for pid in range(max(2, base - 200), base + 2000):  # the old names: .<stem>.clfx-tmp-<pid>-<n>-<host>.<ext>
         for n in (0, 1):
@@ -294,7 +294,7 @@ def test_hostile_toml_is_one_usage_line_quickly(tmp_path, kind):
     (tmp_path / "h.toml").write_text(text)
     t0 = time.monotonic()
     r = clfx("process", _gbuffer(tmp_path / "in.exr"), "-o", tmp_path / "o.png", "--config", tmp_path / "h.toml")
-    assert time.monotonic() - t0 < 20 and r.returncode == 2, r.stderr
+    assert time.monotonic() - t0 < 5 and r.returncode == 2, r.stderr  # 15.7 s here before (26 s in the report)
     (err,) = _errors(r)
     assert "h.toml" in err and "Traceback" not in r.stderr and len(err) < 400, err
 
@@ -438,8 +438,7 @@ def test_a_run_stopped_by_a_failure_says_which_frames_it_never_tried(tmp_path):
     folder.mkdir()
     for f in (1001, 1002, 1003, 1005):
         _gbuffer(folder / f"s.{f}.exr", seed=f)
-    r = clfx("process", folder / "s.####.exr", "-o", tmp_path / "out" / "o.####.png", "--frames", "1001-1005",
-             "--io-threads", "1")
+    r = clfx("process", folder / "s.####.exr", "-o", tmp_path / "out" / "o.####.png", "--frames", "1001-1005")
     assert r.returncode == 1
     summary = r.stderr.strip().splitlines()[-1]
     assert summary.startswith("clfx: 5 frames:"), summary
