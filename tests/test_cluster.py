@@ -156,9 +156,7 @@ def test_a_killed_worker_has_its_chunk_retried(shot, tmp_path):
     finally:
         client.close()
         cluster.close()
-    from clfx.files import remove_stale_temporaries
-
-    remove_stale_temporaries(shot / "cl")  # the killed worker's temporary, as clfx process does after the run
+    _sweep_after_kill(shot / "cl")  # the killed worker's temporary, as the next clfx run does
     assert not list((shot / "cl").glob(".*clfx-tmp*"))
     assert killed, "no worker was busy when the first frame came back"
     assert sorted(r.frame for r in rep.results) == list(range(1, FRAMES + 1))  # each frame once
@@ -361,11 +359,25 @@ def test_killing_every_worker_at_once_loses_no_frame(shot):
         assert proc.returncode == 0, err
     else:
         assert proc.returncode == 1, err
-    subprocess.run([sys.executable, "-c", "import sys; from clfx.files import remove_stale_temporaries as r; "
-                    "r(sys.argv[1])", str(out)], check=True)
+    _sweep_after_kill(out)
     _assert_outputs_complete(out, rows, range(1, FRAMES + 1))
     assert proc.returncode == 0, err  # two tries left per frame: the shot completes
     assert f"{FRAMES} frames: {FRAMES} written" in err
+
+
+def _sweep_after_kill(folder: Path) -> None:
+    """What the next clfx run into ``folder`` does with the temporaries of SIGKILLed workers: remove the dead
+    ones - which the sweep recognises only once they are STALE_AFTER_S old (a younger one may be a live writer's
+    in another PID namespace), so wait for that first."""
+    import time
+
+    from clfx.files import STALE_AFTER_S, remove_stale_temporaries
+
+    temps = list(folder.glob(".*clfx-tmp*"))
+    if temps:
+        newest = max(p.stat().st_mtime for p in temps)
+        time.sleep(max(0.0, STALE_AFTER_S + 0.5 - (time.time() - newest)))
+    remove_stale_temporaries(folder)
 
 
 def _cluster_job(shot, out):
@@ -386,7 +398,6 @@ def _rows(rep) -> list[dict]:
 
 def test_killing_the_busiest_worker_again_and_again_accounts_for_every_frame(shot):
     from clfx.cluster import open_client, run_on_cluster
-    from clfx.files import remove_stale_temporaries
 
     client, cluster = open_client(local_workers=2)
     kills = []
@@ -404,7 +415,7 @@ def test_killing_the_busiest_worker_again_and_again_accounts_for_every_frame(sho
     finally:
         client.close()
         cluster.close()
-    remove_stale_temporaries(shot / "k")
+    _sweep_after_kill(shot / "k")
     assert len(kills) >= 2, kills
     rows = _rows(rep)
     _assert_outputs_complete(shot / "k", rows, range(1, FRAMES + 1))

@@ -34,6 +34,24 @@ def _tree(folder: Path) -> dict[str, tuple]:
     return out
 
 
+def _report(case: str, r=None, peak: int | None = None, seconds: float | None = None, **more) -> None:
+    """With CLFX_TRUST_REPORT=FILE, append what a case measured (exit code, the error line, peak RSS, seconds)
+    as a JSON line: the closing note's table comes from a run, not from memory."""
+    path = os.environ.get("CLFX_TRUST_REPORT")
+    if not path:
+        return
+    row = {"case": case, **more}
+    if r is not None:
+        errs = [ln for ln in r.stderr.splitlines() if "error" in ln.lower()]
+        row.update(exit=r.returncode, message=(errs[0] if errs else r.stderr.strip().splitlines()[-1:] or [""])[0][:200])
+    if peak is not None:
+        row["peak_rss_mib"] = round(peak / 2**20)
+    if seconds is not None:
+        row["seconds"] = round(seconds, 2)
+    with open(path, "a") as f:
+        f.write(json.dumps(row) + "\n")
+
+
 def _rss_run(*args, cwd=None, timeout=300, env=None):
     """Run clfx through a small parent that reports the child's peak RSS (bytes) on its last stderr line."""
     code = ("import resource, subprocess, sys\n"
@@ -75,6 +93,8 @@ def test_planted_links_redirect_no_write_and_nothing_else_changes(tmp_path):
 
     write_file_atomically(shared / "clfx.toml", "[graphics]\nssao_enabled = true\n")
 
+    _report("planted links (4,400 old-pattern names + out.png, shot.json, clfx.toml)", r,
+            victim_intact=victim.read_bytes() == b"precious", out_png_is_link=(shared / "out.png").is_symlink())
     assert victim.read_bytes() == b"precious"
     for name in ("out.png", "shot.json", "clfx.toml"):
         assert not (shared / name).is_symlink() and (shared / name).is_file()  # the name itself was replaced
@@ -183,6 +203,7 @@ def test_a_manifest_sidecar_is_opened_only_inside_the_images_folder(tmp_path, ma
     assert "s3cr3t" not in r.stdout + r.stderr and "api_token" not in r.stdout + r.stderr
     assert words in r.stdout, r.stdout
     r, peak = _rss_run("process", exr, "-o", tmp_path / "o.png", "--matte", "cube", timeout=60)
+    _report(f"manif_file {manif}", r, peak)
     assert r.returncode == 1 and "s3cr3t" not in r.stderr
     (err,) = _errors(r)
     assert "c.exr" in err and words in err, err
@@ -201,6 +222,7 @@ def test_config_and_shot_analysis_refuse_devices_and_fifos_at_once(tmp_path, fla
     extra = ["--auto-exposure"] if flag == "--shot-analysis" else []
     t0 = time.monotonic()
     r, peak = _rss_run("process", src, "-o", tmp_path / "o.png", flag, path, *extra, timeout=60)
+    _report(f"{flag} {kind}", r, peak, time.monotonic() - t0)
     assert time.monotonic() - t0 < 30 and r.returncode in (1, 2), r.stderr
     (err,) = _errors(r)
     assert ("a character device" if kind == "/dev/zero" else "a FIFO (named pipe)") in err, err
@@ -223,6 +245,7 @@ def test_a_bad_number_in_a_shot_analysis_fails_the_run_before_any_frame(tmp_path
     (tmp_path / "a.json").write_text(json.dumps(doc))
     r = clfx("process", pattern, "-o", tmp_path / "out" / "o.%04d.png", "--frames", "1-4", "--auto-exposure",
              "--shot-analysis", tmp_path / "a.json")
+    _report(f"shot analysis exposure {value}", r, written=(tmp_path / "out").exists())
     assert r.returncode == 1
     (err,) = _errors(r)
     assert "a.json" in err and words in err and "OverflowError" not in r.stderr, err
@@ -239,6 +262,7 @@ def test_a_backtracking_matte_pattern_is_linear_time():
     assert not Wildcard("*a*a*a*b").fullmatch(name)
     assert not Wildcard("*a" * 100 + "*b").fullmatch(name)
     assert Wildcard("*a*a*a*").fullmatch(name) and Wildcard("a?a*").fullmatch(name)
+    _report("--matte *a*a*a*b on 4096 a's", seconds=time.perf_counter() - t0)
     assert time.perf_counter() - t0 < 2.0
 
 
@@ -265,6 +289,7 @@ def test_an_exr_whose_display_window_is_huge_is_refused_before_decoding(tmp_path
     assert bomb.stat().st_size < 1000
     r, peak = _rss_run("process", bomb, "-o", tmp_path / "o.png", "--depth-meaning", "distance", "--max-memory",
                        "4GiB", timeout=120)
+    _report("EXR 11000^2 display window, 1 px data", r, peak)
     assert r.returncode == 5, r.stderr
     (err,) = _errors(r)
     assert "bomb.exr" in err and "--max-memory" in err and "MemoryError" not in r.stderr, err
@@ -279,6 +304,7 @@ def test_a_png_bomb_under_the_pixel_cap_is_refused_before_decoding(tmp_path):
 
     bomb = _png_bomb(tmp_path / "bomb.png", 11000, 11000)
     r, peak = _rss_run("process", bomb, "-o", tmp_path / "o.png", "--max-memory", "4GiB", timeout=120)
+    _report("PNG 11000^2 under the pixel cap", r, peak)
     assert r.returncode == 5, r.stderr
     (err,) = _errors(r)
     assert "bomb.png" in err and "--max-memory" in err and "numpy" not in r.stderr.lower(), err
@@ -294,6 +320,7 @@ def test_hostile_toml_is_one_usage_line_quickly(tmp_path, kind):
     (tmp_path / "h.toml").write_text(text)
     t0 = time.monotonic()
     r = clfx("process", _gbuffer(tmp_path / "in.exr"), "-o", tmp_path / "o.png", "--config", tmp_path / "h.toml")
+    _report(f"TOML {kind}", r, seconds=time.monotonic() - t0)
     assert time.monotonic() - t0 < 5 and r.returncode == 2, r.stderr  # 15.7 s here before (26 s in the report)
     (err,) = _errors(r)
     assert "h.toml" in err and "Traceback" not in r.stderr and len(err) < 400, err
@@ -304,6 +331,7 @@ def test_a_deeply_nested_environment_value_is_refused_in_one_line(tmp_path):
     env = dict(_env(), CLFX_MATTE="[" * 50_000 + "]" * 50_000)
     r = subprocess.run([sys.executable, "-m", "clfx.cli", "process", str(_gbuffer(tmp_path / "in.exr")), "-o",
                         str(tmp_path / "o.png")], capture_output=True, text=True, env=env, timeout=60)
+    _report("CLFX_MATTE 50,000-deep array", r)
     assert r.returncode == 2 and "RecursionError" not in r.stderr, r.stderr
     (err,) = _errors(r)
     assert "CLFX_MATTE" in err, err
@@ -312,6 +340,7 @@ def test_a_deeply_nested_environment_value_is_refused_in_one_line(tmp_path):
 def test_a_lut_file_that_does_not_exist_is_refused_even_when_unused(tmp_path):
     """Before: ``--lut /nonexistent.cube`` without ``--tonemap Lut`` exited 0 and recorded the path."""
     r = clfx("process", _gbuffer(tmp_path / "in.exr"), "-o", tmp_path / "o.png", "--lut", tmp_path / "none.cube")
+    _report("--lut missing.cube without --tonemap Lut", r)
     assert r.returncode in (1, 2) and not (tmp_path / "o.png").exists(), r.stderr
     (err,) = _errors(r)
     assert "none.cube" in err and "no such file" in err, err
@@ -332,6 +361,7 @@ def test_a_contact_sheet_that_cannot_be_written_fails_only_itself(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, "process", pattern, "-o", str(tmp_path / "out" / "o.%04d.png"),
                         "--frames", "1-2", "--contact-sheet", str(tmp_path / "sheet.png")], capture_output=True,
                        text=True, env=_env(), timeout=120)
+    _report("contact sheet ENOSPC after 2 frames", r, frames_on_disk=len(list((tmp_path / "out").iterdir())))
     assert r.returncode == 1, r.stderr
     assert "2 frames: 2 written" in r.stderr and "frame 1 failed" not in r.stderr, r.stderr
     lines = r.stderr.splitlines()
