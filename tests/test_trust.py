@@ -35,15 +35,16 @@ def _tree(folder: Path) -> dict[str, tuple]:
 
 
 def _report(case: str, r=None, peak: int | None = None, seconds: float | None = None, **more) -> None:
-    """With CLFX_TRUST_REPORT=FILE, append what a case measured (exit code, the error line, peak RSS, seconds)
+    """With TRUST_REPORT=FILE (not a CLFX_ name: clfx reads those), append what a case measured (exit code, the error line, peak RSS, seconds)
     as a JSON line: the closing note's table comes from a run, not from memory."""
-    path = os.environ.get("CLFX_TRUST_REPORT")
+    path = os.environ.get("TRUST_REPORT")
     if not path:
         return
     row = {"case": case, **more}
     if r is not None:
         errs = [ln for ln in r.stderr.splitlines() if "error" in ln.lower()]
-        row.update(exit=r.returncode, message=(errs[0] if errs else r.stderr.strip().splitlines()[-1:] or [""])[0][:200])
+        last = r.stderr.strip().splitlines()[-1:] or [""]
+        row.update(exit=r.returncode, message=(errs[0] if errs else last[0])[:240])
     if peak is not None:
         row["peak_rss_mib"] = round(peak / 2**20)
     if seconds is not None:

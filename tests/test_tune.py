@@ -645,8 +645,8 @@ def test_a_flood_of_sockets_stays_bounded_and_sigterm_ends_the_server_within_a_s
         t_term = time.monotonic()
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
-        if os.environ.get("CLFX_TRUST_REPORT"):  # the closing note's figures come from a run
-            with open(os.environ["CLFX_TRUST_REPORT"], "a") as f:
+        if os.environ.get("TRUST_REPORT"):  # the closing note's figures come from a run
+            with open(os.environ["TRUST_REPORT"], "a") as f:
                 f.write(json.dumps({"case": "tune flood 8 sockets x 4,096 x 60 KiB", "idle_rss_mib": round(idle / 2**20),
                                     "peak_over_idle_mib": round((peak - idle) / 2**20),
                                     "sigterm_seconds": round(time.monotonic() - t_term, 2)}) + "\n")
