@@ -69,7 +69,8 @@ class SsaoMethod(_KernelEnum):
 
 
 class DofQuality(enum.Enum):
-    """Depth-of-field gather taps: Low 16, Medium 32, High 64."""
+    """Depth-of-field gather taps (half resolution; and the full-resolution gather of nearly-in-focus pixels):
+    Low 16 (8), Medium 32 (24), High 48 (24)."""
 
     Low = "Low"
     Medium = "Medium"
@@ -77,7 +78,13 @@ class DofQuality(enum.Enum):
 
     @property
     def taps(self) -> int:
-        return {"Low": 16, "Medium": 32, "High": 64}[self.value]
+        """Taps of the half-resolution gather."""
+        return {"Low": 16, "Medium": 32, "High": 48}[self.value]
+
+    @property
+    def small_taps(self) -> int:
+        """Taps of the composite's full-resolution gather of nearly-in-focus pixels (discs under 4 px)."""
+        return {"Low": 8, "Medium": 24, "High": 24}[self.value]
 
 
 def _parse_enum(cls: type[enum.Enum], value: Any, name: str) -> enum.Enum:
@@ -485,9 +492,11 @@ class DepthOfField(_Validated):
                                 flag="bokeh-threshold")
     bokeh_intensity: float = _f(1.0, "bokeh emphasis: weight 1 + intensity*(luma - threshold)", lo=0, hi=10,
                                 flag="bokeh-intensity")
-    quality: DofQuality = _f(DofQuality.Medium, "gather taps: Low 16, Medium 32, High 64", flag="dof-quality")
-    half_resolution: bool = _f(False, "gather at half resolution (about 4x faster) and composite at full resolution: "
-                               "pixels whose disc is within 1 px stay sharp", flag="dof-half-resolution")
+    quality: DofQuality = _f(DofQuality.Medium, "gather taps at half resolution, and of the full-resolution gather of "
+                             "nearly-in-focus pixels: Low 16/8, Medium 32/24, High 48/24", flag="dof-quality")
+    half_resolution: bool = _f(False, "nearly-in-focus pixels (discs under 4 px) from the half-resolution gather too, "
+                               "instead of their own full-resolution one: faster, softer near the focus",
+                               flag="dof-half-resolution")
     highlight_scatter: bool = _f(True, "spread isolated highlights (a pixel over bokeh_threshold and twice the mean "
                                  "of the ring 2 px around it) as exact discs instead of gathering them: smooth bokeh "
                                  "from small lights", flag="dof-highlight-scatter")
@@ -824,7 +833,9 @@ def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int,
 def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
     """The original design's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
     counts drop (GTAO 2 slices x 4 steps, 8 hemisphere samples, 4 GI rays x 12 steps, 24 SSR steps of 3 px) for
-    passes enabled afterwards, which run SSR and the DoF gather at half resolution."""
+    passes enabled afterwards, which run SSR at half resolution; the DoF at its fewest taps (its gather is at half
+    resolution in every preset, and at this cost the full-resolution gather of nearly-in-focus pixels scores
+    higher than depth_of_field.half_resolution did before: docs/passes.md)."""
     s.ssao_enabled = False
     s.bloom_enabled = False
     s.ssgi_enabled = False
@@ -832,14 +843,14 @@ def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
     _screen_space_counts(s, 8, 4, 12, 24, 3.0, 2, 4)
     s.ssr_half_resolution = True
     s.depth_of_field.quality = DofQuality.Low
-    s.depth_of_field.half_resolution = True
+    s.depth_of_field.half_resolution = False
     return s
 
 
 def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
     """SSAO (GTAO 3 slices x 6 steps or 16 hemisphere samples, half resolution) and bloom (5 mips) on;
-    SSGI/SSR left on or off as they are, at 4 rays x 24 steps and 32 steps of 2 px; SSR and the DoF gather at
-    half resolution (their cost in tools/quality.py's table)."""
+    SSGI/SSR left on or off as they are, at 4 rays x 24 steps and 32 steps of 2 px; SSR at half resolution (its
+    cost in tools/quality.py's table); the DoF at Medium taps."""
     s.ssao_enabled = True
     _screen_space_counts(s, 16, 4, 24, 32, 2.0, 3, 6)
     s.ssao_half_resolution = True
@@ -847,7 +858,7 @@ def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
     s.bloom_enabled = True
     s.bloom_mip_count = 5
     s.depth_of_field.quality = DofQuality.Medium
-    s.depth_of_field.half_resolution = True
+    s.depth_of_field.half_resolution = False
     return s
 
 

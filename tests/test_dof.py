@@ -71,10 +71,12 @@ def test_gather_matches_reference(runtime, quality):
                   bokeh_intensity=2.0, quality=quality)
     s.noise_seed = 5
     out, _ = _dof(runtime, img, depth, s)
-    want = ref.dof(img, out["coc"], quality.taps, 6.0, 1.5, 2.0, seed=5)
+    want = ref.dof(img, out["coc"], quality.taps, 6.0, 1.5, 2.0, seed=5, n_small=quality.small_taps)
     diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
-    # taps land on the nearest pixel: a float32 offset exactly on a pixel edge may round the other way
-    assert np.mean(diff > 1e-4) < 0.01, np.mean(diff > 1e-4)
+    # taps land on the nearest pixel: a float32 offset exactly on a pixel edge may round the other way, and a
+    # half-resolution texel that differs so reaches the 12 full-resolution pixels that read it (bilinear)
+    assert np.mean(diff > 1e-4) < 0.03, np.mean(diff > 1e-4)
+    assert diff.max() < 2e-3 * np.abs(want).max(), diff.max()
     np.testing.assert_array_equal(out["scene_color"][..., 3], img[..., 3])  # alpha passes through
 
 
@@ -139,7 +141,8 @@ def test_a_blurred_foreground_edge_spreads_smoothly_both_ways(runtime, quality):
     profile = share.mean(axis=0)
     inside, outside = profile[:10], profile[10:]
     assert inside[0] > 0.99 and 0.45 < inside[-1] < 0.6 and 0.35 < outside[0] < 0.5
-    assert np.all(np.diff(profile[2:]) < 0.005) and outside[8:].max() < 0.01  # falling, and gone beyond R
+    # falling, and gone beyond R but for the half-resolution texel's 2 px (bilinear) at its end
+    assert np.all(np.diff(profile[2:]) < 0.005) and outside[8:].max() < 0.03 and outside[10:].max() < 0.01
     # smooth along the edge: rows of this scene are alike, so their spread is the gather's noise
     spread = share.std(axis=0)[10:18]
     assert spread.max() < (0.03 if quality is DofQuality.Medium else 0.02), spread
@@ -195,14 +198,14 @@ def test_gather_with_mip_taps_matches_reference(runtime, quality):
     s = _settings(focus_distance=10.0, focus_range=1.0, max_blur_radius=24.0, bokeh_threshold=0.5,
                   bokeh_intensity=0.7, quality=quality)
     out, _ = _dof(runtime, img, depth, s)
-    want = ref.dof(img, out["coc"], quality.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
+    want = ref.dof(img, out["coc"], quality.taps, 24.0, 0.5, 0.7, seed=s.noise_seed, n_small=quality.small_taps)
     diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
     assert np.mean(diff > 1e-4) < 0.02, np.mean(diff > 1e-4)
 
 
 @pytest.mark.parametrize("size", [(64, 40), (65, 39)])
 def test_half_resolution_gather_and_composite_match_reference(runtime, size):
-    """depth_of_field.half_resolution: the gather over the half-size image (float16 storage, disc radius in .w),
+    """depth_of_field.half_resolution: the gather over the half-size image (float32 storage, disc radius in .w),
     then the full-res composite, against the references of both; in-focus pixels stay exactly the input."""
     w, h = size
     img, depth = _layers(w, h, seed=4)
@@ -216,14 +219,15 @@ def test_half_resolution_gather_and_composite_match_reference(runtime, size):
     sharp = np.abs(out["coc"]) <= 1.0
     blurred = np.abs(out["coc"]) >= 2.0
     assert sharp.any() and blurred.any()
-    full = ref.dof(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed)
+    full = ref.dof(img, out["coc"], DofQuality.Medium.taps, 24.0, 0.5, 0.7, seed=s.noise_seed,
+                   n_small=DofQuality.Medium.small_taps)
     # far from focus the half-resolution gather keeps the full one's light (same disc, a quarter of the pixels)
     far = np.abs(out["coc"]) >= 8.0
     got_mean, full_mean = out["scene_color"][..., :3][far].mean(), full[..., :3][far].mean()
     assert abs(got_mean - full_mean) < 0.02 * full_mean, (got_mean, full_mean)
 
 
-def _highlight(runtime, r, quality, intensity=0.0, n=129, **kw):
+def _highlight(runtime, r, quality, intensity=0.0, n=129, energy=0.01, **kw):
     img = np.zeros((n, n, 4), np.float32)
     img[..., 3] = 1
     img[..., :3] = 0.05
@@ -234,7 +238,7 @@ def _highlight(runtime, r, quality, intensity=0.0, n=129, **kw):
     res = _dof(runtime, img, depth, s)[0]["scene_color"]
     luma = lambda a: a[..., :3] @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
     extra = luma(res) - luma(img[:1, :1])[0, 0]
-    assert extra.sum() == pytest.approx(luma(img).sum() - luma(img[:1, :1])[0, 0] * n * n, rel=0.01)  # energy
+    assert extra.sum() == pytest.approx(luma(img).sum() - luma(img[:1, :1])[0, 0] * n * n, rel=energy)  # energy
     return extra, np.hypot(*(np.mgrid[0:n, 0:n] - n // 2))
 
 
@@ -260,10 +264,15 @@ def test_bokeh_emphasis_gives_a_highlight_a_brighter_rim_of_the_same_energy(runt
 
 
 def test_without_the_highlight_layer_the_gather_alone_spreads_it(runtime):
-    """highlight_scatter off: the gather of the mips alone (the smoothness it reached before the layer)."""
-    extra, d = _highlight(runtime, 16.0, DofQuality.High, highlight_scatter=False)
+    """highlight_scatter off: the gather alone spreads a lone highlight as a disc of its energy, but speckled:
+    each tap is one texel of the pyramid level at least as wide as the taps' spacing, and a texel holding the
+    highlight is hit by a few taps of each receiver (coefficient of variation 0.41 here, its light up to one 8 px texel beyond the disc, 0.1-0.3 with the
+    bilinear mip taps of the gather before the fixed-cost design; the default highlight layer makes it < 0.1)."""
+    # a gather samples a lone pixel only through its taps (at half resolution): its energy within 3 %
+    extra, d = _highlight(runtime, 16.0, DofQuality.High, highlight_scatter=False, energy=0.03)
     inner = extra[d < 13]
-    assert 0.1 < inner.std() / inner.mean() < 0.3
+    assert 0.1 < inner.std() / inner.mean() < 0.6 and np.mean(inner > 0.1 * inner.mean()) > 0.97
+    assert extra[d > 24].sum() < 0.02 * extra.sum()  # and no further than the disc and one 8 px texel
 
 
 def test_highlights_over_a_tiles_list_stay_in_the_gather(runtime):
@@ -279,6 +288,41 @@ def test_highlights_over_a_tiles_list_stay_in_the_gather(runtime):
     out, _ = _dof(runtime, img, depth, s)
     base, listed = ref.dof_highlights(img, out["coc"], 1.0, 1.0, 6.0)
     assert len(listed) == 32 * 9 and np.sum(base[..., 0] == 40.0) == 24 * 16 - 32 * 9  # every tile overflowed
-    want = ref.dof(img, out["coc"], DofQuality.Medium.taps, 6.0, 1.0, 1.0, seed=s.noise_seed)
+    want = ref.dof(img, out["coc"], DofQuality.Medium.taps, 6.0, 1.0, 1.0, seed=s.noise_seed,
+                   n_small=DofQuality.Medium.small_taps)
     diff = np.abs(out["scene_color"].astype(np.float64) - want).max(axis=-1)
     assert np.mean(diff > 1e-4 * (1 + np.abs(want).max(axis=-1))) < 0.01
+
+
+def test_the_showcase_sphere_has_a_soft_silhouette(runtime):
+    """The showcase (clfx demo) at 640x360: the defocused white sphere's lower silhouette over the floor. Before,
+    SSR and AO were composited after the DoF (in PostProcess), so their edges stayed sharp over the blurred
+    picture: a hard, pixel-stepped silhouette, 57 8-bit levels between neighbouring pixels. The screen-space
+    lighting now goes in before the DoF (LightingCompositePass) and the lens blurs it: 23 here."""
+    from clfx.pipeline import FrameProcessor
+    from clfx.settings import demo_showcase
+
+    img = FrameProcessor(runtime, demo_showcase(), dither_bits=0).demo(640, 360).image[..., :3]
+    r = img[185:225, 360:425].astype(np.float64)
+    step = 255 * max(np.abs(np.diff(r, axis=0)).max(), np.abs(np.diff(r, axis=1)).max())
+    assert step < 35, step
+
+
+def test_with_dof_the_lighting_is_composited_before_it_and_the_display_after(runtime):
+    """The default chain with DoF and screen-space lighting: LightingCompositePass (PostProcess steps 1-4, linear)
+    before DepthOfFieldPass, PostProcessPass (steps 5-10) after bloom; without DoF, one PostProcessPass."""
+    from clfx.graph import RenderGraph
+    from clfx.passes.configure import configure_render_graph
+    from clfx.passes.demo_scene import demo_camera
+
+    def order(**kw):
+        s = GraphicsSettings(ssao_enabled=True, ssr_enabled=True, bloom_enabled=True)
+        s.depth_of_field = DepthOfField(**kw)
+        g = RenderGraph()
+        configure_render_graph(g, s, source="demo", camera=demo_camera(32, 18))
+        names = [p.name for p in g.compile(runtime, 32, 18).plan.passes]
+        return [n for n in names if n in ("LightingCompositePass", "DepthOfFieldPass", "BloomPass", "PostProcessPass")]
+
+    assert order(enabled=True) == ["LightingCompositePass", "DepthOfFieldPass", "BloomPass", "PostProcessPass"]
+    assert order(enabled=False) == ["BloomPass", "PostProcessPass"]
+    assert order(enabled=True, visualize_coc=True) == ["DepthOfFieldPass", "BloomPass", "PostProcessPass"]

@@ -25,7 +25,10 @@ def test_defaults_follow_the_spec():
         TonemapAlgorithm.AgX, 0.0, 1.0, 1.0, 0.0, None, 4.0, True)  # AgX: the original design said Aces
     assert not g.agx_exact  # AgX through its baked lattice
     assert s.outline_color == (1.0, 0.45, 0.0, 1.0) and s.outline_width == 2 and s.background_depth == 1e9
-    assert DofQuality.Low.taps == 16 and DofQuality.High.taps == 64
+    # the original design said Low 16, High 64 taps; the fixed-cost gather takes 48 at half resolution at High and
+    # gathers nearly-in-focus pixels at full resolution with 8 (Low) or 24 more (docs/passes.md)
+    assert DofQuality.Low.taps == 16 and DofQuality.High.taps == 48
+    assert (DofQuality.Low.small_taps, DofQuality.Medium.small_taps, DofQuality.High.small_taps) == (8, 24, 24)
 
 
 def test_seed_example_works():

@@ -63,7 +63,7 @@ def cases() -> dict[str, str]:
     out = {"demo-scene": "the demo scene's G-buffer and sky (the other cases run on it)",
            "chain": "demo G-buffer, every pass: GTAO, SSGI, SSR (+sky fallback), bloom, DoF, outline, effects, dither",
            "hemisphere": "hemisphere SSAO at half resolution, square blurs, SSR without sky, normals from depth, physical "
-                          "DoF, outline by ids",
+                          "DoF, outline by ids, the CoC debug view",
            "blit-grayscale-copy": "BlitPass (copy and resample), ComputeGrayscalePass, copy_float4, CryptomattePass, "
                                   "the shot analysis's luminance histogram",
            "reference": "every reference mode (ao, dof, dof_ao, reflections, gi) at 2 spp",
@@ -155,12 +155,16 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
     elif name == "hemisphere":
         s.ssao_enabled, s.ssao_method, s.ssao_half_resolution = True, "hemisphere", True
         s.ssr_enabled = s.reconstruct_normals = s.ssr_half_resolution = True
-        s.depth_of_field.half_resolution = True  # the half-size gather and dof_composite
+        s.depth_of_field.half_resolution = True  # dof_composite without its small full-resolution gather
         s.bilateral_separable = False  # the square blurs (the chain case runs the separable ones)
         s.depth_of_field.enabled = s.depth_of_field.physical = True
         s.outline_enabled, s.outline_select = True, (2, 3)
         s.bloom_enabled = True
         demo(s, drop=("normals", "environment"))
+        v = GraphicsSettings()
+        set_quality_low(v)
+        v.depth_of_field.enabled = v.depth_of_field.visualize_coc = True  # the debug view's own kernel
+        demo(v)
     elif name == "blit-grayscale-copy":
         g = RenderGraph()
         g.add_pass(DemoScenePass())

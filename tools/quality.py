@@ -202,7 +202,22 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
     want_r, got_r = refl[..., :3] * m[..., None], ssr[..., :3] * (m & found)[..., None]
     out["ssr"]["flip"] = flip_scores(tone(want_r), tone(got_r), want_r, got_r, error_map=maps("ssr"))
 
-    out["dof"] = {}
+    out["dof"] = score_dof(rt, w, h, images, tag, half, quality)
+
+    if images is not None:
+        _side_by_side(images / f"ao_{tag}.png", grey(ao_ref), grey(ao), "reference AO (1 m)", f"clfx SSAO {tag}")
+        _side_by_side(images / f"ssgi_{tag}.png", tone(want), tone(gi), "reference indirect", f"clfx SSGI {tag}")
+        _side_by_side(images / f"ssr_{tag}.png", tone(refl[..., :3] * m[..., None]),
+                      tone(ssr[..., :3] * (m & found)[..., None]), "reference mirror", f"clfx SSR {tag}")
+    return out
+
+
+def score_dof(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: bool = False,
+              quality: str | None = None) -> dict:
+    """DoF against the thin-lens reference at f/1.8 and f/0.5 (physical, focus 5 m, max_r 64): PSNR of the
+    display image, the no-DoF baseline's, LDR-FLIP, and the DoF pass's device time (ms, median of 5)."""
+    maps = (lambda name: images / f"flip_{name}_{tag}.png") if images is not None else (lambda name: None)  # noqa: E731
+    out = {}
     for f_stop in (1.8, 0.5):
         d = GraphicsSettings()  # only the preset's depth of field: no SSAO or bloom, which the reference lacks
         if quality:
@@ -214,20 +229,18 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
         d.depth_of_field.focus_distance = 5.0
         d.depth_of_field.max_blur_radius = 64.0
         d.depth_of_field.half_resolution = half
-        clfx = FrameProcessor(rt, d, dither_bits=0).demo(w, h).image[..., :3]
+        proc = FrameProcessor(rt, d, dither_bits=0)
+        clfx = proc.demo(w, h).image[..., :3]
+        times = [proc.demo(w, h).pass_times_ms.get("DepthOfFieldPass", 0.0) for _ in range(5)]
         ref = _run(rt, [ReferencePass("dof", d), PostProcessPass(d, dither_bits=0)], ["output"], w, h)["output"][..., :3]
         d.depth_of_field.enabled = False
         sharp = FrameProcessor(rt, d, dither_bits=0).demo(w, h).image[..., :3]
-        out["dof"][f"f/{f_stop:g}"] = {"psnr": psnr(clfx, ref), "baseline_psnr": psnr(sharp, ref),
-                                       "flip": flip_scores(ref, clfx, error_map=maps(f"dof_f{f_stop:g}"))}
+        out[f"f/{f_stop:g}"] = {"psnr": psnr(clfx, ref), "baseline_psnr": psnr(sharp, ref),
+                                       "flip": flip_scores(ref, clfx, error_map=maps(f"dof_f{f_stop:g}")),
+                                "device_ms": float(np.median(times))}
         if images is not None:
             _side_by_side(images / f"dof_f{f_stop:g}_{tag}.png", ref, clfx, "thin-lens reference", f"clfx {tag}")
 
-    if images is not None:
-        _side_by_side(images / f"ao_{tag}.png", grey(ao_ref), grey(ao), "reference AO (1 m)", f"clfx SSAO {tag}")
-        _side_by_side(images / f"ssgi_{tag}.png", tone(want), tone(gi), "reference indirect", f"clfx SSGI {tag}")
-        _side_by_side(images / f"ssr_{tag}.png", tone(refl[..., :3] * m[..., None]),
-                      tone(ssr[..., :3] * (m & found)[..., None]), "reference mirror", f"clfx SSR {tag}")
     return out
 
 
@@ -360,10 +373,24 @@ def main(argv: list[str] | None = None) -> int:
                     help="score a quality preset's settings instead of the defaults")
     ap.add_argument("--no-half", action="store_true",
                     help="skip the column of the half-resolution options (SSAO, SSR, DoF gather)")
+    ap.add_argument("--only", choices=("dof",), default=None,
+                    help="score only this pass (dof: PSNR, FLIP and device time at f/1.8 and f/0.5)")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
     rt = Runtime.create(a.device)
     t0 = time.perf_counter()
+    if a.only == "dof":
+        res = {"full": score_dof(rt, w, h, Path(a.images) if a.images else None, a.tag, quality=a.quality)}
+        if not a.no_half:
+            res["half"] = score_dof(rt, w, h, None, a.tag, half=True, quality=a.quality)
+        print(f"clfx quality (DoF only) on {rt.info.short()}, demo {w}x{h}, {a.quality or 'default'} settings")
+        for col, v in res.items():
+            for k, r in v.items():
+                print(f"| DoF {k} {col} | PSNR {r['psnr']:.2f} dB (no DoF {r['baseline_psnr']:.2f}) | LDR-FLIP "
+                      f"{r['flip']['ldr_flip']:.4f} | {r['device_ms']:.1f} ms |")
+        if a.json:
+            Path(a.json).write_text(json.dumps({"device": rt.info.short(), "dof": res}, indent=2))
+        return 0
     demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag, quality=a.quality)
     half = None if a.no_half else score_demo(rt, w, h, None, a.tag, half=True, quality=a.quality)
     blender = score_blender(rt, Path(a.blender), Path(a.cycles_exr) if a.cycles_exr else None,

@@ -301,6 +301,14 @@ class CompiledGraph:
                 times[name] = times.get(name, 0.0) + (ev.profile.end - ev.profile.start) * 1e-6
         return times
 
+    def kernel_times_ms(self) -> list[tuple[str, str, float]]:
+        """Device time of every kernel launch of the last execute, in order: (pass, kernel, milliseconds)."""
+        out = []
+        with device_errors("reading profiling events"):
+            for b, (k, ev) in zip(self._bound, self._events):
+                out.append((self.plan.passes[k].name, b.kernel.function_name, (ev.profile.end - ev.profile.start) * 1e-6))
+        return out
+
     def kernel_count(self) -> int:
         return len(self._bound)
 

@@ -17,18 +17,18 @@
 
 /* CLFX_VECTORIZE before a kernel's name asks Intel's CPU runtime to run 8 work-items per SIMD instruction
  * where its cost heuristic would run them one by one (cl_intel_vec_len_hint; measured on the 720p High chain:
- * ssao_gtao 2x faster that way; dof_gather slower, so it has no hint). Other drivers see nothing. */
+ * ssao_gtao 2x faster that way). Other drivers see nothing. */
 #ifdef cl_intel_vec_len_hint
 #define CLFX_VECTORIZE __attribute__((intel_vec_len_hint(8)))
 #else
 #define CLFX_VECTORIZE
 #endif
-/* CLFX_SCALAR: the opposite, for a kernel whose work-items diverge so much that SIMD loses (dof_gather: its
- * heuristic started to widen it 16 ways once the gather kept a near layer apart, 1.3-1.5x slower) */
+/* CLFX_VEC4: four work-items a vector (the DoF gathers, with a dozen float3 accumulators each: 1.6x faster than
+ * Intel's own choice of 16, and than 8 or 1, measured in one run at 720p) */
 #ifdef cl_intel_vec_len_hint
-#define CLFX_SCALAR __attribute__((intel_vec_len_hint(1)))
+#define CLFX_VEC4 __attribute__((intel_vec_len_hint(4)))
 #else
-#define CLFX_SCALAR
+#define CLFX_VEC4
 #endif
 
 inline float4 clfx_load(__global const uchar* buf, int i, const int ch, const int is_half)

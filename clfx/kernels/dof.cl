@@ -10,49 +10,39 @@
  *                        d = |-sin(a) u + cos(a) v - centre|; coc = clamp((d - 0.15) / 0.5, 0, 1) * amount * max_r
  *                        (positive: everything is treated as one far layer).
  *     Sky (depth not finite, <= 0, >= background) is infinitely far: mode 0 gives +max_r, mode 1 the limit.
- *   dof_downsample  scene_color, coc -> a chain of DOF_MIPS levels (half, quarter ... 1/32; packed in one
- *                   buffer, level 1 first): 2x2 mean colour, mean luma * emphasis (in .w) and the CoC
- *                   min/max of each texel.
- *   dof_quad    mipcoc -> mipquad: for each texel (x, y) of a level the CoC min/max over the four texels a
- *               bilinear tap with (x, y) as its top-left texel reads ((x, y) .. (x + 1, y + 1), clamped to the
- *               level), so that the gather checks a tap's footprint with one read instead of four.
- *   dof_gather  scene_color, coc, mips -> scene_color (new version); alpha is passed through. With
- *               depth_of_field.half_resolution it runs over a half-size image instead (each pixel gathering
- *               around its centre's full-res position; taps, CoC and mips as below) into dof_half, whose .w
- *               is the disc radius R, and
- *   dof_composite  scene_color, coc, dof_half -> scene_color puts it together (see the kernel).
- *     1. Disc radius R = |coc_c|, raised to |coc_t| for every probe tap t of a max_r disc that is in front
- *        of the centre (coc_t < coc_c) and whose |coc_t| reaches it: blurred foreground spreads over.
- *        (dof_tile_min and dof_tile_near give each 16x16 tile the smallest CoC any of its probe taps can read;
- *        where that is not below -R, no tap can raise R and the probe is skipped: the same result.)
- *     2. n golden-angle taps (the host's unit disc: angle i * 2.39996323, radius sqrt((i + 0.5) / n);
- *        rotated by rot and scaled by R) at the nearest pixel,
- *        rot = 2 pi u01(hash(x, y, seed)) per pixel (the probe taps too), which turns the spiral's pattern
+ *   Depth of field at a fixed cost per pixel (after Jimenez's and Unreal's real-time designs): a tile pass, a
+ *   half-resolution pyramid, a gather with a fixed tap count at half resolution, and a full-resolution composite.
+ *   dof_tile_min, dof_tile_near  coc -> per 16x16 tile the smallest CoC within reach of the largest blur: how far
+ *               a blurred foreground may spread over that tile (the neighbourhood dilation).
+ *   dof_prefilter  scene_color (or dof_base), coc -> levels: a pyramid of DOF_LEVELS levels from half resolution
+ *               down to 1/32, each texel (colour, CoC) of its 2x2's nearest layer (see the kernel).
+ *   dof_gather  levels, tilenear -> dof_half (half resolution): per texel, with R = max(|coc|, the tile's nearest
+ *               spread), n taps of one pyramid level (the one whose texels are as wide as the taps' spacing),
+ *               weighted as below.
+ *   dof_composite  scene_color, coc, dof_half -> scene_color (full resolution): the half-resolution gather where
+ *               the disc is 4 px or more, the pixel's own small full-resolution gather below (1 px blend), the
+ *               pixel itself where the disc is within half a pixel (see the kernel). Alpha passes through.
+ *   dof_visualize  the debug views instead of all of it.
+ *   The gathers (dof_acc_*):
+ *     1. n golden-angle taps (the host's unit disc: angle i * 2.39996323, radius sqrt((i + 0.5) / n); rotated by
+ *        rot = 2 pi u01(hash(x, y, salt, seed)) per pixel and scaled by R), which turns the spiral's pattern
  *        into fine noise.
- *        A tap counts with coverage clamp(e - dist + 0.5, 0, 1), where e = |coc_t| for taps in front of
+ *     2. A tap counts with coverage clamp(e - dist + 0.5, 0, 1), where e = |coc_t| for taps in front of
  *        the centre and min(|coc_t|, |coc_c|) for taps behind it (so a sharp foreground never takes in
- *        blurred background, and background never takes in sharp foreground: no halos either way).
+ *        blurred background, and background never takes in sharp foreground: no halos either way; a blurred
+ *        object spreads over a farther, also blurred layer by its own CoC, so its silhouette is soft).
  *        The near layer is kept apart: the taps in front of the centre (for a blurred near-field centre,
  *        coc < -0.5: the centre and every near-field tap, while taps in focus or far count whole, as what shows
  *        through) cover the share alpha = min(their coverage / (n + 1), 1) of the disc; the result is
  *        alpha * near + (1 - alpha) * rest, each averaged over its own taps with its own emphasis normalisation
  *        (where every tap counts fully this is the plain average). A blurred foreground's edge over a sharp
  *        background so falls from 1 inside to 1/2 at the edge and 0 at R outside, as a lens blurs it.
- *     3. Taps are about s = R sqrt(pi / n) px apart, so a tap stands for that much area: it reads its colour
- *        between the mip levels floor(log2 s) and the next (bilinear in each, linear between them by the
- *        fraction of log2 s; level 0 is the full-res pixel), which integrates small highlights into smooth,
- *        filled discs instead of scattered dots - where the four texels hold one CoC (max - min <=
- *        max(1, R / 4)); a level that does not gives way to the full-res pixel (depth edges: no mixing).
- *        The centre tap is read at the levels of its own |coc|'s spacing (a sharp pixel under a blurred
- *        foreground's spread stays sharp).
- *     4. Bokeh emphasis shapes a highlight's disc without changing its energy: a tap of luma above
+ *     3. Bokeh emphasis shapes a highlight's disc without changing its energy: a tap of luma above
  *        bokeh_threshold is weighted 1 + a (2 rho^2 - m), rho = |u| its unit-disc radius and m the
  *        coverage-weighted mean of 2 rho^2 over the taps that count at this pixel (1 when all do),
- *        a = min(bokeh_intensity, 1) * clamp(luma - bokeh_threshold, 0, 1) / 2 (for a mip tap: its mean of
- *        luma * a over its mean luma, the emphasis of the light it holds), a profile that integrates to 1
- *        over the covered disc (a brighter rim, a dimmer centre), so a highlight's summed energy stays what it
- *        was: out = sum cover * (1 + a_t (2 rho_t^2 - m)) * colour_t / sum cover, the centre a tap at
- *        rho = 0 with coverage 1. A constant image stays constant.
+ *        a = min(bokeh_intensity, 1) * clamp(luma - bokeh_threshold, 0, 1) / 2, a profile that integrates to 1
+ *        over the covered disc (a brighter rim, a dimmer centre): out = sum cover * (1 + a_t (2 rho_t^2 - m)) *
+ *        colour_t / sum cover, the centre a tap at rho = 0 with coverage 1. A constant image stays constant.
  *     R < 0.5 px leaves the pixel exactly unchanged.
  *
  *   The highlight layer (depth_of_field.highlight_scatter): a gather of n taps under-samples a highlight much
@@ -66,7 +56,7 @@
  *               list (centre, signed CoC, emphasis a; excess / its disc's weight sum); any further one is put
  *               back into dof_base whole (the gather blurs it as before). hlcount holds minus the count, so
  *               that dof_tile_near gives minus the most any tile within reach holds.
- *   The gather (and the mips) then read dof_base, and
+ *   The pyramid then reads dof_base, and
  *   dof_scatter  adds to each output pixel p, for every listed highlight q within reach,
  *               excess_q * cover * (1 + a (2 rho^2 - 1)) / N(R, a): cover = clamp(e - |p - q| + 0.5, 0, 1) with
  *               R = |coc_q| and e the gather's rule (R where q is in front of p, else min(R, |coc_p|)),
@@ -114,8 +104,6 @@ __kernel void dof_coc(__global const float* restrict depth, int w, int h, __glob
     coc[i] = c;
 }
 
-#define DOF_MIPS 5
-
 /* The bokeh emphasis a of a colour: min(intensity, 1) * clamp(luma - threshold, 0, 1) / 2 (at most a rim three
  * times as bright as the centre: a = 1 would leave a ring with a black centre). */
 inline float dof_emphasis(float3 c, float threshold, float intensity)
@@ -123,54 +111,52 @@ inline float dof_emphasis(float3 c, float threshold, float intensity)
     return 0.5f * fmin(intensity, 1.0f) * clamp(clfx_luma(c) - threshold, 0.0f, 1.0f);
 }
 
-/* Width of level l (1..DOF_MIPS) of the mip chain of a w-wide frame: repeated ceil halving. */
+/* The pyramid the gather reads: level 0 is half resolution, level l is 1 / 2^(l + 1); its sides are repeated ceil
+ * halvings of the frame's. Packed in one float4 buffer, level 0 first: (colour, CoC). */
 inline int dof_level_size(int n, int l)
 {
-    for (int k = 0; k < l; ++k) n = (n + 1) / 2;
+    for (int k = 0; k <= l; ++k) n = (n + 1) / 2;
     return n;
 }
 
-/* Offset of level l in the packed mip buffers (level 1 first). */
 inline int dof_level_offset(int w, int h, int l)
 {
     int off = 0;
-    for (int k = 1; k < l; ++k) off += dof_level_size(w, k) * dof_level_size(h, k);
+    for (int k = 0; k < l; ++k) off += dof_level_size(w, k) * dof_level_size(h, k);
     return off;
 }
 
-/* scene_color, coc (or the level above) -> level `level` of the mip chain: 2x2 mean colour, coc min/max */
-__kernel void dof_downsample(__global const uchar* restrict scene, __global const float* restrict coc,
-                             __global float4* restrict mips, __global float2* restrict mipcoc, int w, int h,
-                             int level, float bokeh_threshold, float bokeh_intensity)
+/* src, coc (level 0) or the level below -> level `level`: a texel's CoC is the nearest (smallest) of its 2x2, and
+ * its colour the mean of those of the 2x2 that belong to that nearest layer (CoC within 1 px + a quarter of it):
+ * a texel across a depth edge takes one side, colour and CoC alike, never a mix that belongs to neither. */
+__kernel void dof_prefilter(__global const uchar* restrict src, __global const float* restrict coc,
+                            __global float4* restrict levels, int w, int h, int level)
 {
     int x = get_global_id(0), y = get_global_id(1);
     int lw = dof_level_size(w, level), lh = dof_level_size(h, level);
     if (x >= lw || y >= lh) return;
-    int sw = dof_level_size(w, level - 1), sh = dof_level_size(h, level - 1);
-    int src = level == 1 ? 0 : dof_level_offset(w, h, level - 1);
-    float4 sum = (float4)(0.0f);
-    float cmin = INFINITY, cmax = -INFINITY;
-    for (int j = 0; j < 2; ++j) {
-        for (int i = 0; i < 2; ++i) {
-            int sx = min(2 * x + i, sw - 1), sy = min(2 * y + j, sh - 1);
-            float4 c;
-            float2 m;
-            if (level == 1) {
-                c = clfx_load(scene, sy * w + sx, SRC_CH, SRC_HALF);
-                c.w = clfx_luma(c.xyz) * dof_emphasis(c.xyz, bokeh_threshold, bokeh_intensity);
-                m = (float2)(coc[sy * w + sx]);
-            } else {
-                c = mips[src + sy * sw + sx];
-                m = mipcoc[src + sy * sw + sx];
-            }
-            sum += c;
-            cmin = fmin(cmin, m.x);
-            cmax = fmax(cmax, m.y);
+    int sw = level == 0 ? w : dof_level_size(w, level - 1), sh = level == 0 ? h : dof_level_size(h, level - 1);
+    int so = level == 0 ? 0 : dof_level_offset(w, h, level - 1);
+    float4 v[4];
+    for (int k = 0; k < 4; ++k) {
+        int sx = min(2 * x + (k & 1), sw - 1), sy = min(2 * y + (k >> 1), sh - 1);
+        if (level == 0) {
+            v[k] = clfx_load(src, sy * w + sx, SRC_CH, SRC_HALF);
+            v[k].w = coc[sy * w + sx];
+        } else {
+            v[k] = levels[so + sy * sw + sx];
         }
     }
-    int o = dof_level_offset(w, h, level) + y * lw + x;
-    mips[o] = 0.25f * sum;
-    mipcoc[o] = (float2)(cmin, cmax);
+    float m = fmin(fmin(v[0].w, v[1].w), fmin(v[2].w, v[3].w));
+    float tol = 1.0f + 0.25f * fabs(m);
+    float3 sum = (float3)(0.0f);
+    float n = 0.0f;
+    for (int k = 0; k < 4; ++k) {
+        float in = v[k].w - m <= tol ? 1.0f : 0.0f;
+        sum += in * v[k].xyz;
+        n += in;
+    }
+    levels[dof_level_offset(w, h, level) + y * lw + x] = (float4)(sum / n, m);
 }
 
 #define DOF_TILE 16
@@ -199,254 +185,200 @@ __kernel void dof_tile_near(__global const float* restrict tilemin, int tw, int 
     tilenear[ty * tw + tx] = m;
 }
 
-/* mipcoc -> mipquad of level `level`: the CoC range of the 2x2 texels from (x, y) (dof_mip_sample's footprint) */
-__kernel void dof_quad(__global const float2* restrict mipcoc, __global float2* restrict mipquad, int w, int h,
-                       int level)
+/* The sums of a gather (steps 2 and 4 at the top of the file): s0 = sum cover c, s1 = sum cover c a 2 rho^2,
+ * s2 = sum cover c a, c0 = sum cover, c1 = sum cover 2 rho^2; f* the same over the taps in front (the near
+ * layer); seen the largest |coc| of a covering tap in front. */
+typedef struct { float3 s0, s1, s2, f0, f1, f2; float c0, c1, fc0, fc1, seen; } dof_acc;
+
+/* The centre is one more tap (rho = 0, coverage 1), in the near layer when it is itself a blurred near-field
+ * pixel (coc < -0.5). */
+inline dof_acc dof_acc_start(float3 c, float a, int near_field)
 {
-    int x = get_global_id(0), y = get_global_id(1);
-    int lw = dof_level_size(w, level), lh = dof_level_size(h, level);
-    if (x >= lw || y >= lh) return;
-    int off = dof_level_offset(w, h, level);
-    int x1 = min(x + 1, lw - 1), y1 = min(y + 1, lh - 1);
-    float2 m00 = mipcoc[off + y * lw + x], m10 = mipcoc[off + y * lw + x1];
-    float2 m01 = mipcoc[off + y1 * lw + x], m11 = mipcoc[off + y1 * lw + x1];
-    mipquad[off + y * lw + x] = (float2)(fmin(fmin(m00.x, m10.x), fmin(m01.x, m11.x)),
-                                         fmax(fmax(m00.y, m10.y), fmax(m01.y, m11.y)));
+    dof_acc A;
+    A.s0 = c;
+    A.s1 = (float3)(0.0f);
+    A.s2 = c * a;
+    A.c0 = 1.0f;
+    A.c1 = 0.0f;
+    A.f0 = near_field ? A.s0 : (float3)(0.0f);
+    A.f1 = (float3)(0.0f);
+    A.f2 = near_field ? A.s2 : (float3)(0.0f);
+    A.fc0 = near_field ? 1.0f : 0.0f;
+    A.fc1 = 0.0f;
+    A.seen = 0.0f;
+    return A;
 }
 
-/* The colour around full-res position q at level l, bilinear, if the four texels hold one CoC (within tol);
- * else 0 (the caller takes the full-res pixel). .w is the mean of luma * emphasis, so that emphasis / luma
- * is the emphasis of what the texels hold, weighted by their light (exact for one highlight in a texel). */
-typedef struct { int w, h, off; float scale; } dof_level;
-
-inline dof_level dof_level_of(int w, int h, int l)
+/* A tap of CoC ct and colour c at distance r = radius rho (r2 = 2 rho^2) from a centre of CoC cc: coverage clamp(e - r + 0.5, 0,
+ * 1) with e = |ct| in front (ct < cc), min(|ct|, |cc|) behind; for a blurred near-field centre the taps in focus
+ * or far count whole, as the layer that shows through. */
+inline void dof_acc_tap(dof_acc* A, float3 c, float ct, float cc, float r2, float r, int near_field, float threshold,
+                        float intensity)
 {
-    dof_level v;
-    v.w = dof_level_size(w, l);
-    v.h = dof_level_size(h, l);
-    v.off = dof_level_offset(w, h, l);
-    v.scale = 1.0f / (float)(1 << l);
-    return v;
+    float e = ct < cc ? fabs(ct) : fmin(fabs(ct), fabs(cc));
+    float cover = (near_field && ct >= 0.0f) ? 1.0f : clamp(e - r + 0.5f, 0.0f, 1.0f);
+    float a = dof_emphasis(c, threshold, intensity);
+    float fw = (near_field ? ct < 0.0f : ct < cc) ? cover : 0.0f;  /* branch-free: SIMD-friendly */
+    A->s0 += c * cover;
+    A->s1 += c * (cover * a * r2);
+    A->s2 += c * (cover * a);
+    A->c0 += cover;
+    A->c1 += cover * r2;
+    A->f0 += c * fw;
+    A->f1 += c * (fw * a * r2);
+    A->f2 += c * (fw * a);
+    A->fc0 += fw;
+    A->fc1 += fw * r2;
+    A->seen = fmax(A->seen, fw > 0.0f ? fabs(ct) : 0.0f);
 }
 
-/* How the taps of a disc of radius r are read (step 3): n taps lie about r sqrt(pi / n) apart, so between the
- * two mip levels whose texels bracket that spacing (l0 and l0 + 1, t between them; level 0 is the full-res
- * pixel), where the texels' CoC range is within tol = max(1, r / 4). */
-typedef struct { dof_level L0, L1; int l0; float t, tol; } dof_reading;
-
-inline dof_reading dof_reading_of(int w, int h, float r, int n)
+/* The gathered colour: the profile 1 + a (2 rho^2 - m) with m = c1 / c0 averages 1 over the taps that count;
+ * where taps in front covered, they are the share alpha = their coverage / (n + 1) of the disc - what a lens
+ * spreads over it - and the rest of the disc shows the layer behind, each averaged over its own taps with its
+ * own normalisation (normalising all together let a few front taps outweigh a sharp centre whose own disc is
+ * one tap: a hard, stippled edge). Where every tap counts, this is the plain average. */
+inline float3 dof_acc_result(dof_acc* A, int n_taps)
 {
-    dof_reading v;
-    float lf = clamp(log2(fmax(r * sqrt(3.14159265f / (float)n), 1.0f)), 0.0f, (float)DOF_MIPS);
-    v.l0 = (int)floor(lf);
-    v.t = lf - (float)v.l0;
-    v.L0 = dof_level_of(w, h, max(v.l0, 1));
-    v.L1 = dof_level_of(w, h, min(v.l0 + 1, DOF_MIPS));
-    v.tol = fmax(1.0f, 0.25f * r);
-    return v;
-}
-
-inline int dof_mip_sample(__global const float4* mips, __global const float2* mipquad, dof_level L, float2 q,
-                          float tol, float4* c)
-{
-    int lw = L.w, lh = L.h, off = L.off;
-    float scale = L.scale;
-    float2 u = q * scale - 0.5f;
-    float2 f = u - floor(u);
-    int x0 = clamp((int)floor(u.x), 0, lw - 1), y0 = clamp((int)floor(u.y), 0, lh - 1);
-    int x1 = min(x0 + 1, lw - 1), y1 = min(y0 + 1, lh - 1);
-    float2 range = mipquad[off + y0 * lw + x0];  /* min/max over the four texels below */
-    if (range.y - range.x > tol) return 0;
-    float4 a = mix(mips[off + y0 * lw + x0], mips[off + y0 * lw + x1], f.x);
-    float4 b = mix(mips[off + y1 * lw + x0], mips[off + y1 * lw + x1], f.x);
-    *c = mix(a, b, f.y);
-    return 1;
-}
-
-/* Colour and emphasis of a tap at full-res position q (nearest pixel qi): between mip levels l0 (L0) and
- * l0 + 1 (L1) by the fraction t (level 0 is the full-res pixel); a level whose texels do not hold one CoC
- * gives way to the full-res pixel. */
-inline float3 dof_tap(__global const uchar* scene, __global const float4* mips, __global const float2* mipquad,
-                      dof_level L0, dof_level L1, int l0, float t, float2 q, int qi, float tol, float threshold,
-                      float intensity, float* a)
-{
-    float4 px = (float4)(0.0f), lo, hi;
-    int have_px = 0;  /* the full-res pixel is read only when a level needs it */
-    if (l0 == 0 || !dof_mip_sample(mips, mipquad, L0, q, tol, &lo)) {
-        px = clfx_load(scene, qi, SRC_CH, SRC_HALF);
-        px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
-        have_px = 1;
-        lo = px;
-    }
-    hi = lo;
-    if (t > 0.0f && l0 + 1 <= DOF_MIPS && !dof_mip_sample(mips, mipquad, L1, q, tol, &hi)) {
-        if (!have_px) {
-            px = clfx_load(scene, qi, SRC_CH, SRC_HALF);
-            px.w = clfx_luma(px.xyz) * dof_emphasis(px.xyz, threshold, intensity);
-        }
-        hi = px;
-    }
-    float4 c = t > 0.0f ? mix(lo, hi, t) : lo;
-    *a = c.w / fmax(clfx_luma(c.xyz), 1e-20f);
-    return c.xyz;
-}
-
-#ifndef HALF_CH  /* the storage of dof_half (the half-resolution gather) */
-#define HALF_CH 4
-#define HALF_HALF 1
-#endif
-
-/* The gather's result at output pixel oi: to scene_color (OUT_*), or to dof_half (HALF_*) */
-inline void dof_store(__global uchar* out, int oi, float4 v, int half_out)
-{
-    if (half_out) clfx_store(out, oi, v, HALF_CH, HALF_HALF);
-    else clfx_store(out, oi, v, OUT_CH, OUT_HALF);
-}
-
-/* scene_color, coc, mips -> scene_color (full resolution, ow = w), or -> dof_half (half_out: pixel (x, y) of
- * the (ow, oh) image gathers around its centre's full-res position, clfx_full_pos, and stores R in .w) */
-__kernel CLFX_SCALAR void dof_gather(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
-                         __global const float4* restrict mips, __global const float2* restrict mipquad,
-                         __global const float* restrict tilenear, __global uchar* restrict out, int ow, int oh,
-                         int half_out, __constant float2* disc,
-                         int n_taps, float max_r, float bokeh_threshold, float bokeh_intensity, int visualize,
-                         uint seed)
-{
-    int x = get_global_id(0), y = get_global_id(1);
-    if (x >= ow || y >= oh) return;
-    int oi = y * ow + x;
-    float2 pos = clfx_full_pos(x, y, ow, oh, w, h);  /* (x + 0.5, y + 0.5) at full resolution */
-    int i = clfx_pixel_index(pos, w, h);
-    float4 centre = clfx_load(scene, i, SRC_CH, SRC_HALF);
-    float cc = coc[i];
-    if (visualize == 1) {
-        float t = clamp(fabs(cc) / fmax(max_r, 1e-6f), 0.0f, 1.0f);
-        dof_store(out, oi, (float4)(cc > 0.0f ? t : 0.0f, 0.0f, cc < 0.0f ? t : 0.0f, centre.w), half_out);
-        return;
-    }
-    if (visualize == 2) {
-        float t = clamp(fabs(cc) / fmax(max_r, 1e-6f), 0.0f, 1.0f);
-        float3 c = centre.xyz * (1.0f - 0.6f * t) + (float3)(0.6f * t, 0.0f, 0.0f);
-        dof_store(out, oi, (float4)(c, centre.w), half_out);
-        return;
-    }
-    float radius = fabs(cc);
-    float rot = 6.2831853f * clfx_u01(clfx_hash4((uint)x, (uint)y, 0u, seed));
-    float cr = cos(rot), sr = sin(rot);
-    /* A probe tap raises R only with a CoC below -R (in front, and wider): where the nearest CoC within reach
-     * of this pixel's tile is not, the probe would change nothing and is skipped (exact). */
-    int tw = (w + DOF_TILE - 1) / DOF_TILE;
-    float near = tilenear[(i / w) / DOF_TILE * tw + (i % w) / DOF_TILE];
-    int probe = near < -radius ? n_taps : 0;
-    for (int k = 0; k < probe; ++k) {
-        float2 u = disc[k];  /* unit-disc tap k, |u| = sqrt((k + 0.5) / n) */
-        float r = max_r * length(u);
-        float2 o = max_r * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);
-        int qx = clamp((int)floor(pos.x + o.x), 0, w - 1);
-        int qy = clamp((int)floor(pos.y + o.y), 0, h - 1);
-        float ct = coc[qy * w + qx];
-        if (ct < cc && fabs(ct) >= r) radius = fmax(radius, fabs(ct));
-    }
-    if (radius < 0.5f) {
-        /* a disc within the pixel: the pixel is its own average (a sub-pixel edge mix of the expected share
-         * r * 2 / (3 pi) of each neighbour was tried: +0.3 dB against the thin lens at 640x360 f/1.8, but -1.5 dB
-         * at 160x90, where most pixels are edges) */
-        dof_store(out, oi, half_out ? (float4)(centre.xyz, radius) : centre, half_out);
-        return;
-    }
-    /* The taps are read at the levels of the disc's spacing; the centre is one more tap (rho = 0, coverage 1),
-     * read at the levels of its own CoC's (the same where the disc is its own; a sharp pixel under a blurred
-     * foreground's spread stays sharp), so that an isolated highlight keeps no bright dot of itself in the
-     * middle of its disc. Sums: s0 = sum cover c, s1 = sum cover c a 2 rho^2, s2 = sum cover c a, c0 = sum
-     * cover, c1 = sum cover 2 rho^2. */
-    dof_reading rd = dof_reading_of(w, h, radius, n_taps), rc = dof_reading_of(w, h, fabs(cc), n_taps);
-    float a0;
-    float3 s0 = dof_tap(scene, mips, mipquad, rc.L0, rc.L1, rc.l0, rc.t, pos, i, rc.tol, bokeh_threshold,
-                        bokeh_intensity, &a0);
-    float3 s2 = s0 * a0, s1 = (float3)(0.0f);
-    float c0 = 1.0f, c1 = 0.0f;
-    /* the same sums over the taps in front of the centre alone (the near layer spreading over it) */
-    float3 f0 = (float3)(0.0f), f1 = (float3)(0.0f), f2 = (float3)(0.0f);
-    float fc0 = 0.0f, fc1 = 0.0f;
-    int near_field = cc < -0.5f;  /* the centre is blurred and nearer than the focus: it is in the near layer */
-    if (near_field) {
-        f0 = s0;
-        f2 = s2;
-        fc0 = 1.0f;
-    }
-    for (int k = 0; k < n_taps; ++k) {
-        float2 u = disc[k];
-        float rho = length(u);
-        float r = radius * rho;
-        float2 o = radius * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);
-        float2 q = pos + o;
-        int qx = clamp((int)floor(q.x), 0, w - 1);
-        int qy = clamp((int)floor(q.y), 0, h - 1);
-        float ct = coc[qy * w + qx];
-        float e = ct < cc ? fabs(ct) : fmin(fabs(ct), fabs(cc));
-        /* a blurred near-field centre: what lies behind the near field (in focus or far) shows through where the
-         * near field does not cover the disc - those taps count whole, as the layer behind */
-        int behind_near = near_field && ct >= 0.0f;
-        float cover = behind_near ? 1.0f : clamp(e - r + 0.5f, 0.0f, 1.0f);
-        if (cover <= 0.0f) continue;
-        float a;
-        float3 c = dof_tap(scene, mips, mipquad, rd.L0, rd.L1, rd.l0, rd.t, q, qy * w + qx, rd.tol, bokeh_threshold,
-                           bokeh_intensity, &a);
-        float r2 = 2.0f * rho * rho;
-        s0 += c * cover;
-        s1 += c * (cover * a * r2);
-        s2 += c * (cover * a);
-        c0 += cover;
-        c1 += cover * r2;
-        float fw = (near_field ? ct < 0.0f : ct < cc) ? cover : 0.0f;  /* branch-free: SIMD-friendly */
-        f0 += c * fw;
-        f1 += c * (fw * a * r2);
-        f2 += c * (fw * a);
-        fc0 += fw;
-        fc1 += fw * r2;
-    }
-    /* profile 1 + a (2 rho^2 - m) with m = c1 / c0: it averages 1 over exactly the taps that count here */
-    float3 res = (s0 + s1 - (c1 / c0) * s2) / c0;
-    if (fc0 > 0.0f) {
-        /* Taps in front of the centre cover the share alpha = (their coverage) / (n + 1) of its disc - what a
-         * lens spreads over it - and the rest of the disc shows the layer behind (the centre's own and what lies
-         * behind it), each averaged over its own taps with its own profile normalisation. (Normalising all taps
-         * together let a few front taps outweigh a sharp centre whose own disc is one tap: a hard, stippled
-         * edge where a blurred foreground spreads over a sharp background.) Where every tap counts, this is
-         * the same as averaging them all. */
-        float bc0 = c0 - fc0;
-        float3 near = (f0 + f1 - (fc1 / fc0) * f2) / fc0;
-        float alpha = bc0 > 0.0f ? fmin(fc0 / (float)(n_taps + 1), 1.0f) : 1.0f;
-        float3 far = bc0 > 0.0f ? (s0 - f0 + (s1 - f1) - ((c1 - fc1) / bc0) * (s2 - f2)) / bc0 : near;
+    float3 res = (A->s0 + A->s1 - (A->c1 / A->c0) * A->s2) / A->c0;
+    if (A->fc0 > 0.0f) {
+        float bc0 = A->c0 - A->fc0;
+        float3 near = (A->f0 + A->f1 - (A->fc1 / A->fc0) * A->f2) / A->fc0;
+        float alpha = bc0 > 0.0f ? fmin(A->fc0 / (float)(n_taps + 1), 1.0f) : 1.0f;
+        float3 far = bc0 > 0.0f ? (A->s0 - A->f0 + (A->s1 - A->f1) - ((A->c1 - A->fc1) / bc0) * (A->s2 - A->f2)) / bc0
+                                : near;
         res = alpha * near + (1.0f - alpha) * far;
     }
-    dof_store(out, oi, (float4)(res, half_out ? radius : centre.w), half_out);
+    return res;
 }
 
-/* scene_color, coc, dof_half -> scene_color: the half-resolution gather where the picture is blurred, the
- * full-resolution pixel where it is in focus. Per full-res pixel: the bilinear taps of dof_half (colour), and
- * R = max(|coc|, the smallest disc radius among the four taps); t = clamp(R - 1, 0, 1) (a pixel whose disc
- * is within 1 px stays sharp, one of 2 px or more takes the gather), out = mix(pixel, gather, t), alpha the
- * pixel's. A sharp object against a blurred background keeps its edge (one of its taps has a small R), and a
- * blurred foreground over it still covers it (all four taps have a large R). */
-__kernel void dof_composite(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
-                            __global const uchar* restrict half_img, int hw, int hh, __global uchar* restrict out)
+/* The disc radius of the gather at pixel i: its own |coc|, raised to the nearest CoC within reach of its tile
+ * where that is nearer and wider (a blurred foreground that may spread over it: dof_tile_min, dof_tile_near).
+ * A fixed cost per pixel: no per-pixel probe. Taps beyond what actually spreads get no coverage. */
+inline float dof_radius(__global const float* tilenear, int i, int w, float cc)
+{
+    int tw = (w + DOF_TILE - 1) / DOF_TILE;
+    float near = tilenear[(i / w) / DOF_TILE * tw + (i % w) / DOF_TILE];
+    return fmax(fabs(cc), -near);
+}
+
+#define DOF_LEVELS 5
+
+/* levels -> dof_half: texel (x, y) of level 0 gathers n_taps golden-angle taps of a disc of radius R
+ * (dof_radius) around its centre's full-res position, each one texel read at the pyramid level whose texels are
+ * as wide as the taps' spacing s = R sqrt(pi / n) (level round(log2(s / 2)), 0 .. DOF_LEVELS - 1): a fixed cost
+ * per texel whatever the blur. .w: its own |coc|, or minus the spread of a nearer layer over it (the largest
+ * |coc| of a covering tap in front) where that is wider. */
+__kernel CLFX_VEC4 void dof_gather(__global const float4* restrict levels, __global const float* restrict tilenear,
+                         __global float4* restrict out, int w, int h, __constant float4* disc, int n_taps,
+                         float bokeh_threshold, float bokeh_intensity, uint seed)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    int hw = dof_level_size(w, 0), hh = dof_level_size(h, 0);
+    if (x >= hw || y >= hh) return;
+    int oi = y * hw + x;
+    float4 centre = levels[oi];
+    float cc = centre.w;
+    float2 pos = clfx_full_pos(x, y, hw, hh, w, h);
+    float radius = dof_radius(tilenear, clfx_pixel_index(pos, w, h), w, cc);
+    if (radius < 0.5f) {
+        out[oi] = (float4)(centre.xyz, fabs(cc));
+        return;
+    }
+    int l = clamp((int)ceil(log2(fmax(radius * sqrt(3.14159265f / (float)n_taps), 1.0f) * 0.5f)), 0, DOF_LEVELS - 1);
+    int lw = dof_level_size(w, l), lh = dof_level_size(h, l), off = dof_level_offset(w, h, l);
+    float inv_texel = 1.0f / (float)(2 << l);
+    float rot = 6.2831853f * clfx_u01(clfx_hash4((uint)x, (uint)y, 0u, seed));
+    float cr = cos(rot), sr = sin(rot);
+    int near_field = cc < -0.5f;
+    dof_acc A = dof_acc_start(centre.xyz, dof_emphasis(centre.xyz, bokeh_threshold, bokeh_intensity), near_field);
+    for (int k = 0; k < n_taps; ++k) {
+        float4 u = disc[k];  /* x, y, rho = |(x, y)|, 2 rho^2 */
+        float2 q = pos + radius * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);
+        int qx = clamp((int)floor(q.x * inv_texel), 0, lw - 1), qy = clamp((int)floor(q.y * inv_texel), 0, lh - 1);
+        float4 t = levels[off + qy * lw + qx];
+        dof_acc_tap(&A, t.xyz, t.w, cc, u.w, radius * u.z, near_field, bokeh_threshold, bokeh_intensity);
+    }
+    float3 res = dof_acc_result(&A, n_taps);
+    out[oi] = (float4)(res, A.seen > fabs(cc) ? -A.seen : fabs(cc));
+}
+
+/* scene_color, coc -> scene_color: the debug views (visualize 1: CoC as colour, far red, near blue, in focus
+ * black; 2: the tilt-shift band as a red tint) */
+__kernel void dof_visualize(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
+                            __global uchar* restrict out, float max_r, int visualize)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
     int i = y * w + x;
+    float4 centre = clfx_load(scene, i, SCENE_CH, SCENE_HALF);
+    float cc = coc[i];
+    float t = clamp(fabs(cc) / fmax(max_r, 1e-6f), 0.0f, 1.0f);
+    float4 v = visualize == 1 ? (float4)(cc > 0.0f ? t : 0.0f, 0.0f, cc < 0.0f ? t : 0.0f, centre.w)
+                              : (float4)(centre.xyz * (1.0f - 0.6f * t) + (float3)(0.6f * t, 0.0f, 0.0f), centre.w);
+    clfx_store(out, i, v, OUT_CH, OUT_HALF);
+}
+
+/* scene_color, coc, dof_half -> scene_color: the half-resolution gather where the picture is blurred, a small
+ * full-resolution gather where it is nearly in focus, the pixel itself where it is in focus. Per full-res pixel:
+ * the four bilinear taps of dof_half, each weighted also by how close its R (|.w|) is to this pixel's
+ * (max(1 - |R_k - R| / max(R, 1), 0): a sharp neighbour's texel does not bleed into a blurred pixel; where no
+ * weight is left, the texel of the closest R), and R = max(|coc|, the smallest R of the four, the widest spread
+ * of a nearer layer over any of them). With half_only (depth_of_field.half_resolution): t = clamp(R - 1, 0, 1),
+ * out = mix(pixel, gather, t). Otherwise t = clamp(R - small_r + 1, 0, 1) and, where t < 1, the pixel's own
+ * gather of radius min(R, small_r) with the n_small taps of small_disc (full-res pixels, their own CoC) takes the
+ * pixel's place (R < 0.5: the pixel). Alpha is the pixel's. */
+__kernel CLFX_VEC4 void dof_composite(__global const uchar* restrict scene, __global const float* restrict coc, int w, int h,
+                            __global const float4* restrict half_img, __global uchar* restrict out,
+                            __constant float4* small_disc, int n_small, float small_r, int half_only,
+                            float bokeh_threshold, float bokeh_intensity, uint seed)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    int hw = dof_level_size(w, 0), hh = dof_level_size(h, 0);
+    int i = y * w + x;
     float4 centre = clfx_load(scene, i, SRC_CH, SRC_HALF);
+    float cc = coc[i];
     float sx = ((float)x + 0.5f) * (float)hw / (float)w - 0.5f, sy = ((float)y + 0.5f) * (float)hh / (float)h - 0.5f;
     float x0f = floor(sx), y0f = floor(sy);
     float fx = sx - x0f, fy = sy - y0f;
     int x0 = clamp((int)x0f, 0, hw - 1), y0 = clamp((int)y0f, 0, hh - 1);
     int x1 = clamp((int)x0f + 1, 0, hw - 1), y1 = clamp((int)y0f + 1, 0, hh - 1);
-    float4 a = clfx_load(half_img, y0 * hw + x0, HALF_CH, HALF_HALF), b = clfx_load(half_img, y0 * hw + x1, HALF_CH, HALF_HALF);
-    float4 c = clfx_load(half_img, y1 * hw + x0, HALF_CH, HALF_HALF), d = clfx_load(half_img, y1 * hw + x1, HALF_CH, HALF_HALF);
-    float4 up = mix(mix(a, b, fx), mix(c, d, fx), fy);
-    float r = fmax(fabs(coc[i]), fmin(fmin(a.w, b.w), fmin(c.w, d.w)));
-    float t = clamp(r - 1.0f, 0.0f, 1.0f);
-    clfx_store(out, i, (float4)(mix(centre.xyz, up.xyz, t), centre.w), OUT_CH, OUT_HALF);
+    float4 a = half_img[y0 * hw + x0], b = half_img[y0 * hw + x1], c = half_img[y1 * hw + x0], d = half_img[y1 * hw + x1];
+    float4 s4 = (float4)(a.w, b.w, c.w, d.w);
+    float4 r4 = fabs(s4), sp4 = fmax(-s4, 0.0f);
+    float r = fmax(fmax(fabs(cc), fmin(fmin(r4.x, r4.y), fmin(r4.z, r4.w))), fmax(fmax(sp4.x, sp4.y), fmax(sp4.z, sp4.w)));
+    float t = half_only ? clamp(r - 1.0f, 0.0f, 1.0f) : clamp(r - small_r + 1.0f, 0.0f, 1.0f);
+    float3 up = centre.xyz, own = centre.xyz;
+    if (t > 0.0f) {
+        float inv = 1.0f / fmax(r, 1.0f);
+        float4 dr = fabs(r4 - r);
+        float4 wt = (float4)((1.0f - fx) * (1.0f - fy), fx * (1.0f - fy), (1.0f - fx) * fy, fx * fy)
+                    * fmax(1.0f - dr * inv, 0.0f);
+        float ws = wt.x + wt.y + wt.z + wt.w;
+        if (ws > 0.0f) {
+            up = (wt.x * a.xyz + wt.y * b.xyz + wt.z * c.xyz + wt.w * d.xyz) / ws;
+        } else {  /* no texel of a disc like this pixel's: the closest one */
+            float m = fmin(fmin(dr.x, dr.y), fmin(dr.z, dr.w));
+            up = m == dr.x ? a.xyz : (m == dr.y ? b.xyz : (m == dr.z ? c.xyz : d.xyz));
+        }
+    }
+    if (!half_only && t < 1.0f && r >= 0.5f) {
+        float radius = fmin(r, small_r);
+        float rot = 6.2831853f * clfx_u01(clfx_hash4((uint)x, (uint)y, 1u, seed));
+        float cr = cos(rot), sr = sin(rot);
+        float2 pos = (float2)((float)x + 0.5f, (float)y + 0.5f);
+        int near_field = cc < -0.5f;
+        dof_acc A = dof_acc_start(centre.xyz, dof_emphasis(centre.xyz, bokeh_threshold, bokeh_intensity), near_field);
+        for (int k = 0; k < n_small; ++k) {
+            float4 u = small_disc[k];
+            float2 q = pos + radius * (float2)(u.x * cr - u.y * sr, u.x * sr + u.y * cr);
+            int qi = clamp((int)floor(q.y), 0, h - 1) * w + clamp((int)floor(q.x), 0, w - 1);
+            dof_acc_tap(&A, clfx_load(scene, qi, SRC_CH, SRC_HALF).xyz, coc[qi], cc, u.w, radius * u.z, near_field,
+                        bokeh_threshold, bokeh_intensity);
+        }
+        own = dof_acc_result(&A, n_small);
+    }
+    clfx_store(out, i, (float4)(mix(own, up, t), centre.w), OUT_CH, OUT_HALF);
 }
 
 #define DOF_HL_CAP 32

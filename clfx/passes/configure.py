@@ -94,7 +94,14 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
               SsrBlurPass):
         added = graph.add_pass(p(settings, cam))
         added.temporal = temporal
-    # DoF blurs the lit scene colour; bloom reads the DoF result (docs/conventions.md, section 2)
+    # DoF blurs the lit scene colour - with the screen-space lighting in it, so that the lens blurs reflections
+    # and AO too (their edges stayed sharp over a blurred image); bloom reads the DoF result (docs/conventions.md,
+    # section 4)
+    d = settings.depth_of_field
+    split = (d.enabled and screen_space and not settings.ssao_visualization
+             and not (d.visualize_coc or d.visualize_tilt_shift))
+    if split:
+        graph.add_pass(PostProcessPass(settings, output="scene_color", stage="lighting", name="LightingCompositePass"))
     graph.add_pass(DepthOfFieldPass(settings, camera))
     graph.add_pass(BloomPass(settings))
     hdr = settings.effects.placement is EffectsPlacement.Hdr
@@ -105,7 +112,8 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     late_dither = dither_bits == 8 and not linear_output and (
         settings.outline_enabled or (not hdr and (settings.effects.any_builtin or bool(customs))))
     graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype,
-                                   dither_bits=0 if late_dither else dither_bits, linear=linear_output))
+                                   dither_bits=0 if late_dither else dither_bits, linear=linear_output,
+                                   stage="display" if split else "all"))
     if not hdr:
         _add_effects(graph, settings, customs, output, output_dtype, display=True)
     graph.add_pass(OutlinePass(settings, image=output, dtype=output_dtype))

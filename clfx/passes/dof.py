@@ -1,4 +1,4 @@
-"""DepthOfFieldPass: signed circle of confusion and a scatter-as-gather bokeh blur (dof.cl)."""
+"""DepthOfFieldPass: signed circle of confusion and a fixed-cost scatter-as-gather bokeh blur (dof.cl)."""
 from __future__ import annotations
 
 import functools
@@ -17,12 +17,12 @@ MM_PER_UNIT = 1000.0
 
 
 GOLDEN_ANGLE = 2.39996323
-#: levels of the gather's mip chain (dof.cl DOF_MIPS): half ... 1/32 resolution
-DOF_MIPS = 5
+#: levels of the gather's pyramid (dof.cl DOF_LEVELS): half ... 1/32 resolution
+DOF_LEVELS = 5
 
 
-def mip_sizes(width: int, height: int, levels: int = DOF_MIPS) -> list[tuple[int, int]]:
-    """Sizes of the gather's mip levels 1..levels (repeated ceil halving, as dof.cl computes them)."""
+def level_sizes(width: int, height: int, levels: int = DOF_LEVELS) -> list[tuple[int, int]]:
+    """Sizes of the pyramid's levels 0..levels-1 (half resolution first; repeated ceil halving, as dof.cl)."""
     sizes, w, h = [], width, height
     for _ in range(levels):
         w, h = (w + 1) // 2, (h + 1) // 2
@@ -30,7 +30,11 @@ def mip_sizes(width: int, height: int, levels: int = DOF_MIPS) -> list[tuple[int
     return sizes
 
 
-#: side of the tiles whose nearest CoC lets the gather skip its probe (dof.cl DOF_TILE)
+#: below this disc radius (px) the composite gathers at full resolution (dof.cl dof_composite), from it on it
+#: takes the half-resolution gather; a 1 px band between them blends the two
+SMALL_R = 4.0
+
+#: side of the tiles whose nearest CoC, dilated by the largest blur, gives each pixel's disc radius (dof.cl DOF_TILE)
 DOF_TILE = 16
 
 
@@ -68,10 +72,11 @@ def _disc_weights(reach: int) -> np.ndarray:
 
 
 def golden_disc(n: int) -> np.ndarray:
-    """``n`` unit-disc taps: angle ``i * golden angle``, radius ``sqrt((i + 0.5) / n)`` (float2)."""
+    """``n`` unit-disc taps: angle ``i * golden angle``, radius ``rho = sqrt((i + 0.5) / n)``, as float4
+    (x, y, rho, 2 rho^2): the gathers read a tap's radius and profile term instead of computing them."""
     i = np.arange(n, dtype=np.float64)
     r = np.sqrt((i + 0.5) / n)
-    return np.stack([r * np.cos(i * GOLDEN_ANGLE), r * np.sin(i * GOLDEN_ANGLE)], axis=-1).astype(np.float32)
+    return np.stack([r * np.cos(i * GOLDEN_ANGLE), r * np.sin(i * GOLDEN_ANGLE), r, 2 * r * r], axis=-1).astype(np.float32)
 
 
 def lens(settings: GraphicsSettings, camera: Camera | None) -> tuple[float, float, float]:
@@ -90,9 +95,12 @@ class DepthOfFieldPass(Pass):
     CoC from depth (``focus_distance``, ``focus_range``, ``max_blur_radius``), from a thin lens
     (``physical``: f-stop, focal length and sensor height, in mm, with scene units in metres; the camera's
     own values, and its focus distance, win when it has them), or from a screen-space band (``tilt_shift_*``, needs no depth).
-    The gather takes ``quality`` taps (16/32/64) read from a mip chain where the CoC is uniform (smooth
-    bokeh discs) and conserves a highlight's energy; see dof.cl for the weights. ``visualize_coc`` and
-    ``visualize_tilt_shift`` replace the image by the debug views. Alpha is passed through.
+    At a fixed cost per pixel whatever the blur: a tile pass gives each pixel its disc radius (its own CoC or a
+    nearer layer's that may spread over it), a half-resolution gather takes ``quality.taps`` taps (16/32/48),
+    each one texel of a pyramid level as wide as the taps' spacing, and a full-resolution composite keeps
+    in-focus pixels exact and gathers nearly-in-focus ones (discs under 4 px) itself (``quality.small_taps``);
+    isolated highlights are spread exactly as discs of their own energy; see dof.cl for the weights.
+    ``visualize_coc`` and ``visualize_tilt_shift`` replace the image by the debug views. Alpha is passed through.
     """
 
     label = "depth of field"
@@ -120,15 +128,13 @@ class DepthOfFieldPass(Pass):
         return (Resource("coc", 1, "float32"), Resource("scene_color", 4, self.dtype))
 
     def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
-        """The packed mip chain of colour (float4) and CoC min/max (float2), and the CoC range of each texel's
-        bilinear footprint (float2) that the gather reads."""
-        texels = sum(w * h for w, h in mip_sizes(width, height))
-        res = (Resource("dof_mips", 4, "float32", size=(texels, 1)), Resource("dof_mipcoc", 2, "float32", size=(texels, 1)),
-               Resource("dof_mipquad", 2, "float32", size=(texels, 1)))
+        """The tiles' nearest CoC (float32), the packed half-resolution pyramid of (colour, CoC) and the
+        half-resolution gather (float4: colour, disc radius), and the highlight layer's lists."""
         tiles = _tiles(width, height)
-        res += (Resource("dof_tilemin", 1, "float32", size=tiles), Resource("dof_tilenear", 1, "float32", size=tiles))
-        if self.half_resolution:
-            res += (Resource("dof_half", 4, "float16", 0.5),)
+        res = (Resource("dof_tilemin", 1, "float32", size=tiles), Resource("dof_tilenear", 1, "float32", size=tiles))
+        if not self.visualizing:
+            texels = sum(w * h for w, h in level_sizes(width, height))
+            res += (Resource("dof_levels", 4, "float32", size=(texels, 1)), Resource("dof_half", 4, "float32", 0.5))
         if self.highlight_scatter:
             tw, th = tiles
             res += (Resource("dof_base", 4, "float32"), Resource("dof_hl", 4, "float32", size=(2 * DOF_HL_CAP * tw * th, 1)),
@@ -142,10 +148,16 @@ class DepthOfFieldPass(Pass):
         return bool(d.highlight_scatter) and not (d.visualize_coc or d.visualize_tilt_shift)
 
     @property
-    def half_resolution(self) -> bool:
-        """The gather at half resolution (``depth_of_field.half_resolution``; the debug views stay full-res)."""
+    def visualizing(self) -> bool:
+        """A debug view (``visualize_coc``, ``visualize_tilt_shift``): one full-resolution kernel, no gather."""
         d = self.settings.depth_of_field
-        return bool(d.half_resolution) and not (d.visualize_coc or d.visualize_tilt_shift)
+        return bool(d.visualize_coc or d.visualize_tilt_shift)
+
+    @property
+    def half_resolution(self) -> bool:
+        """``depth_of_field.half_resolution``: the nearly-in-focus band from the half-resolution gather too (no
+        small full-resolution gather in the composite)."""
+        return bool(self.settings.depth_of_field.half_resolution) and not self.visualizing
 
     def steps(self, ctx: PassContext) -> list[Step]:
         s, d = self.settings, self.settings.depth_of_field
@@ -167,43 +179,45 @@ class DepthOfFieldPass(Pass):
                "tilt_amount": F32(d.tilt_shift_blur_amount), "background": F32(s.background_depth)}
         visualize = 1 if d.visualize_coc else (2 if d.visualize_tilt_shift else 0)
         out = ctx.output_desc("scene_color")
-        disc = golden_disc(d.quality.taps)
         opts = scene.build_defines("SCENE") + out.build_defines("OUT")
+        coc_step = Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts)
+        if visualize:
+            return [coc_step, Step("dof_visualize", ctx.grid(), {"scene": Buf("scene_color"), "coc": Out("coc"),
+                                                                 "w": I32(ctx.width), "h": I32(ctx.height),
+                                                                 "out": Out("scene_color"), "max_r": F32(d.max_blur_radius),
+                                                                 "visualize": I32(visualize)},
+                                   kernel_file="dof.cl", options=opts)]
         hl = self.highlight_scatter
         src = Out("dof_base") if hl else Buf("scene_color")  # the picture the gather reads
         if hl:
             opts += ("-DSRC_CH=4", "-DSRC_HALF=0")
-        levels = mip_sizes(ctx.width, ctx.height)
-        mips = [Step("dof_downsample", size, {"scene": src, "coc": Out("coc"), "mips": Out("dof_mips"),
-                                              "mipcoc": Out("dof_mipcoc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                                              "level": I32(level), "bokeh_threshold": F32(d.bokeh_threshold),
-                                              "bokeh_intensity": F32(d.bokeh_intensity)},
-                     kernel_file="dof.cl", options=opts)
-                for level, size in enumerate(levels, start=1)]
-        quads = [Step("dof_quad", size, {"mipcoc": Out("dof_mipcoc"), "mipquad": Out("dof_mipquad"), "w": I32(ctx.width),
-                                         "h": I32(ctx.height), "level": I32(level)}, kernel_file="dof.cl", options=opts)
-                 for level, size in enumerate(levels, start=1)]
+        wh = {"w": I32(ctx.width), "h": I32(ctx.height)}
+        pyramid = [Step("dof_prefilter", size, {"src": src, "coc": Out("coc"), "levels": Out("dof_levels"), **wh,
+                                                "level": I32(level)}, kernel_file="dof.cl", options=opts)
+                   for level, size in enumerate(level_sizes(ctx.width, ctx.height))]
         tw, th = _tiles(ctx.width, ctx.height)
-        reach = int(np.ceil((d.max_blur_radius + 1.0) / DOF_TILE))  # probe taps lie within max_r + 1 px
-        tile_steps = [Step("dof_tile_min", (tw, th), {"coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                                                      "tilemin": Out("dof_tilemin"), "tw": I32(tw), "th": I32(th)},
-                           kernel_file="dof.cl", options=opts),
+        reach = int(np.ceil((d.max_blur_radius + 1.0) / DOF_TILE))  # a disc reaches max_r + 1 px
+        tile_steps = [Step("dof_tile_min", (tw, th), {"coc": Out("coc"), **wh, "tilemin": Out("dof_tilemin"),
+                                                      "tw": I32(tw), "th": I32(th)}, kernel_file="dof.cl", options=opts),
                       Step("dof_tile_near", (tw, th), {"tilemin": Out("dof_tilemin"), "tw": I32(tw), "th": I32(th),
                                                        "reach": I32(reach), "tilenear": Out("dof_tilenear")},
                            kernel_file="dof.cl", options=opts)]
-        half = self.half_resolution
         hw, hh = (ctx.width + 1) // 2, (ctx.height + 1) // 2  # dof_half: scale 0.5, sides rounded up
-        gather = {"scene": src, "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                  "mips": Out("dof_mips"), "mipquad": Out("dof_mipquad"), "tilenear": Out("dof_tilenear"),
-                  "out": Out("dof_half" if half else "scene_color"), "ow": I32(hw if half else ctx.width),
-                  "oh": I32(hh if half else ctx.height), "half_out": I32(int(half)),
-                  "disc": Const(disc, "bokeh disc"), "n_taps": I32(len(disc)),
-                  "max_r": F32(d.max_blur_radius), "bokeh_threshold": F32(d.bokeh_threshold),
-                  "bokeh_intensity": F32(d.bokeh_intensity), "visualize": I32(visualize), "seed": U32(s.noise_seed)}
+        bokeh = {"bokeh_threshold": F32(d.bokeh_threshold), "bokeh_intensity": F32(d.bokeh_intensity),
+                 "seed": U32(s.noise_seed)}
+        gather = Step("dof_gather", (hw, hh), {"levels": Out("dof_levels"), "tilenear": Out("dof_tilenear"),
+                                               "out": Out("dof_half"), **wh,
+                                               "disc": Const(golden_disc(d.quality.taps), "bokeh disc"),
+                                               "n_taps": I32(d.quality.taps), **bokeh},
+                      kernel_file="dof.cl", options=opts)
+        composite = Step("dof_composite", ctx.grid(), {
+            "scene": src, "coc": Out("coc"), **wh, "half_img": Out("dof_half"), "out": Out("scene_color"),
+            "small_disc": Const(golden_disc(d.quality.small_taps), "small bokeh disc"),
+            "n_small": I32(d.quality.small_taps), "small_r": F32(SMALL_R),
+            "half_only": I32(int(self.half_resolution)), **bokeh}, kernel_file="dof.cl", options=opts)
         hl_steps, scatter = [], []
         if hl:
-            common = {"scene": Buf("scene_color"), "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                      "base": Out("dof_base")}
+            common = {"scene": Buf("scene_color"), "coc": Out("coc"), **wh, "base": Out("dof_base")}
             table = disc_weights(d.max_blur_radius)
             hl_steps = [
                 Step("dof_highlight_split", ctx.grid(), {**common, "threshold": F32(d.bokeh_threshold)},
@@ -218,15 +232,10 @@ class DepthOfFieldPass(Pass):
                 Step("dof_tile_near", (tw, th), {"tilemin": Out("dof_hlcount"), "tw": I32(tw), "th": I32(th),
                                                  "reach": I32(reach), "tilenear": Out("dof_hlnear")},
                      kernel_file="dof.cl", options=opts)]
-            scatter = [Step("dof_scatter", ctx.grid(), {"out": Out("scene_color"), "coc": Out("coc"), "w": I32(ctx.width),
-                                                        "h": I32(ctx.height), "hl": Out("dof_hl"),
-                                                        "hlcount": Out("dof_hlcount"), "hlnear": Out("dof_hlnear"),
-                                                        "tw": I32(tw), "reach_px": I32(int(np.ceil(d.max_blur_radius + 1.0)))},
+            scatter = [Step("dof_scatter", ctx.grid(), {"out": Out("scene_color"), "coc": Out("coc"), **wh,
+                                                        "hl": Out("dof_hl"), "hlcount": Out("dof_hlcount"),
+                                                        "hlnear": Out("dof_hlnear"), "tw": I32(tw),
+                                                        "reach_px": I32(int(np.ceil(d.max_blur_radius + 1.0)))},
                             kernel_file="dof.cl", options=opts)]
-        steps = [Step("dof_coc", ctx.grid(), coc, kernel_file="dof.cl", options=opts), *hl_steps, *mips, *quads, *tile_steps,
-                 Step("dof_gather", (hw, hh) if half else ctx.grid(), gather, kernel_file="dof.cl", options=opts)]
-        if half:
-            comp = {"scene": src, "coc": Out("coc"), "w": I32(ctx.width), "h": I32(ctx.height),
-                    "half_img": Out("dof_half"), "hw": I32(hw), "hh": I32(hh), "out": Out("scene_color")}
-            steps.append(Step("dof_composite", ctx.grid(), comp, kernel_file="dof.cl", options=opts))
+        steps = [coc_step, *hl_steps, *pyramid, *tile_steps, gather, composite]
         return steps + scatter

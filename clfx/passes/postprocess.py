@@ -9,6 +9,9 @@ from clfx.graph import F32, FRAME, I32, U32, Buf, Const, Out, Pass, Read, Resour
 from clfx.plan import PassContext
 from clfx.settings import AgxLook, GraphicsSettings, TonemapAlgorithm
 
+#: PostProcessPass stages (see its constructor)
+STAGES = ("all", "lighting", "display")
+
 #: optional inputs: resource name -> kernel define prefix
 OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY", "ssao": "SSAO", "bloom": "BLOOM",
                    "albedo": "ALBEDO"}
@@ -33,18 +36,36 @@ class PostProcessPass(Pass):
     for EXR outputs that go on to compositing.
     """
 
-    reads = (Read("scene_color", scale=1.0, channels=(4,)),) + tuple(
-        Read(n, optional=True, channels=(1,) if n in ("ssao", "reflectivity") else None) for n in OPTIONAL_INPUTS
-    ) + (Read("depth", optional=True, channels=(1,)),)
-
     def __init__(self, settings: GraphicsSettings, output: str = "output", dtype: str = "float32",
-                 dither_bits: int = 8, name: str | None = None, linear: bool = False) -> None:
+                 dither_bits: int = 8, name: str | None = None, linear: bool = False, stage: str = "all") -> None:
+        """``stage``: "all" (steps 1-10), or the two halves the default chain uses with depth of field on, so
+        that the lens blurs the screen-space lighting too: "lighting" (steps 1-4: scene colour with SSGI, SSR
+        and AO, scene-linear, written to ``output``, e.g. a new ``scene_color`` before DoF) and "display" (steps
+        1 and 5-10 on a scene colour that already holds them)."""
+        if stage not in STAGES:
+            raise ValueError(f"PostProcessPass stage must be one of {', '.join(STAGES)}; got {stage!r}")
         super().__init__(name)
-        self.linear = linear
+        self.stage = stage
+        self.linear = linear or stage == "lighting"
         self.settings = settings
         self.output = output
         self.writes = (Resource(output, 4, dtype),)
         self.dither_bits = dither_bits
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The optional inputs this stage reads."""
+        if self.stage == "lighting":
+            return tuple(n for n in OPTIONAL_INPUTS if n != "bloom")
+        if self.stage == "display":
+            return ("bloom",)
+        return tuple(OPTIONAL_INPUTS)
+
+    @property
+    def reads(self) -> tuple[Read, ...]:
+        return (Read("scene_color", scale=1.0, channels=(4,)),) + tuple(
+            Read(n, optional=True, channels=(1,) if n in ("ssao", "reflectivity") else None) for n in self.inputs
+        ) + ((Read("depth", optional=True, channels=(1,)),) if self.stage != "display" else ())
 
     def steps(self, ctx: PassContext) -> list[Step]:
         s, g = self.settings, self.settings.color_grading
@@ -52,12 +73,16 @@ class PostProcessPass(Pass):
         args: dict = {"scene": Buf("scene_color"), "width": I32(ctx.width), "height": I32(ctx.height)}
         for name, prefix in OPTIONAL_INPUTS.items():
             param = "refl" if name == "reflectivity" else name
-            opts += ctx.defines(name, prefix)
-            w, h = ctx.size_args(name)
-            args.update({param: Buf(name), f"{param}_w": w, f"{param}_h": h})
-        depth = _is_full_res_depth(ctx)  # only a full-res float32 depth guides the upsample
+            if name in self.inputs:
+                opts += ctx.defines(name, prefix)
+                w, h = ctx.size_args(name)
+                args.update({param: Buf(name), f"{param}_w": w, f"{param}_h": h})
+            else:  # not this stage's: absent (bound to a dummy, never read)
+                opts += (f"-DHAS_{prefix}=0", f"-D{prefix}_CH=4", f"-D{prefix}_HALF=0")
+                args.update({param: Buf("scene_color"), f"{param}_w": I32(0), f"{param}_h": I32(0)})
+        depth = self.stage != "display" and _is_full_res_depth(ctx)  # only a full-res float32 depth guides it
         opts += (f"-DHAS_DEPTH={int(depth)}",)
-        dw, dh = ctx.size_args("depth")
+        dw, dh = ctx.size_args("depth") if self.stage != "display" else (I32(0), I32(0))
         args.update({"depth": Buf("depth") if depth else Buf("scene_color"), "depth_w": dw, "depth_h": dh,
                      "background": F32(s.background_depth)})
         dither = g.dither and self.dither_bits == 8 and not self.linear
@@ -66,15 +91,16 @@ class PostProcessPass(Pass):
         lut = agx_bake(g.agx_look.value) if agx_baked else bake
         args.update({
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
-            "bloom_intensity": F32(s.bloom_intensity), "exposure_scale": F32(2.0 ** g.exposure),
-            **_exposure_table(s),
+            "bloom_intensity": F32(s.bloom_intensity),
+            "exposure_scale": F32(1.0 if self.stage == "lighting" else 2.0 ** g.exposure),
+            **_exposure_table(s if self.stage != "lighting" else None),
             "white_point": F32(g.white_point), **_agx_lut(g.agx_look), **_lut_args(lut),
             "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
             "dither_levels": F32(255.0 if dither else 0.0), "frame": FRAME, "seed": U32(s.noise_seed),
         })
         # the curve and what is written are compile-time choices (a new tonemap builds a variant once)
-        output = 2 if s.ssao_visualization else 1 if self.linear else 0
+        output = 2 if s.ssao_visualization and self.stage != "lighting" else 1 if self.linear else 0
         tonemap = TonemapAlgorithm.Lut if bake is not None else g.tonemap_algorithm
         opts += (f"-DTONEMAP={tonemap.kernel_id}", f"-DAGX_LOOK={g.agx_look.kernel_id}",
                  f"-DPP_OUTPUT={output}", f"-DLUT_SHAPER={0 if lut is None else lut.shaper}",
@@ -108,8 +134,8 @@ def _lut_args(bake) -> dict:
 def _exposure_table(s: GraphicsSettings) -> dict:
     """auto_exposure: 2^EV per frame from first to last of the shot analysis (frames it lacks: 1, and the
     FrameProcessor refuses them before they run); off: an empty table."""
-    ae = s.auto_exposure
-    if not (ae.enabled and ae.shot_analysis):
+    ae = s.auto_exposure if s is not None else None
+    if ae is None or not (ae.enabled and ae.shot_analysis):
         return {"exposure_table": Const(np.ones(1, np.float32), "auto-exposure"), "exposure_first": I32(0),
                 "exposure_n": I32(0)}
     from clfx.shot import ShotAnalysis

@@ -125,166 +125,183 @@ def golden_disc(n):
     return np.stack([r * np.cos(i * 2.39996323), r * np.sin(i * 2.39996323)], -1)
 
 
-DOF_MIPS = 5
+DOF_LEVELS = 5
+SMALL_R = 4.0
 
 
 def emphasis(c, threshold, intensity):
     return 0.5 * min(intensity, 1.0) * np.clip(c[..., :3] @ LUMA - threshold, 0, 1)
 
 
-def dof_mips(scene, coc, threshold, intensity, levels=DOF_MIPS):
-    """The gather's mip chain: per level (ceil halving, edge texels repeat) the 2x2 mean of (colour,
-    luma * emphasis) and the CoC min and max of each texel."""
-    s = np.asarray(scene, np.float64)[..., :3]
-    col = np.concatenate([s, ((s @ LUMA) * emphasis(s, threshold, intensity))[..., None]], -1)
-    lo = hi = np.asarray(coc, np.float64)
+def dof_levels(src, coc, levels=DOF_LEVELS):
+    """The gather's pyramid: level 0 half resolution, each level the 2x2 of the one below (ceil halving, edge
+    texels repeat): the texel's CoC the smallest of the four, its colour the mean of those within
+    1 + |min| / 4 of it."""
+    col = np.asarray(src, np.float64)[..., :3]
+    c = np.asarray(coc, np.float64)
     out = []
     for _ in range(levels):
-        h, w = lo.shape
+        h, w = c.shape
         ys = np.minimum(np.arange(2 * ((h + 1) // 2)), h - 1).reshape(-1, 2)
         xs = np.minimum(np.arange(2 * ((w + 1) // 2)), w - 1).reshape(-1, 2)
         quad = lambda a: [a[ys[:, j]][:, xs[:, i]] for j in (0, 1) for i in (0, 1)]  # noqa: E731
-        col = sum(quad(col)) / 4
-        lo = np.minimum.reduce(quad(lo))
-        hi = np.maximum.reduce(quad(hi))
-        out.append((col, lo, hi))
+        cs, cols = quad(c), quad(col)
+        m = np.minimum.reduce(cs)
+        inn = [(ci - m <= 1.0 + 0.25 * np.abs(m)).astype(np.float64) for ci in cs]
+        col = sum(k[..., None] * v for k, v in zip(inn, cols)) / sum(inn)[..., None]
+        c = m
+        out.append((col, c))
     return out
 
 
-def _mip_sample(level_data, l, qx, qy, tol):
-    """Bilinear colour of level l at full-res positions (qx, qy), and whether its four texels are uniform."""
-    col, lo, hi = level_data
-    lh, lw = lo.shape
-    ux, uy = qx / 2**l - 0.5, qy / 2**l - 0.5
-    fx, fy = ux - np.floor(ux), uy - np.floor(uy)
-    x0 = np.clip(np.floor(ux).astype(int), 0, lw - 1)
-    y0 = np.clip(np.floor(uy).astype(int), 0, lh - 1)
-    x1, y1 = np.minimum(x0 + 1, lw - 1), np.minimum(y0 + 1, lh - 1)
-    mn = np.minimum.reduce([lo[y0, x0], lo[y0, x1], lo[y1, x0], lo[y1, x1]])
-    mx = np.maximum.reduce([hi[y0, x0], hi[y0, x1], hi[y1, x0], hi[y1, x1]])
-    a = col[y0, x0] + (col[y0, x1] - col[y0, x0]) * fx[..., None]
-    b = col[y1, x0] + (col[y1, x1] - col[y1, x0]) * fx[..., None]
-    return a + (b - a) * fy[..., None], (mx - mn) <= tol
+def tile_near(coc, max_r, tile=16):
+    """dof_tile_min + dof_tile_near: per 16x16 tile, the smallest CoC within ceil((max_r + 1) / 16) tiles."""
+    coc = np.asarray(coc, np.float64)
+    h, w = coc.shape
+    th, tw = -(-h // tile), -(-w // tile)
+    pad = np.full((th * tile, tw * tile), np.inf)
+    pad[:h, :w] = coc
+    tmin = pad.reshape(th, tile, tw, tile).min(axis=(1, 3))
+    reach = int(np.ceil((max_r + 1.0) / tile))
+    near = np.full_like(tmin, np.inf)
+    for ty in range(th):
+        for tx in range(tw):
+            near[ty, tx] = tmin[max(ty - reach, 0):ty + reach + 1, max(tx - reach, 0):tx + reach + 1].min()
+    return near
 
 
-def dof_gather(scene, coc, n_taps, max_r, bokeh_threshold, bokeh_intensity, seed=0, out_size=None):
-    """Scatter-as-gather: probe for foreground spreaders, then coverage-weighted golden-angle taps read from
-    the mip level whose texels are as wide as the taps' spacing where the CoC is uniform, with the
-    energy-conserving bokeh profile 1 + a (2 rho^2 - m) (dof.cl). ``out_size`` (the half-resolution gather):
-    each pixel of that image gathers around its centre's full-res position, and .w is its disc radius."""
-    scene = np.asarray(scene, np.float64)
+class _Acc:
+    """The gathers' sums (dof.cl dof_acc): all taps, and those in front (the near layer)."""
+
+    def __init__(self, centre, a0, near_field):
+        nf = near_field[..., None]
+        self.s0, self.s1, self.s2 = centre.copy(), np.zeros_like(centre), centre * a0[..., None]
+        self.f0, self.f1, self.f2 = np.where(nf, self.s0, 0.0), np.zeros_like(centre), np.where(nf, self.s2, 0.0)
+        self.c0, self.c1 = np.ones(a0.shape), np.zeros(a0.shape)
+        self.fc0, self.fc1 = near_field.astype(np.float64), np.zeros(a0.shape)
+        self.seen = np.zeros(a0.shape)
+        self.near_field = near_field
+
+    def tap(self, c, ct, cc, r2, r, a):
+        e = np.where(ct < cc, np.abs(ct), np.minimum(np.abs(ct), np.abs(cc)))
+        cover = np.where(self.near_field & (ct >= 0), 1.0, np.clip(e - r + 0.5, 0, 1))
+        fw = np.where(np.where(self.near_field, ct < 0, ct < cc), cover, 0.0)
+        self.s0 += c * cover[..., None]
+        self.s1 += c * (cover * a * r2)[..., None]
+        self.s2 += c * (cover * a)[..., None]
+        self.c0 += cover
+        self.c1 += cover * r2
+        self.f0 += c * fw[..., None]
+        self.f1 += c * (fw * a * r2)[..., None]
+        self.f2 += c * (fw * a)[..., None]
+        self.fc0 += fw
+        self.fc1 += fw * r2
+        self.seen = np.maximum(self.seen, np.where(fw > 0, np.abs(ct), 0.0))
+
+    def result(self, n_taps):
+        res = (self.s0 + self.s1 - (self.c1 / self.c0)[..., None] * self.s2) / self.c0[..., None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            bc0 = self.c0 - self.fc0
+            near = (self.f0 + self.f1 - (self.fc1 / self.fc0)[..., None] * self.f2) / self.fc0[..., None]
+            far = (self.s0 - self.f0 + (self.s1 - self.f1) - ((self.c1 - self.fc1) / bc0)[..., None]
+                   * (self.s2 - self.f2)) / bc0[..., None]
+            alpha = np.where(bc0 > 0, np.minimum(self.fc0 / (n_taps + 1), 1.0), 1.0)[..., None]
+            layered = alpha * near + (1 - alpha) * np.where((bc0 > 0)[..., None], far, near)
+        return np.where((self.fc0 > 0)[..., None], layered, res)
+
+
+def dof_gather(src, coc, n_taps, max_r, threshold, intensity, seed=0):
+    """dof.cl dof_gather: per half-resolution texel (level 0 of the pyramid) a disc of radius R = max(|coc|,
+    -tile_near) (R < 0.5: the texel itself), n golden-angle taps rotated per texel, each one texel of the level
+    round(log2(R sqrt(pi / n) / 2)) (0..4); .w its |coc| or minus the spread of a nearer layer where wider."""
     coc_full = np.asarray(coc, np.float64)
     fh, fw = coc_full.shape
-    ow, oh = out_size or (fw, fh)
-    y, x = np.mgrid[0:oh, 0:ow]
-    cx, cy = (x + 0.5) * fw / ow, (y + 0.5) * fh / oh  # the centre's full-res position
-    gx = np.clip(np.floor(cx).astype(int), 0, fw - 1)
-    gy = np.clip(np.floor(cy).astype(int), 0, fh - 1)
-    coc = coc_full[gy, gx]
-    centre = scene[gy, gx]
-    h, w = fh, fw
+    levels = dof_levels(src, coc_full)
+    col0, c0 = levels[0]
+    hh, hw = c0.shape
+    y, x = np.mgrid[0:hh, 0:hw]
+    cx, cy = (x + 0.5) * fw / hw, (y + 0.5) * fh / hh
+    gx, gy = np.clip(np.floor(cx).astype(int), 0, fw - 1), np.clip(np.floor(cy).astype(int), 0, fh - 1)
+    cc = c0
+    radius = np.maximum(np.abs(cc), -tile_near(coc_full, max_r)[gy // 16, gx // 16])
+    lvl = np.clip(np.ceil(np.log2(np.maximum(radius * np.sqrt(np.pi / n_taps), 1.0) * 0.5)), 0, DOF_LEVELS - 1)
+    lvl = lvl.astype(int)
     rot = 2 * np.pi * u01(hash4(x, y, 0, seed))
     cr, sr = np.cos(rot), np.sin(rot)
-    disc = golden_disc(n_taps)
-    mips = dof_mips(scene, coc_full, bokeh_threshold, bokeh_intensity)
-
-    radius = np.abs(coc)
-    for ux, uy in disc:
-        r = max_r * np.hypot(ux, uy)
-        qx = np.clip(np.floor(cx + max_r * (ux * cr - uy * sr)).astype(int), 0, w - 1)
-        qy = np.clip(np.floor(cy + max_r * (ux * sr + uy * cr)).astype(int), 0, h - 1)
-        ct = coc_full[qy, qx]
-        radius = np.where((ct < coc) & (np.abs(ct) >= r), np.maximum(radius, np.abs(ct)), radius)
-
-    spacing = radius * np.sqrt(np.pi / n_taps)
-    lf = np.clip(np.log2(np.maximum(spacing, 1.0)), 0, DOF_MIPS)
-    l0 = np.floor(lf).astype(int)
-    frac = lf - l0
-    tol = np.maximum(1.0, 0.25 * radius)
-
-    def read(qx, qy, point, l0=l0, frac=frac, tol=tol):
-        """Per pixel: colour and emphasis between mip levels l0 and l0 + 1 (level 0: the full-res pixel);
-        a level whose texels do not hold one CoC gives way to the full-res pixel."""
-        px = np.concatenate([point[..., :3], ((point[..., :3] @ LUMA)
-                                              * emphasis(point, bokeh_threshold, bokeh_intensity))[..., None]], -1)
-        lo, hi = px.copy(), px.copy()
-        for l in range(1, DOF_MIPS + 1):
-            mc, ok = _mip_sample(mips[l - 1], l, qx, qy, tol)
-            use = (l0 == l) & ok
-            lo[use] = mc[use]
-            use = (l0 + 1 == l) & (frac > 0) & ok
-            hi[use] = mc[use]
-        c = lo + (hi - lo) * frac[..., None]
-        return c[..., :3], c[..., 3] / np.maximum(c[..., :3] @ LUMA, 1e-20)
-
-    # the centre is read at the level of its own CoC's spacing
-    lfc = np.clip(np.log2(np.maximum(np.abs(coc) * np.sqrt(np.pi / n_taps), 1.0)), 0, DOF_MIPS)
-    l0c = np.floor(lfc).astype(int)
-    s0, a0 = read(cx, cy, centre, l0c, lfc - l0c, np.maximum(1.0, 0.25 * np.abs(coc)))
-    s2, s1 = s0 * a0[..., None], np.zeros_like(s0)
-    c0, c1 = np.ones((oh, ow)), np.zeros((oh, ow))
-    # the near layer: taps in front of the centre, or, for a blurred near-field centre (coc < -0.5), the centre
-    # and every near-field tap (the taps in focus or far then count whole, as what shows through)
-    near_field = coc < -0.5
-    f0, f1, f2 = np.where(near_field[..., None], s0, 0.0), np.zeros_like(s0), np.where(near_field[..., None], s2, 0.0)
-    fc0, fc1 = near_field.astype(np.float64), np.zeros((oh, ow))
-    for ux, uy in disc:
+    near_field = cc < -0.5
+    acc = _Acc(col0.copy(), emphasis(col0, threshold, intensity), near_field)
+    for ux, uy in golden_disc(n_taps):
         rho = np.hypot(ux, uy)
-        r = radius * rho
-        qxf, qyf = cx + radius * (ux * cr - uy * sr), cy + radius * (ux * sr + uy * cr)
-        qx = np.clip(np.floor(qxf).astype(int), 0, w - 1)
-        qy = np.clip(np.floor(qyf).astype(int), 0, h - 1)
-        ct = coc_full[qy, qx]
-        e = np.where(ct < coc, np.abs(ct), np.minimum(np.abs(ct), np.abs(coc)))
-        cover = np.where(near_field & (ct >= 0), 1.0, np.clip(e - r + 0.5, 0, 1))
-        c, a = read(qxf, qyf, scene[qy, qx])
-        s0 += c * cover[..., None]
-        s1 += c * (cover * a * 2 * rho * rho)[..., None]
-        s2 += c * (cover * a)[..., None]
-        c0 += cover
-        c1 += cover * 2 * rho * rho
-        front = np.where(near_field, ct < 0, ct < coc) & (cover > 0)
-        fw = np.where(front, cover, 0.0)
-        f0 += c * fw[..., None]
-        f1 += c * (fw * a * 2 * rho * rho)[..., None]
-        f2 += c * (fw * a)[..., None]
-        fc0 += fw
-        fc1 += fw * 2 * rho * rho
-    res = (s0 + s1 - (c1 / c0)[..., None] * s2) / c0[..., None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        bc0 = c0 - fc0
-        near = (f0 + f1 - (fc1 / fc0)[..., None] * f2) / fc0[..., None]
-        far = (s0 - f0 + (s1 - f1) - ((c1 - fc1) / bc0)[..., None] * (s2 - f2)) / bc0[..., None]
-        alpha = np.where(bc0 > 0, np.minimum(fc0 / (n_taps + 1), 1.0), 1.0)[..., None]
-        layered = alpha * near + (1 - alpha) * np.where((bc0 > 0)[..., None], far, near)
-    res = np.where((fc0 > 0)[..., None], layered, res)
-    out = centre.copy()
+        qx, qy = cx + radius * (ux * cr - uy * sr), cy + radius * (ux * sr + uy * cr)
+        c, ct = np.zeros(cc.shape + (3,)), np.zeros(cc.shape)
+        for l, (lc, lcoc) in enumerate(levels):
+            use = lvl == l
+            if not use.any():
+                continue
+            lh, lw = lcoc.shape
+            tx = np.clip(np.floor(qx[use] / 2 ** (l + 1)).astype(int), 0, lw - 1)
+            ty = np.clip(np.floor(qy[use] / 2 ** (l + 1)).astype(int), 0, lh - 1)
+            c[use], ct[use] = lc[ty, tx], lcoc[ty, tx]
+        acc.tap(c, ct, cc, 2 * rho * rho, radius * rho, emphasis(c, threshold, intensity))
+    res = acc.result(n_taps)
     blur = radius >= 0.5
-    out[..., :3] = np.where(blur[..., None], res, centre[..., :3])
-    if out_size is not None:
-        out[..., 3] = radius
+    out = np.zeros((hh, hw, 4))
+    out[..., :3] = np.where(blur[..., None], res, col0)
+    out[..., 3] = np.where(blur & (acc.seen > np.abs(cc)), -acc.seen, np.abs(cc))
     return out
 
 
-def dof_composite(scene, coc, half):
-    """dof.cl dof_composite: the half-resolution gather (bilinear) where R = max(|coc|, the smallest disc radius
-    of its four taps) exceeds 1 px, fully from 2 px; the full-res pixel below; alpha the pixel's."""
+def dof_composite(scene, coc, half, n_small=None, threshold=1.0, intensity=1.0, seed=0, half_only=True):
+    """dof.cl dof_composite: the half-resolution gather, its four bilinear taps weighted also by how close their
+    R is to the pixel's (max(1 - |R_k - R| / max(R, 1), 0); none left: the closest texel), where R = max(|coc|,
+    the smallest R of the four, the widest spread of a nearer layer over any of them: a negative .w) is large;
+    below SMALL_R - 1 px (unless ``half_only``) the pixel's own full-resolution gather of ``n_small`` taps (full-res
+    pixels and CoC) of radius min(R, SMALL_R) (R < 0.5: the pixel), blended over 1 px; with ``half_only`` the
+    pixel below 1 px, the gather from 2 px. Alpha is the pixel's."""
     scene = np.asarray(scene, np.float64)
     half = np.asarray(half, np.float64)
+    coc = np.asarray(coc, np.float64)
     h, w = scene.shape[:2]
     hh, hw = half.shape[:2]
     y, x = np.mgrid[0:h, 0:w]
     sx, sy = (x + 0.5) * hw / w - 0.5, (y + 0.5) * hh / h - 0.5
     x0f, y0f = np.floor(sx), np.floor(sy)
-    fx, fy = (sx - x0f)[..., None], (sy - y0f)[..., None]
+    fx, fy = sx - x0f, sy - y0f
     x0, y0 = np.clip(x0f.astype(int), 0, hw - 1), np.clip(y0f.astype(int), 0, hh - 1)
     x1, y1 = np.clip(x0f.astype(int) + 1, 0, hw - 1), np.clip(y0f.astype(int) + 1, 0, hh - 1)
-    a, b, c, d = half[y0, x0], half[y0, x1], half[y1, x0], half[y1, x1]
-    up = (a + (b - a) * fx) + ((c + (d - c) * fx) - (a + (b - a) * fx)) * fy
-    r = np.maximum(np.abs(coc), np.minimum.reduce([a[..., 3], b[..., 3], c[..., 3], d[..., 3]]))
-    t = np.clip(r - 1.0, 0.0, 1.0)[..., None]
+    taps = [(half[y0, x0], (1 - fx) * (1 - fy)), (half[y0, x1], fx * (1 - fy)), (half[y1, x0], (1 - fx) * fy),
+            (half[y1, x1], fx * fy)]
+    spread = np.maximum.reduce([np.maximum(-v[..., 3], 0) for v, _ in taps])
+    taps = [(np.concatenate([v[..., :3], np.abs(v[..., 3:])], -1), b) for v, b in taps]
+    r = np.maximum.reduce([np.abs(coc), np.minimum.reduce([v[..., 3] for v, _ in taps]), spread])
+    inv = 1.0 / np.maximum(r, 1.0)
+    dist = [np.abs(v[..., 3] - r) for v, _ in taps]
+    wts = [b * np.maximum(1.0 - dk * inv, 0.0) for (_, b), dk in zip(taps, dist)]
+    ws = sum(wts)
+    closest = np.argmin(np.stack(dist), axis=0)  # where no weight is left: the texel of the closest R
+    fallback = np.choose(closest[..., None], [v[..., :3] for v, _ in taps])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        up = np.where((ws > 0)[..., None], sum(wt[..., None] * v[..., :3] for (v, _), wt in zip(taps, wts))
+                      / ws[..., None], fallback)
+    t = np.clip(r - 1.0 if half_only else r - SMALL_R + 1.0, 0.0, 1.0)[..., None]
+    own = scene[..., :3].copy()
+    need = (t[..., 0] < 1) & (r >= 0.5) & (not half_only)
+    if need.any():
+        ys, xs = np.nonzero(need)
+        cc, radius = coc[need], np.minimum(r[need], SMALL_R)
+        rot = 2 * np.pi * u01(hash4(xs, ys, 1, seed))
+        cr, sr = np.cos(rot), np.sin(rot)
+        centre = scene[ys, xs, :3]
+        acc = _Acc(centre.copy(), emphasis(centre, threshold, intensity), cc < -0.5)
+        for ux, uy in golden_disc(n_small):
+            rho = np.hypot(ux, uy)
+            qx = np.clip(np.floor(xs + 0.5 + radius * (ux * cr - uy * sr)).astype(int), 0, w - 1)
+            qy = np.clip(np.floor(ys + 0.5 + radius * (ux * sr + uy * cr)).astype(int), 0, h - 1)
+            c = scene[qy, qx, :3]
+            acc.tap(c, coc[qy, qx], cc, 2 * rho * rho, radius * rho, emphasis(c, threshold, intensity))
+        own[need] = acc.result(n_small)
     out = scene.copy()
-    out[..., :3] = scene[..., :3] + (up[..., :3] - scene[..., :3]) * t
+    out[..., :3] = own + (up - own) * t
     return out
 
 
@@ -352,14 +369,11 @@ def dof_scatter(image, coc, listed):
     return out
 
 
-def dof(scene, coc, n_taps, max_r, threshold, intensity, seed=0, half=False, highlights=True):
-    """The whole DoF gather: the highlight layer split off (``highlights``), the gather (or the half-resolution
-    gather and composite, with float16 storage of the half image), then the highlights' discs."""
+def dof(scene, coc, n_taps, max_r, threshold, intensity, seed=0, half=False, highlights=True, n_small=None):
+    """The whole DoF: the highlight layer split off (``highlights``), the half-resolution gather, the composite
+    (with the small full-resolution gather of ``n_small`` taps unless ``half``: the
+    depth_of_field.half_resolution option), then the highlights' discs."""
     base, listed = dof_highlights(scene, coc, threshold, intensity, max_r) if highlights else (scene, [])
-    if half:
-        hh, hw = (coc.shape[0] + 1) // 2, (coc.shape[1] + 1) // 2
-        g = dof_gather(base, coc, n_taps, max_r, threshold, intensity, seed=seed, out_size=(hw, hh))
-        out = dof_composite(base, coc, g.astype(np.float16).astype(np.float64))
-    else:
-        out = dof_gather(base, coc, n_taps, max_r, threshold, intensity, seed=seed)
+    g = dof_gather(base, coc, n_taps, max_r, threshold, intensity, seed=seed)
+    out = dof_composite(base, coc, g, n_small, threshold, intensity, seed, half_only=half)
     return dof_scatter(out, coc, listed)
