@@ -259,30 +259,26 @@ inline float3 clfx_lut3d_at(__global const float* t, int n, int r, int g, int b)
     return vload3((b * n + g) * n + r, t);
 }
 
+/* Tetrahedral interpolation: of the six tetrahedra of the cell, the one holding s is the order of its fractions;
+ * with a the largest axis and b the middle one, out = (1 - f_a) c000 + (f_a - f_b) c(a) + (f_b - f_c) c(a + b) +
+ * f_c c111. Branch-free (the axes are chosen with selects), so SIMD lanes do not run all six cases; ties
+ * go as in the usual nested comparisons (x > y, then y > z or x > z; else z >= y, then x > z). */
 inline float3 clfx_tetrahedral(__global const float* t, int n, float3 s)
 {
     float3 u = s * (float)(n - 1);
     int r = clamp((int)floor(u.x), 0, n - 2), g = clamp((int)floor(u.y), 0, n - 2), b = clamp((int)floor(u.z), 0, n - 2);
     float x = u.x - (float)r, y = u.y - (float)g, z = u.z - (float)b;
-    float3 c000 = clfx_lut3d_at(t, n, r, g, b), c111 = clfx_lut3d_at(t, n, r + 1, g + 1, b + 1);
-    if (x > y) {
-        if (y > z)
-            return (1.0f - x) * c000 + (x - y) * clfx_lut3d_at(t, n, r + 1, g, b) +
-                   (y - z) * clfx_lut3d_at(t, n, r + 1, g + 1, b) + z * c111;
-        if (x > z)
-            return (1.0f - x) * c000 + (x - z) * clfx_lut3d_at(t, n, r + 1, g, b) +
-                   (z - y) * clfx_lut3d_at(t, n, r + 1, g, b + 1) + y * c111;
-        return (1.0f - z) * c000 + (z - x) * clfx_lut3d_at(t, n, r, g, b + 1) +
-               (x - y) * clfx_lut3d_at(t, n, r + 1, g, b + 1) + y * c111;
-    }
-    if (z >= y)
-        return (1.0f - z) * c000 + (z - y) * clfx_lut3d_at(t, n, r, g, b + 1) +
-               (y - x) * clfx_lut3d_at(t, n, r, g + 1, b + 1) + x * c111;
-    if (x > z)
-        return (1.0f - y) * c000 + (y - x) * clfx_lut3d_at(t, n, r, g + 1, b) +
-               (x - z) * clfx_lut3d_at(t, n, r + 1, g + 1, b) + z * c111;
-    return (1.0f - y) * c000 + (y - z) * clfx_lut3d_at(t, n, r, g + 1, b) +
-           (z - x) * clfx_lut3d_at(t, n, r, g + 1, b + 1) + x * c111;
+    int c1 = x > y, c2 = y > z, c3 = x > z, c4 = z >= y;
+    int ia = c1 ? ((c2 || c3) ? 0 : 2) : (c4 ? 2 : 1);
+    int ib = c1 ? (c2 ? 1 : (c3 ? 2 : 0)) : (c4 ? 1 : (c3 ? 0 : 2));
+    int ic = 3 - ia - ib;
+    float fa = ia == 0 ? x : (ia == 1 ? y : z);
+    float fb = ib == 0 ? x : (ib == 1 ? y : z);
+    float fc = ic == 0 ? x : (ic == 1 ? y : z);
+    int r1 = r + (ia == 0), g1 = g + (ia == 1), b1 = b + (ia == 2);
+    int r2 = r1 + (ib == 0), g2 = g1 + (ib == 1), b2 = b1 + (ib == 2);
+    return (1.0f - fa) * clfx_lut3d_at(t, n, r, g, b) + (fa - fb) * clfx_lut3d_at(t, n, r1, g1, b1) +
+           (fb - fc) * clfx_lut3d_at(t, n, r2, g2, b2) + fc * clfx_lut3d_at(t, n, r + 1, g + 1, b + 1);
 }
 
 inline float3 clfx_lut_apply(float3 c, __global const float* p, int shaper, __global const float* lut1d, int n1,
