@@ -135,31 +135,39 @@ def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     return tuple(role_of(name) for name in required_inputs(settings))
 
 
+def _switched(settings: GraphicsSettings, on: bool):
+    """For each pass switch (a setting ``...enabled``) that is not ``on`` in ``settings``: (its dotted name, its
+    flag, a copy of ``settings`` with it turned ``on``) - what the chain would be with that one switch flipped."""
+    import copy
+
+    from clfx.settings import flag_specs
+
+    for dotted, flag, _f in flag_specs():
+        if dotted.endswith("enabled") and settings.get_path(dotted) is (not on):
+            trial = copy.deepcopy(settings)
+            trial.set_path(dotted, on)
+            yield dotted, flag, trial
+
+
 def check_aovs(settings: GraphicsSettings, aovs: tuple[str, ...]) -> None:
     """UsageError, before any frame is read, for an ``--aov`` that is neither a G-buffer input nor written by the
     configured chain: the names that are, a did-you-mean, and the switch that would produce it."""
     if not aovs:
         return
-    import copy
-
     from clfx.errors import did_you_mean
     from clfx.gbuffer import RESOURCES
     from clfx.passes.configure import chain_resources
-    from clfx.settings import flag_specs
 
     written = chain_resources(settings)
     have = tuple(dict.fromkeys((*RESOURCES, *written)))
     switched: dict[str, str] = {}  # what another pass would write -> the flag that turns that pass on
-    for dotted, flag, _f in flag_specs():
-        if dotted.endswith("enabled") and settings.get_path(dotted) is False:
-            trial = copy.deepcopy(settings)
-            trial.set_path(dotted, True)
-            try:
-                for name in chain_resources(trial):
-                    if name not in have:
-                        switched.setdefault(name, flag)
-            except ClfxError:
-                continue
+    for _dotted, flag, trial in _switched(settings, True):
+        try:
+            for name in chain_resources(trial):
+                if name not in have:
+                    switched.setdefault(name, flag)
+        except ClfxError:
+            continue
     for a in aovs:
         if a in have:
             continue
@@ -177,19 +185,11 @@ def role_reasons(settings: GraphicsSettings, origins: dict[str, str] | None = No
     """For each G-buffer role the chain requires beyond colour, what asks for it: the switch that turns the pass
     on, the configuration layer that set it and the flag that turns it off (``SSAO (ssao_enabled = true from
     ./clfx.toml; --no-ssao turns it off)``), so that "no depth channel" says why a depth channel was wanted."""
-    import copy
-
-    from clfx.settings import flag_specs
-
     need = [r for r in required_roles(settings) if r != "color"]
     out: dict[str, str] = {}
     if not need:
         return out
-    for dotted, flag, _f in flag_specs():
-        if not dotted.endswith("enabled") or settings.get_path(dotted) is not True:
-            continue
-        trial = copy.deepcopy(settings)
-        trial.set_path(dotted, False)
+    for dotted, flag, trial in _switched(settings, False):
         try:
             without = set(required_roles(trial))
         except ClfxError:

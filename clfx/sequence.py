@@ -8,9 +8,8 @@ each ``#`` is one digit, so ``####`` is 4 digits; with ``hash_style="oiio"`` (oi
 """
 from __future__ import annotations
 
-import os
-
 import functools
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path

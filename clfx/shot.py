@@ -167,8 +167,7 @@ class ShotAnalysis:
         except RecursionError:
             raise InputError(f"shot analysis {shown(path)}: not valid JSON (nested too deeply)") from None
         except ValueError as exc:  # json's own message says where; _no_constant's names NaN or Infinity
-            why = str(exc) if "JSON allows" in str(exc) else f"{str(exc)[:80]}"
-            raise InputError(f"shot analysis {shown(path)}: not valid JSON ({why})") from None
+            raise InputError(f"shot analysis {shown(path)}: not valid JSON ({str(exc)[:80]})") from None
         if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
             raise InputError(f"shot analysis {shown(path)}: not a {SCHEMA} file")
         try:

@@ -36,8 +36,6 @@ for spec in sys.argv[4].split(","):
 print("BENCH " + json.dumps(out))
 """
 
-SIZES = {"720p": (1280, 720), "1080p": (1920, 1080), "4k": (3840, 2160)}
-
 
 def _run(tree: Path, device: str | None, runs: int, sizes: str) -> dict:
     rest = os.environ.get("PYTHONPATH", "")
@@ -61,6 +59,8 @@ def main(argv=None) -> int:
                     help="an existing copy of the base commit's files (e.g. from git archive) instead of a worktree")
     ap.add_argument("--json", default=None, help="also write every round as JSON")
     a = ap.parse_args(argv)
+    from tools.bench import SIZES
+
     specs = []
     for s in a.sizes.split(","):
         w, h = SIZES[s] if s in SIZES else (int(v) for v in s.lower().split("x"))

@@ -155,6 +155,11 @@ def settings_for_scoring(quality: str | None = None) -> GraphicsSettings:
     return s
 
 
+def _error_maps(images: Path | None, tag: str):
+    """name -> where its FLIP error map goes (None without --images)."""
+    return lambda name: images / f"flip_{name}_{tag}.png" if images is not None else None
+
+
 def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: bool = False,
                quality: str | None = None) -> dict:
     """Every score at the default settings (or at the ``quality`` preset's); with ``half``, at the
@@ -176,7 +181,7 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
                  "halo_bias": float((ao_ref[halo] - ao[halo]).mean()), "halo_pixels": int(halo.sum())}
     grey = lambda a: np.repeat(a[..., None], 3, -1)  # noqa: E731
     tone = lambda a: np.clip(a / (1 + a), 0, 1) ** (1 / 2.2)  # noqa: E731 - a fixed display for light buffers
-    maps = (lambda name: images / f"flip_{name}_{tag}.png") if images is not None else (lambda name: None)  # noqa: E731
+    maps = _error_maps(images, tag)
     out["ao"]["flip"] = flip_scores(grey(ao_ref), grey(ao), error_map=maps("ao"))
 
     gi_ref = _run(rt, [ReferencePass("gi")], ["reference"], w, h)["reference"][..., :3]
@@ -216,7 +221,7 @@ def score_dof(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: 
               quality: str | None = None) -> dict:
     """DoF against the thin-lens reference at f/1.8 and f/0.5 (physical, focus 5 m, max_r 64): PSNR of the
     display image, the no-DoF baseline's, LDR-FLIP, and the DoF pass's device time (ms, median of 5)."""
-    maps = (lambda name: images / f"flip_{name}_{tag}.png") if images is not None else (lambda name: None)  # noqa: E731
+    maps = _error_maps(images, tag)
     out = {}
     for f_stop in (1.8, 0.5):
         d = GraphicsSettings()  # only the preset's depth of field: no SSAO or bloom, which the reference lacks

@@ -97,12 +97,11 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     # DoF blurs the lit scene colour - with the screen-space lighting in it, so that the lens blurs reflections
     # and AO too (their edges stayed sharp over a blurred image); bloom reads the DoF result (docs/conventions.md,
     # section 4)
-    d = settings.depth_of_field
-    split = (d.enabled and screen_space and not settings.ssao_visualization
-             and not (d.visualize_coc or d.visualize_tilt_shift))
+    dof = DepthOfFieldPass(settings, camera)
+    split = dof.enabled and screen_space and not settings.ssao_visualization and not dof.visualizing
     if split:
         graph.add_pass(PostProcessPass(settings, output="scene_color", stage="lighting", name="LightingCompositePass"))
-    graph.add_pass(DepthOfFieldPass(settings, camera))
+    graph.add_pass(dof)
     graph.add_pass(BloomPass(settings))
     hdr = settings.effects.placement is EffectsPlacement.Hdr
     customs = [CustomEffect.from_spec(spec) for spec in settings.effects.custom]

@@ -144,8 +144,7 @@ class DepthOfFieldPass(Pass):
     @property
     def highlight_scatter(self) -> bool:
         """Isolated highlights spread as exact discs (``depth_of_field.highlight_scatter``; not in the debug views)."""
-        d = self.settings.depth_of_field
-        return bool(d.highlight_scatter) and not (d.visualize_coc or d.visualize_tilt_shift)
+        return bool(self.settings.depth_of_field.highlight_scatter) and not self.visualizing
 
     @property
     def visualizing(self) -> bool:
