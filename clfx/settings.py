@@ -411,6 +411,10 @@ class Temporal(_Validated):
     weights: str = _f("box", "how the earlier frames weigh: box (all alike: the least noise and flicker) or tapered "
                       "(less with age: the recent frames count more, so the result lags the moving view less)",
                       kind="choice", choices=("box", "tapered"), flag="temporal-weights")
+    split: int = _f(1, "each frame spends 1/split of SSGI's rays and SSAO's hemisphere samples (at least 1 ray, 4 "
+                    "samples) and of GTAO's slices (at least 2); the noise turns per frame, so consecutive frames "
+                    "take the others and the accumulation averages them (cheaper per frame; noisier until the "
+                    "window has filled)", lo=1, hi=8, flag="temporal-split")
     ssao: bool = _f(True, "accumulate SSAO (when temporal is on)", flag="temporal-ssao")
     ssgi: bool = _f(True, "accumulate SSGI (when temporal is on)", flag="temporal-ssgi")
     depth_tolerance: float = _f(0.02, "an earlier frame's pixel is rejected when it lies farther than this share "
@@ -686,6 +690,9 @@ class GraphicsSettings(_Validated):
                                    "depth-aware")
     bilateral_separable: bool = _f(True, "SSAO/SSGI/SSR blurs as a row pass then a column pass (2 (2r + 1) taps "
                                    "instead of (2r + 1)^2; an approximation of the square)")
+    bilateral_edges: bool = _f(True, "the separable blurs weigh each tap by the edges crossed on the way to it, "
+                               "computed once per pixel (no per-tap exp or guide read); off: each tap against the "
+                               "centre")
     reconstruct_normals: bool = _f(False, "SSAO/SSGI/SSR: reconstruct view-space normals from depth when the "
                                    "input has none (exact on planes, one-pixel errors at silhouettes)")
     # depth of field and grading

@@ -103,6 +103,48 @@ def test_still_frames_average_their_raw_results_and_noise_turns(runtime):
     assert np.abs(c["ssao"] - conv).mean() < 0.75 * np.abs(raws[2] - conv).mean()
 
 
+def test_split_spends_a_share_of_the_samples_and_converges_to_the_full_count(runtime):
+    """temporal.split = 4: each accumulated frame's SSGI takes 2 of the 8 rays and GTAO 2 of its 4 slices (its
+    least; a single frame and an effect left out of the accumulation keep all); on a still camera the accumulated
+    frames end nearer the estimator's converged result than one frame at full samples without accumulation, for
+    AO and GI alike."""
+    from clfx.passes.ssao import SsaoPass
+    from clfx.passes.ssgi import SsgiPass
+    from clfx.temporal import TemporalFrame
+
+    s = _settings(weights="box", split=4)
+    state = TemporalFrame(frame=2, offset=(0.25, 0.5), slot=0, slots=2)
+    ao, gi = SsaoPass(s), SsgiPass(s)
+    assert ao.per_frame("ssao", s.ssao_slices) == 4 and gi.per_frame("ssgi", s.ssgi_ray_count) == 8  # no state
+    ao.temporal = gi.temporal = state
+    assert ao.per_frame("ssao", s.ssao_slices) == 1 and gi.per_frame("ssgi", s.ssgi_ray_count) == 2
+    assert ao.per_frame("ssao", 3) == 1 and ao.per_frame("ssao", 16, least=4) == 4
+    from tests.helpers import run_passes
+    from tests.test_ssao import demo_gbuffer
+    gb, gcam = demo_gbuffer(runtime, 32, 24)
+    gtao = SsaoPass(s, gcam)
+    gtao.temporal = state
+    _, plan = run_passes(runtime, [gtao], {"depth": gb["depth"], "normals": gb["normals"]}, outputs=("ssao_raw",))
+    assert int(dict(plan.plan.steps[0].args)["slices"].value[0]) == 2
+    s.temporal.ssgi = False
+    assert gi.per_frame("ssgi", s.ssgi_ray_count) == 8
+    s.temporal.ssgi = True
+    cam = _camera(0)
+    seq = FrameProcessor(runtime, s, dither_bits=0).sequence(())
+    for f in range(1, 9):
+        acc = seq.demo(W, H, f, camera=cam, capture=("ssao", "ssgi")).intermediates
+    full = FrameProcessor(runtime, _settings(False), dither_bits=0).demo(W, H, camera=cam, capture=("ssao", "ssgi"))
+    conv = []
+    for seed in range(1, 9):
+        one = _settings(False)
+        one.noise_seed = seed
+        conv.append(FrameProcessor(runtime, one, dither_bits=0).demo(W, H, camera=cam, capture=("ssao", "ssgi"))
+                    .intermediates)
+    for k, share in (("ssao", 0.8), ("ssgi", 1.0)):  # (measured on PoCL: 0.41x and 0.89x)
+        c = np.mean([v[k].astype(np.float64) for v in conv], axis=0)
+        assert np.abs(acc[k] - c).mean() < share * np.abs(full.intermediates[k] - c).mean(), k
+
+
 def test_a_single_frame_is_processed_as_before(runtime):
     """FrameProcessor.process without a sequence (the Python API's single frame) ignores temporal settings."""
     s = _settings()

@@ -548,7 +548,8 @@ def environment(rt: Runtime) -> dict:
 def bench_temporal(rt: Runtime, w: int, h: int, frames: int = 16) -> dict:
     """Temporal accumulation's device time: the demo scene through a FrameSequence on a moving camera (5 cm
     dolly and 3 cm pan a frame), SSAO and SSGI on, each frame alone (temporal off), alone at 4x the samples,
-    and accumulated (temporal on), the three interleaved frame by frame: per-pass medians over the frames after
+    accumulated (temporal on), and accumulated at a quarter of the samples a frame (temporal.split 4), the four
+    interleaved frame by frame: per-pass medians over the frames after
     the window has filled (the passes' cost does not depend on the frame otherwise), and the ratios to the
     single frame."""
     from clfx.pipeline import FrameProcessor
@@ -556,12 +557,14 @@ def bench_temporal(rt: Runtime, w: int, h: int, frames: int = 16) -> dict:
 
     out = {"size": [w, h], "frames": frames, "runs": {}}
     runs = {}
-    for name, temporal, samples in (("single", False, 1), ("temporal", True, 1), ("single 4x", False, 4)):
+    for name, temporal, samples, split in (("single", False, 1, 1), ("temporal", True, 1, 1),
+                                           ("single 4x", False, 4, 1), ("temporal 1/4", True, 1, 4)):
         s = GraphicsSettings()
         s.ssao_enabled = s.ssgi_enabled = True
         s.ssao_slices *= samples
         s.ssgi_ray_count *= samples
         s.temporal.enabled = temporal
+        s.temporal.split = split
         runs[name] = (FrameProcessor(rt, s, dither_bits=0).sequence(()), [])
     for f in range(1, frames + 1):  # the three runs frame by frame, interleaved: the machine's drift is shared
         for seq, times in runs.values():
@@ -579,7 +582,8 @@ def bench_temporal(rt: Runtime, w: int, h: int, frames: int = 16) -> dict:
                      "ssao+ssgi": (group(temporal, "Ssao") + group(temporal, "Ssgi")) /
                                   (group(single, "Ssao") + group(single, "Ssgi")),
                      "chain": sum(temporal.values()) / sum(single.values()),
-                     "single 4x chain": sum(out["runs"]["single 4x"].values()) / sum(single.values())}
+                     "single 4x chain": sum(out["runs"]["single 4x"].values()) / sum(single.values()),
+                     "temporal 1/4 chain": sum(out["runs"]["temporal 1/4"].values()) / sum(single.values())}
     return out
 
 
@@ -609,10 +613,10 @@ def main(argv: list[str] | None = None) -> int:
         r = bench_temporal(rt, tw, th, frames=10 if a.smoke else 16)
         passes = list(r["runs"]["temporal"])
         print(f"clfx bench --temporal on {rt.info.short()}, {tw}x{th}, {r['frames']} frames (device ms, median)")
-        print(f"{'pass':22s}" + "".join(f"{n:>12s}" for n in r["runs"]))
+        print(f"{'pass':22s}" + "".join(f"{n:>14s}" for n in r["runs"]))
         for p in passes:
-            print(f"{p:22s}" + "".join(f"{run.get(p, 0.0):12.2f}" for run in r["runs"].values()))
-        print(f"{'chain':22s}" + "".join(f"{sum(run.values()):12.2f}" for run in r["runs"].values()))
+            print(f"{p:22s}" + "".join(f"{run.get(p, 0.0):14.2f}" for run in r["runs"].values()))
+        print(f"{'chain':22s}" + "".join(f"{sum(run.values()):14.2f}" for run in r["runs"].values()))
         print("temporal / single: " + ", ".join(f"{k} {v:.2f}x" for k, v in r["ratios"].items()))
         if a.json:
             with open(a.json, "w") as fh:

@@ -9,7 +9,9 @@ chain (SSAO, SSGI at their defaults otherwise):
 * ``single``: each frame alone (temporal off: the same noise every frame, as before);
 * ``single 2x``, ``single 4x``: each frame alone at two and four times the samples (``ssao_slices`` and
   ``ssgi_ray_count`` x2, x4);
-* ``temporal``: ``temporal.enabled`` at the default samples, the shot in order through one FrameSequence.
+* ``temporal``: ``temporal.enabled`` at the default samples, the shot in order through one FrameSequence;
+* ``temporal 1/4``: the same with ``temporal.split = 4``: each frame spends a quarter of the slices and rays
+  (the speed lever: compare its time and scores with ``single``, full samples without accumulation).
 
 Scores (surface pixels; SSGI without the emitter), each the mean over the shot's frames and the mean over its
 last frames (``--settled``: those with a full history; the frames right after the cut build theirs):
@@ -55,7 +57,7 @@ from tools.quality import AO_DISTANCE, _run, _up
 TEMPORAL: dict = {}
 
 
-def settings(temporal: bool = False, samples: int = 1, seed: int = 0) -> GraphicsSettings:
+def settings(temporal: bool = False, samples: int = 1, seed: int = 0, split: int = 1) -> GraphicsSettings:
     s = GraphicsSettings()
     for k, v in TEMPORAL.items():
         setattr(s.temporal, k, v)
@@ -65,6 +67,7 @@ def settings(temporal: bool = False, samples: int = 1, seed: int = 0) -> Graphic
     s.ssgi_ray_count *= samples
     s.noise_seed = seed
     s.temporal.enabled = temporal
+    s.temporal.split = split
     s.color_grading.dither = False
     return s
 
@@ -132,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default=None)
     ap.add_argument("--json", default=None)
     ap.add_argument("--cache", default=None, help="keep the references in this .npz (reused when it matches)")
-    ap.add_argument("--runs", default="single,single 2x,single 4x,temporal", help="which runs (comma-separated)")
+    ap.add_argument("--runs", default="single,single 2x,single 4x,temporal,temporal 1/4",
+                    help="which runs (comma-separated)")
     ap.add_argument("--window", type=int, default=None, help="temporal.frames of the temporal run")
     ap.add_argument("--locked-off", action="store_true", help="a still camera (the first frame's) for every frame: "
                     "the noise alone, no view change")
@@ -168,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     runs, times = {}, {}
     chosen = a.runs.split(",")
     for name, s in (("single", settings()), ("single 2x", settings(samples=2)), ("single 4x", settings(samples=4)),
-                    ("temporal", settings(True))):
+                    ("temporal", settings(True)), ("temporal 1/4", settings(True, split=4))):
         if name in chosen or name == "single":
             runs[name], times[name] = run_shot(rt, s, cams, cut)
     for k, (_, _, alb, _) in enumerate(runs["single"]):

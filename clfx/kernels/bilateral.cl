@@ -17,6 +17,16 @@
  *   1 - RGB (SSGI light), alpha copied; sky centres -> 0
  *   2 - SSR (rgb, confidence): rgb is averaged with weight x confidence (unhit taps do not darken the
  *       colour), confidence with the plain weight; sky centres -> 0
+ *
+ * The edge blur (bilateral_edges, the default): bilateral_edge_weights computes, once per pixel p, the weight
+ * of the edge to its right neighbour and to the one below (the same depth and normal terms for the pair, the
+ * depth scaled by the nearer of the two: min(z_p, z_q)), stored as float16 in two planes (rows, columns);
+ * 0 where either side is sky or outside; a sky pixel's edges are -1 (its centre marker). bilateral_edge_blur then runs along a row, then a
+ * column: tap c + i weighs spatial(i) x the product of the edges crossed between c and c + i, so per tap it
+ * reads one value and one edge and multiplies (no exp, no guide). On a surface whose depth changes
+ * monotonically the product of the depth terms is about the centre's own term exp(-|z_q - z_c| / (k z)); an
+ * edge that stops the walk (a silhouette, a crease) stops every tap beyond it. spatial(i) =
+ * exp(-i^2 / (2 sigma^2)) comes from a table (`gauss`, radius + 1 entries).
  */
 #include "clfx_view.h"
 
@@ -128,4 +138,93 @@ __kernel void bilateral_blur(__global const uchar* restrict src, int w, int h, _
         }
     }
     clfx_store(dst, ci, bilateral_result(acc, wsum, csum, centre), SRC_CH, SRC_HALF);
+}
+
+/* The weight of the edge between neighbours p and q (see the header): 0 unless both are surface. */
+inline float bilateral_pair(int surf_p, float zp, float3 np_, int surf_q, float zq, float3 nq, float depth_k,
+                            int depth_hard)
+{
+    if (!surf_p || !surf_q) return 0.0f;
+    float dz = fabs(zq - zp), dk = depth_k * fmin(zp, zq);
+    float wd = depth_hard ? (dz <= dk ? 1.0f : 0.0f) : exp(-dz / dk);
+    return wd * bilateral_normal_weight(dot(np_, nq));
+}
+
+/* depth, normals -> edges: two float16 planes of the blur's image size, the edges to (x + 1, y), then those
+ * to (x, y + 1). */
+__kernel CLFX_VECTORIZE void bilateral_edge_weights(__global const float* restrict depth,
+                                                    __global const uchar* restrict normals, int fw, int fh,
+                                                    __global half* restrict edges, int w, int h, float background,
+                                                    float depth_k, int depth_hard)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    float zc = 0.0f, zr = 0.0f, zd = 0.0f;
+    float3 nc = (float3)(0.0f), nr = (float3)(0.0f), nd = (float3)(0.0f);
+    int sc = clfx_surface(depth, normals, GUIDE(x, y), background, &zc, &nc);
+    int sr = x + 1 < w && clfx_surface(depth, normals, GUIDE(x + 1, y), background, &zr, &nr);
+    int sd = y + 1 < h && clfx_surface(depth, normals, GUIDE(x, y + 1), background, &zd, &nd);
+    float2 e = sc ? (float2)(bilateral_pair(sc, zc, nc, sr, zr, nr, depth_k, depth_hard),
+                             bilateral_pair(sc, zc, nc, sd, zd, nd, depth_k, depth_hard))
+                  : (float2)(-1.0f);
+    vstore_half(e.x, y * w + x, edges);  /* two planes: the rows' edges, then the columns' */
+    vstore_half(e.y, w * h + y * w + x, edges);
+}
+
+/* The tap pair at distance i along the axis: the edge forwards is stored at element offset FWD_E from the
+ * centre (c + i - 1 along the axis), the one backwards at the backward tap itself, BACK_Q (c - i); FWD_Q and
+ * BACK_Q are the taps' offsets, clamped to the frame by the caller where needed; the edges lie in the plane of
+ * the axis (`plane`). */
+#define BILATERAL_EDGE_TAPS(FWD_E, FWD_Q, BACK_Q, BACK_OK)                                                 \
+    up *= fmax(vload_half(plane + ci + (FWD_E), edges), 0.0f);                                             \
+    down *= (BACK_OK) ? fmax(vload_half(plane + ci + (BACK_Q), edges), 0.0f) : 0.0f;                       \
+    bilateral_add(clfx_load(src, ci + (FWD_Q), SRC_CH, SRC_HALF), gauss[i] * up, &acc, &wsum, &csum);      \
+    bilateral_add(clfx_load(src, ci + (BACK_Q), SRC_CH, SRC_HALF), gauss[i] * down, &acc, &wsum, &csum);
+
+/* src + edges -> dst along one axis (0: the row, 1: the column; each kernel below passes a constant, so once
+ * inlined the taps' addresses are affine in the work-item and load as vectors) over `radius` taps each side.
+ * Away from the frame's ends (all but `radius` pixels at each end) no index needs clamping. */
+inline void bilateral_edge_blur(__global const uchar* restrict src, int w, int h, __global const half* restrict edges,
+                                __global uchar* restrict dst, int radius, __global const float* restrict gauss,
+                                const int axis)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    int ci = y * w + x;
+    float4 centre = clfx_load(src, ci, SRC_CH, SRC_HALF);
+    if (vload_half(ci, edges) < 0.0f) {  /* a sky centre */
+        clfx_store(dst, ci, bilateral_sky(centre), SRC_CH, SRC_HALF);
+        return;
+    }
+    int pos = axis ? y : x, len = axis ? h : w, stride = axis ? w : 1, plane = axis * w * h;
+    float4 acc = (float4)(0.0f);
+    float wsum = 0.0f, csum = 0.0f;
+    bilateral_add(centre, gauss[0], &acc, &wsum, &csum);
+    float up = 1.0f, down = 1.0f;  /* the products of the edges crossed so far, forwards and backwards */
+    if (pos >= radius && pos + radius < len) {
+        for (int i = 1; i <= radius; ++i) {
+            BILATERAL_EDGE_TAPS((i - 1) * stride, i * stride, -i * stride, 1)
+        }
+    } else {
+        /* the frame's last pixel has edge 0 forwards, so the clamped taps beyond it carry no weight */
+        for (int i = 1; i <= radius; ++i) {
+            int ef = min(pos + i - 1, len - 1) - pos, qf = min(pos + i, len - 1) - pos, qb = max(pos - i, 0) - pos;
+            BILATERAL_EDGE_TAPS(ef * stride, qf * stride, qb * stride, pos - i >= 0)
+        }
+    }
+    clfx_store(dst, ci, bilateral_result(acc, wsum, csum, centre), SRC_CH, SRC_HALF);
+}
+
+__kernel CLFX_VECTORIZE void bilateral_edge_rows(__global const uchar* restrict src, int w, int h,
+                                                 __global const half* restrict edges, __global uchar* restrict dst,
+                                                 int radius, __global const float* restrict gauss)
+{
+    bilateral_edge_blur(src, w, h, edges, dst, radius, gauss, 0);
+}
+
+__kernel CLFX_VECTORIZE void bilateral_edge_cols(__global const uchar* restrict src, int w, int h,
+                                                 __global const half* restrict edges, __global uchar* restrict dst,
+                                                 int radius, __global const float* restrict gauss)
+{
+    bilateral_edge_blur(src, w, h, edges, dst, radius, gauss, 1);
 }

@@ -3,7 +3,9 @@ SsgiBlurPass and SsrBlurPass, each a guide pack and a blur of its pass's raw buf
 from __future__ import annotations
 
 from clfx.errors import GraphError
-from clfx.graph import F32, I32, Buf, Out, Read, Resource, Step
+import numpy as np
+
+from clfx.graph import F32, I32, Buf, Const, Out, Read, Resource, Step
 from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass
 from clfx.plan import PassContext
 
@@ -35,7 +37,14 @@ class BilateralBlurPass(ScreenSpacePass):
     def separable(self) -> bool:
         return bool(self.settings.bilateral_separable)
 
+    def edges(self) -> bool:
+        """The edge blur (bilateral.cl's header): separable, with the weights between neighbours computed once."""
+        return self.separable() and bool(self.settings.bilateral_edges)
+
     def internal_resources(self, width: int, height: int) -> tuple[Resource, ...]:
+        if self.edges():
+            return (Resource(f"{self.dst}_edges", 2, "float16", self.scale()),
+                    Resource(f"{self.dst}_rows", self.channels, self.dtype, self.scale()))
         res = (Resource(f"{self.dst}_guide", 4, "float32", self.scale()),)
         if self.separable():  # the rows' result, which the columns pass reads
             res += (Resource(f"{self.dst}_rows", self.channels, self.dtype, self.scale()),)
@@ -54,6 +63,8 @@ class BilateralBlurPass(ScreenSpacePass):
         opts += src.build_defines("SRC") + (f"-DBLUR_MODE={self.mode}", f"-DSAME_SIZE={int(same)}",
                                             f"-DNORMAL_POW={self.normal_pow}")
         size = (src.width, src.height)
+        if self.edges():
+            return self._edge_steps(guides, opts, src, r, sigma, size)
         pack = {**guides, "guide": guide, "w": I32(src.width), "h": I32(src.height),
                 "background": F32(self.settings.background_depth)}
         blur = {"src": Buf(self.src), "w": I32(src.width), "h": I32(src.height), "guide": guide,
@@ -67,6 +78,19 @@ class BilateralBlurPass(ScreenSpacePass):
         along_y = {**blur, "src": rows, "radius_x": I32(0)}
         return steps + [Step("bilateral_blur", size, along_x, kernel_file="bilateral.cl", options=opts),
                         Step("bilateral_blur", size, along_y, kernel_file="bilateral.cl", options=opts)]
+
+    def _edge_steps(self, guides: dict, opts: tuple, src, r: int, sigma: float, size: tuple) -> list[Step]:
+        edges, rows = Out(f"{self.dst}_edges"), Out(f"{self.dst}_rows")
+        gauss = np.exp(-np.arange(r + 1, dtype=np.float64) ** 2 / (2.0 * sigma * sigma)).astype(np.float32)
+        weights = {**guides, "edges": edges, "w": I32(src.width), "h": I32(src.height),
+                   "background": F32(self.settings.background_depth), "depth_k": F32(self.depth_k),
+                   "depth_hard": I32(1 if self.depth_hard else 0)}
+        blur = {"src": Buf(self.src), "w": I32(src.width), "h": I32(src.height), "edges": edges, "dst": rows,
+                "radius": I32(r), "gauss": Const(gauss, "bilateral spatial weights")}
+        return [Step("bilateral_edge_weights", size, weights, kernel_file="bilateral.cl", options=opts),
+                Step("bilateral_edge_rows", size, blur, kernel_file="bilateral.cl", options=opts),
+                Step("bilateral_edge_cols", size, {**blur, "src": rows, "dst": Out(self.dst)},
+                     kernel_file="bilateral.cl", options=opts)]
 
 
 class SsaoBlurPass(BilateralBlurPass):

@@ -54,14 +54,17 @@ class SsaoPass(ScreenSpacePass):
         guides, opts = self.guides(ctx)
         out = ctx.output_desc("ssao_raw")
         if s.ssao_method is SsaoMethod.Gtao:
+            # temporal.split: GTAO keeps 2 slices a frame at least (docs/processing.md: with one its accumulated
+            # ratio of sums drifts from the full estimate)
+            slices = self.per_frame("ssao", s.ssao_slices, least=min(2, s.ssao_slices))
             args = {**guides, "out": Out("ssao_raw"), "ow": I32(out.width), "oh": I32(out.height),
                     "cam": Cam(self.camera, self.name), "radius": F32(s.ssao_radius), "falloff": F32(s.ssao_falloff),
-                    "thickness": F32(s.ssao_thickness), "slices": I32(s.ssao_slices), "steps": I32(s.ssao_steps),
+                    "thickness": F32(s.ssao_thickness), "slices": I32(slices), "steps": I32(s.ssao_steps),
                     "intensity": F32(s.ssao_intensity), "background": F32(s.background_depth),
                     "seed": U32(s.noise_seed), "frame_offset": self.frame_offset("ssao")}
             return [Step("ssao_gtao", (out.width, out.height), args, kernel_file="ssao.cl",
                          options=opts + out.build_defines("OUT") + ("-DSSAO_GTAO=1",))]
-        kv = ssao_kernel(s.ssao_sample_count)
+        kv = ssao_kernel(self.per_frame("ssao", s.ssao_sample_count, least=4))
         args = {**guides, "kernel_vectors": Const(kv, "ssao hemisphere"), "n_samples": I32(len(kv)),
                 "out": Out("ssao_raw"), "ow": I32(out.width), "oh": I32(out.height),
                 "cam": Cam(self.camera, self.name), "radius": F32(s.ssao_radius), "bias": F32(s.ssao_bias),

@@ -27,7 +27,7 @@ class SsgiPass(ScreenSpacePass):
         out = ctx.output_desc("ssgi_raw")
         args = {"scene": Buf("scene_color"), **guides, "out": Out("ssgi_raw"), "ow": I32(out.width),
                 "oh": I32(out.height), "cam": Cam(self.camera, self.name), "radius": F32(s.ssgi_radius),
-                "thickness": F32(s.ssgi_thickness), "ray_count": I32(s.ssgi_ray_count),
+                "thickness": F32(s.ssgi_thickness), "ray_count": I32(self.per_frame("ssgi", s.ssgi_ray_count)),
                 "max_steps": I32(s.ssgi_max_steps), "background": F32(s.background_depth),
                 "seed": U32(s.noise_seed), "frame_offset": self.frame_offset("ssgi")}
         return [Step("ssgi_compute", (out.width, out.height), args, kernel_file="ssgi.cl",

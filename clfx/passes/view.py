@@ -43,6 +43,13 @@ class ScreenSpacePass(Pass):
             return F2(*self.temporal.offset)
         return F2(0.0, 0.0)
 
+    def per_frame(self, effect: str, count: int, least: int = 1) -> int:
+        """How many of ``count`` samples ``effect`` spends this frame: all, or 1/temporal.split of them (at
+        least ``least``) under temporal accumulation."""
+        if temporal_active(self.settings, self.temporal, effect):
+            return max(least, -(-count // self.settings.temporal.split))
+        return count
+
     def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, name: str | None = None) -> None:
         super().__init__(name)
         self.settings = settings

@@ -185,6 +185,17 @@ def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensi
     return np.where(valid & (unoccluded > 0), vis, 1.0)
 
 
+def _blur_guides(oh, ow, depth, normals, background):
+    """Per pixel of an (oh, ow) blur image: the depth and unit normal of the full-res pixel it stands for, and
+    whether that is sky (or has no normal)."""
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    _, _, _, _, gx, gy = guide_pixels(ow, oh, w, h)
+    z = depth[gy, gx]
+    n = unit_normals(normals)[gy, gx]
+    return z, n, is_sky(z, background) | (np.sum(n * n, axis=-1) == 0)
+
+
 def bilateral_separable(src, depth, normals, radius, depth_k=0.05, depth_hard=False, normal_pow=8, mode=0,
                         background=1e9):
     """The separable blur: :func:`bilateral` restricted to the row through each pixel, then to the column
@@ -207,12 +218,7 @@ def bilateral(src, depth, normals, radius, depth_k=0.05, depth_hard=False, norma
     if scalar:
         src = src[..., None]
     oh, ow = src.shape[:2]
-    depth = np.asarray(depth, np.float64)
-    h, w = depth.shape
-    _, _, _, _, gx, gy = guide_pixels(ow, oh, w, h)
-    z = depth[gy, gx]
-    n = unit_normals(normals)[gy, gx]
-    sky = is_sky(z, background) | (np.sum(n * n, axis=-1) == 0)
+    z, n, sky = _blur_guides(oh, ow, depth, normals, background)
     sigma = max(0.5 * radius, 0.5)
     acc = np.zeros_like(src)
     wsum = np.zeros((oh, ow))
@@ -245,20 +251,101 @@ def bilateral(src, depth, normals, radius, depth_k=0.05, depth_hard=False, norma
             else:
                 acc += wgt[..., None] * v
             wsum += wgt
+    out = np.where(sky[..., None], _sky_value(src, mode), _blur_result(acc, wsum, csum, src, mode))
+    return out[..., 0] if scalar else out
+
+
+def _blur_result(acc, wsum, csum, src, mode):
+    """The blurred value from the weighted sums (bilateral.cl, bilateral_result): mode 0 the mean, 1 the mean
+    with src's alpha, 2 colour over the confidence-weighted sum and confidence over the plain one."""
     ws = np.where(wsum > 0, wsum, 1.0)[..., None]
     if mode == 0:
-        out = acc / ws
-        out = np.where(sky[..., None], src, out)
-    elif mode == 1:
+        return acc / ws
+    if mode == 1:
         out = acc / ws
         out[..., 3] = src[..., 3]
-        out = np.where(sky[..., None], np.concatenate([np.zeros_like(src[..., :3]), src[..., 3:]], -1), out)
-    else:
-        out = np.empty_like(src)
-        cs = np.where(csum > 0, csum, 1.0)
-        out[..., :3] = np.where((csum > 0)[..., None], acc[..., :3] / cs[..., None], 0.0)
-        out[..., 3] = acc[..., 3] / ws[..., 0]
-        out = np.where(sky[..., None], 0.0, out)
+        return out
+    out = np.empty_like(src)
+    cs = np.where(csum > 0, csum, 1.0)
+    out[..., :3] = np.where((csum > 0)[..., None], acc[..., :3] / cs[..., None], 0.0)
+    out[..., 3] = acc[..., 3] / ws[..., 0]
+    return out
+
+
+def _sky_value(src, mode):
+    """What a sky centre becomes: its value (mode 0), only its alpha (1), 0 (2)."""
+    if mode == 0:
+        return src
+    keep = np.zeros_like(src)
+    if mode == 1:
+        keep[..., 3] = src[..., 3]
+    return keep
+
+
+def bilateral_edge_weights(oh, ow, depth, normals, depth_k=0.05, depth_hard=False, normal_pow=8, background=1e9):
+    """The edges of the edge blur (bilateral.cl, bilateral_edge_weights) on an (oh, ow) image over the guides:
+    (ex, ey, sky), ex[y, x] the weight between (x, y) and (x + 1, y), ey to (x, y + 1), both rounded to float16
+    as they are stored; 0 where either pixel is sky or outside."""
+    z, n, sky = _blur_guides(oh, ow, depth, normals, background)
+
+    def pair(za, na, sa, zb, nb, sb):
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            zm = np.minimum(za, zb)
+            dz = np.abs(za - zb)
+            wd = (dz <= depth_k * zm).astype(np.float64) if depth_hard else np.exp(-dz / (depth_k * zm))
+            wn = np.maximum(np.sum(na * nb, axis=-1), 0.0) ** normal_pow
+            return np.where(sa | sb, 0.0, wd * wn)
+
+    ex = np.zeros((oh, ow))
+    ey = np.zeros((oh, ow))
+    ex[:, :-1] = pair(z[:, :-1], n[:, :-1], sky[:, :-1], z[:, 1:], n[:, 1:], sky[:, 1:])
+    ey[:-1] = pair(z[:-1], n[:-1], sky[:-1], z[1:], n[1:], sky[1:])
+    f16 = lambda a: a.astype(np.float16).astype(np.float64)  # noqa: E731
+    return f16(ex), f16(ey), sky
+
+
+def bilateral_edges(src, depth, normals, radius, depth_k=0.05, depth_hard=False, normal_pow=8, mode=0,
+                    background=1e9):
+    """The edge blur (bilateral_edges): along each row, then each column of that result, tap c + i weighs
+    exp(-i^2 / (2 sigma^2)) (sigma = max(radius / 2, 0.5)) times the product of the edges between c and c + i
+    (:func:`bilateral_edge_weights`). Modes and sky as in :func:`bilateral`."""
+    src = np.asarray(src, np.float64)
+    scalar = src.ndim == 2
+    if scalar:
+        src = src[..., None]
+    oh, ow = src.shape[:2]
+    ex, ey, sky = bilateral_edge_weights(oh, ow, depth, normals, depth_k, depth_hard, normal_pow, background)
+    sigma = max(0.5 * radius, 0.5)
+
+    def along(img, e, axis):
+        img = np.moveaxis(img, axis, 1)  # the blur's axis as axis 1
+        e = np.moveaxis(e, axis, 1)
+        n = img.shape[1]
+        acc = img.copy() if mode != 2 else np.concatenate([img[..., :3] * img[..., 3:], img[..., 3:]], -1)
+        wsum = np.ones(img.shape[:2])
+        csum = img[..., 3].copy() if mode == 2 else None
+        for sign in (1, -1):
+            path = np.ones(img.shape[:2])
+            for i in range(1, radius + 1):
+                # the edge crossed going from c + sign (i - 1) to c + sign i, zero beyond the frame
+                idx = np.arange(n) + (sign * (i - 1) if sign > 0 else -i)
+                ok = (idx >= 0) & (idx < n) & (np.arange(n) + sign * i >= 0) & (np.arange(n) + sign * i < n)
+                ec = np.where(ok[None, :], e[:, np.clip(idx, 0, n - 1)], 0.0)
+                path = path * ec
+                q = np.clip(np.arange(n) + sign * i, 0, n - 1)
+                wgt = np.exp(-i * i / (2 * sigma * sigma)) * path
+                v = img[:, q]
+                if mode == 2:
+                    acc[..., :3] += (wgt * v[..., 3])[..., None] * v[..., :3]
+                    acc[..., 3] += wgt * v[..., 3]
+                    csum += wgt * v[..., 3]
+                else:
+                    acc += wgt[..., None] * v
+                wsum += wgt
+        return np.moveaxis(_blur_result(acc, wsum, csum, img, mode), 1, axis)
+
+    rows = np.where(sky[..., None], _sky_value(src, mode), along(src, ex, 1))
+    out = np.where(sky[..., None], _sky_value(rows, mode), along(rows, ey, 0))
     return out[..., 0] if scalar else out
 
 
