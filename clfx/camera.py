@@ -18,6 +18,9 @@ import numpy as np
 from clfx.errors import ClfxError, InputError, shown
 from clfx.files import read_input_text
 
+#: which image side a sensor size spans (Blender's sensor fit): auto the larger, or horizontal, vertical
+SENSOR_FITS = ("auto", "horizontal", "vertical")
+
 #: the largest camera file read (one camera is a few hundred bytes)
 MAX_CAMERA_BYTES = 4 << 20
 

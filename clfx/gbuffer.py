@@ -38,6 +38,12 @@ ROLES: tuple[Role, ...] = (
 #: in the previous frame, in pixels, y pointing up (Blender's Vector pass: its first two channels; Arnold's
 #: motionvector is read alike); y-down: the same with y pointing down (clfx's own axes)
 MOTION_CONVENTIONS = ("y-up", "y-down")
+#: the space a normals channel is in (auto: Blender's *.Normal and Arnold's N are world space, others view)
+NORMALS_SPACES = ("auto", "view", "world")
+#: what NaN or Inf in a colour input does: fail the frame, or repair it (NaN, -Inf -> 0; +Inf -> 65504)
+NONFINITE_POLICIES = ("error", "repair")
+#: how AOVs are written: as layers of one OUT.aovs.exr, or a file OUT.NAME.exr each
+AOV_FILE_MODES = ("layers", "separate")
 
 BY_ROLE: dict[str, Role] = {r.role: r for r in ROLES}
 BY_RESOURCE: dict[str, Role] = {r.resource: r for r in ROLES}

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence, Un
 import numpy as np
 
 from clfx.errors import GraphError
-from clfx.images import ImageDesc
+from clfx.buffers import ImageDesc
 
 if TYPE_CHECKING:
     from clfx.camera import Camera

@@ -18,7 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from clfx.camera import Camera
-from clfx.config import Config, IoOptions, parse_memory_size
+from clfx.config import Config, IoOptions
 from clfx.errors import ClfxError, InputError, SettingsError, UsageError
 from clfx.io import parse_input_spec
 from clfx.sequence import Pattern, has_frame_token, pattern
@@ -84,7 +84,7 @@ class Job:
 
         bits = check_output_path(output, io.bits if io.bits is not None else ("half" if io.linear else None),
                                  create_folder=True)
-        memory = None if io.max_memory is None else parse_memory_size(io.max_memory, "max_memory")
+        memory = None if io.max_memory is None else io.max_memory.parsed
         job = cls(inputs=list(inputs), output=output, frames=frames, settings=settings, bits=bits,
                   read_options=read_options(settings, io, read_limits(io, memory), config.origins),
                   aovs=tuple(io.aov),
@@ -115,9 +115,9 @@ class Job:
 
 def read_limits(io: IoOptions, max_memory: int | None = None):
     """The :class:`~clfx.limits.ReadLimits` of a run: [io] max_pixels (``--max-pixels``) and the memory budget."""
-    from clfx.limits import DEFAULT_MAX_PIXELS, ReadLimits, parse_max_pixels
+    from clfx.limits import DEFAULT_MAX_PIXELS, ReadLimits
 
-    return ReadLimits(DEFAULT_MAX_PIXELS if io.max_pixels is None else parse_max_pixels(io.max_pixels), max_memory)
+    return ReadLimits(DEFAULT_MAX_PIXELS if io.max_pixels is None else io.max_pixels.parsed, max_memory)
 
 
 def graph_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
@@ -367,5 +367,5 @@ def open_runtime(io: IoOptions, writing: str | None = None):
         from clfx.files import remove_stale_temporaries
 
         remove_stale_temporaries(Path(writing).parent)
-    memory = None if io.max_memory is None else parse_memory_size(io.max_memory, "max_memory")
+    memory = None if io.max_memory is None else io.max_memory.parsed
     return device_module().Runtime.create(io.device, memory)

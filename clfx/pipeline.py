@@ -97,7 +97,7 @@ class FrameProcessor:
         ``cryptomatte`` = (selected ids' bits, rank planes) of a ``--matte`` selection; ``temporal`` the frame's
         place in its shot (a :class:`FrameSequence` gives it). A frame whose graph had to be made anew (its
         temporal rings are empty) is planned without its history, and :attr:`history_lost` says so."""
-        self.settings.validate()
+        self.settings.check_once()
         self.history_lost = False
         loads = self.loads
         compiled = self._compiled_for(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)

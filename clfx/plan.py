@@ -20,7 +20,7 @@ import numpy as np
 
 from clfx.errors import GraphError
 from clfx.graph import FRAME, Arg, Buf, Cam, Const, Out, Pass, Read, RenderGraph, Resource, Ring, Scalar, Step, U32, F32, I32
-from clfx.images import ImageDesc
+from clfx.buffers import ImageDesc
 
 #: where the shipped kernels live (the executor adds it to every build's include path)
 KERNEL_DIR = Path(__file__).resolve().parent / "kernels"

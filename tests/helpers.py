@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from clfx.graph import I32, Buf, Out, Pass, Read, RenderGraph, Resource, Step
-from clfx.images import ImageDesc
+from clfx.buffers import ImageDesc
 
 
 def run_passes(runtime, passes, inputs: dict[str, np.ndarray], outputs=("output",), dtypes=None, frame=0,

@@ -123,7 +123,7 @@ def test_one_merge_with_the_flags_on_top(tmp_path):
 def test_the_old_colour_space_key_works_and_warns_once(tmp_path, caplog):
     import logging
 
-    import clfx.config as config
+    import clfx.config.layers as config
 
     config._warned.clear()
     (tmp_path / "clfx.toml").write_text('[io]\ncolorspace = "ACEScg"\n')
@@ -209,3 +209,33 @@ def test_an_ocio_config_alone_brings_its_default_view(tmp_path):
         settings={"color_management.config": "ocio://cg-config-latest", "color_management.view": "Un-tone-mapped"}))
     assert named.settings.color_management.display is None and named.settings.color_management.view == "Un-tone-mapped"
     assert load_config(cwd=tmp_path / "nowhere", env={}).settings.color_management.uses_view is False
+
+
+def test_a_run_validates_its_settings_once(tmp_path, monkeypatch):
+    """GraphicsSettings.validate() runs once per run - when the configuration is merged - for ``clfx demo`` and
+    for ``clfx process`` over a 3-frame sequence: planning, each frame and the trial chains that explain a missing
+    input do not check the settings again (a frame processor checks only values changed since: check_once)."""
+    from clfx.cli import main
+    from clfx.config.graphics import GraphicsSettings
+    from tests.test_temporal import _shot
+
+    calls = []
+    real = GraphicsSettings.validate
+    monkeypatch.setattr(GraphicsSettings, "validate", lambda self: calls.append(1) or real(self))
+    shot = _shot(tmp_path, frames=3, cut=0)
+    for argv in (["demo", "-o", str(tmp_path / "demo.png"), "--size", "64x36"],
+                 ["process", str(shot / "demo.%04d.exr"), "--camera", str(shot / "demo.%04d.json"), "--ssao",
+                  "--bloom", "-o", str(tmp_path / "out.%04d.png"), "--frames", "1-3"]):
+        calls.clear()
+        with pytest.raises(SystemExit) as done:
+            main(argv)
+        assert done.value.code in (0, None), argv
+        assert len(calls) == 1, (argv[0], len(calls))
+    s = GraphicsSettings()
+    s.ssr_fade_start, s.ssr_fade_end = 0.5, 0.6
+    calls.clear()
+    s.check_once()
+    s.check_once()  # unchanged: not again
+    s.ssr_fade_end = 0.7
+    s.check_once()  # changed since: checked
+    assert len(calls) == 2

@@ -1,5 +1,6 @@
 """The architecture, enforced: only clfx/device imports pyopencl, imports go one way
-(cli -> cluster -> batch -> job -> pipeline -> passes/configure -> graph/plan; pipeline -> device), the CLI
+(cli -> cluster -> batch -> job -> pipeline -> passes/configure -> graph/plan; pipeline -> device; everything
+-> config -> core), no module imports itself back through others (no circle but graph <-> plan), the CLI
 calls only what a Python user can call, and planning - with its CLI commands and its tests - works with pyopencl
 unimportable."""
 from __future__ import annotations
@@ -17,14 +18,23 @@ from tests.helpers import pythonpath
 ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "clfx"
 
-#: layer of each module (by path under clfx/); everything else is "base" (errors, images, settings, config, io, ...)
+#: layer of each module (by path under clfx/); everything else is "base" (images, io, camera, shot, ...)
 LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "analysis.py": "pipeline", "batch.py": "batch",
           "cluster.py": "cluster",
-          "tune.py": "tune", "job.py": "job", "metadata.py": "job", "opencl.py": "job"}
+          "tune.py": "tune", "job.py": "job", "metadata.py": "job", "opencl.py": "job",
+          # the configuration wing (clfx/config/; clfx/settings.py keeps its import path) and what it stands on
+          "settings.py": "config",
+          "errors.py": "core", "files.py": "core", "limits.py": "core", "gbuffer.py": "core", "color.py": "core",
+          "custom_effects.py": "core", "camera.py": "core", "presets.py": "core", "sequence.py": "core",
+          "cryptomatte.py": "core"}
 #: packages that are one layer each
-PACKAGES = ("passes", "device", "cli")
-#: what each layer may import (besides itself and the standard library / third-party packages)
+PACKAGES = ("passes", "device", "cli", "config", "io")
+#: what each layer may import (besides itself and the standard library / third-party packages); every layer but
+#: core may import config and core
 ALLOWED = {
+    "core": set(),
+    "config": {"core"},
+    "io": {"core"},  # the I/O wing: files in, files out (clfx/io/)
     "base": {"base"},
     "graph": {"base", "plan"},  # RenderGraph.plan() hands the graph to the planner
     "plan": {"base", "graph"},
@@ -38,6 +48,11 @@ ALLOWED = {
     "tune": {"base", "graph", "passes", "pipeline", "job", "batch"},  # a FrameProcessor; the frame a job decodes
     "cli": {"base", "graph", "plan", "passes", "device", "pipeline", "job", "batch", "cluster", "tune"},
 }
+for _layer, _may in ALLOWED.items():
+    if _layer not in ("core", "config", "io"):
+        _may |= {"config", "core", "io"}
+    elif _layer == "io":
+        _may |= {"config"}
 
 
 def _layer_of_module(mod: str) -> str | None:
@@ -93,6 +108,85 @@ def test_imports_go_one_way():
             if target not in ALLOWED[layer]:
                 offenders.append(f"{p.relative_to(ROOT)}:{line} ({layer}) imports {mod} ({target})")
     assert not offenders, "imports against the layer order:\n" + "\n".join(offenders)
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def test_no_module_imports_itself_back():
+    """No import circle between clfx's modules (any depth, function-level imports included), but graph <-> plan
+    (RenderGraph.plan() hands the graph to the planner, the planner reads the graph's types)."""
+    graph: dict[str, set[str]] = {}
+    mods = {_module_name(p): p for p in _package_files()}
+    for name, p in mods.items():
+        deps = set()
+        for _line, mod in _imports(p):
+            while mod and mod not in mods:
+                mod = mod.rpartition(".")[0]
+            if mod and mod != name and not name.startswith(mod + "."):  # (a package's own __init__ is not a cycle)
+                deps.add(mod)
+        graph[name] = deps
+    allowed = {frozenset({"clfx.graph", "clfx.plan"})}
+    cycles = []
+    # strongly connected components (Tarjan)
+    index, low, stack, on, counter = {}, {}, [], set(), [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1 and frozenset(comp) not in allowed:
+                cycles.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    assert not cycles, "import circles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
+
+
+def _choice_lists(path: Path) -> list[tuple[int, tuple]]:
+    """(line, values) of every literal list of choices in a file: a ``choices=`` keyword or the argument of a
+    ``click.Choice(...)``, written as a tuple or list of constants."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if not isinstance(node, ast.Call):
+            continue
+        args = [k.value for k in node.keywords if k.arg == "choices"]
+        if isinstance(node.func, ast.Attribute) and node.func.attr == "Choice":
+            args += node.args[:1]
+        for a in args:
+            if isinstance(a, (ast.Tuple, ast.List)) and a.elts and all(isinstance(e, ast.Constant) for e in a.elts):
+                out.append((a.lineno, tuple(e.value for e in a.elts)))
+    return out
+
+
+def test_each_choice_list_is_written_once():
+    """A list of choices (what # means, the depth meanings, the non-finite policies...) is written by the module
+    that owns its meaning; a config field and a flag name that constant instead of copying the values."""
+    seen: dict[tuple, list[str]] = {}
+    for p in _package_files():
+        for line, values in _choice_lists(p):
+            seen.setdefault(values, []).append(f"{p.relative_to(ROOT)}:{line}")
+    twice = {v: w for v, w in seen.items() if len(w) > 1}
+    assert not twice, "choices written more than once:\n" + "\n".join(f"{v}: {', '.join(w)}" for v, w in twice.items())
 
 
 def test_the_benchmark_harness_is_not_in_the_package():
@@ -176,7 +270,8 @@ def test_cli_modules_are_short():
     """The CLI is parsing: each module at most 300 lines, no function (command included) over 60; likewise
     no function over 60 lines in the configuration, the job and the batch runner."""
     long = []
-    files = sorted((PKG / "cli").glob("*.py")) + [PKG / "config.py", PKG / "job.py", PKG / "batch.py"]
+    files = sorted((PKG / "cli").glob("*.py")) + sorted((PKG / "config").glob("*.py")) + [PKG / "job.py",
+                                                                                           PKG / "batch.py"]
     for p in files:
         src = p.read_text()
         if p.parent.name == "cli" and len(src.splitlines()) > 300:

@@ -88,7 +88,7 @@ def test_size_and_channel_mismatch_are_errors():
 def test_guides_are_read_declarations():
     """A half-float or half-size depth is refused by the plan, naming the pass (no hand-written check)."""
     from clfx.camera import Camera
-    from clfx.images import ImageDesc
+    from clfx.buffers import ImageDesc
     from clfx.passes import SsaoPass
 
     s = GraphicsSettings(ssao_enabled=True)

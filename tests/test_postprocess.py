@@ -121,7 +121,7 @@ def test_half_storage_scene_color_within_half_precision(runtime):
 
 def test_scene_color_size_mismatch_is_an_error(runtime):
     from clfx.errors import GraphError
-    from clfx.images import ImageDesc
+    from clfx.buffers import ImageDesc
 
     g = RenderGraph()
     g.add_input("scene_color", size=(10, 10))

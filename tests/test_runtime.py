@@ -6,7 +6,7 @@ import pytest
 
 from clfx.errors import DeviceError, DeviceNotFoundError, KernelBuildError
 from clfx.device.memory import DeviceImage
-from clfx.images import ImageDesc
+from clfx.buffers import ImageDesc
 from clfx.device.runtime import format_device_list, list_devices, select_device
 
 

@@ -12,7 +12,10 @@ from clfx.cli import PROCESSING, cli
 from clfx.cli.options import (bits_option, device_option, load, max_memory_option, max_pixels_option,
                               renderer_option, settings_options)
 from clfx.errors import SettingsError
-from clfx.gbuffer import MOTION_CONVENTIONS
+from clfx.camera import SENSOR_FITS
+from clfx.gbuffer import AOV_FILE_MODES, MOTION_CONVENTIONS, NONFINITE_POLICIES, NORMALS_SPACES
+from clfx.presets import DEPTH_MEANINGS
+from clfx.sequence import HASH_STYLES
 
 log = logging.getLogger("clfx")
 
@@ -20,10 +23,10 @@ _INPUTS = cloup.option_group(
     "Inputs: channels and conventions",
     click.option("--color", default=None, help="colour layer name, e.g. ViewLayer.Combined"),
     click.option("--depth", default=None, help="depth channel name, e.g. ViewLayer.Depth.Z"),
-    click.option("--depth-meaning", type=click.Choice(["axial", "distance", "inverse"]), default=None,
+    click.option("--depth-meaning", type=click.Choice(DEPTH_MEANINGS), default=None,
                  help="what depth holds: axial z (default), distance from the camera, or 1/Z (Nuke)"),
     click.option("--normals", default=None, help="normals layer name, e.g. ViewLayer.Normal"),
-    click.option("--normals-space", type=click.Choice(["auto", "view", "world"]), default=None,
+    click.option("--normals-space", type=click.Choice(NORMALS_SPACES), default=None,
                  help="space of the normal channel (auto: Blender *.Normal and Arnold N are world, others view)"),
     click.option("--mask", default=None, help="selection mask channel name"),
     click.option("--reflectivity", default=None,
@@ -35,7 +38,7 @@ _INPUTS = cloup.option_group(
     click.option("--motion-convention", type=click.Choice(MOTION_CONVENTIONS), default=None,
                  help="what the motion vectors hold: now minus before in pixels, y up (Blender, Arnold: the default) "
                  "or y down"),
-    click.option("--nonfinite", type=click.Choice(["error", "repair"]), default=None,
+    click.option("--nonfinite", type=click.Choice(NONFINITE_POLICIES), default=None,
                  help="NaN/Inf in colour: fail (default), or replace (NaN, -Inf -> 0; +Inf -> 65504)"),
     click.option("--environment", default=None, metavar="SKY.exr",
                  help="lat-long HDR (world +Y up) that SSR reflects where its march finds nothing, e.g. the render's "
@@ -49,7 +52,7 @@ _CAMERA = cloup.option_group(
     click.option("--fov", type=float, default=None, help="vertical field of view in degrees"),
     click.option("--focal-length", type=float, default=None, help="focal length in mm (with --sensor)"),
     click.option("--sensor", default=None, help="sensor size in mm: one number (along --sensor-fit) or WxH"),
-    click.option("--sensor-fit", type=click.Choice(["auto", "horizontal", "vertical"]), default=None,
+    click.option("--sensor-fit", type=click.Choice(SENSOR_FITS), default=None,
                  help="which image side the sensor size spans (default auto: the larger)"),
 )
 _OUTPUTS = cloup.option_group(
@@ -60,7 +63,7 @@ _OUTPUTS = cloup.option_group(
     click.option("--linear", is_flag=True, default=None,
                  help="scene-linear output (EXR): skip tonemap and display encode"),
     click.option("--aov", multiple=True, help="write intermediates: ssao,bloom,coc,ssr,... (comma list, repeatable)"),
-    click.option("--aov-files", type=click.Choice(["layers", "separate"]), default=None,
+    click.option("--aov-files", type=click.Choice(AOV_FILE_MODES), default=None,
                  help="layers: one OUT.aovs.exr with a layer each (default); separate: OUT.NAME.exr each"),
     click.option("--contact-sheet", default=None,
                  help="write a labelled grid of the first frame's inputs, AOVs and output"),
@@ -70,7 +73,7 @@ _SEQUENCES = cloup.option_group(
     "Sequences",
     click.option("--frames", "frames_spec", default=None, help="frame range: 1001-1100, 1-100x2, 3,4,10-20"),
     click.option("--frame", type=int, default=0, show_default=True, help="frame number of a single-frame run"),
-    click.option("--hash-style", type=click.Choice(["nuke", "blender", "oiio"]), default=None,
+    click.option("--hash-style", type=click.Choice(tuple(HASH_STYLES)), default=None,
                  help="what # means: nuke/blender one digit per # (#### = 4 digits; default), oiio 4 digits per #"),
     click.option("--skip-missing", is_flag=True, default=None, help="skip frames whose input is missing (exit 3)"),
     click.option("--skip-existing", is_flag=True, default=None,

@@ -82,7 +82,7 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
               help="AO ray length [m] (Cycles: AO distance)")
 @click.option("--seed", type=int, default=0, show_default=True, help="sampling seed (same seed, same image)")
 @click.option("--camera", default=None, help="the camera JSON to see the scene through (a pattern with a frame token: "
-              "one per frame, e.g. the test shot's demo.%04d.json from tools/make_demo_sequence.py)")
+              "one per frame, e.g. cam.%04d.json)")
 @click.option("--frames", "frames_spec", default=None, help="with a frame token in --camera and -o: the frames to "
               "render, e.g. 1-40 (each a converged reference of that frame of the shot)")
 @bits_option

@@ -24,7 +24,7 @@ from clfx.device.errors import device_errors
 from clfx.device.memory import BufferPool, ConstTables
 from clfx.errors import GraphError, InputError, KernelBuildError
 from clfx.graph import FRAME, Const, Ring
-from clfx.images import as_channels
+from clfx.buffers import as_channels
 from clfx.plan import Plan, PlannedStep, Slot, Version
 
 log = logging.getLogger(__name__)

@@ -10,7 +10,7 @@ import pyopencl as cl
 
 from clfx.device.errors import device_errors
 from clfx.errors import InputError
-from clfx.images import ImageDesc, as_channels
+from clfx.buffers import ImageDesc, as_channels
 
 
 class BufferPool:

@@ -63,7 +63,6 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
            linear_output: bool, check: bool, environment_size: tuple[int, int] | None = None,
            cryptomatte: tuple[tuple[int, ...], int] | None = None, temporal: TemporalFrame | None = None
            ) -> RenderGraph:
-    settings.validate()
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
         graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))

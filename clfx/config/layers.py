@@ -25,113 +25,19 @@ import copy
 import dataclasses
 import logging
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import tomli_w
-
-from clfx.errors import SettingsError, shown
-from clfx.gbuffer import MOTION_CONVENTIONS
-from clfx.settings import (QUALITY_PRESETS, Effects, GraphicsSettings, TonemapAlgorithm, Validated, iter_fields,
-                           parse_scalar, setting, toml_loads)
+from clfx.config.enums import TonemapAlgorithm
+from clfx.config.fields import parse_scalar
+from clfx.config.graphics import QUALITY_PRESETS, Effects, GraphicsSettings, iter_fields
+from clfx.config.options import CLUSTER_OPTIONS, DEPRECATED_IO, IO_OPTIONS, ClusterOptions, IoOptions
+from clfx.config.toml import read_config_file, config_toml
+from clfx.errors import SettingsError, did_you_mean, shown
 
 log = logging.getLogger(__name__)
 
-def _memory_size(value: Any, label: str) -> Any:
-    parse_memory_size(value, label)  # the same rule as --max-memory; the text is kept as written
-    return value
-
-
-def _pixel_count(value: Any, label: str) -> Any:
-    from clfx.errors import UsageError
-    from clfx.limits import parse_max_pixels
-
-    try:
-        parse_max_pixels(value, label)
-    except UsageError as exc:
-        raise SettingsError(str(exc)) from None
-    return value
-
-
-@dataclass
-class IoOptions(Validated):
-    """The ``[io]`` table (``CLFX_IO_<OPTION>``): the frame processor's options, as ``clfx process`` names them
-    with underscores. Each is checked when it is set (from a file, the environment or code): a wrong type or a
-    value out of range is a SettingsError (exit 2) that names the key and where it came from."""
-
-    _table = "io"
-    preset: str | None = setting(None, "renderer preset (channel names and conventions), e.g. blender, vray",
-                                 kind="optstr")
-    hash_style: str = setting("nuke", "what # means in a sequence path", kind="choice",
-                              choices=("nuke", "blender", "oiio"))
-    skip_missing: bool = setting(False, "skip frames whose inputs are missing")
-    skip_existing: bool = setting(False, "leave complete outputs alone (incomplete ones are redone)")
-    keep_going: bool = setting(False, "go on after a failed frame")
-    bits: Any = setting(None, "output bit depth", kind="choice", choices=(8, 16, "half", "float"))
-    nonfinite: str = setting("error", "NaN or Inf in an input: fail, or repair them", kind="choice",
-                             choices=("error", "repair"))
-    normals_space: str | None = setting(None, "normals' space", kind="choice", choices=("auto", "view", "world"))
-    depth_meaning: str | None = setting(None, "what the depth channel holds", kind="choice",
-                                        choices=("axial", "distance", "inverse"))
-    devices: Any = setting(None, "devices to spread frames over (selectors, or all)", kind="strlist")
-    io_threads: int = setting(2, "threads that read and write files", lo=1, hi=64)
-    aov: Any = setting((), "intermediates to write beside the output", kind="strlist")
-    aov_files: str = setting("layers", "AOVs as layers of one file or separate files", kind="choice",
-                             choices=("layers", "separate"))
-    linear: bool = setting(False, "write scene-linear EXR (no tonemap)")
-    camera: str | None = setting(None, "camera sidecar (JSON)", kind="optstr")
-    fov: float | None = setting(None, "vertical field of view", unit="deg", lo=0.01, hi=179.99, kind="optfloat")
-    environment: str | None = setting(None, "lat-long environment map for SSR", kind="optstr")
-    max_memory: Any = setting(None, "memory cap, e.g. 8GiB", kind="checked", check=_memory_size)
-    max_pixels: Any = setting(None, "largest image accepted, pixels or WxH (0: no cap)", kind="checked",
-                              check=_pixel_count)
-    device: str | None = setting(None, "one OpenCL device: P:D, gpu, cpu or a name substring (also CLFX_DEVICE)",
-                                 kind="optstr")
-    streams: int | None = setting(None, "contexts per device (default: 2 on a GPU, 1 on a CPU)", lo=1, hi=8,
-                                  kind="optint")
-    color: str | None = setting(None, "colour layer name, e.g. ViewLayer.Combined", kind="optstr")
-    depth: str | None = setting(None, "depth channel name, e.g. ViewLayer.Depth.Z", kind="optstr")
-    normals: str | None = setting(None, "normals layer name, e.g. ViewLayer.Normal", kind="optstr")
-    mask: str | None = setting(None, "selection mask channel name", kind="optstr")
-    reflectivity: str | None = setting(None, "per-pixel SSR strength channel", kind="optstr")
-    albedo: str | None = setting(None, "albedo layer that multiplies SSGI light", kind="optstr")
-    ids: str | None = setting(None, "object-id channel (outline selection)", kind="optstr")
-    motion: str | None = setting(None, "motion-vector layer temporal accumulation follows, e.g. ViewLayer.Vector",
-                                 kind="optstr")
-    motion_convention: str | None = setting(None, "what the motion vectors hold: y-up (Blender's Vector, Arnold's "
-                                            "motionvector: now minus before, y up) or y-down", kind="choice",
-                                            choices=MOTION_CONVENTIONS)
-    focal_length: float | None = setting(None, "focal length (with sensor)", unit="mm", lo=0.01, hi=1e5,
-                                         kind="optfloat")
-    sensor: str | None = setting(None, "sensor size in mm: one number or WxH", kind="optstr")
-    sensor_fit: str = setting("auto", "which image side the sensor spans", kind="choice",
-                              choices=("auto", "horizontal", "vertical"))
-
-
-@dataclass
-class ClusterOptions(Validated):
-    """The ``[cluster]`` table (``CLFX_CLUSTER_<OPTION>``): the Dask scheduler or a local cluster, chunking and
-    retries (clfx.cluster). Dask's own configuration (timeouts, worker memory) is read by Dask, not copied."""
-
-    _table = "cluster"
-    scheduler: str | None = setting(None, "Dask scheduler address, e.g. tcp://host:8786", kind="optstr")
-    cluster: str | None = setting(None, "a local cluster: local:N worker processes", kind="optstr")
-    chunk_size: int | None = setting(None, "frames per task", lo=1, hi=100000, kind="optint")
-    retries: int = setting(2, "tries of a lost or failed chunk", lo=0, hi=100)
-    fail_fast: bool = setting(False, "stop the run at the first failed frame")
-    chunk_timeout: float | None = setting(None, "seconds a chunk may take before its worker is dropped", unit="s",
-                                          lo=1.0, hi=1e7, kind="optfloat")
-
-
-TABLES = ("graphics", "io", "cluster")
-#: I/O and cluster options a config may hold (their defaults: IoOptions, ClusterOptions)
-IO_OPTIONS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(IoOptions))
-#: old spellings still read (each warns once, naming the new one)
-DEPRECATED_IO = {"colorspace": "[graphics.color_management] input_colorspace (CLFX_COLOR_MANAGEMENT__INPUT_COLORSPACE, "
-                              "--input-colorspace)"}
-CLUSTER_OPTIONS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(ClusterOptions))
 #: clfx's environment variables that are not settings (device, caches, tuning, test data)
 _NOT_SETTINGS = {"CLFX_DEVICE", "CLFX_TEST_DEVICES", "CLFX_CONFIG_HOME", "CLFX_FLAGS", "CLFX_CACHE_DIR",
                  "CLFX_NO_CACHE", "CLFX_PARALLEL_BUILDS", "CLFX_LOCAL_SIZE", "CLFX_SHARED_DATA", "CLFX_OCLGRIND_TRACE",
@@ -144,88 +50,6 @@ def user_config_path() -> Path:
         return Path(base) / "clfx.toml"
     xdg = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
     return Path(xdg) / "clfx" / "clfx.toml"
-
-
-_UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "kib": 2**10, "m": 1e6, "mb": 1e6, "mib": 2**20, "g": 1e9, "gb": 1e9,
-          "gib": 2**30, "t": 1e12, "tb": 1e12, "tib": 2**40}
-
-
-def parse_memory_size(value: Any, what: str = "--max-memory") -> int:
-    """``"512MiB"``, ``"8G"``, ``"1.5GB"``, ``4096`` (bytes) -> bytes. K/M/G/T are powers of 1000, KiB/MiB/GiB/TiB
-    of 1024."""
-    if isinstance(value, bool):
-        raise SettingsError(f"{what} must be a size such as 8GiB or 512MB; got {value!r}")
-    if isinstance(value, (int, float)):
-        number, unit = float(value), ""
-    else:
-        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([a-zA-Z]*)\s*", str(value))
-        if not m or m.group(2).lower() not in _UNITS:
-            raise SettingsError(f"{what} must be a size such as 8GiB, 512MB or a number of bytes; got {value!r}")
-        number, unit = float(m.group(1)), m.group(2).lower()
-    n = number * _UNITS[unit]
-    if not (n >= 1 << 20) or n > 1 << 60:
-        raise SettingsError(f"{what} must be between 1 MiB and 1 EiB; got {value!r}")
-    return int(n)
-
-
-def read_config_text(text: str, source: str) -> dict:
-    """The tables of a config's TOML text, checked for shape: only [graphics], [io] and [cluster], known [io]
-    and [cluster] keys. The one reader of a clfx.toml (files, the tune page, GraphicsSettings.from_toml)."""
-    doc = toml_loads(text, f"config {source}")
-    for table in TABLES:
-        if table in doc and not isinstance(doc[table], dict):
-            raise SettingsError(f"config {source}: [{table}] must be a table; got {type(doc[table]).__name__}")
-    unknown = set(doc) - set(TABLES)
-    if unknown:
-        raise SettingsError(f"config {source}: unknown tables {sorted(unknown)}; use [graphics], [io] and [cluster]")
-    for table, known in (("io", IO_OPTIONS + tuple(DEPRECATED_IO)), ("cluster", CLUSTER_OPTIONS)):
-        bad = set(doc.get(table, {})) - set(known)
-        if bad:
-            raise SettingsError(f"config {source}: unknown [{table}] options {sorted(bad)}; known: "
-                                f"{', '.join(known[:len(IO_OPTIONS)] if table == 'io' else known)}")
-    return doc
-
-
-#: the largest configuration file read (a clfx.toml is a few KiB)
-MAX_CONFIG_BYTES = 4 << 20
-
-
-def _read(path: Path) -> dict:
-    from clfx.files import read_input_text
-
-    text = read_input_text(path, "config file", MAX_CONFIG_BYTES, error=SettingsError)
-    return read_config_text(text, shown(path))
-
-
-def config_tables(settings: GraphicsSettings, io: IoOptions | None = None, cluster: ClusterOptions | None = None,
-                  only_changes: bool = False) -> dict:
-    """The tables of a clfx.toml holding these values (every value, or only those that differ from the
-    defaults); the one writer of a config (``clfx config --dump``, the tune page's Save, ``GraphicsSettings``)."""
-    pairs = [("graphics", settings, GraphicsSettings)] + [(t, v, type(v)) for t, v in (("io", io), ("cluster", cluster))
-                                                           if v is not None]
-    out = {}
-    for table, value, kind in pairs:
-        d = value.to_dict()
-        out[table] = _nested_diff(d, kind().to_dict()) if only_changes else d
-    return out
-
-
-def config_toml(settings: GraphicsSettings, io: IoOptions | None = None, cluster: ClusterOptions | None = None,
-                only_changes: bool = False) -> str:
-    return tomli_w.dumps(config_tables(settings, io, cluster, only_changes))
-
-
-def _nested_diff(a: dict, b: dict) -> dict:
-    """The entries of ``a`` that differ from ``b`` (nested tables compared key by key)."""
-    out = {}
-    for k, v in a.items():
-        if isinstance(v, dict) and isinstance(b.get(k), dict):
-            d = _nested_diff(v, b[k])
-            if d:
-                out[k] = d
-        elif b.get(k) != v:
-            out[k] = v
-    return out
 
 
 @dataclass
@@ -424,11 +248,11 @@ def load_config(explicit: str | None = None, cwd: Path | None = None, env: dict[
     files = []
     for path in (user_config_path(), (cwd or Path.cwd()) / "clfx.toml"):
         if path.is_file():
-            layers.apply_doc(_read(path), str(path))
+            layers.apply_doc(read_config_file(path), str(path))
             files.append(str(path))
     layers.apply_env(os.environ if env is None else env)
     if explicit:
-        layers.apply_doc(_read(Path(explicit)), explicit)
+        layers.apply_doc(read_config_file(Path(explicit)), explicit)
         files.append(explicit)
     _say_files(files)
     flags = _quality_from_preset(layers.io, flags)
@@ -453,7 +277,6 @@ def _quality_from_preset(io: IoOptions, flags: Flags | None) -> Flags | None:
 def _set_ocio_looks(s: GraphicsSettings, looks: list[str]) -> None:
     """--look names that are no effects look: OCIO looks of the config (checked now, with a did-you-mean)."""
     from clfx.color import load_config as load_ocio_config
-    from clfx.errors import did_you_mean
 
     known = [lk.getName() for lk in load_ocio_config(s.color_management.config).getLooks()]
     for look in looks:
