@@ -21,7 +21,6 @@ import json
 import logging
 import os
 import queue
-import sys
 import threading
 import time
 from collections import deque
@@ -34,7 +33,7 @@ import numpy as np
 from clfx.camera import Camera
 from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, DeviceError, InputError, exit_code_for, one_line, shown
 from clfx.files import check_input_file
-from clfx.io import parse_input_spec, png_structure_problem
+from clfx.io import output_problem, parse_input_spec  # (output_problem: re-exported, for older imports)
 from clfx.job import Job, aov_paths, frame_inputs, frame_output
 from clfx.temporal import accumulates
 
@@ -578,46 +577,5 @@ def _kept_windows(windows):
         return None
     (dx, dy, dw, dh), (fx, fy, fw, fh) = windows
     return None if (dx, dy, dw, dh, fx, fy) == (0, 0, fw, fh, 0, 0) else windows
-
-
-def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> str | None:
-    """None when ``path`` is a complete image (``--skip-existing``'s "done"); else what is wrong with it."""
-    import OpenImageIO as oiio
-
-    from clfx.files import check_input_file
-    from clfx.io import oiio_error, display_size
-
-    try:
-        check_input_file(path, "output")
-    except ClfxError as exc:
-        return str(exc).split(": ", 1)[-1]
-    if os.path.getsize(path) == 0:
-        return "is empty (0 bytes)"
-    if path.lower().endswith(".png"):
-        broken = png_structure_problem(path)
-        if broken:  # libpng would print its own "libpng error: ..." line to stderr on such a file
-            return broken
-    inp = oiio.ImageInput.open(path)
-    if inp is None:
-        return f"does not open as an image ({oiio_error() or 'unreadable header'})"
-    try:
-        size = display_size(inp.spec())
-        if expected_size is not None and tuple(size) != tuple(expected_size):
-            return f"is {size[0]}x{size[1]}, not the input's {expected_size[0]}x{expected_size[1]}"
-        sub = 0
-        while inp.seek_subimage(sub, 0):
-            if inp.read_image(sub, 0, 0, inp.spec().nchannels, oiio.FLOAT) is None:
-                return f"is truncated or damaged ({oiio_error(inp) or 'its pixels do not read'})"
-            sub += 1
-    finally:
-        inp.close()
-    return None
-
-
-def stderr_is_tty() -> bool:
-    try:
-        return sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        return False
 
 

@@ -36,7 +36,6 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import logging
-import math
 import os
 import threading
 import time
@@ -47,14 +46,15 @@ from typing import Callable
 from clfx.batch import BatchRunner, FrameResult, Report
 from clfx.config import ClusterOptions
 from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, UsageError, one_line, shown
+from clfx.chunks import chunk_frames, default_chunk_size, frame_span
+# what the command line and older imports take from here; their home is clfx.chunks and clfx.dask_client
+from clfx.chunks import farm_chunks, farm_tasks, frames_of_chunk, parse_chunk, select_chunk  # noqa: F401
+from clfx.dask_client import distributed_module, open_client, probe_scheduler  # noqa: F401
+from clfx.io import header_attributes, output_problem
 from clfx.job import Job, frame_output, prepare_output_folders
 
 log = logging.getLogger(__name__)
 
-#: chunk sizes: a chunk opens its device and binds its plan once (programs come from the disk cache), so
-#: it should hold several frames; and there should be a few chunks per worker, so that a slow or lost worker
-#: does not hold the shot back
-MIN_CHUNK, MAX_CHUNK, CHUNKS_PER_WORKER = 4, 50, 4
 #: seconds a worker holding chunks of a run may go without finishing a frame before it counts as hung (a frame
 #: takes seconds on a CPU at 720p, well under a second on a GPU; --chunk-timeout raises it for huge frames)
 DEFAULT_CHUNK_TIMEOUT = 600.0
@@ -74,94 +74,6 @@ def progress_topic(run_id: str) -> str:
     return f"clfx-progress-{run_id}"
 
 
-def distributed_module():
-    """``distributed``, or a one-line UsageError that names the extra."""
-    try:
-        import distributed
-    except ImportError:
-        raise UsageError("running on a Dask cluster needs Dask: pip install 'clfx[cluster]'") from None
-    if logging.getLogger().getEffectiveLevel() > logging.DEBUG:  # Dask's INFO lines only with -vv
-        for name in list(logging.root.manager.loggerDict):
-            if name == "distributed" or name.startswith("distributed."):
-                logging.getLogger(name).setLevel(logging.WARNING)
-    return distributed
-
-
-def default_chunk_size(n_frames: int, n_workers: int) -> int:
-    """About CHUNKS_PER_WORKER chunks a worker, each of MIN_CHUNK..MAX_CHUNK frames (fewer for a short shot)."""
-    per = math.ceil(n_frames / max(1, n_workers * CHUNKS_PER_WORKER))
-    return max(1, min(MAX_CHUNK, max(per, min(MIN_CHUNK, math.ceil(n_frames / max(1, n_workers))))))
-
-
-def chunk_frames(frames: list[int], size: int) -> list[list[int]]:
-    """Consecutive chunks of ``size`` frames (the last may be shorter)."""
-    if size < 1:
-        raise UsageError(f"the chunk size must be at least 1; got {size}")
-    return [frames[i:i + size] for i in range(0, len(frames), size)]
-
-
-def parse_chunk(spec: str) -> tuple[int, int]:
-    """``"K/N"`` -> (K, N) with 1 <= K <= N."""
-    try:
-        k, n = (int(v) for v in str(spec).split("/"))
-    except ValueError:
-        raise UsageError(f"--chunk must look like K/N (e.g. 3/10); got {spec!r}") from None
-    if not 1 <= k <= n:
-        raise UsageError(f"--chunk {spec}: K must be between 1 and N")
-    return k, n
-
-
-def select_chunk(frames: list[int], k: int, n: int) -> list[int]:
-    """The K-th of N near-equal consecutive parts of ``frames`` (1-based), as a farm task runs it."""
-    if n > len(frames):
-        raise UsageError(f"--chunk {k}/{n}: only {len(frames)} frames to split into {n} chunks")
-    lo, hi = (len(frames) * (k - 1)) // n, (len(frames) * k) // n
-    return frames[lo:hi]
-
-
-def farm_chunks(frames: list[int], size: int | None = None, count: int | None = None) -> list[list[int]]:
-    """The chunks of a farm task list: ``size`` frames each, or ``count`` near-equal parts."""
-    if count is not None:
-        if count > len(frames):  # in the words of the flag the user typed (select_chunk speaks of --chunk)
-            raise UsageError(f"--tasks {count}: only {len(frames)} frames to split into {count} tasks; give "
-                             f"--tasks {len(frames)} or fewer, or --chunk-size")
-        return [select_chunk(frames, k, count) for k in range(1, count + 1)]
-    return chunk_frames(frames, size or 10)
-
-
-def frames_of_chunk(frames: list[int] | None, spec: str) -> list[int]:
-    """The frames of ``--chunk K/N`` in ``frames`` (the K-th of N near-equal parts)."""
-    if frames is None:
-        raise SettingsError("--chunk K/N splits a frame range: give --frames too")
-    return select_chunk(frames, *parse_chunk(spec))
-
-
-def farm_tasks(process_args: list[str], frames_spec: str, chunk_size: int | None = None,
-               tasks: int | None = None) -> dict:
-    """A farm's task list for ``clfx process PROCESS_ARGS`` over ``frames_spec``: one task per chunk, each with
-    its frame range and the exact command (the arguments without their --frames, then the task's)."""
-    import shlex
-
-    from clfx.sequence import frame_set_text, parse_frames
-
-    base: list[str] = []
-    skip = False
-    for a in process_args:
-        if skip:
-            skip = False
-        elif a == "--frames":
-            skip = True
-        elif not a.startswith("--frames="):
-            base.append(a)
-    frames = parse_frames(frames_spec)
-    out = []
-    for k, chunk in enumerate(farm_chunks(frames, chunk_size, tasks), 1):
-        spec = frame_set_text(chunk)
-        cmd = ["clfx", "process", *base, "--frames", spec]
-        out.append({"task": k, "frames": spec, "first": chunk[0], "last": chunk[-1], "count": len(chunk),
-                    "command": cmd, "shell": shlex.join(cmd)})
-    return {"frames": len(frames), "tasks": out}
-
 
 # ---------------------------------------------------------------------------------------------------
 # on a worker
@@ -169,9 +81,6 @@ def farm_tasks(process_args: list[str], frames_spec: str, chunk_size: int | None
 def _done_by_this_run(path: str, run_id: str) -> bool:
     """An earlier try of this run wrote the output (its header says so), and it is complete (read in full only
     then)."""
-    from clfx.batch import output_problem
-    from clfx.io import header_attributes
-
     try:
         if header_attributes(path).get("clfx:run") != run_id:
             return False
@@ -345,48 +254,6 @@ def run_job(job: Job, options: ClusterOptions, on_result: Callable[[FrameResult]
     return report
 
 
-def open_client(scheduler: str | None = None, local_workers: int | None = None, timeout: float = 30.0):
-    """(client, cluster): a Client of ``scheduler``, or of a new LocalCluster of ``local_workers`` processes on
-    127.0.0.1 (closed with the client)."""
-    distributed = distributed_module()
-    if local_workers is not None:
-        # loopback only, free ports (the dashboard too, not a fixed 8787), quiet workers
-        cluster = distributed.LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
-                                           host="127.0.0.1", dashboard_address="127.0.0.1:0", scheduler_port=0,
-                                           silence_logs=logging.WARNING)
-        return distributed.Client(cluster), cluster
-    probe_scheduler(scheduler)
-    try:
-        return distributed.Client(scheduler, timeout=timeout), None
-    except (OSError, TimeoutError) as exc:
-        raise InputError(f"cannot reach the Dask scheduler {scheduler}: {one_line(exc)}") from None
-
-
-def probe_scheduler(scheduler: str | None, timeout: float = 3.0) -> None:
-    """A TCP (or TLS) scheduler address that refuses the connection, does not resolve or does not answer within
-    ``timeout`` seconds is an InputError at once, not after Dask's own 30 s of retries. Other address kinds
-    (``inproc://``, ``ucx://``, a scheduler file) are left to Dask."""
-    import socket
-    from urllib.parse import urlsplit
-
-    if not scheduler:
-        return
-    text = str(scheduler) if "://" in str(scheduler) else f"tcp://{scheduler}"
-    parts = urlsplit(text)
-    if parts.scheme not in ("tcp", "tls") or not parts.hostname:
-        return
-    try:
-        port = parts.port or 8786
-    except ValueError:
-        raise InputError(f"cannot reach the Dask scheduler {scheduler}: the port is not a number") from None
-    try:
-        socket.create_connection((parts.hostname, port), timeout=timeout).close()
-    except OSError as exc:
-        why = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or one_line(exc))
-        raise InputError(f"cannot reach the Dask scheduler {scheduler}: {why} (is it running, and is "
-                         f"{parts.hostname}:{port} its address?)") from None
-
-
 def run_on_cluster(job: Job, client, chunk_size: int | None = None, retries: int = 2, fail_fast: bool = False,
                    on_result: Callable[[FrameResult], None] | None = None,
                    chunk_timeout: float = DEFAULT_CHUNK_TIMEOUT) -> ClusterReport:
@@ -506,7 +373,7 @@ class _ClusterRun:
     def collect(self, fut) -> None:
         chunk = self.pending.pop(fut)
         self.last_news = time.monotonic()
-        span = _span(chunk)
+        span = frame_span(chunk)
         if fut.status == "cancelled":
             self.retry_or_fail(chunk, f"the cluster lost the chunk of frames {span} (cancelled)")
             return
@@ -576,7 +443,7 @@ class _ClusterRun:
                     chunk = self.pending.pop(fut, None)
                     if chunk is not None:
                         fut.cancel()
-                        log.info("frames %s were queued on the dropped worker %s; sent to the others", _span(chunk),
+                        log.info("frames %s were queued on the dropped worker %s; sent to the others", frame_span(chunk),
                                  addr)
                         self.submit(chunk)
                 continue
@@ -590,7 +457,7 @@ class _ClusterRun:
                 chunk = self.pending.pop(fut, None)
                 if chunk is not None:
                     fut.cancel()
-                    self.retry_or_fail(chunk, f"frames {_span(chunk)} timed out: worker {addr} finished no frame "
+                    self.retry_or_fail(chunk, f"frames {frame_span(chunk)} timed out: worker {addr} finished no frame "
                                               f"in {self.chunk_timeout:.0f} s (--chunk-timeout)")
         self.check_stalled(now, {f.key for futs in held.values() for f in futs})
         self.check_deadline(now)
@@ -639,7 +506,7 @@ class _ClusterRun:
         for fut in idle:
             chunk = self.pending.pop(fut)
             fut.cancel()
-            self.retry_or_fail(chunk, f"frames {_span(chunk)} did not start in {2 * self.chunk_timeout:.0f} s "
+            self.retry_or_fail(chunk, f"frames {frame_span(chunk)} did not start in {2 * self.chunk_timeout:.0f} s "
                                       f"(queued behind a worker that stopped answering)")
 
     # -- the run ------------------------------------------------------------------------------------
@@ -694,7 +561,3 @@ class _ClusterRun:
         return ClusterReport(results, time.perf_counter() - t0, self.setup, sheet_error=self.sheet_error,
                              requested=len(self.frames), chunks=len(self.chunks), chunk_size=self.size,
                              workers=self.n_workers, retried=self.retried)
-
-
-def _span(frames: list[int]) -> str:
-    return f"{frames[0]}-{frames[-1]}" if len(frames) > 1 else str(frames[0])

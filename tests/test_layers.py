@@ -21,14 +21,14 @@ PKG = ROOT / "clfx"
 #: layer of each module (by path under clfx/); everything else is "base" (images, io, camera, shot, ...)
 LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "analysis.py": "pipeline", "batch.py": "batch",
           "cluster.py": "cluster",
-          "tune.py": "tune", "job.py": "job", "metadata.py": "job", "opencl.py": "job",
+          "job.py": "job", "metadata.py": "job", "opencl.py": "job",
           # the configuration wing (clfx/config/; clfx/settings.py keeps its import path) and what it stands on
           "settings.py": "config",
           "errors.py": "core", "files.py": "core", "limits.py": "core", "gbuffer.py": "core", "color.py": "core",
           "custom_effects.py": "core", "camera.py": "core", "presets.py": "core", "sequence.py": "core",
-          "cryptomatte.py": "core"}
+          "cryptomatte.py": "core", "chunks.py": "core", "dask_client.py": "cluster"}
 #: packages that are one layer each
-PACKAGES = ("passes", "device", "cli", "config", "io")
+PACKAGES = ("passes", "device", "cli", "config", "io", "tune")
 #: what each layer may import (besides itself and the standard library / third-party packages); every layer but
 #: core may import config and core
 ALLOWED = {
@@ -187,6 +187,13 @@ def test_each_choice_list_is_written_once():
             seen.setdefault(values, []).append(f"{p.relative_to(ROOT)}:{line}")
     twice = {v: w for v, w in seen.items() if len(w) > 1}
     assert not twice, "choices written more than once:\n" + "\n".join(f"{v}: {', '.join(w)}" for v, w in twice.items())
+
+
+def test_no_module_is_over_600_lines():
+    """A module holds one job: none of clfx's is over 600 lines (split by job, as clfx/config, io and tune are)."""
+    long = [f"{p.relative_to(ROOT)}: {n} lines" for p in _package_files()
+            if (n := len(p.read_text().splitlines())) > 600]
+    assert not long, "\n".join(long)
 
 
 def test_the_benchmark_harness_is_not_in_the_package():

@@ -127,7 +127,8 @@ _DEVICES = cloup.option_group(
 def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_lines, **kwargs) -> None:
     from clfx.cli.report import RunReporter, run_summary
     from clfx.cli.shot import implicit_analysis
-    from clfx.cluster import check_options, frames_of_chunk, run_job
+    from clfx.chunks import frames_of_chunk
+    from clfx.cluster import check_options, run_job
     from clfx.job import Job, prepare_output_folders
     from clfx.sequence import parse_frames
 
@@ -163,7 +164,7 @@ def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_
               help="split the range into this many near-equal tasks instead (the --chunk K/N split)")
 @click.argument("process_args", nargs=-1, type=click.UNPROCESSED)
 def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...]) -> None:
-    from clfx.cluster import farm_tasks
+    from clfx.chunks import farm_tasks
 
     if chunk_size and tasks:
         raise SettingsError("give --chunk-size or --tasks, not both")

@@ -9,10 +9,16 @@ import time
 
 import click
 
-from clfx.batch import stderr_is_tty
 from clfx.sequence import frame_set_text
 
 log = logging.getLogger("clfx")
+
+
+def stderr_is_tty() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def _progress_bar(n: int, json_lines: bool):

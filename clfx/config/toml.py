@@ -1,5 +1,6 @@
 """Reading and writing a clfx.toml: :func:`read_config_text`, the one reader of a config's text (its tables
-checked for shape), and :func:`config_tables` / :func:`config_toml`, the one writer."""
+checked for shape), :func:`config_tables` / :func:`config_toml`, the one writer, and :func:`merge_graphics`, which
+writes [graphics] into an existing file keeping its comments and other tables (the tune page's Save)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,7 +9,7 @@ import tomli_w
 
 from clfx.config.fields import Validated, toml_loads
 from clfx.config.options import CLUSTER_OPTIONS, DEPRECATED_IO, IO_OPTIONS, TABLES, ClusterOptions, IoOptions
-from clfx.errors import SettingsError, shown
+from clfx.errors import SettingsError, one_line, shown
 from clfx.files import read_input_text
 
 
@@ -68,3 +69,42 @@ def _nested_diff(a: dict, b: dict) -> dict:
         elif b.get(k) != v:
             out[k] = v
     return out
+
+
+def settings_toml(s: Validated, everything: bool = False) -> str:
+    """``clfx.toml`` text of ``s``: only what differs from the defaults, or every setting."""
+    return s.to_toml(only_changes=not everything)
+
+
+def merge_graphics(old_text: str, s: Validated, everything: bool = False) -> str:
+    """``old_text`` (a clfx.toml, possibly empty) with its ``[graphics]`` table replaced by ``s`` (only what
+    differs from the defaults, or ``everything``), keeping every other table, every comment and the layout
+    (tomlkit). Keys of [graphics] that are now at their defaults are removed; a comment on a kept key stays."""
+    import tomlkit  # (clfx[tune]'s: only saving from the tune page merges into an existing file)
+
+    try:
+        doc = tomlkit.parse(old_text)
+    except Exception as exc:  # noqa: BLE001 - tomlkit's parse errors have no common base class
+        raise SettingsError(f"the save file is not valid TOML ({one_line(exc)}); not overwritten") from None
+    new = config_tables(s, only_changes=not everything)["graphics"]
+    if "graphics" not in doc:
+        if new:
+            doc["graphics"] = tomlkit.table()
+        else:
+            return tomlkit.dumps(doc)
+    _merge_table(doc["graphics"], new)
+    return tomlkit.dumps(doc)
+
+
+def _merge_table(table, new: dict) -> None:
+    import tomlkit  # (clfx[tune]'s: only saving from the tune page merges into an existing file)
+
+    for key in [k for k in table.keys() if k not in new]:
+        del table[key]
+    for key, value in new.items():
+        if isinstance(value, dict):
+            if key not in table or not isinstance(table[key], dict):
+                table[key] = tomlkit.table()
+            _merge_table(table[key], value)
+        elif key not in table or table[key] != value:
+            table[key] = value

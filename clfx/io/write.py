@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from clfx.errors import InputError, UsageError, shown
-from clfx.files import check_name_length, write_through_temporary
-from clfx.io.images import oiio_error
+from clfx.errors import ClfxError, InputError, UsageError, shown
+from clfx.files import check_input_file, check_name_length, write_through_temporary
+from clfx.io.images import display_size, oiio_error
 
 log = logging.getLogger(__name__)
 
@@ -275,3 +275,32 @@ def resize_bilinear(a: np.ndarray, w: int, h: int) -> np.ndarray:
     top = a[y0][:, x0] * (1 - fx) + a[y0][:, x1] * fx
     bot = a[y1][:, x0] * (1 - fx) + a[y1][:, x1] * fx
     return (top * (1 - fy) + bot * fy).astype(np.float32)
+
+
+def output_problem(path: str, expected_size: tuple[int, int] | None = None) -> str | None:
+    """None when ``path`` is a complete image (``--skip-existing``'s "done"); else what is wrong with it."""
+    try:
+        check_input_file(path, "output")
+    except ClfxError as exc:
+        return str(exc).split(": ", 1)[-1]
+    if os.path.getsize(path) == 0:
+        return "is empty (0 bytes)"
+    if path.lower().endswith(".png"):
+        broken = png_structure_problem(path)
+        if broken:  # libpng would print its own "libpng error: ..." line to stderr on such a file
+            return broken
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        return f"does not open as an image ({oiio_error() or 'unreadable header'})"
+    try:
+        size = display_size(inp.spec())
+        if expected_size is not None and tuple(size) != tuple(expected_size):
+            return f"is {size[0]}x{size[1]}, not the input's {expected_size[0]}x{expected_size[1]}"
+        sub = 0
+        while inp.seek_subimage(sub, 0):
+            if inp.read_image(sub, 0, 0, inp.spec().nchannels, oiio.FLOAT) is None:
+                return f"is truncated or damaged ({oiio_error(inp) or 'its pixels do not read'})"
+            sub += 1
+    finally:
+        inp.close()
+    return None
