@@ -8,6 +8,8 @@ colour space, the output metadata and every check that can fail before a frame i
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import copy
 import functools
 import logging
@@ -201,6 +203,28 @@ def role_reasons(settings: GraphicsSettings, origins: dict[str, str] | None = No
     return out
 
 
+class _LazyReasons(Mapping):
+    """:func:`role_reasons`, worked out only when a frame lacks a required role (it plans a trial chain for each
+    pass switch): reading frames that have what the chain needs never pays for it."""
+
+    def __init__(self, settings: GraphicsSettings, origins: dict[str, str] | None) -> None:
+        self._args, self._reasons = (settings, origins), None
+
+    def _get(self) -> dict[str, str]:
+        if self._reasons is None:
+            self._reasons = role_reasons(*self._args)
+        return self._reasons
+
+    def __getitem__(self, role: str) -> str:
+        return self._get()[role]
+
+    def __iter__(self):
+        return iter(self._get())
+
+    def __len__(self) -> int:
+        return len(self._get())
+
+
 def read_options(settings: GraphicsSettings, io: IoOptions, limits=None, origins: dict[str, str] | None = None) -> dict:
     """The ``read_frame`` keywords of a job: the channel names and conventions of ``io``, over its renderer
     preset's (``io.preset``, the generic one when unset)."""
@@ -216,7 +240,7 @@ def read_options(settings: GraphicsSettings, io: IoOptions, limits=None, origins
                 motion_convention=io.motion_convention, normals_space=preset.normals_space,
                 nonfinite=io.nonfinite, depth_meaning=preset.depth_meaning,
                 camera_from_header=preset.camera_from_header, require=required_roles(settings), limits=limits,
-                require_why=role_reasons(settings, origins),
+                require_why=_LazyReasons(settings, origins),
                 camera_needed=camera_needed(settings) or preset.depth_meaning == "distance",
                 matte=settings.matte, matte_layer=settings.matte_layer)
 

@@ -20,6 +20,7 @@ from clfx.errors import InputError, SettingsError
 from clfx.graph import RenderGraph
 from clfx.passes.configure import configure_render_graph
 from clfx.passes.demo_scene import demo_camera
+from clfx.passes.postprocess import ChainFiles, chain_file_stamps, load_chain_files
 from clfx.plan import Plan
 from clfx.settings import GraphicsSettings
 from clfx.temporal import History, TemporalFrame, accumulates
@@ -61,6 +62,7 @@ class FrameProcessor:
         self._key: tuple | None = None
         self._compiled: CompiledGraph | None = None
         self._pool = BufferPool(runtime)
+        self._files: tuple | None = None  # (settings and file stamps, ChainFiles): chain_files()
         self.rebinds = 0
         self.loads = 0
         #: set by a process call whose frame had to drop its temporal history (a new graph: empty rings)
@@ -73,20 +75,30 @@ class FrameProcessor:
         ``max_memory`` caps the bytes its graphs may take (``--max-memory``)."""
         return cls(Runtime.create(selector, max_memory), settings, **kwargs)
 
+    def chain_files(self) -> ChainFiles:
+        """What the settings name on disk (OCIO config or LUT, shot analysis, custom effects), read before the
+        chain is planned and kept while the settings and those files stay the same."""
+        key = (self.settings.cache_key(), chain_file_stamps(self.settings))
+        if self._files is None or self._files[0] != key:
+            self._files = (key, load_chain_files(self.settings))
+        return self._files[1]
+
     def make_plan(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
                   keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None,
                   cryptomatte: tuple[tuple[int, ...], int] | None = None,
                   temporal: TemporalFrame | None = None) -> Plan:
         """The device-independent plan of the chain for this layout (``inputs=None``: the demo scene)."""
         graph = RenderGraph()
+        files = self.chain_files()
         if inputs is None:
             configure_render_graph(graph, self.settings, source="demo", camera=camera,
                                    dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity,
-                                   linear_output=self.linear_output, temporal=temporal)
+                                   linear_output=self.linear_output, temporal=temporal, files=files)
         else:
             configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
                                    dither_bits=self.dither_bits, linear_output=self.linear_output,
-                                   environment_size=environment_size, cryptomatte=cryptomatte, temporal=temporal)
+                                   environment_size=environment_size, cryptomatte=cryptomatte, temporal=temporal,
+                                   files=files)
         return graph.plan(width, height, keep=keep)
 
     def compiled(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,

@@ -1,13 +1,5 @@
-"""``GraphicsSettings``: every post-processing setting, validated, with presets and a TOML round trip.
-
-Field names mirror the original design's ``world.resources.graphics`` (docs/design.md) (``bloom_enabled``, ``ssao_radius``,
-``color_grading.tonemap_algorithm``, ``depth_of_field.focus_distance``...). Each field documents its
-meaning, unit, default and range in its metadata (``clfx.settings.describe()`` prints them all) and is
-checked on assignment: an unknown name, a wrong type or a value out of range raises
-:class:`~clfx.errors.SettingsError` at once.
-
-Passes that are not implemented yet read their fields without error; the graph culls them when disabled.
-"""
+"""``GraphicsSettings`` and its tables, presets and flag specs, at their documented import path: they live in the
+configuration wing (:mod:`clfx.config.graphics`, the field machinery in :mod:`clfx.config.fields`)."""
 from __future__ import annotations
 
 # The settings live in the configuration wing (clfx/config/); this module keeps the documented import path.

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from clfx.errors import InputError, SettingsError, shown
+from clfx.files import read_input_text, write_file_atomically
 from clfx.settings import AutoExposure
 
 HIST_BINS = 128
@@ -144,8 +145,6 @@ class ShotAnalysis:
                               "counts": self.histograms.astype(int).tolist()}}
 
     def save(self, path: str | Path) -> None:
-        from clfx.files import write_file_atomically
-
         write_file_atomically(Path(path), (json.dumps(self.to_dict(), indent=1) + "\n").encode())
 
     @classmethod
@@ -159,8 +158,6 @@ class ShotAnalysis:
 
     @classmethod
     def load(cls, path: str | Path) -> "ShotAnalysis":
-        from clfx.files import read_input_text
-
         text = read_input_text(path, "shot analysis")
         try:
             doc = json.loads(text, parse_constant=_no_constant)

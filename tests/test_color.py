@@ -394,3 +394,31 @@ def test_spi3d_round_trip(runtime, tmp_path):
             for r in range(n) for g in range(n) for b in range(n)]
     f.write_text(f"SPILUT 1.0\n3 3\n{n} {n} {n}\n" + "\n".join(rows) + "\n")
     _lut_round_trip(runtime, f, 0, 1, 10)
+
+
+def test_files_are_read_before_planning_and_once_per_change(runtime, tmp_path, monkeypatch):
+    """A LUT file the settings name is read when the frame processor prepares the chain, once while it stays
+    the same (three frames: one read); the passes receive what was read, so planning never opens it; an edited
+    file is read again when the chain is next prepared."""
+    import clfx.passes.postprocess as pp
+    from clfx.pipeline import FrameProcessor
+    from clfx.settings import GraphicsSettings, TonemapAlgorithm
+
+    cube = tmp_path / "look.cube"
+    _write_cube_3d(cube, 5, lambda c: np.array([c[0] ** 0.5, c[1], c[2]]), (0.0, 1.0))
+    reads = []
+    real = pp.color_bake
+    monkeypatch.setattr(pp, "color_bake", lambda s: reads.append(1) or real(s))
+    s = GraphicsSettings()
+    s.color_grading.tonemap_algorithm, s.color_grading.lut_file = TonemapAlgorithm.Lut, str(cube)
+    proc = FrameProcessor(runtime, s, dither_bits=0)
+    for _ in range(3):
+        proc.demo(48, 27)
+    assert len(reads) == 1
+    graph = proc.make_plan(48, 27, None)  # planning again: the files come from what was read
+    assert graph is not None and len(reads) == 1
+    import os
+    import time
+    _write_cube_3d(cube, 5, lambda c: np.array([c[0], c[1] ** 0.5, c[2]]), (0.0, 1.0))
+    os.utime(cube, ns=(time.time_ns() + 10**9, time.time_ns() + 10**9))
+    assert proc.chain_files().bake is not None and len(reads) == 2

@@ -526,28 +526,25 @@ def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
     """SSAO (GTAO 3 slices x 6 steps or 16 hemisphere samples, half resolution) and bloom (5 mips) on;
     SSGI/SSR left on or off as they are, at 4 rays x 24 steps and 32 steps of 2 px; SSR at half resolution (its
     cost in tools/quality.py's table); the DoF at Medium taps."""
-    s.ssao_enabled = True
     _screen_space_counts(s, 16, 4, 24, 32, 2.0, 3, 6)
-    s.ssao_half_resolution = True
-    s.ssr_half_resolution = True
-    s.bloom_enabled = True
-    s.bloom_mip_count = 5
-    s.depth_of_field.quality = DofQuality.Medium
-    s.depth_of_field.half_resolution = False
-    return s
+    return _ssao_and_bloom(s, half=True, mips=5, dof=DofQuality.Medium)
 
 
 def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
     """The original design's high preset (SSAO and bloom on) at full sample counts (GTAO 4 slices x 8 steps, 32 hemisphere
     samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 32 steps; 64 steps of 1 px); every
     pass at full resolution."""
-    s.ssao_enabled = True
     _screen_space_counts(s, 32, 8, 32, 64, 1.0)
-    s.ssao_half_resolution = False
-    s.ssr_half_resolution = False
-    s.bloom_enabled = True
-    s.bloom_mip_count = 6
-    s.depth_of_field.quality = DofQuality.High
+    return _ssao_and_bloom(s, half=False, mips=6, dof=DofQuality.High)
+
+
+def _ssao_and_bloom(s: GraphicsSettings, half: bool, mips: int, dof: DofQuality) -> GraphicsSettings:
+    """What the medium and high presets share: SSAO and bloom on, SSAO and SSR at half resolution or not, the
+    bloom's mips, the DoF's taps (its gather at half resolution in every preset)."""
+    s.ssao_enabled = s.bloom_enabled = True
+    s.ssao_half_resolution = s.ssr_half_resolution = half
+    s.bloom_mip_count = mips
+    s.depth_of_field.quality = dof
     s.depth_of_field.half_resolution = False
     return s
 

@@ -16,7 +16,7 @@ from clfx.custom_effects import CustomEffect
 from clfx.passes.effects import CustomEffectPass, EffectsPass
 from clfx.passes.normals import NormalsFromDepthPass
 from clfx.passes.outline import OutlinePass
-from clfx.passes.postprocess import PostProcessPass
+from clfx.passes.postprocess import ChainFiles, PostProcessPass, load_chain_files
 from clfx.passes.ssao import SsaoPass
 from clfx.passes.ssgi import SsgiPass
 from clfx.passes.ssr import SsrPass
@@ -35,7 +35,7 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
                            dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False,
                            environment_size: tuple[int, int] | None = None,
                            cryptomatte: tuple[tuple[int, ...], int] | None = None,
-                           temporal: TemporalFrame | None = None) -> RenderGraph:
+                           temporal: TemporalFrame | None = None, files: ChainFiles | None = None) -> RenderGraph:
     """Build the default chain into ``graph``: G-buffer source, screen-space lighting, DoF, bloom, PostProcess.
 
     ``source="inputs"`` declares ``inputs`` as graph inputs (uploaded from files or arrays);
@@ -53,16 +53,17 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     frame's place in a shot (:class:`clfx.temporal.TemporalFrame`): with ``settings.temporal`` on, SSAO and SSGI
     take the frame's own noise and are accumulated over the earlier frames it names.
     """
+    files = files if files is not None else load_chain_files(settings)
     return _build(graph, settings, source, inputs, camera, output, output_dtype, dither_bits, floor_reflectivity,
                   linear_output, check=True, environment_size=environment_size, cryptomatte=cryptomatte,
-                  temporal=temporal)
+                  temporal=temporal, files=files)
 
 
 def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: tuple[str, ...],
            camera: Camera | None, output: str, output_dtype: str, dither_bits: int, floor_reflectivity: float,
            linear_output: bool, check: bool, environment_size: tuple[int, int] | None = None,
-           cryptomatte: tuple[tuple[int, ...], int] | None = None, temporal: TemporalFrame | None = None
-           ) -> RenderGraph:
+           cryptomatte: tuple[tuple[int, ...], int] | None = None, temporal: TemporalFrame | None = None,
+           files: ChainFiles | None = None) -> RenderGraph:
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
         graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))
@@ -99,11 +100,12 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     dof = DepthOfFieldPass(settings, camera)
     split = dof.enabled and screen_space and not settings.ssao_visualization and not dof.visualizing
     if split:
-        graph.add_pass(PostProcessPass(settings, output="scene_color", stage="lighting", name="LightingCompositePass"))
+        graph.add_pass(PostProcessPass(settings, output="scene_color", stage="lighting", name="LightingCompositePass",
+                                       files=files))
     graph.add_pass(dof)
     graph.add_pass(BloomPass(settings))
     hdr = settings.effects.placement is EffectsPlacement.Hdr
-    customs = [CustomEffect.from_spec(spec) for spec in settings.effects.custom]
+    customs = list(files.customs) if files is not None else [CustomEffect.from_spec(c) for c in settings.effects.custom]
     if hdr:
         _add_effects(graph, settings, customs, "scene_color", "float32", display=False)
     # effects or an outline on the display image: dither after them, as the very last pass
@@ -111,7 +113,7 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
         settings.outline_enabled or (not hdr and (settings.effects.any_builtin or bool(customs))))
     graph.add_pass(PostProcessPass(settings, output=output, dtype=output_dtype,
                                    dither_bits=0 if late_dither else dither_bits, linear=linear_output,
-                                   stage="display" if split else "all"))
+                                   stage="display" if split else "all", files=files))
     if not hdr:
         _add_effects(graph, settings, customs, output, output_dtype, display=True)
     graph.add_pass(OutlinePass(settings, image=output, dtype=output_dtype))
@@ -145,29 +147,51 @@ def check_inputs(graph: RenderGraph, camera: Camera | None) -> None:
         raise InputError(f"{who} needs {what}; give one ({give}){alt}")
 
 
+#: what planning learnt of a configuration's chain, by the settings' cache key (a run asks several times, the tune
+#: page on every change): its required inputs, the resources it writes, whether a pass needs a camera
+_FACTS: dict[str, tuple[tuple[str, ...], tuple[str, ...], bool]] = {}
+_FACTS_KEPT = 64
+
+
+def chain_facts(settings: GraphicsSettings) -> tuple[tuple[str, ...], tuple[str, ...], bool]:
+    """(required G-buffer inputs, resources written, camera needed) of the chain configured from ``settings``,
+    derived from its passes' declarations once per distinct settings (pure planning, no device)."""
+    key = settings.cache_key()
+    facts = _FACTS.get(key)
+    if facts is None:
+        have: list[str] = ["scene_color"]
+        while True:  # the inputs the passes cannot run without (a pass's optional reads are not required)
+            graph = _build(RenderGraph(), settings, "inputs", tuple(have), _ANY_CAMERA, "output", "float32", 8, 0.5,
+                           False, check=False)
+            missing = [n for n in missing_inputs(graph) if n in RESOURCES and n not in have]
+            if not missing:
+                break
+            have += missing
+        written: list[str] = []
+        for p in graph.passes:
+            if p.enabled:
+                written += [r.name for r in p.writes if r.name not in written]
+        # a camera: with every G-buffer input given, so that passes an optional input brings count too
+        every = _build(RenderGraph(), settings, "inputs", RESOURCES, _ANY_CAMERA, "output", "float32", 8, 0.5, False,
+                       check=False)
+        facts = (tuple(n for n in RESOURCES if n in have), tuple(written),
+                 any(p.enabled and p.needs_camera for p in every.passes))
+        if len(_FACTS) >= _FACTS_KEPT:
+            _FACTS.pop(next(iter(_FACTS)))
+        _FACTS[key] = facts
+    return facts
+
+
 def required_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
     """The G-buffer graph inputs the chain configured from ``settings`` cannot run without, derived from
     its passes' ``Read`` declarations (a pass's optional reads are not required)."""
-    have: list[str] = ["scene_color"]
-    while True:
-        graph = _build(RenderGraph(), settings, "inputs", tuple(have), _ANY_CAMERA, "output", "float32", 8, 0.5,
-                       False, check=False)
-        missing = [n for n in missing_inputs(graph) if n in RESOURCES and n not in have]
-        if not missing:
-            return tuple(n for n in RESOURCES if n in have)
-        have += missing
+    return chain_facts(settings)[0]
 
 
 def chain_resources(settings: GraphicsSettings) -> tuple[str, ...]:
     """The resources the passes of the chain configured from ``settings`` write (what ``--aov`` can write), in
     the order the passes are added; pure planning, no device."""
-    graph = _build(RenderGraph(), settings, "inputs", required_inputs(settings), _ANY_CAMERA, "output", "float32", 8,
-                   0.5, False, check=False)
-    names: list[str] = []
-    for p in graph.passes:
-        if p.enabled:
-            names += [r.name for r in p.writes if r.name not in names]
-    return tuple(names)
+    return chain_facts(settings)[1]
 
 
 def _add_matte(graph: RenderGraph, inputs: tuple[str, ...], cryptomatte) -> None:
@@ -180,9 +204,7 @@ def _add_matte(graph: RenderGraph, inputs: tuple[str, ...], cryptomatte) -> None
 
 def camera_needed(settings: GraphicsSettings) -> bool:
     """Whether the chain configured from ``settings`` has an enabled pass that places pixels in view space."""
-    graph = _build(RenderGraph(), settings, "inputs", RESOURCES, _ANY_CAMERA, "output", "float32", 8, 0.5, False,
-                   check=False)
-    return any(p.enabled and p.needs_camera for p in graph.passes)
+    return chain_facts(settings)[2]
 
 
 def _add_effects(graph: RenderGraph, settings: GraphicsSettings, customs: list, image: str, dtype: str,

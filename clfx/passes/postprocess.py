@@ -1,13 +1,19 @@
 """PostProcessPass: compositing of the lighting buffers, tonemapping, grading and display encoding."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 from clfx.agx import agx_bake
+from clfx.custom_effects import CustomEffect
 from clfx.agx_data import PUNCHY_LOG_CURVE
 from clfx.graph import F32, FRAME, I32, U32, Buf, Const, Out, Pass, Read, Resource, Step
 from clfx.plan import PassContext
 from clfx.settings import AgxLook, GraphicsSettings, TonemapAlgorithm
+from clfx.shot import ShotAnalysis
 
 #: PostProcessPass stages (see its constructor)
 STAGES = ("all", "lighting", "display")
@@ -15,6 +21,47 @@ STAGES = ("all", "lighting", "display")
 #: optional inputs: resource name -> kernel define prefix
 OPTIONAL_INPUTS = {"ssgi": "SSGI", "ssr": "SSR", "reflectivity": "REFLECTIVITY", "ssao": "SSAO", "bloom": "BLOOM",
                    "albedo": "ALBEDO"}
+
+
+@dataclass(frozen=True)
+class ChainFiles:
+    """What the chain reads from files, loaded before it is planned (:func:`load_chain_files`; passes receive
+    this, not paths): the display transform's bake (an OCIO view or a LUT file; None: the analytic tonemap),
+    the auto-exposure table of the shot analysis (2^EV per frame from ``exposure_first``; None: off) and the
+    custom effects (their sources read and parameters checked)."""
+
+    bake: Any = None
+    exposure: Any = None
+    exposure_first: int = 0
+    customs: tuple = ()
+
+
+def load_chain_files(s: GraphicsSettings) -> ChainFiles:
+    """Read what ``s`` names: the OCIO config or LUT file it bakes, its shot analysis, its custom effects."""
+    ae = s.auto_exposure
+    exposure, first = None, 0
+    if ae.enabled and ae.shot_analysis:
+        shot = ShotAnalysis.load_cached(ae.shot_analysis)
+        first, last = min(shot.frames), max(shot.frames)
+        exposure = np.ones(last - first + 1, np.float32)
+        for f, ev in zip(shot.frames, shot.exposure):
+            exposure[f - first] = 2.0 ** ev
+    return ChainFiles(color_bake(s), exposure, first, tuple(CustomEffect.from_spec(c) for c in s.effects.custom))
+
+
+def chain_file_stamps(s: GraphicsSettings) -> tuple:
+    """(path, size, modification time) of each file ``s`` names, so that a cache of :func:`load_chain_files`
+    reads a file again when it changes."""
+    paths = [s.color_grading.lut_file, s.auto_exposure.shot_analysis, s.color_management.config]
+    paths += [c.get("path") for c in s.effects.custom if isinstance(c, dict)]
+    out = []
+    for p in paths:
+        try:
+            st = Path(p).stat() if p else None
+        except (OSError, ValueError):
+            st = None
+        out.append((p, st.st_size, st.st_mtime_ns) if st else (p,))
+    return tuple(out)
 
 
 class PostProcessPass(Pass):
@@ -37,11 +84,13 @@ class PostProcessPass(Pass):
     """
 
     def __init__(self, settings: GraphicsSettings, output: str = "output", dtype: str = "float32",
-                 dither_bits: int = 8, name: str | None = None, linear: bool = False, stage: str = "all") -> None:
+                 dither_bits: int = 8, name: str | None = None, linear: bool = False, stage: str = "all",
+                 files: ChainFiles | None = None) -> None:
         """``stage``: "all" (steps 1-10), or the two halves the default chain uses with depth of field on, so
         that the lens blurs the screen-space lighting too: "lighting" (steps 1-4: scene colour with SSGI, SSR
         and AO, scene-linear, written to ``output``, e.g. a new ``scene_color`` before DoF) and "display" (steps
-        1 and 5-10 on a scene colour that already holds them)."""
+        1 and 5-10 on a scene colour that already holds them). ``files``: what the chain read from files before
+        planning (:func:`load_chain_files`); without it, the pass reads them when it is planned."""
         if stage not in STAGES:
             raise ValueError(f"PostProcessPass stage must be one of {', '.join(STAGES)}; got {stage!r}")
         super().__init__(name)
@@ -51,6 +100,7 @@ class PostProcessPass(Pass):
         self.output = output
         self.writes = (Resource(output, 4, dtype),)
         self.dither_bits = dither_bits
+        self.files = files
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -86,14 +136,15 @@ class PostProcessPass(Pass):
         args.update({"depth": Buf("depth") if depth else Buf("scene_color"), "depth_w": dw, "depth_h": dh,
                      "background": F32(s.background_depth)})
         dither = g.dither and self.dither_bits == 8 and not self.linear
-        bake = None if self.linear or s.ssao_visualization else color_bake(s)
+        files = self.files if self.files is not None else load_chain_files(s)
+        bake = None if self.linear or s.ssao_visualization else files.bake
         agx_baked = bake is None and g.tonemap_algorithm is TonemapAlgorithm.AgX and not g.agx_exact
         lut = agx_bake(g.agx_look.value) if agx_baked else bake
         args.update({
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
             "bloom_intensity": F32(s.bloom_intensity),
             "exposure_scale": F32(1.0 if self.stage == "lighting" else 2.0 ** g.exposure),
-            **_exposure_table(s if self.stage != "lighting" else None),
+            **_exposure_table(files if self.stage != "lighting" else None),
             "white_point": F32(g.white_point), **_agx_lut(g.agx_look), **_lut_args(lut),
             "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
@@ -131,22 +182,14 @@ def _lut_args(bake) -> dict:
     return out
 
 
-def _exposure_table(s: GraphicsSettings) -> dict:
+def _exposure_table(files: ChainFiles | None) -> dict:
     """auto_exposure: 2^EV per frame from first to last of the shot analysis (frames it lacks: 1, and the
-    FrameProcessor refuses them before they run); off: an empty table."""
-    ae = s.auto_exposure if s is not None else None
-    if ae is None or not (ae.enabled and ae.shot_analysis):
+    FrameProcessor refuses them before they run); off (or the lighting stage): an empty table."""
+    if files is None or files.exposure is None:
         return {"exposure_table": Const(np.ones(1, np.float32), "auto-exposure"), "exposure_first": I32(0),
                 "exposure_n": I32(0)}
-    from clfx.shot import ShotAnalysis
-
-    shot = ShotAnalysis.load_cached(ae.shot_analysis)
-    first, last = min(shot.frames), max(shot.frames)
-    table = np.ones(last - first + 1, np.float32)
-    for f, ev in zip(shot.frames, shot.exposure):
-        table[f - first] = 2.0 ** ev
-    return {"exposure_table": Const(table, "auto-exposure"), "exposure_first": I32(first),
-            "exposure_n": I32(len(table))}
+    return {"exposure_table": Const(files.exposure, "auto-exposure"), "exposure_first": I32(files.exposure_first),
+            "exposure_n": I32(len(files.exposure))}
 
 
 def _agx_lut(look: AgxLook) -> dict:
