@@ -9,6 +9,8 @@ recycled through the pool.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import logging
 from dataclasses import dataclass
 
@@ -40,6 +42,29 @@ class Result:
     intermediates: dict[str, np.ndarray]
     pass_times_ms: dict[str, float]
     alpha: str = "unassociated"
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What a frame's plan depends on besides the settings: its size, the graph inputs it has, the camera,
+    the intermediates kept, the environment map's size, a Cryptomatte selection (the selected ids' bits, the
+    rank planes) and its place in a shot."""
+
+    width: int
+    height: int
+    inputs: tuple[str, ...] | None  # None: the demo scene
+    camera: Camera | None = None
+    keep: tuple[str, ...] = ()
+    environment_size: tuple[int, int] | None = None
+    cryptomatte: tuple[tuple[int, ...], int] | None = None
+    temporal: TemporalFrame | None = None
+
+    def key(self) -> tuple:
+        """A comparable key: the camera by its intrinsics and pose, the temporal frame by its own key."""
+        cam = self.camera
+        return (self.width, self.height, self.inputs, self.keep, self.environment_size, self.cryptomatte,
+                None if cam is None else (cam.fx, cam.fy, cam.cx, cam.cy, cam.c2w_array().tobytes()),
+                None if self.temporal is None else self.temporal.key())
 
 
 class FrameProcessor:
@@ -88,18 +113,19 @@ class FrameProcessor:
                   cryptomatte: tuple[tuple[int, ...], int] | None = None,
                   temporal: TemporalFrame | None = None) -> Plan:
         """The device-independent plan of the chain for this layout (``inputs=None``: the demo scene)."""
+        return self._plan(Layout(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal))
+
+    def _plan(self, lay: Layout) -> Plan:
         graph = RenderGraph()
-        files = self.chain_files()
-        if inputs is None:
-            configure_render_graph(graph, self.settings, source="demo", camera=camera,
-                                   dither_bits=self.dither_bits, floor_reflectivity=self.floor_reflectivity,
-                                   linear_output=self.linear_output, temporal=temporal, files=files)
+        common = dict(camera=lay.camera, dither_bits=self.dither_bits, linear_output=self.linear_output,
+                      temporal=lay.temporal, files=self.chain_files())
+        if lay.inputs is None:
+            configure_render_graph(graph, self.settings, source="demo", floor_reflectivity=self.floor_reflectivity,
+                                   **common)
         else:
-            configure_render_graph(graph, self.settings, source="inputs", inputs=inputs, camera=camera,
-                                   dither_bits=self.dither_bits, linear_output=self.linear_output,
-                                   environment_size=environment_size, cryptomatte=cryptomatte, temporal=temporal,
-                                   files=files)
-        return graph.plan(width, height, keep=keep)
+            configure_render_graph(graph, self.settings, source="inputs", inputs=lay.inputs,
+                                   environment_size=lay.environment_size, cryptomatte=lay.cryptomatte, **common)
+        return graph.plan(lay.width, lay.height, keep=lay.keep)
 
     def compiled(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
                  keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None,
@@ -112,22 +138,18 @@ class FrameProcessor:
         self.settings.check_once()
         self.history_lost = False
         loads = self.loads
-        compiled = self._compiled_for(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)
+        lay = Layout(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)
+        compiled = self._compiled_for(lay)
         if self.loads != loads and temporal is not None and temporal.history:
             self.history_lost = True
-            compiled = self._compiled_for(width, height, inputs, camera, keep, environment_size, cryptomatte,
-                                          temporal.without_history())
+            compiled = self._compiled_for(dataclasses.replace(lay, temporal=temporal.without_history()))
         return compiled
 
-    def _compiled_for(self, width, height, inputs, camera, keep, environment_size, cryptomatte, temporal):
-        key = (self.settings.cache_key(), width, height, inputs, keep, self.dither_bits, self.floor_reflectivity,
-               self.linear_output, environment_size, cryptomatte,
-               None if camera is None else (camera.fx, camera.fy, camera.cx, camera.cy,
-                                            camera.c2w_array().tobytes()),
-               None if temporal is None else temporal.key())
+    def _compiled_for(self, lay: Layout) -> CompiledGraph:
+        key = (self.settings.cache_key(), self.dither_bits, self.floor_reflectivity, self.linear_output, lay.key())
         if key == self._key and self._compiled is not None:
             return self._compiled
-        plan = self.make_plan(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)
+        plan = self._plan(lay)
         if self._compiled is not None and self._compiled.plan.layout_key() == plan.layout_key():
             self._compiled.rebind(plan)
             self.rebinds += 1

@@ -54,16 +54,17 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     take the frame's own noise and are accumulated over the earlier frames it names.
     """
     files = files if files is not None else load_chain_files(settings)
-    return _build(graph, settings, source, inputs, camera, output, output_dtype, dither_bits, floor_reflectivity,
-                  linear_output, check=True, environment_size=environment_size, cryptomatte=cryptomatte,
+    return _build(graph, settings, source=source, inputs=inputs, camera=camera, output=output,
+                  output_dtype=output_dtype, dither_bits=dither_bits, floor_reflectivity=floor_reflectivity,
+                  linear_output=linear_output, check=True, environment_size=environment_size, cryptomatte=cryptomatte,
                   temporal=temporal, files=files)
 
 
-def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: tuple[str, ...],
-           camera: Camera | None, output: str, output_dtype: str, dither_bits: int, floor_reflectivity: float,
-           linear_output: bool, check: bool, environment_size: tuple[int, int] | None = None,
-           cryptomatte: tuple[tuple[int, ...], int] | None = None, temporal: TemporalFrame | None = None,
-           files: ChainFiles | None = None) -> RenderGraph:
+def _build(graph: RenderGraph, settings: GraphicsSettings, *, source: str, inputs: tuple[str, ...],
+           camera: Camera | None, check: bool, output: str = "output", output_dtype: str = "float32",
+           dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False,
+           environment_size: tuple[int, int] | None = None, cryptomatte: tuple[tuple[int, ...], int] | None = None,
+           temporal: TemporalFrame | None = None, files: ChainFiles | None = None) -> RenderGraph:
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
         graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))
@@ -92,8 +93,7 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, source: str, inputs: 
     cam = camera if camera is not None or source != "demo" else demo_camera  # demo: built for the frame size
     for p in (SsaoPass, SsaoBlurPass, SsaoTemporalPass, SsgiPass, SsgiBlurPass, SsgiTemporalPass, SsrPass,
               SsrBlurPass):
-        added = graph.add_pass(p(settings, cam))
-        added.temporal = temporal
+        graph.add_pass(p(settings, cam, temporal=temporal))
     # DoF blurs the lit scene colour - with the screen-space lighting in it, so that the lens blurs reflections
     # and AO too (their edges stayed sharp over a blurred image); bloom reads the DoF result (docs/conventions.md,
     # section 4)
@@ -161,8 +161,8 @@ def chain_facts(settings: GraphicsSettings) -> tuple[tuple[str, ...], tuple[str,
     if facts is None:
         have: list[str] = ["scene_color"]
         while True:  # the inputs the passes cannot run without (a pass's optional reads are not required)
-            graph = _build(RenderGraph(), settings, "inputs", tuple(have), _ANY_CAMERA, "output", "float32", 8, 0.5,
-                           False, check=False)
+            graph = _build(RenderGraph(), settings, source="inputs", inputs=tuple(have), camera=_ANY_CAMERA,
+                           check=False)
             missing = [n for n in missing_inputs(graph) if n in RESOURCES and n not in have]
             if not missing:
                 break
@@ -172,8 +172,7 @@ def chain_facts(settings: GraphicsSettings) -> tuple[tuple[str, ...], tuple[str,
             if p.enabled:
                 written += [r.name for r in p.writes if r.name not in written]
         # a camera: with every G-buffer input given, so that passes an optional input brings count too
-        every = _build(RenderGraph(), settings, "inputs", RESOURCES, _ANY_CAMERA, "output", "float32", 8, 0.5, False,
-                       check=False)
+        every = _build(RenderGraph(), settings, source="inputs", inputs=RESOURCES, camera=_ANY_CAMERA, check=False)
         facts = (tuple(n for n in RESOURCES if n in have), tuple(written),
                  any(p.enabled and p.needs_camera for p in every.passes))
         if len(_FACTS) >= _FACTS_KEPT:

@@ -50,10 +50,13 @@ class ScreenSpacePass(Pass):
             return max(least, -(-count // self.settings.temporal.split))
         return count
 
-    def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, name: str | None = None) -> None:
+    def __init__(self, settings: GraphicsSettings, camera: Camera | None = None, name: str | None = None,
+                 temporal: TemporalFrame | None = None) -> None:
+        """``temporal``: the frame's place in its shot (a FrameSequence's), given when the pass is made."""
         super().__init__(name)
         self.settings = settings
         self.camera = camera
+        self.temporal = temporal
 
     @property
     def enabled(self) -> bool:
