@@ -29,7 +29,6 @@ from clfx.plan import Plan, PlannedStep, Slot, Version
 
 log = logging.getLogger(__name__)
 
-#: plan attributes a compiled graph answers for itself
 class _Bound:
     """One step on the device: the planned step, its kernel, where FRAME goes, and the launch sizes."""
 

@@ -17,8 +17,6 @@ ASSETS = {"app.js": "text/javascript", "style.css": "text/css"}  # the only file
 VIEWS = ("output", "ssao", "ssgi", "ssr", "bloom", "coc", "depth", "normals")
 MAX_MESSAGE = 64 * 1024  # a WebSocket message larger than this closes the socket
 
-#: the group of a setting in the page, by name prefix (the order is the page's)
-
 def _json_value(v: Any) -> Any:
     if isinstance(v, enum.Enum):
         return v.value
