@@ -8,11 +8,10 @@ colour space, the output metadata and every check that can fail before a frame i
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import copy
 import functools
 import logging
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -24,7 +23,7 @@ from clfx.config import Config, IoOptions
 from clfx.errors import ClfxError, InputError, SettingsError, UsageError
 from clfx.io import parse_input_spec
 from clfx.sequence import Pattern, has_frame_token, pattern
-from clfx.settings import GraphicsSettings
+from clfx.settings import GraphicsSettings, flag_specs
 
 log = logging.getLogger(__name__)
 #: the [io] defaults, which a Job built field by field starts from (defined once, in IoOptions)
@@ -140,10 +139,6 @@ def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
 def _switched(settings: GraphicsSettings, on: bool):
     """For each pass switch (a setting ``...enabled``) that is not ``on`` in ``settings``: (its dotted name, its
     flag, a copy of ``settings`` with it turned ``on``) - what the chain would be with that one switch flipped."""
-    import copy
-
-    from clfx.settings import flag_specs
-
     for dotted, flag, _f in flag_specs():
         if dotted.endswith("enabled") and settings.get_path(dotted) is (not on):
             trial = copy.deepcopy(settings)

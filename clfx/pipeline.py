@@ -135,18 +135,19 @@ class FrameProcessor:
         ``cryptomatte`` = (selected ids' bits, rank planes) of a ``--matte`` selection; ``temporal`` the frame's
         place in its shot (a :class:`FrameSequence` gives it). A frame whose graph had to be made anew (its
         temporal rings are empty) is planned without its history, and :attr:`history_lost` says so."""
-        self.settings.check_once()
+        settings_key = self.settings.cache_key()  # (once a frame: the check and the plan's key share it)
+        self.settings.check_once(settings_key)
         self.history_lost = False
         loads = self.loads
         lay = Layout(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)
-        compiled = self._compiled_for(lay)
+        compiled = self._compiled_for(lay, settings_key)
         if self.loads != loads and temporal is not None and temporal.history:
             self.history_lost = True
-            compiled = self._compiled_for(dataclasses.replace(lay, temporal=temporal.without_history()))
+            compiled = self._compiled_for(dataclasses.replace(lay, temporal=temporal.without_history()), settings_key)
         return compiled
 
-    def _compiled_for(self, lay: Layout) -> CompiledGraph:
-        key = (self.settings.cache_key(), self.dither_bits, self.floor_reflectivity, self.linear_output, lay.key())
+    def _compiled_for(self, lay: Layout, settings_key: str) -> CompiledGraph:
+        key = (settings_key, self.dither_bits, self.floor_reflectivity, self.linear_output, lay.key())
         if key == self._key and self._compiled is not None:
             return self._compiled
         plan = self._plan(lay)

@@ -8,7 +8,7 @@ from typing import Any
 import click
 import cloup
 
-from clfx.config import CLUSTER_OPTIONS, IO_OPTIONS, Flags
+from clfx.config import CLUSTER_OPTIONS, IO_OPTIONS, OUTPUT_BITS, Flags
 from clfx.errors import SettingsError
 from clfx.presets import PRESETS as RENDERER_PRESETS
 from clfx.settings import QUALITY_PRESETS, Effects, flag_specs, group_of
@@ -82,7 +82,7 @@ def quality_alias(fn):
 
 
 def bits_option(fn):
-    return click.option("--bits", type=click.Choice(["8", "16", "half", "float"]), default=None,
+    return click.option("--bits", type=click.Choice([str(b) for b in OUTPUT_BITS]), default=None,
                         help="output bit depth (default: 8 for PNG/JPEG/TIFF, half for EXR)")(fn)
 
 

@@ -16,10 +16,10 @@ working; the names below are the wing's public ones.
 from __future__ import annotations
 
 from clfx.config.layers import Config, Flags, load_config, user_config_path
-from clfx.config.options import (CLUSTER_OPTIONS, DEPRECATED_IO, IO_OPTIONS, TABLES, ClusterOptions, IoOptions,
-                                 parse_memory_size)
+from clfx.config.options import (CLUSTER_OPTIONS, DEPRECATED_IO, IO_OPTIONS, OUTPUT_BITS, TABLES, ClusterOptions,
+                                 IoOptions, parse_memory_size)
 from clfx.config.toml import MAX_CONFIG_BYTES, config_tables, config_toml, read_config_text
 
-__all__ = ["CLUSTER_OPTIONS", "DEPRECATED_IO", "IO_OPTIONS", "MAX_CONFIG_BYTES", "TABLES", "ClusterOptions", "Config",
+__all__ = ["CLUSTER_OPTIONS", "DEPRECATED_IO", "IO_OPTIONS", "MAX_CONFIG_BYTES", "OUTPUT_BITS", "TABLES", "ClusterOptions", "Config",
            "Flags", "IoOptions", "config_tables", "config_toml", "load_config", "parse_memory_size",
            "read_config_text", "user_config_path"]

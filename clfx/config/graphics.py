@@ -391,10 +391,11 @@ class GraphicsSettings(_Validated):
                for f in dataclasses.fields(self)):
             self.validate()
 
-    def check_once(self) -> "GraphicsSettings":
+    def check_once(self, key: str | None = None) -> "GraphicsSettings":
         """:meth:`validate`, unless these very values were validated already (the configuration validates once,
-        when it is merged; a frame processor calls this before planning, so a change made since is checked)."""
-        if getattr(self, "_checked", None) != self.cache_key():
+        when it is merged; a frame processor calls this before planning, so a change made since is checked).
+        ``key``: :meth:`cache_key` of these values, when the caller has it already."""
+        if getattr(self, "_checked", None) != (self.cache_key() if key is None else key):
             self.validate()
         return self
 

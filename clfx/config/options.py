@@ -50,6 +50,10 @@ def _pixel_count(value: Any, label: str) -> Any:
         raise SettingsError(str(exc)) from None
 
 
+#: the output bit depths (``--bits``, ``[io] bits``); clfx.io.write says which formats take which
+OUTPUT_BITS = (8, 16, "half", "float")
+
+
 @dataclass
 class IoOptions(Validated):
     """The ``[io]`` table (``CLFX_IO_<OPTION>``): the frame processor's options, as ``clfx process`` names them
@@ -64,7 +68,7 @@ class IoOptions(Validated):
     skip_missing: bool = setting(False, "skip frames whose inputs are missing")
     skip_existing: bool = setting(False, "leave complete outputs alone (incomplete ones are redone)")
     keep_going: bool = setting(False, "go on after a failed frame")
-    bits: Any = setting(None, "output bit depth", kind="choice", choices=(8, 16, "half", "float"))
+    bits: Any = setting(None, "output bit depth", kind="choice", choices=OUTPUT_BITS)
     nonfinite: str = setting("error", "NaN or Inf in an input: fail, or repair them", kind="choice",
                              choices=NONFINITE_POLICIES)
     normals_space: str | None = setting(None, "normals' space", kind="choice", choices=NORMALS_SPACES)

@@ -21,8 +21,8 @@
  * The edge blur (bilateral_edges, the default): bilateral_edge_weights computes, once per pixel p, the weight
  * of the edge to its right neighbour and to the one below (the same depth and normal terms for the pair, the
  * depth scaled by the nearer of the two: min(z_p, z_q)), stored as float16 in two planes (rows, columns);
- * 0 where either side is sky or outside; a sky pixel's edges are -1 (its centre marker). bilateral_edge_blur then runs along a row, then a
- * column: tap c + i weighs spatial(i) x the product of the edges crossed between c and c + i, so per tap it
+ * 0 where either side is sky or outside; a sky pixel's edges are -1 (its centre marker). bilateral_edge_rows,
+ * then bilateral_edge_cols, run along a row, then a column: tap c + i weighs spatial(i) x the product of the edges crossed between c and c + i, so per tap it
  * reads one value and one edge and multiplies (no exp, no guide). On a surface whose depth changes
  * monotonically the product of the depth terms is about the centre's own term exp(-|z_q - z_c| / (k z)); an
  * edge that stops the walk (a silhouette, a crease) stops every tap beyond it. spatial(i) =

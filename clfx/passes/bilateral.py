@@ -2,9 +2,9 @@
 SsgiBlurPass and SsrBlurPass, each a guide pack and a blur of its pass's raw buffer."""
 from __future__ import annotations
 
-from clfx.errors import GraphError
 import numpy as np
 
+from clfx.errors import GraphError
 from clfx.graph import F32, I32, Buf, Const, Out, Read, Resource, Step
 from clfx.passes.view import DEPTH, NORMALS, ScreenSpacePass
 from clfx.plan import PassContext

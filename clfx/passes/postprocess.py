@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from clfx.agx import agx_bake
-from clfx.custom_effects import CustomEffect
 from clfx.agx_data import PUNCHY_LOG_CURVE
+from clfx.custom_effects import CustomEffect
 from clfx.graph import F32, FRAME, I32, U32, Buf, Const, Out, Pass, Read, Resource, Step
 from clfx.plan import PassContext
 from clfx.settings import AgxLook, GraphicsSettings, TonemapAlgorithm
@@ -136,7 +136,9 @@ class PostProcessPass(Pass):
         args.update({"depth": Buf("depth") if depth else Buf("scene_color"), "depth_w": dw, "depth_h": dh,
                      "background": F32(s.background_depth)})
         dither = g.dither and self.dither_bits == 8 and not self.linear
-        files = self.files if self.files is not None else load_chain_files(s)
+        # the lighting stage writes scene-linear colour before exposure: it uses none of the chain's files
+        files = ChainFiles() if self.stage == "lighting" else (
+            self.files if self.files is not None else load_chain_files(s))
         bake = None if self.linear or s.ssao_visualization else files.bake
         agx_baked = bake is None and g.tonemap_algorithm is TonemapAlgorithm.AgX and not g.agx_exact
         lut = agx_bake(g.agx_look.value) if agx_baked else bake
@@ -144,7 +146,7 @@ class PostProcessPass(Pass):
             "out": Out(self.output), "ssgi_intensity": F32(s.ssgi_intensity), "ssr_intensity": F32(s.ssr_intensity),
             "bloom_intensity": F32(s.bloom_intensity),
             "exposure_scale": F32(1.0 if self.stage == "lighting" else 2.0 ** g.exposure),
-            **_exposure_table(files if self.stage != "lighting" else None),
+            **_exposure_table(files),
             "white_point": F32(g.white_point), **_agx_lut(g.agx_look), **_lut_args(lut),
             "saturation": F32(g.saturation), "contrast": F32(g.contrast),
             "brightness": F32(g.brightness), "inv_gamma": F32(0.0 if g.gamma is None else 1.0 / g.gamma),
@@ -182,10 +184,10 @@ def _lut_args(bake) -> dict:
     return out
 
 
-def _exposure_table(files: ChainFiles | None) -> dict:
+def _exposure_table(files: ChainFiles) -> dict:
     """auto_exposure: 2^EV per frame from first to last of the shot analysis (frames it lacks: 1, and the
     FrameProcessor refuses them before they run); off (or the lighting stage): an empty table."""
-    if files is None or files.exposure is None:
+    if files.exposure is None:
         return {"exposure_table": Const(np.ones(1, np.float32), "auto-exposure"), "exposure_first": I32(0),
                 "exposure_n": I32(0)}
     return {"exposure_table": Const(files.exposure, "auto-exposure"), "exposure_first": I32(files.exposure_first),
