@@ -2,13 +2,15 @@
 the parsed flags into the top layer of :func:`clfx.config.load_config` (nothing else layers them)."""
 from __future__ import annotations
 
+import dataclasses
 import enum
 from typing import Any
 
 import click
 import cloup
 
-from clfx.config import CLUSTER_OPTIONS, IO_OPTIONS, OUTPUT_BITS, Flags
+from clfx.config import CLUSTER_OPTIONS, IO_OPTIONS, ClusterOptions, Flags, IoOptions
+from clfx.config.fields import kind_of
 from clfx.errors import SettingsError
 from clfx.presets import PRESETS as RENDERER_PRESETS
 from clfx.settings import QUALITY_PRESETS, Effects, flag_specs, group_of
@@ -81,28 +83,49 @@ def quality_alias(fn):
                         default=None, hidden=True)(fn)
 
 
-def bits_option(fn):
-    return click.option("--bits", type=click.Choice([str(b) for b in OUTPUT_BITS]), default=None,
-                        help="output bit depth (default: 8 for PNG/JPEG/TIFF, half for EXR)")(fn)
+#: the [io] and [cluster] fields, by name (each is one command-line option of the same name)
+_TABLE_FIELDS = {f.name: f for cls in (IoOptions, ClusterOptions) for f in dataclasses.fields(cls)}
 
 
-def max_memory_option(fn):
-    return click.option("--max-memory", "max_memory", default=None, metavar="SIZE",
-                        help="most memory the graph may take, e.g. 4GiB or 512MB (also [io] max_memory); default: the "
-                             "device's, and on a CPU device what the host has available")(fn)
+def table_option(name: str, help: str, *short: str, metavar: str | None = None, repeatable: bool = False,
+                 envvar: str | None = None) -> Any:
+    """The option of the [io] or [cluster] field ``name`` (``--name-with-dashes``, parameter ``name``): a flag for a
+    boolean, the field's choices, an int field's range, a float field's range; the command line adds only the help
+    text and how it is shown (``short`` names, ``metavar``, ``repeatable``, ``envvar``). Every value is checked
+    again when the configuration is merged, so a file, the environment and a flag meet the same rules."""
+    f = _TABLE_FIELDS[name]
+    kind, lo, hi = kind_of(f), f.metadata.get("lo"), f.metadata.get("hi")
+    kw: dict[str, Any] = {"help": help}
+    if kind == "bool":
+        kw["is_flag"] = True
+    elif kind == "choice":
+        kw["type"] = click.Choice([str(c) for c in f.metadata["choices"]])
+    elif kind in ("int", "optint"):
+        kw["type"] = click.IntRange(lo, hi) if lo is not None or hi is not None else int
+    elif kind in ("float", "optfloat"):
+        kw["type"] = click.FloatRange(lo, hi) if lo is not None or hi is not None else float
+    if repeatable:
+        kw["multiple"] = True
+    else:
+        kw["default"] = None
+    if metavar:
+        kw["metavar"] = metavar
+    if envvar:
+        kw["envvar"] = envvar
+    return click.option(f"--{name.replace('_', '-')}", *short, name, **kw)
 
 
-def max_pixels_option(fn):
-    return click.option("--max-pixels", "max_pixels", default=None, metavar="N|WxH",
-                        help="refuse input images whose display or data window holds more pixels (a size bomb), "
-                             "from the header, before reading; also [io] max_pixels; 0: no cap; default 134217728 "
-                             "(2^27, 16384x8192)")(fn)
-
-
-def device_option(fn):
-    return click.option("--device", "-d", default=None, envvar="CLFX_DEVICE",
-                        help="OpenCL device: P:D index, gpu/cpu, or a name/vendor/version substring "
-                             "(env CLFX_DEVICE); default: a GPU, else Intel's or PoCL's CPU runtime")(fn)
+bits_option = table_option("bits", "output bit depth (default: 8 for PNG/JPEG/TIFF, half for EXR)")
+max_memory_option = table_option(
+    "max_memory", "most memory the graph may take, e.g. 4GiB or 512MB (also [io] max_memory); default: the device's, "
+    "and on a CPU device what the host has available", metavar="SIZE")
+max_pixels_option = table_option(
+    "max_pixels", "refuse input images whose display or data window holds more pixels (a size bomb), from the "
+    "header, before reading; also [io] max_pixels; 0: no cap; default 134217728 (2^27, 16384x8192)",
+    metavar="N|WxH")
+device_option = table_option(
+    "device", "OpenCL device: P:D index, gpu/cpu, or a name/vendor/version substring (env CLFX_DEVICE); default: a "
+    "GPU, else Intel's or PoCL's CPU runtime", "-d", envvar="CLFX_DEVICE")
 
 
 def renderer_option(fn, with_quality: bool = True):
@@ -127,8 +150,6 @@ def flags_of(kwargs: dict[str, Any]) -> Flags:
         settings[dotted] = value
     io = {k: kwargs.pop(k) for k in IO_OPTIONS if k in kwargs}
     cluster = {k: kwargs.pop(k) for k in CLUSTER_OPTIONS if k in kwargs}
-    if io.get("bits") is not None and str(io["bits"]).isdigit():
-        io["bits"] = int(io["bits"])
     if io.get("aov"):
         io["aov"] = ",".join(io["aov"])  # repeatable, each a comma list
     else:

@@ -10,61 +10,48 @@ import cloup
 
 from clfx.cli import PROCESSING, cli
 from clfx.cli.options import (bits_option, device_option, load, max_memory_option, max_pixels_option,
-                              renderer_option, settings_options)
+                              renderer_option, settings_options, table_option)
 from clfx.errors import SettingsError
-from clfx.camera import SENSOR_FITS
-from clfx.gbuffer import AOV_FILE_MODES, MOTION_CONVENTIONS, NONFINITE_POLICIES, NORMALS_SPACES
-from clfx.presets import DEPTH_MEANINGS
-from clfx.sequence import HASH_STYLES
 
 log = logging.getLogger("clfx")
 
 _INPUTS = cloup.option_group(
     "Inputs: channels and conventions",
-    click.option("--color", default=None, help="colour layer name, e.g. ViewLayer.Combined"),
-    click.option("--depth", default=None, help="depth channel name, e.g. ViewLayer.Depth.Z"),
-    click.option("--depth-meaning", type=click.Choice(DEPTH_MEANINGS), default=None,
-                 help="what depth holds: axial z (default), distance from the camera, or 1/Z (Nuke)"),
-    click.option("--normals", default=None, help="normals layer name, e.g. ViewLayer.Normal"),
-    click.option("--normals-space", type=click.Choice(NORMALS_SPACES), default=None,
-                 help="space of the normal channel (auto: Blender *.Normal and Arnold N are world, others view)"),
-    click.option("--mask", default=None, help="selection mask channel name"),
-    click.option("--reflectivity", default=None,
-                 help="per-pixel SSR strength channel (a roughness channel is used as 1 - roughness)"),
-    click.option("--albedo", default=None, help="albedo layer that multiplies SSGI light, e.g. ViewLayer.DiffCol"),
-    click.option("--ids", default=None, help="object-id channel for --outline --select, e.g. ViewLayer.IndexOB"),
-    click.option("--motion", default=None, help="motion-vector layer that --temporal follows instead of the cameras, "
-                 "e.g. ViewLayer.Vector (found by itself: Blender's Vector pass, Arnold's motionvector AOV)"),
-    click.option("--motion-convention", type=click.Choice(MOTION_CONVENTIONS), default=None,
-                 help="what the motion vectors hold: now minus before in pixels, y up (Blender, Arnold: the default) "
-                 "or y down"),
-    click.option("--nonfinite", type=click.Choice(NONFINITE_POLICIES), default=None,
-                 help="NaN/Inf in colour: fail (default), or replace (NaN, -Inf -> 0; +Inf -> 65504)"),
-    click.option("--environment", default=None, metavar="SKY.exr",
-                 help="lat-long HDR (world +Y up) that SSR reflects where its march finds nothing, e.g. the render's "
-                      "world HDRI; turned into view space with the camera"),
+    table_option("color", "colour layer name, e.g. ViewLayer.Combined"),
+    table_option("depth", "depth channel name, e.g. ViewLayer.Depth.Z"),
+    table_option("depth_meaning", "what depth holds: axial z (default), distance from the camera, or 1/Z (Nuke)"),
+    table_option("normals", "normals layer name, e.g. ViewLayer.Normal"),
+    table_option("normals_space", "space of the normal channel (auto: Blender *.Normal and Arnold N are world, "
+                 "others view)"),
+    table_option("mask", "selection mask channel name"),
+    table_option("reflectivity", "per-pixel SSR strength channel (a roughness channel is used as 1 - roughness)"),
+    table_option("albedo", "albedo layer that multiplies SSGI light, e.g. ViewLayer.DiffCol"),
+    table_option("ids", "object-id channel for --outline --select, e.g. ViewLayer.IndexOB"),
+    table_option("motion", "motion-vector layer that --temporal follows instead of the cameras, e.g. ViewLayer.Vector "
+                 "(found by itself: Blender's Vector pass, Arnold's motionvector AOV)"),
+    table_option("motion_convention", "what the motion vectors hold: now minus before in pixels, y up (Blender, "
+                 "Arnold: the default) or y down"),
+    table_option("nonfinite", "NaN/Inf in colour: fail (default), or replace (NaN, -Inf -> 0; +Inf -> 65504)"),
+    table_option("environment", "lat-long HDR (world +Y up) that SSR reflects where its march finds nothing, e.g. the "
+                 "render's world HDRI; turned into view space with the camera", metavar="SKY.exr"),
     max_pixels_option,
 )
 _CAMERA = cloup.option_group(
     "Camera (SSAO, SSGI and SSR need one)",
-    click.option("--camera", default=None,
-                 help="camera JSON sidecar, one for the shot or a pattern per frame (cam_%04d.json)"),
-    click.option("--fov", type=float, default=None, help="vertical field of view in degrees"),
-    click.option("--focal-length", type=float, default=None, help="focal length in mm (with --sensor)"),
-    click.option("--sensor", default=None, help="sensor size in mm: one number (along --sensor-fit) or WxH"),
-    click.option("--sensor-fit", type=click.Choice(SENSOR_FITS), default=None,
-                 help="which image side the sensor size spans (default auto: the larger)"),
+    table_option("camera", "camera JSON sidecar, one for the shot or a pattern per frame (cam_%04d.json)"),
+    table_option("fov", "vertical field of view in degrees"),
+    table_option("focal_length", "focal length in mm (with --sensor)"),
+    table_option("sensor", "sensor size in mm: one number (along --sensor-fit) or WxH"),
+    table_option("sensor_fit", "which image side the sensor size spans (default auto: the larger)"),
 )
 _OUTPUTS = cloup.option_group(
     "Outputs",
     click.option("-o", "--output", required=True,
                  help="output image or pattern (.png .jpg .tif .exr), e.g. out.%04d.png"),
     bits_option,
-    click.option("--linear", is_flag=True, default=None,
-                 help="scene-linear output (EXR): skip tonemap and display encode"),
-    click.option("--aov", multiple=True, help="write intermediates: ssao,bloom,coc,ssr,... (comma list, repeatable)"),
-    click.option("--aov-files", type=click.Choice(AOV_FILE_MODES), default=None,
-                 help="layers: one OUT.aovs.exr with a layer each (default); separate: OUT.NAME.exr each"),
+    table_option("linear", "scene-linear output (EXR): skip tonemap and display encode"),
+    table_option("aov", "write intermediates: ssao,bloom,coc,ssr,... (comma list, repeatable)", repeatable=True),
+    table_option("aov_files", "layers: one OUT.aovs.exr with a layer each (default); separate: OUT.NAME.exr each"),
     click.option("--contact-sheet", default=None,
                  help="write a labelled grid of the first frame's inputs, AOVs and output"),
     click.option("--json", "json_lines", is_flag=True, help="one JSON line per frame on stdout (logs stay on stderr)"),
@@ -73,39 +60,34 @@ _SEQUENCES = cloup.option_group(
     "Sequences",
     click.option("--frames", "frames_spec", default=None, help="frame range: 1001-1100, 1-100x2, 3,4,10-20"),
     click.option("--frame", type=int, default=0, show_default=True, help="frame number of a single-frame run"),
-    click.option("--hash-style", type=click.Choice(tuple(HASH_STYLES)), default=None,
-                 help="what # means: nuke/blender one digit per # (#### = 4 digits; default), oiio 4 digits per #"),
-    click.option("--skip-missing", is_flag=True, default=None, help="skip frames whose input is missing (exit 3)"),
-    click.option("--skip-existing", is_flag=True, default=None,
-                 help="leave frames whose output exists (resume a run)"),
-    click.option("--keep-going", is_flag=True, default=None, help="after a failed frame, go on with the others"),
+    table_option("hash_style", "what # means: nuke/blender one digit per # (#### = 4 digits; default), oiio 4 digits "
+                 "per #"),
+    table_option("skip_missing", "skip frames whose input is missing (exit 3)"),
+    table_option("skip_existing", "leave frames whose output exists (resume a run)"),
+    table_option("keep_going", "after a failed frame, go on with the others"),
     click.option("--chunk", "chunk_spec", default=None, metavar="K/N",
                  help="process only the K-th of N near-equal parts of the frame range (one render-farm task)"),
 )
 _CLUSTER = cloup.option_group(
     "Cluster (needs clfx[cluster])",
-    click.option("--scheduler", default=None, metavar="tcp://HOST:8786",
-                 help="run the frames on this Dask scheduler's workers (also [cluster] scheduler)"),
-    click.option("--cluster", default=None, metavar="local:N",
-                 help="run the frames on a Dask LocalCluster of N worker processes on 127.0.0.1"),
-    click.option("--chunk-size", type=click.IntRange(1, 100000), default=None,
-                 help="frames per cluster task (default: about 4 chunks a worker, 4 to 50 frames each)"),
-    click.option("--fail-fast", is_flag=True, default=None,
-                 help="stop the shot at the first frame that fails on every try"),
-    click.option("--retries", type=click.IntRange(0, 100), default=None,
-                 help="tries again for a failed frame (default 2; not for missing inputs)"),
-    click.option("--chunk-timeout", type=click.FloatRange(min=1.0), default=None, metavar="SECONDS",
-                 help="a worker that holds chunks but finishes no frame for this long is dropped from the run and "
-                      "its chunks go to other workers (default 600; also [cluster] chunk_timeout)"),
+    table_option("scheduler", "run the frames on this Dask scheduler's workers (also [cluster] scheduler)",
+                 metavar="tcp://HOST:8786"),
+    table_option("cluster", "run the frames on a Dask LocalCluster of N worker processes on 127.0.0.1",
+                 metavar="local:N"),
+    table_option("chunk_size", "frames per cluster task (default: about 4 chunks a worker, 4 to 50 frames each)"),
+    table_option("fail_fast", "stop the shot at the first frame that fails on every try"),
+    table_option("retries", "tries again for a failed frame (default 2; not for missing inputs)"),
+    table_option("chunk_timeout", "a worker that holds chunks but finishes no frame for this long is dropped from the "
+                 "run and its chunks go to other workers (default 600; also [cluster] chunk_timeout)",
+                 metavar="SECONDS"),
 )
 _DEVICES = cloup.option_group(
     "Devices and threads",
     device_option,
-    click.option("--devices", default=None, help="several OpenCL devices: all, or a comma list of selectors "
-                 "(0:0,1:0); a selector twice gives it two contexts"),
-    click.option("--streams", type=click.IntRange(1, 8), default=None,
-                 help="contexts per device (default: 2 on GPUs, so uploads overlap compute; 1 on CPUs)"),
-    click.option("--io-threads", type=click.IntRange(1, 64), default=None, help="decode/encode threads (default 2)"),
+    table_option("devices", "several OpenCL devices: all, or a comma list of selectors (0:0,1:0); a selector twice "
+                 "gives it two contexts"),
+    table_option("streams", "contexts per device (default: 2 on GPUs, so uploads overlap compute; 1 on CPUs)"),
+    table_option("io_threads", "decode/encode threads (default 2)"),
     max_memory_option,
 )
 

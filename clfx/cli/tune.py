@@ -7,7 +7,7 @@ import threading
 import click
 
 from clfx.cli import PROCESSING, cli
-from clfx.cli.options import device_option, load, max_pixels_option, parse_size, renderer_option
+from clfx.cli.options import device_option, load, max_pixels_option, parse_size, renderer_option, table_option
 from clfx.errors import SettingsError
 
 log = logging.getLogger("clfx")
@@ -25,8 +25,8 @@ def _tune_renderer(fn):
 @click.option("--size", default="1280x720", show_default=True, help="demo frame size WxH")
 @click.option("--frame", type=int, default=0, show_default=True,
               help="frame number (picks the frame of a sequence pattern; seeds noise and dither)")
-@click.option("--camera", default=None, help="camera JSON sidecar")
-@click.option("--fov", type=float, default=None, help="vertical field of view in degrees")
+@table_option("camera", "camera JSON sidecar")
+@table_option("fov", "vertical field of view in degrees")
 @_tune_renderer
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), default=None,
               help="settings to start from (and compare against); Save writes back to it")

@@ -121,7 +121,7 @@ class ClusterOptions(Validated):
     retries: int = setting(2, "tries of a lost or failed chunk", lo=0, hi=100)
     fail_fast: bool = setting(False, "stop the run at the first failed frame")
     chunk_timeout: float | None = setting(None, "seconds a chunk may take before its worker is dropped", unit="s",
-                                          lo=1.0, hi=1e7, kind="optfloat")
+                                          lo=1.0, kind="optfloat")
 
 
 TABLES = ("graphics", "io", "cluster")
