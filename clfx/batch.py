@@ -33,7 +33,7 @@ import numpy as np
 from clfx.camera import Camera
 from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, DeviceError, InputError, exit_code_for, one_line, shown
 from clfx.files import check_input_file
-from clfx.io import output_problem, parse_input_spec  # (output_problem: re-exported, for older imports)
+from clfx.io import ReadRequest, output_problem, parse_input_spec  # (output_problem: re-exported, for older imports)
 from clfx.job import Job, aov_paths, frame_inputs, frame_output
 from clfx.temporal import accumulates
 
@@ -129,8 +129,8 @@ class _Device:
         self.name = f"{self.runtime.info.short()} #{index}"  # #k: the context, when a device has several
 
 
-def _with_chain_cost(job: Job, devices: list[_Device], in_flight: int) -> dict:
-    """The job's read options with :attr:`~clfx.limits.ReadLimits.chain_bytes_per_pixel` set from the plan of its
+def _with_chain_cost(job: Job, devices: list[_Device], in_flight: int) -> ReadRequest:
+    """The job's read request with :attr:`~clfx.limits.ReadLimits.chain_bytes_per_pixel` set from the plan of its
     chain (made at 128x128, pure Python): the host arrays of every frame in flight (inputs, download, encode)
     and, on a CPU device, the graph's buffers of every device. Unchanged where no plan can be made."""
     import dataclasses
@@ -138,22 +138,22 @@ def _with_chain_cost(job: Job, devices: list[_Device], in_flight: int) -> dict:
     from clfx.camera import Camera
     from clfx.job import graph_inputs
 
-    opts = dict(job.read_options)
-    limits = opts.get("limits")
+    request = job.read_request
+    limits = request.limits
     if limits is None or not devices:
-        return opts
+        return request
     size = 128
     try:
         inputs = graph_inputs(job.settings)
         plan = devices[0].proc.make_plan(size, size, inputs, Camera.from_fov(size, size, 40.0))
     except ClfxError as exc:
         log.debug("no chain estimate for the memory check: %s", exc)
-        return opts
+        return request
     px = size * size
     host = plan.host_bytes / px + 2 * 16  # inputs and outputs, then the float RGBA result and its encoded copy
     device = plan.total_bytes / px if devices[0].runtime.info.type == "cpu" else 0.0
-    opts["limits"] = dataclasses.replace(limits, chain_bytes_per_pixel=host * in_flight + device * len(devices))
-    return opts
+    return dataclasses.replace(request, limits=dataclasses.replace(
+        limits, chain_bytes_per_pixel=host * in_flight + device * len(devices)))
 
 
 class BatchRunner:
@@ -194,7 +194,7 @@ class BatchRunner:
         cam = None
         if self.job.camera_pattern or self.job.camera_builder or self.job.camera is not None:
             cam = self._camera(frame, *image_size(parse_input_spec(specs[0])[1]))
-        data = read_frame(specs, camera=cam, **getattr(self, "_read_options", self.job.read_options))
+        data = read_frame(specs, getattr(self, "_request", self.job.read_request), camera=cam)
         with self._log_lock:  # decodes run in parallel: only the first frame logs its sources at INFO
             level = logging.DEBUG if self._sources_logged.is_set() else logging.INFO
             self._sources_logged.set()
@@ -233,7 +233,7 @@ class BatchRunner:
         t_start = time.perf_counter()
         devices = self._open_devices()
         in_flight = 2 * len(devices) + job.io_threads
-        self._read_options = _with_chain_cost(job, devices, in_flight)
+        self._request = _with_chain_cost(job, devices, in_flight)
         setup = time.perf_counter() - t_start
         t_start = time.perf_counter()
         self._results: list[FrameResult] = []

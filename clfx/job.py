@@ -9,6 +9,7 @@ colour space, the output metadata and every check that can fail before a frame i
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import logging
 from collections.abc import Mapping
@@ -21,7 +22,7 @@ import numpy as np
 from clfx.camera import Camera
 from clfx.config import Config, IoOptions
 from clfx.errors import ClfxError, InputError, SettingsError, UsageError
-from clfx.io import parse_input_spec
+from clfx.io import ReadRequest, parse_input_spec
 from clfx.sequence import Pattern, has_frame_token, pattern
 from clfx.settings import GraphicsSettings, flag_specs
 
@@ -39,7 +40,7 @@ class Job:
     frames: list[int] | None  # None: a single frame (no tokens)
     settings: GraphicsSettings
     bits: Any = None
-    read_options: dict[str, Any] = field(default_factory=dict)  # read_frame keywords (channel names, spaces...)
+    read_request: ReadRequest = field(default_factory=ReadRequest)  # what read_frame reads (channels, spaces...)
     camera: Camera | None = None  # one camera for the shot
     camera_pattern: str | None = None  # a JSON sidecar per frame (cam_%04d.json)
     camera_builder: Callable[[int, int], Camera] | None = None  # e.g. --fov, built at the frame size
@@ -61,6 +62,11 @@ class Job:
     #: the whole shot's frames when this job is a part of it (--chunk, a cluster's chunk): temporal
     #: accumulation processes the earlier frames a part's first frames average (None: ``frames`` is the shot)
     shot_frames: list[int] | None = None
+
+    @property
+    def read_options(self) -> dict[str, Any]:
+        """The read request's fields by name (what a log or a test shows)."""
+        return {f.name: getattr(self.read_request, f.name) for f in dataclasses.fields(self.read_request)}
 
     def frame_numbers(self) -> list[int]:
         """The frames of the run: ``frames``, or the single frame's number."""
@@ -87,7 +93,7 @@ class Job:
                                  create_folder=True)
         memory = None if io.max_memory is None else io.max_memory.parsed
         job = cls(inputs=list(inputs), output=output, frames=frames, settings=settings, bits=bits,
-                  read_options=read_options(settings, io, read_limits(io, memory), config.origins),
+                  read_request=read_request(settings, io, read_limits(io, memory), config.origins),
                   aovs=tuple(io.aov),
                   aov_mode=io.aov_files, contact_sheet=contact_sheet, skip_missing=io.skip_missing,
                   skip_existing=io.skip_existing, keep_going=io.keep_going, linear_output=io.linear,
@@ -220,8 +226,9 @@ class _LazyReasons(Mapping):
         return len(self._get())
 
 
-def read_options(settings: GraphicsSettings, io: IoOptions, limits=None, origins: dict[str, str] | None = None) -> dict:
-    """The ``read_frame`` keywords of a job: the channel names and conventions of ``io``, over its renderer
+def read_request(settings: GraphicsSettings, io: IoOptions, limits=None,
+                 origins: dict[str, str] | None = None) -> ReadRequest:
+    """The :class:`~clfx.io.ReadRequest` of a job: the channel names and conventions of ``io``, over its renderer
     preset's (``io.preset``, the generic one when unset)."""
     from clfx.presets import get_preset
 
@@ -230,14 +237,14 @@ def read_options(settings: GraphicsSettings, io: IoOptions, limits=None, origins
                                                   depth_meaning=io.depth_meaning)
     from clfx.passes.configure import camera_needed
 
-    return dict(color=preset.color, depth=preset.depth, normals=preset.normals, mask=preset.mask,
-                reflectivity=io.reflectivity, albedo=io.albedo, ids=preset.ids, motion=io.motion,
-                motion_convention=io.motion_convention, normals_space=preset.normals_space,
-                nonfinite=io.nonfinite, depth_meaning=preset.depth_meaning,
-                camera_from_header=preset.camera_from_header, require=required_roles(settings), limits=limits,
-                require_why=_LazyReasons(settings, origins),
-                camera_needed=camera_needed(settings) or preset.depth_meaning == "distance",
-                matte=settings.matte, matte_layer=settings.matte_layer)
+    return ReadRequest(color=preset.color, depth=preset.depth, normals=preset.normals, mask=preset.mask,
+                       reflectivity=io.reflectivity, albedo=io.albedo, ids=preset.ids, motion=io.motion,
+                       motion_convention=io.motion_convention, normals_space=preset.normals_space,
+                       nonfinite=io.nonfinite, depth_meaning=preset.depth_meaning,
+                       camera_from_header=preset.camera_from_header, require=required_roles(settings),
+                       limits=limits, require_why=_LazyReasons(settings, origins),
+                       camera_needed=camera_needed(settings) or preset.depth_meaning == "distance",
+                       matte=settings.matte, matte_layer=settings.matte_layer)
 
 
 def device_selectors(io: IoOptions) -> tuple[str | None, ...]:

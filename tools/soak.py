@@ -43,7 +43,7 @@ def soak(frames: int = 300, size: tuple[int, int] = (128, 72), device: str | Non
     from clfx.camera import Camera
     from clfx.device import Runtime
     from clfx.graph import RenderGraph
-    from clfx.io import write_image
+    from clfx.io import ReadRequest, write_image
     from clfx.passes.demo_scene import DemoScenePass
     from clfx.settings import GraphicsSettings
 
@@ -66,7 +66,7 @@ def soak(frames: int = 300, size: tuple[int, int] = (128, 72), device: str | Non
         s.ssao_enabled = s.bloom_enabled = True
         job = Job(inputs=[str(tmp / "in" / "f.%05d.exr")], output=str(tmp / "out" / "o.%05d.png"),
                   frames=list(range(1, frames + 1)), settings=s, bits=8, aovs=("ssao",), devices=(device,),
-                  read_options={"require": ("color", "depth", "normals")})
+                  read_request=ReadRequest(require=("color", "depth", "normals")))
         job.camera_builder = lambda cw, ch: Camera.from_fov(cw, ch, 50.0)
         samples: list[tuple[int, int, int]] = []  # (frames done, rss, fds)
         kept: list[np.ndarray] = []

@@ -2,7 +2,7 @@
 
 * :mod:`clfx.io.images` - opening an image file within its limits: parts, channels, windows, header attributes.
 * :mod:`clfx.io.channels` - which channels hold which G-buffer role (renderer name patterns, overrides).
-* :mod:`clfx.io.read` - a frame's G-buffer from its files (:func:`read_frame`), environment maps, Cryptomatte.
+* :mod:`clfx.io.read` - a frame's G-buffer from its files (:func:`read_frame` with a :class:`ReadRequest`), environment maps, Cryptomatte.
 * :mod:`clfx.io.write` - checked writing of frames and layers through a temporary.
 * :mod:`clfx.io.describe` - ``clfx info``: what a file holds.
 
@@ -43,13 +43,14 @@ from clfx.io.channels import CANDIDATES
 from clfx.io.describe import describe_file
 from clfx.io.images import HALF_MAX, ROLES, SKY_DEPTH, ImageFile, Part, display_size, header_attributes, image_size, \
     oiio_error, read_image_file
-from clfx.io.read import Frame, check_roles, parse_input_spec, read_cryptomatte, read_environment, read_frame, \
-    srgb_decode
+from clfx.io.read import Frame, ReadRequest, check_roles, parse_input_spec, read_cryptomatte, read_environment, \
+    read_frame, srgb_decode
 from clfx.io.write import ASSOCIATED_FORMATS, check_output_path, default_bits, output_problem, png_structure_problem, \
     resize_bilinear, write_image, write_layers
 
 __all__ = ["ASSOCIATED_FORMATS", "CANDIDATES", "HALF_MAX", "ROLES", "SKY_DEPTH", "Frame", "ImageFile", "Part",
            "check_output_path", "check_roles", "default_bits", "describe_file", "display_size", "header_attributes",
-           "image_size", "oiio", "oiio_error", "output_problem", "parse_input_spec", "png_structure_problem", "read_cryptomatte",
+           "image_size", "oiio", "oiio_error", "output_problem", "parse_input_spec", "png_structure_problem", "ReadRequest",
+           "read_cryptomatte",
            "read_environment", "read_frame", "read_image_file", "resize_bilinear", "srgb_decode", "write_image",
            "write_layers"]

@@ -4,6 +4,7 @@ values); environment maps; Cryptomatte ranks and mattes."""
 from __future__ import annotations
 
 import logging
+import dataclasses
 import os
 import re
 from dataclasses import dataclass, field
@@ -149,47 +150,79 @@ def _header_camera(files: list[ImageFile], w: int, h: int, needed: bool) -> Came
     return None
 
 
-def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str | None = None,
-               normals: str | None = None, mask: str | None = None, reflectivity: str | None = None,
-               albedo: str | None = None, ids: str | None = None, motion: str | None = None,
-               motion_convention: str | None = None, normals_space: str = "auto",
-               camera: Camera | None = None, nonfinite: str = "error", require: tuple[str, ...] = ("color",),
-               depth_meaning: str = "axial", camera_from_header: bool = False, camera_needed: bool = True,
-               limits: ReadLimits | None = None, matte: tuple[str, ...] = (), matte_layer: str | None = None,
-               require_why: dict[str, str] | None = None) -> Frame:
-    """Read a frame's G-buffer from one or several files (see the module docstring for the rules).
+@dataclass(frozen=True)
+class ReadRequest:
+    """What :func:`read_frame` reads from a frame's files and how it decodes them: one per job (the channel names
+    and conventions of its renderer preset and [io] options), the same for every frame.
 
-    ``color``/``depth``/``normals``/``mask``/``reflectivity``/``albedo`` override the channel (or layer) name
-    of a role;
-    ``require`` lists roles that must be found (a missing one is an :class:`InputError`).
-    ``depth_meaning`` (axial, distance, inverse; :func:`clfx.presets.convert_depth`) says what the depth
-    channel holds; with ``camera_from_header`` and no ``camera``, the camera comes from the first file whose
-    header has one (:meth:`Camera.from_header`); a header camera that cannot be read is an error when
-    ``camera_needed`` (a pass places pixels in view space), else one warning and the frame goes on without it; ``matte`` names Cryptomatte objects (``matte_layer``: the layer, default the first) whose summed
-    coverage becomes the frame's selection mask (:mod:`clfx.cryptomatte`). ``limits`` (:class:`~clfx.limits.ReadLimits`) is what each file's
-    header may declare.
-    """
+    ``color`` ... ``motion`` name a role's channel or layer (None: found by the candidates of clfx.io.channels);
+    ``require`` lists roles that must be found (a missing one is an :class:`InputError`, with ``require_why``'s
+    reason for it); ``depth_meaning`` (axial, distance, inverse; :func:`clfx.presets.convert_depth`) says what the
+    depth channel holds; ``normals_space`` auto, view or world; ``nonfinite`` error or repair; with
+    ``camera_from_header`` and no camera, the camera comes from the first file whose header has one
+    (:meth:`Camera.from_header`), and one that cannot be read is an error when ``camera_needed`` (a pass places
+    pixels in view space), else one warning; ``matte`` names Cryptomatte objects (``matte_layer``: the layer,
+    default the first) whose summed coverage becomes the selection mask (:mod:`clfx.cryptomatte`); ``limits``
+    (:class:`~clfx.limits.ReadLimits`) is what each file's header may declare."""
+
+    color: str | None = None
+    depth: str | None = None
+    normals: str | None = None
+    mask: str | None = None
+    reflectivity: str | None = None
+    albedo: str | None = None
+    ids: str | None = None
+    motion: str | None = None
+    motion_convention: str | None = None
+    normals_space: str = "auto"
+    nonfinite: str = "error"
+    require: tuple[str, ...] = ("color",)
+    require_why: Any = None  # a mapping role -> why the chain needs it (looked up only when a role is missing)
+    depth_meaning: str = "axial"
+    camera_from_header: bool = False
+    camera_needed: bool = True
+    limits: ReadLimits | None = None
+    matte: tuple[str, ...] = ()
+    matte_layer: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.nonfinite not in NONFINITE_POLICIES:
+            raise InputError(f"nonfinite policy must be 'error' or 'repair', got {self.nonfinite!r}")
+        if self.motion_convention not in (None, *MOTION_CONVENTIONS):
+            raise InputError(f"motion convention must be one of {', '.join(MOTION_CONVENTIONS)}; "
+                             f"got {self.motion_convention!r}")
+
+    def channel(self, role: str) -> str | None:
+        """The channel or layer name given for ``role`` (None: search the candidates)."""
+        return getattr(self, role)
+
+
+def read_frame(paths: list[str] | str, request: ReadRequest | None = None, *, camera: Camera | None = None,
+               **options: Any) -> Frame:
+    """Read a frame's G-buffer from one or several files (see the module docstring for the rules): what
+    ``request`` asks for (:class:`ReadRequest`; its fields may also be given as keywords, over it), with the
+    frame's ``camera`` (None: none, or the header's when the request says so)."""
+    if options:
+        request = dataclasses.replace(request, **options) if request else ReadRequest(**options)
+    req = request or ReadRequest()
     if isinstance(paths, (str, Path)):
         paths = [str(paths)]
     if not paths:
         raise InputError("no input files given")
-    if nonfinite not in NONFINITE_POLICIES:
-        raise InputError(f"nonfinite policy must be 'error' or 'repair', got {nonfinite!r}")
     check_roles(paths)
     files = []
     for spec in paths:
         role, p = parse_input_spec(str(spec))
-        files.append(read_image_file(p, role, limits))
+        files.append(read_image_file(p, role, req.limits))
     w, h = files[0].width, files[0].height
     for f in files[1:]:
         if (f.width, f.height) != (w, h):
             raise InputError(
                 f"input sizes differ: {files[0].path} is {w}x{h} but {f.path} is {f.width}x{f.height}"
             )
-    if camera is None and camera_from_header:
-        camera = _header_camera(files, w, h, camera_needed)
-    overrides = {"color": color, "depth": depth, "normals": normals, "mask": mask, "reflectivity": reflectivity,
-                 "albedo": albedo, "ids": ids, "motion": motion}
+    if camera is None and req.camera_from_header:
+        camera = _header_camera(files, w, h, req.camera_needed)
+    overrides = {r: req.channel(r) for r in ROLES}
     found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
     for r in ROLES:
         ordered = [f for f in files if f.role == r] + [f for f in files if f.role is None]
@@ -201,11 +234,11 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                     break
             if r in found:
                 break
-        if r not in found and (r in require or overrides[r]):
+        if r not in found and (r in req.require or overrides[r]):
             avail = "; ".join(f"{f.path}: {', '.join(f.channel_names())}" for f in files)
             what = f"channel {overrides[r]!r} found for {r}" if overrides[r] else f"{r} channel found"
             fix = f" ({BY_ROLE[r].give})" if r in BY_ROLE else ""  # the way out, e.g. --reconstruct-normals
-            why = f"; the chain needs it for {require_why[r]}" if r in (require_why or {}) else ""
+            why = f"; the chain needs it for {req.require_why[r]}" if r in (req.require_why or {}) else ""
             tagged = [f"{f.path} is tagged {f.role}=" for f in files if f.role is not None and f.role != r]
             only = (f" ({'; '.join(tagged)}: a tagged file gives only its own role)") if tagged else ""
             raise InputError(f"no {what}{fix}{why}{only}; channels available: {avail}")
@@ -225,16 +258,16 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         rgba[..., :3] *= rgba[..., 3:4]
     if part.covered is not None:
         rgba[~part.covered] = 0.0
-    rgba = _check_finite(rgba, f"{f.path} colour ({', '.join(names)})", nonfinite)
+    rgba = _check_finite(rgba, f"{f.path} colour ({', '.join(names)})", req.nonfinite)
     frame = Frame(w, h, rgba, camera=camera, windows=f.windows)
     frame.sources["color"] = f"{f.path}: {', '.join(names)}"
-    if color is None and names[0].split(".")[0] in _crypto_names(f) and len(names) == 3:
+    if req.color is None and names[0].split(".")[0] in _crypto_names(f) and len(names) == 3:
         log.warning("%s: no colour channel; the Cryptomatte preview %s is the colour", f.path,
                     ", ".join(names))
-    if matte:
-        if mask or any(f.role == "mask" for f in files):
+    if req.matte:
+        if req.mask or any(f.role == "mask" for f in files):
             raise UsageError("give --matte or a mask (--mask, mask=FILE), not both: the matte is the selection mask")
-        _read_matte(frame, files, matte, matte_layer)
+        _read_matte(frame, files, req.matte, req.matte_layer)
 
     if "depth" in found:
         f, part, names, chans = found["depth"]
@@ -242,12 +275,12 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
             raise InputError(f"{f.path}: depth channel {names[0]} is stored as integers; depth needs a float channel")
         from clfx.presets import convert_depth
 
-        d = convert_depth(chans[0].astype(np.float32, copy=True), depth_meaning, camera, f"{f.path} {names[0]}")
+        d = convert_depth(chans[0].astype(np.float32, copy=True), req.depth_meaning, camera, f"{f.path} {names[0]}")
         d[~np.isfinite(d) | (d <= 0)] = SKY_DEPTH
         if part.covered is not None:
             d[~part.covered] = SKY_DEPTH
         frame.depth = d
-        frame.sources["depth"] = f"{f.path}: {names[0]}" + ("" if depth_meaning == "axial" else f" ({depth_meaning})")
+        frame.sources["depth"] = f"{f.path}: {names[0]}" + ("" if req.depth_meaning == "axial" else f" ({req.depth_meaning})")
 
     if "normals" in found:
         f, part, names, chans = found["normals"]
@@ -257,7 +290,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
         n[~np.all(np.isfinite(n), axis=-1)] = 0.0
         if part.covered is not None:
             n[~part.covered] = 0.0
-        space = normals_space
+        space = req.normals_space
         if space == "auto":
             layer = names[0].rsplit(".", 1)[0]
             # Blender's view-layer Normal pass and Arnold's N are world space; V-Ray's normals element is in its
@@ -267,7 +300,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                 space = "V-Ray camera"
             else:
                 space = "world" if layer == "N" or layer.endswith(".Normal") else "view"
-        if space == "world" and camera is None and "normals" not in require:
+        if space == "world" and camera is None and "normals" not in req.require:
             log.warning("%s: world-space normals skipped: no camera with a world-to-camera matrix "
                         "(give --camera cam.json); no enabled pass needs normals", f.path)
             space = "skipped"
@@ -279,7 +312,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
                 )
             n = camera.normals_to_view(n)
         elif space not in ("view", "skipped", "V-Ray camera"):
-            raise InputError(f"normals space must be auto, view or world; got {normals_space!r}")
+            raise InputError(f"normals space must be auto, view or world; got {req.normals_space!r}")
         if space != "skipped":
             frame.normals = n
             frame.sources["normals"] = f"{f.path}: {', '.join(names)} ({space} space)"
@@ -312,9 +345,7 @@ def read_frame(paths: list[str] | str, *, color: str | None = None, depth: str |
 
     if "motion" in found:
         f, part, names, chans = found["motion"]
-        conv = motion_convention or "y-up"  # Blender's Vector and Arnold's motionvector alike (docs/processing.md)
-        if conv not in MOTION_CONVENTIONS:
-            raise InputError(f"motion convention must be one of {', '.join(MOTION_CONVENTIONS)}; got {conv!r}")
+        conv = req.motion_convention or "y-up"  # Blender's Vector and Arnold's motionvector (docs/processing.md)
         mx = np.nan_to_num(chans[0].astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
         my = np.nan_to_num(chans[1].astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
         frame.motion = np.stack([mx, -my if conv == "y-up" else my], axis=-1)
