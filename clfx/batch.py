@@ -35,7 +35,7 @@ from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, DeviceError, Input
 from clfx.files import check_input_file
 from clfx.io import ReadRequest, output_problem, parse_input_spec  # (output_problem: re-exported, for older imports)
 from clfx.job import Job, aov_paths, frame_inputs, frame_output
-from clfx.temporal import accumulates
+from clfx.temporal import ShotHistory, accumulates
 
 log = logging.getLogger(__name__)
 
@@ -316,7 +316,7 @@ class BatchRunner:
             log.info("temporal accumulation: the shot runs in order on %s alone", dev.name)
         shot, cuts = shot_of(job)
         seq = dev.proc.sequence(cuts)
-        steps = iter(self._shot_order(frames, job.shot_frames or shot or frames, cuts))
+        steps = iter(self._shot_order(seq.temporal, frames, job.shot_frames or shot or frames))
         pending: deque = deque()
 
         def read_ahead() -> None:
@@ -336,12 +336,10 @@ class BatchRunner:
         while sum(1 for r in results if r.status != "exists") < reported:
             self._drain(self._finished, results, block=True)
 
-    def _shot_order(self, frames: list[int], shot: list[int], cuts) -> list[tuple[int, bool]]:
-        """The shot path's frames in order, each with whether it is written (finished outputs are reported
-        as there at once, with --skip-existing, and become history-only frames). ``shot``: the whole shot's
-        frames (the job's, its shot analysis's, or its own), which the history frames come from."""
-        from clfx.temporal import run_order
-
+    def _shot_order(self, temporal: ShotHistory, frames: list[int], shot: list[int]) -> list[tuple[int, bool]]:
+        """The shot path's frames in ``temporal``'s order, each with whether it is written (finished outputs are
+        reported as there at once, with --skip-existing, and become history-only frames). ``shot``: the whole
+        shot's frames (the job's, its shot analysis's, or its own), which the history frames come from."""
         job, write = self.job, []
         in_shot = set(shot)
         outside = [f for f in frames if f not in in_shot]
@@ -359,7 +357,7 @@ class BatchRunner:
                     continue
                 log.warning("frame %d: %s exists but %s; processing the frame again", frame, out, why)
             write.append(frame)
-        order = run_order(shot, write, job.settings.temporal.frames, tuple(cuts or ()))
+        order = temporal.order(shot, write)
         early = [f for f, w in order if not w]
         if early:
             log.info("temporal accumulation: %d earlier frame(s) processed as history only (%s)", len(early),

@@ -25,7 +25,7 @@ from clfx.passes.demo_scene import demo_camera
 from clfx.passes.postprocess import ChainFiles, chain_file_stamps, load_chain_files
 from clfx.plan import Plan
 from clfx.settings import GraphicsSettings
-from clfx.temporal import History, TemporalFrame, accumulates
+from clfx.temporal import History, ShotHistory, TemporalFrame, accumulates
 
 log = logging.getLogger(__name__)
 
@@ -215,24 +215,25 @@ class FrameProcessor:
 
 
 class FrameSequence:
-    """The frames of one shot through one :class:`FrameProcessor`, given in the shot's order: it owns the temporal
-    history (``settings.temporal``; :mod:`clfx.temporal`). With temporal accumulation off it is the processor
-    itself, frame by frame.
+    """The frames of one shot through one :class:`FrameProcessor`, given in the shot's order. Its
+    :class:`~clfx.temporal.ShotHistory` (:attr:`temporal`) owns the temporal state (``settings.temporal``;
+    :mod:`clfx.temporal`): the rings' record, the resets, the frame order. With temporal accumulation off it is
+    the processor itself, frame by frame.
 
     ``cuts``: the frames that start a new shot (a shot analysis's ``cuts``); None: a camera that jumps farther than
     ``auto_exposure.cut_camera`` starts one. :meth:`gap` says that a frame of the shot is missing (or failed):
     the next frame starts a new history, never one with a hole in it. A frame of another size, a frame whose
-    graph had to be made anew (other inputs) and a cut do the same. :attr:`history` is the host's record.
+    graph had to be made anew (other inputs) and a cut do the same.
     """
 
     def __init__(self, processor: FrameProcessor, cuts: tuple[int, ...] | None = None) -> None:
-        s = processor.settings
         self.processor = processor
-        self.cuts = frozenset(cuts or ())
-        self.history = History(s.temporal.frames, cut_camera=0.0 if cuts is not None else s.auto_exposure.cut_camera,
-                               tapered=s.temporal.weights == "tapered")
-        self._loads = processor.loads
-        self._warned_pose = False
+        self.temporal = ShotHistory(processor.settings, cuts, rings=processor.loads)
+
+    @property
+    def history(self) -> History:
+        """The host's record of the rings (:attr:`temporal`'s)."""
+        return self.temporal.history
 
     @property
     def active(self) -> bool:
@@ -240,33 +241,17 @@ class FrameSequence:
 
     def gap(self) -> None:
         """A frame of the shot is missing: the next frame starts a new history."""
-        self.history.reset()
-
-    def _state(self, frame: int, camera: Camera | None) -> TemporalFrame | None:
-        if not self.active:
-            return None
-        if camera is None:
-            self.history.reset()  # nothing to reproject with (the passes that need a camera say so)
-            return None
-        if camera.world_to_view is None and not self._warned_pose:
-            log.warning("temporal accumulation: the camera has no pose (world_to_camera); the shot is taken as "
-                        "locked off")
-            self._warned_pose = True
-        if self.processor.loads != self._loads:  # the processor bound another graph meanwhile: empty rings
-            self.history.reset()
-        return self.history.advance(frame, camera, cut=frame in self.cuts)
+        self.temporal.gap()
 
     def _run(self, call, frame: int, camera: Camera | None) -> Result:
         """``call(temporal_state)`` for the shot's next frame, keeping the history in step with the rings."""
         try:
-            return call(self._state(frame, camera))
+            return call(self.temporal.next(frame, camera, self.processor.loads) if self.active else None)
         except BaseException:
             self.gap()  # what the rings hold for this frame is unknown
             raise
         finally:
-            if self.processor.history_lost:  # the frame was processed alone, into a new graph's rings
-                self.history.entries = self.history.entries[-1:]
-            self._loads = self.processor.loads
+            self.temporal.processed(self.processor.loads, self.processor.history_lost)
 
     def process(self, inputs: dict[str, np.ndarray], frame: int, capture: tuple[str, ...] = (),
                 camera: Camera | None = None) -> Result:

@@ -16,12 +16,15 @@ is no analysis), after a frame that is missing or failed, and where the frame si
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from clfx.camera import Camera
+
+log = logging.getLogger(__name__)
 
 #: floats per history entry in the table temporal.cl reads: the 3x4 transform from the frame's view space to
 #: the earlier frame's (rows), that frame's (fx, fy, cx, cy), and (ring slot, weight, 0, 0)
@@ -179,3 +182,54 @@ def run_order(shot: list[int], write: list[int], window: int, cuts: tuple[int, .
             need.add(shot[j])
     ordered = sorted(need, key=lambda f: (pos.get(f, math.inf), f))
     return [(f, f in wanted) for f in ordered]
+
+
+class ShotHistory:
+    """The one owner of a shot's temporal state: which earlier frames the device's rings hold (:class:`History`),
+    when the history starts again (a cut, a missing or failed frame, a camera jump, another frame size, rings
+    emptied because the processor bound a new graph) and which frames a run processes in which order
+    (:meth:`order`). The sequence runner (:class:`clfx.pipeline.FrameSequence`) holds one; each frame's passes
+    receive the :class:`TemporalFrame` that :meth:`next` returns.
+
+    ``cuts``: the frames that start a new shot (a shot analysis's); None: a camera that jumps farther than
+    ``auto_exposure.cut_camera`` starts one. ``rings``: the processor's graph generation the rings belong to
+    (:attr:`clfx.pipeline.FrameProcessor.loads`)."""
+
+    def __init__(self, settings, cuts: tuple[int, ...] | None = None, rings: int = 0) -> None:
+        t = settings.temporal
+        self.window = t.frames
+        self.cuts = frozenset(cuts or ())
+        self.history = History(t.frames, cut_camera=0.0 if cuts is not None else settings.auto_exposure.cut_camera,
+                               tapered=t.weights == "tapered")
+        self._rings = rings
+        self._warned_pose = False
+
+    def order(self, shot: list[int], write: list[int]) -> list[tuple[int, bool]]:
+        """The frames to process for writing ``write``, in the shot's order, with the earlier frames each one
+        averages (:func:`run_order`, within this shot's cuts)."""
+        return run_order(shot, write, self.window, tuple(sorted(self.cuts)))
+
+    def gap(self) -> None:
+        """A frame of the shot is missing or failed: the next frame starts a new history."""
+        self.history.reset()
+
+    def next(self, frame: int, camera: Camera | None, rings: int) -> TemporalFrame | None:
+        """The temporal inputs of ``frame`` (seen by ``camera``; None: nothing to reproject with, so no history)
+        for a processor whose rings are of generation ``rings``."""
+        if camera is None:
+            self.history.reset()  # (the passes that need a camera say so)
+            return None
+        if camera.world_to_view is None and not self._warned_pose:
+            log.warning("temporal accumulation: the camera has no pose (world_to_camera); the shot is taken as "
+                        "locked off")
+            self._warned_pose = True
+        if rings != self._rings:  # the processor bound another graph meanwhile: empty rings
+            self.history.reset()
+        return self.history.advance(frame, camera, cut=frame in self.cuts)
+
+    def processed(self, rings: int, alone: bool) -> None:
+        """After a frame: its processor's rings are of generation ``rings``; ``alone``: the frame was processed
+        without its history (into a new graph's rings), so they hold only that frame."""
+        if alone:
+            self.history.entries = self.history.entries[-1:]
+        self._rings = rings

@@ -239,3 +239,17 @@ def test_a_run_validates_its_settings_once(tmp_path, monkeypatch):
     s.ssr_fade_end = 0.7
     s.check_once()  # changed since: checked
     assert len(calls) == 2
+
+
+def test_a_setting_reaches_its_kernel_through_few_files():
+    """``--ssao-radius`` from the flag to the kernel argument: the Python files whose functions hold the value
+    (tools/setting_walk.py traces them) are the command, the flags layer, the merge, the field check, the kernel
+    argument's type, the pass that names it, the planner and the executor - 8, each once in that order; the job,
+    the batch runner, the frame processor and the chain's builder pass the settings object on without reading
+    it (before clfx/config/ the value went settings.py -> config.py -> settings.py, and was checked 12 times)."""
+    from tools.setting_walk import walk
+
+    seen = list(walk("--ssao-radius", "0.77"))
+    assert len(seen) <= 8, seen
+    assert seen[0].startswith("clfx/cli/") and seen[-1] == "clfx/device/executor.py", seen
+    assert "clfx/passes/ssao.py" in seen and "clfx/job.py" not in seen and "clfx/pipeline.py" not in seen, seen

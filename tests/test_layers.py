@@ -287,3 +287,26 @@ def test_cli_modules_are_short():
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno >= 60:
                 long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}: {node.end_lineno - node.lineno + 1} lines")
     assert not long, "\n".join(long)
+
+
+#: the wings docs/design.md draws, bottom to top: each may import only the wings below it (the fine layers above
+#: say which module of a wing may import which)
+WINGS = ("core", "config", "io", "graph", "run", "tune", "cli")
+#: the fine layers of each wing ("base": the modules that are no named layer: buffers, temporal, shot, agx...)
+WING_OF = {"core": "core", "config": "config", "io": "io", "base": "graph", "graph": "graph", "plan": "graph",
+           "passes": "graph", "device": "graph", "pipeline": "run", "job": "run", "batch": "run", "cluster": "run",
+           "tune": "tune", "cli": "cli"}
+
+
+def test_the_wings_go_one_way():
+    """Coarse view of the same rule: core < config < io < graph (declarations, planning, passes, the device) <
+    run (the frame processor, the job, the batch runner, the cluster) < tune < cli."""
+    assert set(WING_OF) == set(ALLOWED)
+    offenders = []
+    for p in _package_files():
+        wing = WING_OF[_layer_of_file(p)]
+        for line, mod in _imports(p):
+            target = _layer_of_module(mod)
+            if target is not None and WINGS.index(WING_OF[target]) > WINGS.index(wing):
+                offenders.append(f"{p.relative_to(ROOT)}:{line} ({wing}) imports {mod} ({WING_OF[target]})")
+    assert not offenders, "imports against the wings' order:\n" + "\n".join(offenders)

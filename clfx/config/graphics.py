@@ -466,26 +466,6 @@ class GraphicsSettings(_Validated):
     def save(self, path: str | Path) -> None:
         write_file_atomically(path, self.to_toml())
 
-    def get_path(self, dotted: str) -> Any:
-        """The value of ``"bloom_intensity"`` or ``"color_grading.exposure"`` (the reading twin of set_path)."""
-        obj: Any = self
-        for part in dotted.split("."):
-            if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
-                raise SettingsError(f"{dotted!r}: no setting {part!r}")
-            obj = getattr(obj, part)
-        return obj
-
-    def set_path(self, dotted: str, value: Any) -> None:
-        """Set ``"bloom_intensity"`` or ``"color_grading.exposure"`` (used by ``--set key=value``)."""
-        obj: Any = self
-        parts = dotted.split(".")
-        for part in parts[:-1]:
-            sub = getattr(obj, part, None) if part in {f.name for f in dataclasses.fields(obj)} else None
-            if not isinstance(sub, _Validated):
-                raise SettingsError(f"{dotted!r}: {part!r} is not a settings group")
-            obj = sub
-        setattr(obj, parts[-1], value)
-
 
 def demo_showcase() -> GraphicsSettings:
     """What ``clfx demo`` starts from (below every config layer and flag, so each can change it; ``--plain``
