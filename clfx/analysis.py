@@ -6,8 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from clfx.errors import InputError
-from clfx.shot import (HIST_BINS, HIST_HI, HIST_LO, AutoExposure, ShotAnalysis, detect_cuts, exposure_curve,
-                       metered_ev)
+from clfx.graph import RenderGraph
+from clfx.passes.histogram import LuminanceHistogramPass
+from clfx.shot import HIST_BINS, HIST_HI, HIST_LO, AutoExposure, ShotAnalysis, detect_cuts, exposure_curve, metered_ev
+
 
 class HistogramCounter:
     """Counts luminance histograms on ``runtime``'s device with
@@ -20,9 +22,6 @@ class HistogramCounter:
 
     def __call__(self, colour: np.ndarray) -> np.ndarray:
         """The histogram (``bins`` int64 counts) of the log2 Rec.709 luminance of an (H, W, C>=3) float image."""
-        from clfx.graph import RenderGraph
-        from clfx.passes.histogram import LuminanceHistogramPass
-
         img = np.asarray(colour, np.float32)
         if img.ndim != 3 or img.shape[2] < 3:
             raise ValueError(f"a colour image (H, W, 3 or 4) is needed; got shape {img.shape}")

@@ -17,6 +17,7 @@ shot writes the same pixels.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -32,9 +33,19 @@ import numpy as np
 
 from clfx.camera import Camera
 from clfx.errors import EXIT_FAILED, EXIT_SKIPPED, ClfxError, DeviceError, InputError, exit_code_for, one_line, shown
-from clfx.files import check_input_file
-from clfx.io import ReadRequest, output_problem, parse_input_spec  # (output_problem: re-exported, for older imports)
-from clfx.job import Job, aov_paths, frame_inputs, frame_output
+from clfx.files import check_input_file, remove_live_temporaries
+from clfx.io import (  # (output_problem: re-exported, for older imports)
+    ReadRequest,
+    image_size,
+    output_problem,
+    parse_input_spec,
+    read_frame,
+    write_image,
+    write_layers,
+)
+from clfx.job import Job, aov_paths, frame_inputs, frame_output, graph_inputs
+from clfx.sheet import contact_sheet_tiles, write_contact_sheet
+from clfx.shot import ShotAnalysis
 from clfx.temporal import ShotHistory, accumulates
 
 log = logging.getLogger(__name__)
@@ -121,7 +132,7 @@ class _Device:
     """One worker: a runtime, its FrameProcessor and a thread that processes decoded frames."""
 
     def __init__(self, job: Job, selector: str | None, index: int) -> None:
-        from clfx.pipeline import FrameProcessor
+        from clfx.pipeline import FrameProcessor  # (here: it brings pyopencl; a job is checked without OpenCL)
 
         self.proc = FrameProcessor.create(selector, job.settings, max_memory=job.max_memory,
                                           dither_bits=8 if job.bits == 8 else 0, linear_output=job.linear_output)
@@ -133,11 +144,6 @@ def _with_chain_cost(job: Job, devices: list[_Device], in_flight: int) -> ReadRe
     """The job's read request with :attr:`~clfx.limits.ReadLimits.chain_bytes_per_pixel` set from the plan of its
     chain (made at 128x128, pure Python): the host arrays of every frame in flight (inputs, download, encode)
     and, on a CPU device, the graph's buffers of every device. Unchanged where no plan can be made."""
-    import dataclasses
-
-    from clfx.camera import Camera
-    from clfx.job import graph_inputs
-
     request = job.read_request
     limits = request.limits
     if limits is None or not devices:
@@ -182,8 +188,6 @@ class BatchRunner:
 
     def decode(self, frame: int):
         """One frame's G-buffer and camera, and the decode time in ms (a missing input is FileNotFoundError)."""
-        from clfx.io import image_size, read_frame
-
         specs = frame_inputs(self.job, frame)
         for spec in specs:
             path = parse_input_spec(spec)[1]
@@ -206,8 +210,6 @@ class BatchRunner:
 
     def _encode(self, res: FrameResult, image: np.ndarray, intermediates: dict[str, np.ndarray],
                 alpha: str = "unassociated", windows=None) -> None:
-        from clfx.io import write_image, write_layers
-
         t0 = time.perf_counter()
         # (a missing output folder - a frame token may name it too - is created by the first write into it)
         meta = dict(self.job.metadata, **{"clfx:frame": str(res.frame), "clfx:device": res.device})
@@ -489,8 +491,6 @@ class BatchRunner:
             t.join(timeout=60)
         self._io.shutdown(wait=True, cancel_futures=self._interrupted.is_set())
         if self._interrupted.is_set():
-            from clfx.files import remove_live_temporaries
-
             remove_live_temporaries()
 
     def _check_sheet(self) -> None:
@@ -504,8 +504,6 @@ class BatchRunner:
     def _incomplete(self, frame: int, out: str) -> str | None:
         """Why an existing output is not a finished frame (None when it is): it must be a regular file that
         opens, whose every part reads in full, with the size of this frame's input (when that is readable)."""
-        from clfx.io import image_size
-
         expected = None
         try:
             expected = image_size(parse_input_spec(frame_inputs(self.job, frame)[0])[1])
@@ -533,8 +531,6 @@ class BatchRunner:
             block = False
 
     def _write_sheet(self, data, intermediates: dict[str, np.ndarray], image: np.ndarray) -> None:
-        from clfx.sheet import contact_sheet_tiles, write_contact_sheet
-
         tiles = contact_sheet_tiles(data.graph_inputs(), intermediates, image)
         write_contact_sheet(self.job.contact_sheet, tiles)
         log.info("wrote contact sheet %s", self.job.contact_sheet)
@@ -546,7 +542,6 @@ def check_shot_analysis(job: Job, frames: list[int]) -> None:
     ae = job.settings.auto_exposure
     if not ae.shot_analysis or not (ae.enabled or accumulates(job.settings)):
         return
-    from clfx.shot import ShotAnalysis
 
     shot = ShotAnalysis.load_cached(ae.shot_analysis)
     if ae.enabled:
@@ -563,7 +558,6 @@ def shot_of(job: Job) -> tuple[list[int] | None, tuple[int, ...] | None]:
     path = job.settings.auto_exposure.shot_analysis
     if not path:
         return None, None
-    from clfx.shot import ShotAnalysis
 
     shot = ShotAnalysis.load_cached(path)
     return shot.shot_frames, tuple(shot.cuts)

@@ -4,8 +4,10 @@ command line, the batch runner and the cluster share it."""
 from __future__ import annotations
 
 import math
+import shlex
 
 from clfx.errors import SettingsError, UsageError
+from clfx.sequence import frame_set_text, parse_frames
 
 #: chunk sizes: a chunk opens its device and binds its plan once (programs come from the disk cache), so
 #: it should hold several frames; and there should be a few chunks per worker, so that a slow or lost worker
@@ -66,10 +68,6 @@ def farm_tasks(process_args: list[str], frames_spec: str, chunk_size: int | None
                tasks: int | None = None) -> dict:
     """A farm's task list for ``clfx process PROCESS_ARGS`` over ``frames_spec``: one task per chunk, each with
     its frame range and the exact command (the arguments without their --frames, then the task's)."""
-    import shlex
-
-    from clfx.sequence import frame_set_text, parse_frames
-
     base: list[str] = []
     skip = False
     for a in process_args:

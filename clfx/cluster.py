@@ -44,14 +44,24 @@ import warnings
 from typing import Callable
 
 from clfx.batch import BatchRunner, FrameResult, Report
-from clfx.config import ClusterOptions
-from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, UsageError, one_line, shown
-from clfx.chunks import chunk_frames, default_chunk_size, frame_span
+
 # what the command line and older imports take from here; their home is clfx.chunks and clfx.dask_client
-from clfx.chunks import farm_chunks, farm_tasks, frames_of_chunk, parse_chunk, select_chunk  # noqa: F401
+from clfx.chunks import (  # noqa: F401
+    chunk_frames,
+    default_chunk_size,
+    farm_chunks,
+    farm_tasks,
+    frame_span,
+    frames_of_chunk,
+    parse_chunk,
+    select_chunk,
+)
+from clfx.config import ClusterOptions
 from clfx.dask_client import distributed_module, open_client, probe_scheduler  # noqa: F401
+from clfx.errors import EXIT_FAILED, ClfxError, InputError, SettingsError, UsageError, one_line, shown
 from clfx.io import header_attributes, output_problem
 from clfx.job import Job, frame_output, prepare_output_folders
+from clfx.opencl import device_module
 
 log = logging.getLogger(__name__)
 
@@ -92,8 +102,6 @@ def _done_by_this_run(path: str, run_id: str) -> bool:
 def spread_devices(job: Job, worker_name, gpu_selectors: list[str]) -> Job:
     """A LocalCluster worker (named 0, 1, 2...) on a host with several GPUs takes GPU ``name mod count``, so
     that ``--cluster local:N`` uses every GPU; a job that names its devices, or ``$CLFX_DEVICE``, wins."""
-    import os
-
     if job.devices != (None,) or os.environ.get("CLFX_DEVICE") or not isinstance(worker_name, int):
         return job
     if len(gpu_selectors) < 2:
@@ -103,7 +111,7 @@ def spread_devices(job: Job, worker_name, gpu_selectors: list[str]) -> Job:
 
 def _host_gpus() -> list[str]:
     try:
-        from clfx.device import list_devices
+        from clfx.device import list_devices  # (here: pyopencl, on the worker that runs this)
 
         return [info.selector for info in list_devices() if info.type == "gpu"]
     except Exception:  # noqa: BLE001 - no OpenCL here: the chunk reports that itself
@@ -233,8 +241,6 @@ def run_job(job: Job, options: ClusterOptions, on_result: Callable[[FrameResult]
     """Run ``job`` where ``options`` say: on a Dask scheduler's workers, on a local cluster, or (neither) here
     with :class:`~clfx.batch.BatchRunner`."""
     if not (options.scheduler or options.cluster):
-        from clfx.opencl import device_module
-
         device_module()  # a clear error (exit 4) before any work when OpenCL is missing
         return BatchRunner(job, on_result).run()
     if job.shot_frames is None and job.frames is not None:  # each chunk is a part of this shot (temporal history)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from clfx.errors import InputError, UsageError, did_you_mean, one_line, shown
+from clfx.files import check_input_file
 
 #: OCIO's built-in CG config: used when neither the setting nor $OCIO names a config
 DEFAULT_CONFIG = "ocio://cg-config-latest"
@@ -91,8 +92,6 @@ MAX_COLOR_FILE_BYTES = 256 << 20
 def check_color_file(path: str, what: str) -> None:
     """ColorFileError unless ``path`` is a regular file of at most :data:`MAX_COLOR_FILE_BYTES` (OpenColorIO
     opens it by name: a FIFO would block it, /dev/zero fill the memory)."""
-    from clfx.files import check_input_file
-
     try:
         check_input_file(path, what)
     except InputError as exc:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from clfx.errors import SettingsError
+from clfx.files import read_input_text
 
 _TYPES = {"float": 1, "int": 1, "float2": 2, "float4": 4}
 _PARAM_RE = re.compile(r"^\s*//\s*param:\s*(\w+)\s+(float2|float4|float|int)\s+([^\[\s]+)\s*(?:\[([^\]]*)\])?\s*$")
@@ -94,8 +95,6 @@ class CustomEffect:
         if (path is None) == (source is None):
             raise SettingsError("a custom effect needs a path or a source string (one of them)")
         if path is not None:
-            from clfx.files import read_input_text
-
             source = read_input_text(path, "custom effect", 4 << 20, error=SettingsError)
             self.filename = str(path)
         else:

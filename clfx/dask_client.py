@@ -3,6 +3,8 @@ of a local cluster on loopback, and a quick probe of a scheduler address before 
 from __future__ import annotations
 
 import logging
+import socket
+from urllib.parse import urlsplit
 
 from clfx.errors import InputError, UsageError, one_line
 
@@ -41,9 +43,6 @@ def probe_scheduler(scheduler: str | None, timeout: float = 3.0) -> None:
     """A TCP (or TLS) scheduler address that refuses the connection, does not resolve or does not answer within
     ``timeout`` seconds is an InputError at once, not after Dask's own 30 s of retries. Other address kinds
     (``inproc://``, ``ucx://``, a scheduler file) are left to Dask."""
-    import socket
-    from urllib.parse import urlsplit
-
     if not scheduler:
         return
     text = str(scheduler) if "://" in str(scheduler) else f"tcp://{scheduler}"

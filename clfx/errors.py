@@ -11,6 +11,9 @@ runner use.
 """
 from __future__ import annotations
 
+import difflib
+import os
+
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -84,8 +87,6 @@ def one_line(text: str) -> str:
 
 def did_you_mean(name: str, choices) -> str:
     """' (did you mean X?)' for the choice that holds ``name`` or is closest to it; '' when none is close."""
-    import difflib
-
     if len(name) > 256:
         return ""
     # bounded work: difflib is quadratic in a name's length, and a manifest can hold many long names
@@ -106,8 +107,6 @@ def shown(name) -> str:
     """How clfx shows a file name or path anywhere (messages, logs, ``clfx info``): :func:`printable`, so that a
     newline in a name cannot forge a log line (``nl\\nFAKE: frame 9 ok``) and an escape sequence cannot reach
     the terminal. The one escaping function every shown name goes through."""
-    import os
-
     return printable(os.fsdecode(name) if isinstance(name, bytes) else str(name))
 
 

@@ -28,6 +28,7 @@ import secrets
 import socket
 import stat
 import threading
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -417,8 +418,6 @@ def _is_stale(folder: Path, entry: os.DirEntry, now: float) -> bool:
 def remove_stale_temporaries(folder: str | Path) -> int:
     """Delete the temporaries in ``folder`` that stopped clfx runs of this user on this host left (a SIGKILL, a
     power cut); returns how many. Only :func:`_is_stale` ones."""
-    import time
-
     folder = Path(folder) if str(folder) else Path(".")
     try:
         entries = list(os.scandir(folder))

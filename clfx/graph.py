@@ -24,8 +24,9 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence, Un
 
 import numpy as np
 
-from clfx.errors import GraphError
 from clfx.buffers import ImageDesc
+from clfx.camera import CAMERA_WAYS, Camera
+from clfx.errors import GraphError
 
 if TYPE_CHECKING:
     from clfx.camera import Camera
@@ -224,8 +225,6 @@ class Cam(Arg):
 
     def camera_for(self, width: int, height: int) -> "Camera":
         """The camera for a ``width`` x ``height`` frame (built by the function, or scaled to the frame)."""
-        from clfx.camera import CAMERA_WAYS, Camera
-
         cam = self.camera
         if cam is not None and not isinstance(cam, Camera):
             cam = cam(width, height)
@@ -376,7 +375,7 @@ class RenderGraph:
         ``keep`` names resources (``"name"`` or ``"name@version"``) that must not be aliased so they can be
         read back after execute.
         """
-        from clfx.plan import Plan
+        from clfx.plan import Plan  # (here: clfx.plan imports this module's types - the one allowed circle)
 
         return Plan(self, int(width), int(height), inputs or {}, tuple(keep))
 

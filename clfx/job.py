@@ -20,9 +20,17 @@ from typing import Any, Callable
 import numpy as np
 
 from clfx.camera import Camera
+from clfx.color import space_from_metadata
 from clfx.config import Config, IoOptions
-from clfx.errors import ClfxError, InputError, SettingsError, UsageError
-from clfx.io import ReadRequest, parse_input_spec
+from clfx.errors import ClfxError, InputError, SettingsError, UsageError, did_you_mean
+from clfx.files import check_not_inputs, remove_stale_temporaries
+from clfx.gbuffer import RESOURCES, role_of
+from clfx.io import ReadRequest, check_output_path, check_roles, header_attributes, parse_input_spec, read_environment
+from clfx.limits import DEFAULT_MAX_PIXELS, ReadLimits
+from clfx.metadata import check_color, output_metadata
+from clfx.opencl import device_module
+from clfx.passes.configure import camera_needed, chain_resources, required_inputs
+from clfx.presets import get_preset
 from clfx.sequence import Pattern, has_frame_token, pattern
 from clfx.settings import GraphicsSettings, flag_specs
 
@@ -87,7 +95,6 @@ class Job:
         settings = copy.deepcopy(config.settings)
         if io.linear and Path(output).suffix.lower() != ".exr":
             raise SettingsError("--linear writes scene-linear values: the output must be .exr")
-        from clfx.io import check_output_path
 
         bits = check_output_path(output, io.bits if io.bits is not None else ("half" if io.linear else None),
                                  create_folder=True)
@@ -107,13 +114,10 @@ class Job:
             if declared:
                 settings.color_management.input_colorspace = declared
                 log.info("input colour space %s (from the file's metadata)", declared)
-        from clfx.metadata import check_color, output_metadata
 
         check_color(settings)
         job.metadata = output_metadata(settings, linear=io.linear)
         if io.environment:
-            from clfx.io import read_environment
-
             job.environment = read_environment(io.environment)
         if contact_sheet:
             check_output_path(contact_sheet, create_folder=True)
@@ -122,23 +126,16 @@ class Job:
 
 def read_limits(io: IoOptions, max_memory: int | None = None):
     """The :class:`~clfx.limits.ReadLimits` of a run: [io] max_pixels (``--max-pixels``) and the memory budget."""
-    from clfx.limits import DEFAULT_MAX_PIXELS, ReadLimits
-
     return ReadLimits(DEFAULT_MAX_PIXELS if io.max_pixels is None else io.max_pixels.parsed, max_memory)
 
 
 def graph_inputs(settings: GraphicsSettings) -> tuple[str, ...]:
     """The graph inputs the configured chain reads: the colour, then what its passes require."""
-    from clfx.passes.configure import required_inputs
-
     return tuple(dict.fromkeys(("scene_color", *required_inputs(settings))))
 
 
 def required_roles(settings: GraphicsSettings) -> tuple[str, ...]:
     """The G-buffer roles the configured chain cannot run without (from its passes' Read declarations)."""
-    from clfx.gbuffer import role_of
-    from clfx.passes.configure import required_inputs
-
     return tuple(role_of(name) for name in required_inputs(settings))
 
 
@@ -157,10 +154,6 @@ def check_aovs(settings: GraphicsSettings, aovs: tuple[str, ...]) -> None:
     configured chain: the names that are, a did-you-mean, and the switch that would produce it."""
     if not aovs:
         return
-    from clfx.errors import did_you_mean
-    from clfx.gbuffer import RESOURCES
-    from clfx.passes.configure import chain_resources
-
     written = chain_resources(settings)
     have = tuple(dict.fromkeys((*RESOURCES, *written)))
     switched: dict[str, str] = {}  # what another pass would write -> the flag that turns that pass on
@@ -230,12 +223,9 @@ def read_request(settings: GraphicsSettings, io: IoOptions, limits=None,
                  origins: dict[str, str] | None = None) -> ReadRequest:
     """The :class:`~clfx.io.ReadRequest` of a job: the channel names and conventions of ``io``, over its renderer
     preset's (``io.preset``, the generic one when unset)."""
-    from clfx.presets import get_preset
-
     preset = get_preset(io.preset).with_overrides(color=io.color, depth=io.depth, normals=io.normals, mask=io.mask,
                                                   ids=io.ids, normals_space=io.normals_space,
                                                   depth_meaning=io.depth_meaning)
-    from clfx.passes.configure import camera_needed
 
     return ReadRequest(color=preset.color, depth=preset.depth, normals=preset.normals, mask=preset.mask,
                        reflectivity=io.reflectivity, albedo=io.albedo, ids=preset.ids, motion=io.motion,
@@ -250,8 +240,6 @@ def read_request(settings: GraphicsSettings, io: IoOptions, limits=None,
 def device_selectors(io: IoOptions) -> tuple[str | None, ...]:
     """The device contexts of a run: [io] devices (``all`` or selectors), else the one device (None: the default)."""
     if io.devices:
-        from clfx.opencl import device_module
-
         return device_module().device_selectors(io.devices)
     return (io.device,)
 
@@ -280,9 +268,6 @@ def camera_source(io: IoOptions) -> tuple[str | None, Callable[[int, int], Camer
 
 def declared_colorspace(job: Job) -> str | None:
     """The colour space the first readable colour input of ``job`` declares in its header (None: none)."""
-    from clfx.color import space_from_metadata
-    from clfx.io import header_attributes
-
     for f in job.frame_numbers()[:50]:
         paths = [p for r, p in map(parse_input_spec, frame_inputs(job, f)) if r in (None, "color", "colour")]
         if not paths or not Path(paths[0]).is_file():
@@ -324,8 +309,6 @@ def prepare_output_folders(job: Job) -> None:
     frame, its AOV files and the contact sheet name them). Folders that do not exist yet are created by the first
     write into them (clfx.files.ensure_folder; check_output_path made sure they can be), so a run that fails
     at once leaves none behind."""
-    from clfx.files import remove_stale_temporaries
-
     frames = job.frame_numbers()
     out = frame_output(job, frames[0])
     paths = [out] + (list(aov_paths(job, out).values()) if job.aovs else []) + [job.contact_sheet or out]
@@ -337,8 +320,6 @@ def prepare_output_folders(job: Job) -> None:
 def check_job(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
     """Usage errors before any work: each role once, tokens in inputs/output agree with --frames, and no output
     (beauty, AOV file, contact sheet) is an input of any frame."""
-    from clfx.io import check_roles
-
     check_roles(job.inputs)
     _check_tokens(job)
     check_outputs_not_inputs(job, camera_path, environment)
@@ -347,8 +328,6 @@ def check_job(job: Job, camera_path: str | None = None, environment: str | None 
 def check_outputs_not_inputs(job: Job, camera_path: str | None = None, environment: str | None = None) -> None:
     """UsageError when any output of the run is one of its inputs (after links; hard links too), so that
     ``clfx process y.exr -o y.exr`` and in-place sequences are refused before anything is read."""
-    from clfx.files import check_not_inputs
-
     frames = job.frame_numbers()
     seq = job.frames is not None
     inputs: list[tuple[str, str]] = []
@@ -387,11 +366,7 @@ def _check_tokens(job: Job) -> None:
 def open_runtime(io: IoOptions, writing: str | None = None):
     """The runtime of [io] ``device`` and ``max_memory`` (the one-image commands: demo, reference, graph, tune);
     with ``writing``, once the temporaries that stopped runs left in that output's folder are gone."""
-    from clfx.opencl import device_module
-
     if writing is not None:
-        from clfx.files import remove_stale_temporaries
-
         remove_stale_temporaries(Path(writing).parent)
     memory = None if io.max_memory is None else io.max_memory.parsed
     return device_module().Runtime.create(io.device, memory)

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from clfx.errors import DeviceError, InputError, shown
+from clfx.errors import DeviceError, InputError, UsageError, shown
 
 #: the default cap on an image's pixels: 2^27, e.g. 16384x8192 (16K), far beyond any frame a GPU chain fits
 DEFAULT_MAX_PIXELS = 1 << 27
@@ -56,7 +56,7 @@ def host_memory_budget(max_memory: int | None = None) -> tuple[int, str]:
     """(bytes, source) this process may still take from the host: the least of the memory the kernel
     reports available, what an address-space limit (``ulimit -v``) leaves beyond what the process has mapped,
     what a cgroup memory limit leaves, and ``max_memory`` (``--max-memory``) when given."""
-    import resource
+    import resource  # (here: a Unix module; Windows has none)
 
     cands = []
     avail = _proc_kib_field("/proc/meminfo", "MemAvailable")
@@ -112,8 +112,6 @@ class ReadLimits:
 
 def parse_max_pixels(value, what: str = "--max-pixels") -> int:
     """``134217728``, ``"16384x8192"`` or ``0`` (no cap) -> pixels; a UsageError for anything else."""
-    from clfx.errors import UsageError
-
     text = str(value).strip().lower().replace("_", "").replace(",", "")
     try:
         if isinstance(value, bool):

@@ -11,8 +11,11 @@ import hashlib
 import json
 import logging
 
-from clfx import __version__
+from clfx import __version__, color
+from clfx.color import check_color_file, load_config
 from clfx.errors import shown
+from clfx.passes.colorspace import ColorSpacePass
+from clfx.passes.postprocess import color_bake
 from clfx.plan import KERNEL_DIR
 from clfx.settings import GraphicsSettings, TonemapAlgorithm
 
@@ -48,8 +51,6 @@ def color_metadata(settings: GraphicsSettings, linear: bool) -> dict:
     """What colour the output holds: the input and working spaces, and the OCIO config, display, view and
     look (or the LUT file, or the analytic tonemap); a scene-linear output gets its colour space and EXR
     chromaticities."""
-    from clfx import color
-
     cm, g = settings.color_management, settings.color_grading
     meta: dict = {"clfx:working_space": cm.working_space}
     if cm.input_colorspace:
@@ -80,18 +81,12 @@ def color_metadata(settings: GraphicsSettings, linear: bool) -> dict:
 def check_color(settings: GraphicsSettings) -> None:
     """Colour-management errors before any frame: an unknown or non-linear input space, an unknown display,
     view or look, a missing config, an unreadable LUT file (each a one-line ColorError)."""
-    from clfx.color import load_config
-    from clfx.passes.colorspace import ColorSpacePass
-    from clfx.passes.postprocess import color_bake
-
     if settings.color_management.config:  # named on purpose: a missing one fails even when no view uses it
         load_config(settings.color_management.config)
     if settings.color_management.input_colorspace:
         ColorSpacePass(settings).matrix()
     g = settings.color_grading
     if g.lut_file and g.tonemap_algorithm is not TonemapAlgorithm.Lut:
-        from clfx.color import check_color_file
-
         check_color_file(str(g.lut_file), "LUT file")  # named on purpose: a missing one fails, used or not
         log.warning("the LUT file %s is not used: the tonemap is %s (--tonemap Lut applies it)",
                     shown(g.lut_file), g.tonemap_algorithm.value)

@@ -10,7 +10,6 @@ recycled through the pool.
 from __future__ import annotations
 
 import dataclasses
-
 import logging
 from dataclasses import dataclass
 
@@ -25,6 +24,7 @@ from clfx.passes.demo_scene import demo_camera
 from clfx.passes.postprocess import ChainFiles, chain_file_stamps, load_chain_files
 from clfx.plan import Plan
 from clfx.settings import GraphicsSettings
+from clfx.shot import ShotAnalysis
 from clfx.temporal import History, ShotHistory, TemporalFrame, accumulates
 
 log = logging.getLogger(__name__)
@@ -198,8 +198,6 @@ class FrameProcessor:
         """With auto-exposure, the frame must be one the shot analysis metered (never a guessed exposure)."""
         ae = self.settings.auto_exposure
         if ae.enabled:
-            from clfx.shot import ShotAnalysis
-
             if not ae.shot_analysis:
                 raise SettingsError("auto_exposure.enabled needs auto_exposure.shot_analysis (a shot analysis "
                                     "JSON, written by clfx analyze; clfx process writes one itself)")

@@ -18,9 +18,26 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from clfx.errors import GraphError
-from clfx.graph import FRAME, Arg, Buf, Cam, Const, Out, Pass, Read, RenderGraph, Resource, Ring, Scalar, Step, U32, F32, I32
 from clfx.buffers import ImageDesc
+from clfx.errors import GraphError, KernelBuildError
+from clfx.graph import (
+    F32,
+    FRAME,
+    I32,
+    U32,
+    Arg,
+    Buf,
+    Cam,
+    Const,
+    Out,
+    Pass,
+    Read,
+    RenderGraph,
+    Resource,
+    Ring,
+    Scalar,
+    Step,
+)
 
 #: where the shipped kernels live (the executor adds it to every build's include path)
 KERNEL_DIR = Path(__file__).resolve().parent / "kernels"
@@ -75,8 +92,6 @@ class Program:
         try:
             return Path(self.path).read_text()
         except OSError as exc:
-            from clfx.errors import KernelBuildError
-
             raise KernelBuildError(f"cannot read kernel source {self.path}: {exc}") from exc
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from clfx.camera import CAMERA_WAYS, Camera
-from clfx.errors import InputError, SettingsError
+from clfx.errors import InputError, SettingsError, did_you_mean
 
 DEPTH_MEANINGS = ("axial", "distance", "inverse")
 
@@ -57,8 +57,6 @@ def get_preset(name: str | None) -> RendererPreset:
     try:
         return PRESETS[name.lower()]
     except KeyError:
-        from clfx.errors import did_you_mean
-
         raise SettingsError(f"unknown renderer preset {name!r}{did_you_mean(name, list(PRESETS))}; choose from "
                             f"{', '.join(PRESETS)}") from None
 

@@ -7,6 +7,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from clfx.errors import InputError
+from clfx.io import check_output_path, resize_bilinear, write_image
 
 
 def _srgb(c: np.ndarray) -> np.ndarray:
@@ -60,8 +61,6 @@ def contact_sheet_tiles(inputs: dict[str, np.ndarray], intermediates: dict[str, 
 
 def write_contact_sheet(path: str | Path, tiles: list[tuple[str, np.ndarray]], cols: int = 4) -> Path:
     """Tile (label, RGBA) images (smaller ones resampled to the largest) into ``path`` with labels."""
-    from clfx.io import resize_bilinear, check_output_path, write_image
-
     if not tiles:
         raise InputError("a contact sheet needs at least one image")
     bits = check_output_path(path, create_folder=True)  # its folder is created when it is written

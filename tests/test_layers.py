@@ -310,3 +310,38 @@ def test_the_wings_go_one_way():
             if target is not None and WINGS.index(WING_OF[target]) > WINGS.index(wing):
                 offenders.append(f"{p.relative_to(ROOT)}:{line} ({wing}) imports {mod} ({WING_OF[target]})")
     assert not offenders, "imports against the wings' order:\n" + "\n".join(offenders)
+
+
+def _reasoned(lines: list[str], node: ast.stmt, guarded: set[int]) -> bool:
+    """An import in a function says why it is there: a comment on its line, on the comment line just above its
+    block of imports, or a ``try`` around it that catches ImportError (an optional dependency)."""
+    if node.lineno in guarded or "#" in lines[node.lineno - 1]:
+        return True
+    k = node.lineno - 2
+    while k >= 0 and lines[k].strip().startswith(("from ", "import ")):
+        if "#" in lines[k]:
+            return True
+        k -= 1
+    return k >= 0 and lines[k].strip().startswith("#")
+
+
+def test_function_level_imports_say_why():
+    """An import inside a function is for a heavy or optional dependency (pyopencl, OpenImageIO where --help
+    needs none, clfx[tune]'s Starlette, clfx[cluster]'s Dask, tomlkit, a Unix-only module) or the one allowed
+    circle (graph -> plan), and says so; everything else is imported at the top."""
+    offenders = []
+    for p in _package_files():
+        text = p.read_text()
+        lines, tree = text.splitlines(), ast.parse(text, str(p))
+        guarded = set()
+        for t in ast.walk(tree):
+            if isinstance(t, ast.Try) and any(
+                    h.type is not None and "ImportError" in ast.unparse(h.type) for h in t.handlers):
+                guarded |= {n.lineno for stmt in t.body for n in ast.walk(stmt)
+                            if isinstance(n, (ast.Import, ast.ImportFrom))}
+        for fn in ast.walk(tree):
+            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for n in ast.walk(fn):
+                    if isinstance(n, (ast.Import, ast.ImportFrom)) and not _reasoned(lines, n, guarded):
+                        offenders.append(f"{p.relative_to(ROOT)}:{n.lineno}: {lines[n.lineno - 1].strip()}")
+    assert not offenders, "imports inside functions without a reason:\n" + "\n".join(sorted(set(offenders)))

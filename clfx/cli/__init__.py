@@ -25,8 +25,16 @@ import click
 import cloup
 
 from clfx import __version__
-from clfx.errors import (EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, ClfxError, Interrupted, exit_code_for, one_line,
-                         printable)
+from clfx.errors import (
+    EXIT_FAILED,
+    EXIT_SIGINT,
+    EXIT_SIGTERM,
+    ClfxError,
+    Interrupted,
+    exit_code_for,
+    one_line,
+    printable,
+)
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 ok, 1 failed (input or I/O), 2 usage, 3 some frames skipped (missing input), "
@@ -96,9 +104,6 @@ for _section in (PROCESSING, DEMO, LOOKING):
 def _install_signal_handlers() -> None:
     """SIGINT and SIGTERM raise :class:`Interrupted` in the main thread: the run stops cleanly (no new frame,
     no partial file, temporaries removed) and exits 130 / 143."""
-    import signal
-    import threading
-
     def handler(signum, _frame):
         name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
         raise Interrupted(name, EXIT_SIGTERM if signum == signal.SIGTERM else EXIT_SIGINT)
@@ -126,8 +131,6 @@ def hoist_verbosity(argv: list[str]) -> list[str]:
 def _fail(exc: BaseException, verbose: bool) -> int:
     """Print a failure as clfx does (one line, its detail below; -v: the traceback) and return its exit code."""
     if isinstance(exc, Interrupted):
-        from clfx.files import remove_live_temporaries
-
         removed = remove_live_temporaries()
         click.echo(f"clfx: {exc}; files under their final names are complete"
                    f"{f', {removed} temporaries removed' if removed else ''}", err=True)
@@ -172,3 +175,7 @@ from clfx.cli.report import run_summary  # noqa: E402
 
 __all__ = ["DEMO", "EXIT_CODES_HELP", "LOOKING", "PROCESSING", "cli", "hoist_verbosity", "inspect", "main", "process",
            "run_summary", "scene", "shot", "tune"]
+import signal
+import threading
+
+from clfx.files import remove_live_temporaries

@@ -7,7 +7,11 @@ import click
 
 from clfx.cli import LOOKING, cli
 from clfx.cli.options import load, quality_alias, settings_options
+from clfx.color import describe_config
+from clfx.config import ClusterOptions, IoOptions, user_config_path
 from clfx.errors import EXIT_FAILED, DeviceNotFoundError, InputError, one_line, printable
+from clfx.opencl import device_module
+from clfx.settings import describe
 
 
 @cli.command(section=LOOKING,
@@ -16,16 +20,12 @@ from clfx.errors import EXIT_FAILED, DeviceNotFoundError, InputError, one_line, 
 @click.option("--list", "list_", is_flag=True, default=True, help="list the config (the default action)")
 @click.option("--ocio-config", "config", default=None, help="a config.ocio path or ocio://NAME")
 def ocio(list_: bool, config: str | None) -> None:
-    from clfx.color import describe_config
-
     click.echo(describe_config(config))
 
 
 @cli.command(section=LOOKING,
              help="List OpenCL platforms and devices (index, version, memory, image support, max allocation).")
 def devices() -> None:
-    from clfx.opencl import device_module
-
     dev = device_module()
     infos = dev.list_devices()
     click.echo(dev.format_device_list(infos))
@@ -36,7 +36,7 @@ def devices() -> None:
 @cli.command(section=LOOKING, help="Describe image files: parts, channels, data/display windows, camera attributes.")
 @click.argument("files", nargs=-1, required=True)
 def info(files) -> None:
-    from clfx.io import describe_file
+    from clfx.io import describe_file  # (here: OpenImageIO loads when the command runs, not for --help)
 
     failed = 0
     for f in files:
@@ -56,9 +56,6 @@ def info(files) -> None:
 @settings_options
 @quality_alias
 def settings_cmd(as_toml: bool, **kwargs) -> None:
-    from clfx.config import ClusterOptions, IoOptions
-    from clfx.settings import describe
-
     settings = load(kwargs).settings
     if as_toml:
         click.echo(settings.to_toml())
@@ -77,8 +74,6 @@ def settings_cmd(as_toml: bool, **kwargs) -> None:
 @settings_options
 @quality_alias
 def config_cmd(dump: bool, sources: bool, **kwargs) -> None:
-    from clfx.config import user_config_path
-
     cfg = load(kwargs)
     if sources or not dump:
         click.echo(f"user config: {user_config_path()}")

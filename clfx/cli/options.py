@@ -9,7 +9,7 @@ from typing import Any
 import click
 import cloup
 
-from clfx.config import CLUSTER_OPTIONS, IO_OPTIONS, ClusterOptions, Flags, IoOptions
+from clfx.config import CLUSTER_OPTIONS, IO_OPTIONS, ClusterOptions, Flags, IoOptions, load_config
 from clfx.config.fields import kind_of
 from clfx.errors import SettingsError
 from clfx.presets import PRESETS as RENDERER_PRESETS
@@ -169,8 +169,6 @@ def flags_of(kwargs: dict[str, Any]) -> Flags:
 def load(kwargs: dict[str, Any], base=None):
     """The merged configuration of a command: every layer once, its flags on top (``kwargs`` holds them);
     ``base``: the command's own defaults under every layer."""
-    from clfx.config import load_config
-
     return load_config(kwargs.pop("config_path", None), flags=flags_of(kwargs), base=base)
 
 

@@ -8,10 +8,22 @@ import sys
 import click
 import cloup
 
+from clfx.chunks import farm_tasks, frames_of_chunk
 from clfx.cli import PROCESSING, cli
-from clfx.cli.options import (bits_option, device_option, load, max_memory_option, max_pixels_option,
-                              renderer_option, settings_options, table_option)
+from clfx.cli.options import (
+    bits_option,
+    device_option,
+    load,
+    max_memory_option,
+    max_pixels_option,
+    renderer_option,
+    settings_options,
+    table_option,
+)
+from clfx.cli.report import RunReporter, run_summary
+from clfx.cli.shot import implicit_analysis
 from clfx.errors import SettingsError
+from clfx.sequence import parse_frames
 
 log = logging.getLogger("clfx")
 
@@ -107,12 +119,9 @@ _DEVICES = cloup.option_group(
 @_CLUSTER
 @settings_options
 def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_lines, **kwargs) -> None:
-    from clfx.cli.report import RunReporter, run_summary
-    from clfx.cli.shot import implicit_analysis
-    from clfx.chunks import frames_of_chunk
+    # (here: OpenImageIO and pyopencl load when the command runs, not for --help or a usage error)
     from clfx.cluster import check_options, run_job
     from clfx.job import Job, prepare_output_folders
-    from clfx.sequence import parse_frames
 
     cfg = load(kwargs)
     frames = shot = parse_frames(frames_spec) if frames_spec else None
@@ -146,8 +155,6 @@ def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_
               help="split the range into this many near-equal tasks instead (the --chunk K/N split)")
 @click.argument("process_args", nargs=-1, type=click.UNPROCESSED)
 def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...]) -> None:
-    from clfx.chunks import farm_tasks
-
     if chunk_size and tasks:
         raise SettingsError("give --chunk-size or --tasks, not both")
     args = list(process_args)

@@ -8,6 +8,7 @@ import sys
 import time
 
 import click
+from tqdm import tqdm
 
 from clfx.sequence import frame_set_text
 
@@ -25,7 +26,6 @@ def _progress_bar(n: int, json_lines: bool):
     """A tqdm bar on stderr for a run of several frames on a terminal at INFO (None otherwise)."""
     if not (stderr_is_tty() and not json_lines and n > 1 and log.getEffectiveLevel() <= logging.INFO):
         return None
-    from tqdm import tqdm
 
     try:
         size = os.get_terminal_size(sys.stderr.fileno())

@@ -8,10 +8,24 @@ from pathlib import Path
 
 import click
 
+from clfx.camera import Camera
 from clfx.cli import DEMO, cli
-from clfx.cli.options import (bits_option, device_option, load, max_memory_option, parse_size, quality_alias,
-                              settings_options)
+from clfx.cli.options import (
+    bits_option,
+    device_option,
+    load,
+    max_memory_option,
+    parse_size,
+    quality_alias,
+    settings_options,
+)
 from clfx.errors import SettingsError
+from clfx.graph import RenderGraph
+from clfx.metadata import check_color, output_metadata
+from clfx.passes.configure import configure_render_graph, demo_aov_names
+from clfx.passes.reference import render_reference
+from clfx.sequence import has_frame_token, parse_frames, pattern
+from clfx.settings import demo_showcase
 
 log = logging.getLogger("clfx")
 
@@ -37,12 +51,9 @@ log = logging.getLogger("clfx")
 @quality_alias
 def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflectivity: float, plain: bool,
          **kwargs) -> None:
+    # (here: OpenImageIO and pyopencl load when the command runs, not for --help or a usage error)
     from clfx.io import check_output_path, write_image
     from clfx.job import open_runtime
-    from clfx.metadata import check_color, output_metadata
-    from clfx.passes.configure import demo_aov_names
-
-    from clfx.settings import demo_showcase
 
     cfg = load(kwargs, base=None if plain else demo_showcase())
     settings = cfg.settings
@@ -91,12 +102,9 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
 @settings_options
 def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: float, seed: int, camera: str | None,
               frames_spec: str | None, **kwargs) -> None:
-    from clfx.camera import Camera
+    # (here: OpenImageIO and pyopencl load when the command runs, not for --help or a usage error)
     from clfx.io import check_output_path, write_image
     from clfx.job import open_runtime
-    from clfx.metadata import output_metadata
-    from clfx.passes.reference import render_reference
-    from clfx.sequence import has_frame_token, parse_frames, pattern
 
     cfg = load(kwargs)
     w, h = parse_size(size)
@@ -137,9 +145,7 @@ def reference(mode: str, output: str, size: str, spp: int | None, ao_distance: f
 @settings_options
 @quality_alias
 def graph(dot: bool, size: str, device: str | None, **kwargs) -> None:
-    from clfx.graph import RenderGraph
-    from clfx.job import open_runtime
-    from clfx.passes.configure import configure_render_graph
+    from clfx.job import open_runtime  # (here: OpenImageIO loads only when the command runs; planning needs none)
 
     cfg = load(kwargs)
     w, h = parse_size(size)

@@ -8,8 +8,16 @@ from pathlib import Path
 
 import click
 
+from clfx.analysis import analyze as run_analysis
+from clfx.camera import Camera
 from clfx.cli import PROCESSING, cli
 from clfx.cli.options import device_option
+from clfx.config import Flags, load_config
+from clfx.errors import InputError, SettingsError, shown
+from clfx.sequence import has_frame_token, parse_frames, pattern
+from clfx.settings import AutoExposure
+from clfx.shot import METERING_FIELDS, ShotAnalysis
+from clfx.temporal import accumulates
 
 log = logging.getLogger("clfx")
 
@@ -18,9 +26,6 @@ def _metering_options(fn):
     """One option per metering setting (clfx.settings.AutoExposure, its switch and file aside): the field's name
     with dashes, its range, unit and text - defined once, in the settings. An option not given leaves the
     setting to the configuration's layers (its default, the user config, ./clfx.toml, CLFX_*, --config)."""
-    from clfx.settings import AutoExposure
-    from clfx.shot import METERING_FIELDS
-
     fields = {f.name: f for f in dataclasses.fields(AutoExposure)}
     for name in reversed(METERING_FIELDS):  # decorators apply inside out: keep the settings' order in --help
         f = fields[name]
@@ -50,13 +55,9 @@ def _metering_options(fn):
 @device_option
 def analyze(shot: str, output: str, frames: str | None, camera: str | None, skip_missing: bool, device: str | None,
             config_path: str | None, **metering) -> None:
-    from clfx.camera import Camera
+    # (here: OpenImageIO and pyopencl load when the command runs, not for --help or a usage error)
     from clfx.device import Runtime
-    from clfx.errors import InputError, SettingsError
     from clfx.io import read_frame
-    from clfx.sequence import has_frame_token, parse_frames, pattern
-    from clfx.analysis import analyze as run_analysis
-    from clfx.config import Flags, load_config
 
     if not has_frame_token(shot):
         raise SettingsError(f"{shot!r}: a shot is a sequence pattern with a frame token (%04d, ####, @@@@)")
@@ -124,13 +125,10 @@ def implicit_analysis(job, io, chunked: bool) -> None:
     them, before any is processed) into analysis_path(job.output), or take that file as it is with
     --skip-existing when it covers every frame (a resumed run keeps its exposure and cuts); the job then reads
     it like a given one (temporal accumulation takes its cuts)."""
-    from clfx.analysis import analyze as run_analysis
+    # (here: OpenImageIO and pyopencl load when the command runs, not for --help or a usage error)
     from clfx.batch import BatchRunner
-    from clfx.errors import InputError, SettingsError, shown
     from clfx.job import open_runtime
-    from clfx.shot import ShotAnalysis
 
-    from clfx.temporal import accumulates
 
     ae = job.settings.auto_exposure
     temporal = accumulates(job.settings)

@@ -3,12 +3,14 @@ from __future__ import annotations
 
 import logging
 import threading
+import webbrowser
 
 import click
 
 from clfx.cli import PROCESSING, cli
 from clfx.cli.options import device_option, load, max_pixels_option, parse_size, renderer_option, table_option
 from clfx.errors import SettingsError
+from clfx.metadata import check_color
 
 log = logging.getLogger("clfx")
 
@@ -37,8 +39,8 @@ def _tune_renderer(fn):
 @max_pixels_option
 @device_option
 def tune(inputs, demo, size, frame, save_path, host, port, no_browser, **kwargs) -> None:
+    # (here: clfx[tune]'s Starlette and the run's OpenImageIO and pyopencl load when the command runs)
     from clfx.job import open_runtime
-    from clfx.metadata import check_color
     from clfx.tune import TuneServer, TuneSession, tune_command, tune_crypto, tune_dependencies, tune_frame
 
     tune_dependencies()
@@ -65,8 +67,6 @@ def tune(inputs, demo, size, frame, save_path, host, port, no_browser, **kwargs)
     click.echo(f"clfx tune: {server.url}")
     click.echo("Ctrl-C stops the server.")
     if not no_browser:
-        import webbrowser
-
         threading.Timer(0.5, webbrowser.open, args=(server.url,)).start()
     try:
         server.serve()

@@ -304,8 +304,9 @@ BUILTIN_EFFECTS = ("screen_shake", "mirror_mode", "kaleidoscope_segments", "pixe
 
 @dataclass
 class GraphicsSettings(_Validated):
-    """All post-processing settings (the original design's ``world.resources.graphics``). Defaults: that design's, except
-    SSAO's method (GTAO) and SSGI's ray settings, which are the ones scored against the reference renderer."""
+    """All post-processing settings (the original design's ``world.resources.graphics``, docs/design.md).
+    Defaults: that design's, except SSAO's method (GTAO) and SSGI's ray settings, which are the ones scored
+    against the reference renderer."""
 
     # bloom
     bloom_enabled: bool = _f(False, "enable HDR bloom")

@@ -29,12 +29,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from clfx.color import config_name
+from clfx.color import load_config as load_ocio_config
 from clfx.config.enums import TonemapAlgorithm
 from clfx.config.fields import parse_scalar
 from clfx.config.graphics import QUALITY_PRESETS, Effects, GraphicsSettings, iter_fields
 from clfx.config.options import CLUSTER_OPTIONS, DEPRECATED_IO, IO_OPTIONS, ClusterOptions, IoOptions
-from clfx.config.toml import read_config_file, config_toml
+from clfx.config.toml import config_toml, read_config_file
+from clfx.custom_effects import CustomEffect
 from clfx.errors import SettingsError, did_you_mean, shown
+from clfx.presets import get_preset
 
 log = logging.getLogger(__name__)
 
@@ -121,8 +125,6 @@ class _Layers:
         try:
             setattr(self.io if table == "io" else self.cluster, key, value)
             if table == "io" and key == "preset" and value is not None and str(value).lower() not in QUALITY_PRESETS:
-                from clfx.presets import get_preset
-
                 get_preset(str(value))  # a renderer preset that does not exist: named with its layer now
         except SettingsError as exc:
             if where.startswith("--"):  # a flag: the message names the flag the user typed
@@ -210,7 +212,6 @@ class _Layers:
         cm = s.color_management
         if not cm.config or cm.uses_view or self.tonemap_chosen or s.color_grading.tonemap_algorithm is TonemapAlgorithm.Lut:
             return
-        from clfx.color import config_name, load_config as load_ocio_config
 
         cfg = load_ocio_config(cm.config)
         cm.display = cfg.getDefaultDisplay()
@@ -276,8 +277,6 @@ def _quality_from_preset(io: IoOptions, flags: Flags | None) -> Flags | None:
 
 def _set_ocio_looks(s: GraphicsSettings, looks: list[str]) -> None:
     """--look names that are no effects look: OCIO looks of the config (checked now, with a did-you-mean)."""
-    from clfx.color import load_config as load_ocio_config
-
     known = [lk.getName() for lk in load_ocio_config(s.color_management.config).getLooks()]
     for look in looks:
         if look not in known:
@@ -291,8 +290,6 @@ def _set_ocio_looks(s: GraphicsSettings, looks: list[str]) -> None:
 
 def _apply_custom_effects(s: GraphicsSettings, paths: tuple[str, ...], params: tuple[str, ...]) -> None:
     """Append --effect files to effects.custom and set --effect-param values; every value is checked now."""
-    from clfx.custom_effects import CustomEffect
-
     specs = [dict(spec) for spec in s.effects.custom] + [{"path": p, "params": {}} for p in paths]
     effects = [CustomEffect.from_spec(spec) for spec in specs]
     names = ", ".join(e.name for e in effects) or "none"

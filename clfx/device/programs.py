@@ -11,6 +11,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import platformdirs
 import pyopencl as cl
 
 log = logging.getLogger("clfx.device.runtime")
@@ -57,8 +58,6 @@ class ProgramCache:
         base = os.environ.get("CLFX_CACHE_DIR")
         if not base:
             try:
-                import platformdirs
-
                 base = platformdirs.user_cache_dir("clfx")
             except ImportError:
                 base = str(Path.home() / ".cache" / "clfx")

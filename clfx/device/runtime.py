@@ -25,15 +25,18 @@ import logging
 import os
 import re
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 import pyopencl as cl
 
 from clfx.device.errors import build_error, device_errors
+from clfx.device.executor import CompiledGraph
 from clfx.device.programs import ProgramCache, include_digest  # (re-exported: clfx.device.runtime.ProgramCache)
-from clfx.errors import DeviceError, DeviceNotFoundError
-from clfx.limits import mib_text, host_memory_budget
+from clfx.errors import DeviceError, DeviceNotFoundError, KernelBuildError
+from clfx.limits import host_memory_budget, mib_text
 from clfx.plan import KERNEL_DIR, Program
 
 log = logging.getLogger(__name__)
@@ -45,8 +48,6 @@ INTEL_CPU_PLATFORM = "intel(r) opencl"  # its platform name (lower case); Intel'
 
 def _intel_cpu_library() -> str | None:
     """The installed ``libintelocl.so`` of the ``intel-opencl-rt`` wheel, or None."""
-    from importlib.metadata import PackageNotFoundError, distribution
-
     try:
         dist = distribution("intel-opencl-rt")
     except PackageNotFoundError:
@@ -393,8 +394,6 @@ class Runtime:
         if len(unique) <= 1 or not self.parallel_builds:
             built = {ident(p): self.build(p) for p in unique}
         else:
-            from concurrent.futures import ThreadPoolExecutor
-
             n = threads or min(len(unique), max(2, os.cpu_count() or 2))
             with ThreadPoolExecutor(n, thread_name_prefix="clfx-build") as pool:
                 futures = {ident(p): pool.submit(self.build, p) for p in unique}
@@ -457,8 +456,6 @@ class Runtime:
         try:
             return cl.Kernel(prg, name)
         except cl.Error as exc:
-            from clfx.errors import KernelBuildError
-
             raise KernelBuildError(f"kernel {name!r} not found in {path}: {exc}") from exc
 
     def signature(self, key: str, kernel: cl.Kernel, name: str) -> list[tuple[str, str, str]] | None:
@@ -484,8 +481,6 @@ class Runtime:
     # -- plans ----------------------------------------------------------------------------------------
     def load(self, plan, pool=None):
         """Bind a :class:`clfx.plan.Plan` to this device: buffers (from ``pool``), programs, arguments."""
-        from clfx.device.executor import CompiledGraph
-
         return CompiledGraph(self, plan, pool)
 
     def local_size(self) -> tuple[int, int]:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import OpenImageIO as oiio
 
+from clfx.camera import header_writer
 from clfx.cryptomatte import layers_from_header
 from clfx.errors import InputError, printable, shown
 from clfx.files import check_input_file
@@ -42,8 +43,6 @@ def describe_file(path: str | Path) -> str:
                     lines.append(f"    {attr.name}: {attr.value}")
             attrs = {a.name: a.value for a in s.extra_attribs}
             if any(k.lower().startswith(("worldtocamera", "cameratransform")) for k in attrs):
-                from clfx.camera import header_writer
-
                 w = header_writer({k.lower(): v for k, v in attrs.items()})
                 lines.append(f"    header camera convention: {w.label} ({w.camera_space})")
             lines += _describe_cryptomatte(attrs, list(s.channelnames), path)

@@ -3,8 +3,8 @@ into the display window, decoded by the policies clfx.io's docstring lists (sRGB
 values); environment maps; Cryptomatte ranks and mattes."""
 from __future__ import annotations
 
-import logging
 import dataclasses
+import logging
 import os
 import re
 from dataclasses import dataclass, field
@@ -13,13 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from clfx.camera import CAMERA_WAYS, Camera, header_writer
 import clfx.cryptomatte as cm
+from clfx.camera import CAMERA_WAYS, Camera, header_writer
 from clfx.errors import InputError, UsageError, did_you_mean, shown
 from clfx.gbuffer import BY_ROLE, MOTION_CONVENTIONS, NONFINITE_POLICIES, ROLE_ALIASES
 from clfx.io.channels import CANDIDATES
 from clfx.io.images import HALF_MAX, ROLES, SKY_DEPTH, ImageFile, Part, read_image_file
 from clfx.limits import ReadLimits
+from clfx.presets import convert_depth
 
 log = logging.getLogger(__name__)
 
@@ -273,7 +274,6 @@ def read_frame(paths: list[str] | str, request: ReadRequest | None = None, *, ca
         f, part, names, chans = found["depth"]
         if not part.is_float:
             raise InputError(f"{f.path}: depth channel {names[0]} is stored as integers; depth needs a float channel")
-        from clfx.presets import convert_depth
 
         d = convert_depth(chans[0].astype(np.float32, copy=True), req.depth_meaning, camera, f"{f.path} {names[0]}")
         d[~np.isfinite(d) | (d <= 0)] = SKY_DEPTH

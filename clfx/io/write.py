@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -97,8 +98,6 @@ def png_structure_problem(path: str) -> str | None:
     """What is wrong with the chunk structure of a PNG file (signature, each chunk's length and CRC, up to IEND),
     read without libpng; None when it is whole. A file cut short by a killed writer is found here, before the
     decoder, whose library writes its complaints to the terminal itself."""
-    import zlib
-
     with open(path, "rb") as f:
         if f.read(8) != b"\x89PNG\r\n\x1a\n":
             return "does not open as an image (not a PNG signature)"

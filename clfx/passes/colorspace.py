@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from clfx.color import space_matrix
 from clfx.graph import I32, Buf, Const, Out, Pass, Read, Resource, Step
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
@@ -35,8 +36,6 @@ class ColorSpacePass(Pass):
         return self.source or self.settings.color_management.input_colorspace
 
     def matrix(self) -> np.ndarray:
-        from clfx.color import space_matrix
-
         cm = self.settings.color_management
         return space_matrix(self.source_space, cm.working_space, cm.config)
 

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from clfx import color
 from clfx.agx import agx_bake
 from clfx.agx_data import PUNCHY_LOG_CURVE
 from clfx.custom_effects import CustomEffect
@@ -164,8 +165,6 @@ class PostProcessPass(Pass):
 def color_bake(s: GraphicsSettings):
     """The baked OCIO transform PostProcess applies instead of the analytic tonemap: the display/view (and
     look) of ``s.color_management`` when one is set, the LUT file of ``tonemap_algorithm = Lut``; else None."""
-    from clfx import color
-
     cm, g = s.color_management, s.color_grading
     if cm.uses_view:
         return color.bake_view(cm.config, cm.working_space, cm.display, cm.view, cm.look, cm.lut_size)

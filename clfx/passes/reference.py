@@ -18,11 +18,14 @@ Modes and what they write (see reference.cl for the exact definitions):
 """
 from __future__ import annotations
 
+import numpy as np
+
 from clfx.camera import Camera
 from clfx.errors import SettingsError
-from clfx.graph import F32, I32, U32, Cam, Const, Out, Pass, Resource, Step
+from clfx.graph import F32, I32, U32, Cam, Const, Out, Pass, RenderGraph, Resource, Step
 from clfx.passes.demo_scene import demo_camera
 from clfx.passes.dof import MM_PER_UNIT, lens
+from clfx.passes.postprocess import PostProcessPass
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 
@@ -95,11 +98,6 @@ def render_reference(runtime, settings: GraphicsSettings, mode: str, width: int,
     demo's own), as (image, alpha, spp).
     ``display``: for an 8/16-bit file - dof through PostProcess (tonemapped, encoded; alpha unassociated), the
     other modes clamped to [0, 1] with alpha 1; else the values themselves (alpha associated)."""
-    import numpy as np
-
-    from clfx.graph import RenderGraph
-    from clfx.passes.postprocess import PostProcessPass
-
     graph = RenderGraph()
     ref = graph.add_pass(ReferencePass(mode, settings, camera=camera, spp=spp, ao_distance=ao_distance, seed=seed))
     name = ref.output

@@ -7,12 +7,12 @@ import logging
 import secrets
 from typing import Any
 
-
+from clfx import color
 from clfx.errors import ClfxError, SettingsError, one_line, printable
-
 from clfx.tune.frame import tune_dependencies
 from clfx.tune.schema import ASSETS, MAX_MESSAGE, STATIC, flat_settings, schema
 from clfx.tune.session import Rendered, TuneSession
+
 log = logging.getLogger(__name__)
 
 
@@ -27,6 +27,7 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None):
     included, and a client that sends none get 403.
     """
     tune_dependencies()
+    # (here: Starlette is clfx[tune]'s; tune_dependencies() said how to install it)
     from starlette.applications import Starlette
     from starlette.responses import HTMLResponse, JSONResponse, PlainTextResponse, Response
     from starlette.routing import Route, WebSocketRoute
@@ -69,8 +70,6 @@ def make_app(session: TuneSession, token: str, hosts: set[str] | None = None):
 
     def color_choices() -> dict[str, list[str]]:
         try:
-            from clfx import color
-
             cfg = color.load_config(session.settings.color_management.config)
             d = cfg.getDefaultDisplay()
             return {"display": list(cfg.getDisplays()), "view": list(cfg.getViews(d)),

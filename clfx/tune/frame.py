@@ -4,14 +4,19 @@ from __future__ import annotations
 
 import json
 import logging
+import shlex
 import tempfile
 from pathlib import Path
 
-
+from clfx.batch import BatchRunner
+from clfx.cryptomatte import CryptomatteError
 from clfx.errors import InputError, UsageError
-from clfx.settings import (GraphicsSettings, flag_specs)
-
+from clfx.io import parse_input_spec, read_cryptomatte, read_image_file
+from clfx.job import Job, frame_inputs
+from clfx.sequence import has_frame_token
+from clfx.settings import GraphicsSettings, flag_specs
 from clfx.tune.schema import flat_settings
+
 log = logging.getLogger(__name__)
 
 
@@ -32,8 +37,6 @@ def tune_dependencies():
 def flag_command(base: list[str], s: GraphicsSettings) -> list[str]:
     """``base`` plus one flag per setting that differs from the defaults (``--set name=value`` where a
     setting has no flag of its own)."""
-    import shlex
-
     flags = {dotted: (flag, f) for dotted, flag, f in flag_specs()}
     now, default = flat_settings(s), flat_settings(GraphicsSettings())
     out = list(base)
@@ -57,10 +60,6 @@ def flag_command(base: list[str], s: GraphicsSettings) -> list[str]:
 def tune_frame(config, inputs: list[str], frame: int):
     """The G-buffer of the frame ``clfx tune`` works on: (graph inputs, camera, the input specs of that frame),
     decoded by the job a ``clfx process`` run of that frame would build (so the page's image is the run's)."""
-    from clfx.batch import BatchRunner
-    from clfx.job import Job, frame_inputs
-    from clfx.sequence import has_frame_token
-
     frames = [frame] if any(has_frame_token(s) for s in inputs) else None
     never_written = str(Path(tempfile.gettempdir()) / "clfx-tune-frame.png")  # the job's output is not written
     job = Job.from_config(config, list(inputs), never_written, frames=frames, frame=frame)
@@ -74,9 +73,6 @@ def tune_frame(config, inputs: list[str], frame: int):
 def tune_crypto(specs: list[str], layer: str | None = None):
     """(CryptoLayer, ranks) of the first Cryptomatte layer (or ``layer``) of a frame's files, for picking objects
     on the page; None when the files have none (or it cannot be decoded: a warning says why)."""
-    from clfx.cryptomatte import CryptomatteError
-    from clfx.io import parse_input_spec, read_cryptomatte, read_image_file
-
     files = [read_image_file(parse_input_spec(spec)[1]) for spec in specs]
     if not any(str(k).lower().startswith("cryptomatte/") for f in files for k in f.attrs):
         return None

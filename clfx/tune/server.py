@@ -3,16 +3,16 @@ from __future__ import annotations
 
 import logging
 import secrets
+import socket
 import threading
 import time
 
-
 from clfx.errors import UsageError
-
 from clfx.tune.app import make_app, url_host
 from clfx.tune.frame import tune_dependencies
 from clfx.tune.schema import MAX_MESSAGE
 from clfx.tune.session import TuneSession
+
 log = logging.getLogger(__name__)
 
 
@@ -22,8 +22,6 @@ class TuneServer:
     gave it), and only its own origin on the WebSocket and POSTs."""
 
     def __init__(self, session: TuneSession, host: str = "127.0.0.1", port: int = 0, token: str | None = None):
-        import socket
-
         _starlette, uvicorn = tune_dependencies()
         self.session, self.token = session, token or secrets.token_urlsafe(16)
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
@@ -46,8 +44,6 @@ class TuneServer:
     def allowed_hosts(self) -> set[str]:
         """The ``Host`` header values this server answers: its address as the URL names it, the name the user
         passed, ``localhost`` when bound to loopback, and this machine's names when bound to every interface."""
-        import socket
-
         names = {self.host, url_host(self.host), url_host(self.url_host)}
         if self.host in ("127.0.0.1", "::1", "localhost"):
             names |= {"localhost", "127.0.0.1", "[::1]"}

@@ -12,12 +12,18 @@ from typing import Any
 
 import numpy as np
 
-from clfx.errors import ClfxError, SettingsError, UsageError
-from clfx.settings import (QUALITY_PRESETS, DepthOfField, Effects, GraphicsSettings, external_settings)
-
 from clfx.config.toml import merge_graphics
+from clfx.cryptomatte import pick
+from clfx.errors import ClfxError, SettingsError, UsageError
+from clfx.files import write_file_atomically
+from clfx.graph import RenderGraph
+from clfx.io import write_image
+from clfx.passes import DemoScenePass
+from clfx.settings import QUALITY_PRESETS, DepthOfField, Effects, GraphicsSettings, external_settings
+from clfx.sheet import display_tile
 from clfx.tune.frame import flag_command
 from clfx.tune.schema import VIEWS, read_only_message, settings_from_toml
+
 log = logging.getLogger(__name__)
 
 
@@ -75,7 +81,7 @@ class TuneSession:
                  camera=None, size: tuple[int, int] | None = None, frame: int = 0,
                  baseline: GraphicsSettings | None = None, save_path: str | Path = "clfx.toml",
                  command: list[str] | None = None, preview: int = PREVIEW_FACTOR, crypto=None) -> None:
-        from clfx.pipeline import FrameProcessor
+        from clfx.pipeline import FrameProcessor  # (here: pyopencl; the package imports without OpenCL)
 
         self.crypto = crypto  # (CryptoLayer, ranks) of the frame, for picking objects by a click
 
@@ -188,7 +194,6 @@ class TuneSession:
         its manifest name (and the --matte flag that selects it)."""
         if self.crypto is None:
             raise SettingsError("this frame has no Cryptomatte layer to pick an object from")
-        from clfx.cryptomatte import pick
 
         layer, ranks = self.crypto
         if not (0 <= x < ranks.shape[2] and 0 <= y < ranks.shape[1]):
@@ -205,9 +210,6 @@ class TuneSession:
 
     def _demo_depth(self):
         if not hasattr(self, "_depth"):
-            from clfx.graph import RenderGraph
-            from clfx.passes import DemoScenePass
-
             g = RenderGraph()
             g.add_pass(DemoScenePass())
             g.add_output("depth")
@@ -264,9 +266,6 @@ class TuneSession:
                     self._busy = False
 
     def _render(self, proc, s: GraphicsSettings, view: str, version: int, preview: bool = False) -> Rendered:
-        from clfx.io import write_image
-        from clfx.sheet import display_tile
-
         inputs, camera, size = self._preview_frame if preview else (self.inputs, self.camera, self.size)
         proc.settings = s
         capture = () if view == "output" else (view,)
@@ -307,8 +306,6 @@ class TuneSession:
     def save(self, everything: bool = False) -> dict:
         """Write the settings into the save file's ``[graphics]`` table; the file's other tables, comments and
         layout are kept (:func:`merge_graphics`). Atomic: the old file stays whole if the write fails."""
-        from clfx.files import write_file_atomically
-
         old = self.save_path.read_text(encoding="utf-8") if self.save_path.is_file() else ""
         text = merge_graphics(old, self.settings, everything)
         write_file_atomically(self.save_path, text)
