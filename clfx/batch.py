@@ -204,7 +204,7 @@ class BatchRunner:
             self._sources_logged.set()
         for role, src in data.sources.items():
             log.log(level, "frame %d: %s <- %s", frame, role, src)
-        if cam is None and data.camera is not None:
+        if data.camera is not None:  # the header's, or the one given widened to an overscan (read_frame)
             cam = data.camera
         return data, cam, (time.perf_counter() - t0) * 1e3
 
@@ -402,7 +402,7 @@ class BatchRunner:
             return 1
         self._acquire_slot()
         sheet_inputs = data if (job.contact_sheet is not None and frame == self._sheet_frame) else None
-        self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha, data.windows)
+        self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha, data)
         return 1
 
     def _process(self, processor, res: FrameResult, data, cam, capture: tuple[str, ...]):
@@ -451,7 +451,12 @@ class BatchRunner:
             return
         self._ready.put((frame, out, data, cam, ms))
 
-    def _encode_stage(self, res: FrameResult, image, inter, sheet_inputs, alpha, windows=None) -> None:
+    def _encode_stage(self, res: FrameResult, image, inter, sheet_inputs, alpha, data=None) -> None:
+        """Write a processed frame (``data``: its decoded Frame, whose windows an EXR keeps): an overscan read
+        whole is cropped to the display window here, unless the job keeps it (--keep-overscan)."""
+        windows = None if data is None else data.windows
+        if data is not None and any(data.margins) and not self.job.keep_overscan:
+            image, inter, windows = data.display(image), {k: data.display(v) for k, v in inter.items()}, None
         try:
             self._encode(res, image, inter, alpha, windows)
         except Exception as exc:  # noqa: BLE001 - as in decode
@@ -482,7 +487,7 @@ class BatchRunner:
                 continue
             # the sheet shows the first frame of the range this run processes, whichever device is first
             sheet_inputs = data if (job.contact_sheet is not None and frame == self._sheet_frame) else None
-            self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha, data.windows)
+            self._io.submit(self._encode_stage, res, r.image, r.intermediates, sheet_inputs, r.alpha, data)
 
     def _shut_down(self, threads: list[threading.Thread]) -> None:
         for _ in threads:
@@ -531,7 +536,10 @@ class BatchRunner:
             block = False
 
     def _write_sheet(self, data, intermediates: dict[str, np.ndarray], image: np.ndarray) -> None:
-        tiles = contact_sheet_tiles(data.graph_inputs(), intermediates, image)
+        inputs = data.graph_inputs()
+        if any(data.margins) and not self.job.keep_overscan:
+            inputs = {k: data.display(v) if v.shape[:2] == (data.height, data.width) else v for k, v in inputs.items()}
+        tiles = contact_sheet_tiles(inputs, intermediates, image)
         write_contact_sheet(self.job.contact_sheet, tiles)
         log.info("wrote contact sheet %s", self.job.contact_sheet)
 

@@ -390,6 +390,17 @@ class Camera:
         return replace(self, width=width, height=height, fx=self.fx * sx, fy=self.fy * sy, cx=self.cx * sx,
                        cy=self.cy * sy)
 
+    def overscanned(self, margins: tuple[int, int, int, int], display: tuple[int, int] | None = None) -> "Camera":
+        """This camera of the display window, widened by ``margins`` pixels (left, top, right, bottom) to an
+        overscan's data window: the same focal lengths and pose, the principal point moved by (left, top).
+        ``display``: the display window's size, when this camera is for another size (it is scaled first)."""
+        cam = self
+        if display is not None and (self.width, self.height) != tuple(display):
+            cam = self.scaled(*display)
+        left, top, right, bottom = margins
+        return replace(cam, width=cam.width + left + right, height=cam.height + top + bottom, cx=cam.cx + left,
+                       cy=cam.cy + top)
+
     def view_to_world(self) -> np.ndarray:
         if self.world_to_view is None:
             return np.eye(4)

@@ -60,6 +60,7 @@ class Job:
     skip_existing: bool = False
     keep_going: bool = False
     linear_output: bool = False
+    keep_overscan: bool = False  # write an overscan read whole (ReadRequest.overscan) instead of its display window
     devices: tuple[str | None, ...] = (None,)
     streams: int | None = None  # contexts per device: None = 2 on GPUs (uploads overlap compute), 1 on CPUs
     io_threads: int = _IO.io_threads
@@ -104,6 +105,7 @@ class Job:
                   aovs=tuple(io.aov),
                   aov_mode=io.aov_files, contact_sheet=contact_sheet, skip_missing=io.skip_missing,
                   skip_existing=io.skip_existing, keep_going=io.keep_going, linear_output=io.linear,
+                  keep_overscan=io.keep_overscan,
                   devices=device_selectors(io), streams=io.streams, io_threads=io.io_threads,
                   hash_style=io.hash_style, single_frame_number=frame, max_memory=memory)
         check_aovs(settings, job.aovs)
@@ -234,7 +236,7 @@ def read_request(settings: GraphicsSettings, io: IoOptions, limits=None,
                        camera_from_header=preset.camera_from_header, require=required_roles(settings),
                        limits=limits, require_why=_LazyReasons(settings, origins),
                        camera_needed=camera_needed(settings) or preset.depth_meaning == "distance",
-                       matte=settings.matte, matte_layer=settings.matte_layer)
+                       matte=settings.matte, matte_layer=settings.matte_layer, overscan=io.overscan)
 
 
 def device_selectors(io: IoOptions) -> tuple[str | None, ...]:

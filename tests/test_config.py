@@ -159,7 +159,7 @@ def test_a_job_from_the_config_leaves_the_config_as_it_was(tmp_path):
 def test_a_setting_reaches_the_kernel_argument_from_each_layer(runtime, tmp_path, source):
     """ssao_radius traced from the command line (--ssao-radius, through the flags layer), a clfx.toml or
     CLFX_SSAO_RADIUS, through load_config, Job.from_config and the FrameProcessor's plan, to the ``radius``
-    argument of the ssao_gtao kernel."""
+    argument of the SSAO kernel (ssao_bitmask, the default method)."""
     import numpy as np
 
     from clfx.batch import BatchRunner
@@ -186,7 +186,7 @@ def test_a_setting_reaches_the_kernel_argument_from_each_layer(runtime, tmp_path
     data, camera, _ms = BatchRunner(job).decode(0)
     inputs = data.graph_inputs()
     plan = FrameProcessor(runtime, job.settings).compiled(64, 48, tuple(sorted(inputs)), camera).plan
-    (step,) = [s for s in plan.steps if s.kernel_name == "ssao_gtao"]
+    (step,) = [s for s in plan.steps if s.kernel_name == "ssao_bitmask"]
     radius = dict((n, a) for n, a in step.args if n)["radius"]
     assert np.float32(radius.value if hasattr(radius, "value") else radius) == np.float32(0.8)  # an F32 argument
 

@@ -243,7 +243,9 @@ def test_an_exr_output_keeps_the_data_window_of_the_input(tmp_path):
     spec = oiio.ImageInput.open(str(tmp_path / "o.exr")).spec()
     assert (spec.x, spec.y, spec.width, spec.height) == (167, 0, 626, 540)
     assert (spec.full_x, spec.full_y, spec.full_width, spec.full_height) == (0, 0, 960, 540)
-    # overscan: a data window larger than the display window is kept, its outside empty
+    # overscan: a data window larger than the display window is processed whole and written as the display
+    # window; --keep-overscan writes all of it (both windows in the header); --no-overscan reads the display
+    # window alone and keeps the input's windows, the outside empty, as before
     w, h = 16, 10
     src = oiio.ImageSpec(w + 8, h + 4, 4, "float")
     src.x, src.y, src.full_x, src.full_y, src.full_width, src.full_height = -4, -2, 0, 0, w, h
@@ -252,14 +254,21 @@ def test_an_exr_output_keeps_the_data_window_of_the_input(tmp_path):
     assert out.open(str(tmp_path / "over.exr"), src)
     out.write_image(px)
     out.close()
-    r = clfx("process", tmp_path / "over.exr", "-o", tmp_path / "over_out.exr", "--linear")
-    assert r.returncode == 0, r.stderr
-    back = oiio.ImageInput.open(str(tmp_path / "over_out.exr"))
-    s = back.spec()
-    assert (s.x, s.y, s.width, s.height, s.full_width, s.full_height) == (-4, -2, w + 8, h + 4, w, h)
-    got = back.read_image(0, 0, 0, 4, "float")
-    back.close()
-    assert np.all(got[2:2 + h, 4:4 + w, 3] == 0.5) and got[0, 0, 3] == 0 and got[-1, -1, 3] == 0
+    runs = {"": (0, 0, w, h), "--keep-overscan": (-4, -2, w + 8, h + 4), "--no-overscan": (-4, -2, w + 8, h + 4)}
+    for flag, window in runs.items():
+        r = clfx("process", tmp_path / "over.exr", "-o", tmp_path / "over_out.exr", "--linear", *([flag] if flag else []))
+        assert r.returncode == 0, r.stderr
+        back = oiio.ImageInput.open(str(tmp_path / "over_out.exr"))
+        s = back.spec()
+        assert (s.x, s.y, s.width, s.height, s.full_width, s.full_height) == (*window, w, h), flag
+        got = back.read_image(0, 0, 0, 4, "float")
+        back.close()
+        inside = got[2:2 + h, 4:4 + w] if window != (0, 0, w, h) else got
+        assert np.all(inside[..., 3] == 0.5), flag
+        if flag == "--keep-overscan":
+            assert np.all(got[..., 3] == 0.5)  # the overscan processed too
+        elif flag == "--no-overscan":
+            assert got[0, 0, 3] == 0 and got[-1, -1, 3] == 0
     # the display-window pixels of the V-Ray frame outside its data window are empty (alpha 0)
     f = read_frame([_sample(VRAY)])
     assert np.all(f.color[:, :167, 3] == 0) and np.all(f.color[:, 167 + 626:, 3] == 0)

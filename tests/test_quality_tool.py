@@ -18,7 +18,7 @@ def test_quality_tool_scores_every_pass(tmp_path):
     r = subprocess.run([sys.executable, "-m", "tools.quality", "--size", "64x36", "--json", str(out)], cwd=ROOT,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "| SSAO (gtao) | Pearson r" in r.stdout and "| DoF f/1.8 |" in r.stdout
+    assert "| SSAO (bitmask) | Pearson r" in r.stdout and "| DoF f/1.8 |" in r.stdout
     demo = json.loads(out.read_text())["demo"]
     assert demo["ao"]["mae"] < demo["ao"]["baseline_mae"]  # GTAO is closer to the reference than no AO
     assert demo["ssgi"]["mae"] < demo["ssgi"]["baseline_mae"]

@@ -234,8 +234,83 @@ def test_gtao_is_visible_on_the_demo(runtime):
         s = GraphicsSettings(ssao_enabled=True, ssao_method=method)
         change[method] = np.abs(FrameProcessor(runtime, s).demo(320, 180).image - off)[..., :3].mean()
     # the hemisphere barely shows at its defaults (a mean of 0.005 of the display range at the 1 m radius, 0.002
-    # at the original 0.5 m); GTAO does (0.014)
-    assert change[SsaoMethod.Gtao] > 0.006 and change[SsaoMethod.Gtao] > 2.5 * change[SsaoMethod.Hemisphere]
+    # at the original 0.5 m); the bitmask, the default, does, and GTAO (whose thin-occluder heuristic reads the
+    # 0.4 m thickness as a strong fade) less
+    assert change[SsaoMethod.Bitmask] > 0.006 and change[SsaoMethod.Bitmask] > 2.5 * change[SsaoMethod.Hemisphere]
+    assert change[SsaoMethod.Gtao] > 1.5 * change[SsaoMethod.Hemisphere]
+
+
+# ---------------------------------------------------------------------------------------------------
+# visibility bitmask
+# ---------------------------------------------------------------------------------------------------
+def _bitmask_settings(**kw):
+    s = GraphicsSettings(ssao_enabled=True, ssao_method=SsaoMethod.Bitmask)
+    for k, v in kw.items():
+        setattr(s, k, v)
+    return s
+
+
+def _ref_bitmask(depth, normals, cam, s, out_size=None):
+    return ref.gtao_bitmask(depth, normals, cam4(cam), s.ssao_radius, s.ssao_thickness, s.ssao_slices, s.ssao_steps,
+                            s.ssao_intensity, s.background_depth, s.noise_seed, out_size)
+
+
+@pytest.mark.parametrize("kw", [{}, {"ssao_thickness": 0.1, "ssao_radius": 1.2},
+                                {"ssao_slices": 2, "ssao_steps": 3, "ssao_intensity": 1.5},
+                                {"ssao_thickness": 1e6}, {"ssao_half_resolution": True}])
+def test_bitmask_matches_reference_on_demo_gbuffer(runtime, kw):
+    gb, cam = demo_gbuffer(runtime, 61, 37)
+    s = _bitmask_settings(**kw)
+    out, _ = _ssao(runtime, gb["depth"], gb["normals"], cam, s)
+    got = out["ssao_raw"]
+    want = _ref_bitmask(gb["depth"], gb["normals"], cam, s, (got.shape[1], got.shape[0]))
+    # float32 (a polynomial acos) vs float64: a sector whose centre sits on a sample's angle may flip, which
+    # moves a pixel by 1/32 of one slice's share; 98 % of pixels within 3e-3 (float16 storage), none by more
+    # than two sectors of every slice
+    diff = np.abs(got.astype(np.float64) - want)
+    assert np.mean(diff > 3e-3) <= 0.02, f"{np.mean(diff > 3e-3):.2%} of pixels differ"
+    assert diff.max() <= 2.0 / 32 + 3e-3
+    assert np.mean(diff) <= 2e-3
+
+
+def test_bitmask_open_plane_crease_and_thin_occluders(runtime):
+    """An open floor is nearly 1 (GTAO's off-slice lift of samples at pixel centres, ssao.cl); a crease is
+    dark; a thin slab floating above the floor darkens the floor under it less when it is taken to be thin
+    (thickness 0.05 m) than when every occluder is solid (1e6: the horizon's answer)."""
+    w, h = 48, 32
+    cam = (40.0, 40.0, w / 2, h / 2)
+    c = Camera(w, h, *cam)
+    depth, normals = plane_gbuffer(w, h, cam, [((0.0, 1.0, 0.2), 1.0)])
+    vis = _ssao(runtime, depth, normals, c, _bitmask_settings(ssao_radius=0.5))[0]["ssao_raw"].astype(np.float64)
+    floor = np.isfinite(depth) & (depth < 1e9)
+    assert floor.mean() > 0.3 and np.percentile(vis[floor], 5) > 0.85 and vis[floor].mean() > 0.95
+    depth, normals = plane_gbuffer(w, h, cam, [((0.0, 1.0, 0.0), 1.0), ((1.0, 0.0, 0.0), 0.3)])
+    vis = _ssao(runtime, depth, normals, c, _bitmask_settings(ssao_radius=0.5))[0]["ssao_raw"].astype(np.float64)
+    assert vis[np.isfinite(depth)].min() < 0.75
+    # a floor y = -1 seen from above, a slab 0.3 above it over the middle of the frame
+    top = (40.0, 40.0, w / 2, h / 2)
+    ys, xs = np.mgrid[0:h, 0:w]
+    depth = np.full((h, w), 3.0, np.float32)
+    normals = np.zeros((h, w, 4), np.float32)
+    normals[..., 2] = 1.0  # the floor faces the camera (view +z)
+    slab = (np.abs(xs - w / 2) < 6) & (np.abs(ys - h / 2) < 6)
+    depth[slab] = 2.7
+    sc = Camera(w, h, *top)
+    thin = _ssao(runtime, depth, normals, sc, _bitmask_settings(ssao_thickness=0.05))[0]["ssao_raw"]
+    solid = _ssao(runtime, depth, normals, sc, _bitmask_settings(ssao_thickness=1e6))[0]["ssao_raw"]
+    rim = ~slab & (np.abs(xs - w / 2) < 9) & (np.abs(ys - h / 2) < 9)  # floor beside the slab
+    assert thin[rim].mean() > solid[rim].mean() + 0.03, (thin[rim].mean(), solid[rim].mean())
+
+
+def test_bitmask_with_solid_occluders_is_the_horizon(runtime):
+    """With an infinite thickness a sample occludes everything above it: the bitmask estimate is GTAO's (same
+    slices, samples and hard AO distance) up to its 32 sectors and GTAO's off-plane horizon lift."""
+    gb, cam = demo_gbuffer(runtime, 96, 54)
+    b = _ssao(runtime, gb["depth"], gb["normals"], cam, _bitmask_settings(ssao_thickness=1e6))[0]["ssao_raw"]
+    g = _ssao(runtime, gb["depth"], gb["normals"], cam, _gtao_settings(ssao_thickness=1e6))[0]["ssao_raw"]
+    surface = np.isfinite(gb["depth"]) & (gb["depth"] < 1e9)
+    diff = np.abs(b.astype(np.float64) - g)[surface]
+    assert diff.mean() < 0.02 and np.percentile(diff, 95) < 0.08, (diff.mean(), np.percentile(diff, 95))
 
 
 def test_gtao_acos_polynomial_error(runtime):

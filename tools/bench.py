@@ -300,8 +300,12 @@ def bench_screen_space(rt: Runtime, name: str, w: int, h: int, runs: int, numpy_
         peers = {}
         if ref is not None:
             peers = {
-                "SsaoPass": lambda: ref.gtao(d, n, k, s.ssao_radius, s.ssao_falloff, s.ssao_thickness, s.ssao_slices,
-                                             s.ssao_steps, s.ssao_intensity, s.background_depth, s.noise_seed),
+                "SsaoPass": (lambda: ref.gtao_bitmask(d, n, k, s.ssao_radius, s.ssao_thickness, s.ssao_slices,
+                                                      s.ssao_steps, s.ssao_intensity, s.background_depth,
+                                                      s.noise_seed))
+                if s.ssao_method is SsaoMethod.Bitmask else
+                (lambda: ref.gtao(d, n, k, s.ssao_radius, s.ssao_falloff, s.ssao_thickness, s.ssao_slices,
+                                  s.ssao_steps, s.ssao_intensity, s.background_depth, s.noise_seed)),
                 "SsaoPass:hemisphere": lambda: ref.ssao(d, n, k, ssao_kernel(hemi.ssao_sample_count), hemi.ssao_radius,
                                                         hemi.ssao_bias, hemi.ssao_intensity, hemi.background_depth,
                                                         hemi.noise_seed),

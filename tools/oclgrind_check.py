@@ -207,6 +207,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         from clfx.camera import Camera
 
         s.ssao_enabled = s.ssgi_enabled = s.temporal.enabled = True
+        s.ssao_method = "gtao"  # (the chain case runs the default, the bitmask)
         s.temporal.frames = 2
         for motion in (False, True):
             seq = FrameProcessor(rt, s, dither_bits=8).sequence(())

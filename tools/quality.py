@@ -24,7 +24,9 @@ to the local mean, of the luminance minus its 31 px box blur, over pixels whose 
 where the reference is smooth - for clfx and for the reference's own (Monte Carlo) noise.
 
 On ``blender-small`` (``--blender DIR``): SSAO on the Cycles G-buffer against its Cycles AO pass (1 m);
-``--cycles-exr FILE`` scores another Cycles render of the same scene and camera instead (any size).
+``--cycles-exr FILE`` scores another Cycles render of the same scene and camera instead (any size; one with an
+overscan, tools/blender_scene.py --overscan, is scored twice: the display window alone, and traced over the
+overscan).
 ``--convergence`` prints the reference's own error against a 8x denser render. ``--images DIR`` writes
 side-by-side pictures (reference | clfx) with ``--tag`` in their names. A second column scores the
 half-resolution options (``ssao_half_resolution``, ``ssr_half_resolution``, ``depth_of_field.half_resolution``;
@@ -264,18 +266,12 @@ def _ssr_scores(ssr: np.ndarray, refl: np.ndarray, m: np.ndarray, vis: np.ndarra
             "reference_visible_share": float(vis.sum() / max(m.sum(), 1))}
 
 
-def score_blender(rt: Runtime, folder: Path, exr: Path | None = None, quality: str | None = None) -> dict:
+def _cycles_ao(exr: Path) -> np.ndarray:
+    """The Cycles AO pass of a G-buffer EXR (its data window: the whole render, an overscan included)."""
     import OpenImageIO as oiio
 
-    from clfx.io import image_size, read_frame
-
-    exr, cam_path = exr or folder / "gbuffer_64x48.exr", folder / "camera.json"
-    w, h = image_size(exr)
-    cam = Camera.from_json(str(cam_path), w, h)
-    frame = read_frame([str(exr)], camera=cam, require=("color", "depth", "normals"))
     inp = oiio.ImageInput.open(str(exr))
-    ao_ref = None
-    k = 0
+    ao_ref, k = None, 0
     while inp.seek_subimage(k, 0):
         names = list(inp.spec().channelnames)
         if any("Ambient Occlusion" in n for n in names):
@@ -283,11 +279,32 @@ def score_blender(rt: Runtime, folder: Path, exr: Path | None = None, quality: s
             ao_ref = px[..., names.index(next(n for n in names if n.endswith("Ambient Occlusion.R")))]
         k += 1
     inp.close()
+    return ao_ref
+
+
+def score_blender(rt: Runtime, folder: Path, exr: Path | None = None, quality: str | None = None,
+                  overscan: bool = True, **overrides) -> dict:
+    """SSAO on a Cycles G-buffer against its own AO pass, over the display window's surface pixels. An EXR with
+    an overscan (tools/blender_scene.py --overscan) is traced over its whole data window when ``overscan``, else
+    over the display window alone. ``overrides``: settings to change (ssao_method, ssao_thickness...)."""
+    from clfx.io import image_size, read_frame
+
+    exr, cam_path = exr or folder / "gbuffer_64x48.exr", folder / "camera.json"
+    w, h = image_size(exr)
+    cam = Camera.from_json(str(cam_path), w, h)
+    frame = read_frame([str(exr)], camera=cam, require=("color", "depth", "normals"), overscan=overscan)
+    ao_ref = _cycles_ao(exr)
+    if ao_ref.shape != frame.depth.shape:  # an overscan read as its display window: the reference's centre
+        left, top = (ao_ref.shape[1] - w) // 2, (ao_ref.shape[0] - h) // 2
+        ao_ref = ao_ref[top:top + h, left:left + w]
     s = settings_for_scoring(quality)
     s.ssgi_enabled = s.ssr_enabled = False
-    res = FrameProcessor(rt, s, dither_bits=0).process(frame.graph_inputs(), camera=cam, capture=("ssao",))
-    ao = _up(res.intermediates["ssao"].astype(np.float32), w, h)
-    m = np.isfinite(frame.depth) & (frame.depth < 1e9) & (ao_ref > 0)  # Cycles: sky is 1e10 deep, AO 0
+    for k, v in overrides.items():
+        s.set_path(k, v)
+    res = FrameProcessor(rt, s, dither_bits=0).process(frame.graph_inputs(), camera=frame.camera, capture=("ssao",))
+    ao = _up(res.intermediates["ssao"].astype(np.float32), frame.width, frame.height)
+    ao, ao_ref, depth = frame.display(ao), frame.display(ao_ref), frame.display(frame.depth)
+    m = np.isfinite(depth) & (depth < 1e9) & (ao_ref > 0)  # Cycles: sky is 1e10 deep, AO 0
     return {"ao": {"r": pearson(ao[m], ao_ref[m]), "mae": float(np.abs(ao[m] - ao_ref[m]).mean()),
                    "baseline_mae": float(np.abs(1.0 - ao_ref[m]).mean())}}
 
@@ -360,6 +377,11 @@ def table(demo: dict, blender: dict | None, half: dict | None = None) -> str:
         gap = " - |" if half else ""
         lines += [f"| blender-small SSAO vs Cycles AO | Pearson r | {f(b['r'])} |{gap} - |",
                   f"| blender-small SSAO vs Cycles AO | MAE | {f(b['mae'])} |{gap} {f(b['baseline_mae'])} |"]
+        if "overscan" in blender:
+            o = blender["overscan"]
+            lines += [f"| blender-small SSAO vs Cycles AO, traced over the overscan | Pearson r | {f(o['r'])} |{gap} - |",
+                      f"| blender-small SSAO vs Cycles AO, traced over the overscan | MAE | {f(o['mae'])} |{gap} "
+                      f"{f(o['baseline_mae'])} |"]
     return "\n".join(lines)
 
 
@@ -398,8 +420,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag, quality=a.quality)
     half = None if a.no_half else score_demo(rt, w, h, None, a.tag, half=True, quality=a.quality)
-    blender = score_blender(rt, Path(a.blender), Path(a.cycles_exr) if a.cycles_exr else None,
-                            a.quality) if a.blender else None
+    blender = None
+    if a.blender:
+        exr = Path(a.cycles_exr) if a.cycles_exr else None
+        blender = score_blender(rt, Path(a.blender), exr, a.quality, overscan=False)
+        over = score_blender(rt, Path(a.blender), exr, a.quality, overscan=True)
+        if over != blender:  # the EXR has an overscan: scored traced over it as well
+            blender["overscan"] = over["ao"]
     print(f"clfx quality on {rt.info.short()}, demo {w}x{h}, {a.quality or 'default'} settings, AO distance "
           f"{AO_DISTANCE} m ({time.perf_counter() - t0:.1f} s)")
     print(table(demo, blender, half))

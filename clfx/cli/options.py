@@ -96,6 +96,9 @@ def table_option(name: str, help: str, *short: str, metavar: str | None = None, 
     f = _TABLE_FIELDS[name]
     kind, lo, hi = kind_of(f), f.metadata.get("lo"), f.metadata.get("hi")
     kw: dict[str, Any] = {"help": help}
+    if kind == "bool" and f.default is True:  # on unless turned off: --name/--no-name
+        return click.option(f"--{name.replace('_', '-')}/--no-{name.replace('_', '-')}", *short, name, default=None,
+                            help=help)
     if kind == "bool":
         kw["is_flag"] = True
     elif kind == "choice":
@@ -154,7 +157,7 @@ def flags_of(kwargs: dict[str, Any]) -> Flags:
         io["aov"] = ",".join(io["aov"])  # repeatable, each a comma list
     else:
         io.pop("aov", None)
-    for key in ("skip_missing", "skip_existing", "keep_going", "linear", "fail_fast"):
+    for key in ("skip_missing", "skip_existing", "keep_going", "linear", "fail_fast", "keep_overscan"):
         for table in (io, cluster):
             if table.get(key) is False:
                 table[key] = None  # a flag not given (is_flag with default None reads False on some clicks)

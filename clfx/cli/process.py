@@ -44,6 +44,9 @@ _INPUTS = cloup.option_group(
     table_option("motion_convention", "what the motion vectors hold: now minus before in pixels, y up (Blender, "
                  "Arnold: the default) or y down"),
     table_option("nonfinite", "NaN/Inf in colour: fail (default), or replace (NaN, -Inf -> 0; +Inf -> 65504)"),
+    table_option("overscan", "an input whose data window is larger than its display window (V-Ray, Arnold, Nuke, "
+                 "Houdini overscan): trace SSAO, SSGI, SSR, bloom and DoF over all of it, then write the display "
+                 "window (default); --no-overscan: use the display window alone"),
     table_option("environment", "lat-long HDR (world +Y up) that SSR reflects where its march finds nothing, e.g. the "
                  "render's world HDRI; turned into view space with the camera", metavar="SKY.exr"),
     max_pixels_option,
@@ -63,6 +66,8 @@ _OUTPUTS = cloup.option_group(
     bits_option,
     table_option("linear", "scene-linear output (EXR): skip tonemap and display encode"),
     table_option("aov", "write intermediates: ssao,bloom,coc,ssr,... (comma list, repeatable)", repeatable=True),
+    table_option("keep_overscan", "write an overscanned input's whole data window (EXR: with both windows in the "
+                 "header) instead of its display window"),
     table_option("aov_files", "layers: one OUT.aovs.exr with a layer each (default); separate: OUT.NAME.exr each"),
     click.option("--contact-sheet", default=None,
                  help="write a labelled grid of the first frame's inputs, AOVs and output"),

@@ -38,10 +38,12 @@ class AgxLook(_KernelEnum):
 
 class SsaoMethod(_KernelEnum):
     """How SsaoPass estimates ambient occlusion: GTAO (Jimenez et al. 2016, horizon search with the cosine-
-    weighted analytic integral; the default) or the original design's normal-oriented hemisphere samples."""
+    weighted analytic integral), its visibility-bitmask form (Therrien et al. 2023: occluders of a finite
+    thickness, ssao_thickness) or the original design's normal-oriented hemisphere samples."""
 
     Gtao = "gtao"
     Hemisphere = "hemisphere"
+    Bitmask = "bitmask"
 
 
 class DofQuality(enum.Enum):

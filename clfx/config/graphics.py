@@ -317,16 +317,19 @@ class GraphicsSettings(_Validated):
     bloom_filter_radius: float = _f(1.0, "upsample tent radius", unit="destination texels", lo=0, hi=16)
     # ssao
     ssao_enabled: bool = _f(False, "enable screen-space ambient occlusion")
-    ssao_method: SsaoMethod = _f(SsaoMethod.Gtao, "AO estimator: gtao (horizon-based, ground-truth AO) or hemisphere")
+    ssao_method: SsaoMethod = _f(SsaoMethod.Bitmask, "AO estimator: bitmask (GTAO's slices with a visibility bitmask: "
+                                 "occluders ssao_thickness thick; the default), gtao (horizons: occluders as walls) or "
+                                 "hemisphere")
     ssao_radius: float = _f(1.0, "AO distance: occluders within it darken (gtao), hemisphere radius (hemisphere)",
                             unit="world units", lo=1e-6, hi=1e6)
     ssao_intensity: float = _f(1.0, "multiplier on the occlusion factor", lo=0, hi=10)
     ssao_bias: float = _f(0.025, "depth offset against self-occlusion", unit="world units", lo=0, hi=1e6)
     ssao_sample_count: int = _f(32, "hemisphere samples per pixel (hemisphere)", lo=4, hi=64)
-    ssao_slices: int = _f(4, "GTAO slices (directions) per pixel (gtao)", lo=1, hi=16)
-    ssao_steps: int = _f(8, "GTAO horizon samples per slice side (gtao)", lo=1, hi=64)
-    ssao_thickness: float = _f(10.0, "assumed thickness of what the depth buffer shows (gtao): occluders farther "
-                               "in front of the point than this count less", unit="world units", lo=1e-4, hi=1e6)
+    ssao_slices: int = _f(4, "slices (directions) per pixel (bitmask, gtao)", lo=1, hi=16)
+    ssao_steps: int = _f(12, "depth samples per slice side (bitmask, gtao)", lo=1, hi=64)
+    ssao_thickness: float = _f(0.4, "how far behind its visible surface an occluder is solid (bitmask: light passes "
+                               "behind thinner objects; gtao: occluders far in front of the point count less)",
+                               unit="world units", lo=1e-4, hi=1e6)
     ssao_falloff: float = _f(0.0, "share of the radius over which an occluder's weight fades to 0 (gtao)", lo=0,
                              hi=1)
     ssao_blur_radius: int = _f(4, "bilateral blur radius", unit="px", lo=0, hi=16)
@@ -480,7 +483,7 @@ def demo_showcase() -> GraphicsSettings:
 
 
 def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int, ssr_steps: int,
-                         stride: float, slices: int = 4, steps: int = 8) -> None:
+                         stride: float, slices: int = 4, steps: int = 12) -> None:
     s.ssao_sample_count = ao
     s.ssao_slices, s.ssao_steps = slices, steps
     s.ssgi_ray_count, s.ssgi_max_steps = rays, gi_steps
@@ -489,7 +492,7 @@ def _screen_space_counts(s: GraphicsSettings, ao: int, rays: int, gi_steps: int,
 
 def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
     """The original design's low preset (SSAO and bloom off), and the other expensive passes off too; sample and step
-    counts drop (GTAO 2 slices x 4 steps, 8 hemisphere samples, 4 GI rays x 12 steps, 24 SSR steps of 3 px) for
+    counts drop (AO 2 slices x 6 steps, 8 hemisphere samples, 4 GI rays x 12 steps, 24 SSR steps of 3 px) for
     passes enabled afterwards, which run SSR at half resolution; the DoF at its fewest taps (its gather is at half
     resolution in every preset, and at this cost the full-resolution gather of nearly-in-focus pixels scores
     higher than depth_of_field.half_resolution did before: docs/passes.md)."""
@@ -497,7 +500,7 @@ def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
     s.bloom_enabled = False
     s.ssgi_enabled = False
     s.ssr_enabled = False
-    _screen_space_counts(s, 8, 4, 12, 24, 3.0, 2, 4)
+    _screen_space_counts(s, 8, 4, 12, 24, 3.0, 2, 6)
     s.ssr_half_resolution = True
     s.depth_of_field.quality = DofQuality.Low
     s.depth_of_field.half_resolution = False
@@ -505,16 +508,16 @@ def set_quality_low(s: GraphicsSettings) -> GraphicsSettings:
 
 
 def set_quality_medium(s: GraphicsSettings) -> GraphicsSettings:
-    """SSAO (GTAO 3 slices x 6 steps or 16 hemisphere samples, half resolution) and bloom (5 mips) on;
+    """SSAO (3 slices x 8 steps or 16 hemisphere samples, half resolution) and bloom (5 mips) on;
     SSGI/SSR left on or off as they are, at 4 rays x 24 steps and 32 steps of 2 px; SSR at half resolution (its
     cost in tools/quality.py's table); the DoF at Medium taps."""
-    _screen_space_counts(s, 16, 4, 24, 32, 2.0, 3, 6)
+    _screen_space_counts(s, 16, 4, 24, 32, 2.0, 3, 8)
     return _ssao_and_bloom(s, half=True, mips=5, dof=DofQuality.Medium)
 
 
 def set_quality_high(s: GraphicsSettings) -> GraphicsSettings:
-    """The original design's high preset (SSAO and bloom on) at full sample counts (GTAO 4 slices x 8 steps, 32 hemisphere
-    samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 32 steps; 64 steps of 1 px); every
+    """The original design's high preset (SSAO and bloom on) at full sample counts (AO 4 slices x 12 steps, 32
+    hemisphere samples); SSGI/SSR left on or off as they are, at the defaults (8 rays x 32 steps; 64 steps of 1 px); every
     pass at full resolution."""
     _screen_space_counts(s, 32, 8, 32, 64, 1.0)
     return _ssao_and_bloom(s, half=False, mips=6, dof=DofQuality.High)

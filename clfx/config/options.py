@@ -80,6 +80,9 @@ class IoOptions(Validated):
     aov_files: str = setting("layers", "AOVs as layers of one file or separate files", kind="choice",
                              choices=AOV_FILE_MODES)
     linear: bool = setting(False, "write scene-linear EXR (no tonemap)")
+    overscan: bool = setting(True, "trace the screen-space passes over an input's overscan (a data window larger "
+                             "than its display window), then write the display window")
+    keep_overscan: bool = setting(False, "write the whole overscan (the data window) instead of the display window")
     camera: str | None = setting(None, "camera sidecar (JSON)", kind="optstr")
     fov: float | None = setting(None, "vertical field of view", unit="deg", lo=0.01, hi=179.99, kind="optfloat")
     environment: str | None = setting(None, "lat-long environment map for SSR", kind="optstr")

@@ -59,6 +59,9 @@ class ImageFile:
     #: (data window x, y, width, height) relative to the display window's origin, and the display window
     #: (x, y, width, height), of the first part: what an EXR output keeps
     windows: tuple[tuple[int, int, int, int], tuple[int, int, int, int]] | None = None
+    #: pixels the arrays hold beyond the display window on each side (left, top, right, bottom): an overscan
+    #: read whole (``read_image_file(..., overscan=True)``); the display window is the rest
+    margins: tuple[int, int, int, int] = (0, 0, 0, 0)
 
     def find(self, names: list[str]) -> tuple[Part, list[np.ndarray]] | None:
         """The first part holding every channel in ``names`` (case-insensitive)."""
@@ -72,10 +75,14 @@ class ImageFile:
         return [n for p in self.parts for n in p.channels]
 
 
-def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimits | None = None) -> ImageFile:
+def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimits | None = None,
+                    overscan: bool = False) -> ImageFile:
     """Read every subimage of ``path`` as float32 channels placed in the display window. Every header is read
     first and checked against ``limits`` (default :class:`~clfx.limits.ReadLimits`: the pixel cap and the host's
-    memory), so that a size bomb is refused before any pixel buffer is allocated."""
+    memory), so that a size bomb is refused before any pixel buffer is allocated. With ``overscan``, a first part
+    whose data window holds the display window and more (an overscan: V-Ray, Arnold, Nuke, Houdini) is read
+    whole: the arrays are the data window, :attr:`ImageFile.margins` says how far it reaches beyond the display
+    window, and the other parts are placed into it."""
     path = str(path)
     check_input_file(path)
     config = oiio.ImageSpec()
@@ -95,6 +102,9 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
             raise InputError(f"{shown(path)}: no readable subimage: {oiio_error(inp)}")
         width, height = display_size(specs[0])
         (limits or ReadLimits()).check(path, (width, height), [(s.width, s.height, s.nchannels) for s in specs])
+        margins = overscan_margins(specs[0]) if overscan else (0, 0, 0, 0)
+        left, top, right, bottom = margins
+        canvas = (-left, -top, width + left + right, height + top + bottom)  # in display-window coordinates
         parts: list[Part] = []
         attrs: dict = {}
         windows = None
@@ -103,7 +113,7 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
             if pixels is None:
                 raise InputError(f"{shown(path)}: cannot read pixels of subimage {sub}: {oiio_error(inp) or 'read failed'}")
             pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
-            placed, covered = _place(pixels, spec, width, height)
+            placed, covered = _place(pixels, spec, canvas)
             name = spec.getattribute("name") or (f"part{sub}" if sub else "")
             chans = {n: placed[..., k] for k, n in enumerate(spec.channelnames)}
             unassociated = spec.alpha_channel >= 0 and spec.get_int_attribute("oiio:UnassociatedAlpha", 0) == 1
@@ -122,7 +132,17 @@ def read_image_file(path: str | Path, role: str | None = None, limits: ReadLimit
                     attrs[pv.name] = pv.value
     finally:
         inp.close()
-    return ImageFile(path, int(width), int(height), parts, role, attrs, windows)
+    return ImageFile(path, int(canvas[2]), int(canvas[3]), parts, role, attrs, windows, margins)
+
+
+def overscan_margins(spec) -> tuple[int, int, int, int]:
+    """How far a data window reaches beyond its display window on each side (left, top, right, bottom), when it
+    holds all of it and more; (0, 0, 0, 0) otherwise (no overscan, or a data window that leaves part of the
+    display window empty)."""
+    w, h = display_size(spec)
+    x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+    m = (-x0, -y0, x0 + spec.width - w, y0 + spec.height - h)
+    return m if min(m) >= 0 and max(m) > 0 and spec.full_width > 0 else (0, 0, 0, 0)
 
 
 #: header attributes that describe the camera (compared without case)
@@ -162,9 +182,11 @@ def display_size(spec) -> tuple[int, int]:
     return (int(w), int(h)) if w > 0 and h > 0 else (int(spec.width), int(spec.height))
 
 
-def _place(pixels: np.ndarray, spec, width: int, height: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """Put the data window into the display window (which may be smaller, offset or larger)."""
-    x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+def _place(pixels: np.ndarray, spec, canvas: tuple[int, int, int, int]) -> tuple[np.ndarray, np.ndarray | None]:
+    """Put the data window into the canvas (x, y, width, height in display-window coordinates: the display window,
+    or an overscan's data window); the data window may be smaller, offset or larger."""
+    cx, cy, width, height = canvas
+    x0, y0 = spec.x - spec.full_x - cx, spec.y - spec.full_y - cy
     if (x0, y0, spec.width, spec.height) == (0, 0, width, height):
         return pixels, None
     out = np.zeros((height, width, pixels.shape[2]), dtype=np.float32)

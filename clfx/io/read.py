@@ -42,9 +42,22 @@ class Frame:
     camera: Camera | None = None
     sources: dict[str, str] = field(default_factory=dict)
     windows: tuple | None = None  # the colour file's (data window, display window): ImageFile.windows
+    #: pixels beyond the display window on each side (left, top, right, bottom) when an overscan was read whole
+    #: (ReadRequest.overscan): the arrays and the camera are the data window's; :meth:`display` crops
+    margins: tuple[int, int, int, int] = (0, 0, 0, 0)
     cryptomatte: np.ndarray | None = None  # (ranks, H, W, 4) float32 (id, coverage, id, coverage) of --matte
     matte: dict[str, int] = field(default_factory=dict)  # the selected names and their ids
     crypto_layer: Any = None  # the clfx.cryptomatte.CryptoLayer the ranks come from
+
+    def display(self, a: np.ndarray) -> np.ndarray:
+        """The display window of an array of this frame's size (or of a multiple of it: a half-resolution AOV)."""
+        left, top, right, bottom = self.margins
+        if not any(self.margins):
+            return a
+        sy, sx = a.shape[0] / self.height, a.shape[1] / self.width
+        y0, y1 = round(top * sy), a.shape[0] - round(bottom * sy)
+        x0, x1 = round(left * sx), a.shape[1] - round(right * sx)
+        return a[y0:y1, x0:x1]
 
     def graph_inputs(self) -> dict[str, np.ndarray]:
         """The frame's channels under their graph input names (``mask`` -> ``selection_mask``...); with a
@@ -164,7 +177,9 @@ class ReadRequest:
     (:meth:`Camera.from_header`), and one that cannot be read is an error when ``camera_needed`` (a pass places
     pixels in view space), else one warning; ``matte`` names Cryptomatte objects (``matte_layer``: the layer,
     default the first) whose summed coverage becomes the selection mask (:mod:`clfx.cryptomatte`); ``limits``
-    (:class:`~clfx.limits.ReadLimits`) is what each file's header may declare."""
+    (:class:`~clfx.limits.ReadLimits`) is what each file's header may declare; ``overscan``: a data window that
+    holds the display window and more is read whole (:attr:`Frame.margins`; the camera, given for the display
+    window, is widened to it)."""
 
     color: str | None = None
     depth: str | None = None
@@ -185,6 +200,7 @@ class ReadRequest:
     limits: ReadLimits | None = None
     matte: tuple[str, ...] = ()
     matte_layer: str | None = None
+    overscan: bool = False  # read an overscan whole (Frame.margins), for the screen-space passes to see beyond
 
     def __post_init__(self) -> None:
         if self.nonfinite not in NONFINITE_POLICIES:
@@ -214,15 +230,23 @@ def read_frame(paths: list[str] | str, request: ReadRequest | None = None, *, ca
     files = []
     for spec in paths:
         role, p = parse_input_spec(str(spec))
-        files.append(read_image_file(p, role, req.limits))
+        files.append(read_image_file(p, role, req.limits, overscan=req.overscan))
     w, h = files[0].width, files[0].height
+    margins = files[0].margins
     for f in files[1:]:
+        if f.margins != margins:
+            raise InputError(f"input windows differ: {files[0].path} reaches {margins} px beyond its display window "
+                             f"(left, top, right, bottom) but {f.path} {f.margins}; give every input the same "
+                             f"overscan, or --no-overscan to use the display windows alone")
         if (f.width, f.height) != (w, h):
             raise InputError(
                 f"input sizes differ: {files[0].path} is {w}x{h} but {f.path} is {f.width}x{f.height}"
             )
+    dw, dh = w - margins[0] - margins[2], h - margins[1] - margins[3]
     if camera is None and req.camera_from_header:
-        camera = _header_camera(files, w, h, req.camera_needed)
+        camera = _header_camera(files, dw, dh, req.camera_needed)
+    if camera is not None and any(margins):
+        camera = camera.overscanned(margins, (dw, dh))
     overrides = {r: req.channel(r) for r in ROLES}
     found: dict[str, tuple[ImageFile, Part, list[str], list[np.ndarray]]] = {}
     for r in ROLES:
@@ -260,7 +284,7 @@ def read_frame(paths: list[str] | str, request: ReadRequest | None = None, *, ca
     if part.covered is not None:
         rgba[~part.covered] = 0.0
     rgba = _check_finite(rgba, f"{f.path} colour ({', '.join(names)})", req.nonfinite)
-    frame = Frame(w, h, rgba, camera=camera, windows=f.windows)
+    frame = Frame(w, h, rgba, camera=camera, windows=f.windows, margins=margins)
     frame.sources["color"] = f"{f.path}: {', '.join(names)}"
     if req.color is None and names[0].split(".")[0] in _crypto_names(f) and len(names) == 3:
         log.warning("%s: no colour channel; the Cryptomatte preview %s is the colour", f.path,

@@ -159,8 +159,11 @@ ASSOCIATED_FORMATS = (".exr",)
 
 
 def _data_window_pixels(a: np.ndarray, windows) -> np.ndarray:
-    """The data window's pixels from a display-window image (zero where the data window leaves it)."""
+    """The data window's pixels from a display-window image (zero where the data window leaves it); an image of
+    the data window's own size (an overscan processed whole) is its pixels already."""
     (dx, dy, dw, dh), (_fx, _fy, fw, fh) = windows
+    if a.shape[:2] == (dh, dw) and (dw, dh) != (fw, fh):
+        return a
     out = np.zeros((dh, dw, a.shape[2]), dtype=a.dtype)
     x0, y0, x1, y1 = max(dx, 0), max(dy, 0), min(dx + dw, fw), min(dy + dh, fh)
     if x1 > x0 and y1 > y0:

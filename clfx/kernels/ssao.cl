@@ -4,6 +4,9 @@
  *   ssao_gtao     ground-truth AO (Jimenez, Wu, Pesce, Jarabo: "Practical Real-Time Strategies for Accurate
  *                 Indirect Occlusion", SIGGRAPH 2016 course; the structure follows Intel's XeGTAO), the default.
  *   ssao_compute  the original design's normal-oriented hemisphere (docs/conventions.md, section 3).
+ *   ssao_bitmask  GTAO's slices with a visibility bitmask (Therrien, Levesque, Gilet: "Screen Space Indirect
+ *                 Lighting with Visibility Bitmask", 2023) in place of the horizon: occluders as thick as
+ *                 `thickness`, not as walls.
  *
  * ssao_gtao. For `slices` screen directions phi_s = pi (s + r) / slices (r hashed per 4x4 tile) the slice plane
  * through the view vector V is searched on both sides for its horizon: `steps` depth samples at screen
@@ -25,6 +28,20 @@
  * an open surface exactly 1. visibility = clamp(1 - intensity * (1 - sum(a) / sum(u)), 0, 1). Samples
  * outside the frame or on sky leave the horizon where it is. Sky pixels write 1.
  *
+ * ssao_bitmask. The slices, sample positions, hashing and the normal's angle n in the slice are GTAO's. Each
+ * slice's hemisphere (angles h from the view vector, n - pi/2 <= h <= n + pi/2) is cut into 32 sectors of
+ * equal cosine-weighted measure: the measure from n - pi/2 to h is M(h) = A(n - pi/2) - A(h) for h <= 0 and
+ * A(n - pi/2) + A(h) for h >= 0, with GTAO's one-side integral A(h) = (cos n + 2 h sin n - cos(2 h - n)) / 4,
+ * and the whole is u = cos n + n sin n. A sample at view point S (its pixel centre and stored depth) within
+ * the AO distance (|S - P| <= radius: a hard cut, as a path tracer's AO pass; falloff is GTAO's only) stands
+ * for an occluder from its front S to its back B = S - thickness V (the pixel's view ray standing for the
+ * sample's; B shortened to where it leaves the radius around P). The angles of S - P and B - P in the slice
+ * plane (atan2 of their components along the slice's direction and along V; + on the slice's + side, - on the
+ * other) bound the sectors it occludes: those whose centre lies in [M(lo), M(hi)] * 32 / u. The slice's visibility is u * (free sectors) / 32, and over the slices the estimate
+ * is sum(np_len u free / 32) / sum(np_len u) - GTAO's ratio. With an infinite thickness the back lies on
+ * the AO distance and a sample occludes everything above it: the horizon. visibility =
+ * clamp(1 - intensity * (1 - ratio), 0, 1); samples outside the frame or on sky occlude nothing.
+ *
  * ssao_compute.
  * Inputs: depth (full res, 1 ch float32, linear view depth), normals (full res, 4 ch, view space),
  * kernel (n float4 hemisphere vectors, z >= 0, lengths in (0, 1], generated on the host from a fixed seed).
@@ -43,7 +60,8 @@
  */
 #include "clfx_view.h"
 
-/* SSAO_GTAO (set by SsaoPass) builds only the method in use: 1 ssao_gtao, 0 ssao_compute; unset, both. */
+/* SSAO_GTAO (set by SsaoPass) builds only the method in use: 1 ssao_gtao, 2 ssao_bitmask, 0 ssao_compute;
+ * unset, all three. */
 #ifndef SSAO_GTAO
 #define SSAO_GTAO -1
 #endif
@@ -52,6 +70,7 @@
 #define GTAO_HALF_PI 1.57079633f
 
 #if SSAO_GTAO != 0
+#define GTAO_SECTORS 32
 /* arccos on [-1, 1] without a library call: Abramowitz & Stegun 4.4.46 (|error| <= 2e-8 rad in exact
  * arithmetic), a polynomial and one sqrt, which every CPU implementation widens, where a call to acos keeps
  * the loop scalar. Measured against double acos at 2^20 + 1 points of [-1, 1] on PoCL and Intel's CPU
@@ -71,6 +90,7 @@ inline float gtao_acos(float x)
     return x < 0.0f ? GTAO_PI - r : r;
 }
 
+#if SSAO_GTAO != 2
 /* The cosine of the highest horizon on one side of a slice: `steps` depth samples along the screen direction
  * (ox, oy) from full-res position (px, py) of view point p (v: the unit vector to the eye). The sample loop is
  * written out in scalars (no float3 inside it), so that it stays plain arithmetic. */
@@ -165,6 +185,120 @@ __kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __g
 #endif
 
 #if SSAO_GTAO != 1
+/* The cosine-weighted measure of a slice from its lower limit n - pi/2 to the direction (x, y) of the slice plane
+ * (x along V, y along the slice's direction away from V, |y| on the side sgn), clamped to the slice's hemisphere,
+ * in sectors: M(h) * GTAO_SECTORS / u (ssao_bitmask's header), h = sgn atan2(|y|, x). Written with one
+ * reciprocal square root and the acos polynomial: cos(2 h - n) = cos 2h cos n + sin 2h sin n with cos 2h = 2 c^2 - 1, sin 2h = 2 c sin h. */
+inline float bitmask_sector(float x, float y, float sgn, float cos_n, float sin_n, float a_low, float sectors_per_u)
+{
+    float inv = rsqrt(fmax(x * x + y * y, 1e-24f));
+    float c = clamp(x * inv, -1.0f, 1.0f), s = fabs(y) * inv;
+    /* h within n -+ pi/2: cos h >= cos(n +- pi/2) = -+sin n on the slice's + / - side, where sin h = cos n */
+    float low = -sgn * sin_n;
+    s = c < low ? cos_n : s;
+    c = fmax(c, low);
+    float h = sgn * gtao_acos(c);
+    float cos_2h_n = (2.0f * c * c - 1.0f) * cos_n + 2.0f * c * (sgn * s) * sin_n;
+    float a = (cos_n + 2.0f * h * sin_n - cos_2h_n) * 0.25f;  /* A(h), GTAO's one-side integral */
+    return (a_low + sgn * a) * sectors_per_u;  /* A(n - pi/2) - A(h) on the - side, + A(h) on the + side */
+}
+
+/* The sectors that one side of a slice's samples occlude (sgn: +1 on the slice's + side, -1 on the other),
+ * or-ed into `bits`. Each sample is measured in the slice plane (its components along V and along o, the
+ * slice's + direction orthogonal to V), and its back lies along -V: the pixel's view ray stands for the
+ * sample's, so the back point has the front's o component and V component less the thickness. */
+inline uint bitmask_side(__global const float* restrict depth, int fw, int fh, float px, float py, float ox,
+                         float oy, float3 p, float3 v, float3 o, float4 cam, float r_px, float jitter, int steps,
+                         float radius, float thickness, float sgn, float cos_n, float sin_n, float a_low,
+                         float sectors_per_u, float background, uint bits)
+{
+    float ifx = 1.0f / cam.x, ify = 1.0f / cam.y, r2 = radius * radius;
+    for (int j = 0; j < steps; ++j) {
+        float t = ((float)j + jitter) / (float)steps;
+        float off = t * t * r_px + 1.0f;
+        float sx = px + ox * off, sy = py + oy * off;
+        if (!(sx >= 0.0f && sy >= 0.0f && sx < (float)fw && sy < (float)fh)) break;
+        float fx = floor(sx), fy = floor(sy);
+        int ix = clamp((int)fx, 0, fw - 1), iy = clamp((int)fy, 0, fh - 1);
+        float sd = depth[iy * fw + ix];
+        if (clfx_is_sky(sd, background)) continue;
+        float3 s = (float3)((fx + 0.5f - cam.z) * ifx * sd, -(fy + 0.5f - cam.w) * ify * sd, -sd);
+        float3 d = s - p;
+        float dist2 = dot(d, d);
+        if (dist2 < 1e-12f || dist2 > r2) continue;
+        float xf = dot(d, v), yf = dot(d, o);
+        /* the back, thickness behind the front along -V, cut where it leaves the AO distance around P */
+        float t_out = xf + sqrt(fmax(xf * xf - dist2 + r2, 0.0f));
+        float xb = xf - fmin(thickness, t_out);
+        float mf = bitmask_sector(xf, yf, sgn, cos_n, sin_n, a_low, sectors_per_u);
+        float mb = bitmask_sector(xb, yf, sgn, cos_n, sin_n, a_low, sectors_per_u);
+        float m0 = fmin(mf, mb), m1 = fmax(mf, mb);
+        int b0 = clamp((int)(m0 + 0.5f), 0, GTAO_SECTORS), b1 = clamp((int)(m1 + 0.5f), 0, GTAO_SECTORS);
+        if (b1 > b0)  /* the sectors b0 .. b1 - 1: those whose centre lies in [m0, m1] */
+            bits |= (b1 - b0 >= 32 ? 0xffffffffU : ((1U << (uint)(b1 - b0)) - 1U)) << (uint)b0;
+    }
+    return bits;
+}
+
+/* depth, normals -> ssao_raw (visibility bitmask) */
+__kernel CLFX_VECTORIZE void ssao_bitmask(__global const float* restrict depth,
+                                          __global const uchar* restrict normals, int fw, int fh,
+                                          __global uchar* restrict out, int ow, int oh, float4 cam, float radius,
+                                          float thickness, int slices, int steps, float intensity, float background,
+                                          uint seed, float2 frame_offset)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= ow || y >= oh) return;
+    float2 pos;
+    float d;
+    float3 n;
+    int surface = clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n);
+    float visibility = 1.0f;
+    float r_px = radius * cam.x / d;
+    if (surface && r_px >= 1.0f) {
+        float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
+        float3 v = normalize(-p);
+        uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), 1u, seed);
+        float rot = clfx_u01(hsh) + frame_offset.x, jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U)) + frame_offset.y;
+        rot -= floor(rot);
+        jitter -= floor(jitter);
+        float sum = 0.0f, open = 0.0f;
+        float step_c = cos(GTAO_PI / (float)slices), step_s = sin(GTAO_PI / (float)slices);
+        float phi0 = GTAO_PI * rot / (float)slices;
+        float dc = cos(phi0), ds = sin(phi0);
+        for (int s = 0; s < slices; ++s) {
+            float3 dir = (float3)(dc, ds, 0.0f);
+            float nc = dc * step_c - ds * step_s;
+            ds = ds * step_c + dc * step_s;
+            dc = nc;
+            float3 ortho = dir - v * dot(dir, v);
+            float3 axis = normalize(cross(dir, v));
+            float3 np = n - axis * dot(n, axis);
+            float np_len = length(np);
+            if (np_len < 1e-6f) continue;
+            float cos_n = clamp(dot(np, v) / np_len, -1.0f, 1.0f);
+            float ang_n = (dot(ortho, np) < 0.0f ? -1.0f : 1.0f) * gtao_acos(cos_n);
+            float sin_n = sin(ang_n);
+            float u = cos_n + ang_n * sin_n;
+            if (!(u > 1e-6f)) continue;
+            float a_low = (2.0f * cos_n + (2.0f * ang_n - GTAO_PI) * sin_n) * 0.25f;  /* A(n - pi/2) */
+            float per_u = (float)GTAO_SECTORS / u;
+            float3 o = normalize(ortho);
+            uint bits = bitmask_side(depth, fw, fh, pos.x, pos.y, dir.x, -dir.y, p, v, o, cam, r_px, jitter, steps,
+                                     radius, thickness, 1.0f, cos_n, sin_n, a_low, per_u, background, 0U);
+            bits = bitmask_side(depth, fw, fh, pos.x, pos.y, -dir.x, dir.y, p, v, o, cam, r_px, jitter, steps,
+                                radius, thickness, -1.0f, cos_n, sin_n, a_low, per_u, background, bits);
+            sum += np_len * u * (float)(GTAO_SECTORS - (int)popcount(bits)) / (float)GTAO_SECTORS;
+            open += np_len * u;
+        }
+        if (open > 0.0f) visibility = clamp(1.0f - intensity * (1.0f - sum / open), 0.0f, 1.0f);
+    }
+    clfx_store(out, y * ow + x, (float4)(visibility), OUT_CH, OUT_HALF);
+}
+#endif  /* SSAO_GTAO != 1 */
+#endif  /* SSAO_GTAO != 0 */
+
+#if SSAO_GTAO != 1 && SSAO_GTAO != 2
 /* depth, normals, kernel -> ssao_raw */
 __kernel void ssao_compute(__global const float* restrict depth, __global const uchar* restrict normals,
                            int fw, int fh, __global const float4* restrict kernel_vectors, int n_samples,

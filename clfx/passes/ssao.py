@@ -53,6 +53,15 @@ class SsaoPass(ScreenSpacePass):
         s = self.settings
         guides, opts = self.guides(ctx)
         out = ctx.output_desc("ssao_raw")
+        if s.ssao_method is SsaoMethod.Bitmask:
+            slices = self.per_frame("ssao", s.ssao_slices, least=min(2, s.ssao_slices))
+            args = {**guides, "out": Out("ssao_raw"), "ow": I32(out.width), "oh": I32(out.height),
+                    "cam": Cam(self.camera, self.name), "radius": F32(s.ssao_radius),
+                    "thickness": F32(s.ssao_thickness), "slices": I32(slices), "steps": I32(s.ssao_steps),
+                    "intensity": F32(s.ssao_intensity), "background": F32(s.background_depth),
+                    "seed": U32(s.noise_seed), "frame_offset": self.frame_offset("ssao")}
+            return [Step("ssao_bitmask", (out.width, out.height), args, kernel_file="ssao.cl",
+                         options=opts + out.build_defines("OUT") + ("-DSSAO_GTAO=2",))]
         if s.ssao_method is SsaoMethod.Gtao:
             # temporal.split: GTAO keeps 2 slices a frame at least (docs/processing.md: with one its accumulated
             # ratio of sums drifts from the full estimate)

@@ -185,6 +185,84 @@ def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensi
     return np.where(valid & (unoccluded > 0), vis, 1.0)
 
 
+def gtao_bitmask(depth, normals, cam, radius, thickness, slices, steps, intensity, background=1e9, seed=0,
+                 out_size=None, sectors=32):
+    """Visibility-bitmask AO (Therrien et al. 2023; the rule in ssao.cl's header), written from the rule: GTAO's
+    slices and samples; each slice's hemisphere in ``sectors`` sectors of equal cosine-weighted measure; a sample
+    within the AO distance occludes the sectors between the angles, in the slice plane, of its front S and its back
+    B = S - thickness V (cut at the AO distance); the slice's visibility is its free share of the measure."""
+    depth = np.asarray(depth, np.float64)
+    h, w = depth.shape
+    x, y, px, py, d, n, valid = _guide_surface(depth, normals, out_size, background)
+    r_px = radius * cam[0] / np.where(is_sky(d, background), 1.0, d)
+    valid &= r_px >= 1.0
+    d = np.where(valid, d, 1.0)
+    p = view_pos(px, py, d, cam)
+    v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
+    hsh = hash4(x & 3, y & 3, 1, seed)
+    rot, jitter = u01(hsh), u01(lowbias32(hsh ^ np.uint32(0x68E31DA4)))
+    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
+    total, unoccluded = np.zeros_like(d), np.zeros_like(d)
+    centres = np.arange(sectors) + 0.5
+    for s in range(slices):
+        phi = np.pi * (s + rot) / slices
+        dirv = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=-1)
+        omega = np.stack([np.cos(phi), -np.sin(phi)], axis=-1)
+        ortho = dirv - v * dot(dirv, v)[..., None]
+        o_unit = ortho / np.linalg.norm(ortho, axis=-1, keepdims=True)
+        axis = np.cross(ortho, v)
+        axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-30)
+        npr = n - axis * dot(n, axis)[..., None]
+        np_len = np.linalg.norm(npr, axis=-1)
+        cos_n = np.clip(dot(npr, v) / np.maximum(np_len, 1e-30), -1.0, 1.0)
+        ang_n = np.where(dot(ortho, npr) < 0, -1.0, 1.0) * np.arccos(cos_n)
+        sin_n = np.sin(ang_n)
+        u = cos_n + ang_n * sin_n
+
+        def one_side(hh):  # A(h): GTAO's integral from 0 to h
+            return (cos_n + 2 * hh * sin_n - np.cos(2 * hh - ang_n)) / 4
+
+        a_low = one_side(ang_n - np.pi / 2)
+
+        def measure(hh):  # sectors from the lower limit to h
+            hh = np.clip(hh, ang_n - np.pi / 2, ang_n + np.pi / 2)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                return np.where(hh < 0, a_low - one_side(hh), a_low + one_side(hh)) * sectors / u
+
+        occluded = np.zeros(d.shape + (sectors,), bool)
+        for side, sgn in ((0, 1.0), (1, -1.0)):
+            o = omega if side == 0 else -omega
+            alive = np.ones_like(d, bool)
+            for j in range(steps):
+                tt = (j + jitter) / steps
+                off = tt * tt * r_px + 1.0
+                sx, sy = px + o[..., 0] * off, py + o[..., 1] * off
+                alive &= _inside(sx, sy, w, h)
+                cx, cy = np.floor(sx) + 0.5, np.floor(sy) + 0.5
+                sd = _lookup(depth, cx, cy)
+                ok = alive & ~is_sky(sd, background)
+                sp = view_pos(cx, cy, np.where(ok, sd, 1.0), cam)
+                delta = sp - p
+                dist2 = dot(delta, delta)
+                ok &= (dist2 >= 1e-12) & (dist2 <= radius * radius)
+                # in the slice plane: along V and along o; the back lies thickness behind along -V, cut at the
+                # AO distance around P
+                xf, yf = dot(delta, v), np.abs(dot(delta, o_unit))
+                t_out = xf + np.sqrt(np.maximum(xf * xf - dist2 + radius * radius, 0.0))
+                xb = xf - np.minimum(thickness, t_out)
+                hf, hb = sgn * np.arctan2(yf, xf), sgn * np.arctan2(yf, xb)
+                m0, m1 = measure(np.minimum(hf, hb)), measure(np.maximum(hf, hb))
+                hit = (centres >= m0[..., None]) & (centres <= m1[..., None])
+                occluded |= ok[..., None] & hit
+        keep = (np_len >= 1e-6) & (u > 1e-6)
+        free = sectors - occluded.sum(axis=-1)
+        total += np.where(keep, np_len * u * free / sectors, 0.0)
+        unoccluded += np.where(keep, np_len * u, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vis = np.clip(1.0 - intensity * (1.0 - total / unoccluded), 0.0, 1.0)
+    return np.where(valid & (unoccluded > 0), vis, 1.0)
+
+
 def _blur_guides(oh, ow, depth, normals, background):
     """Per pixel of an (oh, ow) blur image: the depth and unit normal of the full-res pixel it stands for, and
     whether that is sky (or has no normal)."""
