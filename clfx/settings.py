@@ -4,7 +4,7 @@ from __future__ import annotations
 
 # The settings live in the configuration wing (clfx/config/); this module keeps the documented import path.
 from clfx.config.enums import (AgxLook, ColorGradeMode, DofQuality, EffectsPlacement, MirrorMode, SsaoMethod,
-                               TonemapAlgorithm)
+                               SsgiMethod, TonemapAlgorithm)
 from clfx.config.fields import GROUPS, Validated, group_of, kind_of, parse_scalar, setting, tomllib, toml_loads
 from clfx.config.graphics import (BUILTIN_EFFECTS, QUALITY_PRESETS, AutoExposure, ColorGrading, ColorManagement,
                                   DepthOfField, Effects, GraphicsSettings, Temporal, demo_showcase, describe,
@@ -13,6 +13,6 @@ from clfx.config.graphics import (BUILTIN_EFFECTS, QUALITY_PRESETS, AutoExposure
 
 __all__ = ["AgxLook", "AutoExposure", "BUILTIN_EFFECTS", "ColorGradeMode", "ColorGrading", "ColorManagement",
            "DepthOfField", "DofQuality", "Effects", "EffectsPlacement", "GROUPS", "GraphicsSettings", "MirrorMode",
-           "QUALITY_PRESETS", "SsaoMethod", "Temporal", "TonemapAlgorithm", "Validated", "demo_showcase", "describe",
+           "QUALITY_PRESETS", "SsaoMethod", "SsgiMethod", "Temporal", "TonemapAlgorithm", "Validated", "demo_showcase", "describe",
            "external_settings", "flag_specs", "group_of", "iter_fields", "kind_of", "parse_scalar",
            "set_quality_high", "set_quality_low", "set_quality_medium", "setting", "toml_loads", "tomllib"]

@@ -10,7 +10,7 @@ from clfx.passes.bilateral import SsgiBlurPass, SsrBlurPass
 from clfx.passes.normals import NormalsFromDepthPass
 from clfx.passes.ssgi import SsgiPass
 from clfx.passes.ssr import SsrPass
-from clfx.settings import GraphicsSettings
+from clfx.settings import GraphicsSettings, SsgiMethod
 from tests.helpers import plane_gbuffer, run_passes
 from tests.reference import screen_space as ref
 from tests.test_ssao import cam4, demo_gbuffer
@@ -42,6 +42,42 @@ def test_ssgi_matches_reference(runtime, size):
     # a ray whose hit test sits on a float32/float64 boundary can flip: allow 3 % of pixels, the rest 1e-4
     assert _frac_off(got, want, 1e-4 * (1 + np.abs(want))) <= 0.03
     assert want[..., :3].max() > 0.05  # light was gathered (not a trivially black comparison)
+
+
+@pytest.mark.parametrize("kw", [{}, {"ssgi_thickness": 0.2, "ssgi_radius": 2.0, "ssgi_slices": 2, "ssgi_steps": 9}])
+def test_ssgi_bitmask_matches_reference(runtime, kw):
+    w, h = 61, 37
+    gb, cam = demo_gbuffer(runtime, w, h)
+    s = _settings(**{"ssgi_method": SsgiMethod.Bitmask, "ssgi_radius": 3.0, "ssgi_thickness": 0.5, "noise_seed": 9,
+                     **kw})
+    out, _ = run_passes(runtime, [SsgiPass(s, cam)], {k: gb[k] for k in ("scene_color", "depth", "normals")},
+                        outputs=("ssgi_raw",))
+    got = out["ssgi_raw"].astype(np.float64)
+    want = ref.ssgi_bitmask(gb["scene_color"], gb["depth"], gb["normals"], cam4(cam), s.ssgi_radius, s.ssgi_thickness,
+                            s.ssgi_slices, s.ssgi_steps, s.background_depth, s.noise_seed, (got.shape[1], got.shape[0]))
+    assert got.shape == want.shape == ((h + 1) // 2, (w + 1) // 2, 4)
+    # a sector whose centre sits on a sample's measure may flip (float32 and a polynomial acos vs float64): it
+    # moves that sample's colour by 1/32 of a slice's share; 97 % of pixels within 1e-3 of the light, the mean
+    # within 2e-3
+    scale = max(float(want[..., :3].max()), 1e-6)
+    diff = np.abs(got - want)[..., :3].max(axis=-1) / scale
+    assert np.mean(diff > 1e-3) <= 0.03, f"{np.mean(diff > 1e-3):.2%}"
+    assert diff.mean() <= 2e-3 and want[..., :3].max() > 0.05
+    np.testing.assert_array_equal(got[..., 3], want[..., 3])
+
+
+def test_ssgi_bitmask_is_linear_in_the_light(runtime):
+    """A black scene gives no light; twice the scene colour gives twice the light (the visibility depends on the
+    depth and normals alone)."""
+    gb, cam = demo_gbuffer(runtime, 37, 23)
+    s = _settings(ssgi_method=SsgiMethod.Bitmask, ssgi_radius=3.0)
+    inputs = {k: gb[k] for k in ("scene_color", "depth", "normals")}
+    runs = {}
+    for scale in (0.0, 1.0, 2.0):
+        inputs["scene_color"] = (gb["scene_color"] * scale).astype(np.float32)
+        runs[scale] = run_passes(runtime, [SsgiPass(s, cam)], inputs, outputs=("ssgi_raw",))[0]["ssgi_raw"]
+    assert np.all(runs[0.0][..., :3] == 0) and runs[1.0][..., :3].mean() > 0.05
+    np.testing.assert_allclose(runs[2.0][..., :3], 2.0 * runs[1.0][..., :3], rtol=1e-5, atol=1e-6)
 
 
 def test_ssgi_blur_matches_reference(runtime):

@@ -208,6 +208,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
 
         s.ssao_enabled = s.ssgi_enabled = s.temporal.enabled = True
         s.ssao_method = "gtao"  # (the chain case runs the default, the bitmask)
+        s.ssgi_method = "bitmask"  # (and SSGI's rays)
         s.temporal.frames = 2
         for motion in (False, True):
             seq = FrameProcessor(rt, s, dither_bits=8).sequence(())

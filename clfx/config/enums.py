@@ -46,6 +46,14 @@ class SsaoMethod(_KernelEnum):
     Bitmask = "bitmask"
 
 
+class SsgiMethod(_KernelEnum):
+    """How SsgiPass gathers indirect light: cosine-weighted rays marched through the depth buffer, or slices with
+    a visibility bitmask (Therrien et al. 2023: each sample lights the sectors it is the first to occlude)."""
+
+    Rays = "rays"
+    Bitmask = "bitmask"
+
+
 class DofQuality(enum.Enum):
     """Depth-of-field gather taps (half resolution; and the full-resolution gather of nearly-in-focus pixels):
     Low 16 (8), Medium 32 (24), High 48 (24)."""

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from clfx.config.enums import (AgxLook, ColorGradeMode, DofQuality, EffectsPlacement, MirrorMode, SsaoMethod,
+                               SsgiMethod,
                                TonemapAlgorithm)
 from clfx.config.fields import Validated, describe_fields, flags_of, setting, walk_fields
 from clfx.config.toml import config_toml, read_config_text
@@ -337,11 +338,16 @@ class GraphicsSettings(_Validated):
     ssao_visualization: bool = _f(False, "debug: output the AO buffer as grey")
     # ssgi
     ssgi_enabled: bool = _f(False, "enable screen-space global illumination (half resolution)")
-    ssgi_radius: float = _f(8.0, "ray length", unit="world units", lo=1e-6, hi=1e6)
+    ssgi_method: SsgiMethod = _f(SsgiMethod.Rays, "indirect light by rays (marched) or bitmask (slices, each sample "
+                                 "lighting the sectors it is first to occlude)")
+    ssgi_radius: float = _f(8.0, "ray length (rays), sample distance (bitmask)", unit="world units", lo=1e-6, hi=1e6)
     ssgi_intensity: float = _f(1.0, "indirect light added in PostProcess (1: one physical bounce)", lo=0, hi=10)
     ssgi_max_steps: int = _f(32, "march steps per ray", lo=1, hi=256)
     ssgi_ray_count: int = _f(8, "cosine-weighted rays per pixel", lo=1, hi=64)
-    ssgi_thickness: float = _f(1.0, "depth thickness of a hit", unit="world units", lo=1e-6, hi=1e6)
+    ssgi_thickness: float = _f(1.0, "depth thickness of a hit (rays), of an occluder (bitmask)", unit="world units",
+                               lo=1e-6, hi=1e6)
+    ssgi_slices: int = _f(4, "slices (directions) per pixel (bitmask)", lo=1, hi=16)
+    ssgi_steps: int = _f(16, "depth samples per slice side (bitmask)", lo=1, hi=64)
     ssgi_blur_radius: int = _f(16, "bilateral denoise radius at half resolution (16: SSGI's noise on flat "
                                    "surfaces at the reference's own level)", unit="px", lo=0, hi=32)
     # ssr

@@ -59,6 +59,7 @@
  * of the R2 sequence (clfx.temporal.frame_offset), so consecutive frames turn the pattern evenly.
  */
 #include "clfx_view.h"
+#include "clfx_slices.h"
 
 /* SSAO_GTAO (set by SsaoPass) builds only the method in use: 1 ssao_gtao, 2 ssao_bitmask, 0 ssao_compute;
  * unset, all three. */
@@ -66,30 +67,7 @@
 #define SSAO_GTAO -1
 #endif
 
-#define GTAO_PI 3.14159265f
-#define GTAO_HALF_PI 1.57079633f
-
 #if SSAO_GTAO != 0
-#define GTAO_SECTORS 32
-/* arccos on [-1, 1] without a library call: Abramowitz & Stegun 4.4.46 (|error| <= 2e-8 rad in exact
- * arithmetic), a polynomial and one sqrt, which every CPU implementation widens, where a call to acos keeps
- * the loop scalar. Measured against double acos at 2^20 + 1 points of [-1, 1] on PoCL and Intel's CPU
- * runtime: <= 4.1e-7 rad (float rounding near pi; tests/test_ssao.py). */
-inline float gtao_acos(float x)
-{
-    float a = fmin(fabs(x), 1.0f);
-    float p = -0.0012624911f;
-    p = p * a + 0.0066700901f;
-    p = p * a - 0.0170881256f;
-    p = p * a + 0.0308918810f;
-    p = p * a - 0.0501743046f;
-    p = p * a + 0.0889789874f;
-    p = p * a - 0.2145988016f;
-    p = p * a + 1.5707963050f;
-    float r = sqrt(1.0f - a) * p;
-    return x < 0.0f ? GTAO_PI - r : r;
-}
-
 #if SSAO_GTAO != 2
 /* The cosine of the highest horizon on one side of a slice: `steps` depth samples along the screen direction
  * (ox, oy) from full-res position (px, py) of view point p (v: the unit vector to the eye). The sample loop is
@@ -185,24 +163,6 @@ __kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __g
 #endif
 
 #if SSAO_GTAO != 1
-/* The cosine-weighted measure of a slice from its lower limit n - pi/2 to the direction (x, y) of the slice plane
- * (x along V, y along the slice's direction away from V, |y| on the side sgn), clamped to the slice's hemisphere,
- * in sectors: M(h) * GTAO_SECTORS / u (ssao_bitmask's header), h = sgn atan2(|y|, x). Written with one
- * reciprocal square root and the acos polynomial: cos(2 h - n) = cos 2h cos n + sin 2h sin n with cos 2h = 2 c^2 - 1, sin 2h = 2 c sin h. */
-inline float bitmask_sector(float x, float y, float sgn, float cos_n, float sin_n, float a_low, float sectors_per_u)
-{
-    float inv = rsqrt(fmax(x * x + y * y, 1e-24f));
-    float c = clamp(x * inv, -1.0f, 1.0f), s = fabs(y) * inv;
-    /* h within n -+ pi/2: cos h >= cos(n +- pi/2) = -+sin n on the slice's + / - side, where sin h = cos n */
-    float low = -sgn * sin_n;
-    s = c < low ? cos_n : s;
-    c = fmax(c, low);
-    float h = sgn * gtao_acos(c);
-    float cos_2h_n = (2.0f * c * c - 1.0f) * cos_n + 2.0f * c * (sgn * s) * sin_n;
-    float a = (cos_n + 2.0f * h * sin_n - cos_2h_n) * 0.25f;  /* A(h), GTAO's one-side integral */
-    return (a_low + sgn * a) * sectors_per_u;  /* A(n - pi/2) - A(h) on the - side, + A(h) on the + side */
-}
-
 /* The sectors that one side of a slice's samples occlude (sgn: +1 on the slice's + side, -1 on the other),
  * or-ed into `bits`. Each sample is measured in the slice plane (its components along V and along o, the
  * slice's + direction orthogonal to V), and its back lies along -V: the pixel's view ray stands for the
@@ -226,16 +186,7 @@ inline uint bitmask_side(__global const float* restrict depth, int fw, int fh, f
         float3 d = s - p;
         float dist2 = dot(d, d);
         if (dist2 < 1e-12f || dist2 > r2) continue;
-        float xf = dot(d, v), yf = dot(d, o);
-        /* the back, thickness behind the front along -V, cut where it leaves the AO distance around P */
-        float t_out = xf + sqrt(fmax(xf * xf - dist2 + r2, 0.0f));
-        float xb = xf - fmin(thickness, t_out);
-        float mf = bitmask_sector(xf, yf, sgn, cos_n, sin_n, a_low, sectors_per_u);
-        float mb = bitmask_sector(xb, yf, sgn, cos_n, sin_n, a_low, sectors_per_u);
-        float m0 = fmin(mf, mb), m1 = fmax(mf, mb);
-        int b0 = clamp((int)(m0 + 0.5f), 0, GTAO_SECTORS), b1 = clamp((int)(m1 + 0.5f), 0, GTAO_SECTORS);
-        if (b1 > b0)  /* the sectors b0 .. b1 - 1: those whose centre lies in [m0, m1] */
-            bits |= (b1 - b0 >= 32 ? 0xffffffffU : ((1U << (uint)(b1 - b0)) - 1U)) << (uint)b0;
+        bits |= clfx_sample_sectors(d, dist2, v, o, r2, thickness, sgn, cos_n, sin_n, a_low, sectors_per_u);
     }
     return bits;
 }
@@ -271,25 +222,15 @@ __kernel CLFX_VECTORIZE void ssao_bitmask(__global const float* restrict depth,
             float nc = dc * step_c - ds * step_s;
             ds = ds * step_c + dc * step_s;
             dc = nc;
-            float3 ortho = dir - v * dot(dir, v);
-            float3 axis = normalize(cross(dir, v));
-            float3 np = n - axis * dot(n, axis);
-            float np_len = length(np);
-            if (np_len < 1e-6f) continue;
-            float cos_n = clamp(dot(np, v) / np_len, -1.0f, 1.0f);
-            float ang_n = (dot(ortho, np) < 0.0f ? -1.0f : 1.0f) * gtao_acos(cos_n);
-            float sin_n = sin(ang_n);
-            float u = cos_n + ang_n * sin_n;
-            if (!(u > 1e-6f)) continue;
-            float a_low = (2.0f * cos_n + (2.0f * ang_n - GTAO_PI) * sin_n) * 0.25f;  /* A(n - pi/2) */
-            float per_u = (float)GTAO_SECTORS / u;
-            float3 o = normalize(ortho);
-            uint bits = bitmask_side(depth, fw, fh, pos.x, pos.y, dir.x, -dir.y, p, v, o, cam, r_px, jitter, steps,
-                                     radius, thickness, 1.0f, cos_n, sin_n, a_low, per_u, background, 0U);
-            bits = bitmask_side(depth, fw, fh, pos.x, pos.y, -dir.x, dir.y, p, v, o, cam, r_px, jitter, steps,
-                                radius, thickness, -1.0f, cos_n, sin_n, a_low, per_u, background, bits);
-            sum += np_len * u * (float)(GTAO_SECTORS - (int)popcount(bits)) / (float)GTAO_SECTORS;
-            open += np_len * u;
+            ClfxSlice sl;
+            if (!clfx_slice(n, v, dir, &sl)) continue;
+            float per_u = (float)GTAO_SECTORS / sl.u;
+            uint bits = bitmask_side(depth, fw, fh, pos.x, pos.y, dir.x, -dir.y, p, v, sl.o, cam, r_px, jitter, steps,
+                                     radius, thickness, 1.0f, sl.cos_n, sl.sin_n, sl.a_low, per_u, background, 0U);
+            bits = bitmask_side(depth, fw, fh, pos.x, pos.y, -dir.x, dir.y, p, v, sl.o, cam, r_px, jitter, steps,
+                                radius, thickness, -1.0f, sl.cos_n, sl.sin_n, sl.a_low, per_u, background, bits);
+            sum += sl.np_len * sl.u * (float)(GTAO_SECTORS - (int)popcount(bits)) / (float)GTAO_SECTORS;
+            open += sl.np_len * sl.u;
         }
         if (open > 0.0f) visibility = clamp(1.0f - intensity * (1.0f - sum / open), 0.0f, 1.0f);
     }

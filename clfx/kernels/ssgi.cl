@@ -1,6 +1,7 @@
 /* ssgi.cl - SsgiPass: one bounce of screen-space indirect light at low (half) resolution.
  *
- * Kernels: ssgi_compute (one work-item per ssgi_raw pixel).
+ * Kernels (one work-item per ssgi_raw pixel; ssgi_method): ssgi_compute (rays), ssgi_bitmask (slices with a
+ * visibility bitmask, the default).
  * Inputs: scene_color (full res, SCENE_CH/SCENE_HALF), depth (full res float32), normals (full res).
  * Output: ssgi_raw (4 ch) = (average incoming light over the rays, 1); sky pixels write 0.
  * Per pixel, ray_count cosine-weighted directions in the normal hemisphere:
@@ -13,8 +14,19 @@
  * thickness. A front-facing hit (dot(n_hit, dir) < 0) adds the hit pixel's scene_color; a back-facing
  * hit, leaving the frame or reaching the radius adds nothing. The cosine pdf cancels the cosine term,
  * so the plain average is the estimate.
+ *
+ * ssgi_bitmask (Therrien, Levesque, Gilet 2023): ssao_bitmask's slices, samples and sectors (ssao.cl's header;
+ * `radius` the distance within which samples light the pixel, `thickness` an occluder's depth behind its
+ * visible surface). Along each side of a slice the samples come nearest first; each occludes its sectors, and
+ * those that no nearer sample had occluded yet see it: they add (their count / 32) x the sample's scene_color
+ * when the sample's surface faces the pixel (dot(n_s, P - S) > 0), nothing otherwise. Sectors left free see
+ * nothing on screen (no light: as the rays' misses). A slice's light is weighted by np_len u as its
+ * visibility is in ssao_bitmask, so the estimate is the cosine-weighted average of the radiance over the
+ * hemisphere, the rays' quantity. The noise is turned per 4x4 tile (the slice angle and the sample jitter, as
+ * SSAO's) and by the frame's offset.
  */
 #include "clfx_view.h"
+#include "clfx_slices.h"
 
 /* scene_color, depth, normals -> ssgi_raw */
 __kernel void ssgi_compute(__global const uchar* restrict scene, __global const float* restrict depth,
@@ -64,6 +76,79 @@ __kernel void ssgi_compute(__global const uchar* restrict scene, __global const 
             }
         }
         light /= (float)ray_count;
+    }
+    clfx_store(out, y * ow + x, (float4)(light, alpha), OUT_CH, OUT_HALF);
+}
+
+/* scene_color, depth, normals -> ssgi_raw (visibility bitmask) */
+__kernel CLFX_VECTORIZE void ssgi_bitmask(__global const uchar* restrict scene, __global const float* restrict depth,
+                                          __global const uchar* restrict normals, int fw, int fh,
+                                          __global uchar* restrict out, int ow, int oh, float4 cam, float radius,
+                                          float thickness, int slices, int steps, float background, uint seed,
+                                          float2 frame_offset)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= ow || y >= oh) return;
+    float2 pos;
+    float d;
+    float3 n;
+    int surface = clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n);
+    float3 light = (float3)(0.0f);
+    float alpha = 0.0f;
+    float r_px = radius * cam.x / d;
+    if (surface) {
+        alpha = 1.0f;
+        float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
+        float3 v = normalize(-p);
+        uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), 2u, seed);
+        float rot = clfx_u01(hsh) + frame_offset.x, jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U)) + frame_offset.y;
+        rot -= floor(rot);
+        jitter -= floor(jitter);
+        float ifx = 1.0f / cam.x, ify = 1.0f / cam.y, r2 = radius * radius;
+        float open = 0.0f;
+        float step_c = cos(GTAO_PI / (float)slices), step_s = sin(GTAO_PI / (float)slices);
+        float phi0 = GTAO_PI * rot / (float)slices;
+        float dc = cos(phi0), ds = sin(phi0);
+        for (int s = 0; s < slices; ++s) {
+            float3 dir = (float3)(dc, ds, 0.0f);
+            float nc = dc * step_c - ds * step_s;
+            ds = ds * step_c + dc * step_s;
+            dc = nc;
+            ClfxSlice sl;
+            if (!clfx_slice(n, v, dir, &sl)) continue;
+            float per_u = (float)GTAO_SECTORS / sl.u;
+            float3 slice_light = (float3)(0.0f);
+            uint bits = 0U;
+            for (int side = 0; side < 2; ++side) {
+                float sgn = side == 0 ? 1.0f : -1.0f, ox = sgn * dir.x, oy = -sgn * dir.y;
+                for (int j = 0; j < steps; ++j) {
+                    float t = ((float)j + jitter) / (float)steps;
+                    float off = t * t * r_px + 1.0f;
+                    float sx = pos.x + ox * off, sy = pos.y + oy * off;
+                    if (!(sx >= 0.0f && sy >= 0.0f && sx < (float)fw && sy < (float)fh)) break;
+                    float fx = floor(sx), fy = floor(sy);
+                    int ix = clamp((int)fx, 0, fw - 1), iy = clamp((int)fy, 0, fh - 1), qi = iy * fw + ix;
+                    float sd = depth[qi];
+                    if (clfx_is_sky(sd, background)) continue;
+                    float3 q = (float3)((fx + 0.5f - cam.z) * ifx * sd, -(fy + 0.5f - cam.w) * ify * sd, -sd);
+                    float3 dq = q - p;
+                    float dist2 = dot(dq, dq);
+                    if (dist2 < 1e-12f || dist2 > r2) continue;
+                    uint range = clfx_sample_sectors(dq, dist2, v, sl.o, r2, thickness, sgn, sl.cos_n, sl.sin_n,
+                                                     sl.a_low, per_u);
+                    uint seen = range & ~bits;
+                    bits |= range;
+                    if (seen != 0U) {
+                        float3 nh = clfx_decode_normal(clfx_load(normals, qi, NORMALS_CH, NORMALS_HALF));
+                        if (dot(nh, dq) < 0.0f)  /* the sample's surface faces the pixel */
+                            slice_light += clfx_load(scene, qi, SCENE_CH, SCENE_HALF).xyz * (float)popcount(seen);
+                    }
+                }
+            }
+            light += slice_light * (sl.np_len * sl.u / (float)GTAO_SECTORS);
+            open += sl.np_len * sl.u;
+        }
+        if (open > 0.0f) light /= open;
     }
     clfx_store(out, y * ow + x, (float4)(light, alpha), OUT_CH, OUT_HALF);
 }

@@ -263,6 +263,86 @@ def gtao_bitmask(depth, normals, cam, radius, thickness, slices, steps, intensit
     return np.where(valid & (unoccluded > 0), vis, 1.0)
 
 
+def ssgi_bitmask(color, depth, normals, cam, radius, thickness, slices, steps, background=1e9, seed=0,
+                 out_size=None, sectors=32):
+    """Bitmask SSGI (ssgi.cl's rule): gtao_bitmask's slices, samples and sectors; along each side, nearest
+    first, the sectors a sample is the first to occlude see its colour when its surface faces the pixel; a
+    slice's light weighs np_len u, as its visibility does in gtao_bitmask. Output (H, W, 4): (light, 1), sky 0."""
+    depth = np.asarray(depth, np.float64)
+    color = np.asarray(color, np.float64)
+    nrm = unit_normals(normals)
+    h, w = depth.shape
+    x, y, px, py, d, n, valid = _guide_surface(depth, normals, out_size, background)
+    r_px = radius * cam[0] / np.where(is_sky(d, background), 1.0, d)
+    d = np.where(valid, d, 1.0)
+    p = view_pos(px, py, d, cam)
+    v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
+    hsh = hash4(x & 3, y & 3, 2, seed)
+    rot, jitter = u01(hsh), u01(lowbias32(hsh ^ np.uint32(0x68E31DA4)))
+    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
+    light, unoccluded = np.zeros(d.shape + (3,)), np.zeros_like(d)
+    centres = np.arange(sectors) + 0.5
+    r2 = radius * radius
+    for s in range(slices):
+        phi = np.pi * (s + rot) / slices
+        dirv = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=-1)
+        omega = np.stack([np.cos(phi), -np.sin(phi)], axis=-1)
+        ortho = dirv - v * dot(dirv, v)[..., None]
+        o_unit = ortho / np.linalg.norm(ortho, axis=-1, keepdims=True)
+        axis = np.cross(ortho, v)
+        axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-30)
+        npr = n - axis * dot(n, axis)[..., None]
+        np_len = np.linalg.norm(npr, axis=-1)
+        cos_n = np.clip(dot(npr, v) / np.maximum(np_len, 1e-30), -1.0, 1.0)
+        ang_n = np.where(dot(ortho, npr) < 0, -1.0, 1.0) * np.arccos(cos_n)
+        sin_n = np.sin(ang_n)
+        u = cos_n + ang_n * sin_n
+        a_low = (cos_n + 2 * (ang_n - np.pi / 2) * sin_n - np.cos(2 * (ang_n - np.pi / 2) - ang_n)) / 4
+
+        def measure(hh):
+            hh = np.clip(hh, ang_n - np.pi / 2, ang_n + np.pi / 2)
+            a = (cos_n + 2 * hh * sin_n - np.cos(2 * hh - ang_n)) / 4
+            with np.errstate(invalid="ignore", divide="ignore"):
+                return np.where(hh < 0, a_low - a, a_low + a) * sectors / u
+
+        occluded = np.zeros(d.shape + (sectors,), bool)
+        slice_light = np.zeros(d.shape + (3,))
+        for side, sgn in ((0, 1.0), (1, -1.0)):
+            o = omega if side == 0 else -omega
+            alive = np.ones_like(d, bool)
+            for j in range(steps):
+                tt = (j + jitter) / steps
+                off = tt * tt * r_px + 1.0
+                sx, sy = px + o[..., 0] * off, py + o[..., 1] * off
+                alive &= _inside(sx, sy, w, h)
+                cx, cy = np.floor(sx) + 0.5, np.floor(sy) + 0.5
+                sd = _lookup(depth, cx, cy)
+                ok = valid & alive & ~is_sky(sd, background)
+                delta = view_pos(cx, cy, np.where(ok, sd, 1.0), cam) - p
+                dist2 = dot(delta, delta)
+                ok &= (dist2 >= 1e-12) & (dist2 <= r2)
+                xf, yf = dot(delta, v), np.abs(dot(delta, o_unit))
+                t_out = xf + np.sqrt(np.maximum(xf * xf - dist2 + r2, 0.0))
+                xb = xf - np.minimum(thickness, t_out)
+                m0 = np.minimum(measure(sgn * np.arctan2(yf, xf)), measure(sgn * np.arctan2(yf, xb)))
+                m1 = np.maximum(measure(sgn * np.arctan2(yf, xf)), measure(sgn * np.arctan2(yf, xb)))
+                hit = ok[..., None] & (centres >= m0[..., None]) & (centres <= m1[..., None])
+                seen = (hit & ~occluded).sum(axis=-1)
+                occluded |= hit
+                faces = dot(_lookup(nrm, cx, cy), delta) < 0
+                col = _lookup(color, cx, cy)[..., :3]
+                slice_light += np.where((faces & ok)[..., None], col * seen[..., None], 0.0)
+        keep = valid & (np_len >= 1e-6) & (u > 1e-6)
+        light += np.where(keep[..., None], slice_light * (np_len * u / sectors)[..., None], 0.0)
+        unoccluded += np.where(keep, np_len * u, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        light = np.where((unoccluded > 0)[..., None], light / unoccluded[..., None], 0.0)
+    out = np.zeros(d.shape + (4,))
+    out[..., :3] = np.where(valid[..., None], light, 0.0)
+    out[..., 3] = valid
+    return out
+
+
 def _blur_guides(oh, ow, depth, normals, background):
     """Per pixel of an (oh, ow) blur image: the depth and unit normal of the full-res pixel it stands for, and
     whether that is sky (or has no normal)."""
