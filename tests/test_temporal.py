@@ -45,10 +45,12 @@ def _gbuf(cam, c):
     return (c["depth"], c["normals"], cam.world_to_view, (cam.fx, cam.fy, cam.cx, cam.cy))
 
 
-def test_accumulation_matches_the_numpy_reference(runtime):
+@pytest.mark.parametrize("clip", [0.0, 1.5])
+def test_accumulation_matches_the_numpy_reference(runtime, clip):
     """Each frame's accumulated SSAO (full res, 1 ch half) and SSGI (half res, 4 ch) against temporal_accumulate
-    over the same window of raw results, on a moving camera; and the history grows to the window."""
-    s = _settings(frames=3)
+    over the same window of raw results (bilinear history; with variance clipping or not), on a moving camera;
+    and the history grows to the window."""
+    s = _settings(frames=3, clip=clip)
     seq = FrameProcessor(runtime, s, dither_bits=0).sequence(())
     done = {}
     cos_tol = math.cos(math.radians(s.temporal.normal_tolerance))
@@ -62,7 +64,7 @@ def test_accumulation_matches_the_numpy_reference(runtime):
             hist = [(done[e.frame][1][raw],) + _gbuf(done[e.frame][0], done[e.frame][1]) for e in window]
             want, n = temporal_accumulate(c[raw], c["depth"], c["normals"], (cam.fx, cam.fy, cam.cx, cam.cy),
                                           cam.world_to_view, hist, s.temporal.depth_tolerance, cos_tol,
-                                          weights=True, taper=TAPER)
+                                          weights=True, taper=TAPER, clip=s.temporal.clip)
             got = c[acc].astype(np.float64)
             err = np.abs(got - want)
             scale = np.maximum(np.abs(want), 1.0)
@@ -82,7 +84,8 @@ def test_still_frames_average_their_raw_results_and_noise_turns(runtime):
     outs = [off.demo(W, H, f, camera=cam, capture=("ssao",)).intermediates["ssao"] for f in (1, 2, 3)]
     assert all(np.array_equal(outs[0], o) for o in outs[1:])
     for weights in ("box", "tapered"):
-        on = FrameProcessor(runtime, _settings(weights=weights), dither_bits=0).sequence(())
+        # (variance clipping off: the plain weighted mean; test_variance_clipping_... has it on)
+        on = FrameProcessor(runtime, _settings(weights=weights, clip=0.0), dither_bits=0).sequence(())
         raws = []
         for f in (1, 2, 3):
             c = on.demo(W, H, f, camera=cam, capture=("ssao@1", "ssao")).intermediates
@@ -375,7 +378,7 @@ def test_motion_vectors_are_followed_back_and_match_the_cameras(runtime):
         c = a.intermediates
         hist = [(r, g["depth"], g["normals"], m) for r, g, m in reversed(done[-3:])]
         want = temporal_accumulate_motion(c["ssao@1"], gb["depth"], gb["normals"], mv, hist,
-                                          s.temporal.motion_depth_tolerance, cos_tol, taper=TAPER)
+                                          s.temporal.motion_depth_tolerance, cos_tol, taper=TAPER, clip=s.temporal.clip)
         err = np.abs(c["ssao"].astype(np.float64) - want)
         assert np.mean(err > 1e-3) <= 0.005, (f, float(err.max()))
         close = np.abs(c["ssao"].astype(np.float64) - b.intermediates["ssao"].astype(np.float64)) < 2e-3

@@ -141,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--locked-off", action="store_true", help="a still camera (the first frame's) for every frame: "
                     "the noise alone, no view change")
     ap.add_argument("--weights", default=None, help="temporal.weights of the temporal run")
+    ap.add_argument("--clip", type=float, default=None, help="temporal.clip (variance clipping) of the temporal runs")
     a = ap.parse_args(argv)
     w, h = (int(v) for v in a.size.lower().split("x"))
     rt = Runtime.create(a.device)
@@ -148,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         TEMPORAL["frames"] = a.window
     if a.weights:
         TEMPORAL["weights"] = a.weights
+    if a.clip is not None:
+        TEMPORAL["clip"] = a.clip
     cut = a.cut or None
     if a.locked_off:
         cut = None

@@ -99,6 +99,9 @@ class Temporal(_Validated):
                     "samples) and of GTAO's slices (at least 2); the noise turns per frame, so consecutive frames "
                     "take the others and the accumulation averages them (cheaper per frame; noisier until the "
                     "window has filled)", lo=1, hi=8, flag="temporal-split")
+    clip: float = _f(0.0, "variance clipping: an earlier frame's value is clamped to this frame's 5x5 neighbourhood "
+                     "mean +- clip standard deviations, which rejects shading changes and disocclusions the depth "
+                     "and normal tests miss (0: off)", lo=0, hi=16, flag="temporal-clip")
     ssao: bool = _f(True, "accumulate SSAO (when temporal is on)", flag="temporal-ssao")
     ssgi: bool = _f(True, "accumulate SSGI (when temporal is on)", flag="temporal-ssgi")
     depth_tolerance: float = _f(0.02, "an earlier frame's pixel is rejected when it lies farther than this share "

@@ -13,23 +13,28 @@
  *
  * temporal_accumulate, for raw pixel (x, y) standing for full-res position pos with depth d and normal n:
  *   p = view position of (pos, d); for each entry: q = M p, m = M n (rotation only), uv = the full-res pixel
- *   position of q in the earlier camera, and t = the raw pixel of the (ow, oh) grid holding uv (nearest: no
- *   blur of the history). The earlier frame's guide at the full-res pixel t stands for (depth g, normal gn)
- *   counts when it lies on this surface:
+ *   position of q in the earlier camera, and its four raw pixels t of the (ow, oh) grid around uv (bilinear
+ *   weights, raw pixel centres at +0.5). Each t counts when the earlier frame's guide at the full-res pixel t
+ *   stands for (depth g, normal gn) lies on this surface:
  *     q in front of the camera, t inside the frame, g not sky, |dot(P_t - q, m)| <= depth_tol * |q.z| (P_t =
  *     t's view point at depth g in the earlier camera: the distance to the surface's plane, which holds on a
  *     surface seen at a grazing angle too) and dot(gn, m) >= cos_tol.
- *   out = (raw + sum w_e v_e) / (1 + sum w_e) over the entries that count (v_e: the earlier raw value at t).
+ *   v_e = the bilinear average of the taps that count (their weights renormalised); the entry counts when those
+ *   taps carry more than a quarter of the bilinear weight. v_e is clamped to [mean - clip sd, mean + clip sd] of
+ *   this frame's raw values over its 5x5 neighbourhood (variance clipping; clip 0: none).
+ *   out = (raw + sum w_e v_e) / (1 + sum w_e) over the entries that count.
  *   A sky pixel keeps its raw value. Entries are summed newest first, so the same window gives the same bits
  *   whatever slots it sits in.
  * With MOTION (a renderer's motion vectors, the graph input `motion`: per full-res pixel the offset from where
  * the surface was in the previous frame to where it is now, in pixels, clfx's axes: x right, y down; see
  * docs/processing.md for the renderers' conventions) the cameras are not used: the pixel is followed back
  * frame by frame, pos_k+1 = pos_k - motion_k(pos_k) (motion_0 this frame's, the others from the motion ring,
- * nearest pixel), the earlier raw pixel t holding pos_k+1 as above; each step counts when the earlier guide
+ * nearest pixel), the earlier raw pixel t holding pos_k+1; each step counts when the earlier guide
  * there is not sky, its depth is within depth_tol (temporal.motion_depth_tolerance) of the step before's
  * (|g - d_k| <= depth_tol * d_k: a surface's depth changes from frame to frame as it or the camera moves) and its
- * normal within the angle of the step before's, and the first step that does not count ends the trail.
+ * normal within the angle of the step before's, and the first step that does not count ends the trail. A step's
+ * value is the bilinear average of the four raw pixels around pos_k+1 whose guides pass the same tests (t's own
+ * when they carry no more than a quarter of the weight), clamped as above.
  * Both kernels write this frame's slot `slot` (guide, motion and raw value), which no entry reads.
  */
 #include "clfx_view.h"
@@ -160,7 +165,7 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
                                   __global uchar* restrict out, int ow, int oh, float4 cam,
                                   __global ushort* restrict ring, __global const ushort* restrict guide_ring,
                                   __global const float* restrict table, int n_entries, int slot,
-                                  float depth_tol, float cos_tol, float background
+                                  float depth_tol, float cos_tol, float clip, float background
 #if MOTION
                                   , __global const uchar* restrict motion, __global const ushort* restrict motion_ring
 #endif
@@ -177,6 +182,24 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
     float3 n;
     float4 acc = raw;
     float wsum = 1.0f;
+    /* variance clipping: an earlier value is clamped to this frame's 5x5 neighbourhood mean +- clip standard
+     * deviations (clip 0: no clamp), which rejects what the depth and normal tests let through - a shading
+     * change, a disocclusion the guides do not see */
+    float4 lo = (float4)(-INFINITY), hi = (float4)(INFINITY);
+    if (clip > 0.0f) {
+        float4 m1 = (float4)(0.0f), m2 = (float4)(0.0f);
+        for (int dy = -2; dy <= 2; ++dy) {
+            for (int dx = -2; dx <= 2; ++dx) {
+                float4 c = temporal_load_src(src, clamp(y + dy, 0, oh - 1) * ow + clamp(x + dx, 0, ow - 1));
+                m1 += c;
+                m2 += c * c;
+            }
+        }
+        m1 *= 1.0f / 25.0f;
+        float4 sd = sqrt(fmax(m2 * (1.0f / 25.0f) - m1 * m1, (float4)(0.0f)));
+        lo = m1 - clip * sd;
+        hi = m1 + clip * sd;
+    }
     if (clfx_guide_surface(depth, normals, x, y, ow, oh, fw, fh, background, &pos, &d, &n)) {
         float sx_scale = (float)ow / (float)fw, sy_scale = (float)oh / (float)fh;
 #if MOTION
@@ -197,7 +220,25 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
             float4 g = temporal_load4(guide_ring + 4 * es * gplane, gi, gplane);
             if (clfx_is_sky(g.x, background) || fabs(g.x - cd) > depth_tol * cd || temporal_dot(g.yzw, cn) < cos_tol) break;
             float wgt = t[17];
-            acc += wgt * temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
+            /* the value bilinear over the four raw pixels around uv whose guides pass the same tests (the
+             * nearest one's when they carry too little of the weight) */
+            float ux = uv.x * sx_scale - 0.5f, uy = uv.y * sy_scale - 0.5f;
+            float bx = floor(ux), by = floor(uy), fx = ux - bx, fy = uy - by;
+            float4 vsum = (float4)(0.0f);
+            float bsum = 0.0f;
+            for (int k = 0; k < 4; ++k) {
+                int kx = clamp((int)bx + (k & 1), 0, ow - 1), ky = clamp((int)by + (k >> 1), 0, oh - 1);
+                float bw = ((k & 1) ? fx : 1.0f - fx) * ((k >> 1) ? fy : 1.0f - fy);
+                float4 gk = temporal_load4(guide_ring + 4 * es * gplane,
+                                           clfx_pixel_index(clfx_full_pos(kx, ky, ow, oh, fw, fh), fw, fh), gplane);
+                int okk = !clfx_is_sky(gk.x, background) && fabs(gk.x - cd) <= depth_tol * cd &&
+                          temporal_dot(gk.yzw, cn) >= cos_tol;
+                float4 vk = temporal_ring_load(ring + SRC_CH * es * plane, ky * ow + kx, plane);
+                vsum += okk ? bw * vk : (float4)(0.0f);
+                bsum += okk ? bw : 0.0f;
+            }
+            float4 vn = temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
+            acc += wgt * clamp(bsum > 0.25f ? vsum / bsum : vn, lo, hi);
             wsum += wgt;
             int mi = clfx_pixel_index(uv, fw, fh);
             mv = (float2)(temporal_h2f(motion_ring[2 * es * gplane + mi]),
@@ -217,17 +258,31 @@ __kernel void temporal_accumulate(__global const uchar* restrict src, __global c
             int es = (int)t[16];
             int front = q.z < -1e-6f;
             float2 uv = clfx_project((float3)(q.xy, front ? q.z : -1.0f), cs);
-            int tx = (int)floor(uv.x * sx_scale), ty = (int)floor(uv.y * sy_scale);
-            int inside = front && tx >= 0 && ty >= 0 && tx < ow && ty < oh;
-            tx = clamp(tx, 0, ow - 1);  /* (every lane reads something: the tests below decide) */
-            ty = clamp(ty, 0, oh - 1);
-            float2 tp = clfx_full_pos(tx, ty, ow, oh, fw, fh);
-            float4 g = temporal_load4(guide_ring + 4 * es * gplane, clfx_pixel_index(tp, fw, fh), gplane);
-            float3 pt = clfx_view_pos(tp.x, tp.y, g.x, cs);
-            int ok = inside && !clfx_is_sky(g.x, background) && fabs(temporal_dot(pt - q, m)) <= depth_tol * -q.z &&
-                     temporal_dot(g.yzw, m) >= cos_tol;
+            /* bilinear over the four raw pixels around uv (centres at +0.5), each tested on its own; the taps
+             * that count are renormalised, so an edge takes only this surface's side */
+            float ux = uv.x * sx_scale - 0.5f, uy = uv.y * sy_scale - 0.5f;
+            float bx = floor(ux), by = floor(uy), fx = ux - bx, fy = uy - by;
+            float4 vsum = (float4)(0.0f);
+            float bsum = 0.0f;
+            for (int k = 0; k < 4; ++k) {
+                int tx = (int)bx + (k & 1), ty = (int)by + (k >> 1);
+                float bw = ((k & 1) ? fx : 1.0f - fx) * ((k >> 1) ? fy : 1.0f - fy);
+                int inside = front && tx >= 0 && ty >= 0 && tx < ow && ty < oh;
+                tx = clamp(tx, 0, ow - 1);  /* (every lane reads something: the tests below decide) */
+                ty = clamp(ty, 0, oh - 1);
+                float2 tp = clfx_full_pos(tx, ty, ow, oh, fw, fh);
+                float4 g = temporal_load4(guide_ring + 4 * es * gplane, clfx_pixel_index(tp, fw, fh), gplane);
+                float3 pt = clfx_view_pos(tp.x, tp.y, g.x, cs);
+                int ok = inside && !clfx_is_sky(g.x, background) &&
+                         fabs(temporal_dot(pt - q, m)) <= depth_tol * -q.z && temporal_dot(g.yzw, m) >= cos_tol;
+                float4 v = temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
+                vsum += ok ? bw * v : (float4)(0.0f);
+                bsum += ok ? bw : 0.0f;
+            }
+            /* the entry counts where the taps that passed carry a fair share of the bilinear weight */
+            int ok = bsum > 0.25f;
+            float4 v = clamp(vsum / fmax(bsum, 1e-6f), lo, hi);
             float wgt = ok ? t[17] : 0.0f;
-            float4 v = temporal_ring_load(ring + SRC_CH * es * plane, ty * ow + tx, plane);
             acc += ok ? wgt * v : (float4)(0.0f);
             wsum += wgt;
         }

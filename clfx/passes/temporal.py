@@ -73,7 +73,8 @@ class TemporalPass(ScreenSpacePass):
                 "table": Const(st.table(cam), "temporal history"), "n_entries": I32(len(st.history)),
                 "slot": I32(st.slot),
                 "depth_tol": F32(t.motion_depth_tolerance if motion else t.depth_tolerance),
-                "cos_tol": F32(math.cos(math.radians(t.normal_tolerance))), "background": F32(s.background_depth),
+                "cos_tol": F32(math.cos(math.radians(t.normal_tolerance))), "clip": F32(t.clip),
+                "background": F32(s.background_depth),
                 **({"motion": motion["motion"], "motion_ring": motion["motion_ring"]} if motion else {})}
         steps.append(Step("temporal_accumulate", (out.width, out.height), args, kernel_file="temporal.cl",
                           options=opts + src.build_defines("SRC") + out.build_defines("OUT")))

@@ -32,14 +32,36 @@ def _frame(raw, depth, normals, background):
     return r, flat, (w, h), px, py, d, n, surf
 
 
+def _clip_bounds(r, clip):
+    """(lo, hi): the 5x5 neighbourhood mean -+ clip standard deviations of the frame's raw values (edges clamped),
+    or (-inf, inf) without clipping."""
+    if not clip:
+        return -np.inf, np.inf
+    oh, ow = r.shape[:2]
+    ys, xs = np.arange(oh), np.arange(ow)
+    m1, m2 = np.zeros_like(r), np.zeros_like(r)
+    for dy in range(-2, 3):
+        for dx in range(-2, 3):
+            c = r[np.clip(ys + dy, 0, oh - 1)][:, np.clip(xs + dx, 0, ow - 1)]
+            m1 += c
+            m2 += c * c
+    m1 /= 25.0
+    sd = np.sqrt(np.maximum(m2 / 25.0 - m1 * m1, 0.0))
+    return m1 - clip * sd, m1 + clip * sd
+
+
 def temporal_accumulate(raw, depth, normals, cam, w2v, history, depth_tol, cos_tol, background=1e9, weights=False,
-                        taper=None):
+                        taper=None, clip=0.0):
     """``raw`` (oh, ow) or (oh, ow, C) of the frame with G-buffer ``depth``/``normals`` (H, W), pinhole ``cam``
     (fx, fy, cx, cy) and ``w2v`` (4x4 world to view, None = identity); ``history`` newest first: (raw, depth,
-    normals, w2v, cam) of each earlier frame; ``taper``: each earlier frame's weight (default 1). Returns the
-    accumulated raw (float64), and with ``weights`` the number of earlier frames each pixel took too."""
+    normals, w2v, cam) of each earlier frame; ``taper``: each earlier frame's weight (default 1); ``clip``:
+    temporal.clip. Each earlier frame is read bilinearly over its four raw pixels around the reprojected point,
+    each tap tested on its own and the passing taps renormalised (an entry counts when they carry more than a
+    quarter of the weight), then clamped to the frame's 5x5 mean -+ clip sd. Returns the accumulated raw
+    (float64), and with ``weights`` the number of earlier frames each pixel took too."""
     r, flat, (w, h), px, py, d, n, surf = _frame(raw, depth, normals, background)
     oh, ow = r.shape[:2]
+    lo, hi = _clip_bounds(r, clip)
     p = view_pos(px, py, np.where(surf, d, 1.0), cam)
     v2w = np.linalg.inv(w2v) if w2v is not None else np.eye(4)
     acc = r.copy()
@@ -54,24 +76,34 @@ def temporal_accumulate(raw, depth, normals, cam, w2v, history, depth_tol, cos_t
         with np.errstate(divide="ignore", invalid="ignore"):
             u, v = project(q, cam_s)
         front = q[..., 2] < -1e-6
-        tx = np.floor(np.where(front, u, -1) * ow / w).astype(np.int64)
-        ty = np.floor(np.where(front, v, -1) * oh / h).astype(np.int64)
-        inside = front & (tx >= 0) & (ty >= 0) & (tx < ow) & (ty < oh)
-        txc, tyc = np.clip(tx, 0, ow - 1), np.clip(ty, 0, oh - 1)
-        tpx, tpy = (txc + 0.5) * w / ow, (tyc + 0.5) * h / oh
-        gxs = np.clip(np.floor(tpx).astype(int), 0, w - 1)
-        gys = np.clip(np.floor(tpy).astype(int), 0, h - 1)
-        ds = np.asarray(depth_s, np.float64)
-        ds = _half(np.where(np.isfinite(ds), ds, 0.0))[gys, gxs]
-        ns = _half(unit_normals(normals_s))[gys, gxs]
-        pt = view_pos(tpx, tpy, ds, cam_s)
-        with np.errstate(invalid="ignore"):  # (sky: infinite depth, rejected below)
-            plane = np.abs(np.sum((pt - q) * m, axis=-1))
-        ok = inside & surf & ~is_sky(ds, background) & (plane <= depth_tol * -q[..., 2]) & \
-            (np.sum(ns * m, axis=-1) >= cos_tol)
+        ux, uy = np.where(front, u, -1e6) * ow / w - 0.5, np.where(front, v, -1e6) * oh / h - 0.5
+        bx, by = np.floor(ux), np.floor(uy)
+        fx, fy = ux - bx, uy - by
+        ds_all = np.asarray(depth_s, np.float64)
+        ds_all = _half(np.where(np.isfinite(ds_all), ds_all, 0.0))
+        ns_all = _half(unit_normals(normals_s))
         rs = _half(raw_s)
         rs = rs[..., None] if rs.ndim == 2 else rs
-        acc += np.where(ok[..., None], wk * rs[tyc, txc], 0.0)
+        vsum, bsum = np.zeros_like(r), np.zeros((oh, ow))
+        for kx, ky in ((0, 0), (1, 0), (0, 1), (1, 1)):
+            tx, ty = (bx + kx).astype(np.int64), (by + ky).astype(np.int64)
+            bw = (fx if kx else 1 - fx) * (fy if ky else 1 - fy)
+            inside = front & (tx >= 0) & (ty >= 0) & (tx < ow) & (ty < oh)
+            txc, tyc = np.clip(tx, 0, ow - 1), np.clip(ty, 0, oh - 1)
+            tpx, tpy = (txc + 0.5) * w / ow, (tyc + 0.5) * h / oh
+            gxs = np.clip(np.floor(tpx).astype(int), 0, w - 1)
+            gys = np.clip(np.floor(tpy).astype(int), 0, h - 1)
+            ds, ns = ds_all[gys, gxs], ns_all[gys, gxs]
+            pt = view_pos(tpx, tpy, ds, cam_s)
+            with np.errstate(invalid="ignore"):  # (sky: infinite depth, rejected below)
+                plane = np.abs(np.sum((pt - q) * m, axis=-1))
+            ok = inside & surf & ~is_sky(ds, background) & (plane <= depth_tol * -q[..., 2]) & \
+                (np.sum(ns * m, axis=-1) >= cos_tol)
+            vsum += np.where(ok[..., None], bw[..., None] * rs[tyc, txc], 0.0)
+            bsum += np.where(ok, bw, 0.0)
+        ok = bsum > 0.25
+        val = np.clip(vsum / np.maximum(bsum, 1e-6)[..., None], lo, hi)
+        acc += np.where(ok[..., None], wk * val, 0.0)
         wsum += wk * ok
         count += ok
     out = acc / wsum[..., None]
@@ -79,13 +111,17 @@ def temporal_accumulate(raw, depth, normals, cam, w2v, history, depth_tol, cos_t
     return (out, count) if weights else out
 
 
-def temporal_accumulate_motion(raw, depth, normals, motion, history, depth_tol, cos_tol, background=1e9, taper=None):
+def temporal_accumulate_motion(raw, depth, normals, motion, history, depth_tol, cos_tol, background=1e9, taper=None,
+                               clip=0.0):
     """The motion-vector mode: ``motion`` (H, W, 2) of this frame (pixels from the previous frame's position, y
     down); ``history`` newest first: (raw, depth, normals, motion) of each earlier frame. The pixel is followed
-    back along the motion vectors, each step tested against the step before; the first failed step ends it.
-    ``taper``: each earlier frame's weight (default 1)."""
+    back along the motion vectors, each step tested against the step before; the first failed step ends it. A
+    step's value: the bilinear average of the four raw pixels around it that pass the same tests.
+    ``taper``: each earlier frame's weight (default 1); ``clip``: temporal.clip (values clamped as in
+    :func:`temporal_accumulate`)."""
     r, flat, (w, h), px, py, d, n, alive = _frame(raw, depth, normals, background)
     oh, ow = r.shape[:2]
+    lo, hi = _clip_bounds(r, clip)
     acc, wsum = r.copy(), np.ones((oh, ow))
     cx, cy, cd, cn = px, py, d, n
     gx = np.clip(np.floor(px).astype(int), 0, w - 1)
@@ -106,7 +142,26 @@ def temporal_accumulate_motion(raw, depth, normals, motion, history, depth_tol, 
             alive &= ~is_sky(ds, background) & (np.abs(ds - cd) <= depth_tol * cd) & (np.sum(ns * cn, -1) >= cos_tol)
         rs = _half(raw_s)
         rs = rs[..., None] if rs.ndim == 2 else rs
-        acc += np.where(alive[..., None], wk * rs[tyc, txc], 0.0)
+        ds_all = np.asarray(depth_s, np.float64)
+        ds_all = _half(np.where(np.isfinite(ds_all), ds_all, 0.0))
+        ns_all = _half(unit_normals(normals_s))
+        bxf, byf = ux * ow / w - 0.5, uy * oh / h - 0.5
+        bx, by = np.floor(bxf), np.floor(byf)
+        fx, fy = bxf - bx, byf - by
+        vsum, bsum = np.zeros_like(r), np.zeros((oh, ow))
+        for kx, ky in ((0, 0), (1, 0), (0, 1), (1, 1)):
+            qx = np.clip((bx + kx).astype(np.int64), 0, ow - 1)
+            qy = np.clip((by + ky).astype(np.int64), 0, oh - 1)
+            bw = (fx if kx else 1 - fx) * (fy if ky else 1 - fy)
+            gxk = np.clip(np.floor((qx + 0.5) * w / ow).astype(int), 0, w - 1)
+            gyk = np.clip(np.floor((qy + 0.5) * h / oh).astype(int), 0, h - 1)
+            dk, nk = ds_all[gyk, gxk], ns_all[gyk, gxk]
+            with np.errstate(invalid="ignore"):
+                okk = ~is_sky(dk, background) & (np.abs(dk - cd) <= depth_tol * cd) & (np.sum(nk * cn, -1) >= cos_tol)
+            vsum += np.where(okk[..., None], bw[..., None] * rs[qy, qx], 0.0)
+            bsum += np.where(okk, bw, 0.0)
+        val = np.where((bsum > 0.25)[..., None], vsum / np.maximum(bsum, 1e-6)[..., None], rs[tyc, txc])
+        acc += np.where(alive[..., None], wk * np.clip(val, lo, hi), 0.0)
         wsum += wk * alive
         mx = np.clip(np.floor(ux).astype(np.int64), 0, w - 1)
         my = np.clip(np.floor(uy).astype(np.int64), 0, h - 1)
