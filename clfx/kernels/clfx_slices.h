@@ -5,6 +5,8 @@
 #ifndef CLFX_SLICES_H
 #define CLFX_SLICES_H
 
+#include "clfx_view.h"
+
 #define GTAO_PI 3.14159265f
 #define GTAO_HALF_PI 1.57079633f
 
@@ -86,6 +88,61 @@ inline int clfx_slice(float3 n, float3 v, float3 dir, ClfxSlice* sl)
     sl->a_low = (2.0f * sl->cos_n + (2.0f * sl->ang_n - GTAO_PI) * sl->sin_n) * 0.25f;
     sl->o = normalize(ortho);
     return sl->u > 1e-6f;
+}
+
+/* Pixel (x, y)'s slice rotation and sample jitter in [0, 1): hashed per 4x4 tile (salt: which pass) and turned
+ * by the frame's offset (.x the rotation, .y the jitter; 0 without temporal accumulation). */
+inline float2 clfx_slice_noise(int x, int y, uint salt, uint seed, float2 frame_offset)
+{
+    uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), salt, seed);
+    float rot = clfx_u01(hsh) + frame_offset.x, jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U)) + frame_offset.y;
+    return (float2)(rot - floor(rot), jitter - floor(jitter));
+}
+
+/* The slice directions phi_s = pi (s + rot) / slices (view space, z = 0; on screen (cos, -sin)), turned by
+ * pi / slices from one to the next: clfx_slice_dirs gives the first, clfx_next_dir returns one and turns. */
+typedef struct {
+    float c, s, step_c, step_s;
+} ClfxSliceDirs;
+
+inline ClfxSliceDirs clfx_slice_dirs(float rot, int slices)
+{
+    ClfxSliceDirs it;
+    float phi0 = GTAO_PI * rot / (float)slices;
+    it.c = cos(phi0);
+    it.s = sin(phi0);
+    it.step_c = cos(GTAO_PI / (float)slices);
+    it.step_s = sin(GTAO_PI / (float)slices);
+    return it;
+}
+
+inline float3 clfx_next_dir(ClfxSliceDirs* it)
+{
+    float3 dir = (float3)(it->c, it->s, 0.0f);
+    float nc = it->c * it->step_c - it->s * it->step_s;
+    it->s = it->s * it->step_c + it->c * it->step_s;
+    it->c = nc;
+    return dir;
+}
+
+/* Depth sample j of `steps` along the screen direction (ox, oy) from full-res position (px, py), at the screen
+ * distance ((j + jitter) / steps)^2 r_px + 1 px: -1 outside the frame (the march ends), 0 on sky, 1 on a
+ * surface, whose view point (its pixel centre at its stored depth) is *q and pixel index *qi. */
+inline int clfx_slice_sample(__global const float* depth, int fw, int fh, float px, float py, float ox, float oy,
+                             float r_px, float jitter, int j, int steps, float4 cam, float background, float3* q,
+                             int* qi)
+{
+    float t = ((float)j + jitter) / (float)steps;
+    float off = t * t * r_px + 1.0f;
+    float sx = px + ox * off, sy = py + oy * off;
+    if (!(sx >= 0.0f && sy >= 0.0f && sx < (float)fw && sy < (float)fh)) return -1;
+    float fx = floor(sx), fy = floor(sy);
+    int ix = clamp((int)fx, 0, fw - 1), iy = clamp((int)fy, 0, fh - 1);
+    *qi = iy * fw + ix;
+    float sd = depth[*qi];
+    if (clfx_is_sky(sd, background)) return 0;
+    *q = (float3)((fx + 0.5f - cam.z) * (1.0f / cam.x) * sd, -(fy + 0.5f - cam.w) * (1.0f / cam.y) * sd, -sd);
+    return 1;
 }
 
 #endif

@@ -118,22 +118,14 @@ __kernel CLFX_VECTORIZE void ssao_gtao(__global const float* restrict depth, __g
     if (surface && r_px >= 1.0f) {
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         float3 v = normalize(-p);
-        uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), 1u, seed);
-        float rot = clfx_u01(hsh) + frame_offset.x, jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U)) + frame_offset.y;
-        rot -= floor(rot);
-        jitter -= floor(jitter);
+        float2 noise = clfx_slice_noise(x, y, 1u, seed, frame_offset);
+        float jitter = noise.y;
         float z_stretch = 1.0f + radius / thickness;
         float fade = falloff * radius;
         float sum = 0.0f, open = 0.0f;
-        /* slice directions phi_s = pi (s + rot) / slices, turned by pi / slices from one to the next */
-        float step_c = cos(GTAO_PI / (float)slices), step_s = sin(GTAO_PI / (float)slices);
-        float phi0 = GTAO_PI * rot / (float)slices;
-        float dc = cos(phi0), ds = sin(phi0);
+        ClfxSliceDirs dirs = clfx_slice_dirs(noise.x, slices);
         for (int s = 0; s < slices; ++s) {
-            float3 dir = (float3)(dc, ds, 0.0f);  /* view space; on screen (cos, -sin) */
-            float nc = dc * step_c - ds * step_s;
-            ds = ds * step_c + dc * step_s;
-            dc = nc;
+            float3 dir = clfx_next_dir(&dirs);
             float3 ortho = dir - v * dot(dir, v);
             float3 axis = normalize(cross(dir, v));  /* = cross(ortho, v): dir's part along v drops out */
             float3 np = n - axis * dot(n, axis);
@@ -172,17 +164,13 @@ inline uint bitmask_side(__global const float* restrict depth, int fw, int fh, f
                          float radius, float thickness, float sgn, float cos_n, float sin_n, float a_low,
                          float sectors_per_u, float background, uint bits)
 {
-    float ifx = 1.0f / cam.x, ify = 1.0f / cam.y, r2 = radius * radius;
+    float r2 = radius * radius;
     for (int j = 0; j < steps; ++j) {
-        float t = ((float)j + jitter) / (float)steps;
-        float off = t * t * r_px + 1.0f;
-        float sx = px + ox * off, sy = py + oy * off;
-        if (!(sx >= 0.0f && sy >= 0.0f && sx < (float)fw && sy < (float)fh)) break;
-        float fx = floor(sx), fy = floor(sy);
-        int ix = clamp((int)fx, 0, fw - 1), iy = clamp((int)fy, 0, fh - 1);
-        float sd = depth[iy * fw + ix];
-        if (clfx_is_sky(sd, background)) continue;
-        float3 s = (float3)((fx + 0.5f - cam.z) * ifx * sd, -(fy + 0.5f - cam.w) * ify * sd, -sd);
+        float3 s;
+        int qi;
+        int got = clfx_slice_sample(depth, fw, fh, px, py, ox, oy, r_px, jitter, j, steps, cam, background, &s, &qi);
+        if (got < 0) break;
+        if (got == 0) continue;
         float3 d = s - p;
         float dist2 = dot(d, d);
         if (dist2 < 1e-12f || dist2 > r2) continue;
@@ -209,19 +197,12 @@ __kernel CLFX_VECTORIZE void ssao_bitmask(__global const float* restrict depth,
     if (surface && r_px >= 1.0f) {
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         float3 v = normalize(-p);
-        uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), 1u, seed);
-        float rot = clfx_u01(hsh) + frame_offset.x, jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U)) + frame_offset.y;
-        rot -= floor(rot);
-        jitter -= floor(jitter);
+        float2 noise = clfx_slice_noise(x, y, 1u, seed, frame_offset);
+        float jitter = noise.y;
         float sum = 0.0f, open = 0.0f;
-        float step_c = cos(GTAO_PI / (float)slices), step_s = sin(GTAO_PI / (float)slices);
-        float phi0 = GTAO_PI * rot / (float)slices;
-        float dc = cos(phi0), ds = sin(phi0);
+        ClfxSliceDirs dirs = clfx_slice_dirs(noise.x, slices);
         for (int s = 0; s < slices; ++s) {
-            float3 dir = (float3)(dc, ds, 0.0f);
-            float nc = dc * step_c - ds * step_s;
-            ds = ds * step_c + dc * step_s;
-            dc = nc;
+            float3 dir = clfx_next_dir(&dirs);
             ClfxSlice sl;
             if (!clfx_slice(n, v, dir, &sl)) continue;
             float per_u = (float)GTAO_SECTORS / sl.u;

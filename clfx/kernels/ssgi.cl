@@ -100,20 +100,12 @@ __kernel CLFX_VECTORIZE void ssgi_bitmask(__global const uchar* restrict scene, 
         alpha = 1.0f;
         float3 p = clfx_view_pos(pos.x, pos.y, d, cam);
         float3 v = normalize(-p);
-        uint hsh = clfx_hash4((uint)(x & 3), (uint)(y & 3), 2u, seed);
-        float rot = clfx_u01(hsh) + frame_offset.x, jitter = clfx_u01(clfx_hash_u32(hsh ^ 0x68e31da4U)) + frame_offset.y;
-        rot -= floor(rot);
-        jitter -= floor(jitter);
-        float ifx = 1.0f / cam.x, ify = 1.0f / cam.y, r2 = radius * radius;
+        float2 noise = clfx_slice_noise(x, y, 2u, seed, frame_offset);
+        float jitter = noise.y, r2 = radius * radius;
         float open = 0.0f;
-        float step_c = cos(GTAO_PI / (float)slices), step_s = sin(GTAO_PI / (float)slices);
-        float phi0 = GTAO_PI * rot / (float)slices;
-        float dc = cos(phi0), ds = sin(phi0);
+        ClfxSliceDirs dirs = clfx_slice_dirs(noise.x, slices);
         for (int s = 0; s < slices; ++s) {
-            float3 dir = (float3)(dc, ds, 0.0f);
-            float nc = dc * step_c - ds * step_s;
-            ds = ds * step_c + dc * step_s;
-            dc = nc;
+            float3 dir = clfx_next_dir(&dirs);
             ClfxSlice sl;
             if (!clfx_slice(n, v, dir, &sl)) continue;
             float per_u = (float)GTAO_SECTORS / sl.u;
@@ -122,15 +114,12 @@ __kernel CLFX_VECTORIZE void ssgi_bitmask(__global const uchar* restrict scene, 
             for (int side = 0; side < 2; ++side) {
                 float sgn = side == 0 ? 1.0f : -1.0f, ox = sgn * dir.x, oy = -sgn * dir.y;
                 for (int j = 0; j < steps; ++j) {
-                    float t = ((float)j + jitter) / (float)steps;
-                    float off = t * t * r_px + 1.0f;
-                    float sx = pos.x + ox * off, sy = pos.y + oy * off;
-                    if (!(sx >= 0.0f && sy >= 0.0f && sx < (float)fw && sy < (float)fh)) break;
-                    float fx = floor(sx), fy = floor(sy);
-                    int ix = clamp((int)fx, 0, fw - 1), iy = clamp((int)fy, 0, fh - 1), qi = iy * fw + ix;
-                    float sd = depth[qi];
-                    if (clfx_is_sky(sd, background)) continue;
-                    float3 q = (float3)((fx + 0.5f - cam.z) * ifx * sd, -(fy + 0.5f - cam.w) * ify * sd, -sd);
+                    float3 q;
+                    int qi;
+                    int got = clfx_slice_sample(depth, fw, fh, pos.x, pos.y, ox, oy, r_px, jitter, j, steps, cam,
+                                                background, &q, &qi);
+                    if (got < 0) break;
+                    if (got == 0) continue;
                     float3 dq = q - p;
                     float dist2 = dot(dq, dq);
                     if (dist2 < 1e-12f || dist2 > r2) continue;

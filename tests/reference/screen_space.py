@@ -6,6 +6,8 @@ view space, colour (H, W, 4); cam = (fx, fy, cx, cy) in full-resolution pixels.
 """
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from tests.reference.image import hash4, lowbias32, u01
@@ -115,6 +117,55 @@ def ssao(depth, normals, cam, kernel, radius, bias, intensity, background=1e9, s
     return np.where(valid, vis, 1.0)
 
 
+def _slice(v, n, phi):
+    """A slice's frame (ssao.cl's clfx_slice): the screen direction omega of angle phi, o (the slice plane's unit
+    direction orthogonal to v), the normal projected into the slice (length, angle from v, cos, sin) and the
+    slice's cosine-weighted measure u with no occluder."""
+    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
+    dirv = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=-1)
+    ortho = dirv - v * dot(dirv, v)[..., None]
+    axis = np.cross(ortho, v)
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-30)
+    npr = n - axis * dot(n, axis)[..., None]
+    np_len = np.linalg.norm(npr, axis=-1)
+    cos_n = np.clip(dot(npr, v) / np.maximum(np_len, 1e-30), -1.0, 1.0)
+    ang_n = np.where(dot(ortho, npr) < 0, -1.0, 1.0) * np.arccos(cos_n)
+    sin_n = np.sin(ang_n)
+    return SimpleNamespace(omega=np.stack([np.cos(phi), -np.sin(phi)], axis=-1),
+                           o=ortho / np.linalg.norm(ortho, axis=-1, keepdims=True), np_len=np_len, cos_n=cos_n,
+                           ang_n=ang_n, sin_n=sin_n, u=cos_n + ang_n * sin_n)
+
+
+def _sector_measure(sl, hh, sectors):
+    """The slice's cosine-weighted measure from n - pi/2 to the angle hh (clamped to the hemisphere), in sectors."""
+    def one_side(a):  # A(h): GTAO's integral from 0 to h
+        return (sl.cos_n + 2 * a * sl.sin_n - np.cos(2 * a - sl.ang_n)) / 4
+
+    a_low = one_side(sl.ang_n - np.pi / 2)
+    hh = np.clip(hh, sl.ang_n - np.pi / 2, sl.ang_n + np.pi / 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(hh < 0, a_low - one_side(hh), a_low + one_side(hh)) * sectors / sl.u
+
+
+def _slice_noise(x, y, salt, seed):
+    """(rotation, jitter) of each pixel: hashed per 4x4 tile (clfx_slice_noise, no frame offset)."""
+    hsh = hash4(x & 3, y & 3, salt, seed)
+    return u01(hsh), u01(lowbias32(hsh ^ np.uint32(0x68E31DA4)))
+
+
+def _sample_sectors(delta, dist2, v, sl, sgn, thickness, radius, sectors):
+    """The sectors (bool, last axis) that a sample at delta = S - P occludes: between the slice-plane angles of its
+    front and of its back thickness behind along -V (cut at the radius)."""
+    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
+    xf, yf = dot(delta, v), np.abs(dot(delta, sl.o))
+    t_out = xf + np.sqrt(np.maximum(xf * xf - dist2 + radius * radius, 0.0))
+    xb = xf - np.minimum(thickness, t_out)
+    mf = _sector_measure(sl, sgn * np.arctan2(yf, xf), sectors)
+    mb = _sector_measure(sl, sgn * np.arctan2(yf, xb), sectors)
+    centres = np.arange(sectors) + 0.5
+    return (centres >= np.minimum(mf, mb)[..., None]) & (centres <= np.maximum(mf, mb)[..., None])
+
+
 def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensity, background=1e9, seed=0,
          out_size=None):
     """GTAO visibility (Jimenez et al. 2016, structured as XeGTAO; the rule in ssao.cl's header): per slice
@@ -129,23 +180,14 @@ def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensi
     d = np.where(valid, d, 1.0)
     p = view_pos(px, py, d, cam)
     v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
-    hsh = hash4(x & 3, y & 3, 1, seed)
-    rot, jitter = u01(hsh), u01(lowbias32(hsh ^ np.uint32(0x68E31DA4)))
+    rot, jitter = _slice_noise(x, y, 1, seed)
     stretch = 1.0 + radius / thickness
     fade = falloff * radius
     dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
     total, unoccluded = np.zeros_like(d), np.zeros_like(d)
     for s in range(slices):
-        phi = np.pi * (s + rot) / slices
-        dirv = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=-1)
-        omega = np.stack([np.cos(phi), -np.sin(phi)], axis=-1)
-        ortho = dirv - v * dot(dirv, v)[..., None]
-        axis = np.cross(ortho, v)
-        axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-30)
-        npr = n - axis * dot(n, axis)[..., None]
-        np_len = np.linalg.norm(npr, axis=-1)
-        cos_n = np.clip(dot(npr, v) / np.maximum(np_len, 1e-30), -1.0, 1.0)
-        ang_n = np.where(dot(ortho, npr) < 0, -1.0, 1.0) * np.arccos(cos_n)
+        sl = _slice(v, n, np.pi * (s + rot) / slices)
+        omega, np_len, cos_n, ang_n = sl.omega, sl.np_len, sl.cos_n, sl.ang_n
         hcos = []
         for side in (0, 1):
             low = np.cos(ang_n + (np.pi / 2 if side == 0 else -np.pi / 2))
@@ -185,79 +227,63 @@ def gtao(depth, normals, cam, radius, falloff, thickness, slices, steps, intensi
     return np.where(valid & (unoccluded > 0), vis, 1.0)
 
 
+def _slice_march(depth, px, py, o, r_px, jitter, steps, cam, background):
+    """The depth samples of one side of a slice (clfx_slice_sample), nearest first: (ok, S - P's view point S, the
+    sample's pixel centre) per step; a pixel's march ends at the frame's edge."""
+    h, w = depth.shape
+    alive = np.ones(px.shape, bool)
+    for j in range(steps):
+        tt = (j + jitter) / steps
+        off = tt * tt * r_px + 1.0
+        sx, sy = px + o[..., 0] * off, py + o[..., 1] * off
+        alive &= _inside(sx, sy, w, h)
+        cx, cy = np.floor(sx) + 0.5, np.floor(sy) + 0.5
+        sd = _lookup(depth, cx, cy)
+        ok = alive & ~is_sky(sd, background)
+        yield ok, view_pos(cx, cy, np.where(ok, sd, 1.0), cam), cx, cy
+
+
+def _bitmask_slices(depth, normals, cam, radius, thickness, slices, steps, background, seed, out_size, salt, sectors,
+                    on_sample=None):
+    """What the two bitmask references share: per slice (its frame, sl) the sectors each side's samples occlude,
+    nearest first; ``on_sample(sl, hit, newly, delta, cx, cy, ok)`` sees each sample (newly: the sectors it is the
+    first to occlude). Yields (valid, r_px, sl, occluded) per slice, after its samples."""
+    depth = np.asarray(depth, np.float64)
+    x, y, px, py, d, n, valid = _guide_surface(depth, normals, out_size, background)
+    r_px = radius * cam[0] / np.where(is_sky(d, background), 1.0, d)
+    d = np.where(valid, d, 1.0)
+    p = view_pos(px, py, d, cam)
+    v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
+    rot, jitter = _slice_noise(x, y, salt, seed)
+    for s in range(slices):
+        sl = _slice(v, n, np.pi * (s + rot) / slices)
+        occluded = np.zeros(d.shape + (sectors,), bool)
+        for sgn in (1.0, -1.0):
+            for ok, sp, cx, cy in _slice_march(depth, px, py, sgn * sl.omega, r_px, jitter, steps, cam, background):
+                delta = sp - p
+                dist2 = np.sum(delta * delta, axis=-1)
+                ok &= (dist2 >= 1e-12) & (dist2 <= radius * radius)
+                hit = ok[..., None] & _sample_sectors(delta, dist2, v, sl, sgn, thickness, radius, sectors)
+                if on_sample is not None:
+                    on_sample(sl, hit, hit & ~occluded, delta, cx, cy, ok)
+                occluded |= hit
+        yield valid, r_px, sl, occluded
+
+
 def gtao_bitmask(depth, normals, cam, radius, thickness, slices, steps, intensity, background=1e9, seed=0,
                  out_size=None, sectors=32):
     """Visibility-bitmask AO (Therrien et al. 2023; the rule in ssao.cl's header), written from the rule: GTAO's
     slices and samples; each slice's hemisphere in ``sectors`` sectors of equal cosine-weighted measure; a sample
     within the AO distance occludes the sectors between the angles, in the slice plane, of its front S and its back
     B = S - thickness V (cut at the AO distance); the slice's visibility is its free share of the measure."""
-    depth = np.asarray(depth, np.float64)
-    h, w = depth.shape
-    x, y, px, py, d, n, valid = _guide_surface(depth, normals, out_size, background)
-    r_px = radius * cam[0] / np.where(is_sky(d, background), 1.0, d)
-    valid &= r_px >= 1.0
-    d = np.where(valid, d, 1.0)
-    p = view_pos(px, py, d, cam)
-    v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
-    hsh = hash4(x & 3, y & 3, 1, seed)
-    rot, jitter = u01(hsh), u01(lowbias32(hsh ^ np.uint32(0x68E31DA4)))
-    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
-    total, unoccluded = np.zeros_like(d), np.zeros_like(d)
-    centres = np.arange(sectors) + 0.5
-    for s in range(slices):
-        phi = np.pi * (s + rot) / slices
-        dirv = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=-1)
-        omega = np.stack([np.cos(phi), -np.sin(phi)], axis=-1)
-        ortho = dirv - v * dot(dirv, v)[..., None]
-        o_unit = ortho / np.linalg.norm(ortho, axis=-1, keepdims=True)
-        axis = np.cross(ortho, v)
-        axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-30)
-        npr = n - axis * dot(n, axis)[..., None]
-        np_len = np.linalg.norm(npr, axis=-1)
-        cos_n = np.clip(dot(npr, v) / np.maximum(np_len, 1e-30), -1.0, 1.0)
-        ang_n = np.where(dot(ortho, npr) < 0, -1.0, 1.0) * np.arccos(cos_n)
-        sin_n = np.sin(ang_n)
-        u = cos_n + ang_n * sin_n
-
-        def one_side(hh):  # A(h): GTAO's integral from 0 to h
-            return (cos_n + 2 * hh * sin_n - np.cos(2 * hh - ang_n)) / 4
-
-        a_low = one_side(ang_n - np.pi / 2)
-
-        def measure(hh):  # sectors from the lower limit to h
-            hh = np.clip(hh, ang_n - np.pi / 2, ang_n + np.pi / 2)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                return np.where(hh < 0, a_low - one_side(hh), a_low + one_side(hh)) * sectors / u
-
-        occluded = np.zeros(d.shape + (sectors,), bool)
-        for side, sgn in ((0, 1.0), (1, -1.0)):
-            o = omega if side == 0 else -omega
-            alive = np.ones_like(d, bool)
-            for j in range(steps):
-                tt = (j + jitter) / steps
-                off = tt * tt * r_px + 1.0
-                sx, sy = px + o[..., 0] * off, py + o[..., 1] * off
-                alive &= _inside(sx, sy, w, h)
-                cx, cy = np.floor(sx) + 0.5, np.floor(sy) + 0.5
-                sd = _lookup(depth, cx, cy)
-                ok = alive & ~is_sky(sd, background)
-                sp = view_pos(cx, cy, np.where(ok, sd, 1.0), cam)
-                delta = sp - p
-                dist2 = dot(delta, delta)
-                ok &= (dist2 >= 1e-12) & (dist2 <= radius * radius)
-                # in the slice plane: along V and along o; the back lies thickness behind along -V, cut at the
-                # AO distance around P
-                xf, yf = dot(delta, v), np.abs(dot(delta, o_unit))
-                t_out = xf + np.sqrt(np.maximum(xf * xf - dist2 + radius * radius, 0.0))
-                xb = xf - np.minimum(thickness, t_out)
-                hf, hb = sgn * np.arctan2(yf, xf), sgn * np.arctan2(yf, xb)
-                m0, m1 = measure(np.minimum(hf, hb)), measure(np.maximum(hf, hb))
-                hit = (centres >= m0[..., None]) & (centres <= m1[..., None])
-                occluded |= ok[..., None] & hit
-        keep = (np_len >= 1e-6) & (u > 1e-6)
+    total = unoccluded = 0.0
+    for valid, r_px, sl, occluded in _bitmask_slices(depth, normals, cam, radius, thickness, slices, steps, background,
+                                                     seed, out_size, 1, sectors):
+        valid = valid & (r_px >= 1.0)  # (below a pixel the AO distance is not sampled: visibility 1)
+        keep = (sl.np_len >= 1e-6) & (sl.u > 1e-6)
         free = sectors - occluded.sum(axis=-1)
-        total += np.where(keep, np_len * u * free / sectors, 0.0)
-        unoccluded += np.where(keep, np_len * u, 0.0)
+        total = total + np.where(keep, sl.np_len * sl.u * free / sectors, 0.0)
+        unoccluded = unoccluded + np.where(keep, sl.np_len * sl.u, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         vis = np.clip(1.0 - intensity * (1.0 - total / unoccluded), 0.0, 1.0)
     return np.where(valid & (unoccluded > 0), vis, 1.0)
@@ -268,78 +294,28 @@ def ssgi_bitmask(color, depth, normals, cam, radius, thickness, slices, steps, b
     """Bitmask SSGI (ssgi.cl's rule): gtao_bitmask's slices, samples and sectors; along each side, nearest
     first, the sectors a sample is the first to occlude see its colour when its surface faces the pixel; a
     slice's light weighs np_len u, as its visibility does in gtao_bitmask. Output (H, W, 4): (light, 1), sky 0."""
-    depth = np.asarray(depth, np.float64)
-    color = np.asarray(color, np.float64)
-    nrm = unit_normals(normals)
-    h, w = depth.shape
-    x, y, px, py, d, n, valid = _guide_surface(depth, normals, out_size, background)
-    r_px = radius * cam[0] / np.where(is_sky(d, background), 1.0, d)
-    d = np.where(valid, d, 1.0)
-    p = view_pos(px, py, d, cam)
-    v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
-    hsh = hash4(x & 3, y & 3, 2, seed)
-    rot, jitter = u01(hsh), u01(lowbias32(hsh ^ np.uint32(0x68E31DA4)))
-    dot = lambda a, b: np.sum(a * b, axis=-1)  # noqa: E731
-    light, unoccluded = np.zeros(d.shape + (3,)), np.zeros_like(d)
-    centres = np.arange(sectors) + 0.5
-    r2 = radius * radius
-    for s in range(slices):
-        phi = np.pi * (s + rot) / slices
-        dirv = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=-1)
-        omega = np.stack([np.cos(phi), -np.sin(phi)], axis=-1)
-        ortho = dirv - v * dot(dirv, v)[..., None]
-        o_unit = ortho / np.linalg.norm(ortho, axis=-1, keepdims=True)
-        axis = np.cross(ortho, v)
-        axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-30)
-        npr = n - axis * dot(n, axis)[..., None]
-        np_len = np.linalg.norm(npr, axis=-1)
-        cos_n = np.clip(dot(npr, v) / np.maximum(np_len, 1e-30), -1.0, 1.0)
-        ang_n = np.where(dot(ortho, npr) < 0, -1.0, 1.0) * np.arccos(cos_n)
-        sin_n = np.sin(ang_n)
-        u = cos_n + ang_n * sin_n
-        a_low = (cos_n + 2 * (ang_n - np.pi / 2) * sin_n - np.cos(2 * (ang_n - np.pi / 2) - ang_n)) / 4
+    color, nrm = np.asarray(color, np.float64), unit_normals(normals)
+    slice_light = []
 
-        def measure(hh):
-            hh = np.clip(hh, ang_n - np.pi / 2, ang_n + np.pi / 2)
-            a = (cos_n + 2 * hh * sin_n - np.cos(2 * hh - ang_n)) / 4
-            with np.errstate(invalid="ignore", divide="ignore"):
-                return np.where(hh < 0, a_low - a, a_low + a) * sectors / u
+    def gather(sl, hit, newly, delta, cx, cy, ok):
+        faces = np.sum(_lookup(nrm, cx, cy) * delta, axis=-1) < 0
+        slice_light[-1] += np.where((faces & ok)[..., None], _lookup(color, cx, cy)[..., :3] *
+                                    newly.sum(axis=-1)[..., None], 0.0)
 
-        occluded = np.zeros(d.shape + (sectors,), bool)
-        slice_light = np.zeros(d.shape + (3,))
-        for side, sgn in ((0, 1.0), (1, -1.0)):
-            o = omega if side == 0 else -omega
-            alive = np.ones_like(d, bool)
-            for j in range(steps):
-                tt = (j + jitter) / steps
-                off = tt * tt * r_px + 1.0
-                sx, sy = px + o[..., 0] * off, py + o[..., 1] * off
-                alive &= _inside(sx, sy, w, h)
-                cx, cy = np.floor(sx) + 0.5, np.floor(sy) + 0.5
-                sd = _lookup(depth, cx, cy)
-                ok = valid & alive & ~is_sky(sd, background)
-                delta = view_pos(cx, cy, np.where(ok, sd, 1.0), cam) - p
-                dist2 = dot(delta, delta)
-                ok &= (dist2 >= 1e-12) & (dist2 <= r2)
-                xf, yf = dot(delta, v), np.abs(dot(delta, o_unit))
-                t_out = xf + np.sqrt(np.maximum(xf * xf - dist2 + r2, 0.0))
-                xb = xf - np.minimum(thickness, t_out)
-                m0 = np.minimum(measure(sgn * np.arctan2(yf, xf)), measure(sgn * np.arctan2(yf, xb)))
-                m1 = np.maximum(measure(sgn * np.arctan2(yf, xf)), measure(sgn * np.arctan2(yf, xb)))
-                hit = ok[..., None] & (centres >= m0[..., None]) & (centres <= m1[..., None])
-                seen = (hit & ~occluded).sum(axis=-1)
-                occluded |= hit
-                faces = dot(_lookup(nrm, cx, cy), delta) < 0
-                col = _lookup(color, cx, cy)[..., :3]
-                slice_light += np.where((faces & ok)[..., None], col * seen[..., None], 0.0)
-        keep = valid & (np_len >= 1e-6) & (u > 1e-6)
-        light += np.where(keep[..., None], slice_light * (np_len * u / sectors)[..., None], 0.0)
-        unoccluded += np.where(keep, np_len * u, 0.0)
+    light = unoccluded = 0.0
+    slice_light.append(0.0)
+    for valid, _r, sl, _occ in _bitmask_slices(depth, normals, cam, radius, thickness, slices, steps, background, seed,
+                                               out_size, 2, sectors, on_sample=gather):
+        keep = valid & (sl.np_len >= 1e-6) & (sl.u > 1e-6)
+        light = light + np.where(keep[..., None], slice_light[-1] * (sl.np_len * sl.u / sectors)[..., None], 0.0)
+        unoccluded = unoccluded + np.where(keep, sl.np_len * sl.u, 0.0)
+        slice_light.append(0.0)
+    surface = _guide_surface(np.asarray(depth, np.float64), normals, out_size, background)[-1]
     with np.errstate(invalid="ignore", divide="ignore"):
-        light = np.where((unoccluded > 0)[..., None], light / unoccluded[..., None], 0.0)
-    out = np.zeros(d.shape + (4,))
-    out[..., :3] = np.where(valid[..., None], light, 0.0)
-    out[..., 3] = valid
+        light = np.where((unoccluded > 0)[..., None], light / np.maximum(unoccluded, 1e-300)[..., None], 0.0)
+    out = np.zeros(surface.shape + (4,))
+    out[..., :3] = np.where(surface[..., None], light, 0.0)
+    out[..., 3] = surface
     return out
 
 
