@@ -59,3 +59,17 @@ def test_metrics():
     depth[:, :5] = 2.0  # a near object on the left
     halo = halo_region(depth, radius_px=3, gap=1.0)
     assert halo[:, 5:8].all() and not halo[:, 9:].any() and not halo[:, :5].any()
+
+
+def test_the_overscan_margins_and_their_crop():
+    """tools/quality.py --overscan: a 1.5x frame around the demo frame and the centre of every capture (full and
+    half resolution) cut back out of it."""
+    from tools.quality import _display, _margins
+
+    m = _margins(64, 36, 1.5)
+    assert m == (16, 8, 16, 8)  # (multiples of 4)
+    full = np.arange(52 * 96).reshape(52, 96)
+    np.testing.assert_array_equal(_display(full, m, 64, 36), full[8:44, 16:80])
+    half = full[::2, ::2]  # (26, 48): a half-resolution capture of the same canvas
+    np.testing.assert_array_equal(_display(half, m, 64, 36), full[8:44:2, 16:80:2])
+    assert _margins(64, 36, 1.0) == (0, 0, 0, 0) and _display(full, (0, 0, 0, 0), 96, 54) is not None

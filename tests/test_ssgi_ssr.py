@@ -106,15 +106,15 @@ def test_ssgi_of_a_black_scene_is_black(runtime):
 
 # ----------------------------------------------------------------------------------------------------- SSR
 def _mirror_room(w=64, h=48):
-    """Camera at the origin looking down -Z; a mirror floor y = -1 and a wall z = -8 whose colour encodes
-    the pixel it is seen at: rgb = ((x + 0.5) / W, (y + 0.5) / H, 1)."""
+    """Camera at the origin looking down -Z; a black mirror floor y = -1 and a wall z = -8 whose colour encodes
+    the pixel it is seen at: rgb = ((x + 0.5) / W, (y + 0.5) / H, 1) (a blend of wall pixels decodes as rg / b)."""
     cam = Camera.from_fov(w, h, 60.0)
     depth, normals = plane_gbuffer(w, h, cam4(cam), [((0, 1, 0), 1.0), ((0, 0, 1), 8.0)])
     y, x = np.mgrid[0:h, 0:w]
     color = np.zeros((h, w, 4), np.float32)
     wall = normals[..., 2] > 0.5
-    color[..., 0] = np.where(wall, (x + 0.5) / w, 0.1)
-    color[..., 1] = np.where(wall, (y + 0.5) / h, 0.1)
+    color[..., 0] = np.where(wall, (x + 0.5) / w, 0.0)
+    color[..., 1] = np.where(wall, (y + 0.5) / h, 0.0)
     color[..., 2] = np.where(wall, 1.0, 0.0)
     color[..., 3] = 1.0
     return color, depth, normals, cam
@@ -144,8 +144,11 @@ def test_ssr_on_a_mirror_floor_hits_the_analytic_pixel(runtime):
             u, v = cx + fx * hit[0] / -hit[2], cy - fy * hit[1] / -hit[2]
             if not (2 <= u < w - 2 and 2 <= v < h - 2) or hit[1] < -1.0:
                 continue
-            assert ssr[y, x, 2] == pytest.approx(1.0), (x, y)  # hit the wall
-            hx, hy = ssr[y, x, 0] * w - 0.5, ssr[y, x, 1] * h - 0.5  # the wall pixel it hit
+            # hit the wall (its colour is bilinear over the wall's pixels around the hit: the floor's may join
+            # them at the crease, where they lie within the thickness)
+            assert ssr[y, x, 2] > 0.5, (x, y)
+            b = ssr[y, x, 2]
+            hx, hy = ssr[y, x, 0] / b * w - 0.5, ssr[y, x, 1] / b * h - 0.5  # the wall position it hit (sub-pixel)
             assert abs(hx - np.floor(u)) <= 1 and abs(hy - np.floor(v)) <= 1, ((x, y), (hx, hy), (u, v))
             assert ssr[y, x, 3] > 0
             checked += 1
@@ -232,10 +235,12 @@ def test_ssr_reads_only_inside_the_frame(runtime):
     color2, depth2, normals2, cam2 = _mirror_room(40, 30)
     out2, _ = run_passes(runtime, [SsrPass(s, cam2)], {"scene_color": color2, "depth": depth2, "normals": normals2},
                          outputs=("ssr_raw",))
-    hit = out2["ssr_raw"][..., 3] > 0
-    hx = out2["ssr_raw"][..., 0][hit] * 40 - 0.5
-    hy = out2["ssr_raw"][..., 1][hit] * 30 - 0.5
-    assert hit.sum() > 50 and hx.min() >= 0 and hx.max() <= 39 and hy.min() >= 0 and hy.max() <= 29
+    hit = (out2["ssr_raw"][..., 3] > 0) & (out2["ssr_raw"][..., 2] > 0)  # (hits on the wall: its colour decodes)
+    b = out2["ssr_raw"][..., 2][hit]
+    hx = out2["ssr_raw"][..., 0][hit] / b * 40 - 0.5
+    hy = out2["ssr_raw"][..., 1][hit] / b * 30 - 0.5
+    assert hit.sum() > 50 and hx.min() >= -1e-4 and hx.max() <= 39 + 1e-4 and hy.min() >= -1e-4 and \
+        hy.max() <= 29 + 1e-4
 
 
 def test_ssr_sky_and_back_faces_give_nothing(runtime):

@@ -162,15 +162,34 @@ def _error_maps(images: Path | None, tag: str):
     return lambda name: images / f"flip_{name}_{tag}.png" if images is not None else None
 
 
+def _margins(w: int, h: int, overscan: float) -> tuple[int, int, int, int]:
+    """The overscan margins (left, top, right, bottom) that widen a w x h frame by about ``overscan`` per axis, in
+    multiples of 4 pixels (so that the noise tiles and the half-resolution grid line up with the centre's)."""
+    mx, my = 4 * round(w * (overscan - 1) / 8), 4 * round(h * (overscan - 1) / 8)
+    return (mx, my, mx, my)
+
+
+def _display(a: np.ndarray, margins: tuple[int, int, int, int], w: int, h: int) -> np.ndarray:
+    """The w x h display window of an overscanned array (of the canvas's size or a fraction of it)."""
+    left, top, right, bottom = margins
+    sy, sx = a.shape[0] / (h + top + bottom), a.shape[1] / (w + left + right)
+    y0, x0 = round(top * sy), round(left * sx)
+    return a[y0:y0 + round(h * sy), x0:x0 + round(w * sx)]
+
+
 def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: bool = False,
-               quality: str | None = None) -> dict:
+               quality: str | None = None, overscan: float = 1.0) -> dict:
     """Every score at the default settings (or at the ``quality`` preset's); with ``half``, at the
-    half-resolution options (SSAO, SSR, the DoF gather) instead."""
+    half-resolution options (SSAO, SSR, the DoF gather) instead. ``overscan`` > 1: the screen-space passes trace a
+    demo frame widened by that factor per axis (its camera too) and the w x h centre is scored."""
     s = settings_for_scoring(quality)
     s.ssao_half_resolution = s.ssr_half_resolution = half
     proc = FrameProcessor(rt, s, dither_bits=0)
-    res = proc.demo(w, h, capture=("ssao", "ssgi", "ssr", "albedo", "reflectivity", "object_id", "depth"))
-    cap = res.intermediates
+    m4 = _margins(w, h, overscan)
+    canvas = demo_camera(w, h).overscanned(m4)
+    res = proc.demo(canvas.width, canvas.height, camera=canvas,
+                    capture=("ssao", "ssgi", "ssr", "albedo", "reflectivity", "object_id", "depth"))
+    cap = {k: _display(v, m4, w, h) for k, v in res.intermediates.items()}
     surface = cap["object_id"] > 0
     out: dict = {}
 
@@ -200,10 +219,11 @@ def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half:
     m = cap["reflectivity"] > 0
     vis = m & (refl[..., 3] > 0.5)
     # the same chain on the same G-buffer given as inputs, with no environment map: SSR's march alone
-    gbuf = _run(rt, [DemoScenePass()], ["scene_color", "depth", "normals", "reflectivity", "albedo"], w, h)
-    bare = FrameProcessor(rt, s, dither_bits=0).process(gbuf, camera=demo_camera(w, h), capture=("ssr",))
+    gbuf = _run(rt, [DemoScenePass(camera=canvas)], ["scene_color", "depth", "normals", "reflectivity", "albedo"],
+                canvas.width, canvas.height)
+    bare = FrameProcessor(rt, s, dither_bits=0).process(gbuf, camera=canvas, capture=("ssr",))
     ssr = _up(cap["ssr"], w, h)  # half resolution: each pixel scored by the ray it stands for
-    out["ssr_march"] = _ssr_scores(_up(bare.intermediates["ssr"], w, h), refl, m, vis)
+    out["ssr_march"] = _ssr_scores(_up(_display(bare.intermediates["ssr"], m4, w, h), w, h), refl, m, vis)
     out["ssr"] = _ssr_scores(ssr, refl, m, vis)
     found = ssr[..., 3] > 0.5
     want_r, got_r = refl[..., :3] * m[..., None], ssr[..., :3] * (m & found)[..., None]
@@ -398,6 +418,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None, help="also write the scores as JSON")
     ap.add_argument("--quality", default=None, choices=("low", "medium", "high"),
                     help="score a quality preset's settings instead of the defaults")
+    ap.add_argument("--overscan", type=float, default=1.0,
+                    help="trace the demo's screen-space passes over a frame this much wider per axis (e.g. 1.5) and "
+                         "score its centre: what overscan gains")
     ap.add_argument("--no-half", action="store_true",
                     help="skip the column of the half-resolution options (SSAO, SSR, DoF gather)")
     ap.add_argument("--only", choices=("dof",), default=None,
@@ -418,8 +441,9 @@ def main(argv: list[str] | None = None) -> int:
         if a.json:
             Path(a.json).write_text(json.dumps({"device": rt.info.short(), "dof": res}, indent=2))
         return 0
-    demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag, quality=a.quality)
-    half = None if a.no_half else score_demo(rt, w, h, None, a.tag, half=True, quality=a.quality)
+    demo = score_demo(rt, w, h, Path(a.images) if a.images else None, a.tag, quality=a.quality, overscan=a.overscan)
+    half = None if a.no_half else score_demo(rt, w, h, None, a.tag, half=True, quality=a.quality,
+                                             overscan=a.overscan)
     blender = None
     if a.blender:
         exr = Path(a.cycles_exr) if a.cycles_exr else None
@@ -427,8 +451,9 @@ def main(argv: list[str] | None = None) -> int:
         over = score_blender(rt, Path(a.blender), exr, a.quality, overscan=True)
         if over != blender:  # the EXR has an overscan: scored traced over it as well
             blender["overscan"] = over["ao"]
-    print(f"clfx quality on {rt.info.short()}, demo {w}x{h}, {a.quality or 'default'} settings, AO distance "
-          f"{AO_DISTANCE} m ({time.perf_counter() - t0:.1f} s)")
+    print(f"clfx quality on {rt.info.short()}, demo {w}x{h}"
+          f"{f' traced over {a.overscan:g}x overscan' if a.overscan != 1.0 else ''}, {a.quality or 'default'} "
+          f"settings, AO distance {AO_DISTANCE} m ({time.perf_counter() - t0:.1f} s)")
     print(table(demo, blender, half))
     conv = None
     if a.convergence:

@@ -55,9 +55,8 @@ class Frame:
         if not any(self.margins):
             return a
         sy, sx = a.shape[0] / self.height, a.shape[1] / self.width
-        y0, y1 = round(top * sy), a.shape[0] - round(bottom * sy)
-        x0, x1 = round(left * sx), a.shape[1] - round(right * sx)
-        return a[y0:y1, x0:x1]
+        y0, x0 = round(top * sy), round(left * sx)
+        return a[y0:y0 + round((self.height - top - bottom) * sy), x0:x0 + round((self.width - left - right) * sx)]
 
     def graph_inputs(self) -> dict[str, np.ndarray]:
         """The frame's channels under their graph input names (``mask`` -> ``selection_mask``...); with a

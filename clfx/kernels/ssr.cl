@@ -19,6 +19,8 @@
  * lies beyond it.) The ray's own pixel never counts as behind (its stored depth is that of the pixel centre,
  * not of the ray). Hits on surfaces facing away from the ray (dot(n_hit, r) >= 0) are rejected. Only pixels inside the frame are
  * read (the segment is clipped before marching).
+ * The hit's colour is bilinear over the four pixels around the refined hit that lie on its surface (stored
+ * depth within thickness of the hit pixel's; ssr_hit_colour).
  * Confidence = edge fade x length fade: edge e = max(|2u/W - 1|, |2v/H - 1|) at the hit,
  * 1 - smoothstep(fade_start, fade_end, e); length 1 - smoothstep(max_distance / 2, max_distance, dist).
  * With an environment map (HAS_ENV: a lat-long RGBA image, clfx_view.h's convention, in the world space of
@@ -43,6 +45,28 @@ inline int ssr_behind(__global const float* depth, float2 p0, float2 dp, float i
     *sd = depth[*idx];
     *rd = ssr_ray_depth(inv0, inv1, t);
     return *idx != origin && !clfx_is_sky(*sd, background) && *rd > *sd * 1.001f;
+}
+
+/* The colour at the refined hit hp (full-res position; idx the pixel holding it, sd its stored depth): bilinear
+ * over the four pixels around hp whose stored depth is within thickness of sd (the hit's surface; the others,
+ * across a silhouette, left out and the weights renormalised), so that a reflection slides smoothly instead of
+ * in whole-pixel steps; the pixel's own colour where no other tap qualifies. */
+inline float3 ssr_hit_colour(__global const uchar* scene, __global const float* depth, int fw, int fh, float2 hp,
+                             int idx, float sd, float thickness, float background)
+{
+    float ux = hp.x - 0.5f, uy = hp.y - 0.5f;
+    float bx = floor(ux), by = floor(uy), fx = ux - bx, fy = uy - by;
+    float3 sum = (float3)(0.0f);
+    float wsum = 0.0f;
+    for (int k = 0; k < 4; ++k) {
+        int tx = clamp((int)bx + (k & 1), 0, fw - 1), ty = clamp((int)by + (k >> 1), 0, fh - 1);
+        float w = ((k & 1) ? fx : 1.0f - fx) * ((k >> 1) ? fy : 1.0f - fy);
+        float td = depth[ty * fw + tx];
+        int same = !clfx_is_sky(td, background) && fabs(td - sd) <= thickness;
+        sum += same ? w * clfx_load(scene, ty * fw + tx, SCENE_CH, SCENE_HALF).xyz : (float3)(0.0f);
+        wsum += same ? w : 0.0f;
+    }
+    return wsum > 1e-3f ? sum / wsum : clfx_load(scene, idx, SCENE_CH, SCENE_HALF).xyz;
 }
 
 /* The march of reflected ray r from view point p at full-res position p0 (in pixel i): (hit colour,
@@ -122,7 +146,7 @@ inline float4 ssr_march(__global const uchar* scene, __global const float* depth
         float edge = fade_end > fade_start ? 1.0f - smoothstep(fade_start, fade_end, ex) : (ex < fade_start ? 1.0f : 0.0f);
         float dist = length(clfx_view_pos(hp.x, hp.y, rd, cam) - p);
         float fade = 1.0f - smoothstep(0.5f * max_distance, max_distance, dist);
-        result = (float4)(clfx_load(scene, idx, SCENE_CH, SCENE_HALF).xyz, edge * fade);
+        result = (float4)(ssr_hit_colour(scene, depth, fw, fh, hp, idx, sd, thickness, background), edge * fade);
         break;
     }
     return result;

@@ -640,7 +640,22 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
     dist = np.linalg.norm(view_pos(sx, sy, rd, cam) - p, axis=-1)
     fade = 1 - smoothstep(0.5 * max_distance, max_distance, dist)
     out = np.zeros((h, w, 4))
-    out[..., :3] = np.where(found[..., None], _lookup(color, sx, sy)[..., :3], 0.0)
+    # the hit's colour: bilinear over the four pixels around it on its surface (depth within thickness of sd)
+    bx, by = np.floor(sx - 0.5), np.floor(sy - 0.5)
+    fx, fy = sx - 0.5 - bx, sy - 0.5 - by
+    csum, wsum = np.zeros((h, w, 3)), np.zeros((h, w))
+    for kx, ky in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        tx = np.clip((bx + kx).astype(np.int64), 0, fw - 1)
+        ty = np.clip((by + ky).astype(np.int64), 0, fh - 1)
+        wk = (fx if kx else 1 - fx) * (fy if ky else 1 - fy)
+        td = depth[ty, tx]
+        with np.errstate(invalid="ignore"):
+            same = ~is_sky(td, background) & (np.abs(td - sd) <= thickness)
+        csum += np.where(same[..., None], wk[..., None] * color[ty, tx, :3], 0.0)
+        wsum += np.where(same, wk, 0.0)
+    hit_colour = np.where((wsum > 1e-3)[..., None], csum / np.maximum(wsum, 1e-300)[..., None],
+                          _lookup(color, sx, sy)[..., :3])
+    out[..., :3] = np.where(found[..., None], hit_colour, 0.0)
     out[..., 3] = np.where(found, edge * fade, 0.0)
     if env is not None:
         rot = np.asarray(c2w, np.float64).reshape(4, 4)[:3, :3]
