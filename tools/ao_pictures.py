@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """The AO pictures of docs/quality.md: the path-traced AO beside clfx's GTAO (horizons, the earlier default) and
-its visibility bitmask (now the default), on the demo scene against ``clfx reference ao`` and, with
+its visibility bitmask (now the default), on the demo scene against ``clfx reference ao`` (and 3x crops of the
+README's showcase, ao_showcase.png beside the output) and, with
 ``--blender DIR`` (tools/blender_scene.py's output), on the Cycles rebuild of the blender-small scene against
 Cycles' own AO pass, with and without its 1.5x overscan.
 
@@ -19,6 +20,7 @@ from clfx.device import Runtime
 from clfx.io import read_frame
 from clfx.passes.reference import ReferencePass
 from clfx.pipeline import FrameProcessor
+from clfx.settings import demo_showcase
 from clfx.sheet import display_tile, write_contact_sheet
 from tools.quality import AO_DISTANCE, _cycles_ao, _run, _up, pearson, settings_for_scoring
 
@@ -37,6 +39,32 @@ def _ao(rt: Runtime, run, overrides: dict) -> np.ndarray:
 
 def _score(ao: np.ndarray, ref: np.ndarray, m: np.ndarray) -> str:
     return f"r {pearson(ao[m], ref[m]):.3f} MAE {np.abs(ao[m] - ref[m]).mean():.3f}"
+
+
+def showcase_crops(rt: Runtime, path: Path, w: int = 1280, h: int = 720) -> None:
+    """The README's showcase (clfx demo) before and after, 3x crops of the 200x112 window where the AO changed
+    most: the AO buffer and the finished frame."""
+    frames = {}
+    for label, kw in METHODS.items():
+        s = demo_showcase()
+        s.color_grading.dither = False
+        for k, v in kw.items():
+            s.set_path(k, v)
+        r = FrameProcessor(rt, s, dither_bits=0).demo(w, h, capture=("ssao",))
+        frames[label] = (_up(r.intermediates["ssao"].astype(np.float32), w, h), r.image)
+    (ao0, _), (ao1, _) = frames.values()
+    diff = np.abs(ao0 - ao1)
+    cw, ch = 200, 112
+    best = max(((diff[y:y + ch, x:x + cw].sum(), y, x) for y in range(0, h - ch, 16) for x in range(0, w - cw, 16)))
+    _, y, x = best
+
+    def crop(a):
+        return np.repeat(np.repeat(a[y:y + ch, x:x + cw], 3, 0), 3, 1)
+
+    tiles = [(f"AO, {label}", display_tile("ao", crop(ao))) for label, (ao, _) in frames.items()]
+    tiles += [(f"frame, {label}", display_tile("output", crop(img))) for label, (_, img) in frames.items()]
+    write_contact_sheet(path, tiles, cols=2)
+    print(path, f"(crop at x {x}, y {y})")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
                 tiles.append((f"{tag}: {_score(ao, cyc, m)}", display_tile("ao", ao)))
     tiles += demo_tiles
     write_contact_sheet(a.output, tiles, cols=4)
+    showcase_crops(rt, Path(a.output).with_name("ao_showcase.png"))
     print(a.output)
     for label, _ in tiles:
         print(" ", label)
