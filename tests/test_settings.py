@@ -17,7 +17,9 @@ def test_defaults_follow_the_spec():
     # original design's (2.0, 0.5, 16, 8, 0.3), which found a fifth of the indirect light
     assert (s.ssgi_radius, s.ssgi_intensity, s.ssgi_max_steps, s.ssgi_ray_count, s.ssgi_thickness) == (8.0, 1.0, 32, 8, 1.0)
     assert (s.ssr_max_steps, s.ssr_thickness, s.ssr_max_distance, s.ssr_stride) == (64, 0.15, 50.0, 1.0)
-    assert (s.ssr_fade_start, s.ssr_fade_end, s.ssr_intensity) == (0.7, 1.0, 1.0)
+    # ssr_fade_start: the original design's 0.7 faded reflections a fifth of the half-screen before the edge; 0.8
+    # covers more of what the reference sees on screen, with no more false hits (docs/quality.md)
+    assert (s.ssr_fade_start, s.ssr_fade_end, s.ssr_intensity) == (0.8, 1.0, 1.0)
     d = s.depth_of_field
     assert (d.enabled, d.focus_distance, d.focus_range, d.max_blur_radius, d.quality) == (False, 10.0, 5.0, 10.0, DofQuality.Medium)
     g = s.color_grading

@@ -360,7 +360,8 @@ class GraphicsSettings(_Validated):
     ssr_max_distance: float = _f(50.0, "longest reflection ray", unit="view units", lo=1e-6, hi=1e7)
     ssr_stride: float = _f(1.0, "screen-space step (the shortest; longer rays take longer steps so that "
                            "ssr_max_steps reach the end)", unit="px", lo=0.1, hi=64)
-    ssr_fade_start: float = _f(0.7, "edge fade start (fraction of the half-screen)", lo=0, hi=1)
+    ssr_fade_start: float = _f(0.8, "edge fade start (fraction of the half-screen; 0.8 scored: docs/quality.md)",
+                               lo=0, hi=1)
     ssr_fade_end: float = _f(1.0, "edge fade end (fraction of the half-screen)", lo=0, hi=1)
     ssr_intensity: float = _f(1.0, "reflection mix strength", lo=0, hi=1)
     ssr_half_resolution: bool = _f(False, "march SSR at half resolution (about 4x faster), blur there and upsample "
