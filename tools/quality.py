@@ -47,6 +47,7 @@ import numpy as np
 from clfx.camera import Camera
 from clfx.device import Runtime
 from clfx.graph import RenderGraph
+from clfx.io import display_window
 from clfx.passes.demo_scene import DemoScenePass, demo_camera
 from clfx.passes.postprocess import PostProcessPass
 from clfx.passes.reference import ReferencePass
@@ -170,11 +171,9 @@ def _margins(w: int, h: int, overscan: float) -> tuple[int, int, int, int]:
 
 
 def _display(a: np.ndarray, margins: tuple[int, int, int, int], w: int, h: int) -> np.ndarray:
-    """The w x h display window of an overscanned array (of the canvas's size or a fraction of it)."""
-    left, top, right, bottom = margins
-    sy, sx = a.shape[0] / (h + top + bottom), a.shape[1] / (w + left + right)
-    y0, x0 = round(top * sy), round(left * sx)
-    return a[y0:y0 + round(h * sy), x0:x0 + round(w * sx)]
+    """The w x h display window of an overscanned array (of the canvas's size or a fraction of it): the crop
+    clfx writes an overscanned frame with (clfx.io.display_window)."""
+    return display_window(a, margins, (w, h))
 
 
 def score_demo(rt: Runtime, w: int, h: int, images: Path | None, tag: str, half: bool = False,

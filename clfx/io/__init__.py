@@ -43,13 +43,13 @@ from clfx.io.channels import CANDIDATES
 from clfx.io.describe import describe_file
 from clfx.io.images import HALF_MAX, ROLES, SKY_DEPTH, ImageFile, Part, display_size, header_attributes, image_size, \
     oiio_error, read_image_file
-from clfx.io.read import Frame, ReadRequest, check_roles, parse_input_spec, read_cryptomatte, read_environment, \
-    read_frame, srgb_decode
+from clfx.io.read import Frame, ReadRequest, check_roles, display_window, parse_input_spec, read_cryptomatte, \
+    read_environment, read_frame, srgb_decode
 from clfx.io.write import ASSOCIATED_FORMATS, check_output_path, default_bits, output_problem, png_structure_problem, \
     resize_bilinear, write_image, write_layers
 
 __all__ = ["ASSOCIATED_FORMATS", "CANDIDATES", "HALF_MAX", "ROLES", "SKY_DEPTH", "Frame", "ImageFile", "Part",
-           "check_output_path", "check_roles", "default_bits", "describe_file", "display_size", "header_attributes",
+           "check_output_path", "check_roles", "default_bits", "display_window", "describe_file", "display_size", "header_attributes",
            "image_size", "oiio", "oiio_error", "output_problem", "parse_input_spec", "png_structure_problem", "ReadRequest",
            "read_cryptomatte",
            "read_environment", "read_frame", "read_image_file", "resize_bilinear", "srgb_decode", "write_image",

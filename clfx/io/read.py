@@ -25,6 +25,16 @@ from clfx.presets import convert_depth
 log = logging.getLogger(__name__)
 
 
+def display_window(a: np.ndarray, margins: tuple[int, int, int, int], display: tuple[int, int]) -> np.ndarray:
+    """The ``display`` (width, height) window of an array that holds it and ``margins`` pixels more on each side
+    (left, top, right, bottom: an overscan), or a fraction of such an array (a half-resolution buffer)."""
+    left, top, right, bottom = margins
+    w, h = display
+    sy, sx = a.shape[0] / (h + top + bottom), a.shape[1] / (w + left + right)
+    y0, x0 = round(top * sy), round(left * sx)
+    return a[y0:y0 + round(h * sy), x0:x0 + round(w * sx)]
+
+
 @dataclass
 class Frame:
     """One frame's G-buffer in clfx conventions (float32, display window, view-space normals)."""
@@ -54,9 +64,7 @@ class Frame:
         left, top, right, bottom = self.margins
         if not any(self.margins):
             return a
-        sy, sx = a.shape[0] / self.height, a.shape[1] / self.width
-        y0, x0 = round(top * sy), round(left * sx)
-        return a[y0:y0 + round((self.height - top - bottom) * sy), x0:x0 + round((self.width - left - right) * sx)]
+        return display_window(a, self.margins, (self.width - left - right, self.height - top - bottom))
 
     def graph_inputs(self) -> dict[str, np.ndarray]:
         """The frame's channels under their graph input names (``mask`` -> ``selection_mask``...); with a
