@@ -155,6 +155,42 @@ def test_ssr_on_a_mirror_floor_hits_the_analytic_pixel(runtime):
     assert checked > 100
 
 
+def test_ssr_fades_over_a_pixel_at_a_silhouette_instead_of_a_stair(runtime):
+    """A wall that ends at height 0 over sky: the floor's reflection of its top edge has confidence 1 where the
+    hit lies a pixel or more below the edge, 0 above it, and partial values (the silhouette fade, an
+    anti-aliased edge) only where the hit lies within a pixel of it."""
+    w, h = 96, 64
+    cam = Camera.from_fov(w, h, 60.0)
+    fx, fy, cx, cy = cam4(cam)
+    depth, normals = plane_gbuffer(w, h, cam4(cam), [((0, 1, 0), 1.0), ((0, 0, 1), 8.0)])
+    y, x = np.mgrid[0:h, 0:w]
+    world_y = -(y + 0.5 - cy) / fy * depth  # the wall's height at each pixel
+    top = (normals[..., 2] > 0.5) & (world_y > 0.0)
+    depth[top], normals[top] = np.inf, 0.0
+    color = np.where((normals[..., 2] > 0.5)[..., None], 1.0, 0.0).astype(np.float32)
+    s = _settings(ssr_max_steps=256, ssr_thickness=3.0, ssr_fade_start=1.0, ssr_fade_end=1.0,
+                  ssr_max_distance=1000.0)
+    out, _ = run_passes(runtime, [SsrPass(s, cam)], {"scene_color": color, "depth": depth, "normals": normals},
+                        outputs=("ssr_raw",))
+    conf = out["ssr_raw"][..., 3]
+    edge_v = cy  # the wall's top edge (height 0 at z = -8) is the row of the horizon
+    partial = 0
+    for py, px in zip(*np.nonzero(normals[..., 1] > 0.5)):
+        t = -1.0 / (-(py + 0.5 - cy) / fy)
+        dx = (px + 0.5 - cx) / fx
+        hit = np.array([dx * t, -1.0, -t]) + np.array([dx, 1.0 / t, -1.0]) * (8.0 - t)
+        u, v = cx + fx * hit[0] / -hit[2], cy - fy * hit[1] / -hit[2]
+        if not 2 <= u < w - 2:
+            continue
+        c = conf[py, px]
+        if v >= edge_v + 1.5:
+            assert c > 0.99, (px, py, v, c)
+        elif v <= edge_v - 1.0:
+            assert c < 0.01, (px, py, v, c)
+        partial += 0.05 < c < 0.95
+    assert partial > 0
+
+
 @pytest.mark.parametrize("half", [False, True])
 def test_ssr_matches_reference(runtime, half):
     color, depth, normals, cam = _mirror_room(45, 33)

@@ -13,16 +13,21 @@
  * bisection steps find where; there, behind by thickness or more, it passed behind an object (march on);
  * else, if the stored depth just before the crossing is sky or farther by more than thickness, it went in
  * at a silhouette and hits the object's hidden side (no hit: the march ends); else it is the hit. A step
- * behind after one behind: a hit there if behind by less than thickness, else march on. (The thickness
+ * behind after one behind: a hit there if behind by less than thickness, else march on. A step in front after
+ * one in front, but off the surface the last step was on (sky, or farther by more than thickness): 6 bisection
+ * steps find where the ray leaves that surface, and if it is behind it there, the ray crossed it within the
+ * step and that is the crossing (a step that lands beyond a silhouette would otherwise miss the hit just
+ * before it: the whole-step stairs along reflected edges). (The thickness
  * test at the crossing instead of the step keeps long steps from skipping surfaces they hit - dotted streaks
  * on the demo's floor - and the silhouette rule keeps rays that go under an object from picking up what
  * lies beyond it.) The ray's own pixel never counts as behind (its stored depth is that of the pixel centre,
- * not of the ray). Hits on surfaces facing away from the ray (dot(n_hit, r) >= 0) are rejected. Only pixels inside the frame are
- * read (the segment is clipped before marching).
+ * not of the ray). Hits on surfaces facing away from the ray (dot(n_hit, r) >= 0) are rejected. Only pixels
+ * inside the frame are read (the segment is clipped before marching).
  * The hit's colour is bilinear over the four pixels around the refined hit that lie on its surface (stored
  * depth within thickness of the hit pixel's; ssr_hit_colour).
- * Confidence = edge fade x length fade: edge e = max(|2u/W - 1|, |2v/H - 1|) at the hit,
- * 1 - smoothstep(fade_start, fade_end, e); length 1 - smoothstep(max_distance / 2, max_distance, dist).
+ * Confidence = edge fade x length fade x silhouette fade: edge e = max(|2u/W - 1|, |2v/H - 1|) at the hit,
+ * 1 - smoothstep(fade_start, fade_end, e); length 1 - smoothstep(max_distance / 2, max_distance, dist);
+ * silhouette clamp(2 w - 1, 0, 1), w the bilinear weight of the hit's surface (ssr_hit_colour).
  * With an environment map (HAS_ENV: a lat-long RGBA image, clfx_view.h's convention, in the world space of
  * the camera-to-world matrix c2w) every surface pixel facing the camera reflects it where the march finds
  * less: ssr_raw = (conf * hit + (1 - conf) * env(c2w * r), 1) - the original design's fallback, so
@@ -47,12 +52,28 @@ inline int ssr_behind(__global const float* depth, float2 p0, float2 dp, float i
     return *idx != origin && !clfx_is_sky(*sd, background) && *rd > *sd * 1.001f;
 }
 
+/* The last point of the march's step (a, b) on the surface of stored depth sd_a at a: 6 bisection steps on
+ * "the stored depth is not sky and within thickness behind sd_a" */
+inline float ssr_last_on(__global const float* depth, float2 p0, float2 dp, float a, float b, float sd_a, int fw,
+                         int fh, float thickness, float background)
+{
+    for (int k = 0; k < 6; ++k) {
+        float mid = 0.5f * (a + b);
+        float sm = depth[clfx_pixel_index(p0 + dp * mid, fw, fh)];
+        if (!clfx_is_sky(sm, background) && sm - sd_a <= thickness) a = mid;
+        else b = mid;
+    }
+    return a;
+}
+
 /* The colour at the refined hit hp (full-res position; idx the pixel holding it, sd its stored depth): bilinear
  * over the four pixels around hp whose stored depth is within thickness of sd (the hit's surface; the others,
  * across a silhouette, left out and the weights renormalised), so that a reflection slides smoothly instead of
- * in whole-pixel steps; the pixel's own colour where no other tap qualifies. */
+ * in whole-pixel steps; the pixel's own colour where no other tap qualifies. *cover = clamp(2 wsum - 1, 0, 1), wsum
+ * the taps' weight on the surface: 1 from the edge pixel's centre inwards, falling to 0 at a silhouette's edge,
+ * where the misses beyond it begin - the silhouette fade (a ramp instead of a whole-pixel stair). */
 inline float3 ssr_hit_colour(__global const uchar* scene, __global const float* depth, int fw, int fh, float2 hp,
-                             int idx, float sd, float thickness, float background)
+                             int idx, float sd, float thickness, float background, float* cover)
 {
     float ux = hp.x - 0.5f, uy = hp.y - 0.5f;
     float bx = floor(ux), by = floor(uy), fx = ux - bx, fy = uy - by;
@@ -66,6 +87,7 @@ inline float3 ssr_hit_colour(__global const uchar* scene, __global const float* 
         sum += same ? w * clfx_load(scene, ty * fw + tx, SCENE_CH, SCENE_HALF).xyz : (float3)(0.0f);
         wsum += same ? w : 0.0f;
     }
+    *cover = clamp(2.0f * wsum - 1.0f, 0.0f, 1.0f);
     return wsum > 1e-3f ? sum / wsum : clfx_load(scene, idx, SCENE_CH, SCENE_HALF).xyz;
 }
 
@@ -98,14 +120,16 @@ inline float4 ssr_march(__global const uchar* scene, __global const float* depth
     float rd, sd;
     int idx;
     int front = 1;  /* the previous step was in front of the depth buffer */
+    float sd_prev = d;  /* the previous step's stored depth */
     int s = 1;
     /* The march stops at a candidate step and resumes after it where the candidate is refused: the
      * bisections then run for all work-items at once (SIMD-friendly) rather than inside the step loop. */
     while (s <= steps) {
         int found = 0, from_front = 0;
-        float t = 0.0f;
+        float t = 0.0f, t_lo = 0.0f;
         for (; s <= steps; ++s) {
             t = fmin((float)s * dt, tmax);
+            t_lo = t - dt;
             from_front = front;
             front = !ssr_behind(depth, p0, dp, inv0, inv1, t, fw, fh, background, i, &rd, &sd, &idx);
             /* behind: from in front, the ray crossed the depth buffer between the two steps (tested below,
@@ -115,12 +139,29 @@ inline float4 ssr_march(__global const uchar* scene, __global const float* depth
                 found = 1;
                 break;
             }
+            /* in front at both steps, but this one is off the surface the last one was on (sky, or farther by
+             * more than thickness): the ray may have crossed that surface within the step, before its
+             * silhouette - where it is last on it (ssr_last_on) the ray is behind it, and that is the crossing
+             * (without this, a reflection's edge steps by whole steps: the stairs along silhouettes) */
+            if (front && from_front && !clfx_is_sky(sd_prev, background) &&
+                (clfx_is_sky(sd, background) || sd - sd_prev > thickness)) {
+                float a = ssr_last_on(depth, p0, dp, t_lo, t, sd_prev, fw, fh, thickness, background);
+                float ra, sa;
+                int ia;
+                if (ssr_behind(depth, p0, dp, inv0, inv1, a, fw, fh, background, i, &ra, &sa, &ia)) {
+                    t = a;
+                    found = 1;
+                    break;
+                }
+            }
+            sd_prev = sd;
         }
         if (!found) break;
+        sd_prev = sd;  /* the candidate step's (the tests below overwrite sd) */
         ++s;
         float hi = t;
         if (from_front) {
-            float lo = fmax(t - dt, 0.0f);
+            float lo = fmax(t_lo, 0.0f);
             for (int k = 0; k < 6; ++k) {
                 float mid = 0.5f * (lo + hi);
                 float rm, sm;
@@ -146,7 +187,9 @@ inline float4 ssr_march(__global const uchar* scene, __global const float* depth
         float edge = fade_end > fade_start ? 1.0f - smoothstep(fade_start, fade_end, ex) : (ex < fade_start ? 1.0f : 0.0f);
         float dist = length(clfx_view_pos(hp.x, hp.y, rd, cam) - p);
         float fade = 1.0f - smoothstep(0.5f * max_distance, max_distance, dist);
-        result = (float4)(ssr_hit_colour(scene, depth, fw, fh, hp, idx, sd, thickness, background), edge * fade);
+        float cover;
+        float3 colour = ssr_hit_colour(scene, depth, fw, fh, hp, idx, sd, thickness, background, &cover);
+        result = (float4)(colour, edge * fade * cover);
         break;
     }
     return result;

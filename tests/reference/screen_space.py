@@ -597,9 +597,20 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
         with np.errstate(invalid="ignore"):
             return ~own & ~is_sky(sd, background) & (rd > sd * 1.001), rd, sd, sx, sy
 
+    def last_on(a, b, sd_a):
+        # the last point of (a, b) on the surface of stored depth sd_a: not sky, within thickness behind it
+        for _ in range(6):
+            mid = 0.5 * (a + b)
+            sm = _lookup(depth, px + dpx * mid, py + dpy * mid)
+            with np.errstate(invalid="ignore"):
+                on = ~is_sky(sm, background) & (sm - sd_a <= thickness)
+            a, b = np.where(on, mid, a), np.where(on, b, mid)
+        return a
+
     active = valid.copy()
     found = np.zeros((h, w), bool)
     front = np.ones((h, w), bool)  # the previous step was in front of the depth buffer
+    sd_prev = np.where(valid, d, 1.0)  # the previous step's stored depth
     t_hit = np.zeros((h, w))
     for s in range(1, int(steps.max(initial=0)) + 1):
         active &= s <= steps
@@ -611,7 +622,15 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
         front = np.where(active, ~bh, front)
         # from behind the thickness is tested at the step (the hit); from in front, at the bisected crossing
         cand = active & bh & (from_front | (rd - sd < thickness))
-        lo, hi = np.maximum(t - dt, 0.0), t.copy()
+        # in front at both steps but off the surface the last one was on: a crossing where the ray is last on it
+        with np.errstate(invalid="ignore"):
+            exits = (active & ~bh & from_front & ~is_sky(sd_prev, background)
+                     & (is_sky(sd, background) | (sd - sd_prev > thickness)))
+        a = last_on(t - dt, t, sd_prev)
+        exit_hit = exits & behind(a)[0]
+        cand |= exit_hit
+        sd_prev = np.where(active, sd, sd_prev)
+        lo, hi = np.maximum(t - dt, 0.0), np.where(exit_hit, a, t)
         for _ in range(6):
             mid = 0.5 * (lo + hi)
             bm = behind(mid)[0]
@@ -656,7 +675,8 @@ def ssr(color, depth, normals, cam, max_steps, stride, max_distance, thickness, 
     hit_colour = np.where((wsum > 1e-3)[..., None], csum / np.maximum(wsum, 1e-300)[..., None],
                           _lookup(color, sx, sy)[..., :3])
     out[..., :3] = np.where(found[..., None], hit_colour, 0.0)
-    out[..., 3] = np.where(found, edge * fade, 0.0)
+    cover = np.clip(2 * wsum - 1.0, 0.0, 1.0)  # the silhouette fade: 0 on the edge, 1 at the edge pixel's centre
+    out[..., 3] = np.where(found, edge * fade * cover, 0.0)
     if env is not None:
         rot = np.asarray(c2w, np.float64).reshape(4, 4)[:3, :3]
         sky = latlong_sample(env, r @ rot.T)[..., :3]
