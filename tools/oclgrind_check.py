@@ -149,6 +149,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
     elif name == "chain":
         s.ssao_enabled = s.ssgi_enabled = s.ssr_enabled = s.bloom_enabled = True
         s.depth_of_field.enabled = s.outline_enabled = True
+        s.lens.enabled, s.lens.k1, s.lens.p1, s.lens.dispersion = True, -0.15, 0.01, 0.02  # distort, bicubic
         for k, v in EFFECTS.items():
             s.set_path(f"effects.{k}", v)
         demo(s)
@@ -160,6 +161,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         s.depth_of_field.enabled = s.depth_of_field.physical = True
         s.outline_enabled, s.outline_select = True, (2, 3)
         s.bloom_enabled = True
+        s.lens.enabled, s.lens.direction, s.lens.filter, s.lens.k1 = True, "undistort", "bilinear", 0.1
         demo(s, drop=("normals", "environment"))
         v = GraphicsSettings()
         set_quality_low(v)

@@ -12,6 +12,7 @@ from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.effects import CustomEffectPass, EffectsPass
 from clfx.passes.grayscale import ComputeGrayscalePass
+from clfx.passes.lens import LensDistortionPass
 from clfx.passes.normals import NormalsFromDepthPass
 from clfx.passes.outline import OutlinePass
 from clfx.passes.postprocess import PostProcessPass
@@ -20,6 +21,6 @@ from clfx.passes.ssgi import SsgiPass
 from clfx.passes.ssr import SsrPass
 
 __all__ = ["BlitPass", "BloomPass", "ColorSpacePass", "ComputeGrayscalePass", "CustomEffectPass", "DemoScenePass", "DepthOfFieldPass",
-           "DitherPass", "EffectsPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
+           "DitherPass", "EffectsPass", "LensDistortionPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
            "SsaoPass", "SsgiBlurPass", "SsgiPass", "SsrBlurPass", "SsrPass", "configure_render_graph",
            "required_inputs"]

@@ -12,6 +12,7 @@ from clfx.passes.cryptomatte import CryptomattePass
 from clfx.passes.demo_scene import DemoEnvironmentPass, DemoScenePass, demo_camera
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
+from clfx.passes.lens import LensDistortionPass
 from clfx.custom_effects import CustomEffect
 from clfx.passes.effects import CustomEffectPass, EffectsPass
 from clfx.passes.normals import NormalsFromDepthPass
@@ -98,11 +99,13 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, *, source: str, input
     # and AO too (their edges stayed sharp over a blurred image); bloom reads the DoF result (docs/conventions.md,
     # section 4)
     dof = DepthOfFieldPass(settings, camera)
-    split = dof.enabled and screen_space and not settings.ssao_visualization and not dof.visualizing
+    lens = LensDistortionPass(settings)
+    split = ((dof.enabled and not dof.visualizing) or lens.enabled) and screen_space and not settings.ssao_visualization
     if split:
         graph.add_pass(PostProcessPass(settings, output="scene_color", stage="lighting", name="LightingCompositePass",
                                        files=files))
     graph.add_pass(dof)
+    graph.add_pass(lens)  # the lens bends the lit, defocused frame; bloom spreads what it shows
     graph.add_pass(BloomPass(settings))
     hdr = settings.effects.placement is EffectsPlacement.Hdr
     customs = list(files.customs) if files is not None else [CustomEffect.from_spec(c) for c in settings.effects.custom]
