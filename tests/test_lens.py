@@ -133,3 +133,88 @@ def test_demo_with_lens_distortion_bends_the_frame(runtime, tmp_path):
     assert "LensDistortionPass" in b.pass_times_ms and "LightingCompositePass" in b.pass_times_ms
     assert np.abs(a.image - b.image).max() > 0.05
     np.testing.assert_allclose(a.image[18, 32], b.image[18, 32], atol=2e-3)  # the centre stays
+
+
+# ------------------------------------------------------------------------------------------------ ST maps
+def _identity_map(w, h):
+    y, x = np.mgrid[0:h, 0:w] + 0.5
+    return np.stack([x / w, 1.0 - y / h], axis=-1).astype(np.float32)
+
+
+def _stmap_of(runtime, s, w, h, direction=None):
+    from clfx.passes.lens import LensStmapPass
+
+    g = RenderGraph()
+    g.add_pass(LensStmapPass(s, direction))
+    g.add_output("stmap")
+    return g.compile(runtime, w, h).execute()["stmap"]
+
+
+def _apply_map(runtime, img, st, s=None):
+    s = s or _settings()
+    out, _ = run_passes(runtime, [LensDistortionPass(s, stmap=st)], {"scene_color": img}, outputs=("scene_color",))
+    return out["scene_color"]
+
+
+def test_an_identity_st_map_leaves_the_frame_unchanged(runtime):
+    img = _image()
+    for filt in ("bilinear", "bicubic"):
+        got = _apply_map(runtime, img, _identity_map(61, 37), _settings(filter=filt))
+        assert np.abs(got - img).max() <= 1e-5
+
+
+@pytest.mark.parametrize("direction", ["distort", "undistort"])
+def test_the_st_map_of_a_model_is_its_source_positions_and_applies_as_the_model(runtime, direction):
+    """The map against the NumPy model (1e-5 of the frame), and applied equal to the model within 1e-3."""
+    w, h = 61, 37
+    s = _settings(direction=direction, **BROWN)
+    st = _stmap_of(runtime, s, w, h)
+    y, x = np.mgrid[0:h, 0:w] + 0.5
+    radius = np.hypot(w, h) / 2
+    qx, qy = (x - w / 2) / radius, (y - h / 2) / radius
+    mx, my = (ref.brown if direction == "undistort" else ref.brown_inverse)(qx, qy, *s.lens.coefficients())
+    want = np.stack([(w / 2 + mx * radius) / w, 1 - (h / 2 + my * radius) / h], axis=-1)
+    assert np.abs(st[..., :2] - want).max() <= 1e-5
+    img = _image(w, h)
+    assert np.abs(_apply_map(runtime, img, st[..., :2].copy(), s) - _run(runtime, img, s)).max() <= 1e-3
+
+
+def test_clfx_stmap_writes_both_directions_and_they_undo_each_other(tmp_path, runtime):
+    from clfx.passes.lens import load_stmap
+
+    root = Path(__file__).resolve().parents[1]
+    fwd, inv = tmp_path / "distort.exr", tmp_path / "undistort.exr"
+    r = subprocess.run([sys.executable, "-c", "import sys; from clfx.cli import main; sys.exit(main())", "stmap",
+                        "--size", "61x37", "--lens-k1", "-0.18", "--lens-k2", "0.05", "--lens-p1", "0.004", "-o",
+                        str(fwd), "--inverse", str(inv)], capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=pythonpath(root)))
+    assert r.returncode == 0, r.stderr
+    img = _image()
+    img[..., 2] = 0.5
+    s = _settings(k1=-0.18, k2=0.05, p1=0.004)
+    a = _apply_map(runtime, img, load_stmap(str(fwd)), s)
+    assert np.abs(a - _run(runtime, img, s)).max() <= 1e-3  # the file keeps float32 positions
+    back = _apply_map(runtime, a, load_stmap(str(inv)), s)
+    assert np.abs(back[6:-6, 8:-8] - img[6:-6, 8:-8]).max() < 5e-3
+
+
+def test_bad_st_maps_are_refused_before_anything_is_written(tmp_path):
+    import OpenImageIO as oiio
+
+    root = Path(__file__).resolve().parents[1]
+    small = _identity_map(32, 18)
+    nan = _identity_map(64, 36)
+    nan[5, 7, 0] = np.nan
+    for name, st in (("small.exr", small), ("nan.exr", nan)):
+        rgba = np.concatenate([st, np.zeros_like(st)], axis=-1)
+        out = oiio.ImageOutput.create(str(tmp_path / name))
+        out.open(str(tmp_path / name), oiio.ImageSpec(st.shape[1], st.shape[0], 4, oiio.FLOAT))
+        out.write_image(rgba)
+        out.close()
+    for name, words in (("small.exr", "the ST map is 32x18; the frame is 64x36"), ("nan.exr", "not finite")):
+        target = tmp_path / f"out_{name}.png"
+        r = subprocess.run([sys.executable, "-c", "import sys; from clfx.cli import main; sys.exit(main())", "demo",
+                            "--size", "64x36", "--stmap", str(tmp_path / name), "-o", str(target)],
+                           capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=pythonpath(root)))
+        assert r.returncode == 1 and words in r.stderr, (r.returncode, r.stderr)  # bad input: exit 1
+        assert not target.exists()

@@ -176,6 +176,19 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         for o in ("half", "same", "grey"):
             g.add_output(o)
         g.compile(rt, w, h).execute()
+        from clfx.passes.lens import LensDistortionPass, LensStmapPass
+
+        ls = GraphicsSettings()
+        ls.lens.k1, ls.lens.p2 = -0.2, 0.01
+        g = RenderGraph()
+        g.add_pass(LensStmapPass(ls))
+        g.add_output("stmap")
+        st = g.compile(rt, w, h).execute()["stmap"][..., :2].copy()
+        g = RenderGraph()
+        g.add_pass(DemoScenePass())
+        g.add_pass(LensDistortionPass(ls, stmap=st))
+        g.add_output("scene_color")
+        g.compile(rt, w, h).execute()
         from clfx.passes.cryptomatte import CryptomattePass
 
         ranks = np.zeros((2 * h, w, 4), np.float32)  # two rank planes: ids 7 and 9 where x is odd, then even

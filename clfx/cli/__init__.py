@@ -170,10 +170,10 @@ def main(argv: list[str] | None = None) -> None:
 
 
 # the commands register themselves on `cli` (imported last: they import it), listed by what a user is doing
-from clfx.cli import inspect, process, scene, shot, tune  # noqa: E402
+from clfx.cli import inspect, lens, process, scene, shot, tune  # noqa: E402
 from clfx.cli.report import run_summary  # noqa: E402
 
-__all__ = ["DEMO", "EXIT_CODES_HELP", "LOOKING", "PROCESSING", "cli", "hoist_verbosity", "inspect", "main", "process",
+__all__ = ["DEMO", "EXIT_CODES_HELP", "LOOKING", "PROCESSING", "cli", "hoist_verbosity", "inspect", "lens", "main", "process",
            "run_summary", "scene", "shot", "tune"]
 import signal
 import threading

@@ -33,6 +33,9 @@ class LensDistortion(Validated):
     dispersion: float = setting(0.0, "per-channel scale: red samples (1 + d), blue (1 - d) of the radius, green as "
                                 "is (lateral chromatic aberration)", lo=-0.2, hi=0.2, flag="lens-dispersion")
     filter: str = setting("bicubic", "resampling filter", kind="choice", choices=LENS_FILTERS, flag="lens-filter")
+    stmap: str | None = setting(None, "an ST map (Nuke's convention: R = x / width, G = y / height from the bottom) "
+                                "to read the frame through instead of the model; the frame's size (turns the pass on)",
+                                kind="optstr", flag="stmap", external=True)
 
     def coefficients(self) -> tuple[float, float, float, float, float]:
         """(k1, k2, k3, p1, p2) of the kernel's Brown-Conrady form; the classic model is its radial part."""

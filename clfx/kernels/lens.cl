@@ -1,7 +1,7 @@
 /* lens.cl - LensDistortionPass: a lens model applied to (distort) or taken out of (undistort) the frame.
  *
- * Kernel: lens_distortion (one work-item per output pixel). Input src (SRC_CH/SRC_HALF), output dst
- * (DST_CH/DST_HALF), both w x h. Pixel centres at +0.5, y down. A position p in pixels is normalised to
+ * Kernels: lens_distortion, lens_stmap_apply, lens_stmap_write (one work-item per output pixel). Input src
+ * (SRC_CH/SRC_HALF), output dst (DST_CH/DST_HALF), both w x h. Pixel centres at +0.5, y down. A position p in pixels is normalised to
  * q = (p - c) / R, c = (w / 2, h / 2) the frame's centre and R = sqrt(w^2 + h^2) / 2 its half-diagonal (3DE's
  * convention: 1 at the corners). The model D maps an undistorted q to the distorted one
  * (Brown-Conrady; the "classic" model is its radial part, k1 = distortion, k2 = quartic, k3 = p1 = p2 = 0):
@@ -14,6 +14,12 @@
  * spreads outward and B inward by dispersion of the radius; alpha follows G. A source position outside the
  * frame gives 0 (the model needs that much overscan: docs/effects.md).
  * FILTER = 0: bilinear; FILTER = 1: bicubic (Catmull-Rom, a = -1/2, on 4x4 taps clamped to the edge).
+ *
+ * ST maps, Nuke's convention: a map pixel holds (R, G) = (x / w, 1 - y / h) of the source position (x, y) that
+ * output pixel reads (G measured from the bottom; the identity map holds the output pixel's own centre).
+ * lens_stmap_apply reads the frame through a map (float2 per pixel, the map's size the frame's), dispersion as
+ * above about the frame's centre; lens_stmap_write writes the model's map for the direction UNDISTORT says, so
+ * that applying it equals lens_distortion without dispersion.
  */
 #include "clfx_image.h"
 
@@ -77,12 +83,19 @@ inline float4 lens_tap(__global const uchar* src, int w, int h, float2 pos)
 #endif
 }
 
-/* src -> dst through the lens model */
-__kernel void lens_distortion(__global const uchar* restrict src, __global uchar* restrict dst, int w, int h,
-                              float k1, float k2, float k3, float p1, float p2, float dispersion)
+/* src at the model's source position mp (pixels) with dispersion about the centre c */
+inline float4 lens_resample(__global const uchar* src, int w, int h, float2 c, float2 mp, float dispersion)
 {
-    int x = get_global_id(0), y = get_global_id(1);
-    if (x >= w || y >= h) return;
+    float4 g = lens_tap(src, w, h, mp);
+    if (dispersion == 0.0f) return g;
+    float2 off = mp - c;
+    return (float4)(lens_tap(src, w, h, c + off * (1.0f + dispersion)).x, g.y,
+                    lens_tap(src, w, h, c + off * (1.0f - dispersion)).z, g.w);
+}
+
+/* the model's source position (pixels) for output pixel (x, y) */
+inline float2 lens_source(int x, int y, int w, int h, float k1, float k2, float k3, float p1, float p2)
+{
     float2 c = (float2)(0.5f * (float)w, 0.5f * (float)h);
     float radius = 0.5f * sqrt((float)w * (float)w + (float)h * (float)h);
     float2 q = ((float2)((float)x + 0.5f, (float)y + 0.5f) - c) / radius;
@@ -91,13 +104,38 @@ __kernel void lens_distortion(__global const uchar* restrict src, __global uchar
 #else
     float2 m = lens_inverse(q, k1, k2, k3, p1, p2);
 #endif
-    float4 out;
-    if (dispersion == 0.0f) {
-        out = lens_tap(src, w, h, c + m * radius);
-    } else {
-        float4 g = lens_tap(src, w, h, c + m * radius);
-        out = (float4)(lens_tap(src, w, h, c + m * radius * (1.0f + dispersion)).x, g.y,
-                       lens_tap(src, w, h, c + m * radius * (1.0f - dispersion)).z, g.w);
-    }
+    return c + m * radius;
+}
+
+/* src -> dst through the lens model */
+__kernel void lens_distortion(__global const uchar* restrict src, __global uchar* restrict dst, int w, int h,
+                              float k1, float k2, float k3, float p1, float p2, float dispersion)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    float2 c = (float2)(0.5f * (float)w, 0.5f * (float)h);
+    float4 out = lens_resample(src, w, h, c, lens_source(x, y, w, h, k1, k2, k3, p1, p2), dispersion);
     clfx_store(dst, y * w + x, out, DST_CH, DST_HALF);
+}
+
+/* src -> dst through an ST map (st: w x h float2, Nuke's convention) */
+__kernel void lens_stmap_apply(__global const uchar* restrict src, __global const float* restrict st,
+                               __global uchar* restrict dst, int w, int h, float dispersion)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    int i = y * w + x;
+    float2 c = (float2)(0.5f * (float)w, 0.5f * (float)h);
+    float2 mp = (float2)(st[2 * i] * (float)w, (1.0f - st[2 * i + 1]) * (float)h);
+    clfx_store(dst, i, lens_resample(src, w, h, c, mp, dispersion), DST_CH, DST_HALF);
+}
+
+/* the model's ST map: (x / w, 1 - y / h, 0, 1) of each output pixel's source position */
+__kernel void lens_stmap_write(__global uchar* restrict dst, int w, int h, float k1, float k2, float k3, float p1,
+                               float p2)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= w || y >= h) return;
+    float2 mp = lens_source(x, y, w, h, k1, k2, k3, p1, p2);
+    clfx_store(dst, y * w + x, (float4)(mp.x / (float)w, 1.0f - mp.y / (float)h, 0.0f, 1.0f), DST_CH, DST_HALF);
 }

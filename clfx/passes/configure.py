@@ -99,7 +99,7 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, *, source: str, input
     # and AO too (their edges stayed sharp over a blurred image); bloom reads the DoF result (docs/conventions.md,
     # section 4)
     dof = DepthOfFieldPass(settings, camera)
-    lens = LensDistortionPass(settings)
+    lens = LensDistortionPass(settings, stmap=files.stmap if files is not None else None)
     split = ((dof.enabled and not dof.visualizing) or lens.enabled) and screen_space and not settings.ssao_visualization
     if split:
         graph.add_pass(PostProcessPass(settings, output="scene_color", stage="lighting", name="LightingCompositePass",

@@ -12,6 +12,7 @@ from clfx.agx import agx_bake
 from clfx.agx_data import PUNCHY_LOG_CURVE
 from clfx.custom_effects import CustomEffect
 from clfx.graph import F32, FRAME, I32, U32, Buf, Const, Out, Pass, Read, Resource, Step
+from clfx.passes.lens import load_stmap
 from clfx.plan import PassContext
 from clfx.settings import AgxLook, GraphicsSettings, TonemapAlgorithm
 from clfx.shot import ShotAnalysis
@@ -29,12 +30,14 @@ class ChainFiles:
     """What the chain reads from files, loaded before it is planned (:func:`load_chain_files`; passes receive
     this, not paths): the display transform's bake (an OCIO view or a LUT file; None: the analytic tonemap),
     the auto-exposure table of the shot analysis (2^EV per frame from ``exposure_first``; None: off) and the
-    custom effects (their sources read and parameters checked)."""
+    custom effects (their sources read and parameters checked), and the lens's ST map (float32 (h, w, 2); None:
+    none)."""
 
     bake: Any = None
     exposure: Any = None
     exposure_first: int = 0
     customs: tuple = ()
+    stmap: Any = None
 
 
 def load_chain_files(s: GraphicsSettings) -> ChainFiles:
@@ -47,13 +50,15 @@ def load_chain_files(s: GraphicsSettings) -> ChainFiles:
         exposure = np.ones(last - first + 1, np.float32)
         for f, ev in zip(shot.frames, shot.exposure):
             exposure[f - first] = 2.0 ** ev
-    return ChainFiles(color_bake(s), exposure, first, tuple(CustomEffect.from_spec(c) for c in s.effects.custom))
+    stmap = load_stmap(s.lens.stmap) if s.lens.stmap else None
+    return ChainFiles(color_bake(s), exposure, first, tuple(CustomEffect.from_spec(c) for c in s.effects.custom),
+                      stmap)
 
 
 def chain_file_stamps(s: GraphicsSettings) -> tuple:
     """(path, size, modification time) of each file ``s`` names, so that a cache of :func:`load_chain_files`
     reads a file again when it changes."""
-    paths = [s.color_grading.lut_file, s.auto_exposure.shot_analysis, s.color_management.config]
+    paths = [s.color_grading.lut_file, s.auto_exposure.shot_analysis, s.color_management.config, s.lens.stmap]
     paths += [c.get("path") for c in s.effects.custom if isinstance(c, dict)]
     out = []
     for p in paths:
