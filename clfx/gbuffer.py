@@ -30,7 +30,7 @@ ROLES: tuple[Role, ...] = (
     Role("reflectivity", "reflectivity", 1, "a reflectivity channel", "--reflectivity NAME or reflectivity=file.exr"),
     Role("albedo", "albedo", 4, "an albedo layer", "--albedo LAYER or albedo=file.exr"),
     Role("ids", "object_id", 1, "an object-id channel", "--ids NAME or ids=file.exr"),
-    Role("motion", "motion", 2, "a motion-vector pass (temporal accumulation follows it)",
+    Role("motion", "motion", 2, "a motion-vector pass (temporal accumulation and motion blur follow it)",
          "--motion LAYER or motion=file.exr"),
 )
 

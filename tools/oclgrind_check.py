@@ -133,9 +133,9 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
     camera = demo_camera(w, h)
     gbuffer = dict(np.load(gbuffer_path)) if gbuffer_path else None
 
-    def demo(settings, drop=(), **kw):
-        """The chain on the demo G-buffer (the demo scene's kernels run in their own case)."""
-        inputs = {k: v for k, v in gbuffer.items() if k not in drop}
+    def demo(settings, drop=(), extra=None, **kw):
+        """The chain on the demo G-buffer (the demo scene's kernels run in their own case), with ``extra`` inputs."""
+        inputs = {**{k: v for k, v in gbuffer.items() if k not in drop}, **(extra or {})}
         FrameProcessor(rt, settings, dither_bits=8, **kw).process(inputs, camera=camera)
 
     if name == "demo-scene":
@@ -150,9 +150,12 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         s.ssao_enabled = s.ssgi_enabled = s.ssr_enabled = s.bloom_enabled = True
         s.depth_of_field.enabled = s.outline_enabled = True
         s.lens.enabled, s.lens.k1, s.lens.p1, s.lens.dispersion = True, -0.15, 0.01, 0.02  # distort, bicubic
+        s.motion_blur.enabled, s.motion_blur.max_speed = True, 6.0  # 3 px tiles: partial tiles at 17x11
         for k, v in EFFECTS.items():
             s.set_path(f"effects.{k}", v)
-        demo(s)
+        yy, xx = np.mgrid[0:h, 0:w]
+        motion = np.stack([np.where(xx > w // 2, 5.0, 0.0), np.where(yy > h // 2, -3.0, 0.0)], -1).astype(np.float32)
+        demo(s, extra={"motion": motion})
     elif name == "hemisphere":
         s.ssao_enabled, s.ssao_method, s.ssao_half_resolution = True, "hemisphere", True
         s.ssr_enabled = s.reconstruct_normals = s.ssr_half_resolution = True

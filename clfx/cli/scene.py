@@ -60,6 +60,9 @@ def demo(output: str, size: str, frame: int, aovs: tuple[str, ...], floor_reflec
     w, h = parse_size(size)
     bitdepth = check_output_path(output, cfg.io.bits)
     check_color(settings)
+    if settings.motion_blur.enabled:
+        raise SettingsError("motion blur needs motion vectors, and the demo scene has none: use clfx process with the "
+                            "motion role (--motion LAYER or motion=file.exr)")
     valid = demo_aov_names(settings, w, h)
     for a in aovs:
         if a not in valid:

@@ -23,6 +23,7 @@ from clfx.config.enums import (AgxLook, ColorGradeMode, DofQuality, EffectsPlace
                                TonemapAlgorithm)
 from clfx.config.fields import Validated, describe_fields, flags_of, setting, walk_fields
 from clfx.config.lens import LensDistortion
+from clfx.config.motion import MotionBlur
 from clfx.config.toml import config_toml, read_config_text
 from clfx.errors import SettingsError, shown
 from clfx.files import read_input_text, write_file_atomically
@@ -376,6 +377,7 @@ class GraphicsSettings(_Validated):
                                    "input has none (exact on planes, one-pixel errors at silhouettes)")
     # depth of field and grading
     depth_of_field: DepthOfField = field(default_factory=DepthOfField, metadata={"kind": "nested", "doc": "depth of field"})
+    motion_blur: MotionBlur = field(default_factory=MotionBlur, metadata={"kind": "nested", "doc": "motion blur"})
     lens: LensDistortion = field(default_factory=LensDistortion, metadata={"kind": "nested", "doc": "lens distortion"})
     effects: Effects = field(default_factory=Effects, metadata={"kind": "nested", "doc": "EffectsPass"})
     color_grading: ColorGrading = field(default_factory=ColorGrading, metadata={"kind": "nested", "doc": "tonemapping and grading"})

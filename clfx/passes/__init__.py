@@ -13,6 +13,7 @@ from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.effects import CustomEffectPass, EffectsPass
 from clfx.passes.grayscale import ComputeGrayscalePass
 from clfx.passes.lens import LensDistortionPass
+from clfx.passes.motion_blur import MotionBlurPass
 from clfx.passes.normals import NormalsFromDepthPass
 from clfx.passes.outline import OutlinePass
 from clfx.passes.postprocess import PostProcessPass
@@ -21,6 +22,6 @@ from clfx.passes.ssgi import SsgiPass
 from clfx.passes.ssr import SsrPass
 
 __all__ = ["BlitPass", "BloomPass", "ColorSpacePass", "ComputeGrayscalePass", "CustomEffectPass", "DemoScenePass", "DepthOfFieldPass",
-           "DitherPass", "EffectsPass", "LensDistortionPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
+           "DitherPass", "EffectsPass", "LensDistortionPass", "MotionBlurPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
            "SsaoPass", "SsgiBlurPass", "SsgiPass", "SsrBlurPass", "SsrPass", "configure_render_graph",
            "required_inputs"]

@@ -13,6 +13,7 @@ from clfx.passes.demo_scene import DemoEnvironmentPass, DemoScenePass, demo_came
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.lens import LensDistortionPass
+from clfx.passes.motion_blur import MotionBlurPass
 from clfx.custom_effects import CustomEffect
 from clfx.passes.effects import CustomEffectPass, EffectsPass
 from clfx.passes.normals import NormalsFromDepthPass
@@ -99,12 +100,15 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, *, source: str, input
     # and AO too (their edges stayed sharp over a blurred image); bloom reads the DoF result (docs/conventions.md,
     # section 4)
     dof = DepthOfFieldPass(settings, camera)
+    blur = MotionBlurPass(settings)
     lens = LensDistortionPass(settings, stmap=files.stmap if files is not None else None)
-    split = ((dof.enabled and not dof.visualizing) or lens.enabled) and screen_space and not settings.ssao_visualization
+    bends = (dof.enabled and not dof.visualizing) or blur.enabled or lens.enabled  # passes that move pixels
+    split = bends and screen_space and not settings.ssao_visualization
     if split:
         graph.add_pass(PostProcessPass(settings, output="scene_color", stage="lighting", name="LightingCompositePass",
                                        files=files))
     graph.add_pass(dof)
+    graph.add_pass(blur)  # after the lens's defocus; the vectors are in the undistorted frame's pixels
     graph.add_pass(lens)  # the lens bends the lit, defocused frame; bloom spreads what it shows
     graph.add_pass(BloomPass(settings))
     hdr = settings.effects.placement is EffectsPlacement.Hdr
