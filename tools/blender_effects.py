@@ -1,18 +1,26 @@
 #!/usr/bin/env python3
-"""Motion blur and lens distortion beside Blender's compositor (Vector Blur, Lens Distortion) on the same frame.
+"""Motion blur, lens distortion and glare beside Blender's compositor (Vector Blur, Lens Distortion, Glare).
 
 The frame is the demo G-buffer (colour, depth) with the motion vectors of a sideways camera move: every pixel
 moves ``--speed`` / depth px a frame to the right and a fifth of that up, so that near things streak farther
 (parallax), the sky not at all. Blender 5's compositor (``bpy`` in its own interpreter: ``--blender-python``,
-default ``$CLFX_BPY_PYTHON`` or ``python3``) runs Vector Blur (the Speed input (x, y, x, y): the same motion
-before and after the frame; Z the depth; ``--samples``, shutter 0.5) and Lens Distortion (Radial, ``--distortion``,
-no dispersion, jitter or fit). Lens Distortion also runs on a coordinate ramp, which gives Blender's mapping
-pixel by pixel. That mapping is fitted by Brown-Conrady's radial terms (least squares, in clfx's normalisation)
-and also written as an ST map. clfx is then compared three ways: its MotionBlurPass, its LensDistortionPass
-with the fitted k1..k3 (undistort: out(q) = in(D(q)), as Blender samples), and ``--stmap`` of Blender's own
-mapping. Scores: PSNR and LDR-FLIP of the display picture (x / (1 + x))^(1/2.2) against Blender's. Times: Blender's
-render with the node minus the render without it (median of ``--runs``), and clfx's device time of the pass
-(median), alternated round by round. Run from the repository root:
+default ``$CLFX_BPY_PYTHON`` or ``python3``) runs three nodes:
+
+* Vector Blur: the Speed input (x, y, x, y), the same motion before and after the frame; Z the depth;
+  ``--samples``; shutter 0.5.
+* Lens Distortion: Radial, ``--distortion``, no dispersion, jitter or fit.
+* Glare in Streaks, Simple Star, Ghosts and Fog Glow: quality Medium (half size, as clfx's default), colour modulation 0, and the node's other
+  defaults, which are clfx's glare defaults.
+
+Lens Distortion also runs on a coordinate ramp, which gives Blender's mapping pixel by pixel. That mapping is
+fitted by Brown-Conrady's radial terms (least squares, in clfx's normalisation) and also written as an ST map.
+
+clfx is compared five ways: its MotionBlurPass; its LensDistortionPass with the fitted k1..k3 (undistort:
+out(q) = in(D(q)), as Blender samples); ``--stmap`` of Blender's own mapping; and GlarePass in each mode.
+
+Scores are PSNR and LDR-FLIP of the display picture (x / (1 + x))^(1/2.2) against Blender's. Times are
+Blender's render with the node minus the render without it (median of ``--runs``), against clfx's device time
+of the pass (median), alternated round by round. Run from the repository root:
 ``python -m tools.blender_effects --device intel --blender-python /path/to/python-with-bpy``.
 """
 from __future__ import annotations
@@ -43,7 +51,9 @@ for o in sc.objects:
     o.hide_render = True
 images = {n: bpy.data.images.load(folder + f"/{n}.exr") for n in ("color", "depth", "speed", "coords")}
 result = {"version": bpy.app.version_string}
-for mode in ("none", "vecblur", "lens", "lens_coords"):
+GLARE = {"glare_streaks": "Streaks", "glare_simple_star": "Simple Star", "glare_ghosts": "Ghosts",
+         "glare_fog_glow": "Fog Glow"}
+for mode in ("none", "vecblur", "lens", "lens_coords", *GLARE):
     tree = bpy.data.node_groups.new(mode, "CompositorNodeTree")
     tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
     out = tree.nodes.new("NodeGroupOutput")
@@ -59,6 +69,12 @@ for mode in ("none", "vecblur", "lens", "lens_coords"):
         tree.links.new(z.outputs["Image"], v.inputs["Z"])
         tree.links.new(sp.outputs["Image"], v.inputs["Speed"])
         src = v.outputs["Image"]
+    elif mode in GLARE:
+        g = tree.nodes.new("CompositorNodeGlare")
+        g.inputs["Type"].default_value, g.inputs["Quality"].default_value = GLARE[mode], "Medium"
+        g.inputs["Color Modulation"].default_value = 0.0  # clfx's streaks and ghosts carry no colour modulation
+        tree.links.new(src, g.inputs["Image"])
+        src = g.outputs["Image"]
     elif mode.startswith("lens"):
         d = tree.nodes.new("CompositorNodeLensdist")
         d.inputs["Distortion"].default_value = distortion
@@ -163,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
 
     from clfx.device import Runtime
+    from clfx.passes.glare import GlarePass
     from clfx.passes.lens import LensDistortionPass
     from clfx.passes.motion_blur import MotionBlurPass
     from clfx.settings import GraphicsSettings
@@ -173,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     w, h = (int(v) for v in a.size.lower().split("x"))
     mb = GraphicsSettings()
     mb.motion_blur.enabled, mb.motion_blur.samples, mb.motion_blur.shutter = True, a.samples, 0.5
-    bl_rounds, times = [], {"motion blur": [], "lens (fitted)": [], "lens (ST map)": []}
+    bl_rounds = []
+    times: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory(prefix="clfx-blender-effects-") as tmp:
         folder = Path(tmp)
         f = frame(rt, w, h, a.speed, folder)
@@ -187,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             bl_rounds.append(json.loads(line.split(" ", 1)[1]))
             if _round == 0:
-                blender = {m: _read(folder / f"blender_{m}.exr") for m in ("vecblur", "lens", "lens_coords")}
+                blender = {m: _read(folder / f"blender_{m}.exr") for m in bl_rounds[0] if m not in ("version", "none")}
                 src_px = np.stack([blender["lens_coords"][..., 0] * w, blender["lens_coords"][..., 1] * h], -1)
                 inside = blender["lens_coords"][..., 3] > 0.999  # Blender's alpha: 0 where it read outside
                 k, residual = fit_brown(src_px, inside, w, h)
@@ -195,36 +213,47 @@ def main(argv: list[str] | None = None) -> int:
                 lens.lens.enabled, lens.lens.direction, lens.lens.filter = True, "undistort", "bilinear"
                 lens.lens.k1, lens.lens.k2, lens.lens.k3 = k
                 st = np.stack([src_px[..., 0] / w, 1 - src_px[..., 1] / h], -1).astype(np.float32)
-                passes = {"motion blur": ([MotionBlurPass(mb)], f),
+                glares = {}
+                for mode in ("streaks", "simple_star", "ghosts", "fog_glow"):
+                    gs = GraphicsSettings()
+                    gs.glare.mode = mode  # Blender's Glare node's defaults are clfx's (threshold 1, fade 0.9...)
+                    glares[f"glare {mode}"] = ([GlarePass(gs)], {"scene_color": f["scene_color"]})
+                passes = {**glares, "motion blur": ([MotionBlurPass(mb)], f),
                           "lens (fitted)": ([LensDistortionPass(lens)], {"scene_color": f["scene_color"]}),
                           "lens (ST map)": ([LensDistortionPass(lens, stmap=st)], {"scene_color": f["scene_color"]})}
             for label, (ps, inputs) in passes.items():
-                times[label].append(_clfx_ms(rt, inputs, w, h, ps, "scene_color", a.runs))
+                times.setdefault(label, []).append(_clfx_ms(rt, inputs, w, h, ps, "scene_color", a.runs))
         outs = {label: _run(rt, ps, inputs, w, h) for label, (ps, inputs) in passes.items()}
     bl = {m: statistics.median(b[m] for b in bl_rounds) - statistics.median(b["none"] for b in bl_rounds)
-          for m in ("vecblur", "lens")}
+          for m in bl_rounds[0] if m not in ("version", "none", "lens_coords")}
     rows = []
-    for label, peer in (("motion blur", "vecblur"), ("lens (fitted)", "lens"), ("lens (ST map)", "lens")):
+    pairs = [("motion blur", "vecblur"), ("lens (fitted)", "lens"), ("lens (ST map)", "lens")]
+    pairs += [(f"glare {m}", f"glare_{m}") for m in ("streaks", "simple_star", "ghosts", "fog_glow")]
+    names = {"vecblur": "Vector Blur", "lens": "Lens Distortion", "glare_streaks": "Glare Streaks",
+             "glare_simple_star": "Glare Simple Star", "glare_ghosts": "Glare Ghosts", "glare_fog_glow": "Glare Fog Glow"}
+    for label, peer in pairs:
         inner = (slice(2, -2), slice(2, -2))  # the frame's outermost pixels: edge rules differ
         keep = (blender[peer][..., 3:4] > 0.999) & (outs[label][..., 3:4] > 0.999)  # both read inside the frame
         sc = scores((blender[peer] * keep)[inner], (outs[label] * keep)[inner])
         ms = statistics.median(times[label])
-        rows.append({"pass": label, "blender_node": {"vecblur": "Vector Blur", "lens": "Lens Distortion"}[peer],
+        rows.append({"pass": label, "blender_node": names[peer],
                      **sc, "clfx_device_ms": ms, "blender_ms": bl[peer], "blender_over_clfx": bl[peer] / ms})
     print(f"Blender {bl_rounds[0]['version']} compositor ({threads} threads) vs clfx on {rt.info.short()}, {w}x{h}, "
           f"{a.rounds} alternating rounds of {a.runs} runs; Lens Distortion {a.distortion} fitted as Brown-Conrady "
           f"k = {', '.join(f'{v:.4f}' for v in k)} (largest residual {residual:.2f} px)")
-    print(f"{'clfx pass':16s} {'Blender node':16s} {'PSNR dB':>8s} {'LDR-FLIP':>9s} {'clfx ms':>8s} {'Blender ms':>11s} "
+    print(f"{'clfx pass':18s} {'Blender node':18s} {'PSNR dB':>8s} {'LDR-FLIP':>9s} {'clfx ms':>8s} {'Blender ms':>11s} "
           f"{'ratio':>7s}")
     for row in rows:
-        print(f"{row['pass']:16s} {row['blender_node']:16s} {row['psnr']:8.2f} {row['ldr_flip']:9.4f} "
+        print(f"{row['pass']:18s} {row['blender_node']:18s} {row['psnr']:8.2f} {row['ldr_flip']:9.4f} "
               f"{row['clfx_device_ms']:8.1f} {row['blender_ms']:11.1f} {row['blender_over_clfx']:7.1f}")
     if a.images:
         from clfx.sheet import display_tile, write_contact_sheet
 
         tone = lambda a: np.clip(np.maximum(a, 0) / (1 + np.maximum(a, 0)), 0, 1) ** (1 / 2.2)  # noqa: E731
         for label, peer, name in (("motion blur", "vecblur", "motion_blur_vs_blender.png"),
-                                  ("lens (fitted)", "lens", "lens_vs_blender.png")):
+                                  ("lens (fitted)", "lens", "lens_vs_blender.png"),
+                                  *((f"glare {m}", f"glare_{m}", f"glare_{m}_vs_blender.png")
+                                    for m in ("streaks", "simple_star", "ghosts", "fog_glow"))):
             diff = np.abs(tone(blender[peer][..., :3]) - tone(outs[label][..., :3])) * 4
             tiles = [("input", display_tile("scene_color", f["scene_color"])),
                      (f"Blender {bl_rounds[0]['version']}", display_tile("scene_color", blender[peer])),

@@ -151,6 +151,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         s.depth_of_field.enabled = s.outline_enabled = True
         s.lens.enabled, s.lens.k1, s.lens.p1, s.lens.dispersion = True, -0.15, 0.01, 0.02  # distort, bicubic
         s.motion_blur.enabled, s.motion_blur.max_speed = True, 6.0  # 3 px tiles: partial tiles at 17x11
+        s.glare.mode, s.glare.threshold, s.glare.iterations = "streaks", 0.5, 2
         for k, v in EFFECTS.items():
             s.set_path(f"effects.{k}", v)
         yy, xx = np.mgrid[0:h, 0:w]
@@ -165,6 +166,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         s.outline_enabled, s.outline_select = True, (2, 3)
         s.bloom_enabled = True
         s.lens.enabled, s.lens.direction, s.lens.filter, s.lens.k1 = True, "undistort", "bilinear", 0.1
+        s.glare.mode, s.glare.threshold = "fog_glow", 0.5
         demo(s, drop=("normals", "environment"))
         v = GraphicsSettings()
         set_quality_low(v)
@@ -187,9 +189,13 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         g.add_pass(LensStmapPass(ls))
         g.add_output("stmap")
         st = g.compile(rt, w, h).execute()["stmap"][..., :2].copy()
+        from clfx.passes.glare import GlarePass
+
+        ls.glare.mode, ls.glare.threshold = "ghosts", 0.5
         g = RenderGraph()
         g.add_pass(DemoScenePass())
         g.add_pass(LensDistortionPass(ls, stmap=st))
+        g.add_pass(GlarePass(ls))
         g.add_output("scene_color")
         g.compile(rt, w, h).execute()
         from clfx.passes.cryptomatte import CryptomattePass

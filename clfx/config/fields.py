@@ -264,7 +264,7 @@ _PARSERS = {"choice": _parse_choice, "names": _parse_names, "strlist": _parse_st
 
 #: the groups settings are shown in (the tune page's panels, ``clfx process --help``'s sections), by name prefix
 GROUPS = (("bloom", "Bloom"), ("ssao", "SSAO"), ("ssgi", "SSGI"), ("ssr", "SSR"), ("depth_of_field", "Depth of field"),
-          ("motion_blur", "Motion blur"), ("lens", "Lens"), ("color_grading", "Grading"),
+          ("motion_blur", "Motion blur"), ("lens", "Lens"), ("glare", "Glare"), ("color_grading", "Grading"),
           ("color_management", "Colour management"), ("effects", "Effects"), ("outline", "Outline"))
 
 

@@ -22,6 +22,7 @@ from clfx.config.enums import (AgxLook, ColorGradeMode, DofQuality, EffectsPlace
                                SsgiMethod,
                                TonemapAlgorithm)
 from clfx.config.fields import Validated, describe_fields, flags_of, setting, walk_fields
+from clfx.config.glare import Glare
 from clfx.config.lens import LensDistortion
 from clfx.config.motion import MotionBlur
 from clfx.config.toml import config_toml, read_config_text
@@ -379,6 +380,7 @@ class GraphicsSettings(_Validated):
     depth_of_field: DepthOfField = field(default_factory=DepthOfField, metadata={"kind": "nested", "doc": "depth of field"})
     motion_blur: MotionBlur = field(default_factory=MotionBlur, metadata={"kind": "nested", "doc": "motion blur"})
     lens: LensDistortion = field(default_factory=LensDistortion, metadata={"kind": "nested", "doc": "lens distortion"})
+    glare: Glare = field(default_factory=Glare, metadata={"kind": "nested", "doc": "glare (GlarePass)"})
     effects: Effects = field(default_factory=Effects, metadata={"kind": "nested", "doc": "EffectsPass"})
     color_grading: ColorGrading = field(default_factory=ColorGrading, metadata={"kind": "nested", "doc": "tonemapping and grading"})
     color_management: ColorManagement = field(default_factory=ColorManagement,

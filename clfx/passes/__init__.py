@@ -11,6 +11,7 @@ from clfx.passes.demo_scene import DemoScenePass
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
 from clfx.passes.effects import CustomEffectPass, EffectsPass
+from clfx.passes.glare import GlarePass
 from clfx.passes.grayscale import ComputeGrayscalePass
 from clfx.passes.lens import LensDistortionPass
 from clfx.passes.motion_blur import MotionBlurPass
@@ -22,6 +23,6 @@ from clfx.passes.ssgi import SsgiPass
 from clfx.passes.ssr import SsrPass
 
 __all__ = ["BlitPass", "BloomPass", "ColorSpacePass", "ComputeGrayscalePass", "CustomEffectPass", "DemoScenePass", "DepthOfFieldPass",
-           "DitherPass", "EffectsPass", "LensDistortionPass", "MotionBlurPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
+           "DitherPass", "EffectsPass", "GlarePass", "LensDistortionPass", "MotionBlurPass", "NormalsFromDepthPass", "OutlinePass", "PostProcessPass", "SsaoBlurPass",
            "SsaoPass", "SsgiBlurPass", "SsgiPass", "SsrBlurPass", "SsrPass", "configure_render_graph",
            "required_inputs"]

@@ -12,6 +12,7 @@ from clfx.passes.cryptomatte import CryptomattePass
 from clfx.passes.demo_scene import DemoEnvironmentPass, DemoScenePass, demo_camera
 from clfx.passes.dither import DitherPass
 from clfx.passes.dof import DepthOfFieldPass
+from clfx.passes.glare import GlarePass
 from clfx.passes.lens import LensDistortionPass
 from clfx.passes.motion_blur import MotionBlurPass
 from clfx.custom_effects import CustomEffect
@@ -110,6 +111,7 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, *, source: str, input
     graph.add_pass(dof)
     graph.add_pass(blur)  # after the lens's defocus; the vectors are in the undistorted frame's pixels
     graph.add_pass(lens)  # the lens bends the lit, defocused frame; bloom spreads what it shows
+    graph.add_pass(GlarePass(settings))  # the lens's glare, on what it shows
     graph.add_pass(BloomPass(settings))
     hdr = settings.effects.placement is EffectsPlacement.Hdr
     customs = list(files.customs) if files is not None else [CustomEffect.from_spec(c) for c in settings.effects.custom]

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from clfx.errors import InputError, shown
-from clfx.graph import F32, I32, Buf, Const, Out, Pass, Read, Resource, Step
+from clfx.graph import F32, I32, Buf, Const, Out, Pass, Resource, Step
 from clfx.io import read_image_file
+from clfx.passes.inplace import SceneColorPass
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
 
@@ -31,7 +32,7 @@ def _defines(lens) -> tuple[str, ...]:
     return (f"-DUNDISTORT={int(lens.direction == 'undistort')}", f"-DFILTER={int(lens.filter == 'bicubic')}")
 
 
-class LensDistortionPass(Pass):
+class LensDistortionPass(SceneColorPass):
     """``scene_color`` -> ``scene_color`` through the ``lens`` settings' model (Brown-Conrady or 3DE's classic
     radial terms), distorting (``lens.direction = distort``: CG given the plate's lens) or undistorting, or
     through an ST map (``stmap``: the loaded ``lens.stmap``, float32 (h, w, 2)), with per-channel dispersion and
@@ -39,13 +40,9 @@ class LensDistortionPass(Pass):
     field and before bloom, with the screen-space lighting already composited (the lens bends the finished
     image)."""
 
-    reads = (Read("scene_color", channels=(4,)),)
-
     def __init__(self, settings: GraphicsSettings, stmap: np.ndarray | None = None, name: str | None = None) -> None:
-        super().__init__(name)
-        self.settings = settings
+        super().__init__(settings, name)
         self.stmap = stmap
-        self.writes = (Resource("scene_color", 4, "float32"),)
 
     @property
     def enabled(self) -> bool:

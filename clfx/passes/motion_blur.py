@@ -1,12 +1,12 @@
 """MotionBlurPass: motion blur from motion vectors by McGuire et al.'s reconstruction filter (motion_blur.cl)."""
 from __future__ import annotations
 
-from clfx.graph import F32, I32, U32, Buf, Out, Pass, Read, Resource, Step
+from clfx.graph import F32, I32, U32, Buf, Out, Read, Resource, Step
+from clfx.passes.inplace import SceneColorPass
 from clfx.plan import PassContext
-from clfx.settings import GraphicsSettings
 
 
-class MotionBlurPass(Pass):
+class MotionBlurPass(SceneColorPass):
     """``scene_color``, ``depth``, ``motion`` -> ``scene_color`` blurred along the motion: the longest half-streak
     per tile of ``motion_blur.tile()`` px (``mb_tiles``) and of each tile's 3x3 neighbours (``mb_neighbours``),
     then ``motion_blur.samples`` depth-weighted taps along the neighbourhood's motion (the formulas are in
@@ -15,11 +15,6 @@ class MotionBlurPass(Pass):
 
     label = "motion blur"
     reads = (Read("scene_color", channels=(4,)), Read("depth", channels=(1,)), Read("motion", channels=(2,)))
-
-    def __init__(self, settings: GraphicsSettings, name: str | None = None) -> None:
-        super().__init__(name)
-        self.settings = settings
-        self.writes = (Resource("scene_color", 4, "float32"),)
 
     @property
     def enabled(self) -> bool:
