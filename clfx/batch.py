@@ -411,7 +411,7 @@ class BatchRunner:
         inputs = data.graph_inputs()
         if self.job.environment is not None:
             inputs["environment"] = self.job.environment
-        r = processor.process(inputs, frame=res.frame, camera=cam, capture=capture)
+        r = processor.process(inputs, frame=res.frame, camera=cam, capture=capture, margins=data.margins)
         res.process_ms = (time.perf_counter() - t0) * 1e3
         res.timings_ms = r.pass_times_ms
         return r

@@ -141,6 +141,7 @@ class Ring(Arg):
 #: OpenCL scalar and vector types a :class:`Scalar` can carry, with their numpy storage
 SCALAR_TYPES: dict[str, tuple[np.dtype, int]] = {
     "int": (np.dtype(np.int32), 1),
+    "int4": (np.dtype(np.int32), 4),
     "uint": (np.dtype(np.uint32), 1),
     "float": (np.dtype(np.float32), 1),
     "float2": (np.dtype(np.float32), 2),
@@ -149,7 +150,7 @@ SCALAR_TYPES: dict[str, tuple[np.dtype, int]] = {
 
 
 class Scalar(Arg):
-    """A by-value argument of OpenCL type ``ctype`` (``int``, ``uint``, ``float``, ``float2``, ``float4``, or
+    """A by-value argument of OpenCL type ``ctype`` (``int``, ``int4``, ``uint``, ``float``, ``float2``, ``float4``, or
     the name of a struct for :class:`Struct`); ``value`` holds its bytes as a numpy array."""
 
     def __init__(self, ctype: str, value: Any) -> None:
@@ -189,6 +190,11 @@ class Struct(Scalar):
 def I32(v: int) -> Scalar:
     """An ``int`` argument."""
     return Scalar("int", int(v))
+
+
+def I4(x: int, y: int, z: int, w: int) -> Scalar:
+    """An ``int4`` argument."""
+    return Scalar("int4", (x, y, z, w))
 
 
 def U32(v: int) -> Scalar:

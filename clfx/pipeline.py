@@ -58,13 +58,14 @@ class Layout:
     environment_size: tuple[int, int] | None = None
     cryptomatte: tuple[tuple[int, ...], int] | None = None
     temporal: TemporalFrame | None = None
+    margins: tuple[int, int, int, int] = (0, 0, 0, 0)  # an overscan's: how far the frame reaches beyond the display
 
     def key(self) -> tuple:
         """A comparable key: the camera by its intrinsics and pose, the temporal frame by its own key."""
         cam = self.camera
         return (self.width, self.height, self.inputs, self.keep, self.environment_size, self.cryptomatte,
                 None if cam is None else (cam.fx, cam.fy, cam.cx, cam.cy, cam.c2w_array().tobytes()),
-                None if self.temporal is None else self.temporal.key())
+                None if self.temporal is None else self.temporal.key(), self.margins)
 
 
 class FrameProcessor:
@@ -118,7 +119,7 @@ class FrameProcessor:
     def _plan(self, lay: Layout) -> Plan:
         graph = RenderGraph()
         common = dict(camera=lay.camera, dither_bits=self.dither_bits, linear_output=self.linear_output,
-                      temporal=lay.temporal, files=self.chain_files())
+                      temporal=lay.temporal, files=self.chain_files(), margins=lay.margins)
         if lay.inputs is None:
             configure_render_graph(graph, self.settings, source="demo", floor_reflectivity=self.floor_reflectivity,
                                    **common)
@@ -130,7 +131,8 @@ class FrameProcessor:
     def compiled(self, width: int, height: int, inputs: tuple[str, ...] | None, camera: Camera | None = None,
                  keep: tuple[str, ...] = (), environment_size: tuple[int, int] | None = None,
                  cryptomatte: tuple[tuple[int, ...], int] | None = None,
-                 temporal: TemporalFrame | None = None) -> CompiledGraph:
+                 temporal: TemporalFrame | None = None,
+                 margins: tuple[int, int, int, int] = (0, 0, 0, 0)) -> CompiledGraph:
         """The compiled graph for this layout and the current settings (re-bound in place when it can be);
         ``cryptomatte`` = (selected ids' bits, rank planes) of a ``--matte`` selection; ``temporal`` the frame's
         place in its shot (a :class:`FrameSequence` gives it). A frame whose graph had to be made anew (its
@@ -139,7 +141,7 @@ class FrameProcessor:
         self.settings.check_once(settings_key)
         self.history_lost = False
         loads = self.loads
-        lay = Layout(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal)
+        lay = Layout(width, height, inputs, camera, keep, environment_size, cryptomatte, temporal, tuple(margins))
         compiled = self._compiled_for(lay, settings_key)
         if self.loads != loads and temporal is not None and temporal.history:
             self.history_lost = True
@@ -165,11 +167,14 @@ class FrameProcessor:
         return self._compiled
 
     def process(self, inputs: dict[str, np.ndarray], frame: int = 0, capture: tuple[str, ...] = (),
-                camera: Camera | None = None, temporal: TemporalFrame | None = None) -> Result:
+                camera: Camera | None = None, temporal: TemporalFrame | None = None,
+                margins: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Result:
         """Process one frame given as graph inputs (``scene_color`` required; ``depth``, ``normals``...).
 
         ``camera`` is needed by SSAO, SSGI and SSR (and world-space normals are converted before this). An
         ``environment`` (lat-long RGBA, any size, in the camera's world space) is what SSR falls back to.
+        ``margins``: the inputs are an overscan's data window reaching this far beyond the display window (left,
+        top, right, bottom); lens distortion centres and scales its model on the display window.
         """
         if "scene_color" not in inputs:
             raise InputError("inputs must contain 'scene_color'")
@@ -186,7 +191,7 @@ class FrameProcessor:
                       np.asarray(inputs["cryptomatte"]).shape[0] // h)
         self._check_exposure(frame)
         plan = self.compiled(w, h, tuple(sorted(inputs)), camera, environment_size=env_size, cryptomatte=crypto,
-                             temporal=temporal)
+                             temporal=temporal, margins=margins)
         out = plan.execute(inputs, frame=frame, capture=capture)
         return Result(out.pop("output"), out, plan.pass_times_ms(), self._alpha())
 
@@ -252,10 +257,10 @@ class FrameSequence:
             self.temporal.processed(self.processor.loads, self.processor.history_lost)
 
     def process(self, inputs: dict[str, np.ndarray], frame: int, capture: tuple[str, ...] = (),
-                camera: Camera | None = None) -> Result:
+                camera: Camera | None = None, margins: tuple[int, int, int, int] = (0, 0, 0, 0)) -> Result:
         """:meth:`FrameProcessor.process` of the shot's next frame."""
         return self._run(lambda state: self.processor.process(inputs, frame=frame, capture=capture, camera=camera,
-                                                              temporal=state), frame, camera)
+                                                              temporal=state, margins=margins), frame, camera)
 
     def demo(self, width: int, height: int, frame: int, camera: Camera | None = None,
              capture: tuple[str, ...] = ()) -> Result:

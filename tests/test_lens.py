@@ -218,3 +218,38 @@ def test_bad_st_maps_are_refused_before_anything_is_written(tmp_path):
                            capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=pythonpath(root)))
         assert r.returncode == 1 and words in r.stderr, (r.returncode, r.stderr)  # bad input: exit 1
         assert not target.exists()
+
+
+def test_with_an_overscan_the_model_is_the_display_windows_and_reads_the_margins(runtime):
+    """A data window 80x50 whose display window is 64x40 at (8, 5): barrel distortion of the display window reads
+    the margins at its corners (which stay black without them), centred and normalised on the display window."""
+    big = _image(80, 50)
+    left, top, right, bottom = 8, 5, 8, 5
+    s = _settings(k1=-0.12)  # the display corners read about 5 px left of and 3 px above the display window
+    out, _ = run_passes(runtime, [LensDistortionPass(s, margins=(left, top, right, bottom))], {"scene_color": big},
+                        outputs=("scene_color",))
+    got = out["scene_color"][top:-bottom, left:-right]
+    want = ref.lens_distortion(big, s.lens.coefficients(), window=(left, top, 64, 40))[top:-bottom, left:-right]
+    err = np.abs(got - want)
+    assert np.mean(err > 2e-3) <= 0.005 and err.mean() <= 1e-4
+    alone = _run(runtime, np.ascontiguousarray(big[top:-bottom, left:-right]), s)  # no overscan: black corners
+    assert alone[0, 0, 3] == 0 and got[0, 0, 3] > 0.2
+    # an ST map (the display window's) applied over the data window: the same picture, margins untouched
+    st = _stmap_of(runtime, s, 64, 40)[..., :2].copy()
+    out, _ = run_passes(runtime, [LensDistortionPass(_settings(), stmap=st, margins=(left, top, right, bottom))],
+                        {"scene_color": big}, outputs=("scene_color",))
+    assert np.abs(out["scene_color"][top:-bottom, left:-right] - got).max() <= 1e-3
+    np.testing.assert_array_equal(out["scene_color"][:top], big[:top])
+
+
+def test_the_overscan_a_model_needs_is_reported_and_suffices(runtime):
+    from clfx.passes.lens import overscan_needed
+
+    s = _settings(k1=-0.12)
+    need = overscan_needed(_stmap_of(runtime, s, 64, 40))
+    assert need[0] == need[2] and need[1] == need[3] and 3 <= need[0] <= 8 and 2 <= need[1] <= 6, need
+    assert overscan_needed(_identity_map(64, 40)) == (0, 0, 0, 0)
+    left, top, right, bottom = need
+    big = _image(64 + left + right, 40 + top + bottom)
+    out, _ = run_passes(runtime, [LensDistortionPass(s, margins=need)], {"scene_color": big}, outputs=("scene_color",))
+    assert out["scene_color"][top:-bottom, left:-right, 3].min() > 0.2  # no black: every read inside the data

@@ -93,3 +93,16 @@ def test_inputs_with_other_overscans_are_refused(frames, tmp_path):
     r = clfx("process", f"color={frames / 'os.exr'}", f"depth={tmp_path / 'n.exr'}", "-o", tmp_path / "o.png",
              "--fov", "50", "--ssao")
     assert r.returncode == 1 and "input windows differ" in r.stderr and "--no-overscan" in r.stderr, r.stderr
+
+
+def test_lens_distortion_reads_the_overscan_through_clfx_process(frames):
+    """Barrel distortion's corners read beyond the display window: from the overscan there, black without it."""
+    common = ("--lens-distortion", "--lens-k1", "-0.1", "--linear", "--no-dither")  # the corners: 11, 8 px out
+    for name, src in (("lens_os", "os.exr"), ("lens_display", "display.exr")):
+        r = clfx("process", frames / src, "-o", frames / f"{name}.exr", *common)
+        assert r.returncode == 0, r.stderr
+    (sa, a), (_, b) = _read(frames / "lens_os.exr"), _read(frames / "lens_display.exr")
+    assert (sa.width, sa.height) == (W, H)
+    assert b[0, 0, 3] == 0 and a[0, 0, 3] > 0.5  # the corner: black from the display window alone
+    inner = (slice(30, H - 30), slice(40, W - 40))  # near the centre both read inside the display window
+    assert np.abs(a[inner] - b[inner]).max() <= 2e-3  # (half-float EXRs: 1e-3 apart at 1)

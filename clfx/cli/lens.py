@@ -10,7 +10,7 @@ from clfx.cli import PROCESSING, cli
 from clfx.cli.options import device_option, load, parse_size, settings_options
 from clfx.errors import SettingsError
 from clfx.graph import RenderGraph
-from clfx.passes.lens import LensStmapPass
+from clfx.passes.lens import LensStmapPass, overscan_needed
 
 log = logging.getLogger("clfx")
 #: the other direction of each
@@ -47,5 +47,9 @@ def stmap(output: str, inverse: str | None, size: str | None, like: str | None, 
         g = RenderGraph()
         g.add_pass(LensStmapPass(cfg.settings, direction))
         g.add_output("stmap")
-        write_image(path, g.compile(rt, w, h).execute()["stmap"], "float")
-        log.info("wrote %s (%dx%d): the %s ST map of the %s model", path, w, h, direction, lens.model)
+        st = g.compile(rt, w, h).execute()["stmap"]
+        write_image(path, st, "float")
+        need = overscan_needed(st)
+        reach = (f"it reads up to {need[0]}, {need[1]}, {need[2]}, {need[3]} px beyond the frame (left, top, right, "
+                 f"bottom): render that overscan, or those edges are black") if any(need) else "it reads inside the frame"
+        log.info("wrote %s (%dx%d): the %s ST map of the %s model; %s", path, w, h, direction, lens.model, reach)

@@ -1,10 +1,11 @@
 /* lens.cl - LensDistortionPass: a lens model applied to (distort) or taken out of (undistort) the frame.
  *
  * Kernels: lens_distortion, lens_stmap_apply, lens_stmap_write (one work-item per output pixel). Input src
- * (SRC_CH/SRC_HALF), output dst (DST_CH/DST_HALF), both w x h. Pixel centres at +0.5, y down. A position p in pixels is normalised to
- * q = (p - c) / R, c = (w / 2, h / 2) the frame's centre and R = sqrt(w^2 + h^2) / 2 its half-diagonal (3DE's
- * convention: 1 at the corners). The model D maps an undistorted q to the distorted one
- * (Brown-Conrady; the "classic" model is its radial part, k1 = distortion, k2 = quartic, k3 = p1 = p2 = 0):
+ * (SRC_CH/SRC_HALF), output dst (DST_CH/DST_HALF), both w x h. Pixel centres at +0.5, y down. A position p in
+ * pixels is normalised to q = (p - c) / R on the display window win = (ox, oy, dw, dh) (the whole frame, or an
+ * overscan's display window inside its data window): c = (ox + dw / 2, oy + dh / 2) its centre and
+ * R = sqrt(dw^2 + dh^2) / 2 its half-diagonal (3DE's convention: 1 at the corners). The model D maps an
+ * undistorted q to the distorted one (Brown-Conrady; the "classic" model is its radial part, k1 = distortion, k2 = quartic, k3 = p1 = p2 = 0):
  *   r^2 = x^2 + y^2, s = 1 + k1 r^2 + k2 r^4 + k3 r^6,
  *   D(x, y) = (x s + 2 p1 x y + p2 (r^2 + 2 x^2), y s + p1 (r^2 + 2 y^2) + 2 p2 x y).
  * UNDISTORT = 1 (a plate made straight): out(q) = src(D(q)). UNDISTORT = 0 (distort: CG given the plate's lens):
@@ -93,11 +94,18 @@ inline float4 lens_resample(__global const uchar* src, int w, int h, float2 c, f
                     lens_tap(src, w, h, c + off * (1.0f - dispersion)).z, g.w);
 }
 
-/* the model's source position (pixels) for output pixel (x, y) */
-inline float2 lens_source(int x, int y, int w, int h, float k1, float k2, float k3, float p1, float p2)
+/* the display window's centre in the frame: (ox + dw / 2, oy + dh / 2) */
+inline float2 lens_centre(int4 win)
 {
-    float2 c = (float2)(0.5f * (float)w, 0.5f * (float)h);
-    float radius = 0.5f * sqrt((float)w * (float)w + (float)h * (float)h);
+    return (float2)((float)win.x + 0.5f * (float)win.z, (float)win.y + 0.5f * (float)win.w);
+}
+
+/* the model's source position (pixels of the frame) for output pixel (x, y), normalised on the display window
+ * win = (ox, oy, dw, dh) */
+inline float2 lens_source(int x, int y, int4 win, float k1, float k2, float k3, float p1, float p2)
+{
+    float2 c = lens_centre(win);
+    float radius = 0.5f * sqrt((float)win.z * (float)win.z + (float)win.w * (float)win.w);
     float2 q = ((float2)((float)x + 0.5f, (float)y + 0.5f) - c) / radius;
 #if UNDISTORT
     float2 m = lens_model(q, k1, k2, k3, p1, p2);
@@ -107,35 +115,39 @@ inline float2 lens_source(int x, int y, int w, int h, float k1, float k2, float 
     return c + m * radius;
 }
 
-/* src -> dst through the lens model */
+/* src -> dst (the frame, w x h) through the lens model on the display window win */
 __kernel void lens_distortion(__global const uchar* restrict src, __global uchar* restrict dst, int w, int h,
-                              float k1, float k2, float k3, float p1, float p2, float dispersion)
+                              int4 win, float k1, float k2, float k3, float p1, float p2, float dispersion)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
-    float2 c = (float2)(0.5f * (float)w, 0.5f * (float)h);
-    float4 out = lens_resample(src, w, h, c, lens_source(x, y, w, h, k1, k2, k3, p1, p2), dispersion);
+    float4 out = lens_resample(src, w, h, lens_centre(win), lens_source(x, y, win, k1, k2, k3, p1, p2), dispersion);
     clfx_store(dst, y * w + x, out, DST_CH, DST_HALF);
 }
 
-/* src -> dst through an ST map (st: w x h float2, Nuke's convention) */
+/* src -> dst through an ST map of the display window win (st: dw x dh float2, Nuke's convention, positions in
+ * the display window); the frame's pixels outside win (an overscan's margins) keep their colour */
 __kernel void lens_stmap_apply(__global const uchar* restrict src, __global const float* restrict st,
-                               __global uchar* restrict dst, int w, int h, float dispersion)
+                               __global uchar* restrict dst, int w, int h, int4 win, float dispersion)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
-    int i = y * w + x;
-    float2 c = (float2)(0.5f * (float)w, 0.5f * (float)h);
-    float2 mp = (float2)(st[2 * i] * (float)w, (1.0f - st[2 * i + 1]) * (float)h);
-    clfx_store(dst, i, lens_resample(src, w, h, c, mp, dispersion), DST_CH, DST_HALF);
+    int i = y * w + x, mx = x - win.x, my = y - win.y;
+    if (mx < 0 || my < 0 || mx >= win.z || my >= win.w) {
+        clfx_store(dst, i, clfx_load(src, i, SRC_CH, SRC_HALF), DST_CH, DST_HALF);
+        return;
+    }
+    int m = my * win.z + mx;
+    float2 mp = (float2)((float)win.x + st[2 * m] * (float)win.z, (float)win.y + (1.0f - st[2 * m + 1]) * (float)win.w);
+    clfx_store(dst, i, lens_resample(src, w, h, lens_centre(win), mp, dispersion), DST_CH, DST_HALF);
 }
 
-/* the model's ST map: (x / w, 1 - y / h, 0, 1) of each output pixel's source position */
+/* the model's ST map of a w x h frame: (x / w, 1 - y / h, 0, 1) of each output pixel's source position */
 __kernel void lens_stmap_write(__global uchar* restrict dst, int w, int h, float k1, float k2, float k3, float p1,
                                float p2)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
-    float2 mp = lens_source(x, y, w, h, k1, k2, k3, p1, p2);
+    float2 mp = lens_source(x, y, (int4)(0, 0, w, h), k1, k2, k3, p1, p2);
     clfx_store(dst, y * w + x, (float4)(mp.x / (float)w, 1.0f - mp.y / (float)h, 0.0f, 1.0f), DST_CH, DST_HALF);
 }

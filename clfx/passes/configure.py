@@ -38,7 +38,8 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
                            dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False,
                            environment_size: tuple[int, int] | None = None,
                            cryptomatte: tuple[tuple[int, ...], int] | None = None,
-                           temporal: TemporalFrame | None = None, files: ChainFiles | None = None) -> RenderGraph:
+                           temporal: TemporalFrame | None = None, files: ChainFiles | None = None,
+                           margins: tuple[int, int, int, int] = (0, 0, 0, 0)) -> RenderGraph:
     """Build the default chain into ``graph``: G-buffer source, screen-space lighting, DoF, bloom, PostProcess.
 
     ``source="inputs"`` declares ``inputs`` as graph inputs (uploaded from files or arrays);
@@ -54,20 +55,23 @@ def configure_render_graph(graph: RenderGraph, settings: GraphicsSettings, *, so
     With ``settings.matte``, a CryptomattePass makes the selection mask from the ``cryptomatte`` input;
     ``cryptomatte`` = (the selected ids' bits, the number of rank planes) of the frame. ``temporal`` is the
     frame's place in a shot (:class:`clfx.temporal.TemporalFrame`): with ``settings.temporal`` on, SSAO and SSGI
-    take the frame's own noise and are accumulated over the earlier frames it names.
+    take the frame's own noise and are accumulated over the earlier frames it names. ``margins``: the frame is an
+    overscan's data window reaching this far beyond its display window (left, top, right, bottom), on which lens
+    distortion centres its model.
     """
     files = files if files is not None else load_chain_files(settings)
     return _build(graph, settings, source=source, inputs=inputs, camera=camera, output=output,
                   output_dtype=output_dtype, dither_bits=dither_bits, floor_reflectivity=floor_reflectivity,
                   linear_output=linear_output, check=True, environment_size=environment_size, cryptomatte=cryptomatte,
-                  temporal=temporal, files=files)
+                  temporal=temporal, files=files, margins=margins)
 
 
 def _build(graph: RenderGraph, settings: GraphicsSettings, *, source: str, inputs: tuple[str, ...],
            camera: Camera | None, check: bool, output: str = "output", output_dtype: str = "float32",
            dither_bits: int = 8, floor_reflectivity: float = 0.5, linear_output: bool = False,
            environment_size: tuple[int, int] | None = None, cryptomatte: tuple[tuple[int, ...], int] | None = None,
-           temporal: TemporalFrame | None = None, files: ChainFiles | None = None) -> RenderGraph:
+           temporal: TemporalFrame | None = None, files: ChainFiles | None = None,
+           margins: tuple[int, int, int, int] = (0, 0, 0, 0)) -> RenderGraph:
     screen_space = settings.ssao_enabled or settings.ssgi_enabled or settings.ssr_enabled
     if source == "demo":
         graph.add_pass(DemoScenePass(camera, floor_reflectivity=floor_reflectivity))
@@ -102,7 +106,7 @@ def _build(graph: RenderGraph, settings: GraphicsSettings, *, source: str, input
     # section 4)
     dof = DepthOfFieldPass(settings, camera)
     blur = MotionBlurPass(settings)
-    lens = LensDistortionPass(settings, stmap=files.stmap if files is not None else None)
+    lens = LensDistortionPass(settings, stmap=files.stmap if files is not None else None, margins=margins)
     bends = (dof.enabled and not dof.visualizing) or blur.enabled or lens.enabled  # passes that move pixels
     split = bends and screen_space and not settings.ssao_visualization
     if split:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from clfx.errors import InputError, shown
-from clfx.graph import F32, I32, Buf, Const, Out, Pass, Resource, Step
+from clfx.graph import F32, I4, I32, Buf, Const, Out, Pass, Resource, Step
 from clfx.io import read_image_file
 from clfx.passes.inplace import SceneColorPass
 from clfx.plan import PassContext
@@ -28,6 +28,14 @@ def load_stmap(path: str) -> np.ndarray:
     return st
 
 
+def overscan_needed(st: np.ndarray) -> tuple[int, int, int, int]:
+    """How far (whole pixels: left, top, right, bottom) beyond its frame an ST map (h, w, >= 2; Nuke's convention)
+    reads: the overscan to render so that none of its output is black."""
+    h, w = st.shape[:2]
+    x, y = st[..., 0] * w, (1.0 - st[..., 1]) * h
+    return tuple(int(np.ceil(max(0.0, float(v)))) for v in (-x.min(), -y.min(), x.max() - w, y.max() - h))
+
+
 def _defines(lens) -> tuple[str, ...]:
     return (f"-DUNDISTORT={int(lens.direction == 'undistort')}", f"-DFILTER={int(lens.filter == 'bicubic')}")
 
@@ -36,13 +44,18 @@ class LensDistortionPass(SceneColorPass):
     """``scene_color`` -> ``scene_color`` through the ``lens`` settings' model (Brown-Conrady or 3DE's classic
     radial terms), distorting (``lens.direction = distort``: CG given the plate's lens) or undistorting, or
     through an ST map (``stmap``: the loaded ``lens.stmap``, float32 (h, w, 2)), with per-channel dispersion and
-    a bilinear or bicubic filter; where the model reaches beyond the frame the output is 0. Runs after depth of
+    a bilinear or bicubic filter; where the model reaches beyond the frame the output is 0. ``margins``: the frame
+    is an overscan's data window reaching this far beyond its display window (left, top, right, bottom); the
+    model is centred and normalised on the display window and reads the margins where it reaches beyond it
+    (an ST map is then the display window's, read over the data window at its offset). Runs after depth of
     field and before bloom, with the screen-space lighting already composited (the lens bends the finished
     image)."""
 
-    def __init__(self, settings: GraphicsSettings, stmap: np.ndarray | None = None, name: str | None = None) -> None:
+    def __init__(self, settings: GraphicsSettings, stmap: np.ndarray | None = None,
+                 margins: tuple[int, int, int, int] = (0, 0, 0, 0), name: str | None = None) -> None:
         super().__init__(settings, name)
         self.stmap = stmap
+        self.margins = tuple(int(m) for m in margins)
 
     @property
     def enabled(self) -> bool:
@@ -53,14 +66,18 @@ class LensDistortionPass(SceneColorPass):
         src, dst = ctx.desc("scene_color"), ctx.output_desc("scene_color")
         opts = src.build_defines("SRC") + dst.build_defines("DST") + _defines(lens)
         size = (ctx.width, ctx.height)
-        common = {"src": Buf("scene_color"), "dst": Out("scene_color"), "w": I32(ctx.width), "h": I32(ctx.height)}
+        left, top, right, bottom = self.margins
+        dw, dh = ctx.width - left - right, ctx.height - top - bottom  # the display window
+        win = I4(left, top, dw, dh)
+        common = {"src": Buf("scene_color"), "dst": Out("scene_color"), "w": I32(ctx.width), "h": I32(ctx.height),
+                  "win": win}
         st = self.stmap if self.stmap is not None else (load_stmap(lens.stmap) if lens.stmap else None)
         if st is not None:
-            if st.shape[:2] != (ctx.height, ctx.width):
-                raise InputError(f"the ST map is {st.shape[1]}x{st.shape[0]}; the frame is {ctx.width}x{ctx.height} "
+            if st.shape[:2] != (dh, dw):
+                raise InputError(f"the ST map is {st.shape[1]}x{st.shape[0]}; the frame is {dw}x{dh} "
                                  f"(a map holds one source position per pixel of the frame)")
             args = {"src": common["src"], "st": Const(st.reshape(-1), "ST map"), "dst": common["dst"],
-                    "w": common["w"], "h": common["h"], "dispersion": F32(lens.dispersion)}
+                    "w": common["w"], "h": common["h"], "win": win, "dispersion": F32(lens.dispersion)}
             return [Step("lens_stmap_apply", size, args, kernel_file="lens.cl", options=opts)]
         k1, k2, k3, p1, p2 = lens.coefficients()
         args = {**common, "k1": F32(k1), "k2": F32(k2), "k3": F32(k3), "p1": F32(p1), "p2": F32(p2),

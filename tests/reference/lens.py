@@ -47,11 +47,13 @@ def sample(img, px, py, bicubic):
     return np.where(inside[..., None], out, 0.0)
 
 
-def lens_distortion(img, coefficients, undistort=False, dispersion=0.0, bicubic=True):
-    """The pass on an (h, w, 4) image: out(q) = img(D(q)) undistorting, img(D^-1(q)) distorting."""
+def lens_distortion(img, coefficients, undistort=False, dispersion=0.0, bicubic=True, window=None):
+    """The pass on an (h, w, 4) image: out(q) = img(D(q)) undistorting, img(D^-1(q)) distorting; ``window`` =
+    (ox, oy, dw, dh) the display window the model is centred and normalised on (default: the whole image)."""
     img = np.asarray(img, np.float64)
     h, w = img.shape[:2]
-    cx, cy, radius = w / 2, h / 2, np.hypot(w, h) / 2
+    ox, oy, dw, dh = window or (0, 0, w, h)
+    cx, cy, radius = ox + dw / 2, oy + dh / 2, np.hypot(dw, dh) / 2
     y, x = np.mgrid[0:h, 0:w] + 0.5
     qx, qy = (x - cx) / radius, (y - cy) / radius
     mx, my = brown(qx, qy, *coefficients) if undistort else brown_inverse(qx, qy, *coefficients)
