@@ -23,9 +23,9 @@
 
 #define GLARE_GHOSTS 6
 __constant float GHOST_SCALE[GLARE_GHOSTS] = {-0.5f, -1.25f, 0.6f, -2.0f, 0.3f, -0.25f};
-__constant float4 GHOST_TINT[GLARE_GHOSTS] = {(float4)(0.35f, 0.25f, 0.15f, 0.0f), (float4)(0.10f, 0.20f, 0.35f, 0.0f),
-                                              (float4)(0.15f, 0.30f, 0.15f, 0.0f), (float4)(0.06f, 0.06f, 0.12f, 0.0f),
-                                              (float4)(0.25f, 0.12f, 0.25f, 0.0f), (float4)(0.20f, 0.20f, 0.20f, 0.0f)};
+__constant float4 GHOST_TINT[GLARE_GHOSTS] = {(float4)(0.12f, 0.09f, 0.05f, 0.0f), (float4)(0.04f, 0.07f, 0.12f, 0.0f),
+                                              (float4)(0.05f, 0.10f, 0.05f, 0.0f), (float4)(0.02f, 0.02f, 0.04f, 0.0f),
+                                              (float4)(0.09f, 0.04f, 0.09f, 0.0f), (float4)(0.07f, 0.07f, 0.07f, 0.0f)};
 
 /* bilinear tap of a float4 image; 0 beyond its edge (the taps outside weigh 0) */
 inline float4 clfx_tap0(__global const float4* img, int w, int h, float2 pos)
