@@ -245,7 +245,8 @@ def test_settings_that_name_files_or_code_are_read_only_on_the_page(sess, tmp_pa
     client = TestClient(make_app(sess, "t"))
     fields = {f["name"]: f for f in schema(sess.settings)["fields"]}
     assert {n for n, f in fields.items() if f["readonly"]} == \
-        {"effects.custom", "color_grading.lut_file", "color_management.config", "auto_exposure.shot_analysis"}
+        {"effects.custom", "color_grading.lut_file", "color_management.config", "auto_exposure.shot_analysis",
+         "lens.stmap"}
     with _socket(client) as ws:
         for name, value in (("color_grading.lut_file", "/etc/passwd"), ("color_management.config", "/etc/hosts"),
                             ("effects.custom", [{"path": "/tmp/evil.cl"}])):

@@ -166,7 +166,7 @@ def run_case(name: str, w: int, h: int, gbuffer_path: str | None = None, out_pat
         s.outline_enabled, s.outline_select = True, (2, 3)
         s.bloom_enabled = True
         s.lens.enabled, s.lens.direction, s.lens.filter, s.lens.k1 = True, "undistort", "bilinear", 0.1
-        s.glare.mode, s.glare.threshold = "fog_glow", 0.5
+        s.glare.mode, s.glare.threshold, s.glare.quality = "fog_glow", 0.5, "high"  # a pyramid even at 5x3
         demo(s, drop=("normals", "environment"))
         v = GraphicsSettings()
         set_quality_low(v)

@@ -13,11 +13,14 @@ FOG_LEVELS = 8
 
 
 def fog_levels(width: int, height: int) -> list[tuple[int, int]]:
-    """Sizes of fog glow's pyramid: the frame, then halves (``ceil``) while both sides stay 2 px or more."""
+    """Sizes of fog glow's pyramid: the glare's size, then halves (``ceil``) while both sides stay 2 px or more."""
     levels = [(width, height)]
-    while len(levels) < FOG_LEVELS and min(levels[-1]) >= 4:
+    while len(levels) < FOG_LEVELS:
         w, h = levels[-1]
-        levels.append((-(-w // 2), -(-h // 2)))
+        nxt = (-(-w // 2), -(-h // 2))
+        if min(nxt) < 2:
+            break
+        levels.append(nxt)
     return levels
 
 
