@@ -51,7 +51,7 @@ def _run(runtime, s, color, depth, motion):
 
 
 @pytest.mark.parametrize("kw", [{}, {"shutter": 1.0, "samples": 9, "max_speed": 12.0},
-                                {"min_speed": 6.0, "vector_frames": 0.5}])
+                                {"min_speed": 6.0, "vector_frames": 0.5}, {"position": "trailing"}])
 def test_motion_blur_matches_reference(runtime, kw):
     """Tolerance: 1e-3 on 99.5 % of values (a tap's nearest pixel can round the other way in float32) and 2e-4
     in the mean."""
@@ -59,7 +59,8 @@ def test_motion_blur_matches_reference(runtime, kw):
     s = _settings(**kw)
     mb = s.motion_blur
     got = _run(runtime, s, color, depth, motion)
-    want = ref.motion_blur(color, depth, motion, mb.scale(), mb.min_speed, mb.max_speed, mb.tile(), mb.samples)
+    want = ref.motion_blur(color, depth, motion, mb.scale(), mb.min_speed, mb.max_speed, mb.tile(), mb.samples,
+                           trailing=mb.position == "trailing")
     err = np.abs(got - want)
     assert np.mean(err > 1e-3) <= 0.005 and err.mean() <= 2e-4, (err.max(), err.mean())
     assert np.abs(got - color).max() > 0.2  # it blurred
@@ -106,3 +107,17 @@ def test_motion_blur_without_motion_vectors_names_the_role_and_flag(tmp_path):
 
     with pytest.raises(InputError, match=r"motion blur needs a motion-vector pass.*--motion LAYER"):
         configure_render_graph(RenderGraph(), _settings(), inputs=("scene_color", "depth"))
+
+
+def test_a_trailing_shutter_streaks_behind_what_moves(runtime):
+    w, h = 80, 24
+    color = np.zeros((h, w, 4), np.float32)
+    color[..., 3] = 1.0
+    color[:, 40, :3] = 1.0
+    depth = np.full((h, w), 10.0, np.float32)
+    depth[:, 40] = 5.0
+    motion = np.zeros((h, w, 2), np.float32)
+    motion[:, 40] = (16.0, 0.0)  # moving right: 8 px of streak over the shutter, all of it to the left
+    out = _run(runtime, _settings(samples=32, position="trailing"), color, depth, motion)
+    lit = np.nonzero(out[12, :, 0] > 0.02)[0]
+    assert lit.min() >= 31 and lit.max() <= 41 and lit.min() <= 35, lit

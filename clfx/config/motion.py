@@ -5,6 +5,9 @@ from dataclasses import dataclass
 
 from clfx.config.fields import Validated, setting
 
+#: where the exposure lies: centred on the frame's time, or ending at it
+SHUTTER_POSITIONS = ("centred", "trailing")
+
 
 @dataclass
 class MotionBlur(Validated):
@@ -16,6 +19,9 @@ class MotionBlur(Validated):
                             flag="motion-blur")
     shutter: float = setting(0.5, "the exposure as a fraction of a frame, centred on it (0.5: a 180-degree shutter; "
                              "Blender's Vector Blur 'Factor')", lo=0, hi=4, flag="mb-shutter")
+    position: str = setting("centred", "centred: the exposure is centred on the frame's time (streaks both ways); "
+                            "trailing: it ends there (streaks behind what moves)", kind="choice",
+                            choices=SHUTTER_POSITIONS, flag="mb-shutter-position")
     samples: int = setting(16, "taps along each pixel's neighbourhood's longest motion", lo=2, hi=128,
                            flag="mb-samples")
     min_speed: float = setting(0.0, "streaks shorter than this are not blurred", unit="px", lo=0, hi=1024,

@@ -18,6 +18,9 @@
  *     w_Y = f cone(dist, |v_Y|) + b cone(dist, |v_X|) + 2 cylinder(dist, |v_Y|) cylinder(dist, |v_X|)
  *   (a blurry Y in front of X; X blurry over a background Y; both blurry); the result is sum(w C) / sum(w).
  *   Sky depth counts as 1e9.
+ *   trailing = 1 (a shutter that closes at the frame, [t - shutter, t]): each pixel's streak lies behind it, 2 |v|
+ *   long, so X gathers from ahead of it: t + 1 in place of t (taps over [X, X + 2 vN]), and every |v| above
+ *   (|v_X|, |v_Y|) is its reach 2 |v|.
  */
 #include "clfx_image.h"
 
@@ -96,7 +99,7 @@ inline float mb_cylinder(float r, float s)  /* 1 - smoothstep(0.95 s, 1.05 s, r)
 __kernel void mb_gather(__global const uchar* restrict src, __global const float* restrict depth,
                         __global const float* restrict motion, __global const float* restrict neighbours,
                         __global uchar* restrict dst, int w, int h, int tw, int k, float scale, float min_speed,
-                        float max_speed, int samples, float background, uint seed)
+                        float max_speed, int samples, float background, uint seed, int trailing)
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
@@ -109,19 +112,20 @@ __kernel void mb_gather(__global const uchar* restrict src, __global const float
         return;
     }
     float2 vx = mb_velocity(motion, i, scale, min_speed, max_speed);
-    float lx = length(vx), dx = mb_depth(depth, i, background);
+    float reach = trailing ? 2.0f : 1.0f;  /* a streak's reach from its pixel, in half-streaks */
+    float lx = reach * length(vx), dx = mb_depth(depth, i, background);
     float wsum = 1.0f / fmax(lx, 0.5f);
     float4 sum = cx * wsum;
     float j = clfx_u01(clfx_hash4((uint)x, (uint)y, 0x6d62u, seed)) - 0.5f;
     for (int s = 0; s < samples; ++s) {
-        float t = -1.0f + 2.0f * ((float)s + 0.5f + j) / (float)samples;
+        float t = -1.0f + 2.0f * ((float)s + 0.5f + j) / (float)samples + (trailing ? 1.0f : 0.0f);
         float2 off = vn * t;
         int sx = clamp((int)floor((float)x + 0.5f + off.x), 0, w - 1);
         int sy = clamp((int)floor((float)y + 0.5f + off.y), 0, h - 1);
         int si = sy * w + sx;
         float dist = length(off);
         float dy = mb_depth(depth, si, background);
-        float ly = length(mb_velocity(motion, si, scale, min_speed, max_speed));
+        float ly = reach * length(mb_velocity(motion, si, scale, min_speed, max_speed));
         float wy = mb_front(dy, dx) * mb_cone(dist, ly) + mb_front(dx, dy) * mb_cone(dist, lx) +
                    2.0f * mb_cylinder(dist, ly) * mb_cylinder(dist, lx);
         sum += wy * clfx_load(src, si, SRC_CH, SRC_HALF);

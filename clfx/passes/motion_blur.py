@@ -45,6 +45,7 @@ class MotionBlurPass(SceneColorPass):
                  {"src": Buf("scene_color"), "depth": Buf("depth"), "motion": Buf("motion"),
                   "neighbours": Buf("mb_neighbours"), "dst": Out("scene_color"), "w": w, "h": h, "tw": I32(tw),
                   "k": I32(k), **speed, "samples": I32(mb.samples),
-                  "background": F32(self.settings.background_depth), "seed": U32(self.settings.noise_seed)},
+                  "background": F32(self.settings.background_depth), "seed": U32(self.settings.noise_seed),
+                  "trailing": I32(int(mb.position == "trailing"))},
                  kernel_file="motion_blur.cl", options=opts),
         ]

@@ -21,7 +21,8 @@ def _longest(blocks):
     return np.take_along_axis(blocks, k[..., None, None], axis=-2)[..., 0, :]
 
 
-def motion_blur(color, depth, motion, scale, min_speed, max_speed, tile, samples, background=1e9, seed=0):
+def motion_blur(color, depth, motion, scale, min_speed, max_speed, tile, samples, background=1e9, seed=0,
+                trailing=False):
     color = np.asarray(color, np.float64)
     h, w = depth.shape
     v = velocities(motion, scale, min_speed, max_speed)
@@ -37,7 +38,8 @@ def motion_blur(color, depth, motion, scale, min_speed, max_speed, tile, samples
     d = np.where((d >= background) | ~(d > 0), 1e9, d)
     y, x = np.mgrid[0:h, 0:w]
     vn = neighbours[y // tile, x // tile]
-    lx = np.linalg.norm(v, axis=-1)
+    reach = 2.0 if trailing else 1.0  # a streak's reach from its pixel, in half-streaks
+    lx = reach * np.linalg.norm(v, axis=-1)
     wsum = 1.0 / np.maximum(lx, 0.5)
     acc = color * wsum[..., None]
     jit = u01(hash4(x, y, 0x6D62, seed)) - 0.5
@@ -55,7 +57,7 @@ def motion_blur(color, depth, motion, scale, min_speed, max_speed, tile, samples
         return np.where(s > 0, 1 - t * t * (3 - 2 * t), (r <= 0).astype(np.float64))
 
     for i in range(samples):
-        t = -1 + 2 * (i + 0.5 + jit) / samples
+        t = -1 + 2 * (i + 0.5 + jit) / samples + (1.0 if trailing else 0.0)
         off = vn * t[..., None]
         sx = np.clip(np.floor(x + 0.5 + off[..., 0]).astype(np.int64), 0, w - 1)
         sy = np.clip(np.floor(y + 0.5 + off[..., 1]).astype(np.int64), 0, h - 1)
