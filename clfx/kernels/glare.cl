@@ -27,18 +27,17 @@ __constant float4 GHOST_TINT[GLARE_GHOSTS] = {(float4)(0.12f, 0.09f, 0.05f, 0.0f
                                               (float4)(0.05f, 0.10f, 0.05f, 0.0f), (float4)(0.02f, 0.02f, 0.04f, 0.0f),
                                               (float4)(0.09f, 0.04f, 0.09f, 0.0f), (float4)(0.07f, 0.07f, 0.07f, 0.0f)};
 
-/* bilinear tap of a float4 image; 0 beyond its edge (the taps outside weigh 0) */
+/* bilinear tap of a float4 image; 0 beyond its edge (the taps outside weigh 0: their row or column weight is
+ * zeroed and their index clamped, so there is no branch per tap) */
 inline float4 clfx_tap0(__global const float4* img, int w, int h, float2 pos)
 {
     float x = pos.x - 0.5f, y = pos.y - 0.5f;
     float bx = floor(x), by = floor(y), fx = x - bx, fy = y - by;
-    float4 acc = (float4)(0.0f);
-    for (int k = 0; k < 4; ++k) {
-        int tx = (int)bx + (k & 1), ty = (int)by + (k >> 1);
-        float wk = ((k & 1) ? fx : 1.0f - fx) * ((k >> 1) ? fy : 1.0f - fy);
-        if (tx >= 0 && ty >= 0 && tx < w && ty < h) acc += wk * img[ty * w + tx];
-    }
-    return acc;
+    int x0 = (int)bx, y0 = (int)by, x1 = x0 + 1, y1 = y0 + 1;
+    float wx0 = (x0 >= 0 && x0 < w) ? 1.0f - fx : 0.0f, wx1 = (x1 >= 0 && x1 < w) ? fx : 0.0f;
+    float wy0 = (y0 >= 0 && y0 < h) ? 1.0f - fy : 0.0f, wy1 = (y1 >= 0 && y1 < h) ? fy : 0.0f;
+    int cx0 = clamp(x0, 0, w - 1), cx1 = clamp(x1, 0, w - 1), r0 = clamp(y0, 0, h - 1) * w, r1 = clamp(y1, 0, h - 1) * w;
+    return wy0 * (wx0 * img[r0 + cx0] + wx1 * img[r0 + cx1]) + wy1 * (wx0 * img[r1 + cx0] + wx1 * img[r1 + cx1]);
 }
 
 inline float3 glare_highlight(float4 c, float threshold, float smoothness, float maximum)
@@ -74,9 +73,9 @@ __kernel void glare_streak(__global const float4* restrict src, __global float4*
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= w || y >= h) return;
     float2 p = (float2)((float)x + 0.5f, (float)y + 0.5f);
-    float4 acc = (float4)(0.0f);
-    float wk = 1.0f, wsum = 0.0f;
-    for (int k = 0; k < 4; ++k) {
+    float4 acc = src[y * w + x];  /* k = 0: the pixel itself */
+    float wk = wgt, wsum = 1.0f;
+    for (int k = 1; k < 4; ++k) {
         acc += wk * clfx_tap0(src, w, h, p + stride * (float)k);
         wsum += wk;
         wk *= wgt;
