@@ -26,7 +26,7 @@ LAYERS = {"graph.py": "graph", "plan.py": "plan", "pipeline.py": "pipeline", "an
           "settings.py": "config",
           "errors.py": "core", "files.py": "core", "limits.py": "core", "gbuffer.py": "core", "color.py": "core",
           "custom_effects.py": "core", "camera.py": "core", "presets.py": "core", "sequence.py": "core",
-          "cryptomatte.py": "core", "chunks.py": "core", "dask_client.py": "cluster"}
+          "cryptomatte.py": "core", "chunks.py": "core", "dask_client.py": "cluster", "farm.py": "job"}
 #: packages that are one layer each
 PACKAGES = ("passes", "device", "cli", "config", "io", "tune")
 #: what each layer may import (besides itself and the standard library / third-party packages); every layer but

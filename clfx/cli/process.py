@@ -1,9 +1,11 @@
 """``clfx process`` (frames and sequences, here or on a cluster) and ``clfx farm`` (a render farm's task list)."""
 from __future__ import annotations
 
+import getpass
 import json
 import logging
 import sys
+from pathlib import Path
 
 import click
 import cloup
@@ -21,8 +23,10 @@ from clfx.cli.options import (
     table_option,
 )
 from clfx.cli.report import RunReporter, run_summary
-from clfx.cli.shot import implicit_analysis
+from clfx.cli.shot import analysis_path, implicit_analysis
 from clfx.errors import SettingsError
+from clfx.farm import FARM_FORMATS, farm_job, opencue_outline, opencue_spec, write_openjd_bundle
+from clfx.files import write_file_atomically
 from clfx.sequence import parse_frames
 
 log = logging.getLogger("clfx")
@@ -152,14 +156,25 @@ def process(inputs, output, frames_spec, frame, chunk_spec, contact_sheet, json_
 
 
 @cli.command(section=PROCESSING, context_settings={"ignore_unknown_options": True, "allow_extra_args": True},
-             help="Print a render farm's task list for a shot as JSON: one task per chunk, with its frame range and "
-                  "the exact `clfx process` command to run. Give the process arguments after `--`, with --frames: "
+             help="A render farm's job for a shot. --format json (the default) prints the task list: one task per "
+                  "chunk, with its frame range and the exact `clfx process` command. --format openjd writes an Open "
+                  "Job Description bundle (--bundle DIR; AWS Deadline Cloud, `openjd run`), --format opencue an "
+                  "OpenCue job (--spec FILE, or --submit to a Cuebot): a shot analysis step when the run needs one, "
+                  "then the chunks after it. Give the process arguments after `--`, with --frames: "
                   "clfx farm --chunk-size 10 -- shot.%04d.exr -o out.%04d.png --frames 1001-1100 --ssao")
 @click.option("--chunk-size", type=click.IntRange(1, 1000000), default=None, help="frames per task (default 10)")
 @click.option("--tasks", type=click.IntRange(1, 1000000), default=None,
               help="split the range into this many near-equal tasks instead (the --chunk K/N split)")
+@click.option("--format", "fmt", type=click.Choice(FARM_FORMATS), default="json", show_default=True,
+              help="json: the task list; openjd: a job bundle; opencue: an OpenCue job (clfx[farm])")
+@click.option("--bundle", default=None, help="openjd: the job bundle folder to write")
+@click.option("--spec", default=None, help="opencue: write the job specification XML (what PyOutline submits) here")
+@click.option("--show", default="clfx", show_default=True, help="opencue: the show")
+@click.option("--shot", default=None, help="opencue: the shot (default: the output's name)")
+@click.option("--submit", is_flag=True, help="opencue: submit the job to the Cuebot of PyOutline's configuration")
 @click.argument("process_args", nargs=-1, type=click.UNPROCESSED)
-def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...]) -> None:
+def farm(chunk_size: int | None, tasks: int | None, fmt: str, bundle: str | None, spec: str | None, show: str,
+         shot: str | None, submit: bool, process_args: tuple[str, ...]) -> None:
     if chunk_size and tasks:
         raise SettingsError("give --chunk-size or --tasks, not both")
     args = list(process_args)
@@ -173,9 +188,46 @@ def farm(chunk_size: int | None, tasks: int | None, process_args: tuple[str, ...
         raise SettingsError("the process arguments of clfx farm must not hold --chunk, --scheduler or --cluster")
     kw = {k: v for k, v in params.items() if k not in ("inputs", "output", "frames_spec", "frame", "chunk_spec",
                                                         "contact_sheet", "json_lines")}
+    if fmt != "json":
+        _export(fmt, params, load(kw), chunk_size, tasks, bundle, spec, show, shot, submit)
+        return
     settings = load(kw).settings
     ae = settings.auto_exposure
     if (ae.enabled or settings.temporal.enabled) and not ae.shot_analysis:  # each task would meter its own frames
         raise SettingsError(f"--{'auto-exposure' if ae.enabled else 'temporal'} on a farm needs --shot-analysis: run "
                             "clfx analyze on the whole shot first, so that every task meters it alike")
     click.echo(json.dumps(farm_tasks(args, params["frames_spec"], chunk_size, tasks), indent=1))
+
+
+def _export(fmt: str, params: dict, cfg, chunk_size: int | None, tasks: int | None, bundle: str | None,
+            spec: str | None, show: str, shot: str | None, submit: bool) -> None:
+    """``clfx farm --format openjd|opencue``: the job, checked, then written (or submitted)."""
+    if fmt == "openjd" and not bundle:
+        raise SettingsError("--format openjd needs --bundle DIR (the job bundle folder to write)")
+    if fmt == "opencue" and not (spec or submit):
+        raise SettingsError("--format opencue needs --spec FILE (the job specification to write) or --submit")
+    if fmt == "json" or (fmt == "openjd" and (spec or submit)) or (fmt == "opencue" and bundle):
+        raise SettingsError(f"--format {fmt} takes " + ("--bundle" if fmt == "openjd" else "--spec or --submit"))
+    n = len(parse_frames(params["frames_spec"]))
+    size = chunk_size or (-(-n // tasks) if tasks else None)
+    job = farm_job(params, cfg, size, analysis_path)
+    if fmt == "openjd":
+        folder = write_openjd_bundle(job, bundle)
+        steps = "Analyze, then Render" if job.analyze else "Render"
+        click.echo(f"clfx: wrote the OpenJD job bundle {folder} ({steps}: {n} frames in chunks of {job.chunk_size}); "
+                   f"run it with: openjd run {folder / 'template.yaml'} -p file://{folder / 'job_parameters.json'}",
+                   err=True)
+        return
+    # the job's configuration: beside the specification, or (submitted alone) beside the output
+    conf = (Path(spec).absolute().parent if spec else Path(job.output).parent) / "clfx.toml"
+    ol = opencue_outline(job, str(conf), show, shot or job.name.split()[-1], getpass.getuser())
+    text = opencue_spec(ol)
+    write_file_atomically(conf, job.config_text)
+    if spec:
+        write_file_atomically(spec, text)
+        click.echo(f"clfx: wrote the OpenCue job {spec} and its configuration {conf}", err=True)
+    if submit:
+        # (here: PyOutline is the optional clfx[farm] extra)
+        import outline.cuerun
+
+        outline.cuerun.launch(ol, use_pycuerun=False)
