@@ -13,7 +13,7 @@ import json
 import logging
 import os
 import shlex
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from clfx.config import IoOptions
@@ -43,8 +43,6 @@ class FarmJob:
     camera: str | None
     analyze: bool
     analysis: str | None
-    retries: int = 2
-    notes: list[str] = field(default_factory=list)
 
     @property
     def frames_text(self) -> str:
