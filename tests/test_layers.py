@@ -345,3 +345,14 @@ def test_function_level_imports_say_why():
                     if isinstance(n, (ast.Import, ast.ImportFrom)) and not _reasoned(lines, n, guarded):
                         offenders.append(f"{p.relative_to(ROOT)}:{n.lineno}: {lines[n.lineno - 1].strip()}")
     assert not offenders, "imports inside functions without a reason:\n" + "\n".join(sorted(set(offenders)))
+
+
+def test_the_command_line_loads_neither_openimageio_nor_pyopencl_for_help():
+    """``clfx --help`` and a usage error stay quick: importing the CLI (every command registered) loads neither
+    OpenImageIO nor pyopencl; the commands import them when they run."""
+    import subprocess
+    import sys
+
+    code = "import sys, clfx.cli; print('OpenImageIO' in sys.modules, 'pyopencl' in sys.modules)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0 and r.stdout.split() == ["False", "False"], r.stdout + r.stderr

@@ -74,11 +74,17 @@ def analyze(shot: str, output: str, frames: str | None, camera: str | None, skip
     cfg = load_config(config_path, flags=Flags(settings=given))
     m = cfg.settings.auto_exposure.check()
     rt = Runtime.create(device or cfg.io.device)
+    # (here: the job module brings OpenImageIO, which loads when the command runs, not for --help)
+    from clfx.job import read_request
+
+    # the frames are read as a job of this configuration reads them ([io] preset, channel names, overscan), so
+    # that a farm job's analysis step meters what a local clfx process meters
+    request = dataclasses.replace(read_request(cfg.settings, cfg.io), require=("color",), camera_needed=False)
 
     def read(f: int):
         if not Path(pat.path(f)).exists():
             raise FileNotFoundError(pat.path(f))
-        fr = read_frame([pat.path(f)], require=("color",), camera_needed=False)
+        fr = read_frame([pat.path(f)], request)
         c2w = None
         if cams is not None:
             cam = Camera.from_json(cams.path(f), fr.color.shape[1], fr.color.shape[0])

@@ -6,7 +6,6 @@ import numpy as np
 
 from clfx.errors import InputError, shown
 from clfx.graph import F32, I4, I32, Buf, Const, Out, Pass, Resource, Step
-from clfx.io import read_image_file
 from clfx.passes.inplace import SceneColorPass
 from clfx.plan import PassContext
 from clfx.settings import GraphicsSettings
@@ -15,6 +14,9 @@ from clfx.settings import GraphicsSettings
 def load_stmap(path: str) -> np.ndarray:
     """An ST map file's (R, G) as float32 (h, w, 2), refused in one line when it has no R and G or holds a value
     that is not finite (NaN and infinity have no source position)."""
+    # (here: OpenImageIO loads when a map is read, not for clfx --help)
+    from clfx.io import read_image_file
+
     f = read_image_file(path)
     found = f.find(["R", "G"])
     if found is None:
