@@ -89,3 +89,17 @@ def test_glare_is_culled_when_off(runtime):
     g.add_pass(GlarePass(GraphicsSettings()))
     g.add_output("scene_color")
     assert "GlarePass" not in [p.name for p in g.compile(runtime, 8, 8).plan.passes]
+
+
+def test_the_new_effects_have_tune_page_controls():
+    """The tune page's schema (made from the settings' fields) has a panel for motion blur, the lens and glare,
+    with their choices and ranges; the ST map, a file, is read-only there."""
+    from clfx.tune.schema import schema
+
+    doc = schema(GraphicsSettings())
+    assert {"Motion blur", "Lens", "Glare"} <= set(doc["groups"])
+    fields = {f["name"]: f for f in doc["fields"]}
+    for name in ("motion_blur.shutter", "motion_blur.position", "lens.k1", "lens.direction", "glare.mode",
+                 "glare.fade"):
+        assert name in fields, name
+    assert fields["lens.stmap"]["readonly"] and not fields["lens.k1"]["readonly"]
