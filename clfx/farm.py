@@ -115,10 +115,10 @@ def farm_job(params: dict, cfg, chunk_size: int | None, analysis_name) -> FarmJo
 
 
 def analyze_args(job: FarmJob, config: str, frames: str | None = None) -> list[str]:
-    """``clfx analyze``'s arguments for the shot (the first input is the one metered), over ``frames`` (default:
-    the job's)."""
-    args = ["analyze", _spec_path(job.inputs[0])[1], "-o", job.analysis, "--frames", frames or job.frames_text,
-            "--config", config]
+    """``clfx analyze``'s arguments for the shot, over ``frames`` (default: the job's): it meters the first input
+    that holds the colour (one without a role, or ``color=``)."""
+    colour = next((p for role, p in map(_spec_path, job.inputs) if role in ("", "color=")), _spec_path(job.inputs[0])[1])
+    args = ["analyze", colour, "-o", job.analysis, "--frames", frames or job.frames_text, "--config", config]
     return args + (["--camera", job.camera] if job.camera else [])
 
 
