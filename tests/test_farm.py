@@ -125,6 +125,8 @@ def test_a_run_without_shot_features_has_no_analysis_step_and_a_given_analysis_i
     plain = [a for a in _args(shot, "p") if a not in ("--auto-exposure", "--temporal")]
     r = clfx("farm", "--format", "openjd", "--bundle", tmp_path / "b1", "--", *plain)
     assert r.returncode == 0, r.stderr
+    c = _openjd("check", tmp_path / "b1" / "template.yaml")
+    assert c.returncode == 0 and "passes validation" in c.stdout, c.stdout + c.stderr
     steps = json.loads((tmp_path / "b1" / "template.yaml").read_text())["steps"]
     assert [s["name"] for s in steps] == ["Render"] and "--shot-analysis" not in steps[0]["script"]["actions"]["onRun"]["args"]
     analysis = shot / "local" / "o.analysis.json"
@@ -133,6 +135,7 @@ def test_a_run_without_shot_features_has_no_analysis_step_and_a_given_analysis_i
     r = clfx("farm", "--format", "openjd", "--bundle", tmp_path / "b2", "--", *_args(shot, "q"), "--shot-analysis",
              analysis)
     assert r.returncode == 0, r.stderr
+    assert _openjd("check", tmp_path / "b2" / "template.yaml").returncode == 0
     steps = json.loads((tmp_path / "b2" / "template.yaml").read_text())["steps"]
     args = steps[0]["script"]["actions"]["onRun"]["args"]
     assert [s["name"] for s in steps] == ["Render"] and str(analysis) in " ".join(args).replace(
