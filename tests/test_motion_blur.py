@@ -75,7 +75,9 @@ def test_no_motion_and_a_flat_colour_leave_the_frame_unchanged(runtime):
     np.testing.assert_allclose(moved, flat, atol=1e-5)
 
 
-def test_a_moving_line_spreads_over_its_streak(runtime):
+def _line():
+    """A white vertical line at x = 40 of an 80x24 black frame, nearer than the rest, moving 16 px a frame to the
+    right (shutter 0.5: an 8 px streak)."""
     w, h = 80, 24
     color = np.zeros((h, w, 4), np.float32)
     color[..., 3] = 1.0
@@ -83,7 +85,12 @@ def test_a_moving_line_spreads_over_its_streak(runtime):
     depth = np.full((h, w), 10.0, np.float32)
     depth[:, 40] = 5.0
     motion = np.zeros((h, w, 2), np.float32)
-    motion[:, 40] = (16.0, 0.0)  # 16 px a frame; shutter 0.5: an 8 px streak, 4 px either side
+    motion[:, 40] = (16.0, 0.0)
+    return color, depth, motion
+
+
+def test_a_moving_line_spreads_over_its_streak(runtime):
+    color, depth, motion = _line()  # centred: 4 px either side
     out = _run(runtime, _settings(samples=32), color, depth, motion)
     row = out[12, :, 0]
     lit = np.nonzero(row > 0.02)[0]
@@ -110,14 +117,7 @@ def test_motion_blur_without_motion_vectors_names_the_role_and_flag(tmp_path):
 
 
 def test_a_trailing_shutter_streaks_behind_what_moves(runtime):
-    w, h = 80, 24
-    color = np.zeros((h, w, 4), np.float32)
-    color[..., 3] = 1.0
-    color[:, 40, :3] = 1.0
-    depth = np.full((h, w), 10.0, np.float32)
-    depth[:, 40] = 5.0
-    motion = np.zeros((h, w, 2), np.float32)
-    motion[:, 40] = (16.0, 0.0)  # moving right: 8 px of streak over the shutter, all of it to the left
+    color, depth, motion = _line()  # moving right: the 8 px of streak all to the left
     out = _run(runtime, _settings(samples=32, position="trailing"), color, depth, motion)
     lit = np.nonzero(out[12, :, 0] > 0.02)[0]
     assert lit.min() >= 31 and lit.max() <= 41 and lit.min() <= 35, lit

@@ -29,7 +29,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -183,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     from clfx.passes.lens import LensDistortionPass
     from clfx.passes.motion_blur import MotionBlurPass
     from clfx.settings import GraphicsSettings
-    from tools.blender_peer import _clfx_ms
+    from tools.blender_peer import _clfx_ms, run_blender
 
     rt = Runtime.create(a.device)
     threads = a.threads or rt.info.compute_units
@@ -196,14 +195,11 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(tmp)
         f = frame(rt, w, h, a.speed, folder)
         for _round in range(a.rounds):
-            r = subprocess.run([a.blender_python, "-c", _BLENDER, tmp, str(w), str(h), str(threads), str(a.runs),
-                                str(a.samples), str(a.distortion)], capture_output=True, text=True, timeout=3600)
-            line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CLFX_BLENDER ")), None)
-            if line is None:
-                print(f"blender_effects: Blender did not run ({a.blender_python}): {r.stderr.strip()[-400:]}",
-                      file=sys.stderr)
+            got = run_blender(a.blender_python, _BLENDER, [tmp, w, h, threads, a.runs, a.samples, a.distortion],
+                              "blender_effects")
+            if got is None:
                 return 2
-            bl_rounds.append(json.loads(line.split(" ", 1)[1]))
+            bl_rounds.append(got)
             if _round == 0:
                 blender = {m: _read(folder / f"blender_{m}.exr") for m in bl_rounds[0] if m not in ("version", "none")}
                 src_px = np.stack([blender["lens_coords"][..., 0] * w, blender["lens_coords"][..., 1] * h], -1)

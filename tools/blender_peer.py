@@ -76,6 +76,17 @@ print("CLFX_BLENDER " + json.dumps({"version": bpy.app.version_string, **result}
 """
 
 
+def run_blender(python: str, script: str, args: list, tool: str) -> dict | None:
+    """``script`` (printing one ``CLFX_BLENDER {json}`` line) in the Python that has bpy; its JSON, or None after
+    saying on stderr why Blender did not run."""
+    r = subprocess.run([python, "-c", script, *map(str, args)], capture_output=True, text=True, timeout=3600)
+    line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CLFX_BLENDER ")), None)
+    if line is None:
+        print(f"{tool}: Blender did not run ({python}): {r.stderr.strip()[-400:]}", file=sys.stderr)
+        return None
+    return json.loads(line.split(" ", 1)[1])
+
+
 def _demo_frame(rt, w: int, h: int, folder: Path) -> dict[str, np.ndarray]:
     """The demo G-buffer's colour and depth, and both as EXR for Blender (sky 1e10 deep, as Cycles writes it)."""
     import OpenImageIO as oiio
@@ -143,14 +154,11 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory(prefix="clfx-blender-peer-") as tmp:
             frame = _demo_frame(rt, w, h, Path(tmp))
             for _round in range(a.rounds):
-                r = subprocess.run([a.blender_python, "-c", _BLENDER, tmp, str(w), str(h), str(threads),
-                                    str(a.runs), str(a.blur_max)], capture_output=True, text=True, timeout=3600)
-                line = next((ln for ln in r.stdout.splitlines() if ln.startswith("CLFX_BLENDER ")), None)
-                if line is None:
-                    print(f"clfx blender_peer: Blender did not run ({a.blender_python}): {r.stderr.strip()[-300:]}",
-                          file=sys.stderr)
+                got = run_blender(a.blender_python, _BLENDER, [tmp, w, h, threads, a.runs, a.blur_max],
+                                  "clfx blender_peer")
+                if got is None:
                     return 2
-                bl_rounds.append(json.loads(line.split(" ", 1)[1]))
+                bl_rounds.append(got)
                 clfx_rounds.setdefault("bloom", []).append(
                     _clfx_ms(rt, frame, w, h, [BloomPass(s)], "bloom", a.runs))
                 for label, d in dofs:
