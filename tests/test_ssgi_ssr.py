@@ -317,6 +317,25 @@ def test_ssr_blur_matches_reference_and_respects_depth_steps(runtime):
     np.testing.assert_array_equal(out["ssr"], raw)
 
 
+@pytest.mark.parametrize("separable", [True, False])
+def test_the_ssr_blur_keeps_misses_missed(runtime, separable):
+    """A pixel whose own ray found nothing keeps confidence 0 among hits (the blur smooths reflections, it does not
+    spread them past their edge: that made false hits); its hit neighbours keep theirs."""
+    h, w = 21, 33
+    depth = np.full((h, w), 10.0, np.float32)
+    normals = np.zeros((h, w, 4), np.float32)
+    normals[..., 2] = 1
+    raw = np.zeros((h, w, 4), np.float32)
+    raw[..., :3], raw[..., 3] = 0.5, 1.0
+    raw[8:13, 15:18, 3] = 0.0  # a hole of misses
+    s = _settings(bilateral_separable=separable)
+    out, _ = run_passes(runtime, [SsrBlurPass(s)], {"ssr_raw": raw, "depth": depth, "normals": normals},
+                        outputs=("ssr",))
+    conf = out["ssr"][..., 3]
+    assert conf[8:13, 15:18].max() == 0.0
+    assert conf[7, 16] > 0.5 and conf[10, 14] > 0.5 and conf[0, 0] == pytest.approx(1.0)
+
+
 def test_ssgi_and_ssr_are_deterministic(runtime):
     gb, cam = demo_gbuffer(runtime, 40, 24)
     s = _settings()

@@ -16,7 +16,8 @@
  *   0 - scalar (SSAO visibility); sky centres keep their value (1)
  *   1 - RGB (SSGI light), alpha copied; sky centres -> 0
  *   2 - SSR (rgb, confidence): rgb is averaged with weight x confidence (unhit taps do not darken the
- *       colour), confidence with the plain weight; sky centres -> 0
+ *       colour), confidence with the plain weight where the centre's own is above 0 (a miss stays a miss: the
+ *       blur does not spread a reflection past its edge, which made false hits); sky centres -> 0
  *
  * The edge blur (bilateral_edges, the default): bilateral_edge_weights computes, once per pixel p, the weight
  * of the edge to its right neighbour and to the one below (the same depth and normal terms for the pair, the
@@ -89,7 +90,9 @@ inline void bilateral_add(float4 v, float wgt, float4* acc, float* wsum, float* 
     *wsum += wgt;
 }
 
-/* The blurred value from the sums (the centre where nothing counted). */
+/* The blurred value from the sums (the centre where nothing counted). BLUR_MODE 2: a centre of confidence 0
+ * keeps it (a pixel whose own ray found nothing is not given its neighbours' reflections: the blur smooths the
+ * hits, it does not spread them past a reflection's edge). */
 inline float4 bilateral_result(float4 acc, float wsum, float csum, float4 centre)
 {
 #if BLUR_MODE == 0
@@ -97,7 +100,8 @@ inline float4 bilateral_result(float4 acc, float wsum, float csum, float4 centre
 #elif BLUR_MODE == 1
     return wsum > 0.0f ? (float4)(acc.xyz / wsum, centre.w) : centre;
 #else
-    return wsum > 0.0f ? (float4)(csum > 0.0f ? acc.xyz / csum : (float3)(0.0f), acc.w / wsum) : centre;
+    return wsum > 0.0f ? (float4)(csum > 0.0f ? acc.xyz / csum : (float3)(0.0f), centre.w > 0.0f ? acc.w / wsum : 0.0f)
+                       : centre;
 #endif
 }
 

@@ -125,7 +125,7 @@ class SsgiBlurPass(BilateralBlurPass):
 
 class SsrBlurPass(BilateralBlurPass):
     """7x7 bilateral blur of ``ssr_raw`` -> ``ssr`` (sigma 1.5, taps within 5 % relative depth, normal power
-    16, colour weighted by confidence); sky pixels 0."""
+    16, colour weighted by confidence; a pixel of confidence 0 keeps it: a miss stays a miss); sky pixels 0."""
 
     switch = "ssr_enabled"
     label = "SSR"

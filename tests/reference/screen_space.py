@@ -391,7 +391,8 @@ def bilateral(src, depth, normals, radius, depth_k=0.05, depth_hard=False, norma
 
 def _blur_result(acc, wsum, csum, src, mode):
     """The blurred value from the weighted sums (bilateral.cl, bilateral_result): mode 0 the mean, 1 the mean
-    with src's alpha, 2 colour over the confidence-weighted sum and confidence over the plain one."""
+    with src's alpha, 2 colour over the confidence-weighted sum and confidence over the plain one (0 where src's
+    own confidence is 0)."""
     ws = np.where(wsum > 0, wsum, 1.0)[..., None]
     if mode == 0:
         return acc / ws
@@ -402,7 +403,7 @@ def _blur_result(acc, wsum, csum, src, mode):
     out = np.empty_like(src)
     cs = np.where(csum > 0, csum, 1.0)
     out[..., :3] = np.where((csum > 0)[..., None], acc[..., :3] / cs[..., None], 0.0)
-    out[..., 3] = acc[..., 3] / ws[..., 0]
+    out[..., 3] = np.where(src[..., 3] > 0, acc[..., 3] / ws[..., 0], 0.0)  # a miss stays a miss
     return out
 
 
