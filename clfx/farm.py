@@ -9,10 +9,10 @@ worker's environment (``CLFX_DEVICE``). docs/farm.md says how to submit each.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
-import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +21,7 @@ from clfx.config.toml import config_toml
 from clfx.errors import InputError, SettingsError, shown
 from clfx.files import write_file_atomically
 from clfx.sequence import frame_set_text, has_frame_token, parse_frames, pattern
+from clfx.shot import analysis_path, output_stem
 
 #: the export formats of ``clfx farm --format`` (json: the task list)
 FARM_FORMATS = ("json", "openjd", "opencue")
@@ -48,6 +49,15 @@ class FarmJob:
     def frames_text(self) -> str:
         return frame_set_text(self.frames)
 
+    @property
+    def input_dir(self) -> str:
+        """The folder that holds every input (their common parent)."""
+        return os.path.commonpath([str(Path(_spec_path(i)[1]).parent) for i in self.inputs])
+
+    @property
+    def output_dir(self) -> str:
+        return str(Path(self.output).parent)
+
 
 def _absolute(path: str) -> str:
     return str(Path(path).expanduser().absolute())
@@ -61,14 +71,14 @@ def _spec_path(spec: str) -> tuple[str, str]:
     return "", spec
 
 
-def farm_job(params: dict, cfg, chunk_size: int | None, analysis_name) -> FarmJob:
+def farm_job(params: dict, cfg, chunk_size: int | None) -> FarmJob:
     """The job of ``clfx process`` ``params`` (click's parsed arguments) under the merged configuration ``cfg``,
     checked before anything is written: the output has a frame token, every input has every frame, and the run
     is one a chunk can do (no contact sheet, no cluster, no --chunk)."""
     frames = parse_frames(params["frames_spec"])
     output = params["output"]
     if not has_frame_token(output):
-        raise SettingsError(f"-o {output}: a farm job's output needs a frame token (e.g. out.%04d.exr), so that every "
+        raise SettingsError(f"-o {shown(output)}: a farm job's output needs a frame token (e.g. out.%04d.exr), so that every "
                             f"task writes its own frames")
     if params.get("contact_sheet"):
         raise SettingsError("--contact-sheet is made from a whole run; a farm job's chunks cannot make it")
@@ -92,10 +102,9 @@ def farm_job(params: dict, cfg, chunk_size: int | None, analysis_name) -> FarmJo
         raise InputError(f"--shot-analysis {shown(given)}: no such file")
     io = cfg.io
     camera = _absolute(io.camera) if io.camera else None
-    kept = {f.name: getattr(io, f.name) for f in io.__dataclass_fields__.values() if f.name not in WORKER_OPTIONS}
-    kept.update(camera=camera, environment=_absolute(io.environment) if io.environment else None,
-                skip_existing=True)
-    job_io = IoOptions(**kept)
+    defaults = IoOptions()
+    job_io = dataclasses.replace(io, camera=camera, environment=_absolute(io.environment) if io.environment else None,
+                                 skip_existing=True, **{k: getattr(defaults, k) for k in WORKER_OPTIONS})
     settings = s.copy()  # the job's own: its file paths made absolute, its analysis named by the command line
     for dotted in ("color_grading.lut_file", "lens.stmap"):
         group, name = dotted.split(".")
@@ -105,11 +114,10 @@ def farm_job(params: dict, cfg, chunk_size: int | None, analysis_name) -> FarmJo
     cm = settings.color_management
     if cm.config and not str(cm.config).startswith("ocio://"):
         cm.config = _absolute(cm.config)
-    analysis = _absolute(given) if given else (str(analysis_name(_absolute(output))) if needs else None)
+    analysis = _absolute(given) if given else (str(analysis_path(_absolute(output))) if needs else None)
     settings.auto_exposure.shot_analysis = None  # the command line names it: the step's own file
     size = chunk_size or 10
-    name = Path(output).name.split("%")[0].split("#")[0].rstrip("._-") or "shot"
-    return FarmJob(name=f"clfx {name}", inputs=inputs, output=_absolute(output), frames=frames, chunk_size=size,
+    return FarmJob(name=f"clfx {output_stem(output)}", inputs=inputs, output=_absolute(output), frames=frames, chunk_size=size,
                    config_text=config_toml(settings, job_io, only_changes=True), camera=camera,
                    analyze=bool(needs and not given), analysis=analysis)
 
@@ -136,8 +144,7 @@ def openjd_template(job: FarmJob, folder: Path) -> dict:
     them) and the clfx command; an Analyze step when the job needs one and a Render step over chunks of the
     frames that depends on it."""
     cfg = "{{Param.JobDir}}/clfx.toml"
-    in_dir = os.path.commonpath([str(Path(_spec_path(i)[1]).parent) for i in job.inputs])
-    out_dir = str(Path(job.output).parent)
+    in_dir, out_dir = job.input_dir, job.output_dir
 
     def mapped(path: str) -> str:  # a path under the input or output folder, through its job parameter
         p = str(path)
@@ -194,23 +201,21 @@ def check_openjd(template: dict) -> None:
         raise SettingsError(f"the OpenJD template does not validate: {exc}") from None
 
 
-def write_openjd_bundle(job: FarmJob, folder: str | Path, validate: bool = True) -> Path:
+def write_openjd_bundle(job: FarmJob, folder: str | Path) -> Path:
     """A job bundle folder: template.yaml (JSON, which is YAML), Deadline Cloud's parameter_values.yaml and
     asset_references.yaml, job_parameters.json (the same values for ``openjd run -p file://...``) and the job's
     clfx.toml; each file written whole or not at all. Returns the folder."""
     folder = Path(folder).absolute()
     template = openjd_template(job, folder)
-    if validate:
-        check_openjd(template)
+    check_openjd(template)
     folder.mkdir(parents=True, exist_ok=True)
-    in_dir = os.path.commonpath([str(Path(_spec_path(i)[1]).parent) for i in job.inputs])
     # Deadline Cloud's bundle files: the parameter values a submission starts from, and the folders it reads
     # and writes (its job attachments)
-    given = {"Frames": job.frames_text, "ChunkSize": job.chunk_size, "InputDir": in_dir,
-             "OutputDir": str(Path(job.output).parent), "JobDir": str(folder)}
+    given = {"Frames": job.frames_text, "ChunkSize": job.chunk_size, "InputDir": job.input_dir,
+             "OutputDir": job.output_dir, "JobDir": str(folder)}
     values = {"parameterValues": [{"name": k, "value": v} for k, v in given.items()]}
-    assets = {"assetReferences": {"inputs": {"directories": [in_dir], "filenames": [str(folder / "clfx.toml")]},
-                                  "outputs": {"directories": [str(Path(job.output).parent)]}}}
+    assets = {"assetReferences": {"inputs": {"directories": [job.input_dir], "filenames": [str(folder / "clfx.toml")]},
+                                  "outputs": {"directories": [job.output_dir]}}}
     for name, text in (("clfx.toml", job.config_text), ("template.yaml", json.dumps(template, indent=2) + "\n"),
                        ("parameter_values.yaml", json.dumps(values, indent=2) + "\n"),
                        ("job_parameters.json", json.dumps(given, indent=2) + "\n"),
@@ -249,7 +254,3 @@ def opencue_spec(ol) -> str:
     import outline.cuerun
 
     return outline.cuerun.OutlineLauncher(ol).serialize(use_pycuerun=False)
-
-
-def command_line(args: list[str]) -> str:
-    return shlex.join(["clfx", *args])

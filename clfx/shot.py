@@ -26,6 +26,7 @@ import dataclasses
 import functools
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +35,18 @@ import numpy as np
 from clfx.errors import InputError, SettingsError, shown
 from clfx.files import read_input_text, write_file_atomically
 from clfx.settings import AutoExposure
+
+
+def output_stem(output: str) -> str:
+    """An output pattern's file name up to its frame token, without trailing separators (out/shot.%04d.exr ->
+    shot; "shot" when nothing is left)."""
+    return re.split(r"%0?\d*d|#+|@+", Path(output).name)[0].rstrip("._-") or "shot"
+
+
+def analysis_path(output: str) -> Path:
+    """Where ``clfx process --auto-exposure`` keeps the shot analysis it makes: beside the output, named after
+    the output's name up to its frame token (out/shot.%04d.exr -> out/shot.analysis.json)."""
+    return Path(output).parent / f"{output_stem(output)}.analysis.json"
 
 HIST_BINS = 128
 HIST_LO, HIST_HI = -16.0, 16.0

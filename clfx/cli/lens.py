@@ -8,7 +8,7 @@ import click
 
 from clfx.cli import PROCESSING, cli
 from clfx.cli.options import device_option, load, parse_size, settings_options
-from clfx.errors import SettingsError
+from clfx.errors import SettingsError, shown
 from clfx.graph import RenderGraph
 from clfx.passes.lens import LensStmapPass, overscan_needed
 
@@ -34,7 +34,7 @@ def stmap(output: str, inverse: str | None, size: str | None, like: str | None, 
     cfg = load(kwargs)
     for path in filter(None, (output, inverse)):
         if Path(path).suffix.lower() != ".exr":
-            raise SettingsError(f"{path}: an ST map is written as a float EXR (.exr); positions need 32-bit floats")
+            raise SettingsError(f"{shown(path)}: an ST map is written as a float EXR (.exr); positions need 32-bit floats")
         check_output_path(path, "float")
     if (size is None) == (like is None):
         raise SettingsError("give the map's size: --size WxH or --like IMAGE")
@@ -52,4 +52,4 @@ def stmap(output: str, inverse: str | None, size: str | None, like: str | None, 
         need = overscan_needed(st)
         reach = (f"it reads up to {need[0]}, {need[1]}, {need[2]}, {need[3]} px beyond the frame (left, top, right, "
                  f"bottom): render that overscan, or those edges are black") if any(need) else "it reads inside the frame"
-        log.info("wrote %s (%dx%d): the %s ST map of the %s model; %s", path, w, h, direction, lens.model, reach)
+        log.info("wrote %s (%dx%d): the %s ST map of the %s model; %s", shown(path), w, h, direction, lens.model, reach)

@@ -23,8 +23,8 @@ from clfx.cli.options import (
     table_option,
 )
 from clfx.cli.report import RunReporter, run_summary
-from clfx.cli.shot import analysis_path, implicit_analysis
-from clfx.errors import SettingsError
+from clfx.cli.shot import implicit_analysis
+from clfx.errors import SettingsError, shown
 from clfx.farm import FARM_FORMATS, farm_job, opencue_outline, opencue_spec, write_openjd_bundle
 from clfx.files import write_file_atomically
 from clfx.sequence import parse_frames
@@ -206,17 +206,17 @@ def _export(fmt: str, params: dict, cfg, chunk_size: int | None, tasks: int | No
         raise SettingsError("--format openjd needs --bundle DIR (the job bundle folder to write)")
     if fmt == "opencue" and not (spec or submit):
         raise SettingsError("--format opencue needs --spec FILE (the job specification to write) or --submit")
-    if fmt == "json" or (fmt == "openjd" and (spec or submit)) or (fmt == "opencue" and bundle):
+    if (fmt == "openjd" and (spec or submit)) or (fmt == "opencue" and bundle):
         raise SettingsError(f"--format {fmt} takes " + ("--bundle" if fmt == "openjd" else "--spec or --submit"))
     n = len(parse_frames(params["frames_spec"]))
     size = chunk_size or (-(-n // tasks) if tasks else None)
-    job = farm_job(params, cfg, size, analysis_path)
+    job = farm_job(params, cfg, size)
     if fmt == "openjd":
         folder = write_openjd_bundle(job, bundle)
         steps = "Analyze, then Render" if job.analyze else "Render"
-        click.echo(f"clfx: wrote the OpenJD job bundle {folder} ({steps}: {n} frames in chunks of {job.chunk_size}); "
-                   f"run it with: openjd run {folder / 'template.yaml'} -p file://{folder / 'job_parameters.json'}",
-                   err=True)
+        click.echo(f"clfx: wrote the OpenJD job bundle {shown(folder)} ({steps}: {n} frames in chunks of "
+                   f"{job.chunk_size}); run it with: openjd run {shown(folder / 'template.yaml')} "
+                   f"-p file://{shown(folder / 'job_parameters.json')}", err=True)
         return
     # the job's configuration: beside the specification, or (submitted alone) beside the output
     conf = (Path(spec).absolute().parent if spec else Path(job.output).parent) / "clfx.toml"
@@ -225,7 +225,7 @@ def _export(fmt: str, params: dict, cfg, chunk_size: int | None, tasks: int | No
     write_file_atomically(conf, job.config_text)
     if spec:
         write_file_atomically(spec, text)
-        click.echo(f"clfx: wrote the OpenCue job {spec} and its configuration {conf}", err=True)
+        click.echo(f"clfx: wrote the OpenCue job {shown(spec)} and its configuration {shown(conf)}", err=True)
     if submit:
         # (here: PyOutline is the optional clfx[farm] extra)
         import outline.cuerun

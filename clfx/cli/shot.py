@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import re
 from pathlib import Path
 
 import click
@@ -16,7 +15,7 @@ from clfx.config import Flags, load_config
 from clfx.errors import InputError, SettingsError, shown
 from clfx.sequence import has_frame_token, parse_frames, pattern
 from clfx.settings import AutoExposure
-from clfx.shot import METERING_FIELDS, ShotAnalysis
+from clfx.shot import METERING_FIELDS, ShotAnalysis, analysis_path
 from clfx.temporal import accumulates
 
 log = logging.getLogger("clfx")
@@ -117,13 +116,6 @@ def _progress(i: int, n: int) -> None:
     """A line every 25 frames of an analysis, and at its end."""
     if i == n or i % 25 == 0:
         log.info("analyze: %d/%d frames", i, n)
-
-
-def analysis_path(output: str) -> Path:
-    """Where ``clfx process --auto-exposure`` keeps the shot analysis it makes: beside the output, named after
-    the output's name up to its frame token (out/shot.%04d.exr -> out/shot.analysis.json)."""
-    name = re.split(r"%0?\d*d|#+|@+", Path(output).name)[0].rstrip("._-") or "shot"
-    return Path(output).parent / f"{name}.analysis.json"
 
 
 def implicit_analysis(job, io, chunked: bool) -> None:
