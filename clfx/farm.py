@@ -31,12 +31,12 @@ WORKER_OPTIONS = ("device", "devices", "streams", "max_memory")
 
 @dataclass
 class FarmJob:
-    """What a farm job runs: absolute input specs (``role=path`` kept), the output pattern, the frames, the
+    """What a farm job runs: the inputs as (role or None, absolute path), the output pattern, the frames, the
     chunk size, the configuration's text, the camera pattern for the analysis, whether an analysis step is
     needed (and the analysis file either way)."""
 
     name: str
-    inputs: list[str]
+    inputs: list[tuple[str | None, str]]
     output: str
     frames: list[int]
     chunk_size: int
@@ -52,7 +52,7 @@ class FarmJob:
     @property
     def input_dir(self) -> str:
         """The folder that holds every input (their common parent)."""
-        return os.path.commonpath([str(Path(_spec_path(i)[1]).parent) for i in self.inputs])
+        return os.path.commonpath([str(Path(p).parent) for _role, p in self.inputs])
 
     @property
     def output_dir(self) -> str:
@@ -63,18 +63,13 @@ def _absolute(path: str) -> str:
     return str(Path(path).expanduser().absolute())
 
 
-def _spec_path(spec: str) -> tuple[str, str]:
-    """(role prefix with its '=', path) of an input spec ``role=path`` or ``path``."""
-    head, sep, tail = spec.partition("=")
-    if sep and "/" not in head and head.isidentifier():
-        return head + "=", tail
-    return "", spec
-
-
 def farm_job(params: dict, cfg, chunk_size: int | None) -> FarmJob:
     """The job of ``clfx process`` ``params`` (click's parsed arguments) under the merged configuration ``cfg``,
     checked before anything is written: the output has a frame token, every input has every frame, and the run
     is one a chunk can do (no contact sheet, no cluster, no --chunk)."""
+    # (here: clfx.io's spec parser comes with OpenImageIO, which loads when the command runs, not for --help)
+    from clfx.io import parse_input_spec
+
     frames = parse_frames(params["frames_spec"])
     output = params["output"]
     if not has_frame_token(output):
@@ -84,7 +79,7 @@ def farm_job(params: dict, cfg, chunk_size: int | None) -> FarmJob:
         raise SettingsError("--contact-sheet is made from a whole run; a farm job's chunks cannot make it")
     inputs = []
     for spec in params["inputs"]:
-        role, path = _spec_path(spec)
+        role, path = parse_input_spec(spec)
         if has_frame_token(path):
             pat = pattern(path)
             missing = [f for f in frames if not Path(pat.path(f)).exists()]
@@ -94,7 +89,7 @@ def farm_job(params: dict, cfg, chunk_size: int | None) -> FarmJob:
                                  + f"; the job's frames are {frame_set_text(frames)}")
         elif not Path(path).exists():
             raise InputError(f"{shown(path)}: no such file")
-        inputs.append(role + _absolute(path))
+        inputs.append((role, _absolute(path)))
     s = cfg.settings
     needs = s.auto_exposure.enabled or s.temporal.enabled
     given = s.auto_exposure.shot_analysis
@@ -122,18 +117,24 @@ def farm_job(params: dict, cfg, chunk_size: int | None) -> FarmJob:
                    analyze=bool(needs and not given), analysis=analysis)
 
 
-def analyze_args(job: FarmJob, config: str, frames: str | None = None) -> list[str]:
-    """``clfx analyze``'s arguments for the shot, over ``frames`` (default: the job's): it meters the first input
-    that holds the colour (one without a role, or ``color=``)."""
-    colour = next((p for role, p in map(_spec_path, job.inputs) if role in ("", "color=")), _spec_path(job.inputs[0])[1])
-    args = ["analyze", colour, "-o", job.analysis, "--frames", frames or job.frames_text, "--config", config]
-    return args + (["--camera", job.camera] if job.camera else [])
+def _same(path: str) -> str:
+    return path
 
 
-def render_args(job: FarmJob, config: str, frames: str) -> list[str]:
-    """``clfx process``'s arguments for one chunk ``frames``."""
-    args = ["process", *job.inputs, "-o", job.output, "--config", config, "--frames", frames, "--skip-existing"]
-    return args + (["--shot-analysis", job.analysis] if job.analysis else [])
+def analyze_args(job: FarmJob, config: str, frames: str | None = None, path=_same) -> list[str]:
+    """``clfx analyze``'s arguments for the shot, over ``frames`` (default: the job's), each file's path through
+    ``path``: it meters the first input that holds the colour (one without a role, or ``color=``)."""
+    colour = next((p for role, p in job.inputs if role in (None, "color")), job.inputs[0][1])
+    args = ["analyze", path(colour), "-o", path(job.analysis), "--frames", frames or job.frames_text, "--config",
+            config]
+    return args + (["--camera", path(job.camera)] if job.camera else [])
+
+
+def render_args(job: FarmJob, config: str, frames: str, path=_same) -> list[str]:
+    """``clfx process``'s arguments for one chunk ``frames``, each file's path through ``path``."""
+    specs = [path(p) if role is None else f"{role}={path(p)}" for role, p in job.inputs]
+    args = ["process", *specs, "-o", path(job.output), "--config", config, "--frames", frames, "--skip-existing"]
+    return args + (["--shot-analysis", path(job.analysis)] if job.analysis else [])
 
 
 # ---------------------------------------------------------------------------------------------- OpenJD
@@ -154,11 +155,7 @@ def openjd_template(job: FarmJob, folder: Path) -> dict:
         return p
 
     def action(args: list[str]) -> dict:
-        role_mapped = []
-        for a in args:
-            role, path = _spec_path(a)
-            role_mapped.append(role + mapped(path) if path.startswith(os.sep) else a)
-        return {"actions": {"onRun": {"command": "{{Param.Clfx}}", "args": role_mapped,
+        return {"actions": {"onRun": {"command": "{{Param.Clfx}}", "args": args,
                                       "timeout": 86400, "cancelation": {"mode": "NOTIFY_THEN_TERMINATE"}}}}
 
     params = [
@@ -178,10 +175,10 @@ def openjd_template(job: FarmJob, folder: Path) -> dict:
               "parameterSpace": {"taskParameterDefinitions": [
                   {"name": "Frame", "type": "CHUNK[INT]", "range": "{{Param.Frames}}",
                    "chunks": {"defaultTaskCount": "{{Param.ChunkSize}}", "rangeConstraint": "CONTIGUOUS"}}]},
-              "script": action(render_args(job, cfg, "{{Task.Param.Frame}}"))}
+              "script": action(render_args(job, cfg, "{{Task.Param.Frame}}", mapped))}
     steps = []
     if job.analyze:
-        steps.append({"name": "Analyze", "script": action(analyze_args(job, cfg, "{{Param.Frames}}"))})
+        steps.append({"name": "Analyze", "script": action(analyze_args(job, cfg, "{{Param.Frames}}", mapped))})
         render["dependencies"] = [{"dependsOn": "Analyze"}]
     steps.append(render)
     return {"specificationVersion": "jobtemplate-2023-09", "extensions": ["TASK_CHUNKING"], "name": job.name,
