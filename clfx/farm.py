@@ -81,7 +81,7 @@ def farm_job(params: dict, cfg, chunk_size: int | None) -> FarmJob:
     for spec in params["inputs"]:
         role, path = parse_input_spec(spec)
         if has_frame_token(path):
-            pat = pattern(path)
+            pat = pattern(path, cfg.io.hash_style)  # what # means, as the run reads it
             missing = [f for f in frames if not Path(pat.path(f)).exists()]
             if missing:
                 raise InputError(f"{shown(path)}: the input has no frame {missing[0]} ({shown(pat.path(missing[0]))})"
